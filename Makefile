@@ -1,0 +1,32 @@
+# lightamp: `make demo` runs the main job, `make test` the tests. Both set up what they need.
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed-stamp
+OUT    ?= out
+
+.PHONY: demo test lint bench sysdeps clean
+
+$(STAMP): pyproject.toml
+	python3 -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+# Mesa's EGL and software rasteriser (llvmpipe), for headless rendering; installed only if missing.
+sysdeps:
+	@bash scripts/ensure-egl.sh
+
+demo: sysdeps $(STAMP)
+	$(VENV)/bin/lightamp demo --out $(OUT)
+
+test: sysdeps $(STAMP)
+	$(PY) -m pytest -q
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check src tests benchmarks
+
+bench: $(STAMP)
+	$(PY) benchmarks/bench_amplifier.py
+
+clean:
+	rm -rf $(VENV) $(OUT) .pytest_cache .hypothesis

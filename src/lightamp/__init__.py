@@ -1,0 +1,26 @@
+"""lightamp: view-dependent light amplification for head-mounted displays.
+
+The top level re-exports the core (numpy only); the renderer, scenarios and tracking live
+in subpackages and are imported only when used.
+"""
+
+from .core import (
+    PROFILES,
+    Amplifier,
+    Beam,
+    DirectionalLight,
+    HMDProfile,
+    Light,
+    LightSet,
+    PointLight,
+    SpotLight,
+    Viewer,
+    presets,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "PROFILES", "Amplifier", "Beam", "DirectionalLight", "HMDProfile", "Light", "LightSet",
+    "PointLight", "SpotLight", "Viewer", "presets", "__version__",
+]

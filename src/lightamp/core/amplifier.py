@@ -1,0 +1,222 @@
+"""The amplifier: each frame, every light's effective intensity from the viewer's pose.
+
+Effective intensity is always recomputed from the base (SPEC §2): the same pose gives the
+same result on frame 1 and frame 1,000,000. Only temporal adaptation (SPEC §8, off by
+default) carries state from frame to frame, and that state is the last effective value.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .lights import DIRECTIONAL, POINT, SPOT, Light, LightSet
+from .terms import FOVEA_DEG, beam_line_term, fovea_radius
+from .viewer import Viewer
+
+Rule = Literal["gain", "paper"]
+Array = NDArray[np.float64]
+
+#: Lights per vectorised block: temporaries stay in cache, so large sets stream once.
+_BLOCK = 8192
+
+
+@dataclass(frozen=True)
+class Terms:
+    """Per-light terms of one frame (SPEC §3): ``A``, ``D`` (screen-centre or beam-line,
+    whichever the light uses), ``inv_s`` = ``1/max(s, s_f)`` and the rule's ``factor``."""
+
+    A: Array
+    D: Array
+    inv_s: Array
+    factor: Array
+
+
+def _check_nonneg(value: float, name: str) -> float:
+    x = float(value)
+    if not (math.isfinite(x) and x >= 0):
+        raise ValueError(f"Amplifier: {name} must be finite and ≥ 0, got {value!r}")
+    return x
+
+
+class Amplifier:
+    """Computes effective light intensities for one frame (SPEC §4, §8).
+
+    Parameters
+    ----------
+    rule : ``"gain"`` (default): ``base · (1 + gain_d·D + gain_a·A)``; ``"paper"``: the
+        paper's Figure 1 as printed, ``base · factor`` with factor ``A`` (directional),
+        ``1/max(s, s_f)`` (point), ``1/max(s, s_f) + A`` (spot); it dims lights off-gaze.
+    gain_d, gain_a : default gains (dimensionless, ≥ 0); a light's own gains override.
+    fovea_deg : angular size of the high-acuity area, degrees (default 15).
+    max_gain : optional cap on ``effective / base``.
+    rise_s, fall_s : time constants (seconds) of temporal adaptation toward the target
+        when brightening / dimming; ``None`` is instantaneous. Frame-rate independent.
+    """
+
+    def __init__(self, rule: Rule = "gain", *, gain_d: float = 1.0, gain_a: float = 1.0,
+                 fovea_deg: float = FOVEA_DEG, max_gain: float | None = None,
+                 rise_s: float | None = None, fall_s: float | None = None) -> None:
+        if rule not in ("gain", "paper"):
+            raise ValueError(f"Amplifier: rule must be 'gain' or 'paper', got {rule!r}")
+        self.rule: Rule = rule
+        self.gain_d = _check_nonneg(gain_d, "gain_d")
+        self.gain_a = _check_nonneg(gain_a, "gain_a")
+        self.fovea_deg = float(fovea_deg)
+        self.s_f = fovea_radius(self.fovea_deg)
+        if max_gain is not None and not (math.isfinite(max_gain) and max_gain > 0):
+            raise ValueError(f"Amplifier: max_gain must be finite and > 0, got {max_gain!r}")
+        self.max_gain = max_gain
+        self.rise_s = None if rise_s is None else _check_nonneg(rise_s, "rise_s")
+        self.fall_s = None if fall_s is None else _check_nonneg(fall_s, "fall_s")
+        self._prev: Array | None = None
+        self._prev_key: object = None
+
+    def __repr__(self) -> str:
+        return (f"Amplifier(rule={self.rule!r}, gain_d={self.gain_d}, gain_a={self.gain_a}, "
+                f"fovea_deg={self.fovea_deg}, max_gain={self.max_gain}, "
+                f"rise_s={self.rise_s}, fall_s={self.fall_s})")
+
+    @property
+    def adapts(self) -> bool:
+        return self.rise_s is not None or self.fall_s is not None
+
+    def reset(self) -> None:
+        """Forget adaptation state: the next frame starts at its target."""
+        self._prev, self._prev_key = None, None
+
+    # --- pure per-frame evaluation ----------------------------------------------------
+    def terms(self, lights: LightSet, viewer: Viewer) -> Terms:
+        """All terms for a validated :class:`LightSet`, without state or custom updates."""
+        eye, gaze = _viewer_arrays(viewer)
+        n = len(lights)
+        out = [np.empty(n) for _ in range(4)]
+        for lo in range(0, n, _BLOCK):
+            hi = min(lo + _BLOCK, n)
+            for dst, src in zip(out, self._block(lights, lo, hi, eye, gaze), strict=True):
+                dst[lo:hi] = src
+        return Terms(*out)
+
+    def _block(self, ls: LightSet, lo: int, hi: int, eye: Array, gaze: Array
+               ) -> tuple[Array, Array, Array, Array]:
+        kind = ls.kind[lo:hi]
+        p, d = ls.position[lo:hi], ls.direction[lo:hi]
+        # Orientation term A = clamp(-d·g, 0, 1); point lights have none.
+        a = d @ -gaze
+        np.clip(a, 0.0, 1.0, out=a)
+        a[kind == POINT] = 0.0
+        # Screen-centre term via c = v·g and r² = |v|² − c² (SPEC §3).
+        v = p - eye
+        c = v @ gaze
+        r2 = np.einsum("ij,ij->i", v, v)
+        r2 -= c * c
+        np.maximum(r2, 0.0, out=r2)
+        s_f = self.s_f
+        visible = (c > 0.0) & (kind != DIRECTIONAL)
+        inside = r2 <= (s_f * s_f) * (c * c)
+        inv_s = np.where(visible, 1.0 / s_f, 0.0)
+        outside = visible & ~inside
+        inv_s[outside] = c[outside] / np.sqrt(r2[outside])
+        d_term = inv_s * s_f
+        if ls.beam is not None:
+            b = ls.beam[lo:hi] & (kind == SPOT)
+            if b.any():
+                d_term[b] = beam_line_term(p[b], d[b], eye, ls.d_min[lo:hi][b],
+                                           ls.d_max[lo:hi][b])
+        if self.rule == "gain":
+            gd = self.gain_d if ls.gain_d is None else ls.gain_d[lo:hi]
+            ga = self.gain_a if ls.gain_a is None else ls.gain_a[lo:hi]
+            factor = 1.0 + gd * d_term + ga * a
+        else:
+            factor = inv_s + a
+        if self.max_gain is not None:
+            np.minimum(factor, self.max_gain, out=factor)
+        return a, d_term, inv_s, factor
+
+    def targets(self, lights: Sequence[Light] | LightSet, viewer: Viewer,
+                dt: float = 1 / 60) -> Array:
+        """This frame's target effective intensities (no adaptation), in the lights' order.
+
+        Lights with their own ``update`` function get its value (checked finite, ≥ 0).
+        """
+        if isinstance(lights, LightSet):
+            ls, objects = lights, None
+            ls.validate()
+        else:
+            objects = list(lights)
+            ls = LightSet.from_lights(objects, gain_d=self.gain_d, gain_a=self.gain_a)
+        eff = ls.intensity * self.terms(ls, viewer).factor
+        if ls.enabled is not None:
+            eff[~ls.enabled] = 0.0
+        if objects is not None:
+            for i, light in enumerate(objects):
+                if light.update is not None and light.enabled:
+                    eff[i] = _custom(light, i, viewer, dt)
+        return eff
+
+    def update(self, lights: Sequence[Light] | LightSet, viewer: Viewer,
+               dt: float = 1 / 60) -> Array:
+        """Effective intensities for this frame, one per light, in the lights' order.
+
+        ``dt`` (seconds since the last frame, ≥ 0) matters only for adaptation and for
+        custom update functions.
+        """
+        dt = float(dt)
+        if not (math.isfinite(dt) and dt >= 0):
+            raise ValueError(f"Amplifier.update: dt must be finite and ≥ 0, got {dt!r}")
+        target = self.targets(lights, viewer, dt)
+        if not self.adapts:
+            return target
+        key = len(lights) if isinstance(lights, LightSet) else tuple(map(id, lights))
+        prev = self._prev
+        if prev is not None and key != self._prev_key:
+            prev = _remap(self._prev_key, prev, key, target)
+        if prev is None:
+            out = target
+        else:
+            tau = np.where(target > prev, self.rise_s or 0.0, self.fall_s or 0.0)
+            with np.errstate(divide="ignore"):
+                alpha = np.where(tau > 0, -np.expm1(-dt / np.where(tau > 0, tau, 1.0)), 1.0)
+            out = prev + (target - prev) * alpha
+        self._prev, self._prev_key = out.copy(), key
+        return out
+
+
+def _viewer_arrays(viewer: Viewer) -> tuple[Array, Array]:
+    eye = np.asarray(viewer.position, dtype=np.float64)
+    gaze = np.asarray(viewer.gaze_direction, dtype=np.float64)
+    if not (np.all(np.isfinite(eye)) and eye.shape == (3,)):
+        raise ValueError(f"viewer: position must be 3 finite numbers, got {eye}")
+    n = float(np.linalg.norm(gaze)) if np.all(np.isfinite(gaze)) else 0.0
+    if gaze.shape != (3,) or n < 1e-12:
+        raise ValueError(f"viewer: gaze direction must be a finite non-zero vector, got {gaze}")
+    return eye, gaze / n
+
+
+def _custom(light: Light, index: int, viewer: Viewer, dt: float) -> float:
+    value = light.update(light, viewer, dt)
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{light.label(index)}: update returned {value!r}, not a number") from exc
+    if not (math.isfinite(x) and x >= 0):
+        raise ValueError(f"{light.label(index)}: update returned {x!r}; must be finite, ≥ 0")
+    return x
+
+
+def _remap(old_key: object, prev: Array, key: object, target: Array) -> Array | None:
+    """Carry adaptation state across a change in the light list, matching by identity."""
+    if not (isinstance(old_key, tuple) and isinstance(key, tuple)):
+        return None
+    where = {k: i for i, k in enumerate(old_key)}
+    out = target.copy()
+    for i, k in enumerate(key):
+        j = where.get(k)
+        if j is not None:
+            out[i] = prev[j]
+    return out

@@ -1,0 +1,294 @@
+"""Light sources as plain data, and a struct-of-arrays set for thousands of them.
+
+A light holds what the scene author set (the *base* intensity among it). The amplifier
+computes an *effective* intensity each frame from the base; it never writes the base.
+All vectors are in world coordinates (a scene graph writes them each frame).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from .viewer import Viewer
+
+#: Kind codes used in :class:`LightSet` arrays.
+DIRECTIONAL, POINT, SPOT = 0, 1, 2
+
+#: ``(light, viewer, dt) -> effective intensity``: a light's own update (paper §4).
+UpdateFn = Callable[[Any, "Viewer", float], float]
+
+
+def _vec3(value: Any, label: str, fieldname: str, *, unit: bool) -> tuple[float, float, float]:
+    try:
+        v = np.asarray(value, dtype=np.float64).reshape(3)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{label}: {fieldname} must be 3 numbers, got {value!r}") from exc
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{label}: {fieldname} must be finite, got {tuple(v)}")
+    if unit:
+        n = float(np.linalg.norm(v))
+        if n < 1e-12:
+            raise ValueError(f"{label}: {fieldname} must be a non-zero vector, got {tuple(v)}")
+        v = v / n
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def _scalar(value: Any, label: str, fieldname: str, *, lo: float = 0.0,
+            lo_open: bool = False, hi: float = math.inf) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{label}: {fieldname} must be a number, got {value!r}") from exc
+    below = x <= lo if lo_open else x < lo
+    if not math.isfinite(x) or below or x > hi:
+        bound = f"{'>' if lo_open else '≥'} {lo}" + ("" if hi == math.inf else f" and ≤ {hi}")
+        raise ValueError(f"{label}: {fieldname} must be finite and {bound}, got {value!r}")
+    return x
+
+
+@dataclass
+class Beam:
+    """A visible beam on a spot: the amplifier then uses the beam-line term (SPEC §3).
+
+    ``d_min``/``d_max`` (metres): at or nearer than ``d_min`` from the beam ray the term is 1,
+    at or beyond ``d_max`` it is 0, linear between. ``length`` and ``radius`` (metres, at the
+    far end) shape the visible cone that the renderer draws.
+    """
+
+    d_min: float = 1.0
+    d_max: float = 10.0
+    length: float = 30.0
+    radius: float | None = None
+
+    def validate(self, label: str = "beam") -> None:
+        self.d_min = _scalar(self.d_min, label, "beam.d_min")
+        self.d_max = _scalar(self.d_max, label, "beam.d_max")
+        if self.d_min >= self.d_max:
+            raise ValueError(f"{label}: beam.d_min ({self.d_min}) must be < beam.d_max "
+                             f"({self.d_max})")
+        self.length = _scalar(self.length, label, "beam.length", lo_open=True)
+        if self.radius is not None:
+            self.radius = _scalar(self.radius, label, "beam.radius", lo_open=True)
+
+
+@dataclass(kw_only=True)
+class Light:
+    """Fields common to all lights (OpenGL fixed-function style, SPEC §2).
+
+    Attributes
+    ----------
+    color : RGB, linear, multiplies diffuse and specular (GL_DIFFUSE/GL_SPECULAR).
+    ambient : RGB ambient colour of the light (GL_AMBIENT); not amplified.
+    intensity : base intensity, ≥ 0, may exceed 1.
+    gain_d, gain_a : per-light gains of the gain rule; ``None`` takes the amplifier's.
+    update : optional ``(light, viewer, dt) -> effective`` replacing the rule for this light.
+    enabled : a disabled light gets effective intensity 0.
+    name : used in error messages and by the scene graph.
+    """
+
+    kind_code: ClassVar[int] = -1
+
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    ambient: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    intensity: float = 1.0
+    gain_d: float | None = None
+    gain_a: float | None = None
+    update: UpdateFn | None = field(default=None, repr=False, compare=False)
+    enabled: bool = True
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    @property
+    def kind(self) -> str:
+        return {DIRECTIONAL: "directional", POINT: "point", SPOT: "spot"}[self.kind_code]
+
+    def label(self, index: int | None = None) -> str:
+        who = f"light {index}" if index is not None else type(self).__name__
+        return f"{who} ({self.name!r})" if self.name else who
+
+    def validate(self, index: int | None = None) -> None:
+        """Check and normalise every field; raise ``ValueError`` naming light and field."""
+        label = self.label(index)
+        self.color = _vec3(self.color, label, "color", unit=False)
+        self.ambient = _vec3(self.ambient, label, "ambient", unit=False)
+        if min(self.color) < 0 or min(self.ambient) < 0:
+            raise ValueError(f"{label}: color and ambient must be ≥ 0")
+        self.intensity = _scalar(self.intensity, label, "intensity")
+        if self.gain_d is not None:
+            self.gain_d = _scalar(self.gain_d, label, "gain_d")
+        if self.gain_a is not None:
+            self.gain_a = _scalar(self.gain_a, label, "gain_a")
+        if self.update is not None and not callable(self.update):
+            raise ValueError(f"{label}: update must be callable")
+
+
+@dataclass(kw_only=True)
+class DirectionalLight(Light):
+    """A light at infinity. ``direction`` is the way its light travels (unit, world)."""
+
+    kind_code: ClassVar[int] = DIRECTIONAL
+    direction: tuple[float, float, float] = (0.0, -1.0, 0.0)
+
+    def validate(self, index: int | None = None) -> None:
+        super().validate(index)
+        self.direction = _vec3(self.direction, self.label(index), "direction", unit=True)
+
+
+@dataclass(kw_only=True)
+class PointLight(Light):
+    """A positional light radiating in all directions, with GL attenuation ``(kc, kl, kq)``."""
+
+    kind_code: ClassVar[int] = POINT
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    attenuation: tuple[float, float, float] = (1.0, 0.0, 0.0)
+
+    def validate(self, index: int | None = None) -> None:
+        super().validate(index)
+        label = self.label(index)
+        self.position = _vec3(self.position, label, "position", unit=False)
+        self.attenuation = _vec3(self.attenuation, label, "attenuation", unit=False)
+        if min(self.attenuation) < 0 or max(self.attenuation) == 0:
+            raise ValueError(f"{label}: attenuation must be ≥ 0 and not all zero, "
+                             f"got {self.attenuation}")
+
+
+@dataclass(kw_only=True)
+class SpotLight(PointLight):
+    """A positional light limited to a cone about ``direction`` (its axis, unit, world).
+
+    ``cutoff`` is the cone's half-angle in degrees, 0 < cutoff ≤ 90; ``exponent`` ≥ 0 is the
+    GL spot exponent. With a :class:`Beam` the amplifier uses the beam-line term.
+    """
+
+    kind_code: ClassVar[int] = SPOT
+    direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    cutoff: float = 30.0
+    exponent: float = 0.0
+    beam: Beam | None = None
+
+    def validate(self, index: int | None = None) -> None:
+        super().validate(index)
+        label = self.label(index)
+        self.direction = _vec3(self.direction, label, "direction", unit=True)
+        self.cutoff = _scalar(self.cutoff, label, "cutoff", lo_open=True, hi=90.0)
+        self.exponent = _scalar(self.exponent, label, "exponent")
+        if self.beam is not None:
+            if not isinstance(self.beam, Beam):
+                raise ValueError(f"{label}: beam must be a lightamp.Beam, got {self.beam!r}")
+            self.beam.validate(label)
+
+
+@dataclass
+class LightSet:
+    """Struct-of-arrays lights for the vectorised amplifier (thousands to millions).
+
+    Shapes: ``kind (N,) int8`` (DIRECTIONAL/POINT/SPOT), ``position (N, 3)``,
+    ``direction (N, 3)`` unit, ``intensity (N,)`` base. ``gain_d``/``gain_a`` ``(N,)`` or
+    ``None`` (the amplifier's gains). ``beam`` ``(N,) bool`` marks beam lamps, with
+    ``d_min``/``d_max`` ``(N,)`` read where it is set. Positions of directional lights and
+    directions of point lights are ignored.
+    """
+
+    kind: NDArray[np.int8]
+    position: NDArray[np.float64]
+    direction: NDArray[np.float64]
+    intensity: NDArray[np.float64]
+    gain_d: NDArray[np.float64] | None = None
+    gain_a: NDArray[np.float64] | None = None
+    beam: NDArray[np.bool_] | None = None
+    d_min: NDArray[np.float64] | None = None
+    d_max: NDArray[np.float64] | None = None
+    enabled: NDArray[np.bool_] | None = None
+
+    def __post_init__(self) -> None:
+        self.kind = np.asarray(self.kind, dtype=np.int8)
+        n = self.kind.shape[0]
+        self.position = np.asarray(self.position, dtype=np.float64).reshape(n, 3)
+        self.direction = np.asarray(self.direction, dtype=np.float64).reshape(n, 3)
+        self.intensity = np.asarray(self.intensity, dtype=np.float64).reshape(n)
+        for name in ("gain_d", "gain_a", "d_min", "d_max"):
+            v = getattr(self, name)
+            if v is not None:
+                setattr(self, name, np.broadcast_to(np.asarray(v, np.float64), (n,)))
+        for name in ("beam", "enabled"):
+            v = getattr(self, name)
+            if v is not None:
+                setattr(self, name, np.broadcast_to(np.asarray(v, bool), (n,)))
+
+    def __len__(self) -> int:
+        return int(self.kind.shape[0])
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first bad light (by index) and field."""
+
+        def first(mask: NDArray[np.bool_], what: str) -> None:
+            if np.any(mask):
+                i = int(np.flatnonzero(mask)[0])
+                raise ValueError(f"light {i}: {what}")
+
+        first(~np.isin(self.kind, (DIRECTIONAL, POINT, SPOT)), "kind must be 0, 1 or 2")
+        first(~(np.isfinite(self.intensity) & (self.intensity >= 0)),
+              "intensity must be finite and ≥ 0")
+        positional = self.kind != DIRECTIONAL
+        first(positional & ~np.all(np.isfinite(self.position), axis=1),
+              "position must be finite")
+        oriented = self.kind != POINT
+        norm = np.linalg.norm(self.direction, axis=1)
+        first(oriented & ~(np.isfinite(norm) & (np.abs(norm - 1) < 1e-6)),
+              "direction must be a finite unit vector")
+        for name in ("gain_d", "gain_a"):
+            v = getattr(self, name)
+            if v is not None:
+                first(~(np.isfinite(v) & (v >= 0)), f"{name} must be finite and ≥ 0")
+        if self.beam is not None and np.any(self.beam):
+            if self.d_min is None or self.d_max is None:
+                raise ValueError("LightSet: beam lamps need d_min and d_max arrays")
+            ok = np.isfinite(self.d_min) & np.isfinite(self.d_max) & (self.d_min >= 0)
+            first(self.beam & ~(ok & (self.d_min < self.d_max)),
+                  "beam d_min must be finite, ≥ 0 and < d_max")
+
+    @classmethod
+    def from_lights(cls, lights: Sequence[Light], *, gain_d: float = 1.0,
+                    gain_a: float = 1.0) -> LightSet:
+        """Pack light objects (validating each, errors name the index) into arrays.
+
+        Per-light gains that are ``None`` take ``gain_d``/``gain_a``.
+        """
+        n = len(lights)
+        kind = np.empty(n, np.int8)
+        position = np.zeros((n, 3))
+        direction = np.zeros((n, 3))
+        direction[:, 2] = -1.0
+        intensity = np.empty(n)
+        gd, ga = np.full(n, float(gain_d)), np.full(n, float(gain_a))
+        beam = np.zeros(n, bool)
+        d_min, d_max = np.ones(n), np.full(n, 10.0)
+        enabled = np.ones(n, bool)
+        for i, light in enumerate(lights):
+            if not isinstance(light, Light):
+                raise ValueError(f"light {i}: expected a lightamp light, got {type(light)!r}")
+            light.validate(i)
+            kind[i] = light.kind_code
+            intensity[i] = light.intensity
+            enabled[i] = bool(light.enabled)
+            if light.gain_d is not None:
+                gd[i] = light.gain_d
+            if light.gain_a is not None:
+                ga[i] = light.gain_a
+            if isinstance(light, PointLight):
+                position[i] = light.position
+            if isinstance(light, (DirectionalLight, SpotLight)):
+                direction[i] = light.direction
+            if isinstance(light, SpotLight) and light.beam is not None:
+                beam[i] = True
+                d_min[i], d_max[i] = light.beam.d_min, light.beam.d_max
+        return cls(kind, position, direction, intensity, gd, ga, beam, d_min, d_max, enabled)

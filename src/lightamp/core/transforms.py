@@ -1,0 +1,214 @@
+"""Rigid-body and projection maths on numpy arrays.
+
+Conventions (the whole project uses them):
+
+- Right-handed world, +Y up, metres; eyes, cameras and lights look down their local −Z.
+- Quaternions are ``(x, y, z, w)``, scalar last (as glTF and scipy), unit length.
+- Matrices are float64 numpy arrays for column vectors: ``p_world = M @ p_local``.
+  OpenGL wants column-major data, so upload ``M.T`` (see ``gl_bytes``).
+- Angles are radians inside the code; ``*_deg`` names take degrees (the user's edge).
+- Functions batch over leading axes where the docstring shows ``(..., k)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+
+_EPS = 1e-12
+
+
+def normalize(v: ArrayLike, *, axis: int = -1) -> Array:
+    """Unit vectors along ``axis``; zero-length vectors stay zero (never NaN)."""
+    v = np.asarray(v, dtype=np.float64)
+    n = np.linalg.norm(v, axis=axis, keepdims=True)
+    return np.divide(v, n, out=np.zeros_like(v), where=n > _EPS)
+
+
+def quat_to_matrix(q: ArrayLike) -> Array:
+    """Rotation matrices ``(..., 3, 3)`` from quaternions ``(..., 4)`` in ``(x, y, z, w)``.
+
+    The quaternion is normalised first, so a slightly drifted one is still a rotation.
+    """
+    q = normalize(q)
+    x, y, z, w = np.moveaxis(q, -1, 0)
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    m = np.stack(
+        [
+            1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy),
+            2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx),
+            2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy),
+        ],
+        axis=-1,
+    )
+    return m.reshape(q.shape[:-1] + (3, 3))
+
+
+def quat_from_matrix(m: ArrayLike) -> Array:
+    """Quaternion ``(4,)`` in ``(x, y, z, w)``, ``w ≥ 0``, from a 3×3 rotation matrix."""
+    m = np.asarray(m, dtype=np.float64)[:3, :3]
+    tr = np.trace(m)
+    if tr > 0:
+        s = 2.0 * np.sqrt(tr + 1.0)
+        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4]
+    else:
+        i = int(np.argmax(np.diag(m)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * np.sqrt(max(1.0 + m[i, i] - m[j, j] - m[k, k], _EPS))
+        q = [0.0, 0.0, 0.0, (m[k, j] - m[j, k]) / s]
+        q[i] = s / 4
+        q[j] = (m[j, i] + m[i, j]) / s
+        q[k] = (m[k, i] + m[i, k]) / s
+    q = normalize(q)
+    return -q if q[3] < 0 else q
+
+
+def quat_from_axis_angle(axis: ArrayLike, angle: float) -> Array:
+    """Quaternion for a right-handed rotation of ``angle`` radians about ``axis``."""
+    a = normalize(axis)
+    return np.append(a * np.sin(angle / 2.0), np.cos(angle / 2.0))
+
+
+def quat_multiply(a: ArrayLike, b: ArrayLike) -> Array:
+    """Hamilton product ``a ⊗ b`` (apply ``b`` first, then ``a``), batched ``(..., 4)``."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    ax, ay, az, aw = np.moveaxis(a, -1, 0)
+    bx, by, bz, bw = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=-1,
+    )
+
+
+def quat_slerp(q0: ArrayLike, q1: ArrayLike, t: float) -> Array:
+    """Spherical linear interpolation from ``q0`` (t=0) to ``q1`` (t=1), shortest arc."""
+    q0, q1 = normalize(q0), normalize(q1)
+    dot = float(np.dot(q0, q1))
+    if dot < 0.0:
+        q1, dot = -q1, -dot
+    if dot > 0.9995:
+        return normalize(q0 + t * (q1 - q0))
+    theta = np.arccos(dot)
+    return (np.sin((1 - t) * theta) * q0 + np.sin(t * theta) * q1) / np.sin(theta)
+
+
+def quat_from_ypr_deg(yaw: float, pitch: float, roll: float) -> Array:
+    """Head orientation from yaw, pitch, roll in degrees: ``R = Ry(yaw) · Rx(pitch) · Rz(roll)``.
+
+    Positive yaw turns the head left (counter-clockwise seen from above), positive pitch
+    looks up, positive roll tilts the head to the left. All zero looks down −Z with +Y up.
+    """
+    y, p, r = np.radians([yaw, pitch, roll])
+    qy = quat_from_axis_angle((0, 1, 0), y)
+    qp = quat_from_axis_angle((1, 0, 0), p)
+    qr = quat_from_axis_angle((0, 0, 1), r)
+    return quat_multiply(qy, quat_multiply(qp, qr))
+
+
+def ypr_deg_from_quat(q: ArrayLike) -> Array:
+    """Inverse of :func:`quat_from_ypr_deg`: ``(yaw, pitch, roll)`` in degrees."""
+    m = quat_to_matrix(q)
+    pitch = np.arcsin(np.clip(-m[1, 2], -1.0, 1.0))
+    yaw = np.arctan2(m[0, 2], m[2, 2])
+    roll = np.arctan2(m[1, 0], m[1, 1])
+    return np.degrees([yaw, pitch, roll])
+
+
+def look_rotation(forward: ArrayLike, up: ArrayLike = (0.0, 1.0, 0.0)) -> Array:
+    """Rotation ``(3, 3)`` whose columns are the frame's right, up and back (−forward) axes.
+
+    Maps local coordinates (−Z forward) to world. If ``up`` is parallel to ``forward``
+    another up is chosen, so the result is always a rotation.
+    """
+    f = normalize(forward)
+    if not np.any(f):
+        raise ValueError("forward must be a non-zero vector")
+    u = np.asarray(up, dtype=np.float64)
+    right = np.cross(f, u)
+    if np.linalg.norm(right) < 1e-9:
+        alt = (1.0, 0.0, 0.0) if abs(f[0]) < 0.9 else (0.0, 0.0, 1.0)
+        right = np.cross(f, alt)
+    right = normalize(right)
+    true_up = np.cross(right, f)
+    return np.stack([right, true_up, -f], axis=1)
+
+
+def rigid_matrix(position: ArrayLike, rotation: ArrayLike) -> Array:
+    """4×4 local-to-world matrix from a position and a 3×3 rotation."""
+    m = np.eye(4)
+    m[:3, :3] = rotation
+    m[:3, 3] = position
+    return m
+
+
+def compose(
+    translation: ArrayLike = (0.0, 0.0, 0.0),
+    rotation: ArrayLike = (0.0, 0.0, 0.0, 1.0),
+    scale: ArrayLike = (1.0, 1.0, 1.0),
+) -> Array:
+    """4×4 matrix ``T · R · S`` from translation, quaternion rotation and per-axis scale."""
+    m = np.eye(4)
+    m[:3, :3] = quat_to_matrix(rotation) * np.asarray(scale, dtype=np.float64)[None, :]
+    m[:3, 3] = translation
+    return m
+
+
+def invert_rigid(m: ArrayLike) -> Array:
+    """Inverse of a rotation+translation 4×4 matrix (cheaper and exacter than ``inv``)."""
+    m = np.asarray(m, dtype=np.float64)
+    r = m[:3, :3].T
+    out = np.eye(4)
+    out[:3, :3] = r
+    out[:3, 3] = -r @ m[:3, 3]
+    return out
+
+
+def frustum(left: float, right: float, bottom: float, top: float,
+            near: float, far: float) -> Array:
+    """OpenGL ``glFrustum`` projection: an off-axis perspective, clip z in [−w, w].
+
+    ``left..top`` are the window edges on the near plane, in eye space.
+    """
+    if not (0 < near < far) or right == left or top == bottom:
+        raise ValueError(f"bad frustum: l={left} r={right} b={bottom} t={top} n={near} f={far}")
+    m = np.zeros((4, 4))
+    m[0, 0] = 2 * near / (right - left)
+    m[1, 1] = 2 * near / (top - bottom)
+    m[0, 2] = (right + left) / (right - left)
+    m[1, 2] = (top + bottom) / (top - bottom)
+    m[2, 2] = -(far + near) / (far - near)
+    m[2, 3] = -2 * far * near / (far - near)
+    m[3, 2] = -1.0
+    return m
+
+
+def perspective(fov_y: float, aspect: float, near: float, far: float) -> Array:
+    """Symmetric perspective projection (``gluPerspective``), ``fov_y`` in radians."""
+    top = near * np.tan(fov_y / 2)
+    return frustum(-top * aspect, top * aspect, -top, top, near, far)
+
+
+def transform_points(m: ArrayLike, p: ArrayLike) -> Array:
+    """Apply a 4×4 affine matrix to points ``(..., 3)``."""
+    m, p = np.asarray(m, dtype=np.float64), np.asarray(p, dtype=np.float64)
+    return p @ m[:3, :3].T + m[:3, 3]
+
+
+def transform_directions(m: ArrayLike, d: ArrayLike) -> Array:
+    """Apply a 4×4 matrix's linear part to directions ``(..., 3)`` (no translation)."""
+    m, d = np.asarray(m, dtype=np.float64), np.asarray(d, dtype=np.float64)
+    return d @ m[:3, :3].T
+
+
+def gl_bytes(m: ArrayLike) -> bytes:
+    """A matrix as the column-major float32 bytes that a GLSL ``mat4`` uniform expects."""
+    return np.ascontiguousarray(np.asarray(m, dtype=np.float32).T).tobytes()
