@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .hmd import HMDProfile, get_profile
+from .pose import Pose
 from .transforms import frustum, invert_rigid, look_rotation, quat_from_matrix, quat_to_matrix
 
 Eye = Literal["center", "left", "right"]
@@ -104,6 +105,11 @@ class Viewer:
         if n < 1e-12:
             raise ValueError("viewer: gaze must be a non-zero direction")
         self.gaze = g / n
+
+    def apply(self, pose: Pose) -> None:
+        """Take a tracker sample: head pose, and gaze (head coordinates) turned into world."""
+        self.set_pose(pose.position, orientation=pose.orientation)
+        self.set_gaze(None if pose.gaze is None else self.rotation @ pose.gaze)
 
     @property
     def right(self) -> NDArray[np.float64]:
