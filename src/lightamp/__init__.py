@@ -13,6 +13,7 @@ from .core import (
     Light,
     LightSet,
     PointLight,
+    Pose,
     SpotLight,
     Viewer,
     presets,
@@ -22,5 +23,5 @@ __version__ = "0.1.0"
 
 __all__ = [
     "PROFILES", "Amplifier", "Beam", "DirectionalLight", "HMDProfile", "Light", "LightSet",
-    "PointLight", "SpotLight", "Viewer", "presets", "__version__",
+    "PointLight", "Pose", "SpotLight", "Viewer", "presets", "__version__",
 ]

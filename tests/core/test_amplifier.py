@@ -1,0 +1,163 @@
+"""Amplification rules (SPEC §4), presets, custom updates, adaptation (SPEC §8)."""
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import lightamp as la
+from lightamp.core import terms
+
+VIEWER = la.Viewer(position=(0, 1.7, 0), forward=(0, 0, -1))
+
+
+@pytest.mark.parametrize(
+    ("d_beam", "a_term", "expected"),
+    [(1.0, 1.0, 16.0), (0.5, 0.0, 7.5), (0.0, 0.0, 5.0), (1.0, 0.5, 13.0)],
+)
+def test_helicopter_examples_of_spec(d_beam, a_term, expected):
+    """SPEC §4: 5 + 5·D + 6·A, reproduced through real geometry, to 1e-9."""
+    amp = la.presets.helicopter()
+    dist = 10.0 - 9.0 * d_beam          # D = (d_max − dist)/(d_max − d_min)
+    ang = math.acos(a_term)             # A = −d·g = cos(ang)
+    # Lamp 20 m up-beam of the eye, beam tilted by ang from +Z, offset sideways by dist.
+    r = 20.0
+    dirv = np.array([math.sin(ang), 0.0, math.cos(ang)])
+    normal = np.array([math.cos(ang), 0.0, -math.sin(ang)])
+    pos = np.array([0, 1.7, 0]) - r * dirv + dist * normal
+    lamp = la.presets.helicopter_lamp(position=pos, direction=dirv)
+    got = amp.update([lamp], VIEWER)
+    assert abs(got[0] - expected) < 1e-9
+
+
+def test_gain_rule_kinds():
+    amp = la.Amplifier(gain_d=2.0, gain_a=3.0)
+    moon = la.DirectionalLight(direction=(0, 0, 1), intensity=0.5)      # into the eyes: A=1
+    bulb = la.PointLight(position=(0, 1.7, -4), intensity=2.0)           # on axis: D=1
+    spot = la.SpotLight(position=(0, 1.7, -4), direction=(0, 0, 1), intensity=1.0)
+    away = la.SpotLight(position=(0, 1.7, -4), direction=(0, 0, -1), intensity=1.0)
+    got = amp.update([moon, bulb, spot, away], VIEWER)
+    assert_allclose(got, [0.5 * 4, 2.0 * 3, 1 + 2 + 3, 1 + 2])
+
+
+def test_per_light_gains_override():
+    amp = la.Amplifier(gain_d=1.0)
+    a = la.PointLight(position=(0, 1.7, -4), gain_d=5.0)
+    b = la.PointLight(position=(0, 1.7, -4))
+    assert_allclose(amp.update([a, b], VIEWER), [6.0, 2.0])
+
+
+def test_paper_literal_rule():
+    amp = la.presets.paper_literal()
+    s_f = terms.fovea_radius()
+    moon = la.DirectionalLight(direction=(0, 0, 1), intensity=1.0)
+    side = la.PointLight(position=(1.0, 1.7, -1.0))       # s = 1 ⇒ factor 1
+    axis = la.SpotLight(position=(0, 1.7, -3), direction=(0, 0, 1))
+    behind = la.PointLight(position=(0, 1.7, 3.0))
+    got = amp.update([moon, side, axis, behind], VIEWER)
+    assert_allclose(got, [1.0, 1.0, 1 / s_f + 1, 0.0])
+
+
+def test_max_gain_caps_ratio():
+    amp = la.Amplifier(gain_d=10.0, max_gain=3.0)
+    assert_allclose(amp.update([la.PointLight(position=(0, 1.7, -2), intensity=2.0)], VIEWER),
+                    [6.0])
+
+
+def test_never_compounds():
+    amp = la.presets.helicopter()
+    lamp = la.presets.helicopter_lamp(position=(0, 1.7, -20), direction=(0, 0, 1))
+    first = amp.update([lamp], VIEWER)
+    for _ in range(1000):
+        last = amp.update([lamp], VIEWER)
+    assert_allclose(first, last, rtol=0, atol=0)
+    assert lamp.intensity == 5.0
+
+
+def test_custom_update_called_with_light_viewer_dt():
+    seen = []
+
+    def update(light, viewer, dt):
+        seen.append((light.name, viewer is VIEWER, dt))
+        return 42.0
+
+    lights = [la.PointLight(name="a", update=update), la.PointLight(name="b")]
+    got = la.Amplifier().update(lights, VIEWER, dt=0.25)
+    assert got[0] == 42.0 and seen == [("a", True, 0.25)]
+
+
+@pytest.mark.parametrize("bad", [float("nan"), -1.0, "x", float("inf")])
+def test_custom_update_bad_result_names_light(bad):
+    light = la.PointLight(name="flare", update=lambda *_: bad)
+    with pytest.raises(ValueError, match="light 0 \\('flare'\\)"):
+        la.Amplifier().update([light], VIEWER)
+
+
+def test_disabled_light_is_dark():
+    got = la.Amplifier().update([la.PointLight(position=(0, 1.7, -2), enabled=False)], VIEWER)
+    assert got[0] == 0.0
+
+
+def test_gaze_overrides_head_direction():
+    light = la.PointLight(position=(5.0, 1.7, 0.0))        # 90° to the right of the head
+    head = la.Amplifier().update([light], VIEWER)
+    eyes = la.Viewer(position=(0, 1.7, 0), forward=(0, 0, -1), gaze=(1, 0, 0))
+    assert head[0] == 1.0 and la.Amplifier().update([light], eyes)[0] == 2.0
+
+
+def test_lightset_matches_list():
+    rng = np.random.default_rng(1)
+    lights = []
+    for i in range(300):
+        pos = rng.normal(size=3) * 10
+        d = rng.normal(size=3)
+        k = i % 4
+        if k == 0:
+            lights.append(la.DirectionalLight(direction=d, intensity=rng.random()))
+        elif k == 1:
+            lights.append(la.PointLight(position=pos, intensity=rng.random(), gain_d=2.0))
+        elif k == 2:
+            lights.append(la.SpotLight(position=pos, direction=d, intensity=rng.random()))
+        else:
+            lights.append(la.SpotLight(position=pos, direction=d, beam=la.Beam(0.5, 8.0)))
+    amp = la.Amplifier(gain_d=1.5, gain_a=0.7)
+    ls = la.LightSet.from_lights(lights, gain_d=amp.gain_d, gain_a=amp.gain_a)
+    assert_allclose(amp.update(lights, VIEWER), amp.update(ls, VIEWER), rtol=1e-15)
+
+
+def test_adaptation_frame_rate_independent():
+    def run(fps: int) -> float:
+        amp = la.Amplifier(gain_d=4.0, rise_s=0.2, fall_s=1.0)
+        light = la.PointLight(position=(10.0, 1.7, 0.0))     # off-gaze: D small
+        amp.update([light], VIEWER, dt=1 / fps)
+        light.position = (0.0, 1.7, -10.0)                    # now on the gaze axis: target 5
+        for _ in range(fps // 2):                             # half a second
+            out = amp.update([light], VIEWER, dt=1 / fps)
+        return float(out[0])
+
+    a, b = run(30), run(240)
+    target = 5.0
+    start = 1.0                                      # light at 90° to the gaze: D = 0
+    expected = target + (start - target) * math.exp(-0.5 / 0.2)
+    assert_allclose([a, b], [expected, expected], rtol=1e-6)
+
+
+def test_adaptation_separate_rise_and_fall():
+    amp = la.Amplifier(gain_d=4.0, rise_s=0.1, fall_s=10.0)
+    light = la.PointLight(position=(0.0, 1.7, -10.0))
+    amp.update([light], VIEWER)                                   # starts at target 5
+    light.position = (10.0, 1.7, 0.0)                             # target 1: slow fall
+    fell = amp.update([light], VIEWER, dt=0.1)[0]
+    assert_allclose(fell, 1 + 4 * math.exp(-0.1 / 10.0))
+    light.position = (0.0, 1.7, -10.0)                            # target 5: fast rise
+    rose = amp.update([light], VIEWER, dt=0.1)[0]
+    assert_allclose(rose, 5 + (fell - 5) * math.exp(-1.0))
+
+
+def test_adaptation_dt_zero_holds():
+    amp = la.Amplifier(gain_d=4.0, rise_s=0.5)
+    light = la.PointLight(position=(10.0, 1.7, 0.0))
+    first = amp.update([light], VIEWER)
+    light.position = (0.0, 1.7, -10.0)
+    assert_allclose(amp.update([light], VIEWER, dt=0.0), first)

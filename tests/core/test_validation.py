@@ -1,0 +1,88 @@
+"""Bad input: a ValueError naming the light and the field (SPEC §9)."""
+
+import math
+
+import numpy as np
+import pytest
+
+import lightamp as la
+
+VIEWER = la.Viewer()
+
+
+@pytest.mark.parametrize(
+    ("make", "field"),
+    [
+        (lambda: la.DirectionalLight(direction=(0, 0, 0)), "direction"),
+        (lambda: la.DirectionalLight(direction=(math.nan, 0, 1)), "direction"),
+        (lambda: la.SpotLight(direction=(0, math.inf, 1)), "direction"),
+        (lambda: la.PointLight(intensity=-1), "intensity"),
+        (lambda: la.PointLight(intensity=math.nan), "intensity"),
+        (lambda: la.PointLight(position=(0, math.nan, 0)), "position"),
+        (lambda: la.PointLight(gain_d=-0.5), "gain_d"),
+        (lambda: la.PointLight(gain_a=math.inf), "gain_a"),
+        (lambda: la.PointLight(attenuation=(0, 0, 0)), "attenuation"),
+        (lambda: la.SpotLight(cutoff=0), "cutoff"),
+        (lambda: la.SpotLight(cutoff=91), "cutoff"),
+        (lambda: la.SpotLight(exponent=-1), "exponent"),
+        (lambda: la.SpotLight(beam=la.Beam(d_min=5, d_max=5)), "beam.d_min"),
+        (lambda: la.PointLight(color=(1, "x", 0)), "color"),
+    ],
+)
+def test_constructor_names_field(make, field):
+    with pytest.raises(ValueError, match=field.replace(".", r"\.")):
+        make()
+
+
+def test_update_names_index_and_name_of_mutated_light():
+    lights = [la.PointLight(), la.SpotLight(name="lamp")]
+    lights[1].direction = (0, 0, 0)
+    with pytest.raises(ValueError, match=r"light 1 \('lamp'\): direction"):
+        la.Amplifier().update(lights, VIEWER)
+
+
+def test_not_a_light():
+    with pytest.raises(ValueError, match="light 0"):
+        la.Amplifier().update([object()], VIEWER)
+
+
+@pytest.mark.parametrize("field", ["position", "forward", "up", "gaze"])
+def test_viewer_rejects_non_finite(field):
+    with pytest.raises(ValueError, match=f"viewer: {field}"):
+        la.Viewer(**{field: (0, math.nan, -1)})
+
+
+def test_viewer_mutated_to_nan_is_caught_at_update():
+    v = la.Viewer()
+    v.position = np.array([0, math.nan, 0])
+    with pytest.raises(ValueError, match="viewer: position"):
+        la.Amplifier().update([la.PointLight()], v)
+
+
+@pytest.mark.parametrize("kw", [{"gain_d": -1}, {"gain_a": math.nan}, {"fovea_deg": 0},
+                                {"max_gain": 0}, {"rise_s": -1}, {"rule": "nope"}])
+def test_amplifier_options_validated(kw):
+    with pytest.raises(ValueError):
+        la.Amplifier(**kw)
+
+
+@pytest.mark.parametrize("dt", [-0.1, math.nan, math.inf])
+def test_bad_dt(dt):
+    with pytest.raises(ValueError, match="dt"):
+        la.Amplifier().update([la.PointLight()], VIEWER, dt=dt)
+
+
+def test_lightset_validation_names_index():
+    ls = la.LightSet(kind=[1, 1, 2], position=np.zeros((3, 3)),
+                     direction=[[0, 0, 1], [0, 0, 1], [0, 0, 2]], intensity=[1, 1, 1])
+    with pytest.raises(ValueError, match="light 2: direction"):
+        la.Amplifier().update(ls, VIEWER)
+    ls = la.LightSet(kind=[1, 1], position=[[0, 0, 0], [0, math.nan, 0]],
+                     direction=[[0, 0, 1]] * 2, intensity=[1, 1])
+    with pytest.raises(ValueError, match="light 1: position"):
+        la.Amplifier().update(ls, VIEWER)
+
+
+def test_unknown_hmd():
+    with pytest.raises(ValueError, match="unknown HMD profile 'rift9'"):
+        la.Viewer(hmd="rift9")
