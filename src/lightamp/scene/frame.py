@@ -1,0 +1,144 @@
+"""The frame loop of SPEC §5, outside any window class.
+
+One :meth:`FrameLoop.step` is one frame, in this order:
+
+1. read the pose source for time ``t`` and apply the sample to the viewer;
+2. run the scene's update hooks and recompute world transforms (lights get world values);
+3. run the amplifier once for the head (cyclopean) pose: every light node's
+   ``effective`` is set (without an amplifier: its base, 0 when disabled);
+4. call ``on_frame(state)``, where a renderer draws both eyes from the same intensities.
+
+The clock is the caller's: ``step(t, dt)`` takes the time, so a run from a trace with a
+fixed ``dt`` is deterministic frame for frame.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..core.amplifier import Amplifier
+from ..core.pose import Pose
+from ..core.viewer import Viewer
+from .nodes import Scene
+
+
+@runtime_checkable
+class PoseSource(Protocol):
+    """Anything that gives the head pose for a time: a script, a trace, a tracker."""
+
+    def sample(self, t: float) -> Pose | None:
+        """The pose for time ``t`` (seconds), or ``None`` for no new sample (keep the last)."""
+        ...
+
+
+@dataclass
+class FrameState:
+    """What one frame computed.
+
+    Attributes
+    ----------
+    index : frame number, from 0.
+    t, dt : the frame's time and step, seconds.
+    pose : the pose applied this frame, or ``None`` if the source gave none (the viewer
+        kept its last pose).
+    viewer : the viewer, already moved to this frame's pose.
+    effective : ``(N,)`` effective intensities, in :meth:`Scene.light_nodes` order.
+    """
+
+    index: int
+    t: float
+    dt: float
+    pose: Pose | None
+    viewer: Viewer
+    effective: NDArray[np.float64]
+
+
+class FrameLoop:
+    """Runs frames in SPEC §5's order (see the module docstring).
+
+    Parameters
+    ----------
+    scene : the scene graph.
+    viewer : the head; moved by the pose source each frame.
+    amplifier : computes effective intensities; ``None`` leaves every light at its base.
+    pose_source : gives a :class:`~lightamp.core.Pose` per frame; ``None`` keeps the
+        viewer where it is (move it yourself between steps).
+    on_frame : ``callback(state)`` called last in each frame (render both eyes there).
+
+    Attributes
+    ----------
+    dropped_poses : samples rejected because a field was non-finite (the last good
+        pose is held, SPEC §9).
+    """
+
+    def __init__(self, scene: Scene, viewer: Viewer, amplifier: Amplifier | None = None,
+                 pose_source: PoseSource | None = None, *,
+                 on_frame: Callable[[FrameState], None] | None = None) -> None:
+        if not isinstance(scene, Scene):
+            raise ValueError(f"FrameLoop: scene must be a Scene, got {type(scene).__name__}")
+        if not isinstance(viewer, Viewer):
+            raise ValueError(f"FrameLoop: viewer must be a Viewer, got {type(viewer).__name__}")
+        if amplifier is not None and not hasattr(amplifier, "update"):
+            raise ValueError("FrameLoop: amplifier must have an update(lights, viewer, dt)")
+        if pose_source is not None and not callable(getattr(pose_source, "sample", None)):
+            raise ValueError("FrameLoop: pose_source must have a sample(t) method")
+        if on_frame is not None and not callable(on_frame):
+            raise ValueError("FrameLoop: on_frame must be callable")
+        self.scene = scene
+        self.viewer = viewer
+        self.amplifier = amplifier
+        self.pose_source = pose_source
+        self.on_frame = on_frame
+        self.index = 0
+        self.dropped_poses = 0
+        self.last_state: FrameState | None = None
+
+    def step(self, t: float, dt: float) -> FrameState:
+        """Run one frame at time ``t`` (seconds) after a step of ``dt`` seconds."""
+        t, dt = float(t), float(dt)
+        if not (math.isfinite(t) and math.isfinite(dt) and dt >= 0):
+            raise ValueError(f"FrameLoop.step: t must be finite and dt finite ≥ 0, "
+                             f"got t={t}, dt={dt}")
+        # 1. this frame's pose
+        pose = None
+        if self.pose_source is not None:
+            pose = self.pose_source.sample(t)
+            if pose is not None and pose.problem() is not None:
+                self.dropped_poses += 1
+                pose = None
+            if pose is not None:
+                self.viewer.apply(pose)
+        # 2. animations and transforms
+        self.scene.update(t, dt)
+        # 3. light updates, once for the head pose
+        nodes = self.scene.light_nodes()
+        if self.amplifier is not None:
+            eff = np.asarray(self.amplifier.update([n.light for n in nodes], self.viewer, dt),
+                             dtype=np.float64)
+            if eff.shape != (len(nodes),):
+                raise ValueError(f"FrameLoop: amplifier returned shape {eff.shape} for "
+                                 f"{len(nodes)} lights")
+        else:
+            eff = np.array([n.base if n.light.enabled else 0.0 for n in nodes], np.float64)
+        for node, value in zip(nodes, eff, strict=True):
+            node.set_effective(value)  # rejects NaN/inf: nothing non-finite reaches a light
+        state = FrameState(self.index, t, dt, pose, self.viewer, eff)
+        self.index += 1
+        self.last_state = state
+        # 4. render
+        if self.on_frame is not None:
+            self.on_frame(state)
+        return state
+
+    def run(self, frames: int, dt: float, *, t0: float = 0.0) -> Iterator[FrameState]:
+        """Step ``frames`` times with a fixed ``dt`` starting at ``t0``; yields each state."""
+        if int(frames) != frames or frames < 0:
+            raise ValueError(f"FrameLoop.run: frames must be an integer ≥ 0, got {frames!r}")
+        for k in range(int(frames)):
+            yield self.step(t0 + k * dt, dt)

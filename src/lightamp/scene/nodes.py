@@ -1,0 +1,318 @@
+"""The scene graph: nodes with local transforms, mesh and light nodes, and the scene.
+
+A node's local matrix is ``T · R · S`` (translation, quaternion ``(x, y, z, w)``, per-axis
+scale) and maps the node's frame into its parent's: ``world = parent.world · local``.
+Lights and eyes look down their node's local −Z.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..core.lights import DirectionalLight, Light, PointLight, SpotLight
+from ..core.transforms import compose, look_rotation, normalize, quat_from_matrix
+from .geometry import Mesh
+from .material import Material
+
+Array = NDArray[np.float64]
+UpdateHook = Callable[["Node", float, float], None]
+
+
+def _vec(value: ArrayLike, n: int, what: str, fieldname: str) -> Array:
+    try:
+        v = np.array(value, dtype=np.float64).reshape(n)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{what}: {fieldname} must be {n} numbers, got {value!r}") from exc
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{what}: {fieldname} must be finite, got {tuple(v)}")
+    return v
+
+
+class Node:
+    """A transform in the scene graph, with children and an optional update hook.
+
+    Parameters
+    ----------
+    name : used by :meth:`find` and in error messages.
+    translation : position in the parent's frame, metres.
+    rotation : unit quaternion ``(x, y, z, w)`` (normalised on assignment).
+    scale : per-axis scale, non-zero.
+    on_update : ``hook(node, t, dt)`` called by :meth:`Scene.update` before transforms
+        are recomputed (``t`` seconds since the start, ``dt`` seconds since last frame).
+    """
+
+    def __init__(self, name: str = "", *, translation: ArrayLike = (0.0, 0.0, 0.0),
+                 rotation: ArrayLike = (0.0, 0.0, 0.0, 1.0),
+                 scale: ArrayLike = (1.0, 1.0, 1.0),
+                 on_update: UpdateHook | None = None) -> None:
+        self.name = str(name)
+        self.translation = translation
+        self.rotation = rotation
+        self.scale = scale
+        if on_update is not None and not callable(on_update):
+            raise ValueError(f"{self._label()}: on_update must be callable")
+        self.on_update = on_update
+        self.visible = True
+        self.world_visible = True
+        self._children: list[Node] = []
+        self._parent: Node | None = None
+        #: Node-to-world matrix and inherited visibility, valid after ``Scene.update``.
+        self.world_matrix: Array = np.eye(4)
+
+    # --- transform fields (validated) -------------------------------------------------
+    def _label(self) -> str:
+        return f"{type(self).__name__} {self.name!r}" if self.name else type(self).__name__
+
+    @property
+    def translation(self) -> Array:
+        return self._translation
+
+    @translation.setter
+    def translation(self, value: ArrayLike) -> None:
+        self._translation = _vec(value, 3, self._label(), "translation")
+
+    @property
+    def rotation(self) -> Array:
+        return self._rotation
+
+    @rotation.setter
+    def rotation(self, value: ArrayLike) -> None:
+        q = _vec(value, 4, self._label(), "rotation")
+        n = float(np.linalg.norm(q))
+        if n < 1e-9:
+            raise ValueError(f"{self._label()}: rotation must be a non-zero quaternion")
+        self._rotation = q / n
+
+    @property
+    def scale(self) -> Array:
+        return self._scale
+
+    @scale.setter
+    def scale(self, value: ArrayLike) -> None:
+        s = _vec(np.broadcast_to(np.asarray(value, dtype=np.float64), (3,))
+                 if np.ndim(value) == 0 else value, 3, self._label(), "scale")
+        if np.any(np.abs(s) < 1e-12):
+            raise ValueError(f"{self._label()}: scale must be non-zero, got {tuple(s)}")
+        self._scale = s
+
+    def local_matrix(self) -> Array:
+        """4×4 node-to-parent matrix ``T · R · S``."""
+        return compose(self._translation, self._rotation, self._scale)
+
+    def compute_world_matrix(self) -> Array:
+        """Node-to-world matrix computed now from the chain of parents (no caching)."""
+        m = self.local_matrix()
+        p = self._parent
+        while p is not None:
+            m = p.local_matrix() @ m
+            p = p._parent
+        return m
+
+    def world_position(self) -> Array:
+        """World origin of the node as of the last :meth:`Scene.update`."""
+        return self.world_matrix[:3, 3].copy()
+
+    def world_forward(self) -> Array:
+        """Unit world direction of local −Z as of the last :meth:`Scene.update`."""
+        return normalize(-self.world_matrix[:3, 2])
+
+    def look_at(self, target: ArrayLike, up: ArrayLike = (0.0, 1.0, 0.0)) -> None:
+        """Rotate the node so its local −Z points at ``target`` (world coordinates).
+
+        ``up`` (world) fixes the roll. Uses the parents' current transforms; the node's
+        translation and scale are kept.
+        """
+        target = _vec(target, 3, self._label(), "look_at target")
+        up = _vec(up, 3, self._label(), "look_at up")
+        parent = np.eye(4) if self._parent is None else self._parent.compute_world_matrix()
+        here = parent[:3, :3] @ self._translation + parent[:3, 3]
+        if np.linalg.norm(target - here) < 1e-12:
+            raise ValueError(f"{self._label()}: look_at target is the node's own position")
+        world_rot = look_rotation(target - here, up)
+        parent_rot = parent[:3, :3] / np.linalg.norm(parent[:3, :3], axis=0, keepdims=True)
+        local = parent_rot.T @ world_rot
+        self.rotation = quat_from_matrix(look_rotation(-local[:, 2], local[:, 1]))
+
+    # --- hierarchy --------------------------------------------------------------------
+    @property
+    def children(self) -> tuple[Node, ...]:
+        return tuple(self._children)
+
+    @property
+    def parent(self) -> Node | None:
+        return self._parent
+
+    def add(self, child: Node) -> Node:
+        """Attach ``child`` (detaching it from any previous parent); returns ``child``."""
+        if not isinstance(child, Node):
+            raise ValueError(f"{self._label()}: can only add Nodes, got {type(child).__name__}")
+        p: Node | None = self
+        while p is not None:
+            if p is child:
+                raise ValueError(f"{self._label()}: adding {child._label()} would make a cycle")
+            p = p._parent
+        if child._parent is not None:
+            child._parent._children.remove(child)
+        child._parent = self
+        self._children.append(child)
+        return child
+
+    def remove(self, child: Node) -> None:
+        """Detach a direct child."""
+        if child._parent is not self:
+            raise ValueError(f"{self._label()}: {child._label()} is not a child")
+        self._children.remove(child)
+        child._parent = None
+
+    def walk(self) -> Iterator[Node]:
+        """This node and all descendants, depth first, parents before children."""
+        stack: list[Node] = [self]
+        while stack:
+            node = stack.pop()
+            yield node
+            stack.extend(reversed(node._children))
+
+    def find(self, name: str) -> Node:
+        """The first node named ``name`` in :meth:`walk` order; ``KeyError`` if none."""
+        for node in self.walk():
+            if node.name == name:
+                return node
+        raise KeyError(f"no node named {name!r} under {self._label()}")
+
+    def __repr__(self) -> str:
+        return f"<{self._label()} children={len(self._children)}>"
+
+
+class MeshNode(Node):
+    """A node that draws a :class:`Mesh` with a :class:`Material`."""
+
+    def __init__(self, name: str = "", mesh: Mesh | None = None,
+                 material: Material | None = None, **node_kwargs: Any) -> None:
+        super().__init__(name, **node_kwargs)
+        if not isinstance(mesh, Mesh):
+            raise ValueError(f"{self._label()}: mesh must be a Mesh, got {type(mesh).__name__}")
+        material = Material() if material is None else material
+        if not isinstance(material, Material):
+            raise ValueError(f"{self._label()}: material must be a Material, got "
+                             f"{type(material).__name__}")
+        self.mesh = mesh
+        self.material = material
+
+
+class LightNode(Node):
+    """A node carrying a core light: the light sits at the node's world origin and points
+    along the node's world −Z.
+
+    After each :meth:`Scene.update` the light's ``position``/``direction`` hold world
+    values. :attr:`effective` is this frame's effective intensity: the base intensity
+    (0 when disabled) until an amplifier sets it (see :class:`~lightamp.scene.FrameLoop`).
+
+    If neither ``translation`` nor ``rotation`` is given, they are taken from the light's
+    own position and direction, so a light written in world coordinates and added at the
+    root stays where it was.
+    """
+
+    def __init__(self, light: Light, **node_kwargs: Any) -> None:
+        if not isinstance(light, Light):
+            raise ValueError(f"LightNode: light must be a lightamp Light, got "
+                             f"{type(light).__name__}")
+        light.validate()
+        node_kwargs.setdefault("name", light.name)
+        if "translation" not in node_kwargs and "rotation" not in node_kwargs:
+            if isinstance(light, PointLight):
+                node_kwargs["translation"] = light.position
+            if isinstance(light, (SpotLight, DirectionalLight)):
+                node_kwargs["rotation"] = quat_from_matrix(look_rotation(light.direction))
+        super().__init__(**node_kwargs)
+        self.light = light
+        self.effective: float = self.base if light.enabled else 0.0
+
+    @property
+    def base(self) -> float:
+        """The author's intensity (``light.intensity``)."""
+        return float(self.light.intensity)
+
+    @property
+    def ratio(self) -> float:
+        """``effective / base`` (0 when base is 0): what a visible beam's brightness follows."""
+        return self.effective / self.base if self.base > 0 else 0.0
+
+    def set_effective(self, value: float) -> None:
+        """Set this frame's effective intensity (finite, ≥ 0, else ``ValueError``)."""
+        x = float(value)
+        if not (math.isfinite(x) and x >= 0):
+            raise ValueError(f"{self._label()}: effective intensity must be finite and ≥ 0, "
+                             f"got {value!r}")
+        self.effective = x
+
+    def sync_light(self) -> None:
+        """Write this node's world position and −Z axis into the light."""
+        m = self.world_matrix
+        if isinstance(self.light, PointLight):
+            self.light.position = (float(m[0, 3]), float(m[1, 3]), float(m[2, 3]))
+        if isinstance(self.light, (SpotLight, DirectionalLight)):
+            d = normalize(-m[:3, 2])
+            if not np.any(d):
+                raise ValueError(f"{self._label()}: world −Z axis is degenerate")
+            self.light.direction = (float(d[0]), float(d[1]), float(d[2]))
+
+
+class Scene:
+    """A root node plus scene-wide lighting settings.
+
+    Parameters
+    ----------
+    global_ambient : ``GL_LIGHT_MODEL_AMBIENT``, linear RGB (default 0.2 as in GL).
+    background : clear colour, linear RGB.
+    """
+
+    def __init__(self, *, global_ambient: ArrayLike = (0.2, 0.2, 0.2),
+                 background: ArrayLike = (0.0, 0.0, 0.0)) -> None:
+        self.global_ambient = _vec(global_ambient, 3, "scene", "global_ambient")
+        self.background = _vec(background, 3, "scene", "background")
+        if np.any(self.global_ambient < 0) or np.any(self.background < 0):
+            raise ValueError("scene: global_ambient and background must be ≥ 0")
+        self.root = Node("root")
+
+    def add(self, node: Node) -> Node:
+        """Attach ``node`` under the root; returns it."""
+        return self.root.add(node)
+
+    def find(self, name: str) -> Node:
+        return self.root.find(name)
+
+    def update(self, t: float, dt: float) -> None:
+        """Run update hooks (parents first), recompute world matrices, sync lights."""
+        t, dt = float(t), float(dt)
+        if not (math.isfinite(t) and math.isfinite(dt) and dt >= 0):
+            raise ValueError(f"scene.update: t must be finite and dt finite ≥ 0, got {t}, {dt}")
+        for node in list(self.root.walk()):
+            if node.on_update is not None:
+                node.on_update(node, t, dt)
+        self.update_transforms()
+
+    def update_transforms(self) -> None:
+        """Recompute every world matrix from the local ones and sync lights (no hooks)."""
+        stack: list[tuple[Node, Array, bool]] = [(self.root, np.eye(4), True)]
+        while stack:
+            node, parent, shown = stack.pop()
+            node.world_matrix = parent @ node.local_matrix()
+            node.world_visible = shown and node.visible
+            if isinstance(node, LightNode):
+                node.sync_light()
+            stack.extend((c, node.world_matrix, node.world_visible) for c in node._children)
+
+    def light_nodes(self) -> list[LightNode]:
+        """Every light node, in :meth:`Node.walk` order (the order of :meth:`lights`)."""
+        return [n for n in self.root.walk() if isinstance(n, LightNode)]
+
+    def mesh_nodes(self) -> list[MeshNode]:
+        return [n for n in self.root.walk() if isinstance(n, MeshNode)]
+
+    def lights(self) -> list[Light]:
+        return [n.light for n in self.light_nodes()]
