@@ -1,0 +1,102 @@
+"""GPU packing of lights: world-space arrays once per frame, eye-space std140 once per eye.
+
+The std140 layout of one light (6 × vec4, 96 bytes) matches ``struct Light`` in
+``shaders/lit.frag``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..core.lights import DirectionalLight, PointLight, SpotLight
+from ..scene.nodes import LightNode, Scene
+
+#: Floats per light in the uniform block (6 vec4).
+LIGHT_FLOATS = 24
+LIGHT_BYTES = LIGHT_FLOATS * 4
+_NO_SPOT = -2.0
+
+
+@dataclass
+class LightPack:
+    """One frame's enabled lights in world coordinates (rows in scene order).
+
+    ``positional`` ``(N,) bool``; ``position``/``direction`` ``(N, 3)`` world (for a
+    directional light ``direction`` is the way its light travels); ``diffuse`` ``(N, 3)``
+    = colour × effective; ``ambient`` ``(N, 3)``; ``cos_cutoff`` ``(N,)`` (−2: not a spot);
+    ``attenuation`` ``(N, 3)``; ``exponent`` ``(N,)``. ``beams`` lists the beam lamps as
+    ``(node, ratio)`` with ``ratio = effective / base``.
+    """
+
+    positional: NDArray[np.bool_]
+    position: NDArray[np.float64]
+    direction: NDArray[np.float64]
+    diffuse: NDArray[np.float64]
+    ambient: NDArray[np.float64]
+    cos_cutoff: NDArray[np.float64]
+    attenuation: NDArray[np.float64]
+    exponent: NDArray[np.float64]
+    beams: list[tuple[LightNode, float]]
+
+    def __len__(self) -> int:
+        return int(self.positional.shape[0])
+
+
+def pack_lights(scene: Scene) -> LightPack:
+    """Pack the scene's enabled lights (call after ``Scene.update`` and the amplifier)."""
+    nodes = [n for n in scene.light_nodes() if n.light.enabled and n.world_visible]
+    k = len(nodes)
+    positional = np.zeros(k, bool)
+    position = np.zeros((k, 3))
+    direction = np.zeros((k, 3))
+    diffuse = np.zeros((k, 3))
+    ambient = np.zeros((k, 3))
+    cos_cutoff = np.full(k, _NO_SPOT)
+    attenuation = np.tile([1.0, 0.0, 0.0], (k, 1))
+    exponent = np.zeros(k)
+    beams: list[tuple[LightNode, float]] = []
+    for i, node in enumerate(nodes):
+        light = node.light
+        eff = float(node.effective)
+        if not (np.isfinite(eff) and eff >= 0):
+            raise ValueError(f"{node._label()}: effective intensity must be finite, ≥ 0")
+        diffuse[i] = np.asarray(light.color) * eff
+        ambient[i] = light.ambient
+        if isinstance(light, PointLight):
+            positional[i] = True
+            position[i] = light.position
+            attenuation[i] = light.attenuation
+        if isinstance(light, (SpotLight, DirectionalLight)):
+            direction[i] = light.direction
+        if isinstance(light, SpotLight):
+            cos_cutoff[i] = np.cos(np.radians(light.cutoff))
+            exponent[i] = light.exponent
+            if light.beam is not None:
+                beams.append((node, node.ratio))
+    return LightPack(positional, position, direction, diffuse, ambient, cos_cutoff,
+                     attenuation, exponent, beams)
+
+
+def eye_space_block(pack: LightPack, view: NDArray[np.float64], capacity: int) -> bytes:
+    """The ``Lights`` uniform block for one eye: ``capacity`` slots, the first ``len(pack)``
+    filled, as float32 std140 bytes."""
+    n = len(pack)
+    if n > capacity:
+        raise ValueError(f"{n} lights do not fit a block of {capacity}")
+    rot, trans = view[:3, :3], view[:3, 3]
+    block = np.zeros((capacity, 6, 4), np.float32)
+    pos = pack.position @ rot.T + trans
+    toward = -(pack.direction @ rot.T)           # directional: unit vector toward the light
+    block[:n, 0, :3] = np.where(pack.positional[:, None], pos, toward)
+    block[:n, 0, 3] = pack.positional
+    block[:n, 1, :3] = pack.diffuse
+    block[:n, 2, :3] = pack.diffuse
+    block[:n, 3, :3] = pack.ambient
+    block[:n, 4, :3] = pack.direction @ rot.T
+    block[:n, 4, 3] = pack.cos_cutoff
+    block[:n, 5, :3] = pack.attenuation
+    block[:n, 5, 3] = pack.exponent
+    return block.tobytes()

@@ -1,0 +1,117 @@
+"""CPU (numpy, float64) evaluation of the lighting and tone-mapping the shaders compute.
+
+Written in world coordinates, independently of the shaders' eye-space code, so tests can
+compare pixels read back from the GPU with it. The lighting equation is OpenGL 2.1's
+fixed-function one (SPEC §6), with a local viewer:
+
+.. math::
+
+    c = e_m + a_m a_{scene} + \\sum_i att_i \\, spot_i \\,
+        (a_m a_i + \\max(n\\cdot l_i, 0) d_m d_i + f_i \\max(n\\cdot h_i, 0)^{s} s_m s_i)
+
+with ``d_i = s_i = colour_i · effective_i`` (SPEC §2), ``a_i`` the light's ambient,
+``att = 1 / (kc + kl·r + kq·r²)`` (1 for directional lights), ``spot = max(−l·axis, 0)^exp``
+inside the cutoff and 0 outside (1 for non-spots), ``h = normalize(l + v)`` with ``v`` the
+unit vector toward the eye, ``f_i = 1`` where ``n·l > 0`` else 0, and ``0^0 = 1``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..core.lights import DirectionalLight, Light, PointLight, SpotLight
+from ..scene.material import Material
+
+Array = NDArray[np.float64]
+
+
+def _unit(v: Array) -> Array:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.divide(v, n, out=np.zeros_like(v), where=n > 0)
+
+
+def _gl_pow(x: Array, e: float) -> Array:
+    if e == 0.0:
+        return np.ones_like(x)
+    return np.where(x > 0, np.power(np.maximum(x, 0.0), e), 0.0)
+
+
+def shade(points: ArrayLike, normals: ArrayLike, eye: ArrayLike, material: Material,
+          lights: Sequence[Light], effective: ArrayLike,
+          global_ambient: ArrayLike = (0.2, 0.2, 0.2), *, clamp: bool = True) -> Array:
+    """Fixed-function colour ``(N, 3)`` at world ``points`` with ``normals`` (any length).
+
+    ``effective`` holds one intensity per light; disabled lights contribute nothing.
+    ``clamp`` clamps to [0, 1] as the LDR display does (before any texture).
+    """
+    p = np.asarray(points, np.float64).reshape(-1, 3)
+    n = _unit(np.asarray(normals, np.float64).reshape(-1, 3))
+    v = _unit(np.asarray(eye, np.float64) - p)
+    ma, md, ms, me = (np.asarray(x, np.float64) for x in
+                      (material.ambient, material.diffuse, material.specular,
+                       material.emission))
+    c = np.broadcast_to(me + ma * np.asarray(global_ambient, np.float64), p.shape).copy()
+    for light, eff in zip(lights, np.asarray(effective, np.float64), strict=True):
+        if not light.enabled:
+            continue
+        col = np.asarray(light.color) * eff
+        if isinstance(light, DirectionalLight):
+            l_dir = np.broadcast_to(-np.asarray(light.direction), p.shape)
+            att = np.ones(len(p))
+        else:
+            assert isinstance(light, PointLight)
+            d = np.asarray(light.position) - p
+            r = np.linalg.norm(d, axis=1)
+            l_dir = _unit(d)
+            kc, kl, kq = light.attenuation
+            att = 1.0 / (kc + kl * r + kq * r * r)
+        if isinstance(light, SpotLight):
+            cs = -l_dir @ np.asarray(light.direction)
+            inside = cs >= np.cos(np.radians(light.cutoff))
+            att = att * np.where(inside, _gl_pow(np.maximum(cs, 0.0), light.exponent), 0.0)
+        ndl = np.einsum("ij,ij->i", n, l_dir)
+        lit = ndl > 0
+        h = _unit(l_dir + v)
+        ndh = np.maximum(np.einsum("ij,ij->i", n, h), 0.0)
+        spec = np.where(lit, _gl_pow(ndh, material.shininess), 0.0)
+        term = (ma * np.asarray(light.ambient) + np.maximum(ndl, 0.0)[:, None] * md * col
+                + spec[:, None] * ms * col)
+        c += att[:, None] * term
+    return np.clip(c, 0.0, 1.0) if clamp else c
+
+
+# --- tone mapping --------------------------------------------------------------------------
+_ACES_IN = np.array([[0.59719, 0.35458, 0.04823],
+                     [0.07600, 0.90834, 0.01566],
+                     [0.02840, 0.13383, 0.83777]])
+_ACES_OUT = np.array([[1.60475, -0.53108, -0.07367],
+                      [-0.10208, 1.10813, -0.00605],
+                      [-0.00327, -0.07276, 1.07602]])
+
+
+def tonemap_reinhard(x: ArrayLike, exposure: float = 1.0) -> Array:
+    """Reinhard per channel: ``y = e·x / (1 + e·x)``, in [0, 1)."""
+    x = exposure * np.asarray(x, np.float64)
+    return np.clip(x / (1.0 + x), 0.0, 1.0)
+
+
+def tonemap_aces(x: ArrayLike, exposure: float = 1.0) -> Array:
+    """ACES fitted (Stephen Hill's RRT+ODT fit): ``y = clamp(M_out · f(M_in · e·x), 0, 1)``,
+    ``f(v) = (v(v + 0.0245786) − 0.000090537) / (v(0.983729 v + 0.4329510) + 0.238081)``.
+    """
+    x = exposure * np.asarray(x, np.float64)
+    v = x @ _ACES_IN.T
+    f = (v * (v + 0.0245786) - 0.000090537) / (v * (0.983729 * v + 0.4329510) + 0.238081)
+    return np.clip(f @ _ACES_OUT.T, 0.0, 1.0)
+
+
+def tonemap(x: ArrayLike, operator: str = "aces", exposure: float = 1.0) -> Array:
+    """Either operator by name (``"aces"`` or ``"reinhard"``)."""
+    if operator == "aces":
+        return tonemap_aces(x, exposure)
+    if operator == "reinhard":
+        return tonemap_reinhard(x, exposure)
+    raise ValueError(f"tonemap: operator must be 'aces' or 'reinhard', got {operator!r}")

@@ -1,0 +1,472 @@
+"""The real-time renderer: fixed-function lighting per pixel, beams, LDR/HDR, stereo.
+
+Per frame: lights are packed once (world space, :func:`~.lightpack.pack_lights`); per eye
+they are moved into that eye's space and uploaded as one uniform block, the meshes are
+drawn with ``shaders/lit.frag``, then the visible beams and glows are added, and in HDR
+mode the float image is tone-mapped. Rows of every returned image run top to bottom.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Literal
+
+import moderngl
+import numpy as np
+from numpy.typing import NDArray
+
+from ..core.lights import SpotLight
+from ..core.transforms import gl_bytes, look_rotation
+from ..core.viewer import Eye, Viewer
+from ..scene.geometry import Mesh, cone
+from ..scene.nodes import MeshNode, Scene
+from .context import RenderError, build_program, create_headless_context
+from .lightpack import LIGHT_BYTES, LightPack, eye_space_block, pack_lights
+
+Mode = Literal["ldr", "hdr"]
+Tonemap = Literal["aces", "reinhard"]
+_TONEMAPS = {"aces": 0, "reinhard": 1}
+#: Meshes and textures unused for this many renders are released from the GPU caches.
+_EVICT_AFTER = 240
+
+
+def _mat3_bytes(m: NDArray[np.float64]) -> bytes:
+    return np.ascontiguousarray(np.asarray(m, np.float32).T).tobytes()
+
+
+def _unit_beam_mesh() -> Mesh:
+    """Cone side, apex at the origin, opening along −Z to z = −1 with radius 1."""
+    side = cone(1.0, 1.0, segments=48, caps=False)
+    m = np.eye(4)
+    m[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]  # +Y → +Z, so the base (−Y) goes to −Z
+    m[2, 3] = -0.5
+    return side.transformed(m)
+
+
+class Renderer:
+    """Draws a :class:`~lightamp.scene.Scene` for a :class:`~lightamp.core.Viewer`.
+
+    Parameters
+    ----------
+    width, height : per-eye image size in pixels.
+    mode : ``"ldr"`` clamps every channel to [0, 1] as fixed-function GL does (the HMD of
+        the paper); ``"hdr"`` renders linear float and tone-maps with ``exposure``.
+    exposure : multiplies the linear colour before tone mapping (HDR only).
+    tonemap : ``"aces"`` (Hill's ACES fit) or ``"reinhard"`` (``x / (1 + x)``).
+    beams : draw the visible beams of spots that have a ``Beam``.
+    glow : draw a glow sprite at each beam lamp.
+    samples : MSAA samples (0 = off).
+    ctx : an existing moderngl context (a window's); ``None`` creates a headless EGL one,
+        owned (and released) by the renderer.
+    beam_strength : beam brightness per unit of ``effective / base`` (linear units).
+    glow_size : half-width of the glow sprite, metres.
+    glow_strength : glow brightness per unit of ``effective / base``.
+
+    Notes
+    -----
+    :meth:`render` returns ``(H, W, 3)``: ``uint8`` in LDR mode (the clamped colour × 255,
+    rounded); in HDR mode ``float32`` display values in [0, 1], i.e.
+    ``clamp(T(exposure · c), 0, 1)`` with ``T`` the tone-mapping operator applied to the
+    linear colour ``c``. Neither mode applies an sRGB transfer curve: values are what
+    fixed-function GL would write to the framebuffer. :meth:`render_linear` gives ``c``.
+    """
+
+    def __init__(self, width: int, height: int, *, mode: Mode = "ldr", exposure: float = 1.0,
+                 tonemap: Tonemap = "aces", beams: bool = True, glow: bool = True,
+                 samples: int = 0, ctx: moderngl.Context | None = None,
+                 beam_strength: float = 0.3, glow_size: float = 0.4,
+                 glow_strength: float = 1.0) -> None:
+        if int(width) != width or int(height) != height or width < 1 or height < 1:
+            raise ValueError(f"Renderer: width and height must be integers ≥ 1, got "
+                             f"{width}×{height}")
+        if mode not in ("ldr", "hdr"):
+            raise ValueError(f"Renderer: mode must be 'ldr' or 'hdr', got {mode!r}")
+        if tonemap not in _TONEMAPS:
+            raise ValueError(f"Renderer: tonemap must be 'aces' or 'reinhard', got {tonemap!r}")
+        for name, value in (("exposure", exposure), ("beam_strength", beam_strength),
+                            ("glow_size", glow_size), ("glow_strength", glow_strength)):
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"Renderer: {name} must be finite and ≥ 0, got {value!r}")
+        if int(samples) != samples or samples < 0:
+            raise ValueError(f"Renderer: samples must be an integer ≥ 0, got {samples!r}")
+        self.width, self.height = int(width), int(height)
+        self.mode: Mode = mode
+        self.exposure = float(exposure)
+        self.tonemap: Tonemap = tonemap
+        self.beams, self.glow = bool(beams), bool(glow)
+        self.beam_strength, self.glow_size = float(beam_strength), float(glow_size)
+        self.glow_strength = float(glow_strength)
+        self.samples = int(samples)
+        self._owns_ctx = ctx is None
+        self.ctx = create_headless_context() if ctx is None else ctx
+        self._closed = False
+        self._objects: list[Any] = []      # framebuffers, fixed programs and buffers
+        self._meshes: dict[int, dict[str, Any]] = {}
+        self._textures: dict[int, tuple[Any, moderngl.Texture, int]] = {}
+        self._lit: dict[int, moderngl.Program] = {}
+        self._lit_vaos: dict[tuple[int, int], moderngl.VertexArray] = {}
+        self._renders = 0
+        #: Counters: ``shader_builds`` (lit programs compiled), ``draws`` (last image).
+        self.stats = {"shader_builds": 0, "draws": 0}
+        try:
+            self._setup()
+        except Exception:
+            self.close()
+            raise
+
+    # --- setup ------------------------------------------------------------------------
+    def _keep(self, obj: Any) -> Any:
+        self._objects.append(obj)
+        return obj
+
+    def _setup(self) -> None:
+        ctx = self.ctx
+        if ctx.version_code < 330:
+            raise RenderError(f"OpenGL 3.3 is needed, this context has {ctx.version_code}")
+        self.max_lights = min(1024, int(ctx.info["GL_MAX_UNIFORM_BLOCK_SIZE"]) // LIGHT_BYTES)
+        size = (self.width, self.height)
+        dtype = "f1" if self.mode == "ldr" else "f4"
+        self._color = self._keep(ctx.texture(size, 4, dtype=dtype))
+        self._depth = self._keep(ctx.depth_renderbuffer(size))
+        self._fbo = self._keep(ctx.framebuffer([self._color], self._depth))
+        self._draw_fbo = self._fbo
+        if self.samples:
+            c = self._keep(ctx.renderbuffer(size, 4, samples=self.samples, dtype=dtype))
+            d = self._keep(ctx.depth_renderbuffer(size, samples=self.samples))
+            self._draw_fbo = self._keep(ctx.framebuffer([c], d))
+        if self.mode == "hdr":
+            self._display = self._keep(ctx.texture(size, 4, dtype="f4"))
+            self._display_fbo = self._keep(ctx.framebuffer([self._display]))
+            self._tonemap_prog = self._keep(build_program(ctx, "screen.vert", "tonemap.frag"))
+            self._screen_vao = self._keep(ctx.vertex_array(self._tonemap_prog, []))
+        self._flat_prog = self._keep(build_program(ctx, "lit.vert", "flat.frag"))
+        self._flat_vaos: dict[int, moderngl.VertexArray] = {}
+        self._beam_prog = self._keep(build_program(ctx, "beam.vert", "beam.frag"))
+        beam = _unit_beam_mesh()
+        self._beam_vbo = self._keep(ctx.buffer(np.hstack([beam.positions, beam.normals])
+                                               .astype("f4").tobytes()))
+        self._beam_ibo = self._keep(ctx.buffer(beam.indices.astype("u4").tobytes()))
+        self._beam_vao = self._keep(ctx.vertex_array(
+            self._beam_prog, [(self._beam_vbo, "3f 3f", "in_position", "in_normal")],
+            self._beam_ibo, skip_errors=True))
+        self._glow_prog = self._keep(build_program(ctx, "glow.vert", "glow.frag"))
+        quad = np.array([-1, -1, 1, -1, -1, 1, 1, 1], "f4")
+        self._glow_vbo = self._keep(ctx.buffer(quad.tobytes()))
+        self._glow_vao = self._keep(ctx.vertex_array(
+            self._glow_prog, [(self._glow_vbo, "2f", "in_corner")]))
+        self._ubo: moderngl.Buffer | None = None
+        self._ubo_capacity = 0
+        self._white = self._keep(ctx.texture((1, 1), 4, bytes([255, 255, 255, 255])))
+
+    # --- resources --------------------------------------------------------------------
+    def _lit_program(self, n_lights: int) -> tuple[moderngl.Program, int]:
+        """The lit program for ``n_lights``, compiled for the next power of two ≥ 8."""
+        if n_lights > self.max_lights:
+            raise ValueError(f"scene has {n_lights} enabled lights; this OpenGL holds at most "
+                             f"{self.max_lights} in one pass")
+        capacity = min(self.max_lights, max(8, 1 << max(0, n_lights - 1).bit_length()))
+        prog = self._lit.get(capacity)
+        if prog is None:
+            prog = build_program(self.ctx, "lit.vert", "lit.frag", {"MAX_LIGHTS": capacity})
+            prog["Lights"].binding = 0
+            prog["u_texture"].value = 0
+            self._lit[capacity] = prog
+            self.stats["shader_builds"] += 1
+        if self._ubo_capacity != capacity:
+            if self._ubo is not None:
+                self._ubo.release()
+            self._ubo = self.ctx.buffer(reserve=capacity * LIGHT_BYTES, dynamic=True)
+            self._ubo_capacity = capacity
+        return prog, capacity
+
+    def _gpu_mesh(self, mesh: Mesh) -> dict[str, Any]:
+        entry = self._meshes.get(id(mesh))
+        if entry is None or entry["mesh"] is not mesh:
+            uvs = mesh.uvs if mesh.uvs is not None else np.zeros((mesh.vertex_count, 2))
+            data = np.hstack([mesh.positions, mesh.normals, uvs]).astype("f4")
+            entry = {"mesh": mesh, "vbo": self.ctx.buffer(data.tobytes()),
+                     "ibo": self.ctx.buffer(mesh.indices.astype("u4").tobytes()),
+                     "count": mesh.triangle_count * 3}
+            self._meshes[id(mesh)] = entry
+        entry["used"] = self._renders
+        return entry
+
+    def _vao(self, prog: moderngl.Program, entry: dict[str, Any],
+             cache: dict[Any, moderngl.VertexArray], key: Any) -> moderngl.VertexArray:
+        vao = cache.get(key)
+        if vao is None:
+            vao = self.ctx.vertex_array(
+                prog, [(entry["vbo"], "3f 3f 2f", "in_position", "in_normal", "in_uv")],
+                entry["ibo"], skip_errors=True)
+            cache[key] = vao
+            entry.setdefault("vaos", []).append((cache, key))
+        return vao
+
+    def _texture(self, image: NDArray[np.uint8]) -> moderngl.Texture:
+        hit = self._textures.get(id(image))
+        if hit is not None and hit[0] is image:
+            self._textures[id(image)] = (image, hit[1], self._renders)
+            return hit[1]
+        if hit is not None:
+            hit[1].release()
+        h, w, c = image.shape
+        # Row 0 is the top of the image; GL's first row is v = 0 (the bottom).
+        tex = self.ctx.texture((w, h), c, np.ascontiguousarray(image[::-1]).tobytes())
+        tex.build_mipmaps()
+        tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        tex.repeat_x = tex.repeat_y = True
+        self._textures[id(image)] = (image, tex, self._renders)
+        return tex
+
+    def _evict(self) -> None:
+        old = [k for k, e in self._meshes.items() if self._renders - e["used"] > _EVICT_AFTER]
+        for k in old:
+            self._release_mesh(self._meshes.pop(k))
+        for k, (_, tex, used) in list(self._textures.items()):
+            if self._renders - used > _EVICT_AFTER:
+                tex.release()
+                del self._textures[k]
+
+    @staticmethod
+    def _release_mesh(entry: dict[str, Any]) -> None:
+        for cache, key in entry.get("vaos", []):
+            vao = cache.pop(key, None)
+            if vao is not None:
+                vao.release()
+        entry["vbo"].release()
+        entry["ibo"].release()
+
+    # --- drawing ----------------------------------------------------------------------
+    def pack(self, scene: Scene) -> LightPack:
+        """Pack the scene's lights for this frame (share it across eyes)."""
+        return pack_lights(scene)
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RenderError("this Renderer is closed")
+
+    def _draw(self, scene: Scene, viewer: Viewer, eye: Eye, pack: LightPack,
+              flat: tuple[float, float, float] | None = None) -> None:
+        self._check_open()
+        if not isinstance(scene, Scene):
+            raise ValueError(f"render: scene must be a Scene, got {type(scene).__name__}")
+        ctx = self.ctx
+        self._renders += 1
+        fbo = self._draw_fbo
+        fbo.use()
+        ctx.viewport = (0, 0, self.width, self.height)
+        fbo.depth_mask = True
+        bg = tuple(float(x) for x in scene.background)
+        fbo.clear(*bg, 1.0, depth=1.0)
+        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
+        ctx.enable(moderngl.DEPTH_TEST)
+        view = viewer.view_matrix(eye)
+        proj = gl_bytes(viewer.projection_matrix(eye))
+        if flat is None:
+            prog, capacity = self._lit_program(len(pack))
+            self._ubo.write(eye_space_block(pack, view, capacity))
+            self._ubo.bind_to_uniform_block(0)
+            prog["u_num_lights"].value = len(pack)
+            prog["u_scene_ambient"].value = tuple(float(x) for x in scene.global_ambient)
+            prog["u_clamp"].value = self.mode == "ldr"
+            vaos, key0 = self._lit_vaos, capacity
+        else:
+            prog = self._flat_prog
+            prog["u_color"].value = flat
+            vaos, key0 = self._flat_vaos, None
+        prog["u_projection"].write(proj)
+        draws = 0
+        for node in scene.mesh_nodes():
+            if not node.world_visible or node.mesh.triangle_count == 0:
+                continue
+            entry = self._gpu_mesh(node.mesh)
+            mv = view @ node.world_matrix
+            prog["u_model_view"].write(gl_bytes(mv))
+            if flat is None:
+                prog["u_normal_matrix"].write(_mat3_bytes(np.linalg.inv(mv[:3, :3]).T))
+                self._set_material(prog, node)
+                key = (id(node.mesh), key0)
+            else:
+                key = id(node.mesh)
+            self._vao(prog, entry, vaos, key).render(moderngl.TRIANGLES)
+            draws += 1
+        if flat is None and (self.beams or self.glow) and pack.beams:
+            draws += self._draw_beams(pack, view, proj)
+        self.stats["draws"] = draws
+        if self._renders % 64 == 0:
+            self._evict()
+
+    def _set_material(self, prog: moderngl.Program, node: MeshNode) -> None:
+        m = node.material
+        prog["u_mat_ambient"].value = m.ambient
+        prog["u_mat_diffuse"].value = m.diffuse
+        prog["u_mat_specular"].value = m.specular
+        prog["u_mat_emission"].value = m.emission
+        prog["u_mat_shininess"].value = m.shininess
+        textured = m.texture is not None
+        prog["u_textured"].value = textured
+        (self._texture(m.texture) if textured else self._white).use(0)
+
+    def _draw_beams(self, pack: LightPack, view: NDArray[np.float64], proj: bytes) -> int:
+        ctx = self.ctx
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE
+        ctx.blend_equation = moderngl.FUNC_ADD
+        self._draw_fbo.depth_mask = False
+        draws = 0
+        for node, ratio in pack.beams:
+            if ratio <= 0:
+                continue
+            light = node.light
+            assert isinstance(light, SpotLight) and light.beam is not None
+            color = np.asarray(light.color, np.float64)
+            if self.beams:
+                length = light.beam.length
+                radius = light.beam.radius
+                if radius is None:
+                    radius = length * math.tan(math.radians(min(light.cutoff, 89.0)))
+                model = np.eye(4)
+                model[:3, :3] = look_rotation(light.direction) * np.array([radius, radius,
+                                                                           length])
+                model[:3, 3] = light.position
+                mv = view @ model
+                p = self._beam_prog
+                p["u_model_view"].write(gl_bytes(mv))
+                p["u_projection"].write(proj)
+                p["u_normal_matrix"].write(_mat3_bytes(np.linalg.inv(mv[:3, :3]).T))
+                p["u_color"].value = tuple(color * self.beam_strength)
+                p["u_ratio"].value = float(ratio)
+                self._beam_vao.render(moderngl.TRIANGLES)
+                draws += 1
+            if self.glow and self.glow_size > 0:
+                center = view[:3, :3] @ np.asarray(light.position) + view[:3, 3]
+                if center[2] < -1e-6:  # in front of the eye
+                    g = self._glow_prog
+                    g["u_center"].value = tuple(center)
+                    g["u_size"].value = self.glow_size
+                    g["u_projection"].write(proj)
+                    g["u_color"].value = tuple(color * self.glow_strength)
+                    g["u_ratio"].value = float(ratio)
+                    self._glow_vao.render(moderngl.TRIANGLE_STRIP)
+                    draws += 1
+        self._draw_fbo.depth_mask = True
+        ctx.disable(moderngl.BLEND)
+        return draws
+
+    def _resolve(self) -> None:
+        if self._draw_fbo is not self._fbo:
+            self.ctx.copy_framebuffer(self._fbo, self._draw_fbo)
+
+    def _read(self, fbo: moderngl.Framebuffer, dtype: str) -> NDArray[Any]:
+        data = fbo.read(viewport=(0, 0, self.width, self.height), components=3, dtype=dtype,
+                        alignment=1)
+        img = np.frombuffer(data, np.uint8 if dtype == "f1" else np.float32)
+        return np.ascontiguousarray(img.reshape(self.height, self.width, 3)[::-1])
+
+    def render(self, scene: Scene, viewer: Viewer, eye: Eye = "center", *,
+               lights: LightPack | None = None) -> NDArray[Any]:
+        """One eye's image ``(H, W, 3)``: uint8 (LDR) or float32 in [0, 1] (HDR).
+
+        ``lights`` is this frame's :meth:`pack` (packed here if ``None``). Call after
+        ``Scene.update`` and the amplifier (i.e. in ``FrameLoop``'s ``on_frame``).
+        """
+        pack = self.pack(scene) if lights is None else lights
+        self._draw(scene, viewer, eye, pack)
+        self._resolve()
+        if self.mode == "ldr":
+            return self._read(self._fbo, "f1")
+        self._tonemap_pass()
+        return self._read(self._display_fbo, "f4")
+
+    def render_linear(self, scene: Scene, viewer: Viewer, eye: Eye = "center", *,
+                      lights: LightPack | None = None) -> NDArray[np.float32]:
+        """The colour before display mapping, float32 ``(H, W, 3)``: unclamped linear in
+        HDR mode; in LDR mode the clamped colour (what the framebuffer holds) / 255."""
+        pack = self.pack(scene) if lights is None else lights
+        self._draw(scene, viewer, eye, pack)
+        self._resolve()
+        if self.mode == "ldr":
+            return self._read(self._fbo, "f1").astype(np.float32) / 255.0
+        return self._read(self._fbo, "f4")
+
+    def render_stereo(self, scene: Scene, viewer: Viewer, *,
+                      layout: Literal["side-by-side", "separate"] = "side-by-side"
+                      ) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]:
+        """Both eyes from one light packing: ``(H, 2W, 3)`` left | right for
+        ``"side-by-side"``, or the tuple ``(left, right)`` for ``"separate"``."""
+        if layout not in ("side-by-side", "separate"):
+            raise ValueError(f"render_stereo: layout must be 'side-by-side' or 'separate', "
+                             f"got {layout!r}")
+        pack = self.pack(scene)
+        left = self.render(scene, viewer, "left", lights=pack)
+        right = self.render(scene, viewer, "right", lights=pack)
+        if layout == "separate":
+            return left, right
+        return np.concatenate([left, right], axis=1)
+
+    def render_flat(self, scene: Scene, viewer: Viewer, eye: Eye = "center", *,
+                    color: tuple[float, float, float] = (1.0, 1.0, 1.0),
+                    read: bool = True) -> NDArray[Any] | None:
+        """The same geometry in one flat colour, no lighting: the rasteriser's floor."""
+        self._draw(scene, viewer, eye, LightPack(*([np.zeros(0)] * 8), beams=[]),
+                   flat=tuple(float(c) for c in color))
+        self._resolve()
+        if not read:
+            self.ctx.finish()
+            return None
+        return self._read(self._fbo, "f1" if self.mode == "ldr" else "f4")
+
+    def _tonemap_pass(self) -> None:
+        ctx = self.ctx
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND)
+        self._display_fbo.use()
+        self._color.use(0)
+        p = self._tonemap_prog
+        p["u_hdr"].value = 0
+        p["u_exposure"].value = self.exposure
+        p["u_operator"].value = _TONEMAPS[self.tonemap]
+        self._screen_vao.render(moderngl.TRIANGLES, vertices=3)
+
+    # --- lifetime ---------------------------------------------------------------------
+    def close(self) -> None:
+        """Release every GL object this renderer made (and its context if it owns it)."""
+        if self._closed:
+            return
+        self._closed = True
+        for entry in self._meshes.values():
+            self._release_mesh(entry)
+        self._meshes.clear()
+        for vao in list(self._lit_vaos.values()) + list(getattr(self, "_flat_vaos", {})
+                                                          .values()):
+            vao.release()
+        self._lit_vaos.clear()
+        for _, tex, _ in self._textures.values():
+            tex.release()
+        self._textures.clear()
+        for prog in self._lit.values():
+            prog.release()
+        self._lit.clear()
+        if getattr(self, "_ubo", None) is not None:
+            self._ubo.release()
+            self._ubo = None
+        for obj in reversed(self._objects):
+            obj.release()
+        self._objects.clear()
+        if self._owns_ctx:
+            self.ctx.release()
+
+    def __enter__(self) -> Renderer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # a forgotten close still frees the GPU
+        try:
+            if not self._closed:
+                self.close()
+        except Exception:
+            pass
+
+
+__all__ = ["RenderError", "Renderer"]

@@ -1,0 +1,21 @@
+#version 330 core
+// Vertex stage shared by the lit and flat passes: everything out in eye (view) space.
+uniform mat4 u_model_view;
+uniform mat4 u_projection;
+uniform mat3 u_normal_matrix;   // inverse transpose of u_model_view's upper 3x3
+
+in vec3 in_position;
+in vec3 in_normal;
+in vec2 in_uv;
+
+out vec3 v_position;  // eye space, metres
+out vec3 v_normal;    // eye space, not normalised (interpolated)
+out vec2 v_uv;
+
+void main() {
+    vec4 p = u_model_view * vec4(in_position, 1.0);
+    v_position = p.xyz;
+    v_normal = u_normal_matrix * in_normal;
+    v_uv = in_uv;
+    gl_Position = u_projection * p;
+}
