@@ -1,0 +1,409 @@
+"""Head-pose traces: a small CSV format, read strictly, written atomically, replayed
+deterministically, and recorded from any running source.
+
+Format (see ``docs/tracking.md``)::
+
+    # lightamp head trace v1        <- optional comment lines start with '#'
+    t,x,y,z,qx,qy,qz,qw,gx,gy,gz    <- header: column names, any order
+    0.0,0.0,1.7,0.0,0.0,0.0,0.0,1.0,0.0,0.0,-1.0
+    0.1,0.0,1.7,0.0,0.0,0.0436,0.0,0.999,,,    <- empty gaze: no eye data this sample
+
+- ``t`` seconds, strictly increasing; ``x, y, z`` head position, world metres;
+- orientation (head-to-world) as ``qx, qy, qz, qw`` (quaternion, scalar last, any
+  non-zero length: it is normalised) **or** ``yaw, pitch, roll`` in degrees
+  (``R = Ry(yaw)·Rx(pitch)·Rz(roll)``, positive yaw turns left, pitch looks up, roll
+  tilts left);
+- optional ``gx, gy, gz``: eye-tracker gaze in *head* coordinates (``0,0,-1`` is straight
+  ahead); all three empty on a row means no gaze for that sample.
+
+Blank lines are ignored. Any other malformed content is a :class:`TraceError` that names
+the file, the line and the field.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import logging
+import math
+import os
+import tempfile
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from ..core import Pose
+from ..core.transforms import quat_from_ypr_deg, ypr_deg_from_quat
+from .base import PoseSource, SourceStats, clean_pose, close_source, safe_unit
+from .interp import bracket, slerp_direction, slerp_quat
+
+log = logging.getLogger("lightamp.tracking")
+
+Encoding = Literal["quat", "ypr"]
+POSITION = ("x", "y", "z")
+QUAT = ("qx", "qy", "qz", "qw")
+YPR = ("yaw", "pitch", "roll")
+GAZE = ("gx", "gy", "gz")
+HEADER_COMMENT = ("# lightamp head trace v1: t s; x,y,z m (world); orientation head-to-world; "
+                  "gaze head coords")
+
+
+class TraceError(ValueError):
+    """A malformed trace: ``path``, ``line`` (1-based, or ``None``) and ``field`` say where."""
+
+    def __init__(self, path: str | os.PathLike[str], line: int | None, field: str | None,
+                 message: str, reason: str = "parse") -> None:
+        self.path, self.line, self.field, self.reason = str(path), line, field, reason
+        where = f"{self.path}:{line}" if line is not None else self.path
+        what = f" field '{field}':" if field else ""
+        super().__init__(f"{where}:{what} {message}")
+
+
+def _parse_header(path: Path, line: int, names: list[str]) -> tuple[dict[str, int], Encoding,
+                                                                      bool]:
+    cols = [n.strip() for n in names]
+    index: dict[str, int] = {}
+    for i, name in enumerate(cols):
+        if name in index:
+            raise TraceError(path, line, name, "column appears twice in the header")
+        index[name] = i
+    known = {"t", *POSITION, *QUAT, *YPR, *GAZE}
+    unknown = [c for c in cols if c not in known]
+    if unknown:
+        raise TraceError(path, line, unknown[0],
+                         "unknown column (known: t, x,y,z, qx,qy,qz,qw or yaw,pitch,roll, "
+                         "optional gx,gy,gz)")
+    for name in ("t", *POSITION):
+        if name not in index:
+            raise TraceError(path, line, name, "required column missing from the header")
+    has_q = [n in index for n in QUAT]
+    has_e = [n in index for n in YPR]
+    if any(has_q) and any(has_e):
+        raise TraceError(path, line, None, "give the orientation as qx,qy,qz,qw or as "
+                         "yaw,pitch,roll, not both")
+    if any(has_q) and not all(has_q):
+        missing = QUAT[has_q.index(False)]
+        raise TraceError(path, line, missing, "quaternion column missing from the header")
+    if any(has_e) and not all(has_e):
+        missing = YPR[has_e.index(False)]
+        raise TraceError(path, line, missing, "yaw/pitch/roll column missing from the header")
+    if not any(has_q) and not any(has_e):
+        raise TraceError(path, line, None, "no orientation columns (qx,qy,qz,qw or "
+                         "yaw,pitch,roll)")
+    has_g = [n in index for n in GAZE]
+    if any(has_g) and not all(has_g):
+        missing = GAZE[has_g.index(False)]
+        raise TraceError(path, line, missing, "gaze needs all of gx,gy,gz")
+    return index, ("quat" if all(has_q) else "ypr"), all(has_g)
+
+
+def _number(path: Path, line: int, name: str, text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise TraceError(path, line, name, f"not a number: {text!r}") from None
+    if not math.isfinite(v):
+        raise TraceError(path, line, name, f"must be finite, got {text!r}", "nonfinite")
+    return v
+
+
+def _parse_row(path: Path, line: int, row: list[str], index: dict[str, int],
+               encoding: Encoding, has_gaze: bool) -> Pose:
+    if len(row) != len(index):
+        raise TraceError(path, line, None, f"expected {len(index)} fields, got {len(row)}")
+    cell = {name: row[i].strip() for name, i in index.items()}
+    t = _number(path, line, "t", cell["t"])
+    p = [_number(path, line, n, cell[n]) for n in POSITION]
+    if encoding == "quat":
+        q = np.array([_number(path, line, n, cell[n]) for n in QUAT])
+        qn = safe_unit(q)
+        if qn is None:
+            raise TraceError(path, line, "qw", "quaternion must be non-zero", "nonfinite")
+    else:
+        qn = quat_from_ypr_deg(*(_number(path, line, n, cell[n]) for n in YPR))
+    g = None
+    if has_gaze:
+        empty = [cell[n] == "" for n in GAZE]
+        if all(empty):
+            g = None
+        elif any(empty):
+            raise TraceError(path, line, GAZE[empty.index(True)],
+                             "gaze needs all three of gx,gy,gz or none")
+        else:
+            g = safe_unit([_number(path, line, n, cell[n]) for n in GAZE])
+            if g is None:
+                raise TraceError(path, line, "gx", "gaze must be a non-zero direction",
+                                 "nonfinite")
+    return Pose(t, np.array(p), qn, g)
+
+
+def read_trace(path: str | os.PathLike[str], *, strict: bool = True,
+               stats: SourceStats | None = None) -> list[Pose]:
+    """Read a trace file into poses (unit quaternions, unit gaze or ``None``).
+
+    Parameters
+    ----------
+    path : the CSV file.
+    strict : ``True`` (default): the first bad row raises :class:`TraceError`, naming file,
+        line and field. ``False``: bad rows (unparsable, non-finite, out-of-order or
+        duplicate times) are dropped, logged with file and line, and counted in ``stats``.
+        A bad header raises either way.
+    stats : counts for the lenient mode (a new one is made if omitted).
+
+    Raises
+    ------
+    TraceError
+        Malformed content; also a trace with no samples.
+    """
+    p = Path(path)
+    stats = stats if stats is not None else SourceStats(name=str(p))
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise TraceError(p, None, None, f"not UTF-8 text: {exc}") from None
+    header: tuple[dict[str, int], Encoding, bool] | None = None
+    poses: list[Pose] = []
+    last_line = 0
+    for lineno, raw in enumerate(io.StringIO(text), start=1):
+        stripped = raw.strip()
+        if not stripped or stripped.startswith("#"):
+            continue
+        try:
+            row = next(csv.reader([stripped]))
+        except csv.Error as exc:
+            if header is None or strict:
+                raise TraceError(p, lineno, None, f"unreadable line: {exc}") from None
+            stats.received += 1
+            stats.drop("parse", f"{p}:{lineno}: unreadable line: {exc}")
+            continue
+        if header is None:
+            header = _parse_header(p, lineno, row)
+            continue
+        stats.received += 1
+        try:
+            pose = _parse_row(p, lineno, row, *header)
+            if poses and pose.t < poses[-1].t:
+                raise TraceError(p, lineno, "t", f"time {pose.t} is earlier than {poses[-1].t} "
+                                 f"on line {last_line} (times must increase)", "order")
+            if poses and pose.t == poses[-1].t:
+                raise TraceError(p, lineno, "t", f"duplicate time {pose.t} (also on line "
+                                 f"{last_line})", "duplicate")
+        except TraceError as exc:
+            if strict:
+                raise
+            stats.drop(exc.reason, str(exc))
+            continue
+        poses.append(pose)
+        stats.accepted += 1
+        last_line = lineno
+    if header is None:
+        raise TraceError(p, None, None, "no header line (e.g. t,x,y,z,qx,qy,qz,qw)")
+    if not poses:
+        raise TraceError(p, None, None, "no samples after the header")
+    if stats.dropped_total:
+        stats.log_summary(logging.WARNING)
+    return poses
+
+
+def _fmt(v: float) -> str:
+    return repr(float(v))
+
+
+def write_trace(path: str | os.PathLike[str], poses: Iterable[Pose], *,
+                orientation: Encoding = "quat", gaze: bool | None = None,
+                comment: str | None = HEADER_COMMENT) -> int:
+    """Write poses to a trace file atomically; returns the number of rows written.
+
+    The rows go to a temporary file in the same folder, which replaces ``path`` only when
+    every row is written and flushed: an error (a non-finite pose, times that do not
+    increase) raises ``ValueError`` naming the pose and leaves ``path`` untouched and no
+    temporary file behind.
+
+    Parameters
+    ----------
+    orientation : ``"quat"`` (qx,qy,qz,qw; exact) or ``"ypr"`` (yaw,pitch,roll degrees).
+    gaze : write gx,gy,gz columns; ``None`` (default) writes them if any pose has gaze.
+    comment : a first ``#`` line (``None`` for none).
+    """
+    if orientation not in ("quat", "ypr"):
+        raise ValueError(f"write_trace: orientation must be 'quat' or 'ypr', got "
+                         f"{orientation!r}")
+    items: Sequence[Pose] = poses if isinstance(poses, Sequence) else list(poses)
+    with_gaze = any(p.gaze is not None for p in items) if gaze is None else bool(gaze)
+    cols = ["t", *POSITION, *(QUAT if orientation == "quat" else YPR)]
+    if with_gaze:
+        cols += GAZE
+    target = Path(path)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
+                                    dir=target.parent)
+    tmp = Path(tmp_name)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
+            if comment:
+                f.write(comment if comment.startswith("#") else f"# {comment}")
+                f.write("\n")
+            w = csv.writer(f, lineterminator="\n")
+            w.writerow(cols)
+            last_t = -math.inf
+            for i, pose in enumerate(items):
+                clean, reason, detail = clean_pose(pose)
+                if clean is None:
+                    raise ValueError(f"write_trace {target}: pose {i}: {detail} ({reason})")
+                if not clean.t > last_t:
+                    raise ValueError(f"write_trace {target}: pose {i}: t={clean.t} must be "
+                                     f"later than t={last_t} of pose {i - 1}")
+                last_t = clean.t
+                if orientation == "quat":
+                    o = clean.orientation
+                else:
+                    o = ypr_deg_from_quat(clean.orientation)
+                row = [clean.t, *clean.position, *o]
+                cells = [_fmt(v) for v in row]
+                if with_gaze:
+                    cells += ["", "", ""] if clean.gaze is None else [_fmt(v) for v in clean.gaze]
+                w.writerow(cells)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return len(items)
+
+
+class TraceSource:
+    """Replays a trace: ``sample(t)`` interpolates between the recorded samples.
+
+    Position is interpolated linearly, orientation by shortest-arc slerp, gaze along the
+    great circle (where one side has no gaze, the nearer sample's gaze is used). Before
+    the first sample and after the last, the first / last pose is held. The result is a
+    pure function of ``t``: replaying twice gives identical poses, bit for bit; at a
+    recorded time the recorded pose comes back exactly.
+
+    Parameters
+    ----------
+    trace : a path to a trace file, or a sequence of poses (times strictly increasing).
+    strict : for files, as in :func:`read_trace`.
+    time_offset : seconds added to the frame time before looking it up (``sample(0)``
+        plays the trace from ``start`` when ``time_offset = start``).
+    """
+
+    def __init__(self, trace: str | os.PathLike[str] | Sequence[Pose], *, strict: bool = True,
+                 time_offset: float = 0.0) -> None:
+        self.stats = SourceStats(name=str(trace) if isinstance(trace, str | os.PathLike)
+                                 else "trace")
+        if isinstance(trace, str | os.PathLike):
+            poses = read_trace(trace, strict=strict, stats=self.stats)
+        else:
+            poses = []
+            for i, pose in enumerate(trace):
+                clean, _reason, detail = clean_pose(pose)
+                if clean is None:
+                    raise ValueError(f"TraceSource: pose {i}: {detail}")
+                if poses and not clean.t > poses[-1].t:
+                    raise ValueError(f"TraceSource: pose {i}: t={clean.t} must be later than "
+                                     f"t={poses[-1].t} of pose {i - 1}")
+                poses.append(clean)
+            if not poses:
+                raise ValueError("TraceSource: need at least one pose")
+        if not math.isfinite(time_offset):
+            raise ValueError(f"TraceSource: time_offset must be finite, got {time_offset!r}")
+        self.time_offset = float(time_offset)
+        self.poses: list[Pose] = poses
+        self.times = np.array([p.t for p in poses])
+        self._pos = np.stack([p.position for p in poses])
+        self._quat = np.stack([p.orientation for p in poses])
+
+    @property
+    def start(self) -> float:
+        return float(self.times[0])
+
+    @property
+    def end(self) -> float:
+        return float(self.times[-1])
+
+    @property
+    def duration(self) -> float:
+        return self.end - self.start
+
+    def __len__(self) -> int:
+        return len(self.poses)
+
+    def sample(self, t: float) -> Pose:
+        """The replayed pose for frame time ``t``, stamped ``t``."""
+        t = float(t)
+        if not math.isfinite(t):
+            raise ValueError(f"TraceSource.sample: t must be finite, got {t}")
+        i, u = bracket(self.times, t + self.time_offset)
+        if len(self.poses) == 1 or u == 0.0:
+            a = self.poses[i]
+            return Pose(t, a.position.copy(), a.orientation.copy(),
+                        None if a.gaze is None else a.gaze.copy())
+        if u == 1.0:
+            b = self.poses[i + 1]
+            return Pose(t, b.position.copy(), b.orientation.copy(),
+                        None if b.gaze is None else b.gaze.copy())
+        p = self._pos[i] + u * (self._pos[i + 1] - self._pos[i])
+        q = slerp_quat(self._quat[i], self._quat[i + 1], u)
+        ga, gb = self.poses[i].gaze, self.poses[i + 1].gaze
+        if ga is not None and gb is not None:
+            g = slerp_direction(ga, gb, u)
+        else:
+            near = ga if u < 0.5 else gb
+            g = None if near is None else near.copy()
+        return Pose(t, p, q, g)
+
+
+class TraceRecorder:
+    """Wraps any source and records the pose in effect at every frame; ``save`` writes it.
+
+    ``sample(t)`` passes the wrapped source's answer through unchanged. The recording holds
+    one row per frame time (strictly increasing; a repeated time is not recorded twice):
+    the new pose, or, when the source had nothing new, the held one, re-stamped with the
+    frame time. Replaying the saved trace at the same frame times therefore gives the same
+    poses the session used.
+
+    Parameters
+    ----------
+    source : the source to record.
+    hold : also record the held pose on frames where the source returned ``None``
+        (default ``True``); ``False`` records only the poses the source returned.
+    """
+
+    def __init__(self, source: PoseSource, *, hold: bool = True) -> None:
+        self.source = source
+        self.hold = hold
+        self.poses: list[Pose] = []
+        self._last: Pose | None = None
+
+    @property
+    def stats(self) -> SourceStats | None:
+        """The wrapped source's statistics, if it keeps any."""
+        return getattr(self.source, "stats", None)
+
+    def sample(self, t: float) -> Pose | None:
+        pose = self.source.sample(t)
+        if pose is not None:
+            self._last = pose
+        current = pose if pose is not None or not self.hold else self._last
+        if current is not None and (not self.poses or float(t) > self.poses[-1].t):
+            self.poses.append(Pose(float(t), current.position, current.orientation,
+                                   current.gaze))
+        return pose
+
+    def save(self, path: str | os.PathLike[str], *, orientation: Encoding = "quat") -> int:
+        """Write the recording atomically (see :func:`write_trace`); returns the row count."""
+        if not self.poses:
+            raise ValueError(f"TraceRecorder.save {path}: nothing recorded yet")
+        return write_trace(path, self.poses, orientation=orientation)
+
+    def close(self) -> None:
+        close_source(self.source)
+
+    def __enter__(self) -> TraceRecorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
