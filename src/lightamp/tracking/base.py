@@ -113,10 +113,19 @@ def safe_unit(v: ArrayLike) -> NDArray[np.float64] | None:
     return a / float(np.linalg.norm(a))
 
 
+def fmt_vec(v: ArrayLike) -> str:
+    """``(1, 2.5, nan)``: a short, readable vector for messages."""
+    return "(" + ", ".join(f"{float(x):.6g}" for x in np.ravel(v)) + ")"
+
+
 def quat_angle(q0: ArrayLike, q1: ArrayLike) -> float:
     """Angle in radians of the rotation taking unit quaternion ``q0`` to ``q1`` (0…π)."""
-    d = abs(float(np.dot(q0, q1)))
-    return 2.0 * math.acos(min(1.0, d))
+    a = np.asarray(q0, dtype=np.float64)
+    b = np.asarray(q1, dtype=np.float64)
+    if float(np.dot(a, b)) < 0:
+        b = -b
+    # Accurate also for tiny angles, where acos(dot) loses half the digits.
+    return 4.0 * math.atan2(float(np.linalg.norm(a - b)), float(np.linalg.norm(a + b)))
 
 
 def clean_pose(pose: Pose, *, max_abs_position_m: float = 1e4
@@ -136,17 +145,17 @@ def clean_pose(pose: Pose, *, max_abs_position_m: float = 1e4
     if not math.isfinite(t):
         return None, "nonfinite", f"t={t}"
     if not np.all(np.isfinite(p)):
-        return None, "nonfinite", f"position={tuple(p)}"
+        return None, "nonfinite", f"position={fmt_vec(p)}"
     if float(np.max(np.abs(p))) > max_abs_position_m:
-        return None, "range", f"position {tuple(p)} beyond ±{max_abs_position_m} m"
+        return None, "range", f"position {fmt_vec(p)} beyond ±{max_abs_position_m:g} m"
     qn = safe_unit(q)
     if qn is None:
-        return None, "nonfinite", f"orientation={tuple(q)} is not a usable quaternion"
+        return None, "nonfinite", f"orientation={fmt_vec(q)} is not a usable quaternion"
     gn = None
     if g is not None:
         gn = safe_unit(g)
         if gn is None:
-            return None, "nonfinite", f"gaze={tuple(g)} is not a usable direction"
+            return None, "nonfinite", f"gaze={fmt_vec(g)} is not a usable direction"
     return Pose(t, p, qn, gn), None, ""
 
 
@@ -216,9 +225,9 @@ class PoseGuard:
         last = self.last
         if last is not None:
             if clean.t < last.t:
-                return None, "order", f"t={clean.t} after t={last.t}"
+                return None, "order", f"t={clean.t:.6g} is earlier than the last good t={last.t:.6g}"
             if clean.t == last.t:
-                return None, "duplicate", f"t={clean.t} seen before"
+                return None, "duplicate", f"t={clean.t:.6g} is the last good sample's time"
             why = self._jump(last, clean)
             if why is not None:
                 return clean, "jump", why

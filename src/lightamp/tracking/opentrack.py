@@ -44,7 +44,7 @@ from numpy.typing import ArrayLike
 
 from ..core import Pose
 from ..core.transforms import quat_from_ypr_deg, quat_multiply, quat_to_matrix
-from .base import PoseGuard, SourceStats, safe_unit
+from .base import PoseGuard, SourceStats, fmt_vec, safe_unit
 
 DATAGRAM = struct.Struct("<6d")
 DATAGRAM_SIZE = DATAGRAM.size  # 48
@@ -205,10 +205,10 @@ class OpenTrackReceiver:
             return None
         values = DATAGRAM.unpack_from(self._buf, 0)
         if not all(math.isfinite(v) for v in values):
-            self.stats.drop("nonfinite", f"values {values}")
+            self.stats.drop("nonfinite", f"values {fmt_vec(values)}")
             return None
         if any(abs(v) > 1000.0 for v in values[:3]) or any(abs(v) > 360.0 for v in values[3:]):
-            self.stats.drop("range", f"values {values} beyond ±1000 cm / ±360°")
+            self.stats.drop("range", f"values {fmt_vec(values)} beyond ±1000 cm / ±360°")
             return None
         return values
 
