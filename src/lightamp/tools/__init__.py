@@ -1,0 +1,1 @@
+"""Measurement and presentation tools: image metrics, plots, figure composition."""
