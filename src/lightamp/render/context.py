@@ -20,10 +20,15 @@ class RenderError(RuntimeError):
     """OpenGL is missing or failed (no EGL, no GL 3.3, a shader that does not compile)."""
 
 
-def create_headless_context() -> moderngl.Context:
-    """A standalone OpenGL ≥ 3.3 core context through EGL (no window, no display)."""
+def create_headless_context(*, libegl: str | None = None,
+                            libgl: str | None = None) -> moderngl.Context:
+    """A standalone OpenGL ≥ 3.3 core context through EGL (no window, no display).
+
+    ``libegl``/``libgl`` name the shared libraries to load (default: the system's).
+    """
+    extra = {k: v for k, v in (("libegl", libegl), ("libgl", libgl)) if v is not None}
     try:
-        return moderngl.create_context(standalone=True, backend="egl", require=330)
+        return moderngl.create_context(standalone=True, backend="egl", require=330, **extra)
     except Exception as exc:  # moderngl/glcontext raise plain Exceptions
         raise RenderError(f"cannot create a headless OpenGL 3.3 context through EGL "
                           f"({exc}). {INSTALL_HINT}") from exc

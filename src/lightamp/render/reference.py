@@ -115,3 +115,65 @@ def tonemap(x: ArrayLike, operator: str = "aces", exposure: float = 1.0) -> Arra
     if operator == "reinhard":
         return tonemap_reinhard(x, exposure)
     raise ValueError(f"tonemap: operator must be 'aces' or 'reinhard', got {operator!r}")
+
+
+# --- ray casting (what the rasteriser covers at pixel centres) ------------------------------
+def pixel_rays(view: ArrayLike, projection: ArrayLike, width: int, height: int,
+               pixels: ArrayLike) -> tuple[Array, Array]:
+    """World rays ``(origins (N, 3), unit directions (N, 3))`` through pixel centres.
+
+    ``pixels`` ``(N, 2)`` holds ``(row, col)`` with row 0 at the top, as the renderer
+    returns images.
+    """
+    px = np.asarray(pixels, np.float64).reshape(-1, 2)
+    x = (px[:, 1] + 0.5) / width * 2.0 - 1.0
+    y = 1.0 - (px[:, 0] + 0.5) / height * 2.0
+    inv = np.linalg.inv(np.asarray(projection, np.float64) @ np.asarray(view, np.float64))
+
+    def unproject(z: float) -> Array:
+        h = np.stack([x, y, np.full_like(x, z), np.ones_like(x)], 1) @ inv.T
+        return h[:, :3] / h[:, 3:]
+
+    near, far = unproject(-1.0), unproject(1.0)
+    return near, _unit(far - near)
+
+
+def intersect(positions: ArrayLike, normals: ArrayLike, indices: ArrayLike,
+              origins: ArrayLike, directions: ArrayLike) -> tuple[Array, Array, Array, Array]:
+    """Nearest ray–triangle hits (Möller–Trumbore), one ray at a time over all triangles.
+
+    Returns ``(hit (N,) bool, t (N,), points (N, 3), normals (N, 3))``; normals are the
+    vertex normals interpolated with the hit's barycentric coordinates (what a
+    rasteriser interpolates, perspective-correct), not normalised. ``t`` and the
+    barycentrics' smallest value are NaN/∞-free; misses have ``t = inf``.
+    """
+    p = np.asarray(positions, np.float64)
+    nv = np.asarray(normals, np.float64)
+    tri = np.asarray(indices, np.int64)
+    o = np.asarray(origins, np.float64).reshape(-1, 3)
+    d = np.asarray(directions, np.float64).reshape(-1, 3)
+    v0, v1, v2 = p[tri[:, 0]], p[tri[:, 1]], p[tri[:, 2]]
+    e1, e2 = v1 - v0, v2 - v0
+    hit = np.zeros(len(o), bool)
+    t_out = np.full(len(o), np.inf)
+    pts = np.zeros_like(o)
+    nrm = np.zeros_like(o)
+    for k in range(len(o)):
+        pv = np.cross(d[k], e2)
+        det = np.einsum("ij,ij->i", e1, pv)
+        ok = np.abs(det) > 1e-14
+        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+        tv = o[k] - v0
+        u = np.einsum("ij,ij->i", tv, pv) * inv
+        qv = np.cross(tv, e1)
+        v = (qv @ d[k]) * inv
+        t = np.einsum("ij,ij->i", e2, qv) * inv
+        good = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-9)
+        if not good.any():
+            continue
+        j = int(np.flatnonzero(good)[np.argmin(t[good])])
+        hit[k], t_out[k] = True, t[j]
+        pts[k] = o[k] + t[j] * d[k]
+        a, b = u[j], v[j]
+        nrm[k] = (1 - a - b) * nv[tri[j, 0]] + a * nv[tri[j, 1]] + b * nv[tri[j, 2]]
+    return hit, t_out, pts, nrm

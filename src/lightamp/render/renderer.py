@@ -428,6 +428,18 @@ class Renderer:
         self._screen_vao.render(moderngl.TRIANGLES, vertices=3)
 
     # --- lifetime ---------------------------------------------------------------------
+    def gl_objects(self) -> list[tuple[str, int]]:
+        """``(type name, GL name)`` of every live GL object this renderer owns (for leak
+        checks; the context itself is not listed)."""
+        objs: list[Any] = list(self._objects)
+        for e in self._meshes.values():
+            objs += [e["vbo"], e["ibo"]]
+        objs += list(self._lit_vaos.values()) + list(getattr(self, "_flat_vaos", {}).values())
+        objs += [tex for _, tex, _ in self._textures.values()] + list(self._lit.values())
+        if getattr(self, "_ubo", None) is not None:
+            objs.append(self._ubo)
+        return [(type(o).__name__, int(o.glo)) for o in objs]
+
     def close(self) -> None:
         """Release every GL object this renderer made (and its context if it owns it)."""
         if self._closed:

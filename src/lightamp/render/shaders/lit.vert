@@ -9,13 +9,13 @@ in vec3 in_normal;
 in vec2 in_uv;
 
 out vec3 v_position;  // eye space, metres
-out vec3 v_normal;    // eye space, not normalised (interpolated)
+out vec3 v_normal;    // eye space, unit per vertex (renormalised per pixel)
 out vec2 v_uv;
 
 void main() {
     vec4 p = u_model_view * vec4(in_position, 1.0);
     v_position = p.xyz;
-    v_normal = u_normal_matrix * in_normal;
+    v_normal = normalize(u_normal_matrix * in_normal);  // as GL_NORMALIZE
     v_uv = in_uv;
     gl_Position = u_projection * p;
 }

@@ -1,0 +1,79 @@
+"""LDR clamping, HDR tone mapping (against the numpy formulas), PNG output."""
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from lightamp.core import DirectionalLight, Viewer
+from lightamp.render import save_png
+from lightamp.render.reference import tonemap
+from lightamp.scene import LightNode, Material, MeshNode, Scene, plane
+
+W, H = 32, 24
+TOP = dict(position=(0, 5, 0), forward=(0, -1, 0), up=(0, 0, -1))
+
+
+def _scene(intensity):
+    scene = Scene(global_ambient=(0, 0, 0))
+    scene.add(MeshNode("floor", plane(20, 20), Material(ambient=(0, 0, 0),
+                                                       diffuse=(1.0, 0.5, 0.25))))
+    scene.add(LightNode(DirectionalLight(direction=(0, -1, 0), intensity=intensity)))
+    scene.update(0, 0)
+    return scene
+
+
+def test_ldr_clamps_per_channel(make_renderer):
+    img = make_renderer(W, H).render(_scene(3.0), Viewer(**TOP))
+    assert img.dtype == np.uint8 and img.shape == (H, W, 3)
+    # 3 × (1, 0.5, 0.25) = (3, 1.5, 0.75): red and green clip, blue keeps its value.
+    np.testing.assert_array_equal(img[H // 2, W // 2], [255, 255, round(0.75 * 255)])
+
+
+@pytest.mark.parametrize("op", ["aces", "reinhard"])
+@pytest.mark.parametrize("exposure", [0.5, 2.0])
+def test_hdr_tonemaps_the_linear_colour(make_renderer, op, exposure):
+    r = make_renderer(W, H, mode="hdr", tonemap=op, exposure=exposure)
+    scene, viewer = _scene(3.0), Viewer(**TOP)
+    lin = r.render_linear(scene, viewer)
+    np.testing.assert_allclose(lin[H // 2, W // 2], [3.0, 1.5, 0.75], rtol=1e-5)  # unclamped
+    out = r.render(scene, viewer)
+    assert out.dtype == np.float32 and out.shape == (H, W, 3)
+    np.testing.assert_allclose(out, tonemap(lin, op, exposure), atol=2e-5)
+    assert 0.0 <= out.min() and out.max() <= 1.0
+
+
+def test_tonemap_formulas():
+    x = np.array([[0.0, 0.18, 1.0], [4.0, 16.0, 100.0]])
+    np.testing.assert_allclose(tonemap(x, "reinhard"), x / (1 + x))
+    aces = tonemap(np.full(3, 0.18), "aces")
+    assert 0.1 < aces.mean() < 0.35 and np.all(tonemap(np.full(3, 1e3), "aces") > 0.99)
+    grey = tonemap(np.linspace(0, 20, 50)[:, None].repeat(3, 1), "aces")[:, 0]
+    assert np.all(np.diff(grey) >= 0)  # monotonic
+    with pytest.raises(ValueError, match="operator"):
+        tonemap(x, "filmic")
+
+
+def test_png_round_trip(make_renderer, tmp_path):
+    img = make_renderer(W, H).render(_scene(0.6), Viewer(**TOP))
+    path = save_png(img, tmp_path / "sub" / "frame.png")
+    np.testing.assert_array_equal(np.asarray(Image.open(path)), img)
+    hdr = make_renderer(W, H, mode="hdr").render(_scene(0.6), Viewer(**TOP))
+    back = np.asarray(Image.open(save_png(hdr, tmp_path / "hdr.png"))).astype(float) / 255
+    np.testing.assert_allclose(back, hdr, atol=0.5 / 255 + 1e-6)
+
+
+def test_msaa_resolves(make_renderer):
+    a = make_renderer(W, H, samples=4).render(_scene(0.6), Viewer(**TOP))
+    b = make_renderer(W, H).render(_scene(0.6), Viewer(**TOP))
+    assert np.abs(a.astype(int) - b).max() <= 1
+
+
+def test_bad_renderer_arguments(gl_ctx):
+    from lightamp.render import Renderer
+
+    for kwargs, field in [({"mode": "srgb"}, "mode"), ({"tonemap": "x"}, "tonemap"),
+                          ({"exposure": -1.0}, "exposure"), ({"samples": -2}, "samples")]:
+        with pytest.raises(ValueError, match=field):
+            Renderer(8, 8, ctx=gl_ctx, **kwargs)
+    with pytest.raises(ValueError, match="width"):
+        Renderer(0, 8, ctx=gl_ctx)

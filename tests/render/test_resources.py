@@ -1,0 +1,143 @@
+"""GPU resources: no leaks over 200 renderers, shaders rebuilt only when needed, errors."""
+
+import ctypes
+import ctypes.util
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from lightamp.core import Beam, PointLight, SpotLight, Viewer
+from lightamp.render import Renderer, RenderError
+from lightamp.scene import LightNode, MeshNode, Scene, box, sphere
+
+
+def _scene(n_lights=2):
+    scene = Scene()
+    scene.add(MeshNode("b", box()))
+    scene.add(MeshNode("s", sphere(0.3, segments=8, rings=4), translation=(1, 0, 0)))
+    for k in range(n_lights - 1):
+        scene.add(LightNode(PointLight(position=(k, 1, 2))))
+    scene.add(LightNode(SpotLight(position=(0, 2, -1), direction=(0, -1, 0), beam=Beam())))
+    scene.update(0, 0)
+    return scene
+
+
+def _gl_is():
+    """glIs* functions of the current context, looked up through EGL."""
+    egl = ctypes.CDLL(ctypes.util.find_library("EGL") or "libEGL.so.1")
+    egl.eglGetProcAddress.restype = ctypes.c_void_p
+    egl.eglGetProcAddress.argtypes = [ctypes.c_char_p]
+    kinds = {"Buffer": "glIsBuffer", "Texture": "glIsTexture", "Program": "glIsProgram",
+             "VertexArray": "glIsVertexArray", "Framebuffer": "glIsFramebuffer",
+             "Renderbuffer": "glIsRenderbuffer"}
+    out = {}
+    for kind, name in kinds.items():
+        addr = egl.eglGetProcAddress(name.encode())
+        assert addr, name
+        out[kind] = ctypes.CFUNCTYPE(ctypes.c_ubyte, ctypes.c_uint)(addr)
+    get_program = ctypes.CFUNCTYPE(None, ctypes.c_uint, ctypes.c_uint,
+                                   ctypes.POINTER(ctypes.c_int))(
+        egl.eglGetProcAddress(b"glGetProgramiv"))
+    is_program = out["Program"]
+
+    def program_alive(name):
+        # A deleted program that is still current only has GL_DELETE_STATUS set (GL spec).
+        if not is_program(name):
+            return False
+        status = ctypes.c_int(0)
+        get_program(name, 0x8B80, ctypes.byref(status))  # GL_DELETE_STATUS
+        return not status.value
+
+    out["Program"] = program_alive
+    return out
+
+
+def _rss_mb():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * 4096 / 2**20
+
+
+def test_close_deletes_every_gl_object(gl_ctx):
+    is_ = _gl_is()
+    r = Renderer(32, 32, ctx=gl_ctx, mode="hdr", samples=2)
+    r.render(_scene(), Viewer(position=(0, 0, 4)))
+    r.render_flat(_scene(), Viewer(position=(0, 0, 4)))
+    objs = r.gl_objects()
+    kinds = {k for k, _ in objs}
+    assert {"Buffer", "Texture", "Program", "VertexArray", "Framebuffer",
+            "Renderbuffer"} <= kinds
+    assert all(is_[k](glo) for k, glo in objs if k in is_)
+    r.close()
+    still = [(k, glo) for k, glo in objs if k in is_ and is_[k](glo)]
+    assert still == []
+    with pytest.raises(RenderError, match="closed"):
+        r.render(_scene(), Viewer())
+
+
+def test_two_hundred_renderers_leak_nothing(gl_ctx):
+    scene, viewer = _scene(), Viewer(position=(0, 0, 4))
+    for _ in range(5):  # warm up allocator and shader cache
+        with Renderer(128, 128, ctx=gl_ctx, mode="hdr") as r:
+            r.render(scene, viewer)
+    before = _rss_mb()
+    for _ in range(200):
+        with Renderer(128, 128, ctx=gl_ctx, mode="hdr") as r:  # ≈ 0.6 MB of targets each
+            img = r.render(scene, viewer)
+    grown = _rss_mb() - before
+    assert img.mean() > 0
+    assert grown < 30, f"RSS grew {grown:.1f} MB over 200 renderers"
+
+
+def test_owned_contexts_are_released():
+    before = None
+    for k in range(12):
+        with Renderer(64, 64) as r:
+            r.render(_scene(), Viewer(position=(0, 0, 4)))
+        if k == 1:
+            before = _rss_mb()
+    assert _rss_mb() - before < 30
+
+
+def test_shader_rebuilt_only_when_light_capacity_changes(make_renderer):
+    r = make_renderer(16, 16)
+    viewer = Viewer(position=(0, 0, 4))
+    for n in (1, 3, 8, 2):
+        r.render(_scene(n), viewer)
+    assert r.stats["shader_builds"] == 1           # all fit the 8-light build
+    r.render(_scene(9), viewer)
+    r.render(_scene(64), viewer)
+    r.render(_scene(16), viewer)
+    assert r.stats["shader_builds"] == 3           # 16 and 64 slots, reused
+    with pytest.raises(ValueError, match="at most"):
+        r.render(_scene(r.max_lights + 1), viewer)
+
+
+def test_mesh_cache_follows_mesh_identity(make_renderer):
+    r = make_renderer(16, 16)
+    scene, viewer = _scene(), Viewer(position=(0, 0, 4))
+    node = scene.find("b")
+    r.render(scene, viewer)
+    n = len(r.gl_objects())
+    for _ in range(3):
+        r.render(scene, viewer)
+    assert len(r.gl_objects()) == n
+    node.mesh = box((2, 2, 2))
+    a = r.render(scene, viewer)
+    assert a.shape == (16, 16, 3)
+
+
+def test_missing_egl_gives_one_clear_error():
+    code = ("from lightamp.render import context as c\n"
+            "import moderngl\n"
+            "orig = moderngl.create_context\n"
+            "try:\n"
+            "    c.create_headless_context(libegl='/nonexistent/libEGL.so.1')\n"
+            "except c.RenderError as e:\n"
+            "    print('ERR', e)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60)
+    assert "ERR" in out.stdout, out.stderr
+    assert "libegl1 libegl-mesa0 libgl1-mesa-dri" in out.stdout
+    assert np.char.count(out.stdout, "ERR") == 1

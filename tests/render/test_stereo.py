@@ -1,0 +1,51 @@
+"""Stereo: per-eye views from the core Viewer; disparity of near and far objects."""
+
+import numpy as np
+
+from lightamp.core import Viewer
+from lightamp.scene import Material, MeshNode, Scene, box
+
+W, H = 160, 120
+
+
+def _scene():
+    scene = Scene(global_ambient=(0, 0, 0))
+    red = Material(ambient=(0, 0, 0), diffuse=(0, 0, 0), emission=(1, 0, 0))
+    green = Material(ambient=(0, 0, 0), diffuse=(0, 0, 0), emission=(0, 1, 0))
+    scene.add(MeshNode("near", box((0.05, 0.05, 0.001)), red, translation=(0, -0.1, -1.0)))
+    scene.add(MeshNode("far", box((20, 20, 20)), green, translation=(0, 60, -500)))
+    scene.update(0, 0)
+    return scene
+
+
+def _centroid_x(img, channel):
+    mask = (img[..., channel] > 128) & (img[..., 1 - channel] < 128)
+    assert mask.sum() > 4
+    return np.nonzero(mask)[1].mean()
+
+
+def test_near_object_shifts_the_right_way_far_one_does_not(make_renderer):
+    viewer = Viewer(position=(0, 0, 0), hmd="v8", ipd_m=0.064)
+    r = make_renderer(W, H)
+    both = r.render_stereo(_scene(), viewer)
+    assert both.shape == (H, 2 * W, 3)
+    left, right = both[:, :W], both[:, W:]
+    # The left eye sits at −IPD/2: a near object straight ahead appears right of centre in
+    # the left image and left of centre in the right image (parallel axes).
+    near_l, near_r = _centroid_x(left, 0), _centroid_x(right, 0)
+    tx, _ = viewer.profile.tan_half_fov
+    expected = 0.064 / 1.0 * (W / 2) / tx          # pixels, at 1 m
+    assert near_l > near_r
+    assert abs((near_l - near_r) - expected) < 1.0
+    far_l, far_r = _centroid_x(left, 1), _centroid_x(right, 1)
+    assert abs(far_l - far_r) < 0.2                # 500 m: well under a pixel
+    separate = r.render_stereo(_scene(), viewer, layout="separate")
+    np.testing.assert_array_equal(separate[0], left)
+
+
+def test_convergence_plane_has_zero_disparity(make_renderer):
+    viewer = Viewer(position=(0, 0, 0), convergence_m=1.0)
+    r = make_renderer(W, H)
+    left, right = r.render_stereo(_scene(), viewer, layout="separate")
+    assert abs(_centroid_x(left, 0) - _centroid_x(right, 0)) < 0.5
+    assert _centroid_x(left, 1) < _centroid_x(right, 1)  # beyond it: uncrossed
