@@ -41,8 +41,9 @@ def test_continuous(ease):
     m = motion(ease)
     ts = np.linspace(-0.5, 3.5, 4001)  # 1 ms steps
     poses = [m.sample(t) for t in ts]
-    dp = [np.linalg.norm(b.position - a.position) for a, b in zip(poses, poses[1:])]
-    da = [quat_angle(a.orientation, b.orientation) for a, b in zip(poses, poses[1:])]
+    pairs = list(zip(poses[:-1], poses[1:], strict=True))
+    dp = [np.linalg.norm(b.position - a.position) for a, b in pairs]
+    da = [quat_angle(a.orientation, b.orientation) for a, b in pairs]
     # Fastest keyframe segment: ~70° in 1 s; at 1 ms steps nothing may jump by > 0.5°.
     assert max(dp) < 2e-3
     assert max(da) < np.radians(0.5)

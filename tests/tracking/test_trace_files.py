@@ -43,7 +43,7 @@ def test_round_trip(tmp_path, encoding):
     assert write_trace(path, poses, orientation=encoding) == len(poses)
     back = read_trace(path)
     assert len(back) == len(poses)
-    for a, b in zip(poses, back):
+    for a, b in zip(poses, back, strict=True):
         assert b.t == a.t
         assert_allclose(b.position, a.position, rtol=0, atol=0)  # repr floats: exact
         assert same_rotation(a.orientation, b.orientation, 1e-9 if encoding == "quat" else 1e-7)
@@ -86,7 +86,7 @@ def test_replay_is_deterministic_and_exact_at_samples(tmp_path):
     for _ in range(2):
         src = TraceSource(tmp_path / "s.csv")
         runs.append([src.sample(t) for t in frames])
-    for a, b in zip(*runs):
+    for a, b in zip(*runs, strict=True):
         assert a.t == b.t
         assert np.array_equal(a.position, b.position)
         assert np.array_equal(a.orientation, b.orientation)
@@ -201,7 +201,7 @@ def test_recorder_records_every_frame_and_replays_identically(tmp_path):
     path = tmp_path / "rec.csv"
     assert rec.save(path) == len(frames)
     replay = TraceSource(path)
-    for t, u in zip(frames, used):
+    for t, u in zip(frames, used, strict=True):
         r = replay.sample(t)
         assert np.array_equal(r.position, u.position)
         assert same_rotation(r.orientation, u.orientation, 1e-12)

@@ -225,7 +225,8 @@ class PoseGuard:
         last = self.last
         if last is not None:
             if clean.t < last.t:
-                return None, "order", f"t={clean.t:.6g} is earlier than the last good t={last.t:.6g}"
+                return None, "order", (f"t={clean.t:.6g} is earlier than the last good "
+                                       f"t={last.t:.6g}")
             if clean.t == last.t:
                 return None, "duplicate", f"t={clean.t:.6g} is the last good sample's time"
             why = self._jump(last, clean)
