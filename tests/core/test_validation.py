@@ -73,13 +73,17 @@ def test_bad_dt(dt):
 
 
 def test_lightset_validation_names_index():
-    ls = la.LightSet(kind=[1, 1, 2], position=np.zeros((3, 3)),
-                     direction=[[0, 0, 1], [0, 0, 1], [0, 0, 2]], intensity=[1, 1, 1])
     with pytest.raises(ValueError, match="light 2: direction"):
-        la.Amplifier().update(ls, VIEWER)
-    ls = la.LightSet(kind=[1, 1], position=[[0, 0, 0], [0, math.nan, 0]],
+        la.LightSet(kind=[1, 1, 2], position=np.zeros((3, 3)),
+                    direction=[[0, 0, 1], [0, 0, 1], [0, 0, 2]], intensity=[1, 1, 1])
+    ls = la.LightSet(kind=[1, 1], position=[[0, 0, -1], [0, 0, -2]],
                      direction=[[0, 0, 1]] * 2, intensity=[1, 1])
+    ls.position[1, 1] = math.nan              # changed in place after validation
     with pytest.raises(ValueError, match="light 1: position"):
+        la.Amplifier().update(ls, VIEWER)
+    ls.position[1, 1] = 0.0
+    ls.intensity[0] = -2.0
+    with pytest.raises(ValueError, match="light 0: intensity"):
         la.Amplifier().update(ls, VIEWER)
 
 

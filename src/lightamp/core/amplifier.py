@@ -15,26 +15,34 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from .lights import DIRECTIONAL, POINT, SPOT, Light, LightSet
-from .terms import FOVEA_DEG, beam_line_term, fovea_radius
+from .lights import Light, LightSet
+from .terms import (
+    FOVEA_DEG,
+    beam_line_term,
+    fovea_radius,
+    gaze_basis,
+    screen_term_from_frame,
+    to_gaze_frame,
+)
 from .viewer import Viewer
 
 Rule = Literal["gain", "paper"]
 Array = NDArray[np.float64]
 
 #: Lights per vectorised block: temporaries stay in cache, so large sets stream once.
-_BLOCK = 8192
+_BLOCK = 16384
 
 
 @dataclass(frozen=True)
 class Terms:
     """Per-light terms of one frame (SPEC §3): ``A``, ``D`` (screen-centre or beam-line,
-    whichever the light uses), ``inv_s`` = ``1/max(s, s_f)`` and the rule's ``factor``."""
+    whichever the light uses; 0 where the light kind has none), the rule's ``factor`` and
+    ``effective = base · factor``."""
 
     A: Array
     D: Array
-    inv_s: Array
     factor: Array
+    effective: Array
 
 
 def _check_nonneg(value: float, name: str) -> float:
@@ -92,51 +100,56 @@ class Amplifier:
 
     # --- pure per-frame evaluation ----------------------------------------------------
     def terms(self, lights: LightSet, viewer: Viewer) -> Terms:
-        """All terms for a validated :class:`LightSet`, without state or custom updates."""
+        """All terms for a :class:`LightSet`, without state or custom updates.
+
+        Works in blocks of lights so that each step's temporaries stay in cache; the few
+        beam lamps are evaluated together first. Raises ``ValueError`` naming the light if
+        an effective value comes out negative or non-finite (an array changed in place).
+        """
         eye, gaze = _viewer_arrays(viewer)
+        basis = gaze_basis(gaze)
         n = len(lights)
-        out = [np.empty(n) for _ in range(4)]
+        out = Terms(np.empty(n), np.empty(n), np.empty(n), np.empty(n))
+        idx = lights.beam_indices
+        beam_d = beam_line_term(lights.position.T[:, idx].T, lights.direction.T[:, idx].T,
+                                eye, lights.d_min[idx], lights.d_max[idx]) if idx.size else idx
+        ok = True
         for lo in range(0, n, _BLOCK):
             hi = min(lo + _BLOCK, n)
-            for dst, src in zip(out, self._block(lights, lo, hi, eye, gaze), strict=True):
-                dst[lo:hi] = src
-        return Terms(*out)
+            b0, b1 = np.searchsorted(idx, (lo, hi)) if idx.size else (0, 0)
+            ok &= self._block(lights, lo, hi, idx[b0:b1] - lo, beam_d[b0:b1], eye, gaze,
+                              basis, out)
+        if not ok:
+            lights.validate()
+            raise ValueError("Amplifier: non-finite or negative result from finite input")
+        return out
 
-    def _block(self, ls: LightSet, lo: int, hi: int, eye: Array, gaze: Array
-               ) -> tuple[Array, Array, Array, Array]:
-        kind = ls.kind[lo:hi]
+    def _block(self, ls: LightSet, lo: int, hi: int, beam_at: NDArray[np.intp],
+               beam_d: Array, eye: Array, gaze: Array, basis: Array, out: Terms) -> bool:
+        """Fill ``out[lo:hi]`` with a dozen in-cache passes; False if a result is bad."""
         p, d = ls.position[lo:hi], ls.direction[lo:hi]
-        # Orientation term A = clamp(-d·g, 0, 1); point lights have none.
-        a = d @ -gaze
-        np.clip(a, 0.0, 1.0, out=a)
-        a[kind == POINT] = 0.0
-        # Screen-centre term via c = v·g and r² = |v|² − c² (SPEC §3).
-        v = p - eye
-        c = v @ gaze
-        r2 = np.einsum("ij,ij->i", v, v)
-        r2 -= c * c
-        np.maximum(r2, 0.0, out=r2)
-        s_f = self.s_f
-        visible = (c > 0.0) & (kind != DIRECTIONAL)
-        inside = r2 <= (s_f * s_f) * (c * c)
-        inv_s = np.where(visible, 1.0 / s_f, 0.0)
-        outside = visible & ~inside
-        inv_s[outside] = c[outside] / np.sqrt(r2[outside])
-        d_term = inv_s * s_f
-        if ls.beam is not None:
-            b = ls.beam[lo:hi] & (kind == SPOT)
-            if b.any():
-                d_term[b] = beam_line_term(p[b], d[b], eye, ls.d_min[lo:hi][b],
-                                           ls.d_max[lo:hi][b])
+        a, dd = out.A[lo:hi], out.D[lo:hi]
+        factor, eff = out.factor[lo:hi], out.effective[lo:hi]
+        # A = clamp(−d·g, 0, 1); d and g are unit, so only the lower bound can bind.
+        np.matmul(d, -gaze, out=a)
+        np.maximum(a, 0.0, out=a)
+        a *= ls.has_a[lo:hi]
+        screen_term_from_frame(to_gaze_frame(p, eye, basis), self.s_f, out=dd)
+        dd *= ls.has_d[lo:hi]
+        if self.rule == "paper":
+            np.multiply(dd, 1.0 / self.s_f, out=factor)        # 1 / max(s, s_f)
+            factor += a
+        dd[beam_at] = beam_d
         if self.rule == "gain":
             gd = self.gain_d if ls.gain_d is None else ls.gain_d[lo:hi]
             ga = self.gain_a if ls.gain_a is None else ls.gain_a[lo:hi]
-            factor = 1.0 + gd * d_term + ga * a
-        else:
-            factor = inv_s + a
+            np.multiply(dd, gd, out=factor)
+            factor += 1.0
+            factor += ga * a
         if self.max_gain is not None:
             np.minimum(factor, self.max_gain, out=factor)
-        return a, d_term, inv_s, factor
+        np.multiply(factor, ls.intensity[lo:hi], out=eff)
+        return bool(eff.min(initial=0.0) >= 0.0 and eff.max(initial=0.0) < np.inf)
 
     def targets(self, lights: Sequence[Light] | LightSet, viewer: Viewer,
                 dt: float = 1 / 60) -> Array:
@@ -146,11 +159,10 @@ class Amplifier:
         """
         if isinstance(lights, LightSet):
             ls, objects = lights, None
-            ls.validate()
         else:
             objects = list(lights)
             ls = LightSet.from_lights(objects, gain_d=self.gain_d, gain_a=self.gain_a)
-        eff = ls.intensity * self.terms(ls, viewer).factor
+        eff = self.terms(ls, viewer).effective
         if ls.enabled is not None:
             eff[~ls.enabled] = 0.0
         if objects is not None:
@@ -190,12 +202,12 @@ class Amplifier:
 def _viewer_arrays(viewer: Viewer) -> tuple[Array, Array]:
     eye = np.asarray(viewer.position, dtype=np.float64)
     gaze = np.asarray(viewer.gaze_direction, dtype=np.float64)
-    if not (np.all(np.isfinite(eye)) and eye.shape == (3,)):
+    if eye.shape != (3,) or not math.isfinite(eye @ eye):
         raise ValueError(f"viewer: position must be 3 finite numbers, got {eye}")
-    n = float(np.linalg.norm(gaze)) if np.all(np.isfinite(gaze)) else 0.0
-    if gaze.shape != (3,) or n < 1e-12:
+    n2 = gaze @ gaze if gaze.shape == (3,) else math.nan
+    if not (math.isfinite(n2) and n2 > 1e-24):
         raise ValueError(f"viewer: gaze direction must be a finite non-zero vector, got {gaze}")
-    return eye, gaze / n
+    return eye, gaze / math.sqrt(n2)
 
 
 def _custom(light: Light, index: int, viewer: Viewer, dt: float) -> float:

@@ -212,8 +212,9 @@ class LightSet:
     def __post_init__(self) -> None:
         self.kind = np.asarray(self.kind, dtype=np.int8)
         n = self.kind.shape[0]
-        self.position = np.asarray(self.position, dtype=np.float64).reshape(n, 3)
-        self.direction = np.asarray(self.direction, dtype=np.float64).reshape(n, 3)
+        # Column-major (N, 3): each coordinate contiguous, the layout the terms run fastest on.
+        self.position = np.asfortranarray(np.asarray(self.position, np.float64).reshape(n, 3))
+        self.direction = np.asfortranarray(np.asarray(self.direction, np.float64).reshape(n, 3))
         self.intensity = np.asarray(self.intensity, dtype=np.float64).reshape(n)
         for name in ("gain_d", "gain_a", "d_min", "d_max"):
             v = getattr(self, name)
@@ -223,6 +224,7 @@ class LightSet:
             v = getattr(self, name)
             if v is not None:
                 setattr(self, name, np.broadcast_to(np.asarray(v, bool), (n,)))
+        self.validate()
 
     def __len__(self) -> int:
         return int(self.kind.shape[0])
@@ -236,6 +238,11 @@ class LightSet:
                 raise ValueError(f"light {i}: {what}")
 
         first(~np.isin(self.kind, (DIRECTIONAL, POINT, SPOT)), "kind must be 0, 1 or 2")
+        # Derived from kind and beam (hence: validate again after changing those).
+        self.has_a = (self.kind != POINT).astype(np.float64)
+        self.has_d = (self.kind != DIRECTIONAL).astype(np.float64)
+        beam = np.zeros(len(self), bool) if self.beam is None else self.beam
+        self.beam_indices = np.flatnonzero(beam & (self.kind == SPOT))
         first(~(np.isfinite(self.intensity) & (self.intensity >= 0)),
               "intensity must be finite and ≥ 0")
         positional = self.kind != DIRECTIONAL

@@ -1,7 +1,9 @@
 """The amplification terms of SPEC §3 as pure, vectorised functions.
 
 Every function takes lights along the leading axis (``(N, 3)`` arrays) and one viewer
-(``eye (3,)``, ``gaze (3,)`` unit). Each result is finite and in its stated range for any
+(``eye (3,)``, ``gaze (3,)`` unit). They are fastest on column-major (Fortran-ordered)
+``(N, 3)`` arrays, the layout of :class:`lightamp.LightSet`, where every step runs over
+long contiguous columns. Each result is finite and in its stated range for any
 finite input: degenerate cases (light at the eye, behind the viewer, on the gaze axis)
 have defined values.
 """
@@ -15,6 +17,9 @@ from numpy.typing import ArrayLike, NDArray
 
 Array = NDArray[np.float64]
 
+_ONES3 = np.ones(3)
+_TINY = 1e-300
+
 #: Default fovea: the high-acuity area, 15° across (the paper's "full moon").
 FOVEA_DEG = 15.0
 
@@ -26,59 +31,106 @@ def fovea_radius(fovea_deg: float = FOVEA_DEG) -> float:
     return math.tan(math.radians(fovea_deg) / 2)
 
 
+def _rowdot(a: Array, b: Array) -> Array:
+    """Row-wise dot products of ``(N, 3)`` arrays via BLAS (fast for any memory layout)."""
+    return (a * b) @ _ONES3
+
+
 def orientation_term(direction: ArrayLike, gaze: ArrayLike) -> Array:
     """``A = clamp(−d · g, 0, 1)``, shape ``(N,)``.
 
     1 when a light points straight back along the gaze (into the eyes), falling as the
     cosine of the angle between ``−d`` and ``g``.
     """
-    return np.clip(-(np.asarray(direction) @ np.asarray(gaze)), 0.0, 1.0)
+    a = np.asarray(direction, dtype=np.float64) @ -np.asarray(gaze, dtype=np.float64)
+    return np.clip(a, 0.0, 1.0, out=a)
 
 
-def inverse_screen_distance(position: ArrayLike, eye: ArrayLike, gaze: ArrayLike,
-                            s_f: float) -> Array:
-    """``1 / max(s, s_f)`` with ``s = tan θ``, or 0 where the light is not visible.
+def gaze_basis(gaze: ArrayLike) -> Array:
+    """Rows: two unit vectors perpendicular to ``gaze``, then ``gaze`` itself: ``(3, 3)``."""
+    gx, gy, gz = (float(c) for c in np.asarray(gaze, dtype=np.float64).reshape(3))
+    n = math.sqrt(gx * gx + gy * gy + gz * gz)
+    gx, gy, gz = gx / n, gy / n, gz / n
+    # u = g × helper, helper the axis least parallel to g; then w = g × u.
+    if abs(gx) < 0.9:
+        ux, uy, uz = 0.0, gz, -gy
+    else:
+        ux, uy, uz = -gz, 0.0, gx
+    m = math.sqrt(ux * ux + uy * uy + uz * uz)
+    ux, uy, uz = ux / m, uy / m, uz / m
+    return np.array([
+        [ux, uy, uz],
+        [gy * uz - gz * uy, gz * ux - gx * uz, gx * uy - gy * ux],
+        [gx, gy, gz],
+    ])
 
-    ``θ`` is the angle between the gaze and ``p − e``; ``s`` is where the light lands on an
-    image plane at unit distance, measured from the screen centre. ``θ ≥ 90°`` or ``p = e``
-    is not visible. Result in ``[0, 1/s_f]``, shape ``(N,)``.
 
-    Notes
-    -----
-    With ``v = p − e``, ``c = v·g`` and ``r = |v × g|``: ``s = r / c``, so
-    ``1/max(s, s_f) = min(c / r, 1 / s_f)``; computed without dividing by zero.
+def to_gaze_frame(position: ArrayLike, eye: ArrayLike, basis: Array) -> Array:
+    """Light positions relative to the eye in the gaze frame: rows ``x, y, c``, ``(3, N)``.
+
+    ``c`` is the distance along the gaze, ``x, y`` across it. One BLAS product; the
+    ``position.T`` it reads is contiguous when ``position`` is column-major.
     """
-    v = np.asarray(position, dtype=np.float64) - np.asarray(eye, dtype=np.float64)
-    g = np.asarray(gaze, dtype=np.float64)
-    c = v @ g
-    r = np.linalg.norm(np.cross(v, g), axis=-1)
-    visible = c > 0
-    # c / r ≥ 1/s_f  ⇔  r ≤ s_f·c: inside the fovea the term saturates.
-    inside = r <= s_f * c
-    safe_r = np.where(inside | ~visible, 1.0, r)
-    return np.where(visible, np.where(inside, 1.0 / s_f, c / safe_r), 0.0)
+    q = basis @ np.asarray(position, dtype=np.float64).T
+    q -= (basis @ np.asarray(eye, dtype=np.float64))[:, None]
+    return q
+
+
+def screen_term_from_frame(q: Array, s_f: float, *, out: Array | None = None) -> Array:
+    """``D_screen`` from gaze-frame coordinates ``q = (x, y, c)`` (see :func:`to_gaze_frame`).
+
+    ``s = r / c`` with ``r = √(x² + y²)``, so ``D = clip(s_f·c / r, 0, 1)``: negative (→ 0)
+    behind the viewer, huge (→ 1) on the gaze axis, 0 at the eye (``r`` is floored at a
+    tiny positive number). A NaN input stays NaN, for the caller's guard to find.
+    """
+    x, y, c = q
+    r = x * x
+    r += y * y
+    np.sqrt(r, out=r)
+    np.maximum(r, _TINY, out=r)
+    d = np.multiply(c, s_f, out=out)
+    with np.errstate(over="ignore"):
+        d /= r
+    np.maximum(d, 0.0, out=d)
+    return np.minimum(d, 1.0, out=d)
 
 
 def screen_center_term(position: ArrayLike, eye: ArrayLike, gaze: ArrayLike,
                        fovea_deg: float = FOVEA_DEG) -> Array:
     """``D_screen = min(1, s_f / s)`` (SPEC §3), in ``[0, 1]``, shape ``(N,)``.
 
-    The paper's ``1 / distance_to_screen_center`` regularised to saturate at 1 inside
-    the fovea; 0 for lights behind the viewer or at the eye.
+    The paper's ``1 / distance_to_screen_center`` regularised to saturate at 1 inside the
+    fovea; 0 for lights behind the viewer or at the eye. ``s = tan θ``, ``θ`` the angle
+    between the gaze and ``p − e``: where the light lands on an image plane at unit
+    distance, measured from the screen centre.
     """
-    s_f = fovea_radius(fovea_deg)
-    return np.minimum(s_f * inverse_screen_distance(position, eye, gaze, s_f), 1.0)
+    q = to_gaze_frame(np.atleast_2d(position), eye, gaze_basis(gaze))
+    return screen_term_from_frame(q, fovea_radius(fovea_deg))
+
+
+def inverse_screen_distance(position: ArrayLike, eye: ArrayLike, gaze: ArrayLike,
+                            s_f: float) -> Array:
+    """``1 / max(s, s_f)`` (the paper-literal factor), or 0 where the light is not visible.
+
+    Equal to ``D_screen / s_f``; in ``[0, 1/s_f]``, shape ``(N,)``.
+    """
+    q = to_gaze_frame(np.atleast_2d(position), eye, gaze_basis(gaze))
+    return screen_term_from_frame(q, s_f) / s_f
 
 
 def beam_distance(position: ArrayLike, direction: ArrayLike, eye: ArrayLike) -> Array:
     """Distance from ``eye`` to each beam ray ``p + t·d, t ≥ 0`` (metres), shape ``(N,)``.
 
-    Behind the lamp (``t < 0``) the nearest point is the lamp itself.
+    Behind the lamp (``t < 0``) the nearest point is the lamp itself. ``d`` is unit.
     """
     w = np.asarray(eye, dtype=np.float64) - np.asarray(position, dtype=np.float64)
     d = np.asarray(direction, dtype=np.float64)
-    t = np.maximum(np.einsum("...i,...i->...", w, d), 0.0)
-    return np.linalg.norm(w - t[..., None] * d, axis=-1)
+    along = _rowdot(w, d)
+    t = np.maximum(along, 0.0)
+    dist2 = _rowdot(w, w)
+    dist2 -= t * (2.0 * along - t)           # |w − t·d|² for a unit d
+    np.maximum(dist2, 0.0, out=dist2)
+    return np.sqrt(dist2, out=dist2)
 
 
 def beam_line_term(position: ArrayLike, direction: ArrayLike, eye: ArrayLike,
