@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, get_args, get_origin
 
 import annotated_types as at
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from lightamp.core.hmd import PROFILES
 
@@ -76,14 +76,6 @@ class LampConfig(_Section):
     """Half-width (m) of the searchlight's sweep across the façade it faces."""
     sweep_period: Annotated[float, Field(gt=0.0, le=600.0)] = 5.0
     """Period (s) of one sweep back and forth."""
-
-    @field_validator("d_max")
-    @classmethod
-    def _d_order(cls, v: float, info: ValidationInfo) -> float:
-        d_min = info.data.get("d_min")
-        if d_min is not None and d_min >= v:
-            raise ValueError(f"must be > lamp.d_min ({d_min})")
-        return v
 
 
 class ViewerConfig(_Section):
@@ -230,6 +222,11 @@ def validate_config(data: dict[str, Any], source: str = "<dict>") -> ScenarioCon
         cfg = ScenarioConfig.model_validate(data)
     except ValidationError as exc:
         raise _scenario_error(exc, source) from None
+    if cfg.lamp.d_min >= cfg.lamp.d_max:
+        raise ScenarioError(
+            f"{source}: lamp.d_min: must be < lamp.d_max ({cfg.lamp.d_min} ≥ "
+            f"{cfg.lamp.d_max}); allowed: a number in [0, 100] and < lamp.d_max",
+            source=source, key="lamp.d_min", allowed="< lamp.d_max")
     if cfg.viewer.storey >= cfg.building.storeys:
         raise ScenarioError(
             f"{source}: viewer.storey: the room's storey ({cfg.viewer.storey}) is not in the "
@@ -356,6 +353,4 @@ def _describe_field(name: str, info: Any, err: dict[str, Any]) -> str:
     text = kind.get(base_type, "")
     if lo is not None or hi is not None:
         text += f" in {'(' if lo_open else '['}{lo}, {hi}{')' if hi_open else ']'}"
-    if name == "d_max":
-        text += " and > lamp.d_min"
     return text + (" (or leave it out)" if optional else "")
