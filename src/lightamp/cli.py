@@ -1,0 +1,167 @@
+"""The ``lightamp`` command: demo, view, record, render-scene, profiles.
+
+The top of the layer cake: it parses arguments, opens sources and hands over to the
+scenario, tracking and render packages, which it imports only when a command needs them.
+Bad input ends in one ``Error: ...`` line and exit status 1, never a traceback.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import click
+
+DEFAULT_OPENTRACK = "127.0.0.1:4242"
+
+
+def _parse_sets(pairs: tuple[str, ...]) -> dict[str, Any]:
+    """``key.path=value`` pairs; values are read as TOML (``10``, ``true``, ``"v8"``)."""
+    out: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, raw = pair.partition("=")
+        if not sep or not key.strip():
+            raise click.BadParameter(f"{pair!r}: expected KEY=VALUE, e.g. video.fps=10",
+                                     param_hint="--set")
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw
+        out[key.strip()] = value
+    return out
+
+
+def _fail(exc: Exception) -> click.ClickException:
+    return click.ClickException(str(exc))
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="lightamp")
+def main() -> None:
+    """View-dependent light amplification for head-mounted displays (VRST 2009)."""
+
+
+@main.command()
+@click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Scenario TOML file (defaults: the packaged helicopter.toml).")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("out"), show_default=True, help="Output folder.")
+@click.option("--trace", type=click.Path(dir_okay=False, path_type=Path),
+              help="Drive the head from a recorded trace (CSV) instead of the script.")
+@click.option("--stereo/--mono", default=None, help="Side-by-side stereo video, or mono.")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
+              help="Override a scenario key, e.g. --set video.fps=10 (repeatable).")
+@click.option("--no-progress", is_flag=True, help="No progress bar.")
+def demo(config_path: Path | None, out_dir: Path, trace: Path | None, stereo: bool | None,
+         sets: tuple[str, ...], no_progress: bool) -> None:
+    """Render the helicopter scenario: figure3.png, helicopter.mp4, metrics.csv/png."""
+    from .scenarios import load_config, run_demo
+    from .tracking import open_source
+
+    try:
+        config = load_config(config_path, _parse_sets(sets))
+        source = open_source(f"trace:{trace}") if trace else None
+        paths = run_demo(config, out_dir, progress=not no_progress, stereo=stereo,
+                         pose_source=source)
+    except (ValueError, OSError) as exc:
+        raise _fail(exc) from exc
+    click.echo("wrote:")
+    for path in paths:
+        click.echo(f"  {path}")
+
+
+@main.command()
+@click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Scenario TOML file.")
+@click.option("--opentrack", "opentrack", is_flag=False, flag_value=DEFAULT_OPENTRACK,
+              default=None, metavar="[HOST:PORT]",
+              help=f"Head pose from OpenTrack's UDP output (default {DEFAULT_OPENTRACK}).")
+@click.option("--source", "source_spec", metavar="SPEC",
+              help="Any pose source: trace:FILE, opentrack[:HOST:PORT], still, look-around.")
+@click.option("--filter/--no-filter", "use_filter", default=False,
+              help="One Euro filter on the tracked head and gaze.")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
+              help="Override a scenario key (repeatable).")
+def view(config_path: Path | None, opentrack: str | None, source_spec: str | None,
+         use_filter: bool, sets: tuple[str, ...]) -> None:
+    """Interactive window: mouse-look, WASD; keys toggle amplification, stereo, HDR."""
+    from .scenarios import load_config, run_viewer
+    from .tracking import open_source
+
+    if opentrack and source_spec:
+        raise click.UsageError("give --opentrack or --source, not both")
+    spec = f"opentrack:{opentrack}" if opentrack else source_spec
+    try:
+        config = load_config(config_path, _parse_sets(sets))
+        source = open_source(spec, filter=use_filter) if spec else None
+        run_viewer(config, pose_source=source)
+    except (ValueError, OSError, RuntimeError) as exc:
+        raise _fail(exc) from exc
+
+
+@main.command()
+@click.argument("out", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--source", "source_spec", default=f"opentrack:{DEFAULT_OPENTRACK}",
+              show_default=True, metavar="SPEC",
+              help="What to record: opentrack[:HOST:PORT], trace:FILE, look-around, still.")
+@click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=10.0,
+              show_default=True, help="Seconds to record.")
+@click.option("--rate", type=click.FloatRange(min=0, min_open=True), default=60.0,
+              show_default=True, help="Samples per second.")
+@click.option("--filter/--no-filter", "use_filter", default=False,
+              help="Record the One Euro filtered pose.")
+def record(out: Path, source_spec: str, duration: float, rate: float, use_filter: bool) -> None:
+    """Record a head-pose session to a trace CSV (replay it with demo --trace)."""
+    from tqdm import tqdm
+
+    from .tracking import close_source, open_source, record_session
+
+    try:
+        source = open_source(source_spec, filter=use_filter)
+    except (ValueError, OSError) as exc:
+        raise _fail(exc) from exc
+    live = source_spec.startswith("opentrack")
+    frames = int(duration * rate) + 1
+    try:
+        with tqdm(total=frames, unit="pose", desc="recording") as bar:
+            rows = record_session(source, out, duration_s=duration, rate_hz=rate,
+                                  realtime=live, on_frame=lambda t, k: bar.update(1))
+    except (ValueError, OSError) as exc:
+        raise _fail(exc) from exc
+    finally:
+        close_source(source)
+    click.echo(f"wrote {rows} poses to {out}")
+
+
+@main.command("render-scene")
+@click.argument("out", type=click.Path(dir_okay=False, path_type=Path),
+                default=Path("out/scene.png"))
+@click.option("--width", type=click.IntRange(8, 8192), default=640, show_default=True)
+@click.option("--height", type=click.IntRange(8, 8192), default=480, show_default=True)
+@click.option("--hdr", is_flag=True, help="HDR rendering with ACES tone mapping.")
+def render_scene(out: Path, width: int, height: int, hdr: bool) -> None:
+    """Render the lit test scene with a visible beam to a PNG."""
+    from .render.demo_scene import render_demo_scene
+
+    try:
+        path = render_demo_scene(out, width=width, height=height,
+                                 mode="hdr" if hdr else "ldr")
+    except (ValueError, OSError, RuntimeError) as exc:
+        raise _fail(exc) from exc
+    click.echo(f"wrote {path}")
+
+
+@main.command()
+def profiles() -> None:
+    """List the HMD profiles: per-eye resolution and field of view."""
+    from .core import PROFILES
+
+    click.echo(f"{'name':10} {'per eye':>11} {'h FOV':>7} {'v FOV':>7} {'diag':>7}  notes")
+    for p in PROFILES.values():
+        click.echo(f"{p.name:10} {p.width:>5}×{p.height:<5} {p.h_fov_deg:6.1f}° "
+                   f"{p.v_fov_deg:6.1f}° {p.diag_fov_deg:6.1f}°  {p.notes}")
+
+
+if __name__ == "__main__":
+    main()
