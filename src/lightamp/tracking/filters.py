@@ -5,17 +5,19 @@ jitter), when the head turns it opens up (little lag). Each step, with ``dt`` fr
 samples' own time stamps (so it does not depend on the frame rate)::
 
     α(fc)  = 1 / (1 + 1 / (2π·fc·dt))
-    v      = δ(x̂_prev, x) / dt,      v̂ = v̂_prev + α(d_cutoff)·(v − v̂_prev)
+    v      = δ(x_prev, x) / dt,       v̂ = v̂_prev + α(d_cutoff)·(v − v̂_prev)
     fc     = min_cutoff + beta·|v̂|
     x̂      = blend(x̂_prev, x, α(fc))
 
-For positions ``δ`` is the difference vector and ``blend`` linear interpolation; for
-orientations ``δ`` is the rotation vector (axis × angle, radians, world frame) from
-``x̂_prev`` to ``x`` and ``blend`` slerp along the shortest arc (so the filter never
-crosses the quaternion hemisphere and stays unit); for gaze ``δ`` is the rotation vector
-between the unit directions and ``blend`` great-circle interpolation. The velocity is
-filtered as a vector, as the paper filters each coordinate, so zero-mean jitter averages
-out of the speed estimate instead of raising the cutoff.
+where ``x_prev`` is the previous *raw* sample, as in the authors' reference code
+(``OneEuroFilter.cc``: ``(value − lastRawValue)·freq``). For positions ``δ`` is the
+difference vector and ``blend`` linear interpolation; for orientations ``δ`` is the
+rotation vector (axis × angle, radians, world frame) from ``x_prev`` to ``x`` and
+``blend`` slerp along the shortest arc (so the filter never crosses the quaternion
+hemisphere and stays unit); for gaze ``δ`` is the rotation vector between the unit
+directions and ``blend`` great-circle interpolation. The velocity is filtered as a vector,
+as the paper filters each coordinate, so zero-mean jitter averages out of the speed
+estimate instead of raising the cutoff.
 
 Parameters (the paper's names):
 
@@ -41,7 +43,7 @@ Array = NDArray[np.float64]
 
 #: Defaults tuned for head tracking at 30–120 Hz (see docs/tracking.md).
 MIN_CUTOFF_HZ = 0.5
-BETA = 1.0
+BETA = 2.0
 D_CUTOFF_HZ = 1.0
 
 
@@ -79,6 +81,7 @@ class OneEuroFilter:
         """Forget the past: the next sample passes through unchanged."""
         self._t: float | None = None
         self._x: Array | None = None
+        self._raw: Array | None = None
         self._velocity: Array | None = None
 
     # The three operations that differ between vectors, rotations and directions.
@@ -100,19 +103,19 @@ class OneEuroFilter:
         """Filter one sample taken at time ``t`` (seconds)."""
         x = self._prepare(x)
         t = float(t)
-        if self._x is None or self._t is None:
-            self._t, self._x = t, x
+        if self._x is None or self._raw is None or self._t is None:
+            self._t, self._x, self._raw = t, x, x
             return x.copy()
         dt = t - self._t
         if not dt > 0:
             return self._x.copy()
-        v = self._delta(self._x, x) / dt
+        v = self._delta(self._raw, x) / dt
         if self._velocity is None:
             self._velocity = np.zeros_like(v)
         self._velocity += smoothing_factor(dt, self.d_cutoff) * (v - self._velocity)
         cutoff = self.min_cutoff + self.beta * float(np.linalg.norm(self._velocity))
         self._x = self._blend(self._x, x, smoothing_factor(dt, cutoff))
-        self._t = t
+        self._t, self._raw = t, x
         return self._x.copy()
 
 
