@@ -364,19 +364,30 @@ class Renderer:
         return np.ascontiguousarray(img.reshape(self.height, self.width, 3)[::-1])
 
     def render(self, scene: Scene, viewer: Viewer, eye: Eye = "center", *,
-               lights: LightPack | None = None) -> NDArray[Any]:
+               lights: LightPack | None = None, read: bool = True) -> NDArray[Any]:
         """One eye's image ``(H, W, 3)``: uint8 (LDR) or float32 in [0, 1] (HDR).
 
         ``lights`` is this frame's :meth:`pack` (packed here if ``None``). Call after
         ``Scene.update`` and the amplifier (i.e. in ``FrameLoop``'s ``on_frame``).
+        ``read=False`` draws and waits for the GPU but reads nothing back (returns an
+        empty array): for a window or a benchmark.
         """
         pack = self.pack(scene) if lights is None else lights
         self._draw(scene, viewer, eye, pack)
         self._resolve()
+        if self.mode == "hdr":
+            self._tonemap_pass()
+        if not read:
+            self.ctx.finish()
+            return np.empty((0, 0, 3), np.uint8 if self.mode == "ldr" else np.float32)
         if self.mode == "ldr":
             return self._read(self._fbo, "f1")
-        self._tonemap_pass()
         return self._read(self._display_fbo, "f4")
+
+    @property
+    def framebuffer(self) -> moderngl.Framebuffer:
+        """The framebuffer holding the last displayed image (to blit into a window)."""
+        return self._fbo if self.mode == "ldr" else self._display_fbo
 
     def render_linear(self, scene: Scene, viewer: Viewer, eye: Eye = "center", *,
                       lights: LightPack | None = None) -> NDArray[np.float32]:
@@ -390,7 +401,8 @@ class Renderer:
         return self._read(self._fbo, "f4")
 
     def render_stereo(self, scene: Scene, viewer: Viewer, *,
-                      layout: Literal["side-by-side", "separate"] = "side-by-side"
+                      layout: Literal["side-by-side", "separate"] = "side-by-side",
+                      read: bool = True
                       ) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]:
         """Both eyes from one light packing: ``(H, 2W, 3)`` left | right for
         ``"side-by-side"``, or the tuple ``(left, right)`` for ``"separate"``."""
@@ -398,8 +410,8 @@ class Renderer:
             raise ValueError(f"render_stereo: layout must be 'side-by-side' or 'separate', "
                              f"got {layout!r}")
         pack = self.pack(scene)
-        left = self.render(scene, viewer, "left", lights=pack)
-        right = self.render(scene, viewer, "right", lights=pack)
+        left = self.render(scene, viewer, "left", lights=pack, read=read)
+        right = self.render(scene, viewer, "right", lights=pack, read=read)
         if layout == "separate":
             return left, right
         return np.concatenate([left, right], axis=1)

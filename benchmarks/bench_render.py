@@ -1,0 +1,143 @@
+"""Renderer benchmark: ~50k triangles, 1/8/64 lights, V8 stereo (640×480 per eye), headless.
+
+For each light count it times, interleaved frame by frame in one run:
+
+- ``lit+amp``: a full frame, FrameLoop step with the amplifier + both eyes lit;
+- ``lit``:     the same with the amplifier off (effective = base);
+- ``flat``:    both eyes drawn in one flat colour over the same geometry (the floor).
+
+and reports fps, the amplifier on/off frame-time ratio, the amplifier's own time per
+frame, and lit / flat. Images are not read back (``read=False`` waits for the GPU).
+
+    .venv/bin/python benchmarks/bench_render.py            # full run
+    .venv/bin/python benchmarks/bench_render.py --quick    # a few frames
+    .venv/bin/python benchmarks/bench_render.py --hmd quest3   # a current headset (GPU)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+
+import numpy as np
+
+from lightamp.core import DirectionalLight, PointLight, SpotLight, Viewer, presets
+from lightamp.render import Renderer
+from lightamp.scene import (
+    FrameLoop,
+    LightNode,
+    Material,
+    MeshNode,
+    Scene,
+    cylinder,
+    plane,
+    sphere,
+)
+
+
+def build_scene(n_lights: int, seed: int = 1) -> Scene:
+    """A 40 m square of ground with 40 spheres and 30 posts (≈ 50k triangles)."""
+    rng = np.random.default_rng(seed)
+    scene = Scene(global_ambient=(0.05, 0.05, 0.06), background=(0.01, 0.01, 0.03))
+    scene.add(MeshNode("ground", plane(40, 40, subdivisions=64),
+                       Material(diffuse=(0.5, 0.5, 0.45))))
+    ball = sphere(0.6, segments=32, rings=16)
+    post = cylinder(0.15, 3.0, segments=32)
+    for k in range(40):
+        scene.add(MeshNode(f"ball{k}", ball,
+                           Material(diffuse=tuple(rng.uniform(0.2, 0.9, 3)),
+                                    specular=(0.5, 0.5, 0.5), shininess=32),
+                           translation=(rng.uniform(-15, 15), 0.6, rng.uniform(-30, 5))))
+    for k in range(30):
+        scene.add(MeshNode(f"post{k}", post, Material(diffuse=(0.3, 0.3, 0.35)),
+                           translation=(rng.uniform(-15, 15), 1.5, rng.uniform(-30, 5))))
+    lamp = presets.helicopter_lamp()
+    scene.add(LightNode(lamp, translation=(0, 12, -25))).look_at((0, 1.7, 0))
+    for k in range(n_lights - 1):
+        pos = (rng.uniform(-15, 15), rng.uniform(2, 4), rng.uniform(-30, 5))
+        if k == 0:
+            light = DirectionalLight(direction=(0.3, -1, -0.2), color=(0.2, 0.2, 0.3))
+        elif k % 2:
+            light = SpotLight(position=pos, direction=(0, -1, 0), cutoff=35, exponent=8,
+                              attenuation=(1, 0.1, 0.05), color=(1, 0.8, 0.6))
+        else:
+            light = PointLight(position=pos, attenuation=(1, 0.2, 0.2), color=(0.6, 0.7, 1))
+        scene.add(LightNode(light))
+    return scene
+
+
+def triangles(scene: Scene) -> int:
+    return sum(n.mesh.triangle_count for n in scene.mesh_nodes())
+
+
+def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
+          hmd: str = "v8") -> dict[str, float]:
+    scene = build_scene(n_lights)
+    viewer = Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1), hmd=hmd)
+    amp = presets.helicopter()
+    draw = lambda state: renderer.render_stereo(scene, viewer, read=False)  # noqa: E731
+    on = FrameLoop(scene, viewer, amp, on_frame=draw)
+    off = FrameLoop(scene, viewer, None, on_frame=draw)
+    times: dict[str, list[float]] = {"lit+amp": [], "lit": [], "flat": [], "amp": []}
+    for k in range(warmup + frames):
+        t = k / 60
+        viewer.set_pose((np.sin(t), 1.7, 5), forward=(np.sin(2 * t) * 0.3, -0.1, -1))
+        t0 = time.perf_counter()
+        on.step(t, 1 / 60)
+        t1 = time.perf_counter()
+        off.step(t, 1 / 60)
+        t2 = time.perf_counter()
+        renderer.render_flat(scene, viewer, "left", read=False)
+        renderer.render_flat(scene, viewer, "right", read=False)
+        t3 = time.perf_counter()
+        a0 = time.perf_counter()
+        amp.update(scene.lights(), viewer, 1 / 60)
+        a1 = time.perf_counter()
+        if k >= warmup:
+            times["lit+amp"].append(t1 - t0)
+            times["lit"].append(t2 - t1)
+            times["flat"].append(t3 - t2)
+            times["amp"].append(a1 - a0)
+    med = {k: statistics.median(v) for k, v in times.items()}
+    return {
+        "lights": n_lights, "triangles": triangles(scene),
+        "fps_lit_amp": 1 / med["lit+amp"], "fps_lit": 1 / med["lit"],
+        "fps_flat": 1 / med["flat"], "ms_lit_amp": 1e3 * med["lit+amp"],
+        "ms_lit": 1e3 * med["lit"], "ms_flat": 1e3 * med["flat"], "ms_amp": 1e3 * med["amp"],
+        "amp_on_off_ratio": med["lit+amp"] / med["lit"],
+        "amp_share_of_frame": med["amp"] / med["lit+amp"],
+        "lit_over_flat": med["lit"] / med["flat"],
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="a few frames only")
+    ap.add_argument("--frames", type=int, default=60)
+    ap.add_argument("--lights", type=int, nargs="+", default=[1, 8, 64])
+    ap.add_argument("--hmd", default="v8", help="HMD profile: per-eye size and FOV (v8)")
+    ap.add_argument("--json", help="also write the results to this file")
+    args = ap.parse_args()
+    frames, warmup = (5, 2) if args.quick else (args.frames, 5)
+    profile = Viewer(hmd=args.hmd).profile
+    with Renderer(profile.width, profile.height, mode="ldr") as r:
+        gl = r.ctx.info["GL_RENDERER"]
+        rows = [bench(n, frames, warmup, r, args.hmd) for n in args.lights]
+    print(f"renderer: {gl}; {profile.name} stereo 2×{profile.width}×{profile.height}; "
+          f"{frames} frames (median)")
+    print(f"{'lights':>6} {'tris':>6} {'fps lit+amp':>11} {'fps lit':>8} {'fps flat':>8} "
+          f"{'ms amp':>7} {'amp share':>9} {'on/off':>7} {'lit/flat':>8}")
+    for row in rows:
+        print(f"{row['lights']:>6} {row['triangles']:>6} {row['fps_lit_amp']:>11.1f} "
+              f"{row['fps_lit']:>8.1f} {row['fps_flat']:>8.1f} {row['ms_amp']:>7.3f} "
+              f"{100 * row['amp_share_of_frame']:>8.2f}% {row['amp_on_off_ratio']:>7.3f} "
+              f"{row['lit_over_flat']:>8.2f}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"renderer": gl, "rows": rows}, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
