@@ -1,0 +1,93 @@
+"""The `lightamp` command, end to end through click (real files, real rendering)."""
+
+import csv
+import socket
+import threading
+import time
+
+import imageio.v2 as imageio
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from lightamp.cli import main
+from lightamp.tracking import read_trace, send_opentrack
+
+TINY = ["--set", "display.width=64", "--set", "display.height=48",
+        "--set", "video.duration=0.5", "--set", "video.fps=8", "--no-progress"]
+
+
+def run(*args: str):
+    return CliRunner().invoke(main, list(args), catch_exceptions=False)
+
+
+def test_profiles_lists_paper_hmds():
+    result = run("profiles")
+    assert result.exit_code == 0
+    assert "v8" in result.output and "49.6°" in result.output and "5dt800" in result.output
+
+
+def test_unknown_scenario_key_is_one_clear_error(tmp_path):
+    result = run("demo", "--out", str(tmp_path / "o"), "--set", "lamp.c9=1")
+    assert result.exit_code == 1
+    assert "Error:" in result.output and "lamp.c9" in result.output
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_bad_set_syntax():
+    result = run("demo", "--set", "novalue")
+    assert result.exit_code == 2 and "KEY=VALUE" in result.output
+
+
+def test_missing_trace_file_named(tmp_path):
+    result = run("demo", "--out", str(tmp_path), "--trace", str(tmp_path / "none.csv"))
+    assert result.exit_code == 1 and "none.csv" in result.output
+
+
+def test_record_then_demo_from_trace(tmp_path):
+    trace = tmp_path / "head.csv"
+    result = run("record", str(trace), "--source", "look-around", "--duration", "0.5",
+                 "--rate", "8")
+    assert result.exit_code == 0, result.output
+    poses = read_trace(trace)
+    assert len(poses) == 5 and poses[-1].t == pytest.approx(0.5)
+
+    out = tmp_path / "out"
+    result = run("demo", "--out", str(out), "--trace", str(trace), *TINY)
+    assert result.exit_code == 0, result.output
+    for name in ("figure3.png", "helicopter.mp4", "metrics.csv", "metrics.png"):
+        assert (out / name).is_file() and str(out / name) in result.output
+    with imageio.get_reader(out / "helicopter.mp4", format="FFMPEG") as video:
+        assert video.count_frames() == 4         # 0.5 s at 8 fps
+    with open(out / "metrics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 4                       # 0.5 s at 8 fps
+
+
+def test_record_from_opentrack_over_loopback(tmp_path):
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    stop = threading.Event()
+
+    def sender():
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for _ in range(200):                 # bounded: at most ~2 s
+                if stop.is_set():
+                    break
+                send_opentrack(s, ("127.0.0.1", port), 0.0, 0.0, 0.0, 30.0, 0.0, 0.0)
+                time.sleep(0.01)
+
+    thread = threading.Thread(target=sender, daemon=True)
+    thread.start()
+    trace = tmp_path / "live.csv"
+    try:
+        result = run("record", str(trace), "--source", f"opentrack:127.0.0.1:{port}",
+                     "--duration", "0.5", "--rate", "20")
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+    assert result.exit_code == 0, result.output
+    poses = read_trace(trace)
+    assert len(poses) >= 2
+    assert abs(poses[-1].orientation[3]) < np.cos(np.radians(10) / 2)   # turned ~30°
