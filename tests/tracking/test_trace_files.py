@@ -207,3 +207,19 @@ def test_recorder_records_every_frame_and_replays_identically(tmp_path):
         assert same_rotation(r.orientation, u.orientation, 1e-12)
     with pytest.raises(ValueError, match="nothing recorded"):
         TraceRecorder(Sparse()).save(tmp_path / "none.csv")
+
+
+def test_examples_in_the_docs_read(tmp_path):
+    from pathlib import Path
+
+    doc = Path(__file__).resolve().parents[2] / "docs" / "tracking.md"
+    blocks = doc.read_text().split("```")[1::2]
+    traces = [b for b in blocks if "t,x,y,z" in b]
+    assert len(traces) >= 2
+    for k, block in enumerate(traces):
+        text = "\n".join(ln.split("   (")[0] for ln in block.strip().splitlines())
+        path = tmp_path / f"doc{k}.csv"
+        path.write_text(text + "\n")
+        poses = read_trace(path)
+        assert len(poses) >= 2
+        assert all(abs(np.linalg.norm(p.orientation) - 1) < 1e-12 for p in poses)

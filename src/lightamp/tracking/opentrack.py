@@ -221,6 +221,7 @@ class OpenTrackReceiver:
             except (BlockingIOError, InterruptedError):
                 break
             except OSError as exc:  # e.g. ICMP errors surfacing on some platforms
+                self.stats.received += 1
                 self.stats.drop("parse", f"socket error {exc}")
                 continue
             self.stats.received += 1
