@@ -64,8 +64,23 @@ class _Head:
         return Pose.make(t, self.position, self.orientation())
 
 
-def run_viewer(config: ScenarioConfig) -> None:
-    """Open a window on the scenario and run until it is closed (or ``Esc``)."""
+class _Clocked:
+    """A pose source read at the wall-clock time, whatever the scene's (paused) time."""
+
+    def __init__(self, source, t: float) -> None:  # noqa: ANN001 - any pose source
+        self.source, self.t = source, t
+
+    def sample(self, t: float) -> Pose | None:
+        return self.source.sample(self.t)
+
+
+def run_viewer(config: ScenarioConfig, *, pose_source=None) -> None:
+    """Open a window on the scenario and run until it is closed (or ``Esc``).
+
+    ``pose_source`` (any ``sample(t) -> Pose | None``, e.g. an OpenTrack receiver) drives
+    the head instead of mouse and keys; ``t`` is seconds since the window opened. The
+    caller keeps ownership of the source (and closes it).
+    """
     if not has_display():
         raise _no_display("DISPLAY and WAYLAND_DISPLAY are not set")
     import glfw
@@ -74,12 +89,12 @@ def run_viewer(config: ScenarioConfig) -> None:
     if not glfw.init():
         raise _no_display("glfw could not initialise a windowing system")
     try:
-        _loop(config, glfw, moderngl)
+        _loop(config, glfw, moderngl, pose_source)
     finally:
         glfw.terminate()
 
 
-def _loop(config: ScenarioConfig, glfw, moderngl) -> None:  # noqa: ANN001 - modules
+def _loop(config: ScenarioConfig, glfw, moderngl, pose_source) -> None:  # noqa: ANN001
     w, h = config.resolution
     glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
     glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
@@ -146,7 +161,8 @@ def _loop(config: ScenarioConfig, glfw, moderngl) -> None:  # noqa: ANN001 - mod
 
             head.move(key(glfw.KEY_W) - key(glfw.KEY_S), key(glfw.KEY_D) - key(glfw.KEY_A),
                       key(glfw.KEY_R) - key(glfw.KEY_F), dt)
-            scenario.frame_loop(amplified=state["amplified"], pose_source=head).step(sim_t, dt)
+            source = head if pose_source is None else _Clocked(pose_source, now - start)
+            scenario.frame_loop(amplified=state["amplified"], pose_source=source).step(sim_t, dt)
             r = renderer()
             if state["stereo"]:
                 img = r.render_stereo(scenario.scene, scenario.viewer)
