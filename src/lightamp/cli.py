@@ -134,22 +134,20 @@ def record(out: Path, source_spec: str, duration: float, rate: float, use_filter
     click.echo(f"wrote {rows} poses to {out}")
 
 
-@main.command("render-scene")
-@click.argument("out", type=click.Path(dir_okay=False, path_type=Path),
-                default=Path("out/scene.png"))
-@click.option("--width", type=click.IntRange(8, 8192), default=640, show_default=True)
-@click.option("--height", type=click.IntRange(8, 8192), default=480, show_default=True)
-@click.option("--hdr", is_flag=True, help="HDR rendering with ACES tone mapping.")
-def render_scene(out: Path, width: int, height: int, hdr: bool) -> None:
-    """Render the lit test scene with a visible beam to a PNG."""
-    from .render.demo_scene import render_demo_scene
+@main.command("render-scene", context_settings={"ignore_unknown_options": True},
+              add_help_option=False)
+@click.argument("args", nargs=-1, type=click.UNPROCESSED)
+def render_scene(args: tuple[str, ...]) -> None:
+    """Render the lit test scene with a visible beam to a PNG (--help for options)."""
+    from .render.demo_scene import main as demo_scene
 
+    argv = list(args) or ["out/scene.png"]
+    if argv[0].startswith("-") and argv[0] not in ("-h", "--help"):
+        argv.insert(0, "out/scene.png")
     try:
-        path = render_demo_scene(out, width=width, height=height,
-                                 mode="hdr" if hdr else "ldr")
+        demo_scene(argv)
     except (ValueError, OSError, RuntimeError) as exc:
         raise _fail(exc) from exc
-    click.echo(f"wrote {path}")
 
 
 @main.command()
