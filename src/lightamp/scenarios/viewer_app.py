@@ -17,7 +17,7 @@ import numpy as np
 
 from lightamp.core.pose import Pose
 from lightamp.core.transforms import quat_from_ypr_deg, quat_multiply
-from lightamp.render import Renderer
+from lightamp.render import Renderer, to_uint8
 
 from .config import ScenarioConfig
 from .demo import GLOW_SIZE_M
@@ -84,105 +84,131 @@ def run_viewer(config: ScenarioConfig, *, pose_source=None) -> None:
     if not has_display():
         raise _no_display("DISPLAY and WAYLAND_DISPLAY are not set")
     import glfw
-    import moderngl
 
-    if not glfw.init():
-        raise _no_display("glfw could not initialise a windowing system")
+    from lightamp.render import RenderError
+    from lightamp.render.window import Window
+
+    w, _ = config.resolution
     try:
-        _loop(config, glfw, moderngl, pose_source)
-    finally:
-        glfw.terminate()
+        win = Window(2 * w, config.resolution[1], "lightamp: helicopter searchlight")
+    except RenderError as exc:
+        raise _no_display(str(exc)) from None
+    with win:
+        _loop(config, glfw, win, pose_source)
 
 
-def _loop(config: ScenarioConfig, glfw, moderngl, pose_source) -> None:  # noqa: ANN001
+class ViewerSession:
+    """The viewer's state and per-frame work, independent of the window (testable headless).
+
+    Parameters
+    ----------
+    config : the scenario.
+    ctx : the moderngl context to render with (the window's, or a headless one).
+    pose_source : drives the head instead of mouse and keys, if given.
+    """
+
+    def __init__(self, config: ScenarioConfig, ctx, pose_source=None) -> None:  # noqa: ANN001
+        self.config, self.ctx, self.pose_source = config, ctx, pose_source
+        self.scenario = build_scenario(config)
+        yaw, pitch = relative_ypr(self.scenario.eye, self.scenario.lamp_position(
+            config.helicopter.front_time))
+        self.head = _Head(self.scenario.eye, yaw, pitch)
+        self.amplified, self.stereo = True, config.display.stereo
+        self.mode, self.paused = config.display.mode, False
+        self.t = 0.0
+        self._renderers: dict[str, Renderer] = {}
+
+    def toggle(self, what: str) -> None:
+        """``"amplified"``, ``"stereo"``, ``"paused"`` flip; ``"mode"`` swaps LDR/HDR."""
+        if what == "mode":
+            self.mode = "hdr" if self.mode == "ldr" else "ldr"
+        elif what in ("amplified", "stereo", "paused"):
+            setattr(self, what, not getattr(self, what))
+        else:
+            raise ValueError(f"ViewerSession.toggle: unknown {what!r}")
+
+    def _renderer(self) -> Renderer:
+        if self.mode not in self._renderers:
+            w, h = self.config.resolution
+            self._renderers[self.mode] = Renderer(w, h, mode=self.mode,
+                                                  exposure=self.config.display.exposure,
+                                                  glow_size=GLOW_SIZE_M, ctx=self.ctx)
+        return self._renderers[self.mode]
+
+    def frame(self, dt: float, *, wall_t: float = 0.0, look: tuple[float, float] = (0, 0),
+              move: tuple[float, float, float] = (0, 0, 0)) -> np.ndarray:
+        """Advance ``dt`` seconds and render: ``(H, 2W, 3)`` uint8, stereo side by side or
+        mono centred. ``look`` is the mouse motion in pixels, ``move`` (forward, right,
+        up) in [-1, 1]; ``wall_t`` is the time a pose source is read at."""
+        if not self.paused:
+            self.t += dt
+        self.head.yaw -= look[0] * MOUSE_DEG
+        self.head.pitch = float(np.clip(self.head.pitch - look[1] * MOUSE_DEG, -89.0, 89.0))
+        self.head.move(*move, dt)
+        source = self.head if self.pose_source is None else _Clocked(self.pose_source, wall_t)
+        sc = self.scenario
+        sc.frame_loop(amplified=self.amplified, pose_source=source).step(self.t, dt)
+        r = self._renderer()
+        w, h = self.config.resolution
+        if self.stereo:
+            img = r.render_stereo(sc.scene, sc.viewer)
+        else:
+            mono = r.render(sc.scene, sc.viewer)
+            img = np.zeros((h, 2 * w, 3), mono.dtype)
+            img[:, w // 2:w // 2 + w] = mono
+        return img if img.dtype == np.uint8 else to_uint8(img)
+
+    def title(self) -> str:
+        return (f"lightamp  |  amplification {'ON' if self.amplified else 'off'} (Space)  |  "
+                f"{'stereo' if self.stereo else 'mono'} (T)  |  {self.mode.upper()} (H)  |  "
+                f"lamp {self.scenario.lamp.effective:.1f}  |  t {self.t:.0f} s")
+
+    def close(self) -> None:
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()
+
+
+_KEYS = {"KEY_SPACE": "amplified", "KEY_T": "stereo", "KEY_H": "mode", "KEY_P": "paused"}
+
+
+def _loop(config: ScenarioConfig, glfw, win, pose_source) -> None:  # noqa: ANN001
     w, h = config.resolution
-    glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
-    glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
-    glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
-    glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
-    glfw.window_hint(glfw.RESIZABLE, False)
-    window = glfw.create_window(2 * w, h, "lightamp: helicopter searchlight", None, None)
-    if not window:
-        raise _no_display("glfw could not open a window")
-    glfw.make_context_current(window)
-    glfw.swap_interval(1)
+    window = win.handle
     glfw.set_input_mode(window, glfw.CURSOR, glfw.CURSOR_DISABLED)
-    ctx = moderngl.create_context()
-    scenario = build_scenario(config)
-    yaw, pitch = relative_ypr(scenario.eye, scenario.lamp_position(
-        config.helicopter.front_time))
-    head = _Head(scenario.eye, yaw, pitch)
-    state = {"amplified": True, "stereo": config.display.stereo,
-             "mode": config.display.mode, "paused": False}
-    renderers: dict[str, Renderer] = {}
+    session = ViewerSession(config, win.ctx, pose_source)
 
-    def renderer() -> Renderer:
-        mode = state["mode"]
-        if mode not in renderers:
-            renderers[mode] = Renderer(w, h, mode=mode, exposure=config.display.exposure,
-                                       glow_size=GLOW_SIZE_M, ctx=ctx)
-        return renderers[mode]
-
-    def on_key(win, key, scancode, action, mods) -> None:  # noqa: ANN001 - glfw callback
+    def on_key(handle, key, scancode, action, mods) -> None:  # noqa: ANN001 - glfw callback
         if action != glfw.PRESS:
             return
         if key == glfw.KEY_ESCAPE:
-            glfw.set_window_should_close(win, True)
-        elif key == glfw.KEY_SPACE:
-            state["amplified"] = not state["amplified"]
-        elif key == glfw.KEY_T:
-            state["stereo"] = not state["stereo"]
-        elif key == glfw.KEY_H:
-            state["mode"] = "hdr" if state["mode"] == "ldr" else "ldr"
-        elif key == glfw.KEY_P:
-            state["paused"] = not state["paused"]
+            glfw.set_window_should_close(handle, True)
+        for name, what in _KEYS.items():
+            if key == getattr(glfw, name):
+                session.toggle(what)
+
+    def pressed(k: int) -> float:
+        return 1.0 if glfw.get_key(window, k) == glfw.PRESS else 0.0
 
     glfw.set_key_callback(window, on_key)
-    texture = ctx.texture((2 * w, h), 3)
-    blit = ctx.framebuffer(color_attachments=[texture])
-    last_cursor = glfw.get_cursor_pos(window)
+    texture = win.ctx.texture((2 * w, h), 3)
+    blit = win.ctx.framebuffer(color_attachments=[texture])
+    cursor = glfw.get_cursor_pos(window)
     start = last = time.perf_counter()
-    sim_t = 0.0
     try:
         while not glfw.window_should_close(window):
-            glfw.poll_events()
             now = time.perf_counter()
-            dt, last = now - last, now
-            if not state["paused"]:
-                sim_t += dt
             cx, cy = glfw.get_cursor_pos(window)
-            head.yaw -= (cx - last_cursor[0]) * MOUSE_DEG
-            head.pitch = float(np.clip(head.pitch - (cy - last_cursor[1]) * MOUSE_DEG,
-                                       -89.0, 89.0))
-            last_cursor = (cx, cy)
-
-            def key(k: int) -> float:
-                return 1.0 if glfw.get_key(window, k) == glfw.PRESS else 0.0
-
-            head.move(key(glfw.KEY_W) - key(glfw.KEY_S), key(glfw.KEY_D) - key(glfw.KEY_A),
-                      key(glfw.KEY_R) - key(glfw.KEY_F), dt)
-            source = head if pose_source is None else _Clocked(pose_source, now - start)
-            scenario.frame_loop(amplified=state["amplified"], pose_source=source).step(sim_t, dt)
-            r = renderer()
-            if state["stereo"]:
-                img = r.render_stereo(scenario.scene, scenario.viewer)
-            else:
-                mono = r.render(scenario.scene, scenario.viewer)
-                img = np.zeros((h, 2 * w, 3), mono.dtype)
-                img[:, w // 2:w // 2 + w] = mono
-            if img.dtype != np.uint8:
-                img = (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
+            move = (pressed(glfw.KEY_W) - pressed(glfw.KEY_S),
+                    pressed(glfw.KEY_D) - pressed(glfw.KEY_A),
+                    pressed(glfw.KEY_R) - pressed(glfw.KEY_F))
+            img = session.frame(now - last, wall_t=now - start,
+                                look=(cx - cursor[0], cy - cursor[1]), move=move)
+            cursor, last = (cx, cy), now
             texture.write(np.ascontiguousarray(img[::-1]).tobytes())
-            ctx.copy_framebuffer(ctx.screen, blit)
-            glfw.set_window_title(window, (
-                f"lightamp  |  amplification {'ON' if state['amplified'] else 'off'} "
-                f"(Space)  |  {'stereo' if state['stereo'] else 'mono'} (T)  |  "
-                f"{state['mode'].upper()} (H)  |  lamp {scenario.lamp.effective:.1f}  |  "
-                f"t {now - start:.0f} s"))
-            glfw.swap_buffers(window)
+            glfw.set_window_title(window, session.title())
+            win.show(blit)        # blit, swap, poll events
     finally:
-        for r in renderers.values():
-            r.close()
+        session.close()
         blit.release()
         texture.release()
-        glfw.destroy_window(window)
