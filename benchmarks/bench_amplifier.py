@@ -3,7 +3,8 @@
 Run: ``make bench`` (or ``python benchmarks/bench_amplifier.py [--quick]``).
 
 - *naive*: the paper's pseudocode as a Python loop over light objects, one light at a time;
-- *amplifier*: ``Amplifier.update`` on a struct-of-arrays :class:`lightamp.LightSet`;
+- *amplifier*: ``Amplifier.update`` on a struct-of-arrays :class:`lightamp.LightSet`, with
+  its default threads (every CPU, for sets of ≥ 4 blocks) and with ``threads=1``;
 - *floor*: one numpy pass that reads every input array once and writes one output
   (``base · (1 + p·g + d·g)``), i.e. the memory traffic any vectorised version must pay.
 
@@ -96,14 +97,16 @@ def main() -> None:
     viewer = la.Viewer(position=(0, 1.7, 0), forward=(0.3, -0.1, -1))
     eye, gaze = viewer.position, viewer.gaze_direction
     amp = la.Amplifier(gain_d=1.0, gain_a=1.0)
+    amp1 = la.Amplifier(gain_d=1.0, gain_a=1.0, threads=1)
 
-    print(f"{'lights':>10} {'naive ms':>10} {'amplifier ms':>13} {'floor ms':>9} "
-          f"{'naive/amp':>10} {'amp/floor':>10}")
+    print(f"{'lights':>10} {'naive ms':>10} {'amplifier ms':>13} {'1 thread ms':>12} "
+          f"{'floor ms':>9} {'naive/amp':>10} {'amp/floor':>10} {'1 thread/floor':>15}")
     for n in sizes:
         ls = make_lights(n)
         t = timed({"amp": lambda ls=ls: amp.update(ls, viewer),
+                   "amp1": lambda ls=ls: amp1.update(ls, viewer),
                    "floor": lambda ls=ls: floor(ls, eye, gaze)}, min_time=min_time)
-        t_amp, t_floor = t["amp"], t["floor"]
+        t_amp, t_amp1, t_floor = t["amp"], t["amp1"], t["floor"]
         if n <= args.naive_max:
             np.testing.assert_allclose(amp.update(ls, viewer), naive(ls, eye, gaze),
                                        rtol=1e-9, atol=1e-12)
@@ -113,8 +116,8 @@ def main() -> None:
             naive_ms, ratio = f"{t_naive * 1e3:10.3f}", f"{t_naive / t_amp:9.0f}×"
         else:
             naive_ms, ratio = f"{'—':>10}", f"{'—':>10}"
-        print(f"{n:>10,} {naive_ms} {t_amp * 1e3:13.3f} {t_floor * 1e3:9.3f} "
-              f"{ratio} {t_amp / t_floor:9.2f}×")
+        print(f"{n:>10,} {naive_ms} {t_amp * 1e3:13.3f} {t_amp1 * 1e3:12.3f} "
+              f"{t_floor * 1e3:9.3f} {ratio} {t_amp / t_floor:9.2f}× {t_amp1 / t_floor:14.2f}×")
 
 
 if __name__ == "__main__":

@@ -161,3 +161,23 @@ def test_adaptation_dt_zero_holds():
     first = amp.update([light], VIEWER)
     light.position = (0.0, 1.7, -10.0)
     assert_allclose(amp.update([light], VIEWER, dt=0.0), first)
+
+
+def test_threads_do_not_change_results():
+    rng = np.random.default_rng(7)
+    n = 5 * 16384 + 123                       # more than four blocks: the pool is used
+    kind = rng.integers(0, 3, n)
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    ls = la.LightSet(kind, rng.normal(size=(n, 3)) * 30, d, rng.random(n) * 4,
+                     beam=(kind == 2) & (rng.random(n) < 0.1), d_min=1.0, d_max=10.0)
+    serial = la.Amplifier(threads=1).update(ls, VIEWER)
+    parallel = la.Amplifier(threads=2).update(ls, VIEWER)
+    np.testing.assert_array_equal(serial, parallel)
+    assert np.all(np.isfinite(serial)) and serial.shape == (n,)
+
+
+@pytest.mark.parametrize("threads", [0, -1, 1.5])
+def test_threads_validated(threads):
+    with pytest.raises(ValueError, match="threads"):
+        la.Amplifier(threads=threads)

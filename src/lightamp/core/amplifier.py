@@ -8,7 +8,9 @@ default) carries state from frame to frame, and that state is the last effective
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Literal
 
@@ -31,6 +33,15 @@ Array = NDArray[np.float64]
 
 #: Lights per vectorised block: temporaries stay in cache, so large sets stream once.
 _BLOCK = 16384
+_CPUS = os.cpu_count() or 1
+_POOL: ThreadPoolExecutor | None = None
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(max_workers=_CPUS, thread_name_prefix="lightamp")
+    return _POOL
 
 
 @dataclass(frozen=True)
@@ -65,11 +76,14 @@ class Amplifier:
     max_gain : optional cap on ``effective / base``.
     rise_s, fall_s : time constants (seconds) of temporal adaptation toward the target
         when brightening / dimming; ``None`` is instantaneous. Frame-rate independent.
+    threads : worker threads for large light sets (≥ 4 blocks of 16,384); ``None`` uses
+        every CPU, 1 stays on the calling thread. Results do not depend on it.
     """
 
     def __init__(self, rule: Rule = "gain", *, gain_d: float = 1.0, gain_a: float = 1.0,
                  fovea_deg: float = FOVEA_DEG, max_gain: float | None = None,
-                 rise_s: float | None = None, fall_s: float | None = None) -> None:
+                 rise_s: float | None = None, fall_s: float | None = None,
+                 threads: int | None = None) -> None:
         if rule not in ("gain", "paper"):
             raise ValueError(f"Amplifier: rule must be 'gain' or 'paper', got {rule!r}")
         self.rule: Rule = rule
@@ -82,6 +96,9 @@ class Amplifier:
         self.max_gain = max_gain
         self.rise_s = None if rise_s is None else _check_nonneg(rise_s, "rise_s")
         self.fall_s = None if fall_s is None else _check_nonneg(fall_s, "fall_s")
+        if threads is not None and (not isinstance(threads, int) or threads < 1):
+            raise ValueError(f"Amplifier: threads must be an int ≥ 1 or None, got {threads!r}")
+        self.threads = threads
         self._prev: Array | None = None
         self._prev_key: object = None
 
@@ -113,13 +130,18 @@ class Amplifier:
         idx = lights.beam_indices
         beam_d = beam_line_term(lights.position.T[:, idx].T, lights.direction.T[:, idx].T,
                                 eye, lights.d_min[idx], lights.d_max[idx]) if idx.size else idx
-        ok = True
-        for lo in range(0, n, _BLOCK):
+
+        def block(lo: int) -> bool:
             hi = min(lo + _BLOCK, n)
             b0, b1 = np.searchsorted(idx, (lo, hi)) if idx.size else (0, 0)
-            ok &= self._block(lights, lo, hi, idx[b0:b1] - lo, beam_d[b0:b1], eye, gaze,
-                              basis, out)
-        if not ok:
+            return self._block(lights, lo, hi, idx[b0:b1] - lo, beam_d[b0:b1], eye, gaze,
+                               basis, out)
+
+        starts = range(0, n, _BLOCK)
+        workers = min(self.threads or _CPUS, len(starts) // 4)
+        # numpy releases the GIL inside each pass, so blocks run truly in parallel.
+        results = _pool().map(block, starts) if workers > 1 else map(block, starts)
+        if not all(list(results)):
             lights.validate()
             raise ValueError("Amplifier: non-finite or negative result from finite input")
         return out
