@@ -4,7 +4,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 OUT    ?= out
 
-.PHONY: demo test lint bench sysdeps clean
+.PHONY: demo test lint bench bench-render sysdeps clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -27,6 +27,9 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_amplifier.py
+
+bench-render: sysdeps $(STAMP)
+	$(PY) benchmarks/bench_render.py
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache .hypothesis
