@@ -2,8 +2,13 @@
 
 Controls: mouse-look (the cursor is captured), ``W A S D`` move the head, ``R``/``F`` up
 and down, ``Space`` toggles amplification, ``T`` stereo (side by side), ``H`` LDR/HDR,
-``P`` pauses the helicopter, ``Esc`` quits. Without a display it raises
-:class:`NoDisplayError` before opening anything.
+``P`` pauses the helicopter, ``Esc`` quits (as does closing the window). With a pose
+source (OpenTrack) the head follows it and the cursor stays free. Without a display it
+raises :class:`NoDisplayError` before opening anything.
+
+For tests and recordings :func:`run_viewer` can stop after ``max_frames``, save the last
+frame read back from the window (``screenshot``), step the scene by a fixed ``time_step``
+and take scripted key presses (``keys``).
 """
 
 from __future__ import annotations
@@ -12,6 +17,9 @@ import math
 import os
 import sys
 import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -74,27 +82,83 @@ class _Clocked:
         return self.source.sample(self.t)
 
 
-def run_viewer(config: ScenarioConfig, *, pose_source=None) -> None:
+@dataclass(frozen=True)
+class ViewerResult:
+    """What a :func:`run_viewer` session ended with.
+
+    ``frames``: frames rendered; ``closed``: ended by ``Esc`` or the window's close button
+    (else ``max_frames`` ran out); ``amplified``, ``stereo``, ``mode``: the toggles' final
+    states; ``lamp_intensity``: the searchlight's effective intensity in the last frame;
+    ``screenshot``: the PNG written, if one was asked for.
+    """
+
+    frames: int
+    closed: bool
+    amplified: bool
+    stereo: bool
+    mode: str
+    lamp_intensity: float
+    screenshot: Path | None
+
+
+def run_viewer(config: ScenarioConfig, *, pose_source=None,  # noqa: ANN001 - any pose source
+               max_frames: int | None = None, screenshot: str | os.PathLike[str] | None = None,
+               time_step: float | None = None, keys: Mapping[int, Sequence[int]] | None = None,
+               vsync: bool = True) -> ViewerResult:
     """Open a window on the scenario and run until it is closed (or ``Esc``).
 
-    ``pose_source`` (any ``sample(t) -> Pose | None``, e.g. an OpenTrack receiver) drives
-    the head instead of mouse and keys; ``t`` is seconds since the window opened. The
-    caller keeps ownership of the source (and closes it).
+    Parameters
+    ----------
+    config : the scenario (``display.width/height`` per eye; the window is twice as wide).
+    pose_source : any ``sample(t) -> Pose | None`` (e.g. an OpenTrack receiver) that drives
+        the head instead of mouse and keys; ``t`` is seconds since the window opened. The
+        caller keeps ownership of the source (and closes it). The cursor is captured only
+        without one.
+    max_frames : stop after this many frames (``None``: run until closed).
+    screenshot : write the last frame shown, read back from the window, to this PNG.
+    time_step : advance the scene (and the pose source's clock) by this many seconds per
+        frame instead of by the wall clock; for reproducible runs.
+    keys : scripted key presses, ``{frame index: [glfw.KEY_* codes]}``: each is pressed
+        and released before that frame renders, through the same handling as real keys.
+    vsync : swap at the display's refresh rate.
+
+    Raises
+    ------
+    NoDisplayError : no display, or no OpenGL 3.3 core window can be opened on it.
+    ValueError : ``max_frames`` < 1, ``time_step`` ≤ 0 or not finite, or a bad ``keys``.
     """
+    if max_frames is not None and max_frames < 1:
+        raise ValueError(f"run_viewer: max_frames must be ≥ 1, got {max_frames}")
+    if time_step is not None and not (math.isfinite(time_step) and time_step > 0):
+        raise ValueError(f"run_viewer: time_step must be a finite number > 0, got {time_step}")
+    script = _check_keys(keys)
     if not has_display():
         raise _no_display("DISPLAY and WAYLAND_DISPLAY are not set")
-    import glfw
 
     from lightamp.render import RenderError
     from lightamp.render.window import Window
 
-    w, _ = config.resolution
+    w, h = config.resolution
     try:
-        win = Window(2 * w, config.resolution[1], "lightamp: helicopter searchlight")
+        win = Window(2 * w, h, "lightamp: helicopter searchlight", vsync=vsync)
     except RenderError as exc:
         raise _no_display(str(exc)) from None
     with win:
-        _loop(config, glfw, win, pose_source)
+        return _loop(config, win, pose_source, max_frames=max_frames,
+                     screenshot=None if screenshot is None else Path(screenshot),
+                     time_step=time_step, script=script)
+
+
+def _check_keys(keys: Mapping[int, Sequence[int]] | None) -> dict[int, list[int]]:
+    out: dict[int, list[int]] = {}
+    for frame, codes in (keys or {}).items():
+        if not isinstance(frame, int) or frame < 0:
+            raise ValueError(f"run_viewer: keys: frame index must be an int ≥ 0, got {frame!r}")
+        if isinstance(codes, int | str) or not all(isinstance(c, int) for c in codes):
+            raise ValueError(f"run_viewer: keys[{frame}] must be a list of glfw key codes, "
+                             f"got {codes!r}")
+        out[frame] = list(codes)
+    return out
 
 
 class ViewerSession:
@@ -172,43 +236,60 @@ class ViewerSession:
 _KEYS = {"KEY_SPACE": "amplified", "KEY_T": "stereo", "KEY_H": "mode", "KEY_P": "paused"}
 
 
-def _loop(config: ScenarioConfig, glfw, win, pose_source) -> None:  # noqa: ANN001
-    w, h = config.resolution
-    window = win.handle
-    glfw.set_input_mode(window, glfw.CURSOR, glfw.CURSOR_DISABLED)
+def _loop(config: ScenarioConfig, win, pose_source, *, max_frames: int | None,  # noqa: ANN001
+          screenshot: Path | None, time_step: float | None,
+          script: dict[int, list[int]]) -> ViewerResult:
+    import glfw
+
+    toggles = {getattr(glfw, name): what for name, what in _KEYS.items()}
     session = ViewerSession(config, win.ctx, pose_source)
+    if pose_source is None:
+        win.capture_cursor()
 
-    def on_key(handle, key, scancode, action, mods) -> None:  # noqa: ANN001 - glfw callback
-        if action != glfw.PRESS:
-            return
-        if key == glfw.KEY_ESCAPE:
-            glfw.set_window_should_close(handle, True)
-        for name, what in _KEYS.items():
-            if key == getattr(glfw, name):
-                session.toggle(what)
+    def held(k: int) -> float:
+        return 1.0 if win.is_held(k) else 0.0
 
-    def pressed(k: int) -> float:
-        return 1.0 if glfw.get_key(window, k) == glfw.PRESS else 0.0
-
-    glfw.set_key_callback(window, on_key)
-    texture = win.ctx.texture((2 * w, h), 3)
-    blit = win.ctx.framebuffer(color_attachments=[texture])
-    cursor = glfw.get_cursor_pos(window)
+    win.poll()
+    cursor = win.cursor_pos()
     start = last = time.perf_counter()
+    frames, img = 0, None
     try:
-        while not glfw.window_should_close(window):
+        while max_frames is None or frames < max_frames:
+            for key in script.get(frames, ()):
+                win.inject_key(key, glfw.PRESS)
+                win.inject_key(key, glfw.RELEASE)
+            for key, action in win.key_events():
+                if action != glfw.PRESS:
+                    continue
+                if key == glfw.KEY_ESCAPE:
+                    win.request_close()
+                elif key in toggles:
+                    session.toggle(toggles[key])
+            if win.should_close:
+                break
             now = time.perf_counter()
-            cx, cy = glfw.get_cursor_pos(window)
-            move = (pressed(glfw.KEY_W) - pressed(glfw.KEY_S),
-                    pressed(glfw.KEY_D) - pressed(glfw.KEY_A),
-                    pressed(glfw.KEY_R) - pressed(glfw.KEY_F))
-            img = session.frame(now - last, wall_t=now - start,
-                                look=(cx - cursor[0], cy - cursor[1]), move=move)
+            if time_step is None:
+                dt, wall_t = now - last, now - start
+            else:
+                dt, wall_t = time_step, frames * time_step
+            cx, cy = win.cursor_pos()
+            move = (held(glfw.KEY_W) - held(glfw.KEY_S), held(glfw.KEY_D) - held(glfw.KEY_A),
+                    held(glfw.KEY_R) - held(glfw.KEY_F))
+            img = session.frame(dt, wall_t=wall_t, look=(cx - cursor[0], cy - cursor[1]),
+                                move=move)
             cursor, last = (cx, cy), now
-            texture.write(np.ascontiguousarray(img[::-1]).tobytes())
-            glfw.set_window_title(window, session.title())
-            win.show(blit)        # blit, swap, poll events
+            win.set_title(session.title())
+            win.show(img)        # draw scaled, swap, poll events
+            frames += 1
+        shot = None
+        if screenshot is not None and img is not None:
+            from lightamp.render import save_png
+
+            win.draw(img)        # the last frame again, into the back buffer, read back
+            shot = save_png(win.read(), screenshot)
+        return ViewerResult(frames=frames, closed=win.should_close,
+                            amplified=session.amplified, stereo=session.stereo,
+                            mode=session.mode, lamp_intensity=session.scenario.lamp.effective,
+                            screenshot=shot)
     finally:
         session.close()
-        blit.release()
-        texture.release()
