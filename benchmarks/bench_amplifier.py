@@ -3,10 +3,10 @@
 Run: ``make bench`` (or ``python benchmarks/bench_amplifier.py [--quick]``).
 
 - *naive*: the paper's pseudocode as a Python loop over light objects, one light at a time;
-- *amplifier*: ``Amplifier.update`` on a struct-of-arrays :class:`lightamp.LightSet`, with
-  its default threads (every CPU, for sets of ≥ 4 blocks) and with ``threads=1``;
+- *amplifier*: ``Amplifier.update`` on a struct-of-arrays :class:`lightamp.LightSet`;
 - *floor*: one numpy pass that reads every input array once and writes one output
-  (``base · (1 + p·g + d·g)``), i.e. the memory traffic any vectorised version must pay.
+  (``base · (1 + p·g + d·g)``, into preallocated arrays), i.e. the memory traffic any
+  vectorised version must pay.
 
 All three run in the same process, side by side; the table gives medians and ratios. The
 amplifier and the floor are timed interleaved, so both see the same machine noise.
@@ -62,8 +62,22 @@ def naive(ls: la.LightSet, eye, gaze, gain_d=1.0, gain_a=1.0) -> list[float]:
     return out
 
 
-def floor(ls: la.LightSet, eye, gaze) -> np.ndarray:
-    return ls.intensity * (1.0 + ls.position @ gaze + ls.direction @ gaze)
+class Floor:
+    """One pass that reads every input once and writes one output: ``base·(1 + p·g + d·g)``.
+
+    Its two scratch arrays are allocated once, so it times arithmetic and memory traffic,
+    not the allocator (whose page faults would otherwise make it bimodal).
+    """
+
+    def __init__(self, n: int) -> None:
+        self.a, self.b = np.empty(n), np.empty(n)
+
+    def __call__(self, ls: la.LightSet, eye, gaze) -> np.ndarray:
+        np.matmul(ls.position, gaze, out=self.a)
+        np.matmul(ls.direction, gaze, out=self.b)
+        self.a += self.b
+        self.a += 1.0
+        return np.multiply(self.a, ls.intensity, out=self.b)
 
 
 def timed(fns: dict, *, min_time: float, max_reps: int = 2000) -> dict[str, float]:
@@ -97,16 +111,15 @@ def main() -> None:
     viewer = la.Viewer(position=(0, 1.7, 0), forward=(0.3, -0.1, -1))
     eye, gaze = viewer.position, viewer.gaze_direction
     amp = la.Amplifier(gain_d=1.0, gain_a=1.0)
-    amp1 = la.Amplifier(gain_d=1.0, gain_a=1.0, threads=1)
 
-    print(f"{'lights':>10} {'naive ms':>10} {'amplifier ms':>13} {'1 thread ms':>12} "
-          f"{'floor ms':>9} {'naive/amp':>10} {'amp/floor':>10} {'1 thread/floor':>15}")
+    print(f"{'lights':>10} {'naive ms':>10} {'amplifier ms':>13} {'floor ms':>9} "
+          f"{'naive/amp':>10} {'amp/floor':>10}")
     for n in sizes:
         ls = make_lights(n)
+        floor = Floor(n)
         t = timed({"amp": lambda ls=ls: amp.update(ls, viewer),
-                   "amp1": lambda ls=ls: amp1.update(ls, viewer),
-                   "floor": lambda ls=ls: floor(ls, eye, gaze)}, min_time=min_time)
-        t_amp, t_amp1, t_floor = t["amp"], t["amp1"], t["floor"]
+                   "floor": lambda ls=ls, f=floor: f(ls, eye, gaze)}, min_time=min_time)
+        t_amp, t_floor = t["amp"], t["floor"]
         if n <= args.naive_max:
             np.testing.assert_allclose(amp.update(ls, viewer), naive(ls, eye, gaze),
                                        rtol=1e-9, atol=1e-12)
@@ -116,8 +129,8 @@ def main() -> None:
             naive_ms, ratio = f"{t_naive * 1e3:10.3f}", f"{t_naive / t_amp:9.0f}×"
         else:
             naive_ms, ratio = f"{'—':>10}", f"{'—':>10}"
-        print(f"{n:>10,} {naive_ms} {t_amp * 1e3:13.3f} {t_amp1 * 1e3:12.3f} "
-              f"{t_floor * 1e3:9.3f} {ratio} {t_amp / t_floor:9.2f}× {t_amp1 / t_floor:14.2f}×")
+        print(f"{n:>10,} {naive_ms} {t_amp * 1e3:13.3f} {t_floor * 1e3:9.3f} "
+              f"{ratio} {t_amp / t_floor:9.2f}×")
 
 
 if __name__ == "__main__":

@@ -163,21 +163,35 @@ def test_adaptation_dt_zero_holds():
     assert_allclose(amp.update([light], VIEWER, dt=0.0), first)
 
 
-def test_threads_do_not_change_results():
+def test_blocked_evaluation_matches_per_light():
+    """Sets larger than one block give each light the value it gets alone."""
     rng = np.random.default_rng(7)
-    n = 5 * 16384 + 123                       # more than four blocks: the pool is used
+    n = 2 * 32768 + 123
     kind = rng.integers(0, 3, n)
     d = rng.normal(size=(n, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     ls = la.LightSet(kind, rng.normal(size=(n, 3)) * 30, d, rng.random(n) * 4,
                      beam=(kind == 2) & (rng.random(n) < 0.1), d_min=1.0, d_max=10.0)
-    serial = la.Amplifier(threads=1).update(ls, VIEWER)
-    parallel = la.Amplifier(threads=2).update(ls, VIEWER)
-    np.testing.assert_array_equal(serial, parallel)
-    assert np.all(np.isfinite(serial)) and serial.shape == (n,)
+    amp = la.Amplifier()
+    whole = amp.update(ls, VIEWER)
+    picks = rng.choice(n, 300, replace=False)
+    for i in picks:
+        one = la.LightSet(ls.kind[i:i + 1], ls.position[i:i + 1], ls.direction[i:i + 1],
+                          ls.intensity[i:i + 1], beam=ls.beam[i:i + 1], d_min=1.0, d_max=10.0)
+        assert whole[i] == pytest.approx(amp.update(one, VIEWER)[0], rel=1e-12)
 
 
-@pytest.mark.parametrize("threads", [0, -1, 1.5])
-def test_threads_validated(threads):
-    with pytest.raises(ValueError, match="threads"):
-        la.Amplifier(threads=threads)
+def test_terms_agree_with_update():
+    rng = np.random.default_rng(3)
+    n = 40_000                                # two blocks
+    kind = rng.integers(0, 3, n)
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    ls = la.LightSet(kind, rng.normal(size=(n, 3)) * 10, d, rng.random(n),
+                     beam=(kind == 2) & (rng.random(n) < 0.2), d_min=0.5, d_max=4.0)
+    amp = la.Amplifier(gain_d=0.8, gain_a=1.9)
+    t = amp.terms(ls, VIEWER)
+    assert_allclose(t.effective, amp.update(ls, VIEWER), rtol=0, atol=0)
+    assert_allclose(t.factor, 1 + 0.8 * t.D + 1.9 * t.A, rtol=1e-15)
+    assert np.all(t.D[kind == 0] == 0) and np.all(t.A[kind == 1] == 0)
+    assert np.all((t.A >= 0) & (t.A <= 1) & (t.D >= 0) & (t.D <= 1))

@@ -8,9 +8,7 @@ default) carries state from frame to frame, and that state is the last effective
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Literal
 
@@ -32,16 +30,7 @@ Rule = Literal["gain", "paper"]
 Array = NDArray[np.float64]
 
 #: Lights per vectorised block: temporaries stay in cache, so large sets stream once.
-_BLOCK = 16384
-_CPUS = os.cpu_count() or 1
-_POOL: ThreadPoolExecutor | None = None
-
-
-def _pool() -> ThreadPoolExecutor:
-    global _POOL
-    if _POOL is None:
-        _POOL = ThreadPoolExecutor(max_workers=_CPUS, thread_name_prefix="lightamp")
-    return _POOL
+_BLOCK = 32768
 
 
 @dataclass(frozen=True)
@@ -76,14 +65,11 @@ class Amplifier:
     max_gain : optional cap on ``effective / base``.
     rise_s, fall_s : time constants (seconds) of temporal adaptation toward the target
         when brightening / dimming; ``None`` is instantaneous. Frame-rate independent.
-    threads : worker threads for large light sets (≥ 4 blocks of 16,384); ``None`` uses
-        every CPU, 1 stays on the calling thread. Results do not depend on it.
     """
 
     def __init__(self, rule: Rule = "gain", *, gain_d: float = 1.0, gain_a: float = 1.0,
                  fovea_deg: float = FOVEA_DEG, max_gain: float | None = None,
-                 rise_s: float | None = None, fall_s: float | None = None,
-                 threads: int | None = None) -> None:
+                 rise_s: float | None = None, fall_s: float | None = None) -> None:
         if rule not in ("gain", "paper"):
             raise ValueError(f"Amplifier: rule must be 'gain' or 'paper', got {rule!r}")
         self.rule: Rule = rule
@@ -96,9 +82,6 @@ class Amplifier:
         self.max_gain = max_gain
         self.rise_s = None if rise_s is None else _check_nonneg(rise_s, "rise_s")
         self.fall_s = None if fall_s is None else _check_nonneg(fall_s, "fall_s")
-        if threads is not None and (not isinstance(threads, int) or threads < 1):
-            raise ValueError(f"Amplifier: threads must be an int ≥ 1 or None, got {threads!r}")
-        self.threads = threads
         self._prev: Array | None = None
         self._prev_key: object = None
 
@@ -119,44 +102,58 @@ class Amplifier:
     def terms(self, lights: LightSet, viewer: Viewer) -> Terms:
         """All terms for a :class:`LightSet`, without state or custom updates.
 
-        Works in blocks of lights so that each step's temporaries stay in cache; the few
-        beam lamps are evaluated together first. Raises ``ValueError`` naming the light if
-        an effective value comes out negative or non-finite (an array changed in place).
+        Raises ``ValueError`` naming the light if an effective value comes out negative or
+        non-finite (an array changed in place without :meth:`LightSet.validate`).
         """
-        eye, gaze = _viewer_arrays(viewer)
-        basis = gaze_basis(gaze)
         n = len(lights)
         out = Terms(np.empty(n), np.empty(n), np.empty(n), np.empty(n))
-        idx = lights.beam_indices
-        beam_d = beam_line_term(lights.position.T[:, idx].T, lights.direction.T[:, idx].T,
-                                eye, lights.d_min[idx], lights.d_max[idx]) if idx.size else idx
-
-        def block(lo: int) -> bool:
-            hi = min(lo + _BLOCK, n)
-            b0, b1 = np.searchsorted(idx, (lo, hi)) if idx.size else (0, 0)
-            return self._block(lights, lo, hi, idx[b0:b1] - lo, beam_d[b0:b1], eye, gaze,
-                               basis, out)
-
-        starts = range(0, n, _BLOCK)
-        workers = min(self.threads or _CPUS, len(starts) // 4)
-        # numpy releases the GIL inside each pass, so blocks run truly in parallel.
-        results = _pool().map(block, starts) if workers > 1 else map(block, starts)
-        if not all(list(results)):
-            lights.validate()
-            raise ValueError("Amplifier: non-finite or negative result from finite input")
+        self._evaluate(lights, viewer, out.effective, out)
         return out
 
+    def _evaluate(self, ls: LightSet, viewer: Viewer, effective: Array,
+                  terms: Terms | None = None) -> None:
+        """Fill ``effective`` (and ``terms``' ``A``, ``D``, ``factor``, if given).
+
+        Works in blocks of lights whose temporaries live in reused scratch arrays that stay
+        in cache, about twenty array passes a block; the (few) beam lamps are gathered
+        and evaluated together first.
+        """
+        eye, gaze = _viewer_arrays(viewer)
+        basis = gaze_basis(gaze, self.s_f)
+        n = len(ls)
+        idx = ls.beam_indices
+        beam_d = idx
+        if idx.size:
+            # Gathered along columns (np.take), so the beam lamps stay column-major too.
+            pb = np.take(ls.position.T, idx, axis=1).T
+            db = np.take(ls.direction.T, idx, axis=1).T
+            beam_d = beam_line_term(pb, db, eye, ls.d_min[idx], ls.d_max[idx])
+        size = min(n, _BLOCK)
+        q, tmp = np.empty((3, size)), np.empty(size)
+        work = None if terms else (np.empty(size), np.empty(size), np.empty(size))
+        ok = True
+        for lo in range(0, n, _BLOCK):
+            hi = min(lo + _BLOCK, n)
+            m = hi - lo
+            a, dd, factor = ((terms.A[lo:hi], terms.D[lo:hi], terms.factor[lo:hi]) if terms
+                             else (w[:m] for w in work))
+            b0, b1 = np.searchsorted(idx, (lo, hi)) if idx.size else (0, 0)
+            ok &= self._block(ls, lo, hi, idx[b0:b1] - lo, beam_d[b0:b1], eye, gaze, basis,
+                              q[:, :m], tmp[:m], a, dd, factor, effective[lo:hi])
+        if not ok:
+            ls.validate()
+            raise ValueError("Amplifier: non-finite or negative result from finite input")
+
     def _block(self, ls: LightSet, lo: int, hi: int, beam_at: NDArray[np.intp],
-               beam_d: Array, eye: Array, gaze: Array, basis: Array, out: Terms) -> bool:
-        """Fill ``out[lo:hi]`` with a dozen in-cache passes; False if a result is bad."""
-        p, d = ls.position[lo:hi], ls.direction[lo:hi]
-        a, dd = out.A[lo:hi], out.D[lo:hi]
-        factor, eff = out.factor[lo:hi], out.effective[lo:hi]
+               beam_d: Array, eye: Array, gaze: Array, basis: Array, q: Array, tmp: Array,
+               a: Array, dd: Array, factor: Array, eff: Array) -> bool:
+        """One block of lights ``lo:hi``; False if a result is negative or not finite."""
         # A = clamp(−d·g, 0, 1); d and g are unit, so only the lower bound can bind.
-        np.matmul(d, -gaze, out=a)
+        np.matmul(ls.direction[lo:hi], -gaze, out=a)
         np.maximum(a, 0.0, out=a)
         a *= ls.has_a[lo:hi]
-        screen_term_from_frame(to_gaze_frame(p, eye, basis), self.s_f, out=dd)
+        screen_term_from_frame(to_gaze_frame(ls.position[lo:hi], eye, basis, out=q),
+                               out=dd, scratch=tmp)
         dd *= ls.has_d[lo:hi]
         if self.rule == "paper":
             np.multiply(dd, 1.0 / self.s_f, out=factor)        # 1 / max(s, s_f)
@@ -166,8 +163,9 @@ class Amplifier:
             gd = self.gain_d if ls.gain_d is None else ls.gain_d[lo:hi]
             ga = self.gain_a if ls.gain_a is None else ls.gain_a[lo:hi]
             np.multiply(dd, gd, out=factor)
+            np.multiply(a, ga, out=tmp)
+            factor += tmp
             factor += 1.0
-            factor += ga * a
         if self.max_gain is not None:
             np.minimum(factor, self.max_gain, out=factor)
         np.multiply(factor, ls.intensity[lo:hi], out=eff)
@@ -184,7 +182,8 @@ class Amplifier:
         else:
             objects = list(lights)
             ls = LightSet.from_lights(objects, gain_d=self.gain_d, gain_a=self.gain_a)
-        eff = self.terms(ls, viewer).effective
+        eff = np.empty(len(ls))
+        self._evaluate(ls, viewer, eff)
         if ls.enabled is not None:
             eff[~ls.enabled] = 0.0
         if objects is not None:

@@ -46,8 +46,12 @@ def orientation_term(direction: ArrayLike, gaze: ArrayLike) -> Array:
     return np.clip(a, 0.0, 1.0, out=a)
 
 
-def gaze_basis(gaze: ArrayLike) -> Array:
-    """Rows: two unit vectors perpendicular to ``gaze``, then ``gaze`` itself: ``(3, 3)``."""
+def gaze_basis(gaze: ArrayLike, s_f: float = 1.0) -> Array:
+    """Rows: two unit vectors perpendicular to ``gaze``, then ``s_f · gaze``: ``(3, 3)``.
+
+    The last row is scaled by ``s_f`` so that :func:`to_gaze_frame` yields ``s_f·c``, the
+    numerator of the screen-centre term, with no extra pass.
+    """
     gx, gy, gz = (float(c) for c in np.asarray(gaze, dtype=np.float64).reshape(3))
     n = math.sqrt(gx * gx + gy * gy + gz * gz)
     gx, gy, gz = gx / n, gy / n, gz / n
@@ -61,36 +65,40 @@ def gaze_basis(gaze: ArrayLike) -> Array:
     return np.array([
         [ux, uy, uz],
         [gy * uz - gz * uy, gz * ux - gx * uz, gx * uy - gy * ux],
-        [gx, gy, gz],
+        [s_f * gx, s_f * gy, s_f * gz],
     ])
 
 
-def to_gaze_frame(position: ArrayLike, eye: ArrayLike, basis: Array) -> Array:
-    """Light positions relative to the eye in the gaze frame: rows ``x, y, c``, ``(3, N)``.
+def to_gaze_frame(position: ArrayLike, eye: ArrayLike, basis: Array, *,
+                  out: Array | None = None) -> Array:
+    """Light positions relative to the eye in the gaze frame, ``(3, N)``: ``x, y`` across
+    the gaze and ``s_f·c``, ``c`` the distance along it (``basis`` from :func:`gaze_basis`).
 
-    ``c`` is the distance along the gaze, ``x, y`` across it. One BLAS product; the
-    ``position.T`` it reads is contiguous when ``position`` is column-major.
+    One BLAS product; the ``position.T`` it reads is contiguous when ``position`` is
+    column-major.
     """
-    q = basis @ np.asarray(position, dtype=np.float64).T
+    q = np.matmul(basis, np.asarray(position, dtype=np.float64).T, out=out)
     q -= (basis @ np.asarray(eye, dtype=np.float64))[:, None]
     return q
 
 
-def screen_term_from_frame(q: Array, s_f: float, *, out: Array | None = None) -> Array:
-    """``D_screen`` from gaze-frame coordinates ``q = (x, y, c)`` (see :func:`to_gaze_frame`).
+def screen_term_from_frame(q: Array, *, out: Array | None = None,
+                           scratch: Array | None = None) -> Array:
+    """``D_screen`` from gaze-frame coordinates ``q = (x, y, s_f·c)`` (:func:`to_gaze_frame`).
 
     ``s = r / c`` with ``r = √(x² + y²)``, so ``D = clip(s_f·c / r, 0, 1)``: negative (→ 0)
     behind the viewer, huge (→ 1) on the gaze axis, 0 at the eye (``r`` is floored at a
     tiny positive number). A NaN input stays NaN, for the caller's guard to find.
+    ``out`` and ``scratch`` (``(N,)`` each) avoid allocations in a hot loop.
     """
-    x, y, c = q
-    r = x * x
-    r += y * y
+    x, y, c_sf = q
+    r = np.multiply(x, x, out=scratch)
+    d = np.multiply(y, y, out=out)
+    r += d
     np.sqrt(r, out=r)
     np.maximum(r, _TINY, out=r)
-    d = np.multiply(c, s_f, out=out)
     with np.errstate(over="ignore"):
-        d /= r
+        np.divide(c_sf, r, out=d)
     np.maximum(d, 0.0, out=d)
     return np.minimum(d, 1.0, out=d)
 
@@ -104,8 +112,9 @@ def screen_center_term(position: ArrayLike, eye: ArrayLike, gaze: ArrayLike,
     between the gaze and ``p − e``: where the light lands on an image plane at unit
     distance, measured from the screen centre.
     """
-    q = to_gaze_frame(np.atleast_2d(position), eye, gaze_basis(gaze))
-    return screen_term_from_frame(q, fovea_radius(fovea_deg))
+    s_f = fovea_radius(fovea_deg)
+    return screen_term_from_frame(to_gaze_frame(np.atleast_2d(position), eye,
+                                                gaze_basis(gaze, s_f)))
 
 
 def inverse_screen_distance(position: ArrayLike, eye: ArrayLike, gaze: ArrayLike,
@@ -114,8 +123,8 @@ def inverse_screen_distance(position: ArrayLike, eye: ArrayLike, gaze: ArrayLike
 
     Equal to ``D_screen / s_f``; in ``[0, 1/s_f]``, shape ``(N,)``.
     """
-    q = to_gaze_frame(np.atleast_2d(position), eye, gaze_basis(gaze))
-    return screen_term_from_frame(q, s_f) / s_f
+    q = to_gaze_frame(np.atleast_2d(position), eye, gaze_basis(gaze, s_f))
+    return screen_term_from_frame(q) / s_f
 
 
 def beam_distance(position: ArrayLike, direction: ArrayLike, eye: ArrayLike) -> Array:
