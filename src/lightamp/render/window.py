@@ -219,9 +219,8 @@ class Window:
             top_down = True
         screen = ctx.screen
         screen.use()
-        fw, fh = self.size
-        ctx.viewport = (0, 0, fw, fh)
-        ctx.clear(0.0, 0.0, 0.0)
+        fw, fh = self.size       # moderngl's screen keeps the size it had at creation
+        screen.clear(0.0, 0.0, 0.0, 1.0, viewport=(0, 0, fw, fh))
         ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND | moderngl.CULL_FACE)
         ctx.viewport = letterbox((w, h), (fw, fh))
         self._program["image"] = 0

@@ -24,13 +24,21 @@ from pathlib import Path
 import numpy as np
 
 from lightamp.core.pose import Pose
-from lightamp.core.transforms import quat_from_ypr_deg, quat_multiply
+from lightamp.core.transforms import (
+    quat_from_ypr_deg,
+    quat_multiply,
+    quat_to_matrix,
+    ypr_deg_from_quat,
+)
 from lightamp.render import Renderer, to_uint8
 
 from .config import ScenarioConfig
 from .demo import GLOW_SIZE_M
-from .motion import WINDOW_FACING, relative_ypr
+from .motion import WINDOW_FACING, look_quat
 from .scenario import build_scenario
+
+#: Scripted input for :func:`run_viewer`: a glfw key code (a tap) or ``(code, action)``.
+KeyInput = int | tuple[int, int]
 
 #: Head speed (m/s) for W A S D and mouse sensitivity (degrees per pixel).
 MOVE_SPEED, MOUSE_DEG = 1.5, 0.15
@@ -63,13 +71,20 @@ class _Head:
         return quat_multiply(WINDOW_FACING, quat_from_ypr_deg(self.yaw, self.pitch, 0.0))
 
     def move(self, forward: float, right: float, up: float, dt: float) -> None:
-        yaw = math.radians(self.yaw)
-        f = np.array([-math.sin(yaw), 0.0, math.cos(yaw)])   # window normal +z at yaw 0
-        r = np.array([-f[2], 0.0, f[0]])
+        """Walk along the horizontal forward and right of the head (``dt`` seconds)."""
+        m = quat_to_matrix(quat_multiply(WINDOW_FACING, quat_from_ypr_deg(self.yaw, 0.0, 0.0)))
+        f, r = -m[:, 2], m[:, 0]                              # the head looks down local −z
         self.position += MOVE_SPEED * dt * (forward * f + right * r + up * np.array([0, 1, 0]))
 
     def sample(self, t: float) -> Pose:
         return Pose.make(t, self.position, self.orientation())
+
+
+def _yaw_pitch_towards(eye: np.ndarray, target: np.ndarray) -> tuple[float, float]:
+    """:class:`_Head` yaw and pitch (degrees, relative to ``WINDOW_FACING``) to look at
+    ``target`` from ``eye``."""
+    yaw, pitch, _ = ypr_deg_from_quat(look_quat(eye, target))
+    return (float(yaw) - 180.0 + 180.0) % 360.0 - 180.0, float(pitch)
 
 
 class _Clocked:
@@ -89,7 +104,9 @@ class ViewerResult:
     ``frames``: frames rendered; ``closed``: ended by ``Esc`` or the window's close button
     (else ``max_frames`` ran out); ``amplified``, ``stereo``, ``mode``: the toggles' final
     states; ``lamp_intensity``: the searchlight's effective intensity in the last frame;
-    ``screenshot``: the PNG written, if one was asked for.
+    ``head_position`` (world, metres) and ``head_yaw_pitch`` (degrees, relative to the
+    window's normal): the mouse-and-keys head at the end; ``screenshot``: the PNG
+    written, if one was asked for.
     """
 
     frames: int
@@ -98,12 +115,14 @@ class ViewerResult:
     stereo: bool
     mode: str
     lamp_intensity: float
+    head_position: tuple[float, float, float]
+    head_yaw_pitch: tuple[float, float]
     screenshot: Path | None
 
 
 def run_viewer(config: ScenarioConfig, *, pose_source=None,  # noqa: ANN001 - any pose source
                max_frames: int | None = None, screenshot: str | os.PathLike[str] | None = None,
-               time_step: float | None = None, keys: Mapping[int, Sequence[int]] | None = None,
+               time_step: float | None = None, keys: Mapping[int, Sequence[KeyInput]] | None = None,
                vsync: bool = True) -> ViewerResult:
     """Open a window on the scenario and run until it is closed (or ``Esc``).
 
@@ -118,8 +137,10 @@ def run_viewer(config: ScenarioConfig, *, pose_source=None,  # noqa: ANN001 - an
     screenshot : write the last frame shown, read back from the window, to this PNG.
     time_step : advance the scene (and the pose source's clock) by this many seconds per
         frame instead of by the wall clock; for reproducible runs.
-    keys : scripted key presses, ``{frame index: [glfw.KEY_* codes]}``: each is pressed
-        and released before that frame renders, through the same handling as real keys.
+    keys : scripted input, ``{frame index: [key, ...]}``, queued before that frame
+        renders and handled like real keys: a ``glfw.KEY_*`` code is a tap (press and
+        release), a ``(code, glfw.PRESS | glfw.RELEASE)`` pair one event (hold ``W`` from
+        one frame to another).
     vsync : swap at the display's refresh rate.
 
     Raises
@@ -149,15 +170,31 @@ def run_viewer(config: ScenarioConfig, *, pose_source=None,  # noqa: ANN001 - an
                      time_step=time_step, script=script)
 
 
-def _check_keys(keys: Mapping[int, Sequence[int]] | None) -> dict[int, list[int]]:
-    out: dict[int, list[int]] = {}
-    for frame, codes in (keys or {}).items():
-        if not isinstance(frame, int) or frame < 0:
+def _check_keys(keys: Mapping[int, Sequence[KeyInput]] | None
+                ) -> dict[int, list[tuple[int, int]]]:
+    """``keys`` as ``{frame: [(code, action), ...]}`` (a tap is press then release)."""
+    if not keys:
+        return {}
+    import glfw
+
+    out: dict[int, list[tuple[int, int]]] = {}
+    actions = (glfw.PRESS, glfw.RELEASE)
+    for frame, items in keys.items():
+        if isinstance(frame, bool) or not isinstance(frame, int) or frame < 0:
             raise ValueError(f"run_viewer: keys: frame index must be an int ≥ 0, got {frame!r}")
-        if isinstance(codes, int | str) or not all(isinstance(c, int) for c in codes):
-            raise ValueError(f"run_viewer: keys[{frame}] must be a list of glfw key codes, "
-                             f"got {codes!r}")
-        out[frame] = list(codes)
+        if isinstance(items, int | str | tuple):
+            raise ValueError(f"run_viewer: keys[{frame}] must be a list, got {items!r}")
+        events: list[tuple[int, int]] = []
+        for item in items:
+            if isinstance(item, int) and not isinstance(item, bool):
+                events += [(item, glfw.PRESS), (item, glfw.RELEASE)]
+            elif (isinstance(item, tuple) and len(item) == 2
+                  and all(isinstance(v, int) for v in item) and item[1] in actions):
+                events.append((item[0], item[1]))
+            else:
+                raise ValueError(f"run_viewer: keys[{frame}]: {item!r} is neither a glfw key "
+                                 f"code nor a (code, glfw.PRESS | glfw.RELEASE) pair")
+        out[frame] = events
     return out
 
 
@@ -174,9 +211,8 @@ class ViewerSession:
     def __init__(self, config: ScenarioConfig, ctx, pose_source=None) -> None:  # noqa: ANN001
         self.config, self.ctx, self.pose_source = config, ctx, pose_source
         self.scenario = build_scenario(config)
-        yaw, pitch = relative_ypr(self.scenario.eye, self.scenario.lamp_position(
-            config.helicopter.front_time))
-        self.head = _Head(self.scenario.eye, yaw, pitch)
+        self.head = _Head(self.scenario.eye, *_yaw_pitch_towards(
+            self.scenario.eye, self.scenario.lamp_position(config.helicopter.front_time)))
         self.amplified, self.stereo = True, config.display.stereo
         self.mode, self.paused = config.display.mode, False
         self.t = 0.0
@@ -238,7 +274,7 @@ _KEYS = {"KEY_SPACE": "amplified", "KEY_T": "stereo", "KEY_H": "mode", "KEY_P": 
 
 def _loop(config: ScenarioConfig, win, pose_source, *, max_frames: int | None,  # noqa: ANN001
           screenshot: Path | None, time_step: float | None,
-          script: dict[int, list[int]]) -> ViewerResult:
+          script: dict[int, list[tuple[int, int]]]) -> ViewerResult:
     import glfw
 
     toggles = {getattr(glfw, name): what for name, what in _KEYS.items()}
@@ -255,9 +291,8 @@ def _loop(config: ScenarioConfig, win, pose_source, *, max_frames: int | None,  
     frames, img = 0, None
     try:
         while max_frames is None or frames < max_frames:
-            for key in script.get(frames, ()):
-                win.inject_key(key, glfw.PRESS)
-                win.inject_key(key, glfw.RELEASE)
+            for key, action in script.get(frames, ()):
+                win.inject_key(key, action)
             for key, action in win.key_events():
                 if action != glfw.PRESS:
                     continue
@@ -290,6 +325,8 @@ def _loop(config: ScenarioConfig, win, pose_source, *, max_frames: int | None,  
         return ViewerResult(frames=frames, closed=win.should_close,
                             amplified=session.amplified, stereo=session.stereo,
                             mode=session.mode, lamp_intensity=session.scenario.lamp.effective,
+                            head_position=tuple(float(v) for v in session.head.position),
+                            head_yaw_pitch=(session.head.yaw, session.head.pitch),
                             screenshot=shot)
     finally:
         session.close()
