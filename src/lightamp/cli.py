@@ -83,11 +83,16 @@ def demo(config_path: Path | None, out_dir: Path, trace: Path | None, stereo: bo
               help="One Euro filter on the tracked head and gaze.")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
               help="Override a scenario key (repeatable).")
+@click.option("--frames", "max_frames", type=click.IntRange(min=1), default=None, metavar="N",
+              help="Stop after N frames (default: run until Esc or the window is closed).")
+@click.option("--screenshot", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the last frame shown, read back from the window, to this PNG.")
 def view(config_path: Path | None, opentrack: str | None, source_spec: str | None,
-         use_filter: bool, sets: tuple[str, ...]) -> None:
+         use_filter: bool, sets: tuple[str, ...], max_frames: int | None,
+         screenshot: Path | None) -> None:
     """Interactive window: mouse-look, WASD; keys toggle amplification, stereo, HDR."""
     from .scenarios import load_config, run_viewer
-    from .tracking import open_source
+    from .tracking import close_source, open_source
 
     if opentrack and source_spec:
         raise click.UsageError("give --opentrack or --source, not both")
@@ -95,9 +100,16 @@ def view(config_path: Path | None, opentrack: str | None, source_spec: str | Non
     try:
         config = load_config(config_path, _parse_sets(sets))
         source = open_source(spec, filter=use_filter) if spec else None
-        run_viewer(config, pose_source=source)
+        try:
+            result = run_viewer(config, pose_source=source, max_frames=max_frames,
+                                screenshot=screenshot)
+        finally:
+            if source is not None:
+                close_source(source)
     except (ValueError, OSError, RuntimeError) as exc:
         raise _fail(exc) from exc
+    if result.screenshot is not None:
+        click.echo(f"wrote: {result.screenshot}")
 
 
 @main.command()
