@@ -41,10 +41,13 @@ def look_quat(eye: ArrayLike, target: ArrayLike) -> Array:
 
 
 def relative_ypr(eye: ArrayLike, target: ArrayLike) -> tuple[float, float]:
-    """``(yaw, pitch)`` in degrees of the direction ``eye → target``, relative to +z."""
+    """``(yaw, pitch)`` in degrees of the direction ``eye → target``, relative to +z.
+
+    Yaw is positive to the left as seen by a head facing +z (toward +x), as in the core.
+    """
     d = np.asarray(target, np.float64) - np.asarray(eye, np.float64)
     d = d / np.linalg.norm(d)
-    yaw = math.degrees(math.atan2(-d[0], d[2]))   # 0 along +z, positive toward −x (left)
+    yaw = math.degrees(math.atan2(d[0], d[2]))    # 0 along +z, positive toward +x (left)
     return yaw, math.degrees(math.asin(float(np.clip(d[1], -1.0, 1.0))))
 
 
