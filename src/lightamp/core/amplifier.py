@@ -84,6 +84,7 @@ class Amplifier:
         self.fall_s = None if fall_s is None else _check_nonneg(fall_s, "fall_s")
         self._prev: Array | None = None
         self._prev_key: object = None
+        self._work: tuple[Array, ...] | None = None
 
     def __repr__(self) -> str:
         return (f"Amplifier(rule={self.rule!r}, gain_d={self.gain_d}, gain_a={self.gain_a}, "
@@ -128,9 +129,7 @@ class Amplifier:
             pb = np.take(ls.position.T, idx, axis=1).T
             db = np.take(ls.direction.T, idx, axis=1).T
             beam_d = beam_line_term(pb, db, eye, ls.d_min[idx], ls.d_max[idx])
-        size = min(n, _BLOCK)
-        q, tmp = np.empty((3, size)), np.empty(size)
-        work = None if terms else (np.empty(size), np.empty(size), np.empty(size))
+        q, tmp, *work = self._scratch(min(n, _BLOCK))
         ok = True
         for lo in range(0, n, _BLOCK):
             hi = min(lo + _BLOCK, n)
@@ -143,6 +142,12 @@ class Amplifier:
         if not ok:
             ls.validate()
             raise ValueError("Amplifier: non-finite or negative result from finite input")
+
+    def _scratch(self, size: int) -> tuple[Array, ...]:
+        """Reused work arrays (``q (3, size)`` and four ``(size,)``), kept warm in cache."""
+        if self._work is None or self._work[1].shape[0] < size:
+            self._work = (np.empty((3, size)), *(np.empty(size) for _ in range(4)))
+        return self._work
 
     def _block(self, ls: LightSet, lo: int, hi: int, beam_at: NDArray[np.intp],
                beam_d: Array, eye: Array, gaze: Array, basis: Array, q: Array, tmp: Array,
@@ -169,7 +174,8 @@ class Amplifier:
         if self.max_gain is not None:
             np.minimum(factor, self.max_gain, out=factor)
         np.multiply(factor, ls.intensity[lo:hi], out=eff)
-        return bool(eff.min(initial=0.0) >= 0.0 and eff.max(initial=0.0) < np.inf)
+        return bool(np.minimum.reduce(eff, initial=0.0) >= 0.0
+                    and np.maximum.reduce(eff, initial=0.0) < np.inf)
 
     def targets(self, lights: Sequence[Light] | LightSet, viewer: Viewer,
                 dt: float = 1 / 60) -> Array:
