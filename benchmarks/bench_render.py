@@ -37,33 +37,52 @@ from lightamp.scene import (
 )
 
 
-def build_scene(n_lights: int, seed: int = 1) -> Scene:
-    """A 40 m square of ground with 40 spheres and 30 posts (≈ 50k triangles)."""
+def build_scene(n_lights: int, seed: int = 1, spread: float = 70.0) -> Scene:
+    """A night park (≈ 50k triangles): ground, 40 balls and 30 posts, and the lights,
+    scattered over a ``spread`` m square in front of the viewer (who stands at its near
+    edge, z = 5, looking down −Z).
+
+    Lights: the amplified searchlight of the paper (a narrow spot 12 m up, aimed at the
+    viewer's ground), a dim moon (directional), then alternately street lamps (spots
+    4 m up pointing down, 35° cutoff, exponent 8, attenuation (1, 0.1, 0.05)) and
+    lanterns (point lights 1–2.5 m up, intensity 0.3, attenuation (1, 0.5, 2), as the
+    demo scene's lamp glows). ``spread = 35`` packs them as densely as the first version
+    of this benchmark did (64 lights 4 m apart).
+    """
     rng = np.random.default_rng(seed)
+    half = spread / 2
+
+    def spot_xz() -> tuple[float, float]:
+        return rng.uniform(-half, half), rng.uniform(5 - spread, 5)
+
     scene = Scene(global_ambient=(0.05, 0.05, 0.06), background=(0.01, 0.01, 0.03))
-    scene.add(MeshNode("ground", plane(40, 40, subdivisions=64),
-                       Material(diffuse=(0.5, 0.5, 0.45))))
+    ground = spread + 10
+    scene.add(MeshNode("ground", plane(ground, ground, subdivisions=64),
+                       Material(diffuse=(0.5, 0.5, 0.45)), translation=(0, 0, 5 - spread / 2)))
     ball = sphere(0.6, segments=32, rings=16)
     post = cylinder(0.15, 3.0, segments=32)
     for k in range(40):
+        x, z = spot_xz()
         scene.add(MeshNode(f"ball{k}", ball,
                            Material(diffuse=tuple(rng.uniform(0.2, 0.9, 3)),
                                     specular=(0.5, 0.5, 0.5), shininess=32),
-                           translation=(rng.uniform(-15, 15), 0.6, rng.uniform(-30, 5))))
+                           translation=(x, 0.6, z)))
     for k in range(30):
+        x, z = spot_xz()
         scene.add(MeshNode(f"post{k}", post, Material(diffuse=(0.3, 0.3, 0.35)),
-                           translation=(rng.uniform(-15, 15), 1.5, rng.uniform(-30, 5))))
+                           translation=(x, 1.5, z)))
     lamp = presets.helicopter_lamp()
     scene.add(LightNode(lamp, translation=(0, 12, -25))).look_at((0, 1.7, 0))
     for k in range(n_lights - 1):
-        pos = (rng.uniform(-15, 15), rng.uniform(2, 4), rng.uniform(-30, 5))
+        x, z = spot_xz()
         if k == 0:
             light = DirectionalLight(direction=(0.3, -1, -0.2), color=(0.2, 0.2, 0.3))
         elif k % 2:
-            light = SpotLight(position=pos, direction=(0, -1, 0), cutoff=35, exponent=8,
-                              attenuation=(1, 0.1, 0.05), color=(1, 0.8, 0.6))
+            light = SpotLight(position=(x, 4.0, z), direction=(0, -1, 0), cutoff=35,
+                              exponent=8, attenuation=(1, 0.1, 0.05), color=(1, 0.8, 0.6))
         else:
-            light = PointLight(position=pos, attenuation=(1, 0.2, 0.2), color=(0.6, 0.7, 1))
+            light = PointLight(position=(x, rng.uniform(1.0, 2.5), z), intensity=0.3,
+                               attenuation=(1, 0.5, 2.0), color=(0.6, 0.7, 1))
         scene.add(LightNode(light))
     return scene
 

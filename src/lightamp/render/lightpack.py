@@ -1,7 +1,9 @@
 """GPU packing of lights: world-space arrays once per frame, eye-space std140 once per eye.
 
-The std140 layout of one light (6 × vec4, 96 bytes) matches ``struct Light`` in
-``shaders/lit.frag``.
+The std140 layout of one light (5 × vec4, 80 bytes) matches ``struct Light`` in
+``shaders/lit.frag``. In the block the directional lights come first (the shader
+evaluates them at every pixel), then the positional ones (reached through the tile
+lists of :mod:`.tiling`), each group in scene order.
 """
 
 from __future__ import annotations
@@ -14,8 +16,8 @@ from numpy.typing import NDArray
 from ..core.lights import DirectionalLight, PointLight, SpotLight
 from ..scene.nodes import LightNode, Scene
 
-#: Floats per light in the uniform block (6 vec4).
-LIGHT_FLOATS = 24
+#: Floats per light in the uniform block (5 vec4).
+LIGHT_FLOATS = 20
 LIGHT_BYTES = LIGHT_FLOATS * 4
 _NO_SPOT = -2.0
 
@@ -43,6 +45,16 @@ class LightPack:
 
     def __len__(self) -> int:
         return int(self.positional.shape[0])
+
+    @property
+    def num_directional(self) -> int:
+        """How many of the lights are directional (the first slots of the block)."""
+        return int(np.count_nonzero(~self.positional))
+
+    def block_order(self) -> NDArray[np.intp]:
+        """Pack rows in block order: directional lights first, then positional ones."""
+        return np.concatenate([np.flatnonzero(~self.positional),
+                               np.flatnonzero(self.positional)])
 
 
 def pack_lights(scene: Scene) -> LightPack:
@@ -82,21 +94,20 @@ def pack_lights(scene: Scene) -> LightPack:
 
 def eye_space_block(pack: LightPack, view: NDArray[np.float64], capacity: int) -> bytes:
     """The ``Lights`` uniform block for one eye: ``capacity`` slots, the first ``len(pack)``
-    filled, as float32 std140 bytes."""
+    filled in :meth:`LightPack.block_order`, as float32 std140 bytes."""
     n = len(pack)
     if n > capacity:
         raise ValueError(f"{n} lights do not fit a block of {capacity}")
     rot, trans = view[:3, :3], view[:3, 3]
-    block = np.zeros((capacity, 6, 4), np.float32)
-    pos = pack.position @ rot.T + trans
-    toward = -(pack.direction @ rot.T)           # directional: unit vector toward the light
-    block[:n, 0, :3] = np.where(pack.positional[:, None], pos, toward)
-    block[:n, 0, 3] = pack.positional
-    block[:n, 1, :3] = pack.diffuse
-    block[:n, 2, :3] = pack.diffuse
-    block[:n, 3, :3] = pack.ambient
-    block[:n, 4, :3] = pack.direction @ rot.T
-    block[:n, 4, 3] = pack.cos_cutoff
-    block[:n, 5, :3] = pack.attenuation
-    block[:n, 5, 3] = pack.exponent
+    block = np.zeros((capacity, 5, 4), np.float32)
+    o = pack.block_order()
+    pos = pack.position[o] @ rot.T + trans
+    axis = pack.direction[o] @ rot.T
+    block[:n, 0, :3] = np.where(pack.positional[o, None], pos, -axis)  # directional: toward
+    block[:n, 1, :3] = pack.diffuse[o]
+    block[:n, 2, :3] = pack.ambient[o]
+    block[:n, 3, :3] = axis
+    block[:n, 3, 3] = pack.cos_cutoff[o]
+    block[:n, 4, :3] = pack.attenuation[o]
+    block[:n, 4, 3] = pack.exponent[o]
     return block.tobytes()

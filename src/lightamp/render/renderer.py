@@ -1,9 +1,11 @@
 """The real-time renderer: fixed-function lighting per pixel, beams, LDR/HDR, stereo.
 
 Per frame: lights are packed once (world space, :func:`~.lightpack.pack_lights`); per eye
-they are moved into that eye's space and uploaded as one uniform block, the meshes are
-drawn with ``shaders/lit.frag``, then the visible beams and glows are added, and in HDR
-mode the float image is tone-mapped. Rows of every returned image run top to bottom.
+they are moved into that eye's space and uploaded as one uniform block, each screen tile
+gets the list of positional lights that can matter there (:mod:`.tiling`, an error
+bound ``cull_error``), the meshes are drawn with ``shaders/lit.frag``, then the visible
+beams and glows are added, and in HDR mode the float image is tone-mapped. Rows of every
+returned image run top to bottom.
 """
 
 from __future__ import annotations
@@ -22,12 +24,20 @@ from ..scene.geometry import Mesh, cone
 from ..scene.nodes import MeshNode, Scene
 from .context import RenderError, build_program, create_headless_context
 from .lightpack import LIGHT_BYTES, LightPack, eye_space_block, pack_lights
+from .tiling import TileLists, bracket_bounds, tile_light_lists
 
 Mode = Literal["ldr", "hdr"]
 Tonemap = Literal["aces", "reinhard"]
 _TONEMAPS = {"aces": 0, "reinhard": 1}
 #: Meshes and textures unused for this many renders are released from the GPU caches.
 _EVICT_AFTER = 240
+#: Default light-culling error, linear colour per channel: half an 8-bit level in LDR;
+#: in HDR ``_HDR_CULL_ERROR · min(1, 1 / exposure)``.
+LDR_CULL_ERROR = 0.5 / 255.0
+_HDR_CULL_ERROR = 1e-4
+#: The depth pre-pass runs when the tile lists without it hold at least this many lights
+#: per tile on average (it costs about one flat pass, ≈ 2 lights per pixel on llvmpipe).
+PREPASS_FROM_LIGHTS = 2.5
 
 
 def _mat3_bytes(m: NDArray[np.float64]) -> bytes:
@@ -61,6 +71,17 @@ class Renderer:
     beam_strength : beam brightness per unit of ``effective / base`` (linear units).
     glow_size : half-width of the glow sprite, metres.
     glow_strength : glow brightness per unit of ``effective / base``.
+    light_culling : evaluate positional lights only in the screen tiles where they can
+        matter (``False``: every light at every pixel, the reference path).
+    cull_error : the most that the lights left out of a tile may add up to, linear colour
+        per channel, ≥ 0. Default: half an 8-bit level (0.5/255) in LDR, so the image
+        moves by at most one level; ``1e-4 · min(1, 1/exposure)`` in HDR. ``0`` leaves
+        out only lights that contribute exactly nothing (spots off their cone).
+    tile_size : tile edge in pixels for the light lists (≥ 4).
+    depth_prepass : allow a depth pre-pass (with culling, without MSAA, when the lists
+        average ≥ ``PREPASS_FROM_LIGHTS`` lights per tile): draw the depth first, read it
+        back and bound each tile's depth range for its list (tighter lists); the lit pass
+        then shades each pixel once (depth test ``<=``, no depth writes).
 
     Notes
     -----
@@ -75,7 +96,9 @@ class Renderer:
                  tonemap: Tonemap = "aces", beams: bool = True, glow: bool = True,
                  samples: int = 0, ctx: moderngl.Context | None = None,
                  beam_strength: float = 0.3, glow_size: float = 0.4,
-                 glow_strength: float = 1.0) -> None:
+                 glow_strength: float = 1.0, light_culling: bool = True,
+                 cull_error: float | None = None, tile_size: int = 16,
+                 depth_prepass: bool = True) -> None:
         if int(width) != width or int(height) != height or width < 1 or height < 1:
             raise ValueError(f"Renderer: width and height must be integers ≥ 1, got "
                              f"{width}×{height}")
@@ -89,6 +112,10 @@ class Renderer:
                 raise ValueError(f"Renderer: {name} must be finite and ≥ 0, got {value!r}")
         if int(samples) != samples or samples < 0:
             raise ValueError(f"Renderer: samples must be an integer ≥ 0, got {samples!r}")
+        if cull_error is not None and not (math.isfinite(cull_error) and cull_error >= 0):
+            raise ValueError(f"Renderer: cull_error must be finite and ≥ 0, got {cull_error!r}")
+        if int(tile_size) != tile_size or tile_size < 4:
+            raise ValueError(f"Renderer: tile_size must be an integer ≥ 4, got {tile_size!r}")
         self.width, self.height = int(width), int(height)
         self.mode: Mode = mode
         self.exposure = float(exposure)
@@ -97,6 +124,10 @@ class Renderer:
         self.beam_strength, self.glow_size = float(beam_strength), float(glow_size)
         self.glow_strength = float(glow_strength)
         self.samples = int(samples)
+        self.light_culling = bool(light_culling)
+        self._cull_error = None if cull_error is None else float(cull_error)
+        self.tile_size = int(tile_size)
+        self.depth_prepass = bool(depth_prepass)
         self._owns_ctx = ctx is None
         self.ctx = create_headless_context() if ctx is None else ctx
         self._closed = False
@@ -106,8 +137,13 @@ class Renderer:
         self._lit: dict[int, moderngl.Program] = {}
         self._lit_vaos: dict[tuple[int, int], moderngl.VertexArray] = {}
         self._renders = 0
-        #: Counters: ``shader_builds`` (lit programs compiled), ``draws`` (last image).
-        self.stats = {"shader_builds": 0, "draws": 0}
+        #: Counters: ``shader_builds`` (lit programs compiled), ``draws`` (last image),
+        #: ``tile_lights`` (mean positional lights per tile list, last image), ``prepass``
+        #: (whether the last lit image used the depth pre-pass).
+        self.stats: dict[str, Any] = {"shader_builds": 0, "draws": 0, "tile_lights": 0.0,
+                                      "prepass": False}
+        #: The tile lists of the last lit image (``None`` before one, or for no lights).
+        self.last_tiles: TileLists | None = None
         try:
             self._setup()
         except Exception:
@@ -140,6 +176,7 @@ class Renderer:
             self._tonemap_prog = self._keep(build_program(ctx, "screen.vert", "tonemap.frag"))
             self._screen_vao = self._keep(ctx.vertex_array(self._tonemap_prog, []))
         self._flat_prog = self._keep(build_program(ctx, "lit.vert", "flat.frag"))
+        self._depth_prog = self._keep(build_program(ctx, "lit.vert", "depth.frag"))
         self._flat_vaos: dict[int, moderngl.VertexArray] = {}
         self._beam_prog = self._keep(build_program(ctx, "beam.vert", "beam.frag"))
         beam = _unit_beam_mesh()
@@ -156,28 +193,123 @@ class Renderer:
             self._glow_prog, [(self._glow_vbo, "2f", "in_corner")]))
         self._ubo: moderngl.Buffer | None = None
         self._ubo_capacity = 0
-        self._white = self._keep(ctx.texture((1, 1), 4, bytes([255, 255, 255, 255])))
+        self._tiles_tex: moderngl.Texture | None = None
 
     # --- resources --------------------------------------------------------------------
-    def _lit_program(self, n_lights: int) -> tuple[moderngl.Program, int]:
-        """The lit program for ``n_lights``, compiled for the next power of two ≥ 8."""
+    @property
+    def cull_error(self) -> float:
+        """The light-culling error budget in use (linear colour per channel)."""
+        if self._cull_error is not None:
+            return self._cull_error
+        if self.mode == "ldr":
+            return LDR_CULL_ERROR
+        return _HDR_CULL_ERROR * min(1.0, 1.0 / self.exposure) if self.exposure > 0 \
+            else _HDR_CULL_ERROR
+
+    def _capacity(self, n_lights: int) -> int:
+        """Block slots for ``n_lights``: the next power of two ≥ 8."""
         if n_lights > self.max_lights:
             raise ValueError(f"scene has {n_lights} enabled lights; this OpenGL holds at most "
                              f"{self.max_lights} in one pass")
-        capacity = min(self.max_lights, max(8, 1 << max(0, n_lights - 1).bit_length()))
-        prog = self._lit.get(capacity)
+        return min(self.max_lights, max(8, 1 << max(0, n_lights - 1).bit_length()))
+
+    def _tile_for(self, capacity: int) -> int:
+        """The tile edge: ``tile_size``, doubled until a row of tile lists fits a texture."""
+        tile, limit = self.tile_size, int(self.ctx.info["GL_MAX_TEXTURE_SIZE"])
+        while -(-self.width // tile) * (capacity + 1) > limit:
+            tile *= 2
+        return tile
+
+    def _lit_program(self, capacity: int, n_dir: int, tile: int, material: Any
+                     ) -> moderngl.Program:
+        """The lit program for these defines (compiled once, then cached)."""
+        key = (capacity, n_dir, tile, any(material.specular), material.texture is not None)
+        prog = self._lit.get(key)
         if prog is None:
-            prog = build_program(self.ctx, "lit.vert", "lit.frag", {"MAX_LIGHTS": capacity})
+            prog = build_program(self.ctx, "lit.vert", "lit.frag", {
+                "MAX_LIGHTS": capacity, "NUM_DIRECTIONAL": n_dir, "TILE_SIZE": tile,
+                "SPECULAR": int(key[3]), "TEXTURED": int(key[4])})
             prog["Lights"].binding = 0
-            prog["u_texture"].value = 0
-            self._lit[capacity] = prog
+            prog["u_tiles"].value = 1
+            if "u_texture" in prog:
+                prog["u_texture"].value = 0
+            self._lit[key] = prog
             self.stats["shader_builds"] += 1
-        if self._ubo_capacity != capacity:
-            if self._ubo is not None:
-                self._ubo.release()
-            self._ubo = self.ctx.buffer(reserve=capacity * LIGHT_BYTES, dynamic=True)
-            self._ubo_capacity = capacity
-        return prog, capacity
+        return prog
+
+    def _light_buffers(self, capacity: int, tile: int) -> None:
+        """(Re)allocate the Lights block and the tile-list texture for ``capacity``."""
+        if self._ubo_capacity == capacity and self._tiles_tex is not None \
+                and self._tiles_tex.size == self._tiles_size(capacity, tile):
+            return
+        for old in (self._ubo, self._tiles_tex):
+            if old is not None:
+                old.release()
+        self._ubo = self.ctx.buffer(reserve=capacity * LIGHT_BYTES, dynamic=True)
+        self._ubo_capacity = capacity
+        self._tiles_tex = self.ctx.texture(self._tiles_size(capacity, tile), 1, dtype="u2")
+        self._tiles_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+
+    def _tiles_size(self, capacity: int, tile: int) -> tuple[int, int]:
+        return (-(-self.width // tile) * (capacity + 1), -(-self.height // tile))
+
+    def _depth_pass(self, meshes: list[MeshNode], view: NDArray[np.float64],
+                    projection: NDArray[np.float64], tile: int) -> NDArray[np.float64]:
+        """Draw only depth; return ``(tiles_y, tiles_x, 2)`` the nearest and farthest
+        eye-space depth (−z, metres) drawn in each tile (near > far: nothing drawn)."""
+        fbo, prog = self._draw_fbo, self._depth_prog
+        fbo.color_mask = (False, False, False, False)
+        prog["u_projection"].write(gl_bytes(projection))
+        for node in meshes:
+            prog["u_model_view"].write(gl_bytes(view @ node.world_matrix))
+            self._vao(prog, self._gpu_mesh(node.mesh), self._lit_vaos,
+                      (id(node.mesh), id(prog))).render(moderngl.TRIANGLES)
+        fbo.color_mask = (True, True, True, True)
+        w, h = self.width, self.height
+        d = np.frombuffer(fbo.read(viewport=(0, 0, w, h), components=1, attachment=-1, dtype="f4",
+                                   alignment=1), np.float32).reshape(h, w)
+        tx, ty = -(-w // tile), -(-h // tile)
+        padded = np.ones((ty * tile, tx * tile), np.float32)
+        padded[:h, :w] = d
+        blocks = padded.reshape(ty, tile, tx, tile)
+        drawn = blocks < 1.0  # the clear value: background
+        lo = np.where(drawn, blocks, 2.0).min(axis=(1, 3)).astype(np.float64)
+        hi = np.where(drawn, blocks, -1.0).max(axis=(1, 3)).astype(np.float64)
+        empty = lo > hi
+        # ±4 steps of a 24-bit depth buffer, then window depth → eye distance (perspective)
+        slack = 4.0 / (1 << 24)
+        p22, p23 = projection[2, 2], projection[2, 3]
+
+        def eye_depth(z: NDArray[np.float64]) -> NDArray[np.float64]:
+            return p23 / (2.0 * np.clip(z, 0.0, 1.0) - 1.0 + p22)
+
+        near = np.where(empty, np.inf, eye_depth(lo - slack))
+        far = np.where(empty, -np.inf, eye_depth(hi + slack))
+        return np.stack([near, far], axis=-1)
+
+    def _prepass_applies(self, pack: LightPack, projection: NDArray[np.float64]) -> bool:
+        perspective = np.allclose(projection[3], (0.0, 0.0, -1.0, 0.0))
+        return (self.depth_prepass and self.light_culling and self.samples == 0
+                and perspective and bool(pack.positional.any()))
+
+    def _light_lists(self, scene: Scene, pack: LightPack, view: NDArray[np.float64],
+                     projection: NDArray[np.float64], tile: int,
+                     depth: NDArray[np.float64] | None) -> TileLists:
+        materials = [n.material for n in scene.mesh_nodes() if n.world_visible]
+        return tile_light_lists(pack, view, projection, self.width, self.height, tile=tile,
+                                error=self.cull_error, bracket=bracket_bounds(pack, materials),
+                                cull=self.light_culling, depth=depth)
+
+    def _upload_lights(self, pack: LightPack, view: NDArray[np.float64], capacity: int,
+                       tiles: TileLists) -> None:
+        """Write this eye's Lights block and tile lists, bind both."""
+        assert self._ubo is not None and self._tiles_tex is not None
+        self._ubo.write(eye_space_block(pack, view, capacity))
+        self._ubo.bind_to_uniform_block(0)
+        self._tiles_tex.write(tiles.texture_data(capacity))
+        self._tiles_tex.use(1)
+        self.last_tiles = tiles
+        self.stats["tile_lights"] = float(tiles.counts.mean()) if tiles.counts.size else 0.0
 
     def _gpu_mesh(self, mesh: Mesh) -> dict[str, Any]:
         entry = self._meshes.get(id(mesh))
@@ -261,51 +393,71 @@ class Renderer:
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         ctx.enable(moderngl.DEPTH_TEST)
         view = viewer.view_matrix(eye)
-        proj = gl_bytes(viewer.projection_matrix(eye))
+        projection = viewer.projection_matrix(eye)
+        proj = gl_bytes(projection)
+        meshes = [n for n in scene.mesh_nodes()
+                  if n.world_visible and n.mesh.triangle_count > 0]
+        prepass = False
         if flat is None:
-            prog, capacity = self._lit_program(len(pack))
-            self._ubo.write(eye_space_block(pack, view, capacity))
-            self._ubo.bind_to_uniform_block(0)
-            prog["u_num_lights"].value = len(pack)
-            prog["u_scene_ambient"].value = tuple(float(x) for x in scene.global_ambient)
-            prog["u_clamp"].value = self.mode == "ldr"
-            vaos, key0 = self._lit_vaos, capacity
+            capacity = self._capacity(len(pack))
+            tile = self._tile_for(capacity)
+            n_dir = pack.num_directional
+            self._light_buffers(capacity, tile)
+            tiles = self._light_lists(scene, pack, view, projection, tile, None)
+            prepass = (self._prepass_applies(pack, projection)
+                       and tiles.counts.mean() >= PREPASS_FROM_LIGHTS)
+            if prepass:
+                depth = self._depth_pass(meshes, view, projection, tile)
+                tiles = self._light_lists(scene, pack, view, projection, tile, depth)
+            self._upload_lights(pack, view, capacity, tiles)
+            self.stats["prepass"] = prepass
+            ambient = np.asarray(scene.global_ambient, np.float64)
+            if prepass:
+                ctx.depth_func = "<="
+                fbo.depth_mask = False
         else:
             prog = self._flat_prog
             prog["u_color"].value = flat
-            vaos, key0 = self._flat_vaos, None
-        prog["u_projection"].write(proj)
+            prog["u_projection"].write(proj)
+        ready: set[int] = set()
         draws = 0
-        for node in scene.mesh_nodes():
-            if not node.world_visible or node.mesh.triangle_count == 0:
-                continue
+        for node in meshes:
             entry = self._gpu_mesh(node.mesh)
             mv = view @ node.world_matrix
-            prog["u_model_view"].write(gl_bytes(mv))
             if flat is None:
+                prog = self._lit_program(capacity, n_dir, tile, node.material)
+                if id(prog) not in ready:
+                    prog["u_projection"].write(proj)
+                    prog["u_clamp"].value = self.mode == "ldr"
+                    ready.add(id(prog))
                 prog["u_normal_matrix"].write(_mat3_bytes(np.linalg.inv(mv[:3, :3]).T))
-                self._set_material(prog, node)
-                key = (id(node.mesh), key0)
+                self._set_material(prog, node, ambient)
+                vaos, key = self._lit_vaos, (id(node.mesh), id(prog))
             else:
-                key = id(node.mesh)
+                vaos, key = self._flat_vaos, id(node.mesh)
+            prog["u_model_view"].write(gl_bytes(mv))
             self._vao(prog, entry, vaos, key).render(moderngl.TRIANGLES)
             draws += 1
+        if prepass:
+            ctx.depth_func = "<"
+            fbo.depth_mask = True
         if flat is None and (self.beams or self.glow) and pack.beams:
             draws += self._draw_beams(pack, view, proj)
         self.stats["draws"] = draws
         if self._renders % 64 == 0:
             self._evict()
 
-    def _set_material(self, prog: moderngl.Program, node: MeshNode) -> None:
+    def _set_material(self, prog: moderngl.Program, node: MeshNode,
+                      scene_ambient: NDArray[np.float64]) -> None:
         m = node.material
-        prog["u_mat_ambient"].value = m.ambient
-        prog["u_mat_diffuse"].value = m.diffuse
-        prog["u_mat_specular"].value = m.specular
-        prog["u_mat_emission"].value = m.emission
-        prog["u_mat_shininess"].value = m.shininess
-        textured = m.texture is not None
-        prog["u_textured"].value = textured
-        (self._texture(m.texture) if textured else self._white).use(0)
+        base = np.asarray(m.emission) + np.asarray(m.ambient) * scene_ambient
+        prog["u_base_color"].value = tuple(float(x) for x in base)
+        for name, value in (("u_mat_ambient", m.ambient), ("u_mat_diffuse", m.diffuse),
+                            ("u_mat_specular", m.specular), ("u_mat_shininess", m.shininess)):
+            if name in prog:  # unused uniforms are compiled away
+                prog[name].value = value
+        if m.texture is not None:
+            self._texture(m.texture).use(0)
 
     def _draw_beams(self, pack: LightPack, view: NDArray[np.float64], proj: bytes) -> int:
         ctx = self.ctx
@@ -448,8 +600,9 @@ class Renderer:
             objs += [e["vbo"], e["ibo"]]
         objs += list(self._lit_vaos.values()) + list(getattr(self, "_flat_vaos", {}).values())
         objs += [tex for _, tex, _ in self._textures.values()] + list(self._lit.values())
-        if getattr(self, "_ubo", None) is not None:
-            objs.append(self._ubo)
+        for buf in (getattr(self, "_ubo", None), getattr(self, "_tiles_tex", None)):
+            if buf is not None:
+                objs.append(buf)
         return [(type(o).__name__, int(o.glo)) for o in objs]
 
     def close(self) -> None:
@@ -470,9 +623,10 @@ class Renderer:
         for prog in self._lit.values():
             prog.release()
         self._lit.clear()
-        if getattr(self, "_ubo", None) is not None:
-            self._ubo.release()
-            self._ubo = None
+        for name in ("_ubo", "_tiles_tex"):
+            if getattr(self, name, None) is not None:
+                getattr(self, name).release()
+                setattr(self, name, None)
         for obj in reversed(self._objects):
             obj.release()
         self._objects.clear()

@@ -1,29 +1,36 @@
 // OpenGL 2.1 fixed-function lighting (GL 2.1 spec §2.14.1), per pixel, local viewer,
-// no two-sided lighting, no separate specular. The renderer prepends
-// "#version 330 core" and "#define MAX_LIGHTS n".
+// no two-sided lighting, no separate specular. The renderer prepends "#version 330 core"
+// and these defines (the program is rebuilt only when one of them changes):
+//   MAX_LIGHTS       slots in the Lights block
+//   NUM_DIRECTIONAL  lights [0, NUM_DIRECTIONAL) are directional, evaluated at every pixel
+//   TILE_SIZE        screen tile edge, pixels (window coordinates, origin bottom left)
+//   SPECULAR         0 when the material's specular colour is 0 (the term is then 0)
+//   TEXTURED         1 when the material has a texture (GL_MODULATE)
 //
 // c = e_m + a_m*a_scene + sum_i att_i * spot_i * (a_m*a_i + (n.l)+ d_m*d_i + f_i (n.h)+^s s_m*s_i)
+//
+// Positional lights come from this pixel's tile list (u_tiles, built on the CPU by
+// render/tiling.py): in row tile_y, texel tile_x * (MAX_LIGHTS + 1) is the number of
+// lights, the next ones their indices in the Lights block. Lights left out of a tile
+// contribute (together) less than the renderer's cull_error there.
 struct Light {
-    vec4 position;  // eye space; w = 0: direction toward the light (unit), w = 1: point
-    vec4 diffuse;   // rgb = colour * effective intensity
-    vec4 specular;  // rgb = colour * effective intensity
+    vec4 position;  // xyz: eye-space position; directional: unit vector toward the light
+    vec4 color;     // rgb = colour * effective intensity (diffuse and specular)
     vec4 ambient;   // rgb = the light's ambient (not amplified)
-    vec4 spot;      // xyz = spot axis (eye space, unit), w = cos(cutoff); w = -2: no spot
+    vec4 spot;      // xyz = spot axis (eye space, unit), w = cos(cutoff); -2: not a spot
     vec4 atten;     // x, y, z = constant, linear, quadratic attenuation; w = spot exponent
 };
 
 layout(std140) uniform Lights {
     Light u_lights[MAX_LIGHTS];
 };
-uniform int u_num_lights;
+uniform usampler2D u_tiles;
 
-uniform vec3 u_scene_ambient;   // GL_LIGHT_MODEL_AMBIENT
+uniform vec3 u_base_color;      // e_m + a_m * a_scene (GL_LIGHT_MODEL_AMBIENT)
 uniform vec3 u_mat_ambient;
 uniform vec3 u_mat_diffuse;
 uniform vec3 u_mat_specular;
-uniform vec3 u_mat_emission;
 uniform float u_mat_shininess;
-uniform bool u_textured;
 uniform sampler2D u_texture;
 uniform bool u_clamp;           // LDR: clamp to [0, 1] before texturing, as GL does
 
@@ -33,45 +40,55 @@ in vec2 v_uv;
 
 out vec4 f_color;
 
-// x^e for x >= 0 with 0^0 = 1 (GLSL's pow leaves it undefined).
-float pow_00(float x, float e) {
-    return e == 0.0 ? 1.0 : (x > 0.0 ? pow(x, e) : 0.0);
+vec3 n;       // unit normal, eye space
+vec3 to_eye;  // unit vector to the eye (local viewer)
+
+// a_m a_i + (n.l)+ d_m d_i + f (n.h)+^s s_m s_i for light i and the unit vector l to it.
+vec3 bracket(Light L, vec3 l) {
+    float ndl = dot(n, l);
+    vec3 term = u_mat_ambient * L.ambient.rgb;
+#if SPECULAR
+    float ndh = max(dot(n, normalize(l + to_eye)), 0.0);
+    // f * (n.h)+^s with 0^0 = 1 (GLSL's pow leaves it undefined)
+    float spec = ndl > 0.0 ? (u_mat_shininess == 0.0 ? 1.0
+                              : (ndh > 0.0 ? pow(ndh, u_mat_shininess) : 0.0)) : 0.0;
+    return term + (max(ndl, 0.0) * u_mat_diffuse + spec * u_mat_specular) * L.color.rgb;
+#else
+    return term + max(ndl, 0.0) * u_mat_diffuse * L.color.rgb;
+#endif
 }
 
 void main() {
-    vec3 n = normalize(v_normal);
-    vec3 to_eye = normalize(-v_position);
-    vec3 c = u_mat_emission + u_mat_ambient * u_scene_ambient;
-    for (int i = 0; i < u_num_lights; ++i) {
-        vec4 lp = u_lights[i].position;
-        vec3 l;
-        float att = 1.0;
-        if (lp.w == 0.0) {
-            l = lp.xyz;
-        } else {
-            vec3 d = lp.xyz - v_position;
-            float dist = length(d);
-            l = dist > 0.0 ? d / dist : n;
-            vec3 k = u_lights[i].atten.xyz;
-            att = 1.0 / (k.x + dist * (k.y + dist * k.z));
-        }
-        vec4 sp = u_lights[i].spot;
-        if (sp.w > -1.5) {
-            float cs = dot(-l, sp.xyz);
-            att *= cs >= sp.w ? pow_00(max(cs, 0.0), u_lights[i].atten.w) : 0.0;
-        }
-        if (att == 0.0) continue;
-        float ndl = max(dot(n, l), 0.0);
-        vec3 term = u_mat_ambient * u_lights[i].ambient.rgb;
-        if (ndl > 0.0) {
-            vec3 h = normalize(l + to_eye);
-            term += ndl * u_mat_diffuse * u_lights[i].diffuse.rgb
-                  + pow_00(max(dot(n, h), 0.0), u_mat_shininess)
-                    * u_mat_specular * u_lights[i].specular.rgb;
-        }
-        c += att * term;
-    }
+    n = normalize(v_normal);
+    to_eye = normalize(-v_position);
+    vec3 c = u_base_color;
+#if NUM_DIRECTIONAL > 0
+    for (int i = 0; i < NUM_DIRECTIONAL; ++i)  // a constant count: unrolled
+        c += bracket(u_lights[i], u_lights[i].position.xyz);
+#endif
+    ivec2 tile = ivec2(gl_FragCoord.xy) / TILE_SIZE;
+    int base = tile.x * (MAX_LIGHTS + 1);
+    int count = int(texelFetch(u_tiles, ivec2(base, tile.y), 0).r);
+    // do-while: a loop with no iterations would still cost one on SIMD CPU rasterisers
+    int k = 0;
+    if (count > 0) do {
+        Light L = u_lights[int(texelFetch(u_tiles, ivec2(base + 1 + k, tile.y), 0).r)];
+        vec3 d = L.position.xyz - v_position;
+        float r2 = dot(d, d);
+        float inv = inversesqrt(r2);
+        float r = r2 * inv;
+        vec3 l = r2 > 0.0 ? d * inv : n;
+        float att = 1.0 / (L.atten.x + r * (L.atten.y + r * L.atten.z));
+        // spot: max(-l.axis, 0)^exponent inside the cutoff, 0 outside; other lights: 1
+        float cs = -dot(l, L.spot.xyz);
+        float e = L.atten.w;
+        att *= cs >= L.spot.w ? (e == 0.0 ? 1.0 : (cs > 0.0 ? pow(cs, e) : 0.0)) : 0.0;
+        c += att * bracket(L, l);
+        ++k;
+    } while (k < count);
     if (u_clamp) c = clamp(c, 0.0, 1.0);
-    if (u_textured) c *= texture(u_texture, v_uv).rgb;
+#if TEXTURED
+    c *= texture(u_texture, v_uv).rgb;
+#endif
     f_color = vec4(c, 1.0);
 }

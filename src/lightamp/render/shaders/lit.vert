@@ -11,6 +11,8 @@ in vec2 in_uv;
 out vec3 v_position;  // eye space, metres
 out vec3 v_normal;    // eye space, unit per vertex (renormalised per pixel)
 out vec2 v_uv;
+// The depth pre-pass and the lit pass must rasterise identical depths.
+invariant gl_Position;
 
 void main() {
     vec4 p = u_model_view * vec4(in_position, 1.0);

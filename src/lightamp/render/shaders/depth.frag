@@ -1,0 +1,3 @@
+// Depth pre-pass: no colour, only the depth buffer (lit.vert does the rest).
+void main() {
+}

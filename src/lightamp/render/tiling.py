@@ -1,0 +1,282 @@
+"""Per-tile light lists: which positional lights the lit pass evaluates where.
+
+The image is cut into square tiles of ``tile`` pixels in window coordinates (origin at
+the bottom left, as ``gl_FragCoord``). For each tile ``j`` and positional light ``i`` an
+upper bound ``U_ij`` of the light's contribution to any colour channel of any pixel in
+the tile is computed, in the light's eye space:
+
+    U_ij = B_i · att_i(d_ij) · reach_ij
+
+- ``B_i`` bounds the bracket ``a_m·a_i + (n·l)⁺·d_m·d_i + f·(n·h)⁺^s·s_m·s_i`` over the
+  channels and the materials drawn (:func:`bracket_bounds`); the spot factor is ≤ 1.
+- ``att_i(d) = 1 / (kc + kl·d + kq·d²)`` falls with ``d``, and ``d_ij`` is a lower bound
+  of the distance from the light to any point seen through the tile: every such point
+  lies inside the tile's four side planes (through the eye), so it is at least as far
+  from the light as the light is outside the farthest of them.
+- ``reach_ij = 0`` for a spot whose cone, truncated at a length ``L_i``, lies outside
+  one of those planes (the spot factor is exactly 0 off the cone). ``L_i`` is either
+  beyond anything visible (``|p_i|`` plus twice the farthest point of the view frustum:
+  then nothing is lost), or the distance where ``B_i·att_i`` has fallen to a small part
+  of the error budget; the part of the cone beyond ``L_i`` is then still counted, as
+  ``B_i·att_i(max(L_i, d_ij))``.
+
+Per tile the lights are left out smallest bound first while the **sum** of the bounds
+left out stays ≤ ``error``. So at every pixel the lit colour (each channel, before the
+LDR clamp and the texture, which can only shrink a difference) differs from evaluating
+every light by at most ``error``. With ``error = 0`` only lights that contribute exactly
+nothing (spots off their cone, lights with a zero bracket) are left out.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..scene.material import Material
+from .lightpack import LightPack
+
+Array = NDArray[np.float64]
+
+#: Part of the error budget that the truncated end of all spot cones may use together.
+_TRUNCATION_SHARE = 1.0 / 16.0
+#: Slack (metres, plus a relative part) for float32 positions in the shader.
+_GEOMETRIC_SLACK = 1e-4
+_RELATIVE_SLACK = 1e-5
+#: Cosine slack for the spot cone test (float32 ``cs >= cos(cutoff)`` at the boundary).
+_COS_SLACK = 1e-4
+
+
+@dataclass
+class TileLists:
+    """Light lists of one eye's image.
+
+    Attributes
+    ----------
+    tile : tile edge, pixels.
+    tiles_x, tiles_y : tiles across and up (row 0 at the bottom of the image).
+    first_slot : Lights-block slot of the first positional light (the directional
+        lights come before it).
+    counts : ``(tiles_y, tiles_x)`` number of lights in each tile's list.
+    slots : ``(tiles_y, tiles_x, N)`` the lists: block slots of positional lights,
+        ascending; only the first ``counts`` entries of a tile are meaningful.
+    keep : ``(tiles_y, tiles_x, N)`` whether positional light ``k`` (block slot
+        ``first_slot + k``) is in the tile's list.
+    bounds : ``(tiles_y, tiles_x, N)`` the bound ``U`` of each positional light there.
+    error : the budget: the bounds left out of a tile sum to at most this.
+    """
+
+    tile: int
+    tiles_x: int
+    tiles_y: int
+    first_slot: int
+    counts: NDArray[np.int64]
+    slots: NDArray[np.int64]
+    keep: NDArray[np.bool_]
+    bounds: Array
+    error: float
+
+    def left_out_bound(self) -> Array:
+        """``(tiles_y, tiles_x)`` the sum of the bounds of the lights left out."""
+        return np.where(self.keep, 0.0, self.bounds).sum(axis=2)
+
+    def texture_data(self, capacity: int) -> bytes:
+        """The ``u_tiles`` texture: ``uint16 (tiles_y, tiles_x · (capacity + 1))``, per
+        tile its count then its slots (as ``shaders/lit.frag`` reads them)."""
+        data = np.zeros((self.tiles_y, self.tiles_x, capacity + 1), np.uint16)
+        data[..., 0] = self.counts
+        data[..., 1:1 + self.slots.shape[2]] = self.slots
+        return data.tobytes()
+
+
+def bracket_bounds(pack: LightPack, materials: Iterable[Material]) -> Array:
+    """``(N,)`` per light of ``pack``: the largest ``a_m·a_i + d_m·d_i + s_m·s_i`` over the
+    three channels and the ``materials`` (an upper bound of the lighting bracket, since
+    ``(n·l)⁺ ≤ 1`` and ``(n·h)⁺^s ≤ 1``). 0 for every light when there are no materials."""
+    mats = list(materials)
+    if not mats or len(pack) == 0:
+        return np.zeros(len(pack))
+    am = np.array([m.ambient for m in mats])
+    dsm = np.array([m.diffuse for m in mats]) + np.array([m.specular for m in mats])
+    b = am[:, None, :] * pack.ambient[None] + dsm[:, None, :] * pack.diffuse[None]
+    return b.max(axis=(0, 2))
+
+
+def _normalised(planes: Array) -> Array:
+    return planes / np.linalg.norm(planes[..., :3], axis=-1, keepdims=True)
+
+
+def _side_planes(projection: Array, width: int, height: int, tile: int
+                 ) -> tuple[Array, Array, Array, Array]:
+    """Inward planes ``(a, b, c, d)`` (``a·x + b·y + c·z + d ≥ 0`` inside, unit normal) of
+    the tiles' columns (left, right: ``(tiles_x, 4)``) and rows (bottom, top)."""
+    p = np.asarray(projection, np.float64)
+    xs = np.minimum(np.arange(0, width + tile, tile), width)
+    ys = np.minimum(np.arange(0, height + tile, tile), height)
+    xs = np.unique(xs)
+    ys = np.unique(ys)
+    nx, ny = 2.0 * xs / width - 1.0, 2.0 * ys / height - 1.0
+    left = p[0][None] - nx[:-1, None] * p[3][None]
+    right = nx[1:, None] * p[3][None] - p[0][None]
+    bottom = p[1][None] - ny[:-1, None] * p[3][None]
+    top = ny[1:, None] * p[3][None] - p[1][None]
+    return _normalised(left), _normalised(right), _normalised(bottom), _normalised(top)
+
+
+def _attenuation(k: Array, d: Array) -> Array:
+    """``1 / (kc + kl·d + kq·d²)`` with ``k`` ``(N, 3)`` broadcast against ``d``."""
+    shape = (-1,) + (1,) * (d.ndim - 1)
+    kc, kl, kq = (k[:, j].reshape(shape) for j in range(3))
+    with np.errstate(divide="ignore"):
+        return 1.0 / (kc + d * (kl + d * kq))
+
+
+def _reach_distance(bound: Array, k: Array, level: float) -> Array:
+    """Distance beyond which ``bound · att`` is ≤ ``level`` (``inf`` if never)."""
+    kc, kl, kq = k[:, 0], k[:, 1], k[:, 2]
+    need = np.where(bound > 0, bound / level if level > 0 else np.inf, 0.0) - kc
+    with np.errstate(invalid="ignore", divide="ignore"):
+        quad = (-kl + np.sqrt(kl * kl + 4.0 * kq * np.maximum(need, 0.0))) / (2.0 * kq)
+        lin = np.maximum(need, 0.0) / kl
+    d = np.where(kq > 0, quad, np.where(kl > 0, lin, np.inf))
+    return np.where(need <= 0, 0.0, np.nan_to_num(d, nan=np.inf, posinf=np.inf))
+
+
+def _off_cone(p: Array, axis: Array, tan_half: Array, length: Array, slack: Array,
+              sides: tuple[Array, Array, Array, Array],
+              depth: tuple[Array, Array] | None) -> NDArray[np.bool_]:
+    """``(N, tiles_y, tiles_x)``: the spot cone (apex ``p``, unit ``axis``, truncated at
+    ``length``) has no point inside the tile's side planes (and depth range)."""
+    n = len(p)
+    t_lo, t_hi = np.zeros((n, 1, 1)), length[:, None, None]
+    if depth is not None:
+        # Depth along the cone at axial distance t lies in [q + t·dn, q + t·up]; keep
+        # the t where that meets the tile's depth range.
+        q = -p[:, 2][:, None, None]
+        rate = -axis[:, 2]
+        spread = tan_half * np.sqrt(np.maximum(0.0, 1.0 - axis[:, 2] ** 2))
+        up, dn = (rate + spread)[:, None, None], (rate - spread)[:, None, None]
+        zn = depth[0][None] - slack[:, None, None]
+        zf = depth[1][None] + slack[:, None, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r1, r2 = (zn - q) / up, (zf - q) / dn
+        lo1 = np.where(up > 0, r1, np.where(q >= zn, 0.0, np.where(up < 0, 0.0, np.inf)))
+        hi1 = np.where(up < 0, r1, np.inf)
+        lo2 = np.where(dn < 0, r2, np.where((dn == 0) & (q > zf), np.inf, 0.0))
+        hi2 = np.where(dn > 0, r2, np.inf)
+        t_lo = np.maximum(np.maximum(lo1, lo2), 0.0)
+        t_hi = np.minimum(np.minimum(hi1, hi2), t_hi)
+    off = t_lo > t_hi
+    for planes, columns in zip(sides, (True, True, False, False), strict=True):
+        # The piece of cone between t_lo and t_hi is the hull of two discs; its maximum
+        # over a plane lies on one of their rims.
+        s_apex = p @ planes[:, :3].T + planes[:, 3][None]          # (N, P)
+        na = axis @ planes[:, :3].T
+        grow = na + tan_half[:, None] * np.sqrt(np.maximum(0.0, 1.0 - na * na))
+        s_apex, grow = ((s_apex[:, None, :], grow[:, None, :]) if columns
+                        else (s_apex[:, :, None], grow[:, :, None]))
+        with np.errstate(invalid="ignore"):  # inf · 0 where the range is empty anyway
+            top = np.maximum(s_apex + t_lo * grow, s_apex + t_hi * grow)
+        off = off | (top < -slack[:, None, None])
+    return off
+
+
+def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int,
+                     height: int, *, tile: int, error: float, bracket: Array,
+                     cull: bool = True, depth: Array | None = None) -> TileLists:
+    """The tile lists of one eye (see the module docstring for the bound).
+
+    Parameters
+    ----------
+    pack : this frame's lights (world coordinates).
+    view, projection : the eye's 4×4 matrices (world → eye, eye → clip).
+    width, height : image size, pixels.
+    tile : tile edge, pixels.
+    error : budget per tile, linear colour units per channel (≥ 0).
+    bracket : ``(len(pack),)`` from :func:`bracket_bounds`.
+    cull : ``False`` keeps every positional light in every tile (bounds still computed).
+    depth : optional ``(tiles_y, tiles_x, 2)``: the nearest and farthest eye-space depth
+        (``−z``, metres) of the fragments drawn in each tile (from a depth pre-pass);
+        ``near > far`` marks a tile with no fragments. Points seen through a tile then
+        also lie between those two planes, which tightens every bound.
+    """
+    if not (np.isfinite(error) and error >= 0):
+        raise ValueError(f"tile_light_lists: error must be finite and ≥ 0, got {error!r}")
+    tiles_x, tiles_y = -(-width // tile), -(-height // tile)
+    rows = np.flatnonzero(pack.positional)
+    n_dir = len(pack) - len(rows)
+    n = len(rows)
+    view = np.asarray(view, np.float64)
+    rot, trans = view[:3, :3], view[:3, 3]
+    p = pack.position[rows] @ rot.T + trans
+    axis = pack.direction[rows] @ rot.T
+    k = pack.attenuation[rows]
+    b = np.asarray(bracket, np.float64)[rows]
+    left, right, bottom, top = _side_planes(projection, width, height, tile)
+
+    def outside(planes: Array) -> Array:
+        return np.maximum(0.0, -(p @ planes[:, :3].T + planes[:, 3][None]))
+
+    d_col = np.maximum(outside(left), outside(right))       # (N, tiles_x)
+    d_row = np.maximum(outside(bottom), outside(top))       # (N, tiles_y)
+    dist = np.maximum(d_col[:, None, :], d_row[:, :, None])  # (N, tiles_y, tiles_x)
+    if depth is not None:
+        z_near, z_far = depth[..., 0], depth[..., 1]
+        empty = z_near > z_far
+        z_near, z_far = np.where(empty, 0.0, z_near), np.where(empty, 0.0, z_far)
+        pz = -p[:, 2][:, None, None]                          # the lights' depths
+        dist = np.maximum(dist, np.maximum(z_near[None] - pz, pz - z_far[None]))
+    with np.errstate(invalid="ignore"):
+        bounds = np.where(b[:, None, None] > 0, b[:, None, None] * _attenuation(k, dist), 0.0)
+
+    spot = pack.cos_cutoff[rows] > -1.5
+    cos_wide = np.clip(pack.cos_cutoff[rows] - _COS_SLACK, -1.0, 1.0)
+    sp = np.flatnonzero(spot & (cos_wide > 1e-3))  # wider cones: no useful test
+    if len(sp):
+        inv = np.linalg.inv(np.asarray(projection, np.float64))
+        corners = np.array([[x, y, 1.0, 1.0] for x in (-1, 1) for y in (-1, 1)]) @ inv.T
+        far = float(np.max(np.linalg.norm(corners[:, :3] / corners[:, 3:], axis=1)))
+        ps, axs, ks, bs = p[sp], axis[sp], k[sp], b[sp]
+        visible = np.linalg.norm(ps, axis=1) + 2.0 * far
+        fade = _reach_distance(bs, ks, error * _TRUNCATION_SHARE / max(n, 1))
+        length = np.minimum(visible, fade)
+        cw = cos_wide[sp]
+        tan_half = np.sqrt(1.0 - cw ** 2) / cw
+        slack = _GEOMETRIC_SLACK + _RELATIVE_SLACK * (np.linalg.norm(ps, axis=1) + length)
+        off = _off_cone(ps, axs, tan_half, length, slack, (left, right, bottom, top),
+                        None if depth is None else (z_near, z_far))
+        # Off the truncated cone, only the part beyond `length` may still be lit.
+        truncated = (length < visible)[:, None, None]
+        if truncated.any():
+            tail = np.where(truncated, bs[:, None, None]
+                            * _attenuation(ks, np.maximum(dist[sp], length[:, None, None])), 0.0)
+        else:
+            tail = 0.0
+        bounds[sp] = np.where(off, np.minimum(bounds[sp], tail), bounds[sp])
+
+    # Leave out the smallest bounds of each tile while their sum stays within the budget:
+    # keep every light whose bound is ≥ the first sorted bound that overflows the budget.
+    if depth is not None:
+        bounds = np.where(empty[None], 0.0, bounds)           # nothing drawn there
+    u = bounds.reshape(n, tiles_x * tiles_y).T               # (tiles, N)
+    if cull and n:
+        small = np.where(u <= error, u, np.inf)              # larger ones are always kept
+        ordered = np.sort(small, axis=1)
+        over = np.cumsum(ordered, axis=1) > error
+        first = np.where(over.any(axis=1), np.argmax(over, axis=1), n - 1)
+        cut = np.where(over.any(axis=1), np.take_along_axis(ordered, first[:, None], 1)[:, 0],
+                       np.inf)
+        keep = ((u >= cut[:, None]) | (u > error)) & (u > 0)
+    else:
+        keep = np.ones_like(u, bool)
+    counts = keep.sum(axis=1)
+    tile_of, light_of = np.nonzero(keep)                     # row-major: ascending lights
+    place = np.arange(len(tile_of)) - np.repeat(np.cumsum(counts) - counts, counts)
+    lists = np.zeros((len(u), n), np.int64)
+    lists[tile_of, place] = light_of + n_dir
+    shape = (tiles_y, tiles_x)
+    return TileLists(tile, tiles_x, tiles_y, n_dir, counts.reshape(shape),
+                     lists.reshape(*shape, n), keep.reshape(*shape, n),
+                     np.moveaxis(bounds, 0, -1), float(error))
