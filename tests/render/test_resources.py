@@ -8,9 +8,9 @@ import sys
 import numpy as np
 import pytest
 
-from lightamp.core import Beam, PointLight, SpotLight, Viewer
+from lightamp.core import Beam, DirectionalLight, PointLight, SpotLight, Viewer
 from lightamp.render import Renderer, RenderError
-from lightamp.scene import LightNode, MeshNode, Scene, box, sphere
+from lightamp.scene import LightNode, Material, MeshNode, Scene, box, sphere
 
 
 def _scene(n_lights=2):
@@ -112,6 +112,29 @@ def test_shader_rebuilt_only_when_light_capacity_changes(make_renderer):
     assert r.stats["shader_builds"] == 3           # 16 and 64 slots, reused
     with pytest.raises(ValueError, match="at most"):
         r.render(_scene(r.max_lights + 1), viewer)
+
+
+def test_shader_variants_are_built_once_each(make_renderer):
+    """Programs are keyed by what they are compiled for: light capacity, directional
+    count, tile size, whether the material has specular and a texture."""
+    r = make_renderer(16, 16)
+    viewer = Viewer(position=(0, 0, 4))
+    scene = _scene(3)
+    r.render(scene, viewer)
+    assert r.stats["shader_builds"] == 1
+    scene.add(MeshNode("shiny", box(), Material(specular=(0.5, 0.5, 0.5), shininess=8),
+                       translation=(0, 1, 0)))
+    scene.add(MeshNode("tex", box(), Material(texture=np.full((4, 4, 3), 200, np.uint8)),
+                       translation=(0, -1, 0)))
+    scene.update(0, 0)
+    for _ in range(3):
+        r.render(scene, viewer)
+    assert r.stats["shader_builds"] == 3           # + specular, + textured
+    scene.add(LightNode(DirectionalLight(direction=(0, -1, 0))))
+    scene.update(0, 0)
+    for _ in range(2):
+        r.render(scene, viewer)
+    assert r.stats["shader_builds"] == 6           # each again with one directional light
 
 
 def test_mesh_cache_follows_mesh_identity(make_renderer):

@@ -24,7 +24,7 @@ from ..scene.geometry import Mesh, cone
 from ..scene.nodes import MeshNode, Scene
 from .context import RenderError, build_program, create_headless_context
 from .lightpack import LIGHT_BYTES, LightPack, eye_space_block, pack_lights
-from .tiling import TileLists, bracket_bounds, tile_light_lists
+from .tiling import TileLists, bracket_bounds, tile_light_lists, tile_surfaces
 
 Mode = Literal["ldr", "hdr"]
 Tonemap = Literal["aces", "reinhard"]
@@ -36,8 +36,8 @@ _EVICT_AFTER = 240
 LDR_CULL_ERROR = 0.5 / 255.0
 _HDR_CULL_ERROR = 1e-4
 #: The depth pre-pass runs when the tile lists without it hold at least this many lights
-#: per tile on average (it costs about one flat pass, ≈ 2 lights per pixel on llvmpipe).
-PREPASS_FROM_LIGHTS = 2.5
+#: per tile on average (measured crossover on llvmpipe: it costs about one flat pass).
+PREPASS_FROM_LIGHTS = 4.0
 
 
 def _mat3_bytes(m: NDArray[np.float64]) -> bytes:
@@ -229,10 +229,10 @@ class Renderer:
             prog = build_program(self.ctx, "lit.vert", "lit.frag", {
                 "MAX_LIGHTS": capacity, "NUM_DIRECTIONAL": n_dir, "TILE_SIZE": tile,
                 "SPECULAR": int(key[3]), "TEXTURED": int(key[4])})
-            prog["Lights"].binding = 0
-            prog["u_tiles"].value = 1
-            if "u_texture" in prog:
-                prog["u_texture"].value = 0
+            for name, attr, value in (("Lights", "binding", 0), ("u_tiles", "value", 1),
+                                      ("u_texture", "value", 0)):
+                if name in prog:  # unused ones are compiled away
+                    setattr(prog[name], attr, value)
             self._lit[key] = prog
             self.stats["shader_builds"] += 1
         return prog
@@ -292,13 +292,30 @@ class Renderer:
         return (self.depth_prepass and self.light_culling and self.samples == 0
                 and perspective and bool(pack.positional.any()))
 
-    def _light_lists(self, scene: Scene, pack: LightPack, view: NDArray[np.float64],
+    def _surfaces(self, meshes: list[MeshNode]) -> list[tuple[Any, Any, Any]]:
+        """Per mesh node: world corners of its bounding box, material, flat world normal."""
+        out = []
+        for node in meshes:
+            entry = self._gpu_mesh(node.mesh)
+            m = node.world_matrix
+            corners = entry["corners"] @ m[:3, :3].T + m[:3, 3]
+            normal = entry["flat_normal"]
+            if normal is not None:
+                normal = np.linalg.inv(m[:3, :3]).T @ normal
+                length = float(np.linalg.norm(normal))
+                normal = normal / length if length > 0 else None
+            out.append((corners, node.material, normal))
+        return out
+
+    def _light_lists(self, pack: LightPack, view: NDArray[np.float64],
                      projection: NDArray[np.float64], tile: int,
+                     surfaces: list[tuple[Any, Any, Any]],
                      depth: NDArray[np.float64] | None) -> TileLists:
-        materials = [n.material for n in scene.mesh_nodes() if n.world_visible]
+        bracket = bracket_bounds(pack, [mat for _, mat, _ in surfaces])
+        covers = tile_surfaces(surfaces, view, projection, self.width, self.height, tile)
         return tile_light_lists(pack, view, projection, self.width, self.height, tile=tile,
-                                error=self.cull_error, bracket=bracket_bounds(pack, materials),
-                                cull=self.light_culling, depth=depth)
+                                error=self.cull_error, bracket=bracket,
+                                cull=self.light_culling, depth=depth, surfaces=covers)
 
     def _upload_lights(self, pack: LightPack, view: NDArray[np.float64], capacity: int,
                        tiles: TileLists) -> None:
@@ -316,9 +333,16 @@ class Renderer:
         if entry is None or entry["mesh"] is not mesh:
             uvs = mesh.uvs if mesh.uvs is not None else np.zeros((mesh.vertex_count, 2))
             data = np.hstack([mesh.positions, mesh.normals, uvs]).astype("f4")
+            lo, hi = mesh.bounds()
+            corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                                for z in (lo[2], hi[2])])
+            normals = np.asarray(mesh.normals, np.float64)
+            flat = (len(normals) > 0 and float(np.ptp(normals, axis=0).max()) <= 1e-7
+                    and float(np.linalg.norm(normals[0])) > 0)
             entry = {"mesh": mesh, "vbo": self.ctx.buffer(data.tobytes()),
                      "ibo": self.ctx.buffer(mesh.indices.astype("u4").tobytes()),
-                     "count": mesh.triangle_count * 3}
+                     "count": mesh.triangle_count * 3, "corners": corners,
+                     "flat_normal": normals[0] / np.linalg.norm(normals[0]) if flat else None}
             self._meshes[id(mesh)] = entry
         entry["used"] = self._renders
         return entry
@@ -403,14 +427,15 @@ class Renderer:
             tile = self._tile_for(capacity)
             n_dir = pack.num_directional
             self._light_buffers(capacity, tile)
-            tiles = self._light_lists(scene, pack, view, projection, tile, None)
-            prepass = (self._prepass_applies(pack, projection)
-                       and tiles.counts.mean() >= PREPASS_FROM_LIGHTS)
-            if prepass:
-                depth = self._depth_pass(meshes, view, projection, tile)
-                tiles = self._light_lists(scene, pack, view, projection, tile, depth)
+            surfaces = self._surfaces(meshes)
+            # Lists 4× coarser (cheap, never shorter) tell whether the pre-pass pays.
+            prepass = (self._prepass_applies(pack, projection) and self._light_lists(
+                pack, view, projection, 4 * tile, surfaces, None).counts.mean()
+                >= PREPASS_FROM_LIGHTS)
+            depth = self._depth_pass(meshes, view, projection, tile) if prepass else None
+            tiles = self._light_lists(pack, view, projection, tile, surfaces, depth)
             self._upload_lights(pack, view, capacity, tiles)
-            self.stats["prepass"] = prepass
+            self.stats["prepass"] = bool(prepass)
             ambient = np.asarray(scene.global_ambient, np.float64)
             if prepass:
                 ctx.depth_func = "<="
@@ -430,7 +455,8 @@ class Renderer:
                     prog["u_projection"].write(proj)
                     prog["u_clamp"].value = self.mode == "ldr"
                     ready.add(id(prog))
-                prog["u_normal_matrix"].write(_mat3_bytes(np.linalg.inv(mv[:3, :3]).T))
+                if "u_normal_matrix" in prog:
+                    prog["u_normal_matrix"].write(_mat3_bytes(np.linalg.inv(mv[:3, :3]).T))
                 self._set_material(prog, node, ambient)
                 vaos, key = self._lit_vaos, (id(node.mesh), id(prog))
             else:

@@ -29,7 +29,7 @@ nothing (spots off their cone, lights with a zero bracket) are left out.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,6 +91,82 @@ class TileLists:
         return data.tobytes()
 
 
+@dataclass
+class TileSurfaces:
+    """What the mesh nodes may draw in each tile (from their bounding boxes on screen).
+
+    Attributes
+    ----------
+    ambient, diffuse, specular : ``(tiles_y, tiles_x, 3)`` the largest material colours
+        among the nodes whose screen rectangle covers the tile.
+    normal : ``(tiles_y, tiles_x, 3)`` eye-space unit normal where ``flat``.
+    flat : ``(tiles_y, tiles_x)`` every node that may cover the tile is flat (one normal
+        for the whole mesh) with this same normal — a floor or a wall.
+    covered : ``(tiles_y, tiles_x)`` some node may draw there.
+    """
+
+    ambient: Array
+    diffuse: Array
+    specular: Array
+    normal: Array
+    flat: NDArray[np.bool_]
+    covered: NDArray[np.bool_]
+
+
+def tile_surfaces(nodes: Sequence[tuple[Array, Material, Array | None]], view: Array,
+                  projection: Array, width: int, height: int, tile: int) -> TileSurfaces:
+    """Per tile, the materials and (for flat meshes) the normal that can appear there.
+
+    ``nodes`` holds per mesh node ``(corners, material, normal)``: the 8 world corners of
+    its bounding box, its material, and its world unit normal if every vertex normal of
+    the mesh is the same (else ``None``). Each box is bounded in eye space, cut at the
+    near plane (nothing nearer is drawn) and projected.
+    """
+    tiles_x, tiles_y = -(-width // tile), -(-height // tile)
+    shape = (tiles_y, tiles_x)
+    am, dm, sm = (np.zeros((*shape, 3)) for _ in range(3))
+    normal = np.zeros((*shape, 3))
+    flat = np.ones(shape, bool)
+    count = np.zeros(shape, np.int64)
+    if nodes:
+        proj = np.asarray(projection, np.float64)
+        view = np.asarray(view, np.float64)
+        eye = np.stack([c for c, _, _ in nodes]) @ view[:3, :3].T + view[:3, 3]  # (M, 8, 3)
+        box_lo, box_hi = eye.min(axis=1), eye.max(axis=1)
+        near = _near_distance(proj)
+        box_hi[:, 2] = np.minimum(box_hi[:, 2], -near)
+        ahead = box_lo[:, 2] <= box_hi[:, 2]          # some part beyond the near plane
+        sel = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+        both = np.stack([box_lo, box_hi], axis=1)                           # (M, 2, 3)
+        pts = np.stack([both[:, sel[:, a], a] for a in range(3)], -1)       # (M, 8, 3)
+        h = np.concatenate([pts, np.ones((*pts.shape[:2], 1))], -1) @ proj.T
+        ndc = h[..., :2] / np.maximum(h[..., 3:], 1e-12)
+        lo = np.where(ahead[:, None], ndc.min(axis=1), 2.0)
+        hi = np.where(ahead[:, None], ndc.max(axis=1), -2.0)
+        px_lo = (lo + 1.0) * 0.5 * np.array([width, height])
+        px_hi = (hi + 1.0) * 0.5 * np.array([width, height])
+        t_lo = np.clip(np.floor(px_lo / tile).astype(np.int64), 0, [tiles_x, tiles_y])
+        t_hi = np.clip(np.floor(px_hi / tile).astype(np.int64) + 1, 0, [tiles_x, tiles_y])
+        rot = np.asarray(view, np.float64)[:3, :3]
+        for (_, mat, nrm), (c0, r0), (c1, r1) in zip(nodes, t_lo, t_hi, strict=True):
+            if c1 <= c0 or r1 <= r0:
+                continue
+            block = (slice(r0, r1), slice(c0, c1))
+            for arr, col in ((am, mat.ambient), (dm, mat.diffuse), (sm, mat.specular)):
+                np.maximum(arr[block], col, out=arr[block])
+            if nrm is None:
+                flat[block] = False
+            else:
+                n_eye = rot @ np.asarray(nrm, np.float64)
+                fresh = count[block] == 0
+                normal[block] = np.where(fresh[..., None], n_eye, normal[block])
+                same = np.abs(normal[block] - n_eye).max(axis=-1) <= 1e-6
+                flat[block] &= same
+            count[block] += 1
+    covered = count > 0
+    return TileSurfaces(am, dm, sm, normal, flat & covered, covered)
+
+
 def bracket_bounds(pack: LightPack, materials: Iterable[Material]) -> Array:
     """``(N,)`` per light of ``pack``: the largest ``a_m·a_i + d_m·d_i + s_m·s_i`` over the
     three channels and the ``materials`` (an upper bound of the lighting bracket, since
@@ -108,16 +184,23 @@ def _normalised(planes: Array) -> Array:
     return planes / np.linalg.norm(planes[..., :3], axis=-1, keepdims=True)
 
 
+def _edges(pixels: int, tile: int) -> Array:
+    """NDC coordinates of the tile edges along one axis (``tiles + 1`` values)."""
+    return 2.0 * np.minimum(np.arange(-(-pixels // tile) + 1) * tile, pixels) / pixels - 1.0
+
+
+def _near_distance(projection: Array) -> float:
+    """Distance of the near plane of a perspective projection (eye space, metres)."""
+    p22, p23 = projection[2, 2], projection[2, 3]
+    return float(p23 / (p22 - 1.0))
+
+
 def _side_planes(projection: Array, width: int, height: int, tile: int
                  ) -> tuple[Array, Array, Array, Array]:
     """Inward planes ``(a, b, c, d)`` (``a·x + b·y + c·z + d ≥ 0`` inside, unit normal) of
     the tiles' columns (left, right: ``(tiles_x, 4)``) and rows (bottom, top)."""
     p = np.asarray(projection, np.float64)
-    xs = np.minimum(np.arange(0, width + tile, tile), width)
-    ys = np.minimum(np.arange(0, height + tile, tile), height)
-    xs = np.unique(xs)
-    ys = np.unique(ys)
-    nx, ny = 2.0 * xs / width - 1.0, 2.0 * ys / height - 1.0
+    nx, ny = _edges(width, tile), _edges(height, tile)
     left = p[0][None] - nx[:-1, None] * p[3][None]
     right = nx[1:, None] * p[3][None] - p[0][None]
     bottom = p[1][None] - ny[:-1, None] * p[3][None]
@@ -142,6 +225,45 @@ def _reach_distance(bound: Array, k: Array, level: float) -> Array:
         lin = np.maximum(need, 0.0) / kl
     d = np.where(kq > 0, quad, np.where(kl > 0, lin, np.inf))
     return np.where(need <= 0, 0.0, np.nan_to_num(d, nan=np.inf, posinf=np.inf))
+
+
+def _tile_brackets(surfaces: TileSurfaces, pack: LightPack, rows: NDArray[np.intp],
+                   p: Array, dist: Array, projection: Array, width: int, height: int,
+                   tile: int, depth: tuple[Array, Array] | None) -> Array:
+    """``(N, tiles_y, tiles_x)`` bound of the bracket with each tile's materials; on flat
+    tiles with a depth range, ``(n·l)⁺ ≤ max(n·(p − x)) / d`` over the tile's points x."""
+    col, amb = pack.diffuse[rows], pack.ambient[rows]
+    ndl: Array | float = 1.0
+    lit: Array | float = 1.0
+    if depth is not None and surfaces.flat.any():
+        # Unit-depth rays through the tile corners (eye space, z = −1).
+        inv = np.linalg.inv(np.asarray(projection, np.float64))
+        gx, gy = np.meshgrid(_edges(width, tile), _edges(height, tile))
+        e = np.stack([gx, gy, np.zeros_like(gx), np.ones_like(gx)], -1) @ inv.T
+        e = e[..., :3] / e[..., 3:]
+        rays = e / -e[..., 2:3]
+        nr = surfaces.normal
+        near, far = depth
+        low = np.full(nr.shape[:2], np.inf)                                # min n·x
+        for a in (0, 1):
+            for c in (0, 1):
+                v = np.einsum("ijk,ijk->ij", nr, rays[a:a + nr.shape[0], c:c + nr.shape[1]])
+                low = np.minimum(low, np.minimum(near * v, far * v))
+        height_above = np.einsum("ijk,nk->nij", nr, p) - low[None]
+        height_above += 1e-4 + 1e-5 * np.linalg.norm(p, axis=1)[:, None, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(dist > 0, np.minimum(1.0, height_above / dist), 1.0)
+        flat = surfaces.flat[None]
+        ndl = np.where(flat, np.clip(ratio, 0.0, 1.0), 1.0)
+        lit = np.where(~flat | (height_above > 0), 1.0, 0.0)
+    b = np.zeros(dist.shape)
+    for c in range(3):
+        term = ndl * (surfaces.diffuse[None, ..., c] * col[:, c, None, None])
+        term += lit * (surfaces.specular[None, ..., c] * col[:, c, None, None])
+        if amb[:, c].any():
+            term += surfaces.ambient[None, ..., c] * amb[:, c, None, None]
+        np.maximum(b, term, out=b)
+    return np.where(surfaces.covered[None], b, 0.0)
 
 
 def _off_cone(p: Array, axis: Array, tan_half: Array, length: Array, slack: Array,
@@ -185,7 +307,8 @@ def _off_cone(p: Array, axis: Array, tan_half: Array, length: Array, slack: Arra
 
 def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int,
                      height: int, *, tile: int, error: float, bracket: Array,
-                     cull: bool = True, depth: Array | None = None) -> TileLists:
+                     cull: bool = True, depth: Array | None = None,
+                     surfaces: TileSurfaces | None = None) -> TileLists:
     """The tile lists of one eye (see the module docstring for the bound).
 
     Parameters
@@ -201,6 +324,10 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
         (``−z``, metres) of the fragments drawn in each tile (from a depth pre-pass);
         ``near > far`` marks a tile with no fragments. Points seen through a tile then
         also lie between those two planes, which tightens every bound.
+    surfaces : optional :func:`tile_surfaces`: the bracket is then bounded per tile with
+        the materials that can appear there, nothing is lit where no node can draw, and
+        on flat tiles (with ``depth``) ``n·l`` is bounded by the light's height above
+        the surface over its distance.
     """
     if not (np.isfinite(error) and error >= 0):
         raise ValueError(f"tile_light_lists: error must be finite and ≥ 0, got {error!r}")
@@ -228,8 +355,11 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
         z_near, z_far = np.where(empty, 0.0, z_near), np.where(empty, 0.0, z_far)
         pz = -p[:, 2][:, None, None]                          # the lights' depths
         dist = np.maximum(dist, np.maximum(z_near[None] - pz, pz - z_far[None]))
+    bt = b[:, None, None] if surfaces is None else _tile_brackets(
+        surfaces, pack, rows, p, dist, projection, width, height, tile,
+        None if depth is None else (z_near, z_far))
     with np.errstate(invalid="ignore"):
-        bounds = np.where(b[:, None, None] > 0, b[:, None, None] * _attenuation(k, dist), 0.0)
+        bounds = np.where(bt > 0, bt * _attenuation(k, dist), 0.0)
 
     spot = pack.cos_cutoff[rows] > -1.5
     cos_wide = np.clip(pack.cos_cutoff[rows] - _COS_SLACK, -1.0, 1.0)

@@ -1,0 +1,157 @@
+"""Per-tile light culling: what it leaves out stays within its stated bound.
+
+Each test renders the same scene with culling and with every light at every pixel
+(``light_culling=False``, the reference path) and compares real pixels read back. The
+bound (``Renderer.cull_error``) is on the linear colour per channel, summed over the
+lights left out of a tile; float32 shading differences are allowed on top (2e-5).
+"""
+
+import numpy as np
+import pytest
+
+import lightamp.render.renderer as renderer_module
+from lightamp.core import DirectionalLight, PointLight, SpotLight, Viewer
+from lightamp.scene import LightNode, Material, MeshNode, Scene, box, plane, sphere
+
+W, H = 96, 72
+FLOAT_TOL = 2e-5
+VIEW = dict(position=(0.0, 1.7, 4.0), forward=(0.0, -0.25, -1.0))
+
+
+def _park(seed=3, n_lights=24):
+    """A floor with a few objects and spread lights of every kind (small reaches)."""
+    rng = np.random.default_rng(seed)
+    scene = Scene(global_ambient=(0.02, 0.02, 0.03))
+    scene.add(MeshNode("floor", plane(30, 30, subdivisions=8),
+                       Material(diffuse=(0.6, 0.6, 0.55)), translation=(0, 0, -10)))
+    scene.add(MeshNode("crate", box((1, 1, 1)), Material(diffuse=(0.5, 0.4, 0.2)),
+                       translation=(-1.0, 0.5, -3.0)))
+    scene.add(MeshNode("ball", sphere(0.7, segments=16, rings=8),
+                       Material(diffuse=(0.3, 0.5, 0.8), specular=(0.6, 0.6, 0.6),
+                                shininess=20), translation=(1.5, 0.7, -6.0)))
+    scene.add(LightNode(DirectionalLight(direction=(0.2, -1, -0.3), color=(0.1, 0.1, 0.15))))
+    for k in range(n_lights):
+        pos = (rng.uniform(-8, 8), rng.uniform(0.5, 3.0), rng.uniform(-22, 2))
+        if k % 2:
+            light = PointLight(position=pos, attenuation=(1, 2.0, 8.0), intensity=0.3,
+                               color=tuple(rng.uniform(0.5, 1.0, 3)),
+                               ambient=(0.05, 0.05, 0.05))
+        else:
+            light = SpotLight(position=pos, direction=(rng.uniform(-0.3, 0.3), -1, 0.1),
+                              cutoff=rng.uniform(15, 40), exponent=rng.uniform(0, 10),
+                              attenuation=(1, 0.5, 1.0), color=(1, 0.8, 0.6))
+        scene.add(LightNode(light))
+    scene.update(0, 0)
+    return scene
+
+
+def _tile_of_pixels(tiles, height, width):
+    """Per image pixel (row 0 at the top), its tile's (row, column) in the lists."""
+    rows = (height - 1 - np.arange(height)) // tiles.tile
+    cols = np.arange(width) // tiles.tile
+    return rows[:, None], cols[None, :]
+
+
+@pytest.fixture
+def always_prepass(monkeypatch):
+    monkeypatch.setattr(renderer_module, "PREPASS_FROM_LIGHTS", 0.0)
+
+
+@pytest.mark.parametrize("prepass", [True, False])
+@pytest.mark.parametrize("error", [0.0, 2e-3])
+def test_culling_changes_no_pixel_by_more_than_the_bound(make_renderer, always_prepass,
+                                                         prepass, error):
+    scene, viewer = _park(), Viewer(**VIEW)
+    culled = make_renderer(W, H, mode="hdr", cull_error=error, depth_prepass=prepass)
+    every = make_renderer(W, H, mode="hdr", light_culling=False)
+    got = culled.render_linear(scene, viewer)
+    want = every.render_linear(scene, viewer)
+    tiles = culled.last_tiles
+    assert culled.stats["prepass"] is prepass
+    n = tiles.keep.shape[2]
+    assert n == 24 and tiles.counts.mean() < (0.85 if prepass or error else 1.0) * n
+    assert (every.last_tiles.counts == n).all()
+    assert want.max() > 0.15                           # and the scene is really lit
+    diff = np.abs(got.astype(np.float64) - want)
+    assert diff.max() <= error + FLOAT_TOL, diff.max()
+    # The bound the lists claim per tile is ≤ the budget, and the pixels obey it.
+    left_out = tiles.left_out_bound()
+    assert left_out.max() <= error
+    ty, tx = _tile_of_pixels(tiles, H, W)
+    assert np.all(diff.max(axis=2) <= left_out[ty, tx] + FLOAT_TOL)
+
+
+def test_ldr_default_bound_moves_pixels_by_at_most_one_level(make_renderer, always_prepass):
+    scene, viewer = _park(seed=7), Viewer(**VIEW)
+    culled = make_renderer(W, H)
+    assert culled.cull_error == pytest.approx(0.5 / 255)
+    got = culled.render(scene, viewer).astype(int)
+    want = make_renderer(W, H, light_culling=False).render(scene, viewer).astype(int)
+    assert culled.last_tiles.counts.mean() < 12
+    assert np.abs(got - want).max() <= 1
+    assert want.max() > 80
+
+
+@pytest.mark.parametrize("prepass", [True, False])
+def test_a_light_left_out_of_a_tile_adds_nothing_above_its_bound_there(
+        make_renderer, always_prepass, prepass):
+    scene, viewer = _park(seed=11), Viewer(**VIEW)
+    r = make_renderer(W, H, mode="hdr", cull_error=2e-3, depth_prepass=prepass)
+    r.render_linear(scene, viewer)
+    tiles = r.last_tiles
+    ty, tx = _tile_of_pixels(tiles, H, W)
+    positional = [n for n in scene.light_nodes() if not isinstance(n.light, DirectionalLight)]
+    ref = make_renderer(W, H, mode="hdr", light_culling=False)
+    for node in positional:
+        node.light.enabled = False
+    dark = ref.render_linear(scene, viewer).astype(np.float64)
+    checked = 0
+    for k, node in enumerate(positional):   # block order = scene order within the kind
+        out = ~tiles.keep[ty, tx, k]
+        if not out.any():
+            continue
+        node.light.enabled = True
+        alone = ref.render_linear(scene, viewer).astype(np.float64) - dark
+        node.light.enabled = False
+        extra = np.abs(alone).max(axis=2)[out]
+        assert np.all(extra <= tiles.bounds[ty, tx, k][out] + FLOAT_TOL), (k, extra.max())
+        checked += 1
+    for node in positional:
+        node.light.enabled = True
+    assert checked >= 10
+
+
+def test_spot_off_its_cone_is_left_out_exactly(make_renderer, always_prepass):
+    """With a zero budget only exact zeros are dropped: a narrow spot on the floor."""
+    scene = Scene(global_ambient=(0.0, 0.0, 0.0))
+    scene.add(MeshNode("floor", plane(20, 20, subdivisions=4), Material(diffuse=(1, 1, 1))))
+    scene.add(LightNode(SpotLight(position=(0, 3, -3), direction=(0, -1, 0), cutoff=12,
+                                  exponent=2, intensity=2.0)))
+    scene.update(0, 0)
+    viewer = Viewer(**VIEW)
+    r = make_renderer(W, H, mode="hdr", cull_error=0.0)
+    img = r.render_linear(scene, viewer)
+    tiles = r.last_tiles
+    ty, tx = _tile_of_pixels(tiles, H, W)
+    out = ~tiles.keep[ty, tx, 0]
+    lit = img.max(axis=2) > 0
+    assert 0.3 < out.mean() < 0.995 and lit.any()
+    assert not lit[out].any()                          # nothing at all where it is left out
+    full = make_renderer(W, H, mode="hdr", light_culling=False).render_linear(scene, viewer)
+    np.testing.assert_allclose(img, full, atol=FLOAT_TOL)
+
+
+def test_msaa_uses_the_lists_without_a_prepass(make_renderer, always_prepass):
+    scene, viewer = _park(seed=5), Viewer(**VIEW)
+    r = make_renderer(W, H, samples=2)
+    got = r.render(scene, viewer).astype(int)
+    assert r.stats["prepass"] is False and r.last_tiles.counts.mean() < 24
+    want = make_renderer(W, H, samples=2, light_culling=False).render(scene, viewer)
+    assert np.abs(got - want.astype(int)).max() <= 1
+
+
+def test_bad_culling_settings_are_refused(gl_ctx):
+    with pytest.raises(ValueError, match="cull_error"):
+        renderer_module.Renderer(8, 8, ctx=gl_ctx, cull_error=float("nan"))
+    with pytest.raises(ValueError, match="tile_size"):
+        renderer_module.Renderer(8, 8, ctx=gl_ctx, tile_size=2)
