@@ -92,14 +92,16 @@ def triangles(scene: Scene) -> int:
 
 
 def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
-          hmd: str = "v8") -> dict[str, float]:
-    scene = build_scene(n_lights)
+          hmd: str = "v8", spread: float = 70.0) -> dict[str, float]:
+    scene = build_scene(n_lights, spread=spread)
     viewer = Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1), hmd=hmd)
     amp = presets.helicopter()
     draw = lambda state: renderer.render_stereo(scene, viewer, read=False)  # noqa: E731
     on = FrameLoop(scene, viewer, amp, on_frame=draw)
     off = FrameLoop(scene, viewer, None, on_frame=draw)
     times: dict[str, list[float]] = {"lit+amp": [], "lit": [], "flat": [], "amp": []}
+    tile_lights: list[float] = []
+    prepasses = 0
     for k in range(warmup + frames):
         t = k / 60
         viewer.set_pose((np.sin(t), 1.7, 5), forward=(np.sin(2 * t) * 0.3, -0.1, -1))
@@ -108,6 +110,8 @@ def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
         t1 = time.perf_counter()
         off.step(t, 1 / 60)
         t2 = time.perf_counter()
+        tile_lights.append(renderer.stats["tile_lights"])
+        prepasses += bool(renderer.stats["prepass"])
         renderer.render_flat(scene, viewer, "left", read=False)
         renderer.render_flat(scene, viewer, "right", read=False)
         t3 = time.perf_counter()
@@ -128,6 +132,8 @@ def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
         "amp_on_off_ratio": med["lit+amp"] / med["lit"],
         "amp_share_of_frame": med["amp"] / med["lit+amp"],
         "lit_over_flat": med["lit"] / med["flat"],
+        "tile_lights": statistics.mean(tile_lights),
+        "prepass_share": prepasses / len(tile_lights),
     }
 
 
@@ -137,22 +143,31 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--lights", type=int, nargs="+", default=[1, 8, 64])
     ap.add_argument("--hmd", default="v8", help="HMD profile: per-eye size and FOV (v8)")
+    ap.add_argument("--spread", type=float, default=70.0,
+                    help="side (m) of the square the lights and objects are scattered over "
+                         "(35: as dense as the first version of this benchmark)")
+    ap.add_argument("--no-culling", action="store_true",
+                    help="every light at every pixel (the reference path)")
     ap.add_argument("--json", help="also write the results to this file")
     args = ap.parse_args()
     frames, warmup = (5, 2) if args.quick else (args.frames, 5)
     profile = Viewer(hmd=args.hmd).profile
-    with Renderer(profile.width, profile.height, mode="ldr") as r:
+    with Renderer(profile.width, profile.height, mode="ldr",
+                  light_culling=not args.no_culling) as r:
         gl = r.ctx.info["GL_RENDERER"]
-        rows = [bench(n, frames, warmup, r, args.hmd) for n in args.lights]
+        rows = [bench(n, frames, warmup, r, args.hmd, args.spread) for n in args.lights]
     print(f"renderer: {gl}; {profile.name} stereo 2×{profile.width}×{profile.height}; "
-          f"{frames} frames (median)")
+          f"{frames} frames (median); lights spread over {args.spread:g} m; culling "
+          f"{'off' if args.no_culling else 'on'}")
     print(f"{'lights':>6} {'tris':>6} {'fps lit+amp':>11} {'fps lit':>8} {'fps flat':>8} "
-          f"{'ms amp':>7} {'amp share':>9} {'on/off':>7} {'lit/flat':>8}")
+          f"{'ms amp':>7} {'amp share':>9} {'on/off':>7} {'lit/flat':>8} {'tile lts':>8} "
+          f"{'prepass':>7}")
     for row in rows:
         print(f"{row['lights']:>6} {row['triangles']:>6} {row['fps_lit_amp']:>11.1f} "
               f"{row['fps_lit']:>8.1f} {row['fps_flat']:>8.1f} {row['ms_amp']:>7.3f} "
               f"{100 * row['amp_share_of_frame']:>8.2f}% {row['amp_on_off_ratio']:>7.3f} "
-              f"{row['lit_over_flat']:>8.2f}")
+              f"{row['lit_over_flat']:>8.2f} {row['tile_lights']:>8.2f} "
+              f"{100 * row['prepass_share']:>6.0f}%")
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"renderer": gl, "rows": rows}, f, indent=2)

@@ -24,7 +24,7 @@ from ..scene.geometry import Mesh, cone
 from ..scene.nodes import MeshNode, Scene
 from .context import RenderError, build_program, create_headless_context
 from .lightpack import LIGHT_BYTES, LightPack, eye_space_block, pack_lights
-from .tiling import TileLists, bracket_bounds, tile_light_lists, tile_surfaces
+from .tiling import TileLists, TileSurfaces, bracket_bounds, tile_light_lists, tile_surfaces
 
 Mode = Literal["ldr", "hdr"]
 Tonemap = Literal["aces", "reinhard"]
@@ -272,10 +272,11 @@ class Renderer:
         padded = np.ones((ty * tile, tx * tile), np.float32)
         padded[:h, :w] = d
         blocks = padded.reshape(ty, tile, tx, tile)
-        drawn = blocks < 1.0  # the clear value: background
-        lo = np.where(drawn, blocks, 2.0).min(axis=(1, 3)).astype(np.float64)
-        hi = np.where(drawn, blocks, -1.0).max(axis=(1, 3)).astype(np.float64)
-        empty = lo > hi
+        # 1.0 is the clear value (background): it never lowers a minimum, and a tile whose
+        # minimum is 1.0 drew nothing.
+        lo = blocks.min(axis=(1, 3)).astype(np.float64)
+        hi = np.where(blocks < 1.0, blocks, 0.0).max(axis=(1, 3)).astype(np.float64)
+        empty = lo >= 1.0
         # ±4 steps of a 24-bit depth buffer, then window depth → eye distance (perspective)
         slack = 4.0 / (1 << 24)
         p22, p23 = projection[2, 2], projection[2, 3]
@@ -309,10 +310,9 @@ class Renderer:
 
     def _light_lists(self, pack: LightPack, view: NDArray[np.float64],
                      projection: NDArray[np.float64], tile: int,
-                     surfaces: list[tuple[Any, Any, Any]],
-                     depth: NDArray[np.float64] | None) -> TileLists:
+                     surfaces: list[tuple[Any, Any, Any]], depth: NDArray[np.float64] | None,
+                     covers: TileSurfaces | None) -> TileLists:
         bracket = bracket_bounds(pack, [mat for _, mat, _ in surfaces])
-        covers = tile_surfaces(surfaces, view, projection, self.width, self.height, tile)
         return tile_light_lists(pack, view, projection, self.width, self.height, tile=tile,
                                 error=self.cull_error, bracket=bracket,
                                 cull=self.light_culling, depth=depth, surfaces=covers)
@@ -428,12 +428,14 @@ class Renderer:
             n_dir = pack.num_directional
             self._light_buffers(capacity, tile)
             surfaces = self._surfaces(meshes)
-            # Lists 4× coarser (cheap, never shorter) tell whether the pre-pass pays.
+            # Lists 4× coarser and without the nodes' rectangles (cheap, never shorter)
+            # tell whether the pre-pass pays.
             prepass = (self._prepass_applies(pack, projection) and self._light_lists(
-                pack, view, projection, 4 * tile, surfaces, None).counts.mean()
+                pack, view, projection, 4 * tile, surfaces, None, None).counts.mean()
                 >= PREPASS_FROM_LIGHTS)
             depth = self._depth_pass(meshes, view, projection, tile) if prepass else None
-            tiles = self._light_lists(pack, view, projection, tile, surfaces, depth)
+            covers = tile_surfaces(surfaces, view, projection, self.width, self.height, tile)
+            tiles = self._light_lists(pack, view, projection, tile, surfaces, depth, covers)
             self._upload_lights(pack, view, capacity, tiles)
             self.stats["prepass"] = bool(prepass)
             ambient = np.asarray(scene.global_ambient, np.float64)
@@ -446,9 +448,12 @@ class Renderer:
             prog["u_projection"].write(proj)
         ready: set[int] = set()
         draws = 0
-        for node in meshes:
+        if meshes:
+            model_views = view @ np.stack([node.world_matrix for node in meshes])
+            normal_matrices = np.linalg.inv(model_views[:, :3, :3]).transpose(0, 2, 1)
+        for j, node in enumerate(meshes):
             entry = self._gpu_mesh(node.mesh)
-            mv = view @ node.world_matrix
+            mv = model_views[j]
             if flat is None:
                 prog = self._lit_program(capacity, n_dir, tile, node.material)
                 if id(prog) not in ready:
@@ -456,7 +461,7 @@ class Renderer:
                     prog["u_clamp"].value = self.mode == "ldr"
                     ready.add(id(prog))
                 if "u_normal_matrix" in prog:
-                    prog["u_normal_matrix"].write(_mat3_bytes(np.linalg.inv(mv[:3, :3]).T))
+                    prog["u_normal_matrix"].write(_mat3_bytes(normal_matrices[j]))
                 self._set_material(prog, node, ambient)
                 vaos, key = self._lit_vaos, (id(node.mesh), id(prog))
             else:
