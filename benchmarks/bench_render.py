@@ -110,8 +110,8 @@ def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
         t1 = time.perf_counter()
         off.step(t, 1 / 60)
         t2 = time.perf_counter()
-        tile_lights.append(renderer.stats["tile_lights"])
-        prepasses += bool(renderer.stats["prepass"])
+        tile_lights.append(renderer.stats.get("tile_lights", np.nan))
+        prepasses += bool(renderer.stats.get("prepass", False))
         renderer.render_flat(scene, viewer, "left", read=False)
         renderer.render_flat(scene, viewer, "right", read=False)
         t3 = time.perf_counter()
@@ -152,8 +152,8 @@ def main() -> None:
     args = ap.parse_args()
     frames, warmup = (5, 2) if args.quick else (args.frames, 5)
     profile = Viewer(hmd=args.hmd).profile
-    with Renderer(profile.width, profile.height, mode="ldr",
-                  light_culling=not args.no_culling) as r:
+    culling = {"light_culling": False} if args.no_culling else {}
+    with Renderer(profile.width, profile.height, mode="ldr", **culling) as r:
         gl = r.ctx.info["GL_RENDERER"]
         rows = [bench(n, frames, warmup, r, args.hmd, args.spread) for n in args.lights]
     print(f"renderer: {gl}; {profile.name} stereo 2×{profile.width}×{profile.height}; "

@@ -233,6 +233,8 @@ class Renderer:
                                       ("u_texture", "value", 0)):
                 if name in prog:  # unused ones are compiled away
                     setattr(prog[name], attr, value)
+            # Uniforms the compiler kept, and the values last written (to skip repeats).
+            prog.extra = {"names": set(prog), "last": {}}
             self._lit[key] = prog
             self.stats["shader_builds"] += 1
         return prog
@@ -428,11 +430,14 @@ class Renderer:
             n_dir = pack.num_directional
             self._light_buffers(capacity, tile)
             surfaces = self._surfaces(meshes)
-            # Lists 4× coarser and without the nodes' rectangles (cheap, never shorter)
-            # tell whether the pre-pass pays.
-            prepass = (self._prepass_applies(pack, projection) and self._light_lists(
-                pack, view, projection, 4 * tile, surfaces, None, None).counts.mean()
-                >= PREPASS_FROM_LIGHTS)
+            prepass = (self._prepass_applies(pack, projection)
+                       and int(pack.positional.sum()) >= PREPASS_FROM_LIGHTS)
+            if prepass:
+                # Lists 4× coarser and without the nodes' rectangles (cheap, never
+                # shorter) tell whether the pre-pass pays.
+                coarse = self._light_lists(pack, view, projection, 4 * tile, surfaces,
+                                           None, None)
+                prepass = bool(coarse.counts.mean() >= PREPASS_FROM_LIGHTS)
             depth = self._depth_pass(meshes, view, projection, tile) if prepass else None
             covers = tile_surfaces(surfaces, view, projection, self.width, self.height, tile)
             tiles = self._light_lists(pack, view, projection, tile, surfaces, depth, covers)
@@ -460,7 +465,7 @@ class Renderer:
                     prog["u_projection"].write(proj)
                     prog["u_clamp"].value = self.mode == "ldr"
                     ready.add(id(prog))
-                if "u_normal_matrix" in prog:
+                if "u_normal_matrix" in prog.extra["names"]:
                     prog["u_normal_matrix"].write(_mat3_bytes(normal_matrices[j]))
                 self._set_material(prog, node, ambient)
                 vaos, key = self._lit_vaos, (id(node.mesh), id(prog))
@@ -482,11 +487,13 @@ class Renderer:
                       scene_ambient: NDArray[np.float64]) -> None:
         m = node.material
         base = np.asarray(m.emission) + np.asarray(m.ambient) * scene_ambient
-        prog["u_base_color"].value = tuple(float(x) for x in base)
-        for name, value in (("u_mat_ambient", m.ambient), ("u_mat_diffuse", m.diffuse),
+        names, last = prog.extra["names"], prog.extra["last"]
+        for name, value in (("u_base_color", tuple(float(x) for x in base)),
+                            ("u_mat_ambient", m.ambient), ("u_mat_diffuse", m.diffuse),
                             ("u_mat_specular", m.specular), ("u_mat_shininess", m.shininess)):
-            if name in prog:  # unused uniforms are compiled away
+            if name in names and last.get(name) != value:  # unused ones are compiled away
                 prog[name].value = value
+                last[name] = value
         if m.texture is not None:
             self._texture(m.texture).use(0)
 
