@@ -3,22 +3,27 @@
 The image is cut into square tiles of ``tile`` pixels in window coordinates (origin at
 the bottom left, as ``gl_FragCoord``). For each tile ``j`` and positional light ``i`` an
 upper bound ``U_ij`` of the light's contribution to any colour channel of any pixel in
-the tile is computed, in the light's eye space:
+the tile is computed, in the eye's space:
 
-    U_ij = B_i · att_i(d_ij) · reach_ij
+    U_ij = B_ij · att_i(d_ij) · reach_ij
 
-- ``B_i`` bounds the bracket ``a_m·a_i + (n·l)⁺·d_m·d_i + f·(n·h)⁺^s·s_m·s_i`` over the
-  channels and the materials drawn (:func:`bracket_bounds`); the spot factor is ≤ 1.
+- ``B_ij`` bounds the bracket ``a_m·a_i + (n·l)⁺·d_m·d_i + f·(n·h)⁺^s·s_m·s_i``: over the
+  channels and the materials drawn (:func:`bracket_bounds`), or, with
+  :func:`tile_surfaces`, the materials of the nodes whose screen rectangle covers the
+  tile (0 where none does); on tiles that only flat nodes with one normal can cover,
+  with a depth range, ``(n·l)⁺ ≤ (largest height of the light above the tile's
+  points) / d_ij``. The spot factor is ≤ 1.
 - ``att_i(d) = 1 / (kc + kl·d + kq·d²)`` falls with ``d``, and ``d_ij`` is a lower bound
   of the distance from the light to any point seen through the tile: every such point
-  lies inside the tile's four side planes (through the eye), so it is at least as far
-  from the light as the light is outside the farthest of them.
-- ``reach_ij = 0`` for a spot whose cone, truncated at a length ``L_i``, lies outside
-  one of those planes (the spot factor is exactly 0 off the cone). ``L_i`` is either
-  beyond anything visible (``|p_i|`` plus twice the farthest point of the view frustum:
-  then nothing is lost), or the distance where ``B_i·att_i`` has fallen to a small part
-  of the error budget; the part of the cone beyond ``L_i`` is then still counted, as
-  ``B_i·att_i(max(L_i, d_ij))``.
+  lies inside the tile's four side planes (through the eye) and, with a depth pre-pass,
+  between its nearest and farthest depth, so it is at least as far from the light as
+  the light is outside the farthest of those planes.
+- ``reach_ij = 0`` for a spot whose cone, truncated at a length ``L_i`` and cut to the
+  tile's depth range, has no point inside the tile's side planes (the spot factor is
+  exactly 0 off the cone). ``L_i`` is either beyond anything visible (``|p_i|`` plus
+  twice the farthest point of the view frustum: then nothing is lost), or the distance
+  where ``B_i·att_i`` has fallen to a small part of the budget; the part of the cone
+  beyond ``L_i`` is then still counted, as ``B_i·att_i(max(L_i, d_ij))``.
 
 Per tile the lights are left out smallest bound first while the **sum** of the bounds
 left out stays ≤ ``error``. So at every pixel the lit colour (each channel, before the
