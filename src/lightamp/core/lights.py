@@ -21,6 +21,9 @@ if TYPE_CHECKING:
 #: Kind codes used in :class:`LightSet` arrays.
 DIRECTIONAL, POINT, SPOT = 0, 1, 2
 
+_ORIGIN = (0.0, 0.0, 0.0)
+_MINUS_Z = (0.0, 0.0, -1.0)
+
 #: ``(light, viewer, dt) -> effective intensity``: a light's own update (paper §4).
 UpdateFn = Callable[[Any, "Viewer", float], float]
 
@@ -266,36 +269,34 @@ class LightSet:
     @classmethod
     def from_lights(cls, lights: Sequence[Light], *, gain_d: float = 1.0,
                     gain_a: float = 1.0) -> LightSet:
-        """Pack light objects (validating each, errors name the index) into arrays.
+        """Pack light objects into arrays, checked in one vectorised pass per frame.
 
-        Per-light gains that are ``None`` take ``gain_d``/``gain_a``.
+        Per-light gains that are ``None`` take ``gain_d``/``gain_a``. Directions are
+        normalised. If anything is wrong, each light's own :meth:`Light.validate` runs to
+        raise a ``ValueError`` naming the light (index and name) and the field.
         """
-        n = len(lights)
-        kind = np.empty(n, np.int8)
-        position = np.zeros((n, 3))
-        direction = np.zeros((n, 3))
-        direction[:, 2] = -1.0
-        intensity = np.empty(n)
-        gd, ga = np.full(n, float(gain_d)), np.full(n, float(gain_a))
-        beam = np.zeros(n, bool)
-        d_min, d_max = np.ones(n), np.full(n, 10.0)
-        enabled = np.ones(n, bool)
+        rows = []
         for i, light in enumerate(lights):
             if not isinstance(light, Light):
                 raise ValueError(f"light {i}: expected a lightamp light, got {type(light)!r}")
-            light.validate(i)
-            kind[i] = light.kind_code
-            intensity[i] = light.intensity
-            enabled[i] = bool(light.enabled)
-            if light.gain_d is not None:
-                gd[i] = light.gain_d
-            if light.gain_a is not None:
-                ga[i] = light.gain_a
-            if isinstance(light, PointLight):
-                position[i] = light.position
-            if isinstance(light, (DirectionalLight, SpotLight)):
-                direction[i] = light.direction
-            if isinstance(light, SpotLight) and light.beam is not None:
-                beam[i] = True
-                d_min[i], d_max[i] = light.beam.d_min, light.beam.d_max
-        return cls(kind, position, direction, intensity, gd, ga, beam, d_min, d_max, enabled)
+            b = getattr(light, "beam", None)
+            rows.append((
+                light.kind_code, light.intensity,
+                gain_d if light.gain_d is None else light.gain_d,
+                gain_a if light.gain_a is None else light.gain_a,
+                bool(light.enabled), b is not None,
+                1.0 if b is None else b.d_min, 10.0 if b is None else b.d_max,
+                *getattr(light, "position", _ORIGIN), *getattr(light, "direction", _MINUS_Z),
+            ))
+        try:
+            cols = np.array(rows, dtype=np.float64).reshape(len(rows), 14).T
+            d = cols[11:14].T.copy()
+            norm = np.sqrt(np.einsum("ij,ij->i", d, d))
+            good = np.isfinite(norm) & (norm > 1e-12)
+            d[good] /= norm[good, None]
+            return cls(cols[0].astype(np.int8), cols[8:11].T, d, cols[1], cols[2], cols[3],
+                       cols[5] != 0, cols[6], cols[7], cols[4] != 0)
+        except (TypeError, ValueError) as exc:
+            for i, light in enumerate(lights):
+                light.validate(i)                 # raises, naming light and field
+            raise ValueError(f"lights: {exc}") from exc

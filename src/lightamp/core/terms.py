@@ -18,7 +18,9 @@ from numpy.typing import ArrayLike, NDArray
 Array = NDArray[np.float64]
 
 _ONES3 = np.ones(3)
-_TINY = 1e-300
+#: Distances (metres) below this count as zero: a light within a nanometre of the eye is
+#: "at the eye", so rounding in a moved world cannot turn it into a light on the gaze axis.
+_TINY = 1e-9
 
 #: Default fovea: the high-acuity area, 15° across (the paper's "full moon").
 FOVEA_DEG = 15.0
@@ -88,7 +90,7 @@ def screen_term_from_frame(q: Array, *, out: Array | None = None,
 
     ``s = r / c`` with ``r = √(x² + y²)``, so ``D = clip(s_f·c / r, 0, 1)``: negative (→ 0)
     behind the viewer, huge (→ 1) on the gaze axis, 0 at the eye (``r`` is floored at a
-    tiny positive number). A NaN input stays NaN, for the caller's guard to find.
+    nanometre). A NaN input stays NaN, for the caller's guard to find.
     ``out`` and ``scratch`` (``(N,)`` each) avoid allocations in a hot loop.
     """
     x, y, c_sf = q
