@@ -44,7 +44,7 @@ def test_missing_trace_file_named(tmp_path):
     assert result.exit_code == 1 and "none.csv" in result.output
 
 
-def test_record_then_demo_from_trace(tmp_path):
+def test_record_then_demo_from_trace(tmp_path, gl_ctx):
     trace = tmp_path / "head.csv"
     result = run("record", str(trace), "--source", "look-around", "--duration", "0.5",
                  "--rate", "8")

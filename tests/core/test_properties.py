@@ -1,5 +1,7 @@
 """Properties over random poses and lights (hypothesis): finite, bounded, invariant."""
 
+import os
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -8,6 +10,9 @@ from numpy.testing import assert_allclose
 import lightamp as la
 from lightamp.core import terms
 from lightamp.core.transforms import quat_to_matrix
+
+#: LIGHTAMP_HYPOTHESIS_SCALE=20 for a long hunt; the default keeps the suite quick.
+SCALE = float(os.environ.get("LIGHTAMP_HYPOTHESIS_SCALE", "1"))
 
 coord = st.floats(-1e3, 1e3, allow_nan=False)
 vec = st.tuples(coord, coord, coord)
@@ -44,7 +49,7 @@ def upper_bound(rule: str, gd: float, ga: float) -> float:
     return 1 / terms.fovea_radius() + 1
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=int(300 * SCALE), deadline=None)
 @given(st.lists(light(), min_size=1, max_size=8), viewer(), st.sampled_from(["gain", "paper"]),
        gain, gain)
 def test_finite_and_within_rule_bounds(lights, v, rule, gd, ga):
@@ -66,7 +71,7 @@ def _moved(light, rot, shift):
     return type(light)(**{**light.__dict__, **kw})
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=int(200 * SCALE), deadline=None)
 @given(st.lists(light(), min_size=1, max_size=6), viewer(), unit_q, vec)
 def test_invariant_under_rigid_motion_of_the_world(lights, v, q, shift):
     rot, shift = quat_to_matrix(q), np.asarray(shift)
@@ -79,7 +84,7 @@ def test_invariant_under_rigid_motion_of_the_world(lights, v, q, shift):
     assert_allclose(after, before, rtol=1e-6, atol=1e-6 * (1 + np.max(before)))
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=int(300 * SCALE), deadline=None)
 @given(vec, vec, nonzero, st.floats(0.01, 1.0))
 def test_turning_gaze_toward_light_never_lowers_screen_term(eye, p, g, t):
     eye, p = np.asarray(eye), np.asarray(p)
@@ -97,7 +102,7 @@ def test_turning_gaze_toward_light_never_lowers_screen_term(eye, p, g, t):
     assert after >= before - 1e-12
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=int(200 * SCALE), deadline=None)
 @given(st.lists(light(), min_size=1, max_size=6), viewer())
 def test_light_at_eye_and_on_axis_are_finite(lights, v):
     # Put every positional light exactly at the eye, then exactly on the gaze axis.

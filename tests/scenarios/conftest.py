@@ -1,14 +1,7 @@
-"""Fixtures: a check that headless OpenGL works, and one small demo run shared by tests.
-
-Without OpenGL the GL tests are skipped, unless ``LIGHTAMP_REQUIRE_GL`` is set (CI), where
-they fail instead.
-"""
-
-import os
+"""Fixtures: headless OpenGL available (``gl``), and one small demo run shared by tests."""
 
 import pytest
 
-from lightamp.render import RenderError, create_headless_context
 from lightamp.scenarios import load_config
 
 #: The reduced demo the tests run: 160×120 per eye, 1 s at 10 fps, the pass at 0.5 s.
@@ -17,16 +10,9 @@ SMALL = {"display.width": 160, "display.height": 120, "video.duration": 1.0,
 
 
 @pytest.fixture(scope="session")
-def gl():
+def gl(gl_ctx):
     """Skips (or fails, with LIGHTAMP_REQUIRE_GL) when no OpenGL context can be made."""
-    try:
-        ctx = create_headless_context()
-    except RenderError as exc:
-        if os.environ.get("LIGHTAMP_REQUIRE_GL"):
-            pytest.fail(f"LIGHTAMP_REQUIRE_GL is set but no OpenGL context: {exc}")
-        pytest.skip(f"no OpenGL context: {exc}")
-    ctx.release()
-    return True
+    return gl_ctx
 
 
 @pytest.fixture(scope="session")

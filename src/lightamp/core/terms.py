@@ -18,9 +18,9 @@ from numpy.typing import ArrayLike, NDArray
 Array = NDArray[np.float64]
 
 _ONES3 = np.ones(3)
-#: Distances (metres) below this count as zero: a light within a nanometre of the eye is
-#: "at the eye", so rounding in a moved world cannot turn it into a light on the gaze axis.
-_TINY = 1e-9
+#: Distances (metres) below this count as zero: a light within a micrometre of the eye is
+#: "at the eye", so rounding in a moved world (|p|·1e-16) cannot put it on the gaze axis.
+_TINY = 1e-6
 
 #: Default fovea: the high-acuity area, 15° across (the paper's "full moon").
 FOVEA_DEG = 15.0
@@ -90,7 +90,7 @@ def screen_term_from_frame(q: Array, *, out: Array | None = None,
 
     ``s = r / c`` with ``r = √(x² + y²)``, so ``D = clip(s_f·c / r, 0, 1)``: negative (→ 0)
     behind the viewer, huge (→ 1) on the gaze axis, 0 at the eye (``r`` is floored at a
-    nanometre). A NaN input stays NaN, for the caller's guard to find.
+    micrometre). A NaN input stays NaN, for the caller's guard to find.
     ``out`` and ``scratch`` (``(N,)`` each) avoid allocations in a hot loop.
     """
     x, y, c_sf = q
