@@ -229,12 +229,14 @@ class Amplifier:
 def _viewer_arrays(viewer: Viewer) -> tuple[Array, Array]:
     eye = np.asarray(viewer.position, dtype=np.float64)
     gaze = np.asarray(viewer.gaze_direction, dtype=np.float64)
-    if eye.shape != (3,) or not math.isfinite(eye @ eye):
-        raise ValueError(f"viewer: position must be 3 finite numbers, got {eye}")
-    n2 = gaze @ gaze if gaze.shape == (3,) else math.nan
-    if not (math.isfinite(n2) and n2 > 1e-24):
+    if eye.shape != (3,) or gaze.shape != (3,):
+        raise ValueError(f"viewer: position and gaze must be 3-vectors, got {eye}, {gaze}")
+    e2, g2 = float(eye @ eye), float(gaze @ gaze)
+    if not math.isfinite(e2):
+        raise ValueError(f"viewer: position must be finite, got {eye}")
+    if not (math.isfinite(g2) and g2 > 1e-24):
         raise ValueError(f"viewer: gaze direction must be a finite non-zero vector, got {gaze}")
-    return eye, gaze / math.sqrt(n2)
+    return eye, gaze / math.sqrt(g2)
 
 
 def _custom(light: Light, index: int, viewer: Viewer, dt: float) -> float:

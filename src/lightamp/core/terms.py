@@ -54,7 +54,7 @@ def gaze_basis(gaze: ArrayLike, s_f: float = 1.0) -> Array:
     The last row is scaled by ``s_f`` so that :func:`to_gaze_frame` yields ``s_f·c``, the
     numerator of the screen-centre term, with no extra pass.
     """
-    gx, gy, gz = (float(c) for c in np.asarray(gaze, dtype=np.float64).reshape(3))
+    gx, gy, gz = np.asarray(gaze, dtype=np.float64).reshape(3).tolist()
     n = math.sqrt(gx * gx + gy * gy + gz * gz)
     gx, gy, gz = gx / n, gy / n, gz / n
     # u = g × helper, helper the axis least parallel to g; then w = g × u.
@@ -135,11 +135,11 @@ def beam_distance(position: ArrayLike, direction: ArrayLike, eye: ArrayLike) -> 
     Behind the lamp (``t < 0``) the nearest point is the lamp itself. ``d`` is unit.
     """
     w = np.asarray(eye, dtype=np.float64) - np.asarray(position, dtype=np.float64)
-    d = np.asarray(direction, dtype=np.float64)
-    along = _rowdot(w, d)
-    t = np.maximum(along, 0.0)
+    t = _rowdot(w, np.asarray(direction, dtype=np.float64))
+    np.maximum(t, 0.0, out=t)                # nearest ray parameter, t ≥ 0
+    t *= t
     dist2 = _rowdot(w, w)
-    dist2 -= t * (2.0 * along - t)           # |w − t·d|² for a unit d
+    dist2 -= t                               # |w − t·d|² = |w|² − t² for a unit d
     np.maximum(dist2, 0.0, out=dist2)
     return np.sqrt(dist2, out=dist2)
 
@@ -149,6 +149,8 @@ def beam_line_term(position: ArrayLike, direction: ArrayLike, eye: ArrayLike,
     """``D_beam`` (paper Figure 2): 1 within ``d_min`` of the beam ray, 0 beyond ``d_max``,
     linear between; in ``[0, 1]``, shape ``(N,)``. Requires ``d_min < d_max``.
     """
-    dist = beam_distance(position, direction, eye)
     d_min, d_max = np.asarray(d_min, np.float64), np.asarray(d_max, np.float64)
-    return np.clip((d_max - dist) / (d_max - d_min), 0.0, 1.0)
+    d = np.subtract(d_max, beam_distance(position, direction, eye))
+    d /= d_max - d_min
+    np.maximum(d, 0.0, out=d)
+    return np.minimum(d, 1.0, out=d)
