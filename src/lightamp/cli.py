@@ -64,7 +64,7 @@ def demo(config_path: Path | None, out_dir: Path, trace: Path | None, stereo: bo
         source = open_source(f"trace:{trace}") if trace else None
         paths = run_demo(config, out_dir, progress=not no_progress, stereo=stereo,
                          pose_source=source)
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, RuntimeError) as exc:
         raise _fail(exc) from exc
     click.echo("wrote:")
     for path in paths:

@@ -90,3 +90,19 @@ def test_lightset_validation_names_index():
 def test_unknown_hmd():
     with pytest.raises(ValueError, match="unknown HMD profile 'rift9'"):
         la.Viewer(hmd="rift9")
+
+
+def test_garbage_in_fields_a_kind_ignores_never_reaches_a_light():
+    ls = la.LightSet(kind=[0, 1], position=[[0, 0, 0], [0, 0, -3]],
+                     direction=[[0, 0, 1], [0, 0, 1]], intensity=[1, 1])
+    ls.position[0] = math.nan            # a directional light's position: not used
+    ls.direction[1] = math.inf           # a point light's direction: not used
+    eff = la.Amplifier().update(ls, VIEWER)
+    assert np.all(np.isfinite(eff)) and eff[1] == 2.0
+
+
+def test_absurdly_far_lights_still_give_finite_results():
+    ls = la.LightSet(kind=[1, 2], position=[[1e308, 1e308, -1e308], [-1e308, 0, 1e308]],
+                     direction=[[0, 0, 1]] * 2, intensity=[1, 1])
+    eff = la.Amplifier().update(ls, VIEWER)
+    assert np.all(np.isfinite(eff)) and np.all(eff >= 1.0)

@@ -112,7 +112,7 @@ class Amplifier:
         return out
 
     def _evaluate(self, ls: LightSet, viewer: Viewer, effective: Array,
-                  terms: Terms | None = None) -> None:
+                  terms: Terms | None = None, *, retry: bool = True) -> None:
         """Fill ``effective`` (and ``terms``' ``A``, ``D``, ``factor``, if given).
 
         Works in blocks of lights whose temporaries live in reused scratch arrays that stay
@@ -131,17 +131,22 @@ class Amplifier:
             beam_d = beam_line_term(pb, db, eye, ls.d_min[idx], ls.d_max[idx])
         q, tmp, *work = self._scratch(min(n, _BLOCK))
         ok = True
-        for lo in range(0, n, _BLOCK):
-            hi = min(lo + _BLOCK, n)
-            m = hi - lo
-            a, dd, factor = ((terms.A[lo:hi], terms.D[lo:hi], terms.factor[lo:hi]) if terms
-                             else (w[:m] for w in work))
-            b0, b1 = np.searchsorted(idx, (lo, hi)) if idx.size else (0, 0)
-            ok &= self._block(ls, lo, hi, idx[b0:b1] - lo, beam_d[b0:b1], eye, gaze, basis,
-                              q[:, :m], tmp[:m], a, dd, factor, effective[lo:hi])
+        with np.errstate(invalid="ignore", over="ignore"):    # the guard judges the results
+            for lo in range(0, n, _BLOCK):
+                hi = min(lo + _BLOCK, n)
+                m = hi - lo
+                a, dd, factor = ((terms.A[lo:hi], terms.D[lo:hi], terms.factor[lo:hi])
+                                 if terms else (w[:m] for w in work))
+                b0, b1 = np.searchsorted(idx, (lo, hi)) if idx.size else (0, 0)
+                ok &= self._block(ls, lo, hi, idx[b0:b1] - lo, beam_d[b0:b1], eye, gaze,
+                                  basis, q[:, :m], tmp[:m], a, dd, factor, effective[lo:hi])
         if not ok:
-            ls.validate()
-            raise ValueError("Amplifier: non-finite or negative result from finite input")
+            ls.validate()              # names the culprit, or clears fields its kind ignores
+            if retry:
+                return self._evaluate(ls, viewer, effective, terms, retry=False)
+            i = int(np.flatnonzero(~(np.isfinite(effective) & (effective >= 0)))[0])
+            raise ValueError(f"light {i}: effective intensity {effective[i]} is not finite "
+                             f"(position {ls.position[i]} too far from the viewer?)")
 
     def _scratch(self, size: int) -> tuple[Array, ...]:
         """Reused work arrays (``q (3, size)`` and four ``(size,)``), kept warm in cache."""

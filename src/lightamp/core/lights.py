@@ -198,7 +198,7 @@ class LightSet:
     ``direction (N, 3)`` unit, ``intensity (N,)`` base. ``gain_d``/``gain_a`` ``(N,)`` or
     ``None`` (the amplifier's gains). ``beam`` ``(N,) bool`` marks beam lamps, with
     ``d_min``/``d_max`` ``(N,)`` read where it is set. Positions of directional lights and
-    directions of point lights are ignored.
+    directions of point lights are not used; validation sets them to zero.
     """
 
     kind: NDArray[np.int8]
@@ -246,6 +246,9 @@ class LightSet:
         self.has_d = (self.kind != DIRECTIONAL).astype(np.float64)
         beam = np.zeros(len(self), bool) if self.beam is None else self.beam
         self.beam_indices = np.flatnonzero(beam & (self.kind == SPOT))
+        # Fields a kind does not use are zeroed, so no stale value can reach a result.
+        self.position[self.kind == DIRECTIONAL] = 0.0
+        self.direction[self.kind == POINT] = 0.0
         first(~(np.isfinite(self.intensity) & (self.intensity >= 0)),
               "intensity must be finite and ≥ 0")
         positional = self.kind != DIRECTIONAL

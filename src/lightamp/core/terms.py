@@ -94,12 +94,12 @@ def screen_term_from_frame(q: Array, *, out: Array | None = None,
     ``out`` and ``scratch`` (``(N,)`` each) avoid allocations in a hot loop.
     """
     x, y, c_sf = q
-    r = np.multiply(x, x, out=scratch)
-    d = np.multiply(y, y, out=out)
-    r += d
-    np.sqrt(r, out=r)
-    np.maximum(r, _TINY, out=r)
-    with np.errstate(over="ignore"):
+    with np.errstate(over="ignore", invalid="ignore"):   # absurd distances: inf, then 0
+        r = np.multiply(x, x, out=scratch)
+        d = np.multiply(y, y, out=out)
+        r += d
+        np.sqrt(r, out=r)
+        np.maximum(r, _TINY, out=r)
         np.divide(c_sf, r, out=d)
     np.maximum(d, 0.0, out=d)
     return np.minimum(d, 1.0, out=d)
