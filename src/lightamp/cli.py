@@ -128,13 +128,14 @@ def record(out: Path, source_spec: str, duration: float, rate: float, use_filter
     from tqdm import tqdm
 
     from .tracking import close_source, open_source, record_session
+    from .tracking.factory import record_frames
 
     try:
         source = open_source(source_spec, filter=use_filter)
     except (ValueError, OSError) as exc:
         raise _fail(exc) from exc
     live = source_spec.startswith("opentrack")
-    frames = int(duration * rate) + 1
+    frames = record_frames(duration, rate)
     try:
         with tqdm(total=frames, unit="pose", desc="recording") as bar:
             rows = record_session(source, out, duration_s=duration, rate_hz=rate,

@@ -77,3 +77,24 @@ def test_bad_renderer_arguments(gl_ctx):
             Renderer(8, 8, ctx=gl_ctx, **kwargs)
     with pytest.raises(ValueError, match="width"):
         Renderer(0, 8, ctx=gl_ctx)
+
+
+def test_save_png_is_atomic_with_the_usual_mode(tmp_path):
+    import os
+    import stat
+
+    import numpy as np
+    import pytest
+
+    from lightamp.render import save_png
+
+    path = tmp_path / "img.png"
+    umask = os.umask(0o022)
+    try:
+        save_png(np.zeros((4, 4, 3), np.uint8), path)
+        with pytest.raises((ValueError, TypeError)):
+            save_png(np.zeros((4, 4, 7), np.float32), path)      # not an image
+    finally:
+        os.umask(umask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o644
+    assert [p.name for p in tmp_path.iterdir()] == ["img.png"]  # no temporary left

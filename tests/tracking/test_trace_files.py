@@ -223,3 +223,29 @@ def test_examples_in_the_docs_read(tmp_path):
         poses = read_trace(path)
         assert len(poses) >= 2
         assert all(abs(np.linalg.norm(p.orientation) - 1) < 1e-12 for p in poses)
+
+
+def test_written_trace_has_the_usual_file_mode(tmp_path):
+    import os
+    import stat
+
+    from lightamp.core import Pose
+    from lightamp.tracking import write_trace
+
+    umask = os.umask(0o022)
+    try:
+        path = tmp_path / "mode.csv"
+        write_trace(path, [Pose.make(0.0, (0, 1.7, 0)), Pose.make(0.1, (0, 1.7, 0))])
+    finally:
+        os.umask(umask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o644
+
+
+def test_record_into_a_missing_folder_fails_before_recording(tmp_path):
+    import pytest
+
+    from lightamp.tracking import open_source, record_session
+
+    with pytest.raises(OSError, match="nothing was recorded"):
+        record_session(open_source("still"), tmp_path / "no" / "such" / "t.csv",
+                       duration_s=0.1, realtime=False)

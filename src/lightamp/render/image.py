@@ -24,10 +24,27 @@ def to_uint8(image: ArrayLike) -> NDArray[np.uint8]:
 
 
 def save_png(image: ArrayLike, path: str | PathLike[str]) -> Path:
-    """Write an image (row 0 at the top) as PNG; float images are taken as [0, 1]."""
+    """Write an image (row 0 at the top) as PNG; float images are taken as [0, 1].
+
+    Atomic: the PNG goes to a temporary file beside ``path``, renamed over it when whole.
+    """
+    import os
+    import tempfile
+
     from PIL import Image
 
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(to_uint8(image)).save(out, format="PNG")
+    pixels = Image.fromarray(to_uint8(image))
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            pixels.save(f, format="PNG")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return out

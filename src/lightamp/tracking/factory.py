@@ -19,6 +19,7 @@ import logging
 import os
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -85,6 +86,11 @@ def open_source(spec: str, *, filter: bool = False, min_cutoff: float = MIN_CUTO
     return source
 
 
+def record_frames(duration_s: float, rate_hz: float) -> int:
+    """How many frames :func:`record_session` samples: ``0, 1/rate, …`` up to ``duration``."""
+    return int(np.floor(duration_s * rate_hz + 1e-9)) + 1
+
+
 def record_session(source: PoseSource, path: str | os.PathLike[str], *, duration_s: float,
                    rate_hz: float = 60.0, realtime: bool = True,
                    clock: Callable[[], float] = time.monotonic,
@@ -104,8 +110,12 @@ def record_session(source: PoseSource, path: str | os.PathLike[str], *, duration
         raise ValueError(f"record: duration_s must be finite and > 0, got {duration_s!r}")
     if not (np.isfinite(rate_hz) and rate_hz > 0):
         raise ValueError(f"record: rate_hz must be finite and > 0, got {rate_hz!r}")
+    folder = Path(path).parent
+    if not (folder.is_dir() and os.access(folder, os.W_OK)):
+        raise OSError(f"record: cannot write into {folder} (missing or read-only); "
+                      f"nothing was recorded")
     recorder = TraceRecorder(source)
-    frames = int(np.floor(duration_s * rate_hz + 1e-9)) + 1
+    frames = record_frames(duration_s, rate_hz)
     start = clock()
     try:
         for k in range(frames):
@@ -125,4 +135,4 @@ def record_session(source: PoseSource, path: str | os.PathLike[str], *, duration
     return recorder.save(path)
 
 
-__all__ = ["LOOK_AROUND_TARGETS", "open_source", "record_session"]
+__all__ = ["LOOK_AROUND_TARGETS", "open_source", "record_frames", "record_session"]

@@ -266,6 +266,9 @@ def write_trace(path: str | os.PathLike[str], poses: Iterable[Pose], *,
                 w.writerow(cells)
             f.flush()
             os.fsync(f.fileno())
+        umask = os.umask(0)          # mkstemp makes 0600; give the file the usual mode
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, target)
     except BaseException:
         tmp.unlink(missing_ok=True)
