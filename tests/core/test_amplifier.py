@@ -195,3 +195,17 @@ def test_terms_agree_with_update():
     assert_allclose(t.factor, 1 + 0.8 * t.D + 1.9 * t.A, rtol=1e-15)
     assert np.all(t.D[kind == 0] == 0) and np.all(t.A[kind == 1] == 0)
     assert np.all((t.A >= 0) & (t.A <= 1) & (t.D >= 0) & (t.D <= 1))
+
+
+def test_adaptation_state_follows_lights_not_positions():
+    amp = la.Amplifier(gain_d=4.0, rise_s=1.0, fall_s=1.0)
+    near = la.PointLight(position=(0.0, 1.7, -10.0))         # on the axis: target 5
+    side = la.PointLight(position=(10.0, 1.7, 0.0))          # at 90°: target 1
+    amp.update([near, side], VIEWER)
+    # The list reordered: each light keeps its own state (no jump toward the other's).
+    assert_allclose(amp.update([side, near], VIEWER, dt=0.0), [1.0, 5.0])
+    # Another LightSet of the same size starts afresh at its own targets.
+    ls = la.LightSet.from_lights([side, near], gain_d=4.0)
+    ls2 = la.LightSet.from_lights([near, side], gain_d=4.0)
+    amp.update(ls, VIEWER)
+    assert_allclose(amp.update(ls2, VIEWER, dt=0.0), [5.0, 1.0])

@@ -216,7 +216,8 @@ class Amplifier:
         target = self.targets(lights, viewer, dt)
         if not self.adapts:
             return target
-        key = len(lights) if isinstance(lights, LightSet) else tuple(map(id, lights))
+        key = (("set", id(lights), len(lights)) if isinstance(lights, LightSet)
+               else ("list", tuple(map(id, lights))))
         prev = self._prev
         if prev is not None and key != self._prev_key:
             prev = _remap(self._prev_key, prev, key, target)
@@ -255,13 +256,14 @@ def _custom(light: Light, index: int, viewer: Viewer, dt: float) -> float:
     return x
 
 
-def _remap(old_key: object, prev: Array, key: object, target: Array) -> Array | None:
-    """Carry adaptation state across a change in the light list, matching by identity."""
-    if not (isinstance(old_key, tuple) and isinstance(key, tuple)):
+def _remap(old_key: object, prev: Array, key: tuple, target: Array) -> Array | None:
+    """Carry adaptation state across a change in a light list, matching lights by identity;
+    ``None`` (start afresh) for another or resized :class:`LightSet`."""
+    if not (isinstance(old_key, tuple) and old_key[0] == key[0] == "list"):
         return None
-    where = {k: i for i, k in enumerate(old_key)}
+    where = {k: i for i, k in enumerate(old_key[1])}
     out = target.copy()
-    for i, k in enumerate(key):
+    for i, k in enumerate(key[1]):
         j = where.get(k)
         if j is not None:
             out[i] = prev[j]

@@ -186,7 +186,7 @@ def render_video(scenario: HelicopterScenario, renderer: Renderer, path: Path, *
     loop = scenario.frame_loop(amplified=True, pose_source=source)
     w, h = cfg.resolution
     eyes = ("left", "right") if stereo else ("center",)
-    masks = {e: foveal_mask(h, w, scenario.viewer, cfg.viewer.fovea, eye=e) for e in eyes}
+    fixed = {e: foveal_mask(h, w, scenario.viewer, cfg.viewer.fovea, eye=e) for e in eyes}
     rows: list[dict[str, float]] = []
     writer = imageio.get_writer(path, format="FFMPEG", mode="I", fps=fps, codec="libx264",
                                 quality=8, pixelformat="yuv420p", macro_block_size=1,
@@ -199,6 +199,9 @@ def render_video(scenario: HelicopterScenario, renderer: Renderer, path: Path, *
                 pack = renderer.pack(scenario.scene)
                 views = [_display(renderer.render(scenario.scene, scenario.viewer, e,
                                                   lights=pack)) for e in eyes]
+                # With a tracked gaze the fovea moves on the screen: its mask follows it.
+                masks = fixed if scenario.viewer.gaze is None else {
+                    e: foveal_mask(h, w, scenario.viewer, cfg.viewer.fovea, eye=e) for e in eyes}
                 m = [image_metrics(img, masks[e]) for img, e in zip(views, eyes, strict=True)]
                 metrics = {key: float(np.mean([x[key] for x in m])) for key in m[0]}
                 rows.append(_row(state, scenario, metrics))
@@ -238,7 +241,7 @@ def run_demo(config: ScenarioConfig, out_dir: Path, *, progress: bool = True,
             rows = render_video(scenario, renderer, stage / VIDEO, stereo=stereo,
                                 pose_source=pose_source, progress=progress)
         _write_csv(rows, stage / CSV_FILE)
-        plot_metrics(rows, stage / PLOT)
+        plot_metrics(rows, stage / PLOT, fovea_deg=config.viewer.fovea)
         written = []
         for name in (FIGURE, VIDEO, CSV_FILE, PLOT):
             os.replace(stage / name, out_dir / name)

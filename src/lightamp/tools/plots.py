@@ -9,7 +9,8 @@ import numpy as np
 
 
 def plot_metrics(rows: Sequence[Mapping[str, float]], path: str | Path, *,
-                 title: str = "Helicopter searchlight: amplification over time") -> Path:
+                 title: str = "Helicopter searchlight: amplification over time",
+                 fovea_deg: float = 15.0) -> Path:
     """Three stacked panels over ``t``: lamp base and effective intensity; mean luminance
     in the fovea and outside it; share of saturated pixels. Writes a PNG to ``path``.
 
@@ -32,7 +33,7 @@ def plot_metrics(rows: Sequence[Mapping[str, float]], path: str | Path, *,
     ax1.plot(t, col["lamp_base"], color="0.4", linestyle="--", label="base (standard)")
     ax1.set_ylabel("lamp intensity")
     ax1.legend(loc="upper right", fontsize=8)
-    ax2.plot(t, col["lum_fovea"], color="tab:red", label="central 15° (fovea)")
+    ax2.plot(t, col["lum_fovea"], color="tab:red", label=f"central {fovea_deg:g}° (fovea)")
     ax2.plot(t, col["lum_periphery"], color="tab:blue", label="outside")
     ax2.set_ylabel("mean rel. luminance")
     ax2.set_ylim(0.0, 1.0)
