@@ -44,7 +44,7 @@ def main() -> None:
 
 @main.command()
 @click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path),
-              help="Scenario TOML file (defaults: the packaged helicopter.toml).")
+              help="Scenario TOML file over the defaults (listed in the packaged helicopter.toml).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("out"), show_default=True, help="Output folder.")
 @click.option("--trace", type=click.Path(dir_okay=False, path_type=Path),

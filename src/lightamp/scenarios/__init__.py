@@ -1,6 +1,6 @@
 """The paper's helicopter scenario (§4, Figures 2–3): config, scene, demo and viewer.
 
-- :func:`load_config` reads a scenario TOML (defaults: ``helicopter.toml`` here);
+- :func:`load_config` reads a scenario TOML over the defaults (listed in ``helicopter.toml``);
 - :func:`run_demo` writes figure3.png, helicopter.mp4, metrics.csv and metrics.png;
 - :func:`run_viewer` opens the interactive window (raises :class:`NoDisplayError`
   without a display).

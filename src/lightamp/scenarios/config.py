@@ -1,7 +1,8 @@
 """Scenario parameters: a TOML file validated into pydantic models (extra keys forbidden).
 
-Units at this edge are the user's: metres, seconds, degrees. :func:`load_config` reads the
-packaged defaults (``helicopter.toml``), an optional user file over them, and optional
+Units at this edge are the user's: metres, seconds, degrees. :func:`load_config` takes the
+defaults (the models' own, written out with comments in the packaged ``helicopter.toml``,
+which a test keeps equal to them), an optional user file over them, and optional
 overrides (e.g. from the command line) over both; any problem raises one
 :class:`ScenarioError` naming the file, the dotted key and what is allowed.
 """
