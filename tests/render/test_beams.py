@@ -104,3 +104,7 @@ def test_amplified_searchlight_flares_when_looked_into(make_renderer):
     viewer.set_pose((0, 0, 0), forward=(0, 5, -20))
     loop.step(2 / 60, 1 / 60)
     assert frames[0] == frames[2] and frames[0] > 0
+    # The same view with standard lighting (effective = base) is clearly darker.
+    FrameLoop(scene, viewer, None, on_frame=lambda s: frames.append(
+        r.render_linear(scene, viewer).sum())).step(3 / 60, 1 / 60)
+    assert frames[0] > 1.5 * frames[3]

@@ -146,9 +146,16 @@ def test_mesh_cache_follows_mesh_identity(make_renderer):
     for _ in range(3):
         r.render(scene, viewer)
     assert len(r.gl_objects()) == n
+    before = r.render(scene, viewer)
     node.mesh = box((2, 2, 2))
-    a = r.render(scene, viewer)
-    assert a.shape == (16, 16, 3)
+    after = r.render(scene, viewer)
+    assert after.shape == (16, 16, 3)
+    assert (after.max(axis=2) > 0).sum() > (before.max(axis=2) > 0).sum()   # the new, bigger box
+    from lightamp.render.renderer import _EVICT_AFTER
+
+    for _ in range(_EVICT_AFTER + 65):          # eviction runs every 64 renders
+        r.render(scene, viewer)
+    assert len(r.gl_objects()) == n              # the old box's buffers were released
 
 
 def test_missing_egl_gives_one_clear_error():
