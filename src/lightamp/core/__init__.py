@@ -18,13 +18,14 @@ from .lights import (
     PointLight,
     SpotLight,
 )
-from .pose import Pose
+from .pose import Pose, PoseSource
 from .terms import beam_line_term, inverse_screen_distance, orientation_term, screen_center_term
 from .viewer import Viewer
 
 __all__ = [
     "DIRECTIONAL", "POINT", "SPOT", "PROFILES", "Amplifier", "Beam", "DirectionalLight",
-    "HMDProfile", "Light", "LightSet", "PointLight", "Pose", "SpotLight", "Terms", "Viewer",
+    "HMDProfile", "Light", "LightSet", "PointLight", "Pose", "PoseSource", "SpotLight",
+    "Terms", "Viewer",
     "beam_line_term", "get_profile", "inverse_screen_distance", "orientation_term",
     "presets", "screen_center_term",
 ]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -54,3 +55,16 @@ class Pose:
         ):
             return "gaze must be a finite non-zero direction"
         return None
+
+
+@runtime_checkable
+class PoseSource(Protocol):
+    """Anything that gives the head pose for a time: a script, a trace, a tracker.
+
+    The frame loop calls ``sample(t)`` once per frame; sources holding resources (sockets)
+    also have ``close()``.
+    """
+
+    def sample(self, t: float) -> Pose | None:
+        """The pose for frame time ``t`` (seconds), or ``None`` for nothing new (keep the last)."""
+        ...

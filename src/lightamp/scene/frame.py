@@ -17,24 +17,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..core.amplifier import Amplifier
-from ..core.pose import Pose
+from ..core.pose import Pose, PoseSource
 from ..core.viewer import Viewer
 from .nodes import Scene
-
-
-@runtime_checkable
-class PoseSource(Protocol):
-    """Anything that gives the head pose for a time: a script, a trace, a tracker."""
-
-    def sample(self, t: float) -> Pose | None:
-        """The pose for time ``t`` (seconds), or ``None`` for no new sample (keep the last)."""
-        ...
 
 
 @dataclass

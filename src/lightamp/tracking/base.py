@@ -17,26 +17,16 @@ import logging
 import math
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..core import Pose
+from ..core.pose import Pose, PoseSource
 
 log = logging.getLogger("lightamp.tracking")
 
 #: Drop reasons used by the sources in this package (a source may add its own).
 REASONS = ("size", "parse", "nonfinite", "range", "order", "duplicate", "jump")
-
-
-@runtime_checkable
-class PoseSource(Protocol):
-    """Anything the frame loop can read a head pose from."""
-
-    def sample(self, t: float) -> Pose | None:
-        """The pose for frame time ``t`` (seconds), or ``None`` if nothing new arrived."""
-        ...
 
 
 def close_source(source: object) -> None:
