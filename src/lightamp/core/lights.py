@@ -15,6 +15,8 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from .checks import finite_vector
+
 if TYPE_CHECKING:
     from .viewer import Viewer
 
@@ -29,12 +31,7 @@ UpdateFn = Callable[[Any, "Viewer", float], float]
 
 
 def _vec3(value: Any, label: str, fieldname: str, *, unit: bool) -> tuple[float, float, float]:
-    try:
-        v = np.asarray(value, dtype=np.float64).reshape(3)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{label}: {fieldname} must be 3 numbers, got {value!r}") from exc
-    if not np.all(np.isfinite(v)):
-        raise ValueError(f"{label}: {fieldname} must be finite, got {tuple(v)}")
+    v = finite_vector(value, 3, label, fieldname)
     if unit:
         n = float(np.linalg.norm(v))
         if n < 1e-12:

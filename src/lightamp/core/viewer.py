@@ -8,6 +8,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .checks import finite_vector
 from .hmd import HMDProfile, get_profile
 from .pose import Pose
 from .transforms import frustum, invert_rigid, look_rotation, quat_from_matrix, quat_to_matrix
@@ -17,13 +18,7 @@ _EYE_SIGN = {"center": 0.0, "left": -1.0, "right": 1.0}
 
 
 def _finite3(value: ArrayLike, name: str) -> NDArray[np.float64]:
-    try:
-        v = np.asarray(value, dtype=np.float64).reshape(3)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"viewer: {name} must be 3 numbers, got {value!r}") from exc
-    if not np.all(np.isfinite(v)):
-        raise ValueError(f"viewer: {name} must be finite, got {tuple(v)}")
-    return v
+    return finite_vector(value, 3, "viewer", name)
 
 
 @dataclass(kw_only=True)

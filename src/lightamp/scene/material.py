@@ -9,15 +9,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..core.checks import finite_vector
+
 RGB = tuple[float, float, float]
 
 
 def _rgb(value: Any, fieldname: str) -> RGB:
-    try:
-        v = np.asarray(value, dtype=np.float64).reshape(3)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"material: {fieldname} must be 3 numbers (RGB), got {value!r}") from exc
-    if not np.all(np.isfinite(v)) or np.any(v < 0):
+    v = finite_vector(value, 3, "material", fieldname)
+    if np.any(v < 0):
         raise ValueError(f"material: {fieldname} must be finite and ≥ 0, got {tuple(v)}")
     return (float(v[0]), float(v[1]), float(v[2]))
 

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..core.checks import finite_vector
 from ..core.lights import DirectionalLight, Light, PointLight, SpotLight
 from ..core.transforms import compose, look_rotation, normalize, quat_from_matrix
 from .geometry import Mesh
@@ -21,16 +22,6 @@ from .material import Material
 
 Array = NDArray[np.float64]
 UpdateHook = Callable[["Node", float, float], None]
-
-
-def _vec(value: ArrayLike, n: int, what: str, fieldname: str) -> Array:
-    try:
-        v = np.array(value, dtype=np.float64).reshape(n)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{what}: {fieldname} must be {n} numbers, got {value!r}") from exc
-    if not np.all(np.isfinite(v)):
-        raise ValueError(f"{what}: {fieldname} must be finite, got {tuple(v)}")
-    return v
 
 
 class Node:
@@ -74,7 +65,7 @@ class Node:
 
     @translation.setter
     def translation(self, value: ArrayLike) -> None:
-        self._translation = _vec(value, 3, self._label(), "translation")
+        self._translation = finite_vector(value, 3, self._label(), "translation")
 
     @property
     def rotation(self) -> Array:
@@ -82,7 +73,7 @@ class Node:
 
     @rotation.setter
     def rotation(self, value: ArrayLike) -> None:
-        q = _vec(value, 4, self._label(), "rotation")
+        q = finite_vector(value, 4, self._label(), "rotation")
         n = float(np.linalg.norm(q))
         if n < 1e-9:
             raise ValueError(f"{self._label()}: rotation must be a non-zero quaternion")
@@ -94,7 +85,7 @@ class Node:
 
     @scale.setter
     def scale(self, value: ArrayLike) -> None:
-        s = _vec(np.broadcast_to(np.asarray(value, dtype=np.float64), (3,))
+        s = finite_vector(np.broadcast_to(np.asarray(value, dtype=np.float64), (3,))
                  if np.ndim(value) == 0 else value, 3, self._label(), "scale")
         if np.any(np.abs(s) < 1e-12):
             raise ValueError(f"{self._label()}: scale must be non-zero, got {tuple(s)}")
@@ -127,8 +118,8 @@ class Node:
         ``up`` (world) fixes the roll. Uses the parents' current transforms; the node's
         translation and scale are kept.
         """
-        target = _vec(target, 3, self._label(), "look_at target")
-        up = _vec(up, 3, self._label(), "look_at up")
+        target = finite_vector(target, 3, self._label(), "look_at target")
+        up = finite_vector(up, 3, self._label(), "look_at up")
         parent = np.eye(4) if self._parent is None else self._parent.compute_world_matrix()
         here = parent[:3, :3] @ self._translation + parent[:3, 3]
         if np.linalg.norm(target - here) < 1e-12:
@@ -273,8 +264,8 @@ class Scene:
 
     def __init__(self, *, global_ambient: ArrayLike = (0.2, 0.2, 0.2),
                  background: ArrayLike = (0.0, 0.0, 0.0)) -> None:
-        self.global_ambient = _vec(global_ambient, 3, "scene", "global_ambient")
-        self.background = _vec(background, 3, "scene", "background")
+        self.global_ambient = finite_vector(global_ambient, 3, "scene", "global_ambient")
+        self.background = finite_vector(background, 3, "scene", "background")
         if np.any(self.global_ambient < 0) or np.any(self.background < 0):
             raise ValueError("scene: global_ambient and background must be ≥ 0")
         self.root = Node("root")

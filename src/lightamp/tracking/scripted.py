@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..core import Pose
+from ..core.checks import finite_vector
 from ..core.transforms import quat_from_ypr_deg, quat_multiply
 from .base import safe_unit
 from .interp import (
@@ -59,24 +60,14 @@ class Keyframe:
             raise ValueError(f"{label}: give exactly one of orientation (quaternion) "
                              f"or ypr_deg")
         if self.orientation is not None:
-            q = _numbers(self.orientation, 4, label, "orientation")
+            q = finite_vector(self.orientation, 4, label, "orientation")
             qn = safe_unit(q)
             if qn is None:
                 raise ValueError(f"{label}: orientation must be a non-zero quaternion, "
                                  f"got {tuple(q)}")
             return qn
-        y, p, r = _numbers(self.ypr_deg, 3, label, "ypr_deg")
+        y, p, r = finite_vector(self.ypr_deg, 3, label, "ypr_deg")
         return quat_from_ypr_deg(y, p, r)
-
-
-def _numbers(value: ArrayLike, n: int, label: str, name: str) -> Array:
-    try:
-        a = np.asarray(value, dtype=np.float64).reshape(n)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{label}: {name} must be {n} numbers, got {value!r}") from exc
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{label}: {name} must be finite, got {tuple(a)}")
-    return a
 
 
 def _keyframe(k: Keyframe | Mapping[str, object], label: str) -> Keyframe:
@@ -117,7 +108,7 @@ class ScriptedMotion:
             raise ValueError("ScriptedMotion: need at least one keyframe")
         self.ease: Ease = ease
         self.times = as_times([k.t for k in kfs], "keyframe")
-        self.positions = np.stack([_numbers(k.position, 3, f"keyframe {i}", "position")
+        self.positions = np.stack([finite_vector(k.position, 3, f"keyframe {i}", "position")
                                    for i, k in enumerate(kfs)])
         self.orientations = np.stack([k.quaternion(f"keyframe {i}")
                                       for i, k in enumerate(kfs)])
@@ -129,7 +120,7 @@ class ScriptedMotion:
         if all(has_gaze):
             gz = []
             for i, k in enumerate(kfs):
-                g = safe_unit(_numbers(k.gaze, 3, f"keyframe {i}", "gaze"))
+                g = safe_unit(finite_vector(k.gaze, 3, f"keyframe {i}", "gaze"))
                 if g is None:
                     raise ValueError(f"keyframe {i}: gaze must be a non-zero direction")
                 gz.append(g)
@@ -191,7 +182,7 @@ def look_around(targets: Sequence[tuple[float, float, float]], *,
     """
     if not (np.isfinite(dwell_s) and dwell_s >= 0):
         raise ValueError(f"look_around: dwell_s must be finite and ≥ 0, got {dwell_s!r}")
-    base = safe_unit(_numbers(base_orientation, 4, "look_around", "base_orientation"))
+    base = safe_unit(finite_vector(base_orientation, 4, "look_around", "base_orientation"))
     if base is None:
         raise ValueError("look_around: base_orientation must be a non-zero quaternion")
     parsed: list[tuple[float, float, float]] = []
