@@ -32,3 +32,43 @@ def pytest_collection_modifyitems(config, items):
     EGL, works. A real ``lightamp view`` makes only its window's context.
     """
     items.sort(key=lambda item: "tests/window/" not in item.nodeid.replace("\\", "/"))
+
+
+@pytest.fixture
+def opentrack_sender():
+    """``with opentrack_sender(yaw=…) as port:`` a loopback OpenTrack tracker on ``port``.
+
+    A thread sends one 48-byte datagram every 10 ms to 127.0.0.1:``port`` (x, y, z in cm,
+    yaw, pitch, roll in degrees), at most ``max_datagrams`` (bounded in count and time),
+    until the block ends.
+    """
+    import contextlib
+    import socket
+    import threading
+
+    from lightamp.tracking import send_opentrack
+
+    @contextlib.contextmanager
+    def sender(x=0.0, y=0.0, z=0.0, yaw=0.0, pitch=0.0, roll=0.0, *, max_datagrams=3000):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.bind(("127.0.0.1", 0))
+            port = probe.getsockname()[1]
+        stop = threading.Event()
+
+        def run():
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+                for _ in range(max_datagrams):
+                    if stop.is_set():
+                        break
+                    send_opentrack(s, ("127.0.0.1", port), x, y, z, yaw, pitch, roll)
+                    stop.wait(0.01)
+
+        thread = threading.Thread(target=run, daemon=True)
+        thread.start()
+        try:
+            yield port
+        finally:
+            stop.set()
+            thread.join(timeout=5)
+
+    return sender

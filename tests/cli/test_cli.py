@@ -1,9 +1,6 @@
 """The `lightamp` command, end to end through click (real files, real rendering)."""
 
 import csv
-import socket
-import threading
-import time
 
 import imageio.v2 as imageio
 import numpy as np
@@ -11,7 +8,7 @@ import pytest
 from click.testing import CliRunner
 
 from lightamp.cli import main
-from lightamp.tracking import read_trace, send_opentrack
+from lightamp.tracking import read_trace
 
 TINY = ["--set", "display.width=64", "--set", "display.height=48",
         "--set", "video.duration=0.5", "--set", "video.fps=8", "--no-progress"]
@@ -64,29 +61,11 @@ def test_record_then_demo_from_trace(tmp_path, gl_ctx):
     assert len(rows) == 4                       # 0.5 s at 8 fps
 
 
-def test_record_from_opentrack_over_loopback(tmp_path):
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
-    stop = threading.Event()
-
-    def sender():
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            for _ in range(200):                 # bounded: at most ~2 s
-                if stop.is_set():
-                    break
-                send_opentrack(s, ("127.0.0.1", port), 0.0, 0.0, 0.0, 30.0, 0.0, 0.0)
-                time.sleep(0.01)
-
-    thread = threading.Thread(target=sender, daemon=True)
-    thread.start()
+def test_record_from_opentrack_over_loopback(tmp_path, opentrack_sender):
     trace = tmp_path / "live.csv"
-    try:
+    with opentrack_sender(yaw=30.0, max_datagrams=200) as port:
         result = run("record", str(trace), "--source", f"opentrack:127.0.0.1:{port}",
                      "--duration", "0.5", "--rate", "20")
-    finally:
-        stop.set()
-        thread.join(timeout=5)
     assert result.exit_code == 0, result.output
     poses = read_trace(trace)
     assert len(poses) >= 2

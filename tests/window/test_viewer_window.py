@@ -167,45 +167,23 @@ def test_bad_arguments_are_refused_before_a_window_opens(monkeypatch, small_conf
         run_viewer(small_config, **kwargs)
 
 
-def _view_with_opentrack(tmp_path, yaw_deg: float, name: str) -> np.ndarray:
-    """``lightamp view --opentrack`` fed by a loopback sender; returns the screenshot."""
-    import socket
-
-    from lightamp.tracking import send_opentrack
-
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
-    stop = threading.Event()
-
-    def sender():
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            for _ in range(3000):               # bounded: at most ~30 s
-                if stop.is_set():
-                    break
-                send_opentrack(s, ("127.0.0.1", port), 0.0, 0.0, 0.0, yaw_deg, 0.0, 0.0)
-                stop.wait(0.01)
-
-    thread = threading.Thread(target=sender, daemon=True)
-    thread.start()
+def _view_with_opentrack(tmp_path, sender, yaw_deg: float, name: str) -> np.ndarray:
+    """``lightamp view --opentrack`` fed by a loopback tracker; returns the screenshot."""
     shot = tmp_path / f"{name}.png"
     exe = os.path.join(os.path.dirname(sys.executable), "lightamp")
-    try:
+    with sender(yaw=yaw_deg) as port:
         done = subprocess.run([exe, "view", "--opentrack", f"127.0.0.1:{port}", "--frames",
                                "12", "--screenshot", str(shot), "--set", "display.width=160",
                                "--set", "display.height=120"],
                               capture_output=True, timeout=60, env=os.environ.copy())
-    finally:
-        stop.set()
-        thread.join(timeout=5)
     assert done.returncode == 0, done.stderr.decode(errors="replace")
     assert f"wrote: {shot}" in done.stdout.decode()
     return np.asarray(Image.open(shot).convert("RGB")).astype(float)
 
 
-def test_the_cli_view_command_follows_opentrack(display, tmp_path):
-    ahead = _view_with_opentrack(tmp_path, 0.0, "ahead")
-    turned = _view_with_opentrack(tmp_path, 90.0, "turned")
+def test_the_cli_view_command_follows_opentrack(display, tmp_path, opentrack_sender):
+    ahead = _view_with_opentrack(tmp_path, opentrack_sender, 0.0, "ahead")
+    turned = _view_with_opentrack(tmp_path, opentrack_sender, 90.0, "turned")
     assert ahead.shape == turned.shape
     # The head turned a quarter circle with the tracker: another view (two runs at the
     # same yaw differ by ≈ 0.04 levels, from the helicopter's wall-clock time; these ≈ 7).
