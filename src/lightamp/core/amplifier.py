@@ -158,10 +158,10 @@ class Amplifier:
                beam_d: Array, eye: Array, gaze: Array, basis: Array, q: Array, tmp: Array,
                a: Array, dd: Array, factor: Array, eff: Array) -> bool:
         """One block of lights ``lo:hi``; False if a result is negative or not finite."""
-        # A = clamp(−d·g, 0, 1); d and g are unit, so only the lower bound can bind.
+        # A = clamp(−d·g, 0, 1); d and g are unit, so only the lower bound can bind. Point
+        # lights have d = 0 (LightSet.validate), hence A = 0.
         np.matmul(ls.direction[lo:hi], -gaze, out=a)
         np.maximum(a, 0.0, out=a)
-        a *= ls.has_a[lo:hi]
         screen_term_from_frame(to_gaze_frame(ls.position[lo:hi], eye, basis, out=q),
                                out=dd, scratch=tmp)
         dd *= ls.has_d[lo:hi]

@@ -239,7 +239,6 @@ class LightSet:
 
         first(~np.isin(self.kind, (DIRECTIONAL, POINT, SPOT)), "kind must be 0, 1 or 2")
         # Derived from kind and beam (hence: validate again after changing those).
-        self.has_a = (self.kind != POINT).astype(np.float64)
         self.has_d = (self.kind != DIRECTIONAL).astype(np.float64)
         beam = np.zeros(len(self), bool) if self.beam is None else self.beam
         self.beam_indices = np.flatnonzero(beam & (self.kind == SPOT))
