@@ -142,14 +142,6 @@ def look_rotation(forward: ArrayLike, up: ArrayLike = (0.0, 1.0, 0.0)) -> Array:
     return np.stack([right, true_up, -f], axis=1)
 
 
-def rigid_matrix(position: ArrayLike, rotation: ArrayLike) -> Array:
-    """4×4 local-to-world matrix from a position and a 3×3 rotation."""
-    m = np.eye(4)
-    m[:3, :3] = rotation
-    m[:3, 3] = position
-    return m
-
-
 def compose(
     translation: ArrayLike = (0.0, 0.0, 0.0),
     rotation: ArrayLike = (0.0, 0.0, 0.0, 1.0),
@@ -191,22 +183,10 @@ def frustum(left: float, right: float, bottom: float, top: float,
     return m
 
 
-def perspective(fov_y: float, aspect: float, near: float, far: float) -> Array:
-    """Symmetric perspective projection (``gluPerspective``), ``fov_y`` in radians."""
-    top = near * np.tan(fov_y / 2)
-    return frustum(-top * aspect, top * aspect, -top, top, near, far)
-
-
 def transform_points(m: ArrayLike, p: ArrayLike) -> Array:
     """Apply a 4×4 affine matrix to points ``(..., 3)``."""
     m, p = np.asarray(m, dtype=np.float64), np.asarray(p, dtype=np.float64)
     return p @ m[:3, :3].T + m[:3, 3]
-
-
-def transform_directions(m: ArrayLike, d: ArrayLike) -> Array:
-    """Apply a 4×4 matrix's linear part to directions ``(..., 3)`` (no translation)."""
-    m, d = np.asarray(m, dtype=np.float64), np.asarray(d, dtype=np.float64)
-    return d @ m[:3, :3].T
 
 
 def gl_bytes(m: ArrayLike) -> bytes:
