@@ -60,9 +60,10 @@ def test_viewer_mutated_to_nan_is_caught_at_update():
 
 
 @pytest.mark.parametrize("kw", [{"gain_d": -1}, {"gain_a": math.nan}, {"fovea_deg": 0},
-                                {"max_gain": 0}, {"rise_s": -1}, {"rule": "nope"}])
+                                {"max_gain": 0}, {"rise_s": -1}, {"rule": "nope"},
+                                {"gain_d": "x"}, {"max_gain": "big"}])
 def test_amplifier_options_validated(kw):
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=next(iter(kw)).replace("fovea_deg", "fovea")):
         la.Amplifier(**kw)
 
 

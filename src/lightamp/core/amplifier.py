@@ -46,7 +46,10 @@ class Terms:
 
 
 def _check_nonneg(value: float, name: str) -> float:
-    x = float(value)
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        x = math.nan
     if not (math.isfinite(x) and x >= 0):
         raise ValueError(f"Amplifier: {name} must be finite and ≥ 0, got {value!r}")
     return x
@@ -77,9 +80,9 @@ class Amplifier:
         self.gain_a = _check_nonneg(gain_a, "gain_a")
         self.fovea_deg = float(fovea_deg)
         self.s_f = fovea_radius(self.fovea_deg)
-        if max_gain is not None and not (math.isfinite(max_gain) and max_gain > 0):
+        if max_gain is not None and not _check_nonneg(max_gain, "max_gain") > 0:
             raise ValueError(f"Amplifier: max_gain must be finite and > 0, got {max_gain!r}")
-        self.max_gain = max_gain
+        self.max_gain = None if max_gain is None else float(max_gain)
         self.rise_s = None if rise_s is None else _check_nonneg(rise_s, "rise_s")
         self.fall_s = None if fall_s is None else _check_nonneg(fall_s, "fall_s")
         self._prev: Array | None = None
