@@ -1,6 +1,6 @@
 """Shared fixtures: a real headless OpenGL context (EGL; Mesa llvmpipe here, a GPU elsewhere).
 
-Without OpenGL the GL tests are skipped, unless ``LIGHTAMP_REQUIRE_GL`` is set (CI), where
+Without OpenGL the GL tests are skipped, unless ``LIGHTAMP_REQUIRE_GL`` or ``CI`` is set, where
 they fail instead: CI must never pass with its GL tests skipped.
 """
 
@@ -17,7 +17,7 @@ def gl_ctx():
     try:
         ctx = create_headless_context()
     except RenderError as exc:
-        if os.environ.get("LIGHTAMP_REQUIRE_GL"):
+        if os.environ.get("LIGHTAMP_REQUIRE_GL") or os.environ.get("CI"):
             pytest.fail(f"LIGHTAMP_REQUIRE_GL is set but no OpenGL context: {exc}")
         pytest.skip(f"no OpenGL context: {exc}")
     yield ctx

@@ -28,7 +28,7 @@ SMALL = {"display.width": 160, "display.height": 120, "helicopter.front_time": 0
 
 
 def _unavailable(why: str) -> None:
-    if os.environ.get("LIGHTAMP_REQUIRE_GL"):
+    if os.environ.get("LIGHTAMP_REQUIRE_GL") or os.environ.get("CI"):
         pytest.fail(f"LIGHTAMP_REQUIRE_GL is set but {why} (run scripts/ensure-xvfb.sh)")
     pytest.skip(why)
 

@@ -36,6 +36,42 @@ def close_source(source: object) -> None:
         close()
 
 
+class SourceWrapper:
+    """Base of the sources that wrap another (``self.source``): closing one, or leaving its
+    ``with`` block, closes the wrapped source."""
+
+    source: object
+
+    def close(self) -> None:
+        close_source(self.source)
+
+    def __enter__(self):  # noqa: ANN204 - returns the subclass
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class SampledTimes:
+    """``start``, ``end`` and ``duration`` (seconds) of a source keyed on ``self.times``."""
+
+    times: NDArray[np.float64]
+
+    @property
+    def start(self) -> float:
+        """Time of the first sample, seconds."""
+        return float(self.times[0])
+
+    @property
+    def end(self) -> float:
+        """Time of the last sample, seconds."""
+        return float(self.times[-1])
+
+    @property
+    def duration(self) -> float:
+        return self.end - self.start
+
+
 @dataclass
 class SourceStats:
     """What a source received, accepted and dropped, by reason.
@@ -263,7 +299,7 @@ class PoseGuard:
         return self._streak >= self.resync_after
 
 
-class GuardedSource:
+class GuardedSource(SourceWrapper):
     """Wraps any :class:`PoseSource` and passes on only samples its :class:`PoseGuard`
     accepts; bad ones are dropped and counted (see :attr:`stats`).
 
@@ -297,12 +333,4 @@ class GuardedSource:
             return None
         return self.guard.offer(pose)
 
-    def close(self) -> None:
-        close_source(self.source)
-
-    def __enter__(self) -> GuardedSource:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 

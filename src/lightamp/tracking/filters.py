@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..core import Pose
 from ..core.transforms import quat_multiply
-from .base import PoseSource, close_source, safe_unit
+from .base import PoseSource, SourceWrapper, safe_unit
 from .interp import slerp_direction, slerp_quat
 
 Array = NDArray[np.float64]
@@ -163,7 +163,7 @@ class OneEuroDirection(OneEuroFilter):
         return slerp_direction(a, b, alpha)
 
 
-class FilteredSource:
+class FilteredSource(SourceWrapper):
     """Wraps any source and One-Euro-filters its orientation and gaze (and, optionally,
     its position), using the poses' own time stamps.
 
@@ -219,11 +219,3 @@ class FilteredSource:
             p = self.position_filter.filter(pose.t, p)
         return Pose(pose.t, p, q, g)
 
-    def close(self) -> None:
-        close_source(self.source)
-
-    def __enter__(self) -> FilteredSource:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..core import Pose
 from ..core.checks import finite_vector
 from ..core.transforms import quat_from_ypr_deg, quat_multiply
-from .base import safe_unit
+from .base import SampledTimes, safe_unit
 from .interp import (
     as_times,
     bracket,
@@ -83,7 +83,7 @@ def _keyframe(k: Keyframe | Mapping[str, object], label: str) -> Keyframe:
     raise ValueError(f"{label}: expected a Keyframe or a mapping, got {k!r}")
 
 
-class ScriptedMotion:
+class ScriptedMotion(SampledTimes):
     """A :class:`~lightamp.tracking.base.PoseSource` that plays keyframed head motion.
 
     Parameters
@@ -126,20 +126,6 @@ class ScriptedMotion:
                 gz.append(g)
             self.gazes = np.stack(gz)
         self._tangents = catmull_rom_tangents(self.times, self.positions)
-
-    @property
-    def start(self) -> float:
-        """Time of the first keyframe, seconds."""
-        return float(self.times[0])
-
-    @property
-    def end(self) -> float:
-        """Time of the last keyframe, seconds."""
-        return float(self.times[-1])
-
-    @property
-    def duration(self) -> float:
-        return self.end - self.start
 
     def sample(self, t: float) -> Pose:
         """The scripted pose at time ``t`` (clamped to the keyframes' range)."""

@@ -36,7 +36,14 @@ import numpy as np
 
 from ..core import Pose
 from ..core.transforms import quat_from_ypr_deg, ypr_deg_from_quat
-from .base import PoseSource, SourceStats, clean_pose, close_source, safe_unit
+from .base import (
+    PoseSource,
+    SampledTimes,
+    SourceStats,
+    SourceWrapper,
+    clean_pose,
+    safe_unit,
+)
 from .interp import bracket, slerp_direction, slerp_quat
 
 log = logging.getLogger("lightamp.tracking")
@@ -276,7 +283,7 @@ def write_trace(path: str | os.PathLike[str], poses: Iterable[Pose], *,
     return len(items)
 
 
-class TraceSource:
+class TraceSource(SampledTimes):
     """Replays a trace: ``sample(t)`` interpolates between the recorded samples.
 
     Position is interpolated linearly, orientation by shortest-arc slerp, gaze along the
@@ -319,18 +326,6 @@ class TraceSource:
         self._pos = np.stack([p.position for p in poses])
         self._quat = np.stack([p.orientation for p in poses])
 
-    @property
-    def start(self) -> float:
-        return float(self.times[0])
-
-    @property
-    def end(self) -> float:
-        return float(self.times[-1])
-
-    @property
-    def duration(self) -> float:
-        return self.end - self.start
-
     def __len__(self) -> int:
         return len(self.poses)
 
@@ -359,7 +354,7 @@ class TraceSource:
         return Pose(t, p, q, g)
 
 
-class TraceRecorder:
+class TraceRecorder(SourceWrapper):
     """Wraps any source and records the pose in effect at every frame; ``save`` writes it.
 
     ``sample(t)`` passes the wrapped source's answer through unchanged. The recording holds
@@ -402,11 +397,3 @@ class TraceRecorder:
             raise ValueError(f"TraceRecorder.save {path}: nothing recorded yet")
         return write_trace(path, self.poses, orientation=orientation)
 
-    def close(self) -> None:
-        close_source(self.source)
-
-    def __enter__(self) -> TraceRecorder:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
