@@ -2,8 +2,10 @@
 
 One :meth:`FrameLoop.step` is one frame, in this order:
 
-1. read the pose source for time ``t`` and apply the sample to the viewer;
-2. run the scene's update hooks and recompute world transforms (lights get world values);
+1. read the pose source for time ``t`` and apply the sample to the viewer (with a
+   :class:`~lightamp.scene.ViewerNode`: hand it to the node, as a pose in its frame);
+2. run the scene's update hooks and recompute world transforms (lights get world values;
+   a viewer node writes ``node world matrix · tracked pose`` into its viewer);
 3. run the amplifier once for the head (cyclopean) pose: every light node's
    ``effective`` is set (without an amplifier: its base, 0 when disabled);
 4. call ``on_frame(state)``, where a renderer draws both eyes from the same intensities.
@@ -24,7 +26,7 @@ from numpy.typing import NDArray
 from ..core.amplifier import Amplifier
 from ..core.pose import Pose, PoseSource
 from ..core.viewer import Viewer
-from .nodes import Scene
+from .nodes import Scene, ViewerNode
 
 
 @dataclass
@@ -36,8 +38,8 @@ class FrameState:
     index : frame number, from 0.
     t, dt : the frame's time and step, seconds.
     pose : the pose applied this frame, or ``None`` if the source gave none (the viewer
-        kept its last pose).
-    viewer : the viewer, already moved to this frame's pose.
+        kept its last pose). With a viewer node it is relative to the node's frame.
+    viewer : the viewer, already moved to this frame's (world) pose.
     effective : ``(N,)`` effective intensities, in :meth:`Scene.light_nodes` order.
     """
 
@@ -55,25 +57,32 @@ class FrameLoop:
     Parameters
     ----------
     scene : the scene graph.
-    viewer : the head; moved by the pose source each frame.
+    viewer : the head: a :class:`~lightamp.core.Viewer`, moved by the pose source each
+        frame; or a :class:`~lightamp.scene.ViewerNode` in the scene (a viewer that rides
+        on the graph: the pose source gives the head pose in the node's frame); or
+        ``None`` for the scene's only viewer node. A ``Viewer`` that a viewer node in the
+        scene carries is driven through that node.
     amplifier : computes effective intensities; ``None`` leaves every light at its base.
     pose_source : gives a :class:`~lightamp.core.Pose` per frame; ``None`` keeps the
-        viewer where it is (move it yourself between steps).
+        viewer where it is (move it yourself between steps; with a viewer node, move the
+        node or call its ``track``).
     on_frame : ``callback(state)`` called last in each frame (render both eyes there).
 
     Attributes
     ----------
+    viewer : the :class:`~lightamp.core.Viewer` the amplifier and renderer read.
+    viewer_node : the :class:`~lightamp.scene.ViewerNode` carrying it, or ``None``.
     dropped_poses : samples rejected because a field was non-finite (the last good
         pose is held, SPEC §9).
     """
 
-    def __init__(self, scene: Scene, viewer: Viewer, amplifier: Amplifier | None = None,
+    def __init__(self, scene: Scene, viewer: Viewer | ViewerNode | None = None,
+                 amplifier: Amplifier | None = None,
                  pose_source: PoseSource | None = None, *,
                  on_frame: Callable[[FrameState], None] | None = None) -> None:
         if not isinstance(scene, Scene):
             raise ValueError(f"FrameLoop: scene must be a Scene, got {type(scene).__name__}")
-        if not isinstance(viewer, Viewer):
-            raise ValueError(f"FrameLoop: viewer must be a Viewer, got {type(viewer).__name__}")
+        node = _viewer_node(scene, viewer)
         if amplifier is not None and not hasattr(amplifier, "update"):
             raise ValueError("FrameLoop: amplifier must have an update(lights, viewer, dt)")
         if pose_source is not None and not callable(getattr(pose_source, "sample", None)):
@@ -81,7 +90,8 @@ class FrameLoop:
         if on_frame is not None and not callable(on_frame):
             raise ValueError("FrameLoop: on_frame must be callable")
         self.scene = scene
-        self.viewer = viewer
+        self.viewer_node = node
+        self.viewer: Viewer = node.viewer if node is not None else viewer
         self.amplifier = amplifier
         self.pose_source = pose_source
         self.on_frame = on_frame
@@ -103,8 +113,14 @@ class FrameLoop:
                 self.dropped_poses += 1
                 pose = None
             if pose is not None:
-                self.viewer.apply(pose)
-        # 2. animations and transforms
+                if self.viewer_node is not None:
+                    self.viewer_node.track(pose)   # the world pose is written in step 2
+                else:
+                    self.viewer.apply(pose)
+        # 2. animations and transforms (a viewer node writes its viewer's world pose)
+        if self.viewer_node is not None and not _in_scene(self.scene, self.viewer_node):
+            raise ValueError(f"FrameLoop: {self.viewer_node._label()} is no longer in the "
+                             f"scene")
         self.scene.update(t, dt)
         # 3. light updates, once for the head pose
         nodes = self.scene.light_nodes()
@@ -132,3 +148,34 @@ class FrameLoop:
             raise ValueError(f"FrameLoop.run: frames must be an integer ≥ 0, got {frames!r}")
         for k in range(int(frames)):
             yield self.step(t0 + k * dt, dt)
+
+
+def _in_scene(scene: Scene, node: ViewerNode) -> bool:
+    p = node
+    while p.parent is not None:
+        p = p.parent
+    return p is scene.root
+
+
+def _viewer_node(scene: Scene, viewer: Viewer | ViewerNode | None) -> ViewerNode | None:
+    """The viewer node that drives ``viewer`` in ``scene``, or ``None`` for a bare viewer."""
+    if isinstance(viewer, ViewerNode):
+        if not _in_scene(scene, viewer):
+            raise ValueError(f"FrameLoop: {viewer._label()} is not in the scene "
+                             f"(add it, or a parent, to the scene first)")
+        return viewer
+    nodes = scene.viewer_nodes()
+    if viewer is None:
+        if len(nodes) != 1:
+            raise ValueError(f"FrameLoop: viewer is None, so the scene must hold exactly one "
+                             f"ViewerNode; it holds {len(nodes)}")
+        return nodes[0]
+    if not isinstance(viewer, Viewer):
+        raise ValueError(f"FrameLoop: viewer must be a Viewer or a ViewerNode, got "
+                         f"{type(viewer).__name__}")
+    carriers = [n for n in nodes if n.viewer is viewer]
+    if len(carriers) > 1:
+        names = ", ".join(repr(n.name) for n in carriers)
+        raise ValueError(f"FrameLoop: the viewer is carried by {len(carriers)} viewer nodes "
+                         f"({names}); give one")
+    return carriers[0] if carriers else None

@@ -1,4 +1,4 @@
-"""The scene graph: nodes with local transforms, mesh and light nodes, and the scene.
+"""The scene graph: nodes with local transforms; mesh, light and viewer nodes; the scene.
 
 A node's local matrix is ``T · R · S`` (translation, quaternion ``(x, y, z, w)``, per-axis
 scale) and maps the node's frame into its parent's: ``world = parent.world · local``.
@@ -16,7 +16,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..core.checks import finite_vector
 from ..core.lights import DirectionalLight, Light, PointLight, SpotLight
-from ..core.transforms import compose, look_rotation, normalize, quat_from_matrix
+from ..core.pose import Pose
+from ..core.transforms import compose, look_rotation, normalize, quat_from_matrix, quat_to_matrix
+from ..core.viewer import Viewer
 from .geometry import Mesh
 from .material import Material
 
@@ -253,6 +255,79 @@ class LightNode(Node):
             self.light.direction = (float(d[0]), float(d[1]), float(d[2]))
 
 
+class ViewerNode(Node):
+    """A node carrying a core :class:`~lightamp.core.Viewer`: the node's frame is the
+    head tracker's space, so a viewer can ride on a moving parent (a vehicle, a platform).
+
+    The tracked head pose (:attr:`tracked`, set by :meth:`track`) is relative to the node:
+    its position is in the node's frame (metres) and its orientation maps head axes to the
+    node's axes. After each :meth:`Scene.update` the viewer holds the world pose
+    ``world_matrix · tracked`` (position through the full matrix; orientation the
+    orthonormalised image of the head's −Z and +Y), and a tracked gaze (head coordinates)
+    turned into world. Without a tracked pose the head sits at the node's origin and looks
+    down the node's −Z. Move the node (or its parents), not the viewer: the viewer's pose
+    is overwritten on every update.
+
+    If neither ``translation`` nor ``rotation`` is given, they are taken from the viewer's
+    current pose, so a viewer placed in world coordinates and added at the root stays
+    where it was. A gaze already set on the viewer is kept as a head-relative gaze.
+    """
+
+    def __init__(self, viewer: Viewer | None = None, *, name: str = "viewer",
+                 **node_kwargs: Any) -> None:
+        viewer = Viewer() if viewer is None else viewer
+        if not isinstance(viewer, Viewer):
+            raise ValueError(f"ViewerNode {name!r}: viewer must be a lightamp Viewer, got "
+                             f"{type(viewer).__name__}")
+        if "translation" not in node_kwargs and "rotation" not in node_kwargs:
+            node_kwargs["translation"] = viewer.position
+            node_kwargs["rotation"] = viewer.orientation
+        super().__init__(name, **node_kwargs)
+        self.viewer = viewer
+        gaze = None if viewer.gaze is None else viewer.rotation.T @ viewer.gaze
+        self.track(Pose.make(0.0, (0.0, 0.0, 0.0), gaze=gaze))
+
+    @property
+    def tracked(self) -> Pose:
+        """The head pose in the node's frame (the last :meth:`track`)."""
+        return self._tracked
+
+    def track(self, pose: Pose) -> None:
+        """Take a tracker sample, relative to this node; applied at the next scene update.
+
+        A non-:class:`Pose` or an unusable one (non-finite, zero quaternion or gaze) raises
+        ``ValueError`` naming the node and field.
+        """
+        if not isinstance(pose, Pose):
+            raise ValueError(f"{self._label()}: tracked pose must be a Pose, got "
+                             f"{type(pose).__name__}")
+        problem = pose.problem()
+        if problem is not None:
+            raise ValueError(f"{self._label()}: tracked pose at t={pose.t}: {problem}")
+        self._tracked = pose
+        self._tracked_rotation = quat_to_matrix(pose.orientation)
+
+    def head_world_matrix(self) -> Array:
+        """4×4 head-to-world matrix ``world_matrix · tracked`` (rotation orthonormalised),
+        as of the last :meth:`Scene.update`."""
+        m = self.world_matrix
+        turn = m[:3, :3] @ self._tracked_rotation    # head axes in world (scale kept)
+        head = np.eye(4)
+        head[:3, :3] = look_rotation(-turn[:, 2], turn[:, 1])
+        head[:3, 3] = m[:3, :3] @ self._tracked.position + m[:3, 3]
+        return head
+
+    def sync_viewer(self) -> None:
+        """Write the world head pose and gaze into the viewer."""
+        head = self.head_world_matrix()
+        g = self._tracked.gaze
+        try:
+            self.viewer.set_pose(head[:3, 3], orientation=head[:3, :3])
+            self.viewer.set_gaze(None if g is None else head[:3, :3] @ g)
+        except ValueError as exc:
+            raise ValueError(f"{self._label()}: world pose: {exc}") from None
+
+
 class Scene:
     """A root node plus scene-wide lighting settings.
 
@@ -278,7 +353,8 @@ class Scene:
         return self.root.find(name)
 
     def update(self, t: float, dt: float) -> None:
-        """Run update hooks (parents first), recompute world matrices, sync lights."""
+        """Run update hooks (parents first), recompute world matrices, sync lights and
+        viewers."""
         t, dt = float(t), float(dt)
         if not (math.isfinite(t) and math.isfinite(dt) and dt >= 0):
             raise ValueError(f"scene.update: t must be finite and dt finite ≥ 0, got {t}, {dt}")
@@ -288,7 +364,8 @@ class Scene:
         self.update_transforms()
 
     def update_transforms(self) -> None:
-        """Recompute every world matrix from the local ones and sync lights (no hooks)."""
+        """Recompute every world matrix from the local ones and sync lights and viewers
+        (no hooks)."""
         stack: list[tuple[Node, Array, bool]] = [(self.root, np.eye(4), True)]
         while stack:
             node, parent, shown = stack.pop()
@@ -296,6 +373,8 @@ class Scene:
             node.world_visible = shown and node.visible
             if isinstance(node, LightNode):
                 node.sync_light()
+            elif isinstance(node, ViewerNode):
+                node.sync_viewer()
             stack.extend((c, node.world_matrix, node.world_visible) for c in node._children)
 
     def light_nodes(self) -> list[LightNode]:
@@ -304,6 +383,10 @@ class Scene:
 
     def mesh_nodes(self) -> list[MeshNode]:
         return [n for n in self.root.walk() if isinstance(n, MeshNode)]
+
+    def viewer_nodes(self) -> list[ViewerNode]:
+        """Every viewer node, in :meth:`Node.walk` order."""
+        return [n for n in self.root.walk() if isinstance(n, ViewerNode)]
 
     def lights(self) -> list[Light]:
         return [n.light for n in self.light_nodes()]
