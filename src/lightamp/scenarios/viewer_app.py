@@ -217,6 +217,11 @@ class ViewerSession:
         self.mode, self.paused = config.display.mode, False
         self.t = 0.0
         self._renderers: dict[str, Renderer] = {}
+        # One frame loop for the session; per frame only its amplifier (the Space toggle)
+        # and the wall-clock time a pose source is read at change.
+        self._clock = None if pose_source is None else _Clocked(pose_source, 0.0)
+        self.loop = self.scenario.frame_loop(
+            amplified=True, pose_source=self.head if self._clock is None else self._clock)
 
     def toggle(self, what: str) -> None:
         """``"amplified"``, ``"stereo"``, ``"paused"`` flip; ``"mode"`` swaps LDR/HDR."""
@@ -245,9 +250,11 @@ class ViewerSession:
         self.head.yaw -= look[0] * MOUSE_DEG
         self.head.pitch = float(np.clip(self.head.pitch - look[1] * MOUSE_DEG, -89.0, 89.0))
         self.head.move(*move, dt)
-        source = self.head if self.pose_source is None else _Clocked(self.pose_source, wall_t)
+        if self._clock is not None:
+            self._clock.t = wall_t
         sc = self.scenario
-        sc.frame_loop(amplified=self.amplified, pose_source=source).step(self.t, dt)
+        self.loop.amplifier = sc.amplifier if self.amplified else None
+        self.loop.step(self.t, dt)
         r = self._renderer()
         w, h = self.config.resolution
         if self.stereo:
