@@ -97,7 +97,7 @@ def timed(fns: dict, *, min_time: float, max_reps: int = 2000) -> dict[str, floa
             fn()
             times[name].append(time.perf_counter() - t0)
         reps += 1
-    return {k: float(np.median(v)) for k, v in times.items()}
+    return {k: float(np.min(v)) for k, v in times.items()}
 
 
 def main() -> None:
@@ -105,8 +105,10 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="fewer sizes, shorter timing")
     ap.add_argument("--naive-max", type=int, default=100_000,
                     help="largest size for the (slow) naive loop")
+    ap.add_argument("--sizes", type=int, nargs="+", help="light counts to time")
     args = ap.parse_args()
-    sizes = [10, 1_000, 10_000] if args.quick else [10, 1_000, 10_000, 100_000, 1_000_000]
+    sizes = args.sizes or ([10, 1_000, 10_000] if args.quick
+                           else [10, 1_000, 10_000, 100_000, 1_000_000])
     min_time = 0.2 if args.quick else 1.0
     viewer = la.Viewer(position=(0, 1.7, 0), forward=(0.3, -0.1, -1))
     eye, gaze = viewer.position, viewer.gaze_direction

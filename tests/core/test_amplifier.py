@@ -8,6 +8,7 @@ from numpy.testing import assert_allclose
 
 import lightamp as la
 from lightamp.core import terms
+from lightamp.core.amplifier import _BLOCK
 
 VIEWER = la.Viewer(position=(0, 1.7, 0), forward=(0, 0, -1))
 
@@ -166,7 +167,7 @@ def test_adaptation_dt_zero_holds():
 def test_blocked_evaluation_matches_per_light():
     """Sets larger than one block give each light the value it gets alone."""
     rng = np.random.default_rng(7)
-    n = 2 * 32768 + 123
+    n = 2 * _BLOCK + 123
     kind = rng.integers(0, 3, n)
     d = rng.normal(size=(n, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
@@ -183,7 +184,7 @@ def test_blocked_evaluation_matches_per_light():
 
 def test_terms_agree_with_update():
     rng = np.random.default_rng(3)
-    n = 40_000                                # two blocks
+    n = 40_000                                # several blocks
     kind = rng.integers(0, 3, n)
     d = rng.normal(size=(n, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
@@ -191,7 +192,8 @@ def test_terms_agree_with_update():
                      beam=(kind == 2) & (rng.random(n) < 0.2), d_min=0.5, d_max=4.0)
     amp = la.Amplifier(gain_d=0.8, gain_a=1.9)
     t = amp.terms(ls, VIEWER)
-    assert_allclose(t.effective, amp.update(ls, VIEWER), rtol=0, atol=0)
+    # update folds constant gains into the gaze-frame matrix: equal to the last bits
+    assert_allclose(t.effective, amp.update(ls, VIEWER), rtol=1e-14, atol=0)
     assert_allclose(t.factor, 1 + 0.8 * t.D + 1.9 * t.A, rtol=1e-15)
     assert np.all(t.D[kind == 0] == 0) and np.all(t.A[kind == 1] == 0)
     assert np.all((t.A >= 0) & (t.A <= 1) & (t.D >= 0) & (t.D <= 1))
@@ -209,3 +211,37 @@ def test_adaptation_state_follows_lights_not_positions():
     ls2 = la.LightSet.from_lights([near, side], gain_d=4.0)
     amp.update(ls, VIEWER)
     assert_allclose(amp.update(ls2, VIEWER, dt=0.0), [5.0, 1.0])
+
+
+def test_lightset_arrays_replaced_or_written_in_place_are_used():
+    """``position``/``direction`` view ``LightSet.geometry``; replacing them repacks it."""
+    ls = la.LightSet([1, 2], [[0, 1.7, -5], [3, 1.7, -5]], [[0, 0, 1], [0, 0, 1]], [1, 1])
+    amp = la.Amplifier()
+    moved = [[0, 1.7, -5], [0, 1.7, -8]]
+    ls.position = np.array(moved)             # a new array
+    fresh = la.LightSet([1, 2], moved, [[0, 0, 1], [0, 0, 1]], [1, 1])
+    assert_allclose(amp.update(ls, VIEWER), amp.update(fresh, VIEWER), rtol=1e-15)
+    ls.direction[1] = (1.0, 0.0, 0.0)         # in place: the spot no longer faces the eye
+    fresh.direction[1] = (1.0, 0.0, 0.0)
+    assert_allclose(amp.update(ls, VIEWER), amp.update(fresh, VIEWER), rtol=1e-15)
+    assert amp.terms(ls, VIEWER).A[1] == 0.0
+    assert ls.geometry[3].tolist() == [1.0, 1.0]
+
+
+def test_constant_and_per_light_gains_agree():
+    """Scalar gains (folded into the gaze-frame matrix) equal the same gains per light."""
+    rng = np.random.default_rng(11)
+    n = 5000
+    kind = rng.integers(0, 3, n)
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    args = (kind, rng.normal(size=(n, 3)) * 10, d, rng.random(n))
+    beam = dict(beam=(kind == 2) & (rng.random(n) < 0.3), d_min=0.5, d_max=6.0)
+    for rule, gd, ga in (("gain", 0.7, 2.5), ("gain", 0.0, 0.0), ("paper", 1.0, 1.0)):
+        amp = la.Amplifier(rule, gain_d=gd, gain_a=ga, max_gain=3.0)
+        shared = amp.update(la.LightSet(*args, **beam), VIEWER)
+        own = amp.update(la.LightSet(*args, gain_d=np.full(n, gd), gain_a=np.full(n, ga),
+                                     **beam), VIEWER)
+        assert_allclose(shared, own, rtol=1e-13)
+        assert_allclose(shared, amp.terms(la.LightSet(*args, **beam), VIEWER).effective,
+                        rtol=1e-13)

@@ -18,11 +18,10 @@ from numpy.typing import NDArray
 from .lights import Light, LightSet
 from .terms import (
     FOVEA_DEG,
-    beam_line_term,
+    beam_distance_rows,
     fovea_radius,
-    gaze_basis,
-    screen_term_from_frame,
-    to_gaze_frame,
+    gaze_frame_matrix,
+    screen_term_unchecked,
 )
 from .viewer import Viewer
 
@@ -30,7 +29,7 @@ Rule = Literal["gain", "paper"]
 Array = NDArray[np.float64]
 
 #: Lights per vectorised block: temporaries stay in cache, so large sets stream once.
-_BLOCK = 32768
+_BLOCK = 16384
 
 
 @dataclass(frozen=True)
@@ -119,30 +118,58 @@ class Amplifier:
         """Fill ``effective`` (and ``terms``' ``A``, ``D``, ``factor``, if given).
 
         Works in blocks of lights whose temporaries live in reused scratch arrays that stay
-        in cache, about twenty array passes a block; the (few) beam lamps are gathered
-        and evaluated together first.
+        in cache: one matrix product maps a block to the gaze frame, then about ten array
+        passes; a block's (few) beam lamps are gathered and evaluated on their own.
         """
         eye, gaze = _viewer_arrays(viewer)
-        basis = gaze_basis(gaze, self.s_f)
+        geometry = ls.geometry
         n = len(ls)
-        idx = ls.beam_indices
-        beam_d = idx
-        if idx.size:
-            # Gathered along columns (np.take), so the beam lamps stay column-major too.
-            pb = np.take(ls.position.T, idx, axis=1).T
-            db = np.take(ls.direction.T, idx, axis=1).T
-            beam_d = beam_line_term(pb, db, eye, ls.d_min[idx], ls.d_max[idx])
-        q, tmp, *work = self._scratch(min(n, _BLOCK))
+        gain = self.rule == "gain"
+        gd: float | Array = self.gain_d if ls.gain_d is None else ls.gain_d
+        ga: float | Array = self.gain_a if ls.gain_a is None else ls.gain_a
+        if not gain:
+            gd, ga = 1.0 / self.s_f, 1.0          # 1 / max(s, s_f) = D_screen / s_f
+        # Scalar gains are folded into the gaze-frame matrix (then the block computes
+        # fd·D and fa·A directly); arrays, and the separate terms, need their own pass.
+        fold_d = terms is None and isinstance(gd, float)
+        fold_a = terms is None and isinstance(ga, float)
+        fd, fa = (gd if fold_d else 1.0), (ga if fold_a else 1.0)
+        m = gaze_frame_matrix(eye, gaze, fd * self.s_f, fa)
+        idx, d_max, inv_span = ls.beam_lamps
+        cuts = (np.searchsorted(idx, np.arange(0, n + _BLOCK, _BLOCK)) if n > _BLOCK
+                else (0, idx.size))
+        eye_column = eye[:, None]
+        q, *work = self._scratch(min(n, _BLOCK))
         ok = True
         with np.errstate(invalid="ignore", over="ignore"):    # the guard judges the results
-            for lo in range(0, n, _BLOCK):
+            for k, lo in enumerate(range(0, n, _BLOCK)):
                 hi = min(lo + _BLOCK, n)
-                m = hi - lo
+                size = hi - lo
                 a, dd, factor = ((terms.A[lo:hi], terms.D[lo:hi], terms.factor[lo:hi])
-                                 if terms else (w[:m] for w in work))
-                b0, b1 = np.searchsorted(idx, (lo, hi)) if idx.size else (0, 0)
-                ok &= self._block(ls, lo, hi, idx[b0:b1] - lo, beam_d[b0:b1], eye, gaze,
-                                  basis, q[:, :m], tmp[:m], a, dd, factor, effective[lo:hi])
+                                 if terms else (q[3, :size], *(w[:size] for w in work[:2])))
+                b0, b1 = cuts[k], cuts[k + 1]
+                beam = idx[b0:b1]
+                np.matmul(m, geometry[:, lo:hi], out=q[:, :size])
+                np.maximum(q[3, :size], 0.0, out=a)   # unit d, g: only the 0 bound binds
+                screen_term_unchecked(q[:, :size], fd, dd, work[2][:size])
+                beam_d = (self._beam(geometry, beam, eye_column, d_max[b0:b1], inv_span[b0:b1])
+                          if b1 > b0 else None)
+                if gain and beam_d is not None:
+                    dd[beam - lo] = beam_d if fd == 1.0 else fd * beam_d
+                f = dd if fold_d else np.multiply(dd, _slice(gd, lo, hi), out=factor)
+                if fold_a:
+                    f += a
+                else:
+                    f += np.multiply(a, _slice(ga, lo, hi), out=work[2][:size])
+                if gain:
+                    f += 1.0
+                if self.max_gain is not None:
+                    np.minimum(f, self.max_gain, out=f)
+                eff = np.multiply(f, ls.intensity[lo:hi], out=effective[lo:hi])
+                if beam_d is not None and terms is not None:
+                    dd[beam - lo] = beam_d
+                ok &= bool(np.minimum.reduce(eff, initial=0.0) >= 0.0
+                           and np.maximum.reduce(eff, initial=0.0) < np.inf)
         if not ok:
             ls.validate()              # names the culprit, or clears fields its kind ignores
             if retry:
@@ -151,39 +178,25 @@ class Amplifier:
             raise ValueError(f"light {i}: effective intensity {effective[i]} is not finite "
                              f"(position {ls.position[i]} too far from the viewer?)")
 
-    def _scratch(self, size: int) -> tuple[Array, ...]:
-        """Reused work arrays (``q (3, size)`` and four ``(size,)``), kept warm in cache."""
-        if self._work is None or self._work[1].shape[0] < size:
-            self._work = (np.empty((3, size)), *(np.empty(size) for _ in range(4)))
-        return self._work
+    @staticmethod
+    def _beam(geometry: Array, at: NDArray[np.intp], eye_column: Array, d_max: Array,
+              inv_span: Array) -> Array:
+        """``D_beam`` of the beam lamps ``at`` (columns of ``geometry``): 1 within
+        ``d_min`` of the ray, 0 beyond ``d_max``, linear between; ``inv_span = 1/(d_max −
+        d_min)``."""
+        g = np.take(geometry, at, axis=1)
+        v = np.subtract(g[0:3], eye_column, out=g[0:3])
+        d = beam_distance_rows(v, g[4:7])
+        np.minimum(d, d_max, out=d)
+        np.subtract(d_max, d, out=d)              # ≥ 0
+        d *= inv_span
+        return np.minimum(d, 1.0, out=d)
 
-    def _block(self, ls: LightSet, lo: int, hi: int, beam_at: NDArray[np.intp],
-               beam_d: Array, eye: Array, gaze: Array, basis: Array, q: Array, tmp: Array,
-               a: Array, dd: Array, factor: Array, eff: Array) -> bool:
-        """One block of lights ``lo:hi``; False if a result is negative or not finite."""
-        # A = clamp(−d·g, 0, 1); d and g are unit, so only the lower bound can bind. Point
-        # lights have d = 0 (LightSet.validate), hence A = 0.
-        np.matmul(ls.direction[lo:hi], -gaze, out=a)
-        np.maximum(a, 0.0, out=a)
-        screen_term_from_frame(to_gaze_frame(ls.position[lo:hi], eye, basis, out=q),
-                               out=dd, scratch=tmp)
-        dd *= ls.has_d[lo:hi]
-        if self.rule == "paper":
-            np.multiply(dd, 1.0 / self.s_f, out=factor)        # 1 / max(s, s_f)
-            factor += a
-        dd[beam_at] = beam_d
-        if self.rule == "gain":
-            gd = self.gain_d if ls.gain_d is None else ls.gain_d[lo:hi]
-            ga = self.gain_a if ls.gain_a is None else ls.gain_a[lo:hi]
-            np.multiply(dd, gd, out=factor)
-            np.multiply(a, ga, out=tmp)
-            factor += tmp
-            factor += 1.0
-        if self.max_gain is not None:
-            np.minimum(factor, self.max_gain, out=factor)
-        np.multiply(factor, ls.intensity[lo:hi], out=eff)
-        return bool(np.minimum.reduce(eff, initial=0.0) >= 0.0
-                    and np.maximum.reduce(eff, initial=0.0) < np.inf)
+    def _scratch(self, size: int) -> tuple[Array, ...]:
+        """Reused work arrays (``q (4, size)`` and three ``(size,)``), kept warm in cache."""
+        if self._work is None or self._work[1].shape[0] < size:
+            self._work = (np.empty((4, size)), *(np.empty(size) for _ in range(3)))
+        return self._work
 
     def targets(self, lights: Sequence[Light] | LightSet, viewer: Viewer,
                 dt: float = 1 / 60) -> Array:
@@ -235,17 +248,23 @@ class Amplifier:
         return out
 
 
+def _slice(gain: float | Array, lo: int, hi: int) -> float | Array:
+    return gain if isinstance(gain, float) else gain[lo:hi]
+
+
 def _viewer_arrays(viewer: Viewer) -> tuple[Array, Array]:
     eye = np.asarray(viewer.position, dtype=np.float64)
     gaze = np.asarray(viewer.gaze_direction, dtype=np.float64)
     if eye.shape != (3,) or gaze.shape != (3,):
         raise ValueError(f"viewer: position and gaze must be 3-vectors, got {eye}, {gaze}")
-    e2, g2 = float(eye @ eye), float(gaze @ gaze)
-    if not math.isfinite(e2):
+    ex, ey, ez = eye.tolist()
+    gx, gy, gz = gaze.tolist()
+    g2 = gx * gx + gy * gy + gz * gz
+    if not math.isfinite(ex * ex + ey * ey + ez * ez):
         raise ValueError(f"viewer: position must be finite, got {eye}")
     if not (math.isfinite(g2) and g2 > 1e-24):
         raise ValueError(f"viewer: gaze direction must be a finite non-zero vector, got {gaze}")
-    return eye, gaze / math.sqrt(g2)
+    return eye, gaze
 
 
 def _custom(light: Light, index: int, viewer: Viewer, dt: float) -> float:

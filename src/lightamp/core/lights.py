@@ -196,6 +196,13 @@ class LightSet:
     ``None`` (the amplifier's gains). ``beam`` ``(N,) bool`` marks beam lamps, with
     ``d_min``/``d_max`` ``(N,)`` read where it is set. Positions of directional lights and
     directions of point lights are not used; validation sets them to zero.
+
+    ``position`` and ``direction`` are column-major views into one ``(7, N)`` array,
+    :attr:`geometry`: rows ``x, y, z, w, dx, dy, dz`` with ``w`` 1 for positional lights and
+    0 for directional ones (OpenGL's homogeneous light position), so the amplifier maps
+    every light to the gaze frame in one matrix product. Write them in place (or assign
+    new arrays: :attr:`geometry` then repacks); call :meth:`validate` after changing
+    ``kind`` or ``beam``, or after giving a directional light a position.
     """
 
     kind: NDArray[np.int8]
@@ -212,9 +219,10 @@ class LightSet:
     def __post_init__(self) -> None:
         self.kind = np.asarray(self.kind, dtype=np.int8)
         n = self.kind.shape[0]
-        # Column-major (N, 3): each coordinate contiguous, the layout the terms run fastest on.
-        self.position = np.asfortranarray(np.asarray(self.position, np.float64).reshape(n, 3))
-        self.direction = np.asfortranarray(np.asarray(self.direction, np.float64).reshape(n, 3))
+        self._geometry = np.empty((7, n))
+        self._beam_cache: tuple[tuple[Any, ...], tuple[Any, ...]] | None = None
+        self._pack(np.asarray(self.position, np.float64).reshape(n, 3),
+                   np.asarray(self.direction, np.float64).reshape(n, 3))
         self.intensity = np.asarray(self.intensity, dtype=np.float64).reshape(n)
         for name in ("gain_d", "gain_a", "d_min", "d_max"):
             v = getattr(self, name)
@@ -229,6 +237,39 @@ class LightSet:
     def __len__(self) -> int:
         return int(self.kind.shape[0])
 
+    def _pack(self, position: NDArray[np.float64], direction: NDArray[np.float64]) -> None:
+        g = self._geometry
+        g[0:3], g[4:7] = position.T, direction.T
+        g[3] = self.kind != DIRECTIONAL
+        self.position, self.direction = g[0:3].T, g[4:7].T
+
+    @property
+    def geometry(self) -> NDArray[np.float64]:
+        """The ``(7, N)`` rows ``x, y, z, w, dx, dy, dz`` that ``position`` and
+        ``direction`` view (repacked first if either was replaced by a new array)."""
+        g = self._geometry
+        if self.position.base is not g or self.direction.base is not g:
+            n = len(self)
+            self._pack(np.asarray(self.position, np.float64).reshape(n, 3),
+                       np.asarray(self.direction, np.float64).reshape(n, 3))
+        return g
+
+    @property
+    def beam_lamps(self) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
+        """The beam lamps' indices, ``d_max`` and ``1 / (d_max − d_min)``; cached, and
+        recomputed when ``d_min``/``d_max`` are replaced or :meth:`validate` runs."""
+        key = (self.beam_indices, self.d_min, self.d_max)
+        cache = self._beam_cache
+        if cache is None or any(a is not b for a, b in zip(cache[0], key, strict=True)):
+            idx = self.beam_indices
+            if idx.size:
+                d_max = np.asarray(self.d_max)[idx]
+                inv_span = 1.0 / (d_max - np.asarray(self.d_min)[idx])
+            else:
+                d_max = inv_span = np.empty(0)
+            cache = self._beam_cache = (key, (idx, d_max, inv_span))
+        return cache[1]
+
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first bad light (by index) and field."""
 
@@ -239,7 +280,7 @@ class LightSet:
 
         first(~np.isin(self.kind, (DIRECTIONAL, POINT, SPOT)), "kind must be 0, 1 or 2")
         # Derived from kind and beam (hence: validate again after changing those).
-        self.has_d = (self.kind != DIRECTIONAL).astype(np.float64)
+        self.geometry[3] = self.kind != DIRECTIONAL
         beam = np.zeros(len(self), bool) if self.beam is None else self.beam
         self.beam_indices = np.flatnonzero(beam & (self.kind == SPOT))
         # Fields a kind does not use are zeroed, so no stale value can reach a result.

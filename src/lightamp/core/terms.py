@@ -17,7 +17,6 @@ from numpy.typing import ArrayLike, NDArray
 
 Array = NDArray[np.float64]
 
-_ONES3 = np.ones(3)
 #: Distances (metres) below this count as zero: a light within a micrometre of the eye is
 #: "at the eye", so rounding in a moved world (|p|·1e-16) cannot put it on the gaze axis.
 _TINY = 1e-6
@@ -33,11 +32,6 @@ def fovea_radius(fovea_deg: float = FOVEA_DEG) -> float:
     return math.tan(math.radians(fovea_deg) / 2)
 
 
-def _rowdot(a: Array, b: Array) -> Array:
-    """Row-wise dot products of ``(N, 3)`` arrays via BLAS (fast for any memory layout)."""
-    return (a * b) @ _ONES3
-
-
 def orientation_term(direction: ArrayLike, gaze: ArrayLike) -> Array:
     """``A = clamp(−d · g, 0, 1)``, shape ``(N,)``.
 
@@ -48,12 +42,7 @@ def orientation_term(direction: ArrayLike, gaze: ArrayLike) -> Array:
     return np.clip(a, 0.0, 1.0, out=a)
 
 
-def gaze_basis(gaze: ArrayLike, s_f: float = 1.0) -> Array:
-    """Rows: two unit vectors perpendicular to ``gaze``, then ``s_f · gaze``: ``(3, 3)``.
-
-    The last row is scaled by ``s_f`` so that :func:`to_gaze_frame` yields ``s_f·c``, the
-    numerator of the screen-centre term, with no extra pass.
-    """
+def _basis(gaze: ArrayLike) -> tuple[tuple[float, float, float], ...]:
     gx, gy, gz = np.asarray(gaze, dtype=np.float64).reshape(3).tolist()
     n = math.sqrt(gx * gx + gy * gy + gz * gz)
     gx, gy, gz = gx / n, gy / n, gz / n
@@ -64,45 +53,65 @@ def gaze_basis(gaze: ArrayLike, s_f: float = 1.0) -> Array:
         ux, uy, uz = -gz, 0.0, gx
     m = math.sqrt(ux * ux + uy * uy + uz * uz)
     ux, uy, uz = ux / m, uy / m, uz / m
+    return (ux, uy, uz), (gy * uz - gz * uy, gz * ux - gx * uz, gx * uy - gy * ux), (gx, gy, gz)
+
+
+def gaze_basis(gaze: ArrayLike) -> Array:
+    """Rows ``u, w, g``: two unit vectors across the gaze and the unit gaze, ``(3, 3)``."""
+    return np.array(_basis(gaze))
+
+
+def gaze_frame_matrix(eye: ArrayLike, gaze: ArrayLike, c_scale: float = 1.0,
+                      a_scale: float = 1.0) -> Array:
+    """``(4, 7)`` matrix taking a light's geometry column ``(p, w, d)`` (see
+    :attr:`lightamp.LightSet.geometry`) to ``(x, y, c_scale·c, −a_scale·d·g)``.
+
+    ``x, y`` are the light's offset from the eye across the gaze, ``c`` its distance along
+    it (``w = 0``, a directional light, gives ``x = y = c = 0``); the last row is the
+    orientation term before clamping. The scales fold constant gains into the product.
+    """
+    ex, ey, ez = np.asarray(eye, dtype=np.float64).reshape(3).tolist()
+    u, w, g = _basis(gaze)
+    k, a = float(c_scale), -float(a_scale)
     return np.array([
-        [ux, uy, uz],
-        [gy * uz - gz * uy, gz * ux - gx * uz, gx * uy - gy * ux],
-        [s_f * gx, s_f * gy, s_f * gz],
+        [*u, -(u[0] * ex + u[1] * ey + u[2] * ez), 0.0, 0.0, 0.0],
+        [*w, -(w[0] * ex + w[1] * ey + w[2] * ez), 0.0, 0.0, 0.0],
+        [k * g[0], k * g[1], k * g[2], -k * (g[0] * ex + g[1] * ey + g[2] * ez), 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, a * g[0], a * g[1], a * g[2]],
     ])
 
 
-def to_gaze_frame(position: ArrayLike, eye: ArrayLike, basis: Array, *,
-                  out: Array | None = None) -> Array:
-    """Light positions relative to the eye in the gaze frame, ``(3, N)``: ``x, y`` across
-    the gaze and ``s_f·c``, ``c`` the distance along it (``basis`` from :func:`gaze_basis`).
-
-    One BLAS product; the ``position.T`` it reads is contiguous when ``position`` is
-    column-major.
-    """
-    q = np.matmul(basis, np.asarray(position, dtype=np.float64).T, out=out)
-    q -= (basis @ np.asarray(eye, dtype=np.float64))[:, None]
-    return q
-
-
-def screen_term_from_frame(q: Array, *, out: Array | None = None,
+def screen_term_from_frame(q: Array, hi: float = 1.0, *, out: Array | None = None,
                            scratch: Array | None = None) -> Array:
-    """``D_screen`` from gaze-frame coordinates ``q = (x, y, s_f·c)`` (:func:`to_gaze_frame`).
+    """``hi · D_screen`` from gaze-frame rows ``q[:3] = (x, y, hi·s_f·c)``
+    (:func:`gaze_frame_matrix` with ``c_scale = hi·s_f``).
 
     ``s = r / c`` with ``r = √(x² + y²)``, so ``D = clip(s_f·c / r, 0, 1)``: negative (→ 0)
     behind the viewer, huge (→ 1) on the gaze axis, 0 at the eye (``r`` is floored at a
     micrometre). A NaN input stays NaN, for the caller's guard to find.
     ``out`` and ``scratch`` (``(N,)`` each) avoid allocations in a hot loop.
     """
-    x, y, c_sf = q
     with np.errstate(over="ignore", invalid="ignore"):   # absurd distances: inf, then 0
-        r = np.multiply(x, x, out=scratch)
-        d = np.multiply(y, y, out=out)
-        r += d
-        np.sqrt(r, out=r)
-        np.maximum(r, _TINY, out=r)
-        np.divide(c_sf, r, out=d)
-    np.maximum(d, 0.0, out=d)
-    return np.minimum(d, 1.0, out=d)
+        return screen_term_unchecked(q, hi, out, scratch)
+
+
+def screen_term_unchecked(q: Array, hi: float, out: Array | None,
+                          scratch: Array | None) -> Array:
+    """:func:`screen_term_from_frame` for callers that already set ``np.errstate``."""
+    r = np.square(q[0], out=scratch)
+    r += np.square(q[1], out=out)
+    np.maximum(r, _TINY * _TINY, out=r)
+    np.sqrt(r, out=r)
+    d = np.divide(q[2], r, out=out)
+    return np.clip(d, 0.0, hi, out=d)
+
+
+def _geometry(position: ArrayLike) -> Array:
+    """``(7, N)`` geometry columns of positional lights (``w = 1``, no direction)."""
+    p = np.atleast_2d(np.asarray(position, dtype=np.float64))
+    g = np.zeros((7, p.shape[0]))
+    g[:3], g[3] = p.T, 1.0
+    return g
 
 
 def screen_center_term(position: ArrayLike, eye: ArrayLike, gaze: ArrayLike,
@@ -114,9 +123,8 @@ def screen_center_term(position: ArrayLike, eye: ArrayLike, gaze: ArrayLike,
     between the gaze and ``p − e``: where the light lands on an image plane at unit
     distance, measured from the screen centre.
     """
-    s_f = fovea_radius(fovea_deg)
-    return screen_term_from_frame(to_gaze_frame(np.atleast_2d(position), eye,
-                                                gaze_basis(gaze, s_f)))
+    m = gaze_frame_matrix(eye, gaze, fovea_radius(fovea_deg))
+    return screen_term_from_frame(m @ _geometry(position))
 
 
 def inverse_screen_distance(position: ArrayLike, eye: ArrayLike, gaze: ArrayLike,
@@ -125,8 +133,8 @@ def inverse_screen_distance(position: ArrayLike, eye: ArrayLike, gaze: ArrayLike
 
     Equal to ``D_screen / s_f``; in ``[0, 1/s_f]``, shape ``(N,)``.
     """
-    q = to_gaze_frame(np.atleast_2d(position), eye, gaze_basis(gaze, s_f))
-    return screen_term_from_frame(q) / s_f
+    q = gaze_frame_matrix(eye, gaze) @ _geometry(position)
+    return screen_term_from_frame(q, 1.0 / s_f)
 
 
 def beam_distance(position: ArrayLike, direction: ArrayLike, eye: ArrayLike) -> Array:
@@ -134,12 +142,18 @@ def beam_distance(position: ArrayLike, direction: ArrayLike, eye: ArrayLike) -> 
 
     Behind the lamp (``t < 0``) the nearest point is the lamp itself. ``d`` is unit.
     """
-    w = np.asarray(eye, dtype=np.float64) - np.asarray(position, dtype=np.float64)
-    t = _rowdot(w, np.asarray(direction, dtype=np.float64))
-    np.maximum(t, 0.0, out=t)                # nearest ray parameter, t ≥ 0
-    t *= t
-    dist2 = _rowdot(w, w)
-    dist2 -= t                               # |w − t·d|² = |w|² − t² for a unit d
+    # Rows (3, N): contiguous for the column-major arrays of a LightSet.
+    v = np.asarray(position, dtype=np.float64).T - np.asarray(eye, dtype=np.float64)[:, None]
+    return beam_distance_rows(v, np.asarray(direction, dtype=np.float64).T)
+
+
+def beam_distance_rows(v: Array, direction: Array) -> Array:
+    """:func:`beam_distance` from rows: ``v = p − e`` and unit ``direction``, ``(3, N)``."""
+    t = np.einsum("ij,ij->j", v, direction)
+    np.minimum(t, 0.0, out=t)                # −(nearest ray parameter), t ≥ 0
+    np.square(t, out=t)
+    dist2 = np.einsum("ij,ij->j", v, v)
+    dist2 -= t                               # |v + t·d|² = |v|² − t² for a unit d
     np.maximum(dist2, 0.0, out=dist2)
     return np.sqrt(dist2, out=dist2)
 
@@ -152,5 +166,4 @@ def beam_line_term(position: ArrayLike, direction: ArrayLike, eye: ArrayLike,
     d_min, d_max = np.asarray(d_min, np.float64), np.asarray(d_max, np.float64)
     d = np.subtract(d_max, beam_distance(position, direction, eye))
     d /= d_max - d_min
-    np.maximum(d, 0.0, out=d)
-    return np.minimum(d, 1.0, out=d)
+    return np.clip(d, 0.0, 1.0, out=d)
