@@ -141,6 +141,27 @@ def test_spot_off_its_cone_is_left_out_exactly(make_renderer, always_prepass):
     np.testing.assert_allclose(img, full, atol=FLOAT_TOL)
 
 
+@pytest.mark.parametrize("prepass", [True, False])
+def test_lists_too_long_for_the_tiles_block_use_larger_tiles(make_renderer, always_prepass,
+                                                             prepass):
+    """24 lights in each of 30 tiles (16 px) need 390 words, more than a 256-word Tiles
+    block: the tiles grow until the lists fit, and the image stays the same."""
+    scene, viewer = _park(seed=13), Viewer(**VIEW)
+    want = make_renderer(W, H, mode="hdr", light_culling=False).render_linear(scene, viewer)
+    small = make_renderer(W, H, mode="hdr", light_culling=False, depth_prepass=prepass)
+    small._list_words = 256
+    got = small.render_linear(scene, viewer)
+    assert small.last_tiles.tile == 32 and (small.last_tiles.counts == 24).all()
+    np.testing.assert_allclose(got, want, atol=FLOAT_TOL)
+    culled = make_renderer(W, H, mode="hdr", cull_error=2e-3, depth_prepass=prepass)
+    culled._list_words = 64
+    got = culled.render_linear(scene, viewer)
+    tiles = culled.last_tiles
+    assert tiles.tile > 16 and len(tiles.block_words()) <= 64
+    assert culled.stats["prepass"] is prepass
+    assert np.abs(got.astype(np.float64) - want).max() <= 2e-3 + FLOAT_TOL
+
+
 def test_msaa_uses_the_lists_without_a_prepass(make_renderer, always_prepass):
     scene, viewer = _park(seed=5), Viewer(**VIEW)
     r = make_renderer(W, H, samples=2)

@@ -44,6 +44,17 @@ def _mat3_bytes(m: NDArray[np.float64]) -> bytes:
     return np.ascontiguousarray(np.asarray(m, np.float32).T).tobytes()
 
 
+def _coarser_depth(depth: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Per-tile depth ranges ``(tiles_y, tiles_x, 2)`` for tiles twice as large."""
+    ty, tx = -(-depth.shape[0] // 2), -(-depth.shape[1] // 2)
+    near = np.full((2 * ty, 2 * tx), np.inf)
+    far = np.full((2 * ty, 2 * tx), -np.inf)
+    near[:depth.shape[0], :depth.shape[1]] = depth[..., 0]
+    far[:depth.shape[0], :depth.shape[1]] = depth[..., 1]
+    return np.stack([near.reshape(ty, 2, tx, 2).min(axis=(1, 3)),
+                     far.reshape(ty, 2, tx, 2).max(axis=(1, 3))], axis=-1)
+
+
 def _unit_beam_mesh() -> Mesh:
     """Cone side, apex at the origin, opening along −Z to z = −1 with radius 1."""
     side = cone(1.0, 1.0, segments=48, caps=False)
@@ -193,7 +204,10 @@ class Renderer:
             self._glow_prog, [(self._glow_vbo, "2f", "in_corner")]))
         self._ubo: moderngl.Buffer | None = None
         self._ubo_capacity = 0
-        self._tiles_tex: moderngl.Texture | None = None
+        # The Tiles block (lit.frag): its full declared size, allocated once.
+        block = min(65536, int(ctx.info["GL_MAX_UNIFORM_BLOCK_SIZE"])) // 16 * 16
+        self._list_words = block // 4
+        self._lists = self._keep(ctx.buffer(reserve=block, dynamic=True))
 
     # --- resources --------------------------------------------------------------------
     @property
@@ -213,23 +227,19 @@ class Renderer:
                              f"{self.max_lights} in one pass")
         return min(self.max_lights, max(8, 1 << max(0, n_lights - 1).bit_length()))
 
-    def _tile_for(self, capacity: int) -> int:
-        """The tile edge: ``tile_size``, doubled until a row of tile lists fits a texture."""
-        tile, limit = self.tile_size, int(self.ctx.info["GL_MAX_TEXTURE_SIZE"])
-        while -(-self.width // tile) * (capacity + 1) > limit:
-            tile *= 2
-        return tile
-
-    def _lit_program(self, capacity: int, n_dir: int, tile: int, material: Any
-                     ) -> moderngl.Program:
+    def _lit_program(self, capacity: int, n_dir: int, tile: int, light_ambient: bool,
+                     material: Any) -> moderngl.Program:
         """The lit program for these defines (compiled once, then cached)."""
-        key = (capacity, n_dir, tile, any(material.specular), material.texture is not None)
+        key = (capacity, n_dir, tile, light_ambient, any(material.specular),
+               material.texture is not None)
         prog = self._lit.get(key)
         if prog is None:
             prog = build_program(self.ctx, "lit.vert", "lit.frag", {
                 "MAX_LIGHTS": capacity, "NUM_DIRECTIONAL": n_dir, "TILE_SIZE": tile,
-                "SPECULAR": int(key[3]), "TEXTURED": int(key[4])})
-            for name, attr, value in (("Lights", "binding", 0), ("u_tiles", "value", 1),
+                "TILES_X": -(-self.width // tile), "LIST_VEC4S": self._list_words // 4,
+                "LIGHT_AMBIENT": int(light_ambient), "SPECULAR": int(key[4]),
+                "TEXTURED": int(key[5])})
+            for name, attr, value in (("Lights", "binding", 0), ("Tiles", "binding", 1),
                                       ("u_texture", "value", 0)):
                 if name in prog:  # unused ones are compiled away
                     setattr(prog[name], attr, value)
@@ -239,21 +249,14 @@ class Renderer:
             self.stats["shader_builds"] += 1
         return prog
 
-    def _light_buffers(self, capacity: int, tile: int) -> None:
-        """(Re)allocate the Lights block and the tile-list texture for ``capacity``."""
-        if self._ubo_capacity == capacity and self._tiles_tex is not None \
-                and self._tiles_tex.size == self._tiles_size(capacity, tile):
+    def _light_buffers(self, capacity: int) -> None:
+        """(Re)allocate the Lights block for ``capacity``."""
+        if self._ubo_capacity == capacity and self._ubo is not None:
             return
-        for old in (self._ubo, self._tiles_tex):
-            if old is not None:
-                old.release()
+        if self._ubo is not None:
+            self._ubo.release()
         self._ubo = self.ctx.buffer(reserve=capacity * LIGHT_BYTES, dynamic=True)
         self._ubo_capacity = capacity
-        self._tiles_tex = self.ctx.texture(self._tiles_size(capacity, tile), 1, dtype="u2")
-        self._tiles_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-
-    def _tiles_size(self, capacity: int, tile: int) -> tuple[int, int]:
-        return (-(-self.width // tile) * (capacity + 1), -(-self.height // tile))
 
     def _depth_pass(self, meshes: list[MeshNode], view: NDArray[np.float64],
                     projection: NDArray[np.float64], tile: int) -> NDArray[np.float64]:
@@ -320,13 +323,13 @@ class Renderer:
                                 cull=self.light_culling, depth=depth, surfaces=covers)
 
     def _upload_lights(self, pack: LightPack, view: NDArray[np.float64], capacity: int,
-                       tiles: TileLists) -> None:
-        """Write this eye's Lights block and tile lists, bind both."""
-        assert self._ubo is not None and self._tiles_tex is not None
+                       tiles: TileLists, words: NDArray[np.uint32]) -> None:
+        """Write this eye's Lights block and tile lists (``words``), bind both."""
+        assert self._ubo is not None
         self._ubo.write(eye_space_block(pack, view, capacity))
         self._ubo.bind_to_uniform_block(0)
-        self._tiles_tex.write(tiles.texture_data(capacity))
-        self._tiles_tex.use(1)
+        self._lists.write(words.tobytes())
+        self._lists.bind_to_uniform_block(1)
         self.last_tiles = tiles
         self.stats["tile_lights"] = float(tiles.counts.mean()) if tiles.counts.size else 0.0
 
@@ -426,9 +429,10 @@ class Renderer:
         prepass = False
         if flat is None:
             capacity = self._capacity(len(pack))
-            tile = self._tile_for(capacity)
+            tile = self.tile_size
             n_dir = pack.num_directional
-            self._light_buffers(capacity, tile)
+            light_ambient = bool(pack.ambient[pack.positional].any())
+            self._light_buffers(capacity)
             surfaces = self._surfaces(meshes)
             prepass = (self._prepass_applies(pack, projection)
                        and int(pack.positional.sum()) >= PREPASS_FROM_LIGHTS)
@@ -439,9 +443,17 @@ class Renderer:
                                            None, None)
                 prepass = bool(coarse.counts.mean() >= PREPASS_FROM_LIGHTS)
             depth = self._depth_pass(meshes, view, projection, tile) if prepass else None
-            covers = tile_surfaces(surfaces, view, projection, self.width, self.height, tile)
-            tiles = self._light_lists(pack, view, projection, tile, surfaces, depth, covers)
-            self._upload_lights(pack, view, capacity, tiles)
+            while True:  # tiles twice as large until the lists fit the Tiles block
+                covers = tile_surfaces(surfaces, view, projection, self.width, self.height,
+                                       tile)
+                tiles = self._light_lists(pack, view, projection, tile, surfaces, depth,
+                                          covers)
+                words = tiles.block_words()
+                if len(words) <= self._list_words:
+                    break
+                tile *= 2
+                depth = None if depth is None else _coarser_depth(depth)
+            self._upload_lights(pack, view, capacity, tiles, words)
             self.stats["prepass"] = bool(prepass)
             ambient = np.asarray(scene.global_ambient, np.float64)
             if prepass:
@@ -460,7 +472,7 @@ class Renderer:
             entry = self._gpu_mesh(node.mesh)
             mv = model_views[j]
             if flat is None:
-                prog = self._lit_program(capacity, n_dir, tile, node.material)
+                prog = self._lit_program(capacity, n_dir, tile, light_ambient, node.material)
                 if id(prog) not in ready:
                     prog["u_projection"].write(proj)
                     prog["u_clamp"].value = self.mode == "ldr"
@@ -638,9 +650,8 @@ class Renderer:
             objs += [e["vbo"], e["ibo"]]
         objs += list(self._lit_vaos.values()) + list(getattr(self, "_flat_vaos", {}).values())
         objs += [tex for _, tex, _ in self._textures.values()] + list(self._lit.values())
-        for buf in (getattr(self, "_ubo", None), getattr(self, "_tiles_tex", None)):
-            if buf is not None:
-                objs.append(buf)
+        if getattr(self, "_ubo", None) is not None:
+            objs.append(self._ubo)
         return [(type(o).__name__, int(o.glo)) for o in objs]
 
     def close(self) -> None:
@@ -661,10 +672,9 @@ class Renderer:
         for prog in self._lit.values():
             prog.release()
         self._lit.clear()
-        for name in ("_ubo", "_tiles_tex"):
-            if getattr(self, name, None) is not None:
-                getattr(self, name).release()
-                setattr(self, name, None)
+        if getattr(self, "_ubo", None) is not None:
+            self._ubo.release()
+            self._ubo = None
         for obj in reversed(self._objects):
             obj.release()
         self._objects.clear()

@@ -87,13 +87,21 @@ class TileLists:
         """``(tiles_y, tiles_x)`` the sum of the bounds of the lights left out."""
         return np.where(self.keep, 0.0, self.bounds).sum(axis=2)
 
-    def texture_data(self, capacity: int) -> bytes:
-        """The ``u_tiles`` texture: ``uint16 (tiles_y, tiles_x · (capacity + 1))``, per
-        tile its count then its slots (as ``shaders/lit.frag`` reads them)."""
-        data = np.zeros((self.tiles_y, self.tiles_x, capacity + 1), np.uint16)
-        data[..., 0] = self.counts
-        data[..., 1:1 + self.slots.shape[2]] = self.slots
-        return data.tobytes()
+    def block_words(self) -> NDArray[np.uint32]:
+        """The lists as ``shaders/lit.frag``'s ``Tiles`` block reads them: 16-bit halves
+        in ``uint32`` words; word ``t`` (tile ``t = row · tiles_x + column``) is
+        ``count | first << 16``, halves ``first … first + count − 1`` are the tile's block
+        slots. Padded to whole ``uvec4``."""
+        n_tiles = self.tiles_x * self.tiles_y
+        counts = self.counts.ravel()
+        _, light = np.nonzero(self.keep.reshape(n_tiles, -1))   # tile by tile, ascending
+        halves = np.zeros((2 * n_tiles + len(light) + 7) & ~7, np.uint32)
+        halves[0:2 * n_tiles:2] = counts
+        halves[1:2 * n_tiles:2] = 2 * n_tiles + np.cumsum(counts) - counts
+        halves[2 * n_tiles:2 * n_tiles + len(light)] = light + self.first_slot
+        if len(halves) > 0x10000:
+            raise ValueError(f"{len(halves)} list entries do not fit 16-bit offsets")
+        return halves[0::2] | halves[1::2] << 16
 
 
 @dataclass

@@ -4,15 +4,20 @@
 //   MAX_LIGHTS       slots in the Lights block
 //   NUM_DIRECTIONAL  lights [0, NUM_DIRECTIONAL) are directional, evaluated at every pixel
 //   TILE_SIZE        screen tile edge, pixels (window coordinates, origin bottom left)
+//   TILES_X          tiles across the image
+//   LIST_VEC4S       uvec4 slots in the Tiles block
+//   LIGHT_AMBIENT    0 when every positional light's ambient colour is 0 (the term is then 0)
 //   SPECULAR         0 when the material's specular colour is 0 (the term is then 0)
 //   TEXTURED         1 when the material has a texture (GL_MODULATE)
 //
 // c = e_m + a_m*a_scene + sum_i att_i * spot_i * (a_m*a_i + (n.l)+ d_m*d_i + f_i (n.h)+^s s_m*s_i)
 //
-// Positional lights come from this pixel's tile list (u_tiles, built on the CPU by
-// render/tiling.py): in row tile_y, texel tile_x * (MAX_LIGHTS + 1) is the number of
-// lights, the next ones their indices in the Lights block. Lights left out of a tile
-// contribute (together) less than the renderer's cull_error there.
+// Positional lights come from this pixel's tile list (the Tiles block, built on the CPU by
+// render/tiling.py), read as 16-bit halves: word t (tile t = tile_y * TILES_X + tile_x)
+// is count | first << 16, and halves first .. first + count - 1 are the lights' indices
+// in the Lights block. Lights left out of a tile contribute (together) less than the
+// renderer's cull_error there. A uniform block, not a texture: on llvmpipe a per-lane
+// block load is much cheaper than a texelFetch.
 struct Light {
     vec4 position;  // xyz: eye-space position; directional: unit vector toward the light
     vec4 color;     // rgb = colour * effective intensity (diffuse and specular)
@@ -24,7 +29,9 @@ struct Light {
 layout(std140) uniform Lights {
     Light u_lights[MAX_LIGHTS];
 };
-uniform usampler2D u_tiles;
+layout(std140) uniform Tiles {
+    uvec4 u_tile_words[LIST_VEC4S];
+};
 
 uniform vec3 u_base_color;      // e_m + a_m * a_scene (GL_LIGHT_MODEL_AMBIENT)
 uniform vec3 u_mat_ambient;
@@ -43,18 +50,22 @@ out vec4 f_color;
 vec3 n;       // unit normal, eye space
 vec3 to_eye;  // unit vector to the eye (local viewer)
 
-// a_m a_i + (n.l)+ d_m d_i + f (n.h)+^s s_m s_i for light i and the unit vector l to it.
+uint tile_word(int i) {
+    return u_tile_words[i >> 2][i & 3];
+}
+
+// (n.l)+ d_m d_i + f (n.h)+^s s_m s_i for light i and the unit vector l to it (the
+// ambient term a_m a_i is added by the caller).
 vec3 bracket(Light L, vec3 l) {
     float ndl = dot(n, l);
-    vec3 term = u_mat_ambient * L.ambient.rgb;
 #if SPECULAR
     float ndh = max(dot(n, normalize(l + to_eye)), 0.0);
     // f * (n.h)+^s with 0^0 = 1 (GLSL's pow leaves it undefined)
     float spec = ndl > 0.0 ? (u_mat_shininess == 0.0 ? 1.0
                               : (ndh > 0.0 ? pow(ndh, u_mat_shininess) : 0.0)) : 0.0;
-    return term + (max(ndl, 0.0) * u_mat_diffuse + spec * u_mat_specular) * L.color.rgb;
+    return (max(ndl, 0.0) * u_mat_diffuse + spec * u_mat_specular) * L.color.rgb;
 #else
-    return term + max(ndl, 0.0) * u_mat_diffuse * L.color.rgb;
+    return max(ndl, 0.0) * u_mat_diffuse * L.color.rgb;
 #endif
 }
 
@@ -64,15 +75,18 @@ void main() {
     vec3 c = u_base_color;
 #if NUM_DIRECTIONAL > 0
     for (int i = 0; i < NUM_DIRECTIONAL; ++i)  // a constant count: unrolled
-        c += bracket(u_lights[i], u_lights[i].position.xyz);
+        c += u_mat_ambient * u_lights[i].ambient.rgb
+             + bracket(u_lights[i], u_lights[i].position.xyz);
 #endif
     ivec2 tile = ivec2(gl_FragCoord.xy) / TILE_SIZE;
-    int base = tile.x * (MAX_LIGHTS + 1);
-    int count = int(texelFetch(u_tiles, ivec2(base, tile.y), 0).r);
+    uint head = tile_word(tile.y * TILES_X + tile.x);
+    int count = int(head & 0xffffu);
+    int first = int(head >> 16);
     // do-while: a loop with no iterations would still cost one on SIMD CPU rasterisers
     int k = 0;
     if (count > 0) do {
-        Light L = u_lights[int(texelFetch(u_tiles, ivec2(base + 1 + k, tile.y), 0).r)];
+        int h = first + k;
+        Light L = u_lights[int((tile_word(h >> 1) >> ((h & 1) << 4)) & 0xffffu)];
         vec3 d = L.position.xyz - v_position;
         float r2 = dot(d, d);
         float inv = inversesqrt(r2);
@@ -83,7 +97,11 @@ void main() {
         float cs = -dot(l, L.spot.xyz);
         float e = L.atten.w;
         att *= cs >= L.spot.w ? (e == 0.0 ? 1.0 : (cs > 0.0 ? pow(cs, e) : 0.0)) : 0.0;
+#if LIGHT_AMBIENT
+        c += att * (u_mat_ambient * L.ambient.rgb + bracket(L, l));
+#else
         c += att * bracket(L, l);
+#endif
         ++k;
     } while (k < count);
     if (u_clamp) c = clamp(c, 0.0, 1.0);
