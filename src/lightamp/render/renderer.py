@@ -274,13 +274,15 @@ class Renderer:
         d = np.frombuffer(fbo.read(viewport=(0, 0, w, h), components=1, attachment=-1, dtype="f4",
                                    alignment=1), np.float32).reshape(h, w)
         tx, ty = -(-w // tile), -(-h // tile)
-        padded = np.ones((ty * tile, tx * tile), np.float32)
-        padded[:h, :w] = d
-        blocks = padded.reshape(ty, tile, tx, tile)
+        if (ty * tile, tx * tile) != (h, w):
+            d = np.pad(d, ((0, ty * tile - h), (0, tx * tile - w)), constant_values=1.0)
         # 1.0 is the clear value (background): it never lowers a minimum, and a tile whose
-        # minimum is 1.0 drew nothing.
-        lo = blocks.min(axis=(1, 3)).astype(np.float64)
-        hi = np.where(blocks < 1.0, blocks, 0.0).max(axis=(1, 3)).astype(np.float64)
+        # minimum is 1.0 drew nothing. Reduced over each tile's rows first (long contiguous
+        # runs), then across its columns: 3× faster than one reduction over both axes.
+        drawn = np.where(d < 1.0, d, np.float32(0.0))
+        lo = d.reshape(ty, tile, -1).min(axis=1).reshape(ty, tx, tile).min(axis=2)
+        hi = drawn.reshape(ty, tile, -1).max(axis=1).reshape(ty, tx, tile).max(axis=2)
+        lo, hi = lo.astype(np.float64), hi.astype(np.float64)
         empty = lo >= 1.0
         # ±4 steps of a 24-bit depth buffer, then window depth → eye distance (perspective)
         slack = 4.0 / (1 << 24)
@@ -298,13 +300,15 @@ class Renderer:
         return (self.depth_prepass and self.light_culling and self.samples == 0
                 and perspective and bool(pack.positional.any()))
 
-    def _surfaces(self, meshes: list[MeshNode]) -> list[tuple[Any, Any, Any]]:
-        """Per mesh node: world corners of its bounding box, material, flat world normal."""
+    def _surfaces(self, meshes: list[MeshNode], worlds: NDArray[np.float64]
+                  ) -> list[tuple[Any, Any, Any]]:
+        """Per mesh node: world corners of its bounding box, material, flat world normal
+        (``worlds``: the nodes' world matrices, stacked)."""
         out = []
-        for node in meshes:
-            entry = self._gpu_mesh(node.mesh)
-            m = node.world_matrix
-            corners = entry["corners"] @ m[:3, :3].T + m[:3, 3]
+        entries = [self._gpu_mesh(node.mesh) for node in meshes]
+        boxes = (np.stack([e["corners"] for e in entries]) @ worlds[:, :3, :3].transpose(0, 2, 1)
+                 + worlds[:, None, :3, 3]) if meshes else []
+        for node, entry, corners, m in zip(meshes, entries, boxes, worlds, strict=True):
             normal = entry["flat_normal"]
             if normal is not None:
                 normal = np.linalg.inv(m[:3, :3]).T @ normal
@@ -426,6 +430,7 @@ class Renderer:
         proj = gl_bytes(projection)
         meshes = [n for n in scene.mesh_nodes()
                   if n.world_visible and n.mesh.triangle_count > 0]
+        worlds = np.stack([n.world_matrix for n in meshes]) if meshes else np.zeros((0, 4, 4))
         prepass = False
         if flat is None:
             capacity = self._capacity(len(pack))
@@ -433,7 +438,7 @@ class Renderer:
             n_dir = pack.num_directional
             light_ambient = bool(pack.ambient[pack.positional].any())
             self._light_buffers(capacity)
-            surfaces = self._surfaces(meshes)
+            surfaces = self._surfaces(meshes, worlds)
             prepass = (self._prepass_applies(pack, projection)
                        and int(pack.positional.sum()) >= PREPASS_FROM_LIGHTS)
             if prepass:
@@ -466,7 +471,7 @@ class Renderer:
         ready: set[int] = set()
         draws = 0
         if meshes:
-            model_views = view @ np.stack([node.world_matrix for node in meshes])
+            model_views = view @ worlds
             normal_matrices = np.linalg.inv(model_views[:, :3, :3]).transpose(0, 2, 1)
         for j, node in enumerate(meshes):
             entry = self._gpu_mesh(node.mesh)

@@ -137,7 +137,7 @@ def tile_surfaces(nodes: Sequence[tuple[Array, Material, Array | None]], view: A
     """
     tiles_x, tiles_y = -(-width // tile), -(-height // tile)
     shape = (tiles_y, tiles_x)
-    am, dm, sm = (np.zeros((*shape, 3)) for _ in range(3))
+    mats = np.zeros((*shape, 9))        # ambient, diffuse, specular: one maximum per node
     normal = np.zeros((*shape, 3))
     flat = np.ones(shape, bool)
     count = np.zeros(shape, np.int64)
@@ -161,12 +161,13 @@ def tile_surfaces(nodes: Sequence[tuple[Array, Material, Array | None]], view: A
         t_lo = np.clip(np.floor(px_lo / tile).astype(np.int64), 0, [tiles_x, tiles_y])
         t_hi = np.clip(np.floor(px_hi / tile).astype(np.int64) + 1, 0, [tiles_x, tiles_y])
         rot = np.asarray(view, np.float64)[:3, :3]
-        for (_, mat, nrm), (c0, r0), (c1, r1) in zip(nodes, t_lo, t_hi, strict=True):
+        for (_, mat, nrm), (c0, r0), (c1, r1) in zip(nodes, t_lo.tolist(), t_hi.tolist(),
+                                                     strict=True):
             if c1 <= c0 or r1 <= r0:
                 continue
             block = (slice(r0, r1), slice(c0, c1))
-            for arr, col in ((am, mat.ambient), (dm, mat.diffuse), (sm, mat.specular)):
-                np.maximum(arr[block], col, out=arr[block])
+            cols = np.array((*mat.ambient, *mat.diffuse, *mat.specular), np.float64)
+            np.maximum(mats[block], cols, out=mats[block])
             if nrm is None:
                 flat[block] = False
             else:
@@ -177,7 +178,8 @@ def tile_surfaces(nodes: Sequence[tuple[Array, Material, Array | None]], view: A
                 flat[block] &= same
             count[block] += 1
     covered = count > 0
-    return TileSurfaces(am, dm, sm, normal, flat & covered, covered)
+    return TileSurfaces(mats[..., 0:3], mats[..., 3:6], mats[..., 6:9], normal, flat & covered,
+                        covered)
 
 
 def bracket_bounds(pack: LightPack, materials: Iterable[Material]) -> Array:
