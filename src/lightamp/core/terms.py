@@ -1,11 +1,12 @@
 """The amplification terms of SPEC §3 as pure, vectorised functions.
 
-Every function takes lights along the leading axis (``(N, 3)`` arrays) and one viewer
-(``eye (3,)``, ``gaze (3,)`` unit). They are fastest on column-major (Fortran-ordered)
-``(N, 3)`` arrays, the layout of :class:`lightamp.LightSet`, where every step runs over
-long contiguous columns. Each result is finite and in its stated range for any
-finite input: degenerate cases (light at the eye, behind the viewer, on the gaze axis)
-have defined values.
+The public functions take lights along the leading axis (``(N, 3)`` arrays) and one
+viewer (``eye (3,)``, ``gaze (3,)`` unit). The amplifier's hot path uses the lower-level
+pieces instead: :func:`gaze_frame_matrix` maps a whole :attr:`lightamp.LightSet.geometry`
+block to the gaze frame in one product, :func:`screen_term_from_frame` and
+:func:`beam_distance_rows` finish from rows. Each result is finite and in its stated range
+for any finite input: degenerate cases (light at the eye, behind the viewer, on the gaze
+axis) have defined values.
 """
 
 from __future__ import annotations
