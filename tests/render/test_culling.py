@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import lightamp.render.renderer as renderer_module
-from lightamp.core import DirectionalLight, PointLight, SpotLight, Viewer
+from lightamp.core import Beam, DirectionalLight, PointLight, SpotLight, Viewer
 from lightamp.scene import LightNode, Material, MeshNode, Scene, box, plane, sphere
 
 W, H = 96, 72
@@ -160,6 +160,32 @@ def test_lists_too_long_for_the_tiles_block_use_larger_tiles(make_renderer, alwa
     assert tiles.tile > 16 and len(tiles.block_words()) <= 64
     assert culled.stats["prepass"] is prepass
     assert np.abs(got.astype(np.float64) - want).max() <= 2e-3 + FLOAT_TOL
+
+
+@pytest.mark.parametrize("mode", ["ldr", "hdr"])
+@pytest.mark.parametrize("prepass", [True, False])
+def test_deferred_lighting_draws_what_forward_lighting_draws(make_renderer, always_prepass,
+                                                              mode, prepass):
+    """The G-buffer path (default without MSAA) against drawing every mesh lit: same
+    lists, same shader code, so the same pixels — with a textured and a shiny object, a
+    spot, a beam and the background in view."""
+    scene, viewer = _park(seed=17), Viewer(**VIEW)
+    checker = np.kron([[1, 0], [0, 1]], np.ones((8, 8)))[..., None] * [200, 120, 40] + 30
+    scene.add(MeshNode("crate2", box((1, 1, 1)),
+                       Material(diffuse=(0.9, 0.9, 0.9), texture=checker.astype(np.uint8)),
+                       translation=(0.5, 0.5, -2.0)))
+    scene.add(LightNode(SpotLight(position=(0, 4, -4), direction=(0, -1, 0.2), cutoff=25,
+                                  exponent=3, beam=Beam(length=5.0), intensity=2.0)))
+    scene.update(0, 0)
+    got, want = (make_renderer(W, H, mode=mode, deferred=d, depth_prepass=prepass)
+                 for d in (True, False))
+    a, b = got.render_linear(scene, viewer), want.render_linear(scene, viewer)
+    assert got.stats["draws"] == want.stats["draws"] + 1 and got.stats["prepass"] is prepass
+    assert (a.max(axis=2) > 0.1).mean() > 0.15         # well lit in parts
+    assert (a == np.float32(scene.background[0])).all(axis=2).any()   # background kept
+    np.testing.assert_allclose(a, b, atol=FLOAT_TOL if mode == "hdr" else 1 / 255 + 1e-6)
+    if mode == "ldr":
+        assert np.mean(a != b) < 1e-3                  # a level now and then (rounding)
 
 
 def test_msaa_uses_the_lists_without_a_prepass(make_renderer, always_prepass):

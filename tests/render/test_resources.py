@@ -114,10 +114,12 @@ def test_shader_rebuilt_only_when_light_capacity_changes(make_renderer):
         r.render(_scene(r.max_lights + 1), viewer)
 
 
-def test_shader_variants_are_built_once_each(make_renderer):
+@pytest.mark.parametrize("deferred", [False, True])
+def test_shader_variants_are_built_once_each(make_renderer, deferred):
     """Programs are keyed by what they are compiled for: light capacity, directional
-    count, tile size, whether the material has specular and a texture."""
-    r = make_renderer(16, 16)
+    count, tile size, whether the material (forward) or any material drawn (deferred)
+    has specular and a texture."""
+    r = make_renderer(16, 16, deferred=deferred)
     viewer = Viewer(position=(0, 0, 4))
     scene = _scene(3)
     r.render(scene, viewer)
@@ -129,12 +131,14 @@ def test_shader_variants_are_built_once_each(make_renderer):
     scene.update(0, 0)
     for _ in range(3):
         r.render(scene, viewer)
-    assert r.stats["shader_builds"] == 3           # + specular, + textured
+    # forward: + specular, + textured; deferred: one program for both
+    assert r.stats["shader_builds"] == (2 if deferred else 3)
     scene.add(LightNode(DirectionalLight(direction=(0, -1, 0))))
     scene.update(0, 0)
     for _ in range(2):
         r.render(scene, viewer)
-    assert r.stats["shader_builds"] == 6           # each again with one directional light
+    # each again with one directional light
+    assert r.stats["shader_builds"] == (3 if deferred else 6)
 
 
 def test_mesh_cache_follows_mesh_identity(make_renderer):

@@ -93,6 +93,11 @@ class Renderer:
         average ≥ ``PREPASS_FROM_LIGHTS`` lights per tile): draw the depth first, read it
         back and bound each tile's depth range for its list (tighter lists); the lit pass
         then shades each pixel once (depth test ``<=``, no depth writes).
+    deferred : without MSAA, draw the meshes once into a G-buffer (eye-space position,
+        normal, material slot, texture colour of the nearest surface) and light every
+        pixel once in a full-screen pass, with the same shader code and the same result
+        as drawing them lit; the pre-pass's depth ranges then come from the G-buffer's
+        depth at no extra pass. ``False``: forward shading (each mesh drawn lit).
 
     Notes
     -----
@@ -109,7 +114,7 @@ class Renderer:
                  beam_strength: float = 0.3, glow_size: float = 0.4,
                  glow_strength: float = 1.0, light_culling: bool = True,
                  cull_error: float | None = None, tile_size: int = 16,
-                 depth_prepass: bool = True) -> None:
+                 depth_prepass: bool = True, deferred: bool = True) -> None:
         if int(width) != width or int(height) != height or width < 1 or height < 1:
             raise ValueError(f"Renderer: width and height must be integers ≥ 1, got "
                              f"{width}×{height}")
@@ -139,6 +144,7 @@ class Renderer:
         self._cull_error = None if cull_error is None else float(cull_error)
         self.tile_size = int(tile_size)
         self.depth_prepass = bool(depth_prepass)
+        self.deferred = bool(deferred)
         self._owns_ctx = ctx is None
         self.ctx = create_headless_context() if ctx is None else ctx
         self._closed = False
@@ -147,6 +153,8 @@ class Renderer:
         self._textures: dict[int, tuple[Any, moderngl.Texture, int]] = {}
         self._lit: dict[int, moderngl.Program] = {}
         self._lit_vaos: dict[tuple[int, int], moderngl.VertexArray] = {}
+        self._gbuffers: dict[bool, moderngl.Framebuffer] = {}
+        self._g_targets: list[moderngl.Texture] = []
         self._renders = 0
         #: Counters: ``shader_builds`` (lit programs compiled), ``draws`` (last image),
         #: ``tile_lights`` (mean positional lights per tile list, last image), ``prepass``
@@ -208,6 +216,16 @@ class Renderer:
         block = min(65536, int(ctx.info["GL_MAX_UNIFORM_BLOCK_SIZE"])) // 16 * 16
         self._list_words = block // 4
         self._lists = self._keep(ctx.buffer(reserve=block, dynamic=True))
+        # Deferred lighting: the Materials block (4 vec4 per slot) and a full-screen pass.
+        self.max_materials = min(1024, int(ctx.info["GL_MAX_UNIFORM_BLOCK_SIZE"]) // 64)
+        self._materials = self._keep(ctx.buffer(reserve=self.max_materials * 64,
+                                                dynamic=True))
+        self._g_progs = {(texels, tex): self._keep(build_program(
+            ctx, "lit.vert", "gbuffer.frag", {"TEXELS": int(texels), "TEXTURED": int(tex)}))
+            for texels in (False, True) for tex in (False, True) if texels or not tex}
+        for prog in self._g_progs.values():
+            if "u_texture" in prog:
+                prog["u_texture"].value = 0
 
     # --- resources --------------------------------------------------------------------
     @property
@@ -228,19 +246,24 @@ class Renderer:
         return min(self.max_lights, max(8, 1 << max(0, n_lights - 1).bit_length()))
 
     def _lit_program(self, capacity: int, n_dir: int, tile: int, light_ambient: bool,
-                     material: Any) -> moderngl.Program:
+                     specular: bool, textured: bool, deferred: bool = False
+                     ) -> moderngl.Program:
         """The lit program for these defines (compiled once, then cached)."""
-        key = (capacity, n_dir, tile, light_ambient, any(material.specular),
-               material.texture is not None)
+        key = (capacity, n_dir, tile, light_ambient, specular, textured, deferred)
         prog = self._lit.get(key)
         if prog is None:
-            prog = build_program(self.ctx, "lit.vert", "lit.frag", {
+            defines = {
                 "MAX_LIGHTS": capacity, "NUM_DIRECTIONAL": n_dir, "TILE_SIZE": tile,
                 "TILES_X": -(-self.width // tile), "LIST_VEC4S": self._list_words // 4,
-                "LIGHT_AMBIENT": int(light_ambient), "SPECULAR": int(key[4]),
-                "TEXTURED": int(key[5])})
+                "LIGHT_AMBIENT": int(light_ambient), "SPECULAR": int(specular),
+                "TEXTURED": int(textured), "DEFERRED": int(deferred),
+                "MAX_MATERIALS": self.max_materials}
+            prog = build_program(self.ctx, "screen.vert" if deferred else "lit.vert",
+                                 "lit.frag", defines)
             for name, attr, value in (("Lights", "binding", 0), ("Tiles", "binding", 1),
-                                      ("u_texture", "value", 0)):
+                                      ("Materials", "binding", 2), ("u_texture", "value", 0),
+                                      ("u_g_position", "value", 2), ("u_g_normal", "value", 3),
+                                      ("u_g_texel", "value", 4)):
                 if name in prog:  # unused ones are compiled away
                     setattr(prog[name], attr, value)
             # Uniforms the compiler kept, and the values last written (to skip repeats).
@@ -270,6 +293,11 @@ class Renderer:
             self._vao(prog, self._gpu_mesh(node.mesh), self._lit_vaos,
                       (id(node.mesh), id(prog))).render(moderngl.TRIANGLES)
         fbo.color_mask = (True, True, True, True)
+        return self._tile_depths(fbo, projection, tile)
+
+    def _tile_depths(self, fbo: moderngl.Framebuffer, projection: NDArray[np.float64],
+                     tile: int) -> NDArray[np.float64]:
+        """Read ``fbo``'s depth back; per tile the nearest and farthest eye-space depth."""
         w, h = self.width, self.height
         d = np.frombuffer(fbo.read(viewport=(0, 0, w, h), components=1, attachment=-1, dtype="f4",
                                    alignment=1), np.float32).reshape(h, w)
@@ -431,74 +459,162 @@ class Renderer:
         meshes = [n for n in scene.mesh_nodes()
                   if n.world_visible and n.mesh.triangle_count > 0]
         worlds = np.stack([n.world_matrix for n in meshes]) if meshes else np.zeros((0, 4, 4))
-        prepass = False
-        if flat is None:
-            capacity = self._capacity(len(pack))
-            tile = self.tile_size
-            n_dir = pack.num_directional
-            light_ambient = bool(pack.ambient[pack.positional].any())
-            self._light_buffers(capacity)
-            surfaces = self._surfaces(meshes, worlds)
-            prepass = (self._prepass_applies(pack, projection)
-                       and int(pack.positional.sum()) >= PREPASS_FROM_LIGHTS)
-            if prepass:
-                # Lists 4× coarser and without the nodes' rectangles (cheap, never
-                # shorter) tell whether the pre-pass pays.
-                coarse = self._light_lists(pack, view, projection, 4 * tile, surfaces,
-                                           None, None)
-                prepass = bool(coarse.counts.mean() >= PREPASS_FROM_LIGHTS)
-            depth = self._depth_pass(meshes, view, projection, tile) if prepass else None
-            while True:  # tiles twice as large until the lists fit the Tiles block
-                covers = tile_surfaces(surfaces, view, projection, self.width, self.height,
-                                       tile)
-                tiles = self._light_lists(pack, view, projection, tile, surfaces, depth,
-                                          covers)
-                words = tiles.block_words()
-                if len(words) <= self._list_words:
-                    break
-                tile *= 2
-                depth = None if depth is None else _coarser_depth(depth)
-            self._upload_lights(pack, view, capacity, tiles, words)
-            self.stats["prepass"] = bool(prepass)
-            ambient = np.asarray(scene.global_ambient, np.float64)
-            if prepass:
-                ctx.depth_func = "<="
-                fbo.depth_mask = False
-        else:
+        model_views = view @ worlds
+        if flat is not None:
             prog = self._flat_prog
             prog["u_color"].value = flat
             prog["u_projection"].write(proj)
-        ready: set[int] = set()
-        draws = 0
-        if meshes:
-            model_views = view @ worlds
-            normal_matrices = np.linalg.inv(model_views[:, :3, :3]).transpose(0, 2, 1)
-        for j, node in enumerate(meshes):
-            entry = self._gpu_mesh(node.mesh)
-            mv = model_views[j]
-            if flat is None:
-                prog = self._lit_program(capacity, n_dir, tile, light_ambient, node.material)
-                if id(prog) not in ready:
-                    prog["u_projection"].write(proj)
-                    prog["u_clamp"].value = self.mode == "ldr"
-                    ready.add(id(prog))
-                if "u_normal_matrix" in prog.extra["names"]:
-                    prog["u_normal_matrix"].write(_mat3_bytes(normal_matrices[j]))
-                self._set_material(prog, node, ambient)
-                vaos, key = self._lit_vaos, (id(node.mesh), id(prog))
-            else:
-                vaos, key = self._flat_vaos, id(node.mesh)
-            prog["u_model_view"].write(gl_bytes(mv))
-            self._vao(prog, entry, vaos, key).render(moderngl.TRIANGLES)
-            draws += 1
-        if prepass:
-            ctx.depth_func = "<"
-            fbo.depth_mask = True
-        if flat is None and (self.beams or self.glow) and pack.beams:
-            draws += self._draw_beams(pack, view, proj)
+            for node, mv in zip(meshes, model_views, strict=True):
+                prog["u_model_view"].write(gl_bytes(mv))
+                self._vao(prog, self._gpu_mesh(node.mesh), self._flat_vaos,
+                          id(node.mesh)).render(moderngl.TRIANGLES)
+            draws = len(meshes)
+        else:
+            draws = self._draw_lit(scene, pack, meshes, worlds, model_views, view, projection)
+            if (self.beams or self.glow) and pack.beams:
+                draws += self._draw_beams(pack, view, proj)
         self.stats["draws"] = draws
         if self._renders % 64 == 0:
             self._evict()
+
+    def _draw_lit(self, scene: Scene, pack: LightPack, meshes: list[MeshNode],
+                  worlds: NDArray[np.float64], model_views: NDArray[np.float64],
+                  view: NDArray[np.float64], projection: NDArray[np.float64]) -> int:
+        """Lights, lists and the lit meshes (deferred or forward); returns the draw count."""
+        capacity = self._capacity(len(pack))
+        self._light_buffers(capacity)
+        ambient = np.asarray(scene.global_ambient, np.float64)
+        proj = gl_bytes(projection)
+        normal_matrices = np.linalg.inv(model_views[:, :3, :3]).transpose(0, 2, 1)
+        deferred = self.deferred and self.samples == 0 and bool(meshes)
+        slots = self._material_slots(meshes, ambient) if deferred else None
+        surfaces = self._surfaces(meshes, worlds)
+        tile = self.tile_size
+        prepass = (self._prepass_applies(pack, projection)
+                   and int(pack.positional.sum()) >= PREPASS_FROM_LIGHTS)
+        if prepass:
+            # Lists 4× coarser and without the nodes' rectangles (cheap, never shorter)
+            # tell whether the depth ranges pay.
+            coarse = self._light_lists(pack, view, projection, 4 * tile, surfaces, None, None)
+            prepass = bool(coarse.counts.mean() >= PREPASS_FROM_LIGHTS)
+        if slots is not None:
+            gbuffer = self._gbuffer_pass(meshes, slots, model_views, normal_matrices, proj)
+            depth = self._tile_depths(gbuffer, projection, tile) if prepass else None
+        else:
+            depth = self._depth_pass(meshes, view, projection, tile) if prepass else None
+        while True:  # tiles twice as large until the lists fit the Tiles block
+            covers = tile_surfaces(surfaces, view, projection, self.width, self.height, tile)
+            tiles = self._light_lists(pack, view, projection, tile, surfaces, depth, covers)
+            words = tiles.block_words()
+            if len(words) <= self._list_words:
+                break
+            tile *= 2
+            depth = None if depth is None else _coarser_depth(depth)
+        self._upload_lights(pack, view, capacity, tiles, words)
+        self.stats["prepass"] = bool(prepass)
+        light = (capacity, pack.num_directional, tile,
+                 bool(pack.ambient[pack.positional].any()))
+        if slots is not None:
+            self._lighting_pass(meshes, light)
+            return len(meshes) + 1
+        ctx, fbo = self.ctx, self._draw_fbo
+        if prepass:  # the depth is there: shade each pixel once
+            ctx.depth_func = "<="
+            fbo.depth_mask = False
+        ready: set[int] = set()
+        for j, node in enumerate(meshes):
+            m = node.material
+            prog = self._lit_program(*light, any(m.specular), m.texture is not None)
+            if id(prog) not in ready:
+                prog["u_projection"].write(proj)
+                prog["u_clamp"].value = self.mode == "ldr"
+                ready.add(id(prog))
+            if "u_normal_matrix" in prog.extra["names"]:
+                prog["u_normal_matrix"].write(_mat3_bytes(normal_matrices[j]))
+            self._set_material(prog, node, ambient)
+            prog["u_model_view"].write(gl_bytes(model_views[j]))
+            self._vao(prog, self._gpu_mesh(node.mesh), self._lit_vaos,
+                      (id(node.mesh), id(prog))).render(moderngl.TRIANGLES)
+        if prepass:
+            ctx.depth_func = "<"
+            fbo.depth_mask = True
+        return len(meshes)
+
+    def _material_slots(self, meshes: list[MeshNode], scene_ambient: NDArray[np.float64]
+                        ) -> list[int] | None:
+        """Write the Materials block for ``meshes``; each mesh's slot (``None``: more
+        materials than the block holds, so no deferred lighting)."""
+        index: dict[int, int] = {}
+        rows: list[list[float]] = []
+        slots = []
+        for node in meshes:
+            m = node.material
+            k = index.get(id(m))
+            if k is None:
+                k = index[id(m)] = len(rows)
+                base = np.asarray(m.emission) + np.asarray(m.ambient) * scene_ambient
+                rows.append([*base, 0.0, *m.ambient, 0.0, *m.diffuse, 0.0, *m.specular,
+                             m.shininess])
+            slots.append(k)
+        if len(rows) > self.max_materials:
+            return None
+        self._materials.write(np.asarray(rows, np.float32).tobytes())
+        return slots
+
+    def _gbuffer(self, texels: bool) -> moderngl.Framebuffer:
+        """The G-buffer on the shared depth: position + slot, normal (+ texture colour)."""
+        fbo = self._gbuffers.get(texels)
+        if fbo is None:
+            size = (self.width, self.height)
+            if not self._g_targets:
+                self._g_targets += [self._keep(self.ctx.texture(size, 4, dtype="f4"))
+                                    for _ in range(2)]
+            if texels and len(self._g_targets) == 2:
+                self._g_targets.append(self._keep(self.ctx.texture(size, 4, dtype="f4")))
+            fbo = self._keep(self.ctx.framebuffer(self._g_targets[:3 if texels else 2],
+                                                  self._depth))
+            self._gbuffers[texels] = fbo
+        return fbo
+
+    def _gbuffer_pass(self, meshes: list[MeshNode], slots: list[int],
+                      model_views: NDArray[np.float64], normal_matrices: NDArray[np.float64],
+                      proj: bytes) -> moderngl.Framebuffer:
+        """Draw the meshes into the G-buffer (and the depth); returns its framebuffer."""
+        texels = any(node.material.texture is not None for node in meshes)
+        fbo = self._gbuffer(texels)
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, -1.0, depth=1.0)  # slot −1: nothing drawn
+        for j, node in enumerate(meshes):
+            textured = node.material.texture is not None
+            prog = self._g_progs[(texels, textured)]
+            if textured:
+                self._texture(node.material.texture).use(0)
+            prog["u_projection"].write(proj)
+            prog["u_model_view"].write(gl_bytes(model_views[j]))
+            prog["u_normal_matrix"].write(_mat3_bytes(normal_matrices[j]))
+            prog["u_material"].value = float(slots[j])
+            self._vao(prog, self._gpu_mesh(node.mesh), self._lit_vaos,
+                      (id(node.mesh), id(prog))).render(moderngl.TRIANGLES)
+        return fbo
+
+    def _lighting_pass(self, meshes: list[MeshNode], light: tuple[int, int, int, bool]
+                       ) -> None:
+        """Light every pixel of the G-buffer into the colour target (deferred)."""
+        ctx = self.ctx
+        texels = any(node.material.texture is not None for node in meshes)
+        specular = any(any(node.material.specular) for node in meshes)
+        prog = self._lit_program(*light, specular, texels, deferred=True)
+        vao = self._lit_vaos.get(("screen", id(prog)))
+        if vao is None:
+            vao = self._lit_vaos[("screen", id(prog))] = ctx.vertex_array(prog, [])
+        for unit, target in enumerate(self._g_targets[:3 if texels else 2], start=2):
+            target.use(unit)
+        self._materials.bind_to_uniform_block(2)
+        prog["u_clamp"].value = self.mode == "ldr"
+        self._draw_fbo.use()
+        ctx.disable(moderngl.DEPTH_TEST)
+        vao.render(moderngl.TRIANGLES, vertices=3)
+        ctx.enable(moderngl.DEPTH_TEST)
 
     def _set_material(self, prog: moderngl.Program, node: MeshNode,
                       scene_ambient: NDArray[np.float64]) -> None:

@@ -9,6 +9,10 @@
 //   LIGHT_AMBIENT    0 when every positional light's ambient colour is 0 (the term is then 0)
 //   SPECULAR         0 when the material's specular colour is 0 (the term is then 0)
 //   TEXTURED         1 when the material has a texture (GL_MODULATE)
+//   DEFERRED         1: a full-screen pass; position, normal, material slot and texture
+//                    colour of each pixel's nearest surface come from the G-buffer
+//                    (shaders/gbuffer.frag), materials from the Materials block
+//   MAX_MATERIALS    slots in the Materials block (DEFERRED only)
 //
 // c = e_m + a_m*a_scene + sum_i att_i * spot_i * (a_m*a_i + (n.l)+ d_m*d_i + f_i (n.h)+^s s_m*s_i)
 //
@@ -33,17 +37,36 @@ layout(std140) uniform Tiles {
     uvec4 u_tile_words[LIST_VEC4S];
 };
 
+uniform bool u_clamp;           // LDR: clamp to [0, 1] before texturing, as GL does
+#if DEFERRED
+struct Material {
+    vec4 base;      // rgb = e_m + a_m * a_scene
+    vec4 ambient;
+    vec4 diffuse;
+    vec4 specular;  // w = shininess
+};
+layout(std140) uniform Materials {
+    Material u_materials[MAX_MATERIALS];
+};
+uniform sampler2D u_g_position;  // xyz: eye-space position, w: material slot (< 0: empty)
+uniform sampler2D u_g_normal;    // xyz: unit normal, eye space
+uniform sampler2D u_g_texel;     // rgb: the material texture's colour (TEXTURED)
+// This pixel's surface, read from the G-buffer at the start of main.
+vec3 v_position;
+vec3 u_base_color, u_mat_ambient, u_mat_diffuse, u_mat_specular;
+float u_mat_shininess;
+#else
 uniform vec3 u_base_color;      // e_m + a_m * a_scene (GL_LIGHT_MODEL_AMBIENT)
 uniform vec3 u_mat_ambient;
 uniform vec3 u_mat_diffuse;
 uniform vec3 u_mat_specular;
 uniform float u_mat_shininess;
 uniform sampler2D u_texture;
-uniform bool u_clamp;           // LDR: clamp to [0, 1] before texturing, as GL does
 
 in vec3 v_position;
 in vec3 v_normal;
 in vec2 v_uv;
+#endif
 
 out vec4 f_color;
 
@@ -70,7 +93,21 @@ vec3 bracket(Light L, vec3 l) {
 }
 
 void main() {
+#if DEFERRED
+    ivec2 px = ivec2(gl_FragCoord.xy);
+    vec4 g = texelFetch(u_g_position, px, 0);
+    if (g.w < 0.0) discard;  // nothing drawn here: the background stays
+    v_position = g.xyz;
+    n = texelFetch(u_g_normal, px, 0).xyz;  // normalised in the G-buffer pass
+    Material M = u_materials[int(g.w)];
+    u_base_color = M.base.rgb;
+    u_mat_ambient = M.ambient.rgb;
+    u_mat_diffuse = M.diffuse.rgb;
+    u_mat_specular = M.specular.rgb;
+    u_mat_shininess = M.specular.w;
+#else
     n = normalize(v_normal);
+#endif
     to_eye = normalize(-v_position);
     vec3 c = u_base_color;
 #if NUM_DIRECTIONAL > 0
@@ -105,7 +142,9 @@ void main() {
         ++k;
     } while (k < count);
     if (u_clamp) c = clamp(c, 0.0, 1.0);
-#if TEXTURED
+#if TEXTURED && DEFERRED
+    c *= texelFetch(u_g_texel, px, 0).rgb;
+#elif TEXTURED
     c *= texture(u_texture, v_uv).rgb;
 #endif
     f_color = vec4(c, 1.0);
