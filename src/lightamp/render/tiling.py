@@ -243,17 +243,18 @@ def _reach_distance(bound: Array, k: Array, level: float) -> Array:
 
 
 def _tile_brackets(surfaces: TileSurfaces, pack: LightPack, rows: NDArray[np.intp],
-                   p: Array, dist: Array, projection: Array, width: int, height: int,
-                   tile: int, depth: tuple[Array, Array] | None) -> Array:
+                   p: Array, dist: Array, projection: Array, edges_x: Array, edges_y: Array,
+                   depth: tuple[Array, Array] | None) -> Array:
     """``(N, tiles_y, tiles_x)`` bound of the bracket with each tile's materials; on flat
-    tiles with a depth range, ``(n·l)⁺ ≤ max(n·(p − x)) / d`` over the tile's points x."""
+    tiles with a depth range, ``(n·l)⁺ ≤ max(n·(p − x)) / d`` over the tile's points x
+    (``edges_x``, ``edges_y``: NDC coordinates of the tiles' edges)."""
     col, amb = pack.diffuse[rows], pack.ambient[rows]
     ndl: Array | float = 1.0
     lit: Array | float = 1.0
     if depth is not None and surfaces.flat.any():
         # Unit-depth rays through the tile corners (eye space, z = −1).
         inv = np.linalg.inv(np.asarray(projection, np.float64))
-        gx, gy = np.meshgrid(_edges(width, tile), _edges(height, tile))
+        gx, gy = np.meshgrid(edges_x, edges_y)
         e = np.stack([gx, gy, np.zeros_like(gx), np.ones_like(gx)], -1) @ inv.T
         e = e[..., :3] / e[..., 3:]
         rays = e / -e[..., 2:3]
@@ -356,7 +357,23 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
     axis = pack.direction[rows] @ rot.T
     k = pack.attenuation[rows]
     b = np.asarray(bracket, np.float64)[rows]
+    # With a depth range, only the window of rows and columns holding drawn tiles is
+    # computed (nothing is lit elsewhere): the sky above a horizon costs nothing.
+    r0, r1, c0, c1 = 0, tiles_y, 0, tiles_x
+    if depth is not None and cull:
+        drawn = depth[..., 0] <= depth[..., 1]
+        if drawn.any():
+            rs, cs = np.flatnonzero(drawn.any(axis=1)), np.flatnonzero(drawn.any(axis=0))
+            r0, r1, c0, c1 = int(rs[0]), int(rs[-1]) + 1, int(cs[0]), int(cs[-1]) + 1
+        else:
+            r1 = c1 = 0
+        depth = depth[r0:r1, c0:c1]
+        if surfaces is not None:
+            surfaces = TileSurfaces(*(a[r0:r1, c0:c1] for a in (
+                surfaces.ambient, surfaces.diffuse, surfaces.specular, surfaces.normal,
+                surfaces.flat, surfaces.covered)))
     left, right, bottom, top = _side_planes(projection, width, height, tile)
+    left, right, bottom, top = left[c0:c1], right[c0:c1], bottom[r0:r1], top[r0:r1]
 
     def outside(planes: Array) -> Array:
         return np.maximum(0.0, -(p @ planes[:, :3].T + planes[:, 3][None]))
@@ -371,8 +388,8 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
         pz = -p[:, 2][:, None, None]                          # the lights' depths
         dist = np.maximum(dist, np.maximum(z_near[None] - pz, pz - z_far[None]))
     bt = b[:, None, None] if surfaces is None else _tile_brackets(
-        surfaces, pack, rows, p, dist, projection, width, height, tile,
-        None if depth is None else (z_near, z_far))
+        surfaces, pack, rows, p, dist, projection, _edges(width, tile)[c0:c1 + 1],
+        _edges(height, tile)[r0:r1 + 1], None if depth is None else (z_near, z_far))
     with np.errstate(invalid="ignore"):
         bounds = np.where(bt > 0, bt * _attenuation(k, dist), 0.0)
 
@@ -405,7 +422,9 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
     # keep every light whose bound is ≥ the first sorted bound that overflows the budget.
     if depth is not None:
         bounds = np.where(empty[None], 0.0, bounds)           # nothing drawn there
-    u = bounds.reshape(n, tiles_x * tiles_y).T               # (tiles, N)
+    full = np.zeros((n, tiles_y, tiles_x))
+    full[:, r0:r1, c0:c1] = bounds
+    u = full.reshape(n, tiles_x * tiles_y).T                 # (tiles, N)
     if cull and n:
         small = np.where(u <= error, u, np.inf)              # larger ones are always kept
         ordered = np.sort(small, axis=1)
@@ -424,4 +443,4 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
     shape = (tiles_y, tiles_x)
     return TileLists(tile, tiles_x, tiles_y, n_dir, counts.reshape(shape),
                      lists.reshape(*shape, n), keep.reshape(*shape, n),
-                     np.moveaxis(bounds, 0, -1), float(error))
+                     np.moveaxis(full, 0, -1), float(error))
