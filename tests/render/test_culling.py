@@ -180,7 +180,9 @@ def test_deferred_lighting_draws_what_forward_lighting_draws(make_renderer, alwa
     got, want = (make_renderer(W, H, mode=mode, deferred=d, depth_prepass=prepass)
                  for d in (True, False))
     a, b = got.render_linear(scene, viewer), want.render_linear(scene, viewer)
-    assert got.stats["draws"] == want.stats["draws"] + 1 and got.stats["prepass"] is prepass
+    # G-buffer draws + one lighting draw per kind of tile (list or not, specular or not)
+    assert want.stats["draws"] + 1 <= got.stats["draws"] <= want.stats["draws"] + 4
+    assert got.stats["prepass"] is prepass
     assert (a.max(axis=2) > 0.1).mean() > 0.15         # well lit in parts
     assert (a == np.float32(scene.background[0])).all(axis=2).any()   # background kept
     np.testing.assert_allclose(a, b, atol=FLOAT_TOL if mode == "hdr" else 1 / 255 + 1e-6)

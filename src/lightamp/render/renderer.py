@@ -226,6 +226,9 @@ class Renderer:
         for prog in self._g_progs.values():
             if "u_texture" in prog:
                 prog["u_texture"].value = 0
+        # The deferred lighting pass's tile quads (6 corners of 2 floats per tile).
+        n_tiles = -(-self.width // self.tile_size) * -(-self.height // self.tile_size)
+        self._quads = self._keep(ctx.buffer(reserve=n_tiles * 48, dynamic=True))
 
     # --- resources --------------------------------------------------------------------
     @property
@@ -246,10 +249,10 @@ class Renderer:
         return min(self.max_lights, max(8, 1 << max(0, n_lights - 1).bit_length()))
 
     def _lit_program(self, capacity: int, n_dir: int, tile: int, light_ambient: bool,
-                     specular: bool, textured: bool, deferred: bool = False
-                     ) -> moderngl.Program:
+                     specular: bool, textured: bool, deferred: bool = False,
+                     positional: bool = True) -> moderngl.Program:
         """The lit program for these defines (compiled once, then cached)."""
-        key = (capacity, n_dir, tile, light_ambient, specular, textured, deferred)
+        key = (capacity, n_dir, tile, light_ambient, specular, textured, deferred, positional)
         prog = self._lit.get(key)
         if prog is None:
             defines = {
@@ -257,13 +260,14 @@ class Renderer:
                 "TILES_X": -(-self.width // tile), "LIST_VEC4S": self._list_words // 4,
                 "LIGHT_AMBIENT": int(light_ambient), "SPECULAR": int(specular),
                 "TEXTURED": int(textured), "DEFERRED": int(deferred),
-                "MAX_MATERIALS": self.max_materials}
-            prog = build_program(self.ctx, "screen.vert" if deferred else "lit.vert",
+                "MAX_MATERIALS": self.max_materials, "POSITIONAL": int(positional)}
+            prog = build_program(self.ctx, "tiles.vert" if deferred else "lit.vert",
                                  "lit.frag", defines)
             for name, attr, value in (("Lights", "binding", 0), ("Tiles", "binding", 1),
                                       ("Materials", "binding", 2), ("u_texture", "value", 0),
                                       ("u_g_position", "value", 2), ("u_g_normal", "value", 3),
-                                      ("u_g_texel", "value", 4)):
+                                      ("u_g_texel", "value", 4),
+                                      ("u_viewport", "value", (self.width, self.height))):
                 if name in prog:  # unused ones are compiled away
                     setattr(prog[name], attr, value)
             # Uniforms the compiler kept, and the values last written (to skip repeats).
@@ -515,8 +519,8 @@ class Renderer:
         light = (capacity, pack.num_directional, tile,
                  bool(pack.ambient[pack.positional].any()))
         if slots is not None:
-            self._lighting_pass(meshes, light)
-            return len(meshes) + 1
+            drawn = covers.covered if depth is None else depth[..., 0] <= depth[..., 1]
+            return len(meshes) + self._lighting_pass(meshes, light, tiles, covers, drawn)
         ctx, fbo = self.ctx, self._draw_fbo
         if prepass:  # the depth is there: shade each pixel once
             ctx.depth_func = "<="
@@ -597,24 +601,51 @@ class Renderer:
                       (id(node.mesh), id(prog))).render(moderngl.TRIANGLES)
         return fbo
 
-    def _lighting_pass(self, meshes: list[MeshNode], light: tuple[int, int, int, bool]
-                       ) -> None:
-        """Light every pixel of the G-buffer into the colour target (deferred)."""
+    def _lighting_pass(self, meshes: list[MeshNode], light: tuple[int, int, int, bool],
+                       tiles: TileLists, covers: TileSurfaces, drawn: NDArray[np.bool_]) -> int:
+        """Light the G-buffer into the colour target (deferred); returns the draw count.
+
+        Only tiles where something may be drawn are lit, each with the program it needs:
+        without the list loop where its list is empty, without the specular term where
+        no specular material's screen rectangle reaches (the term is 0 there).
+        """
         ctx = self.ctx
         texels = any(node.material.texture is not None for node in meshes)
-        specular = any(any(node.material.specular) for node in meshes)
-        prog = self._lit_program(*light, specular, texels, deferred=True)
-        vao = self._lit_vaos.get(("screen", id(prog)))
-        if vao is None:
-            vao = self._lit_vaos[("screen", id(prog))] = ctx.vertex_array(prog, [])
+        tile, w, h = tiles.tile, self.width, self.height
+        spec = covers.specular.max(axis=2) > 0
+        classes = [(positional, specular, drawn & ((tiles.counts > 0) == positional)
+                    & (spec == specular)) for positional in (True, False)
+                   for specular in (True, False)]
+        quads = []
+        for *_, where in classes:
+            # One quad per run of such tiles along a row: llvmpipe pays per triangle.
+            steps = np.diff(np.pad(where, ((0, 0), (1, 1))).astype(np.int8), axis=1)
+            (r, c0), (_, c1) = np.nonzero(steps == 1), np.nonzero(steps == -1)
+            x0, y0 = c0 * tile, r * tile
+            x1, y1 = np.minimum(c1 * tile, w), np.minimum(y0 + tile, h)
+            quads.append(np.stack([x0, y0, x1, y0, x0, y1, x0, y1, x1, y0, x1, y1], -1))
+        every = np.concatenate(quads).astype("f4")
+        if len(every):
+            self._quads.write(every.tobytes())
         for unit, target in enumerate(self._g_targets[:3 if texels else 2], start=2):
             target.use(unit)
         self._materials.bind_to_uniform_block(2)
-        prog["u_clamp"].value = self.mode == "ldr"
         self._draw_fbo.use()
         ctx.disable(moderngl.DEPTH_TEST)
-        vao.render(moderngl.TRIANGLES, vertices=3)
+        draws, first = 0, 0
+        for (positional, specular, _), corners in zip(classes, quads, strict=True):
+            if len(corners):
+                prog = self._lit_program(*light, specular, texels, True, positional)
+                prog["u_clamp"].value = self.mode == "ldr"
+                vao = self._lit_vaos.get(("tiles", id(prog)))
+                if vao is None:
+                    vao = ctx.vertex_array(prog, [(self._quads, "2f", "in_pixel")])
+                    self._lit_vaos[("tiles", id(prog))] = vao
+                vao.render(moderngl.TRIANGLES, vertices=6 * len(corners), first=first)
+                draws += 1
+            first += 6 * len(corners)
         ctx.enable(moderngl.DEPTH_TEST)
+        return draws
 
     def _set_material(self, prog: moderngl.Program, node: MeshNode,
                       scene_ambient: NDArray[np.float64]) -> None:

@@ -13,6 +13,8 @@
 //                    colour of each pixel's nearest surface come from the G-buffer
 //                    (shaders/gbuffer.frag), materials from the Materials block
 //   MAX_MATERIALS    slots in the Materials block (DEFERRED only)
+//   POSITIONAL       0: no positional light reaches these pixels (DEFERRED draws tiles
+//                    with empty lists with this variant, so they skip the list loop)
 //
 // c = e_m + a_m*a_scene + sum_i att_i * spot_i * (a_m*a_i + (n.l)+ d_m*d_i + f_i (n.h)+^s s_m*s_i)
 //
@@ -115,6 +117,7 @@ void main() {
         c += u_mat_ambient * u_lights[i].ambient.rgb
              + bracket(u_lights[i], u_lights[i].position.xyz);
 #endif
+#if POSITIONAL
     ivec2 tile = ivec2(gl_FragCoord.xy) / TILE_SIZE;
     uint head = tile_word(tile.y * TILES_X + tile.x);
     int count = int(head & 0xffffu);
@@ -141,6 +144,7 @@ void main() {
 #endif
         ++k;
     } while (k < count);
+#endif
     if (u_clamp) c = clamp(c, 0.0, 1.0);
 #if TEXTURED && DEFERRED
     c *= texelFetch(u_g_texel, px, 0).rgb;
