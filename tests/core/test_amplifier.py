@@ -245,3 +245,13 @@ def test_constant_and_per_light_gains_agree():
         assert_allclose(shared, own, rtol=1e-13)
         assert_allclose(shared, amp.terms(la.LightSet(*args, **beam), VIEWER).effective,
                         rtol=1e-13)
+
+
+def test_replaced_beam_range_is_used():
+    """The beam lamps' cached ``d_max``/span follow a replaced ``d_max`` array."""
+    lamp = [[4.0, 1.7, -10.0]]                # 4 m beside the eye, beam along +z
+    ls = la.LightSet([2], lamp, [[0, 0, 1]], [1.0], beam=[True], d_min=1.0, d_max=10.0)
+    amp = la.Amplifier(gain_a=0.0)
+    assert amp.update(ls, VIEWER)[0] == pytest.approx(1 + 6 / 9)
+    ls.d_max = np.array([5.0])
+    assert amp.update(ls, VIEWER)[0] == pytest.approx(1 + 1 / 4)
