@@ -35,8 +35,9 @@ _EVICT_AFTER = 240
 #: in HDR ``_HDR_CULL_ERROR · min(1, 1 / exposure)``.
 LDR_CULL_ERROR = 0.5 / 255.0
 _HDR_CULL_ERROR = 1e-4
-#: The depth pre-pass runs when the tile lists without it hold at least this many lights
-#: per tile on average (measured crossover on llvmpipe: it costs about one flat pass).
+#: Forward shading: the depth pre-pass runs when the tile lists without it hold at least
+#: this many lights per tile on average (measured crossover on llvmpipe: it costs about
+#: one flat pass).
 PREPASS_FROM_LIGHTS = 4.0
 
 
@@ -89,10 +90,11 @@ class Renderer:
         moves by at most one level; ``1e-4 · min(1, 1/exposure)`` in HDR. ``0`` leaves
         out only lights that contribute exactly nothing (spots off their cone).
     tile_size : tile edge in pixels for the light lists (≥ 4).
-    depth_prepass : allow a depth pre-pass (with culling, without MSAA, when the lists
-        average ≥ ``PREPASS_FROM_LIGHTS`` lights per tile): draw the depth first, read it
-        back and bound each tile's depth range for its list (tighter lists); the lit pass
-        then shades each pixel once (depth test ``<=``, no depth writes).
+    depth_prepass : allow per-tile depth ranges for the lists (with culling, without
+        MSAA, perspective only): read the depth back and bound each tile's depth range
+        (tighter lists). Deferred: the G-buffer's depth, every frame. Forward: a depth
+        pre-pass, when the lists average ≥ ``PREPASS_FROM_LIGHTS`` lights per tile; the
+        lit pass then shades each pixel once (depth test ``<=``, no depth writes).
     deferred : without MSAA, draw the meshes once into a G-buffer (eye-space position,
         normal, material slot, texture colour of the nearest surface) and light every
         pixel once in a full-screen pass, with the same shader code and the same result
@@ -158,7 +160,7 @@ class Renderer:
         self._renders = 0
         #: Counters: ``shader_builds`` (lit programs compiled), ``draws`` (last image),
         #: ``tile_lights`` (mean positional lights per tile list, last image), ``prepass``
-        #: (whether the last lit image used the depth pre-pass).
+        #: (whether the last lit image used per-tile depth ranges: a pre-pass or the G-buffer).
         self.stats: dict[str, Any] = {"shader_builds": 0, "draws": 0, "tile_lights": 0.0,
                                       "prepass": False}
         #: The tile lists of the last lit image (``None`` before one, or for no lights).
@@ -494,13 +496,15 @@ class Renderer:
         slots = self._material_slots(meshes, ambient) if deferred else None
         surfaces = self._surfaces(meshes, worlds)
         tile = self.tile_size
-        prepass = (self._prepass_applies(pack, projection)
-                   and int(pack.positional.sum()) >= PREPASS_FROM_LIGHTS)
-        if prepass:
-            # Lists 4× coarser and without the nodes' rectangles (cheap, never shorter)
-            # tell whether the depth ranges pay.
-            coarse = self._light_lists(pack, view, projection, 4 * tile, surfaces, None, None)
-            prepass = bool(coarse.counts.mean() >= PREPASS_FROM_LIGHTS)
+        # Depth ranges: free with the G-buffer; in forward shading they cost a depth
+        # pre-pass, which pays when lists 4× coarser and without the nodes' rectangles
+        # (cheap, never shorter) are long.
+        prepass = self._prepass_applies(pack, projection)
+        if prepass and slots is None:
+            prepass = (int(pack.positional.sum()) >= PREPASS_FROM_LIGHTS
+                       and bool(self._light_lists(pack, view, projection, 4 * tile, surfaces,
+                                                  None, None).counts.mean()
+                                >= PREPASS_FROM_LIGHTS))
         if slots is not None:
             gbuffer = self._gbuffer_pass(meshes, slots, model_views, normal_matrices, proj)
             depth = self._tile_depths(gbuffer, projection, tile) if prepass else None
