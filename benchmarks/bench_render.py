@@ -8,6 +8,11 @@ For each light count it times, interleaved frame by frame in one run:
 
 and reports fps, the amplifier on/off frame-time ratio, the amplifier's own time per
 frame, and lit / flat. Images are not read back (``read=False`` waits for the GPU).
+``tile lts`` is the mean positional lights per tile list, ``prepass`` the share of
+frames whose lists used per-tile depth ranges (deferred: the G-buffer's depth; forward:
+a depth pre-pass), ``deferred`` the share lit with deferred lighting. The flat pass
+draws every mesh with one draw call each, as the lit forward pass and the G-buffer
+pass do.
 
     .venv/bin/python benchmarks/bench_render.py            # full run
     .venv/bin/python benchmarks/bench_render.py --quick    # a few frames
@@ -101,7 +106,7 @@ def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
     off = FrameLoop(scene, viewer, None, on_frame=draw)
     times: dict[str, list[float]] = {"lit+amp": [], "lit": [], "flat": [], "amp": []}
     tile_lights: list[float] = []
-    prepasses = 0
+    prepasses = deferred = 0
     for k in range(warmup + frames):
         t = k / 60
         viewer.set_pose((np.sin(t), 1.7, 5), forward=(np.sin(2 * t) * 0.3, -0.1, -1))
@@ -112,6 +117,7 @@ def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
         t2 = time.perf_counter()
         tile_lights.append(renderer.stats.get("tile_lights", np.nan))
         prepasses += bool(renderer.stats.get("prepass", False))
+        deferred += bool(renderer.stats.get("deferred", False))
         renderer.render_flat(scene, viewer, "left", read=False)
         renderer.render_flat(scene, viewer, "right", read=False)
         t3 = time.perf_counter()
@@ -134,6 +140,7 @@ def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
         "lit_over_flat": med["lit"] / med["flat"],
         "tile_lights": statistics.mean(tile_lights),
         "prepass_share": prepasses / len(tile_lights),
+        "deferred_share": deferred / len(tile_lights),
     }
 
 
@@ -148,26 +155,29 @@ def main() -> None:
                          "(35: as dense as the first version of this benchmark)")
     ap.add_argument("--no-culling", action="store_true",
                     help="every light at every pixel (the reference path)")
+    ap.add_argument("--forward", action="store_true",
+                    help="forward shading (each mesh drawn lit) instead of deferred lighting")
     ap.add_argument("--json", help="also write the results to this file")
     args = ap.parse_args()
     frames, warmup = (5, 2) if args.quick else (args.frames, 5)
     profile = Viewer(hmd=args.hmd).profile
-    culling = {"light_culling": False} if args.no_culling else {}
-    with Renderer(profile.width, profile.height, mode="ldr", **culling) as r:
+    options = {"light_culling": not args.no_culling, "deferred": not args.forward}
+    with Renderer(profile.width, profile.height, mode="ldr", **options) as r:
         gl = r.ctx.info["GL_RENDERER"]
         rows = [bench(n, frames, warmup, r, args.hmd, args.spread) for n in args.lights]
     print(f"renderer: {gl}; {profile.name} stereo 2×{profile.width}×{profile.height}; "
           f"{frames} frames (median); lights spread over {args.spread:g} m; culling "
-          f"{'off' if args.no_culling else 'on'}")
+          f"{'off' if args.no_culling else 'on'}; "
+          f"{'forward shading' if args.forward else 'deferred lighting where lists are long'}")
     print(f"{'lights':>6} {'tris':>6} {'fps lit+amp':>11} {'fps lit':>8} {'fps flat':>8} "
           f"{'ms amp':>7} {'amp share':>9} {'on/off':>7} {'lit/flat':>8} {'tile lts':>8} "
-          f"{'prepass':>7}")
+          f"{'prepass':>7} {'deferred':>8}")
     for row in rows:
         print(f"{row['lights']:>6} {row['triangles']:>6} {row['fps_lit_amp']:>11.1f} "
               f"{row['fps_lit']:>8.1f} {row['fps_flat']:>8.1f} {row['ms_amp']:>7.3f} "
               f"{100 * row['amp_share_of_frame']:>8.2f}% {row['amp_on_off_ratio']:>7.3f} "
               f"{row['lit_over_flat']:>8.2f} {row['tile_lights']:>8.2f} "
-              f"{100 * row['prepass_share']:>6.0f}%")
+              f"{100 * row['prepass_share']:>6.0f}% {100 * row['deferred_share']:>7.0f}%")
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"renderer": gl, "rows": rows}, f, indent=2)

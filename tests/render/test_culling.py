@@ -165,7 +165,7 @@ def test_lists_too_long_for_the_tiles_block_use_larger_tiles(make_renderer, alwa
 @pytest.mark.parametrize("mode", ["ldr", "hdr"])
 @pytest.mark.parametrize("prepass", [True, False])
 def test_deferred_lighting_draws_what_forward_lighting_draws(make_renderer, always_prepass,
-                                                              mode, prepass):
+                                                              monkeypatch, mode, prepass):
     """The G-buffer path (default without MSAA) against drawing every mesh lit: same
     lists, same shader code, so the same pixels — with a textured and a shiny object, a
     spot, a beam and the background in view."""
@@ -177,12 +177,14 @@ def test_deferred_lighting_draws_what_forward_lighting_draws(make_renderer, alwa
     scene.add(LightNode(SpotLight(position=(0, 4, -4), direction=(0, -1, 0.2), cutoff=25,
                                   exponent=3, beam=Beam(length=5.0), intensity=2.0)))
     scene.update(0, 0)
+    monkeypatch.setattr(renderer_module, "DEFERRED_FROM_LIGHTS", 0.0)
     got, want = (make_renderer(W, H, mode=mode, deferred=d, depth_prepass=prepass)
                  for d in (True, False))
     a, b = got.render_linear(scene, viewer), want.render_linear(scene, viewer)
     # G-buffer draws + one lighting draw per kind of tile (list or not, specular or not)
     assert want.stats["draws"] + 1 <= got.stats["draws"] <= want.stats["draws"] + 4
-    assert got.stats["prepass"] is prepass
+    assert got.stats["prepass"] is prepass and got.stats["deferred"]
+    assert not want.stats["deferred"]
     assert (a.max(axis=2) > 0.1).mean() > 0.15         # well lit in parts
     assert (a == np.float32(scene.background[0])).all(axis=2).any()   # background kept
     np.testing.assert_allclose(a, b, atol=FLOAT_TOL if mode == "hdr" else 1 / 255 + 1e-6)

@@ -10,6 +10,7 @@ in world coordinates (float64). Tolerances: LDR images (uint8) within 1 level of
 import numpy as np
 import pytest
 
+import lightamp.render.renderer as renderer_module
 from lightamp.core import DirectionalLight, PointLight, SpotLight, Viewer
 from lightamp.core.transforms import quat_from_axis_angle
 from lightamp.render.reference import intersect, pixel_rays, shade
@@ -45,6 +46,16 @@ def _reference(scene, viewer, eye="center", stride=3, clamp=True):
                                    clamp=clamp)
     keep = np.isfinite(best_t)
     return pix[keep], colour[keep], pts_all[keep], nrm_all[keep]
+
+
+
+@pytest.fixture(autouse=True, params=["forward", "deferred"])
+def shading(request, monkeypatch):
+    """Every test here runs with forward and with deferred lighting (whatever the light
+    count would choose)."""
+    monkeypatch.setattr(renderer_module, "DEFERRED_FROM_LIGHTS",
+                        float("inf") if request.param == "forward" else 0.0)
+    return request.param
 
 
 def _check_ldr(make_renderer, scene, viewer, *, min_samples=40):

@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 
+import lightamp.render.renderer as renderer_module
 from lightamp.core import Beam, DirectionalLight, PointLight, SpotLight, Viewer
 from lightamp.render import Renderer, RenderError
 from lightamp.scene import LightNode, Material, MeshNode, Scene, box, sphere
@@ -100,7 +101,9 @@ def test_owned_contexts_are_released():
     assert _rss_mb() - before < 30
 
 
-def test_shader_rebuilt_only_when_light_capacity_changes(make_renderer):
+def test_shader_rebuilt_only_when_light_capacity_changes(make_renderer, monkeypatch):
+    # forward shading throughout: deferred lighting adds its own variants (per tile kind)
+    monkeypatch.setattr(renderer_module, "DEFERRED_FROM_LIGHTS", float("inf"))
     r = make_renderer(16, 16)
     viewer = Viewer(position=(0, 0, 4))
     for n in (1, 3, 8, 2):
@@ -115,10 +118,11 @@ def test_shader_rebuilt_only_when_light_capacity_changes(make_renderer):
 
 
 @pytest.mark.parametrize("deferred", [False, True])
-def test_shader_variants_are_built_once_each(make_renderer, deferred):
+def test_shader_variants_are_built_once_each(make_renderer, monkeypatch, deferred):
     """Programs are keyed by what they are compiled for: light capacity, directional
     count, tile size, whether the material (forward) or any material drawn (deferred)
     has specular and a texture."""
+    monkeypatch.setattr(renderer_module, "DEFERRED_FROM_LIGHTS", 0.0)
     r = make_renderer(16, 16, deferred=deferred)
     viewer = Viewer(position=(0, 0, 4))
     scene = _scene(3)

@@ -39,6 +39,11 @@ _HDR_CULL_ERROR = 1e-4
 #: this many lights per tile on average (measured crossover on llvmpipe: it costs about
 #: one flat pass).
 PREPASS_FROM_LIGHTS = 4.0
+#: Deferred lighting is used when the lists (estimated as for the pre-pass; every
+#: positional light without culling) hold at least this many lights per tile. Below
+#: that one forward pass beats a G-buffer pass plus a lighting pass (llvmpipe, benchmark
+#: park: 1 light 2.8× flat forward vs 3.0× deferred; 8 lights 4.5× vs 3.5×).
+DEFERRED_FROM_LIGHTS = 4.0
 
 
 def _mat3_bytes(m: NDArray[np.float64]) -> bytes:
@@ -95,7 +100,8 @@ class Renderer:
         (tighter lists). Deferred: the G-buffer's depth, every frame. Forward: a depth
         pre-pass, when the lists average ≥ ``PREPASS_FROM_LIGHTS`` lights per tile; the
         lit pass then shades each pixel once (depth test ``<=``, no depth writes).
-    deferred : without MSAA, draw the meshes once into a G-buffer (eye-space position,
+    deferred : without MSAA and when the lists average ≥ ``DEFERRED_FROM_LIGHTS``
+        lights per tile, draw the meshes once into a G-buffer (eye-space position,
         normal, material slot, texture colour of the nearest surface) and light every
         pixel once in a full-screen pass, with the same shader code and the same result
         as drawing them lit; the pre-pass's depth ranges then come from the G-buffer's
@@ -160,9 +166,10 @@ class Renderer:
         self._renders = 0
         #: Counters: ``shader_builds`` (lit programs compiled), ``draws`` (last image),
         #: ``tile_lights`` (mean positional lights per tile list, last image), ``prepass``
-        #: (whether the last lit image used per-tile depth ranges: a pre-pass or the G-buffer).
+        #: (whether the last lit image used per-tile depth ranges: a pre-pass or the
+        #: G-buffer), ``deferred`` (whether it used deferred lighting).
         self.stats: dict[str, Any] = {"shader_builds": 0, "draws": 0, "tile_lights": 0.0,
-                                      "prepass": False}
+                                      "prepass": False, "deferred": False}
         #: The tile lists of the last lit image (``None`` before one, or for no lights).
         self.last_tiles: TileLists | None = None
         try:
@@ -492,19 +499,28 @@ class Renderer:
         ambient = np.asarray(scene.global_ambient, np.float64)
         proj = gl_bytes(projection)
         normal_matrices = np.linalg.inv(model_views[:, :3, :3]).transpose(0, 2, 1)
-        deferred = self.deferred and self.samples == 0 and bool(meshes)
-        slots = self._material_slots(meshes, ambient) if deferred else None
         surfaces = self._surfaces(meshes, worlds)
         tile = self.tile_size
+        n_positional = int(pack.positional.sum())
+        coarse: list[float] = []
+
+        def busy(threshold: float) -> bool:
+            """Whether the lists hold ≥ ``threshold`` lights per tile: estimated with lists
+            4× coarser and without the nodes' rectangles (cheap, never shorter)."""
+            if n_positional < threshold or not self.light_culling:
+                return n_positional >= threshold
+            if not coarse:
+                coarse.append(float(self._light_lists(pack, view, projection, 4 * tile,
+                                                      surfaces, None, None).counts.mean()))
+            return coarse[0] >= threshold
+
+        deferred = (self.deferred and self.samples == 0 and bool(meshes)
+                    and busy(DEFERRED_FROM_LIGHTS))
+        slots = self._material_slots(meshes, ambient) if deferred else None
         # Depth ranges: free with the G-buffer; in forward shading they cost a depth
-        # pre-pass, which pays when lists 4× coarser and without the nodes' rectangles
-        # (cheap, never shorter) are long.
-        prepass = self._prepass_applies(pack, projection)
-        if prepass and slots is None:
-            prepass = (int(pack.positional.sum()) >= PREPASS_FROM_LIGHTS
-                       and bool(self._light_lists(pack, view, projection, 4 * tile, surfaces,
-                                                  None, None).counts.mean()
-                                >= PREPASS_FROM_LIGHTS))
+        # pre-pass, which pays when the lists are long.
+        prepass = self._prepass_applies(pack, projection) and (
+            slots is not None or busy(PREPASS_FROM_LIGHTS))
         if slots is not None:
             gbuffer = self._gbuffer_pass(meshes, slots, model_views, normal_matrices, proj)
             depth = self._tile_depths(gbuffer, projection, tile) if prepass else None
@@ -520,6 +536,7 @@ class Renderer:
             depth = None if depth is None else _coarser_depth(depth)
         self._upload_lights(pack, view, capacity, tiles, words)
         self.stats["prepass"] = bool(prepass)
+        self.stats["deferred"] = slots is not None
         light = (capacity, pack.num_directional, tile,
                  bool(pack.ambient[pack.positional].any()))
         if slots is not None:
