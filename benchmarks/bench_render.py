@@ -4,7 +4,12 @@ For each light count it times, interleaved frame by frame in one run:
 
 - ``lit+amp``: a full frame, FrameLoop step with the amplifier + both eyes lit;
 - ``lit``:     the same with the amplifier off (effective = base);
-- ``flat``:    both eyes drawn in one flat colour over the same geometry (the floor).
+- ``flat``:    a FrameLoop step without the amplifier whose ``on_frame`` draws both eyes
+               in one flat colour over the same geometry (the floor).
+
+``lit`` and ``flat`` do the same non-draw work (the FrameLoop step: scene update and
+effective intensities), so lit / flat compares only the draws: the scene update is
+charged to both sides.
 
 and reports fps, the amplifier on/off frame-time ratio, the amplifier's own time per
 frame, and lit / flat. Images are not read back (``read=False`` waits for the GPU).
@@ -101,9 +106,16 @@ def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
     scene = build_scene(n_lights, spread=spread)
     viewer = Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1), hmd=hmd)
     amp = presets.helicopter()
-    draw = lambda state: renderer.render_stereo(scene, viewer, read=False)  # noqa: E731
+    def draw(state: object) -> None:
+        renderer.render_stereo(scene, viewer, read=False)
+
+    def draw_flat(state: object) -> None:
+        renderer.render_flat(scene, viewer, "left", read=False)
+        renderer.render_flat(scene, viewer, "right", read=False)
+
     on = FrameLoop(scene, viewer, amp, on_frame=draw)
     off = FrameLoop(scene, viewer, None, on_frame=draw)
+    flat = FrameLoop(scene, viewer, None, on_frame=draw_flat)
     times: dict[str, list[float]] = {"lit+amp": [], "lit": [], "flat": [], "amp": []}
     tile_lights: list[float] = []
     prepasses = deferred = 0
@@ -118,8 +130,7 @@ def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
         tile_lights.append(renderer.stats.get("tile_lights", np.nan))
         prepasses += bool(renderer.stats.get("prepass", False))
         deferred += bool(renderer.stats.get("deferred", False))
-        renderer.render_flat(scene, viewer, "left", read=False)
-        renderer.render_flat(scene, viewer, "right", read=False)
+        flat.step(t, 1 / 60)
         t3 = time.perf_counter()
         a0 = time.perf_counter()
         amp.update(scene.lights(), viewer, 1 / 60)
