@@ -85,3 +85,23 @@ def test_bad_input():
     lamp = LightNode(PointLight())
     with pytest.raises(ValueError, match="effective"):
         lamp.set_effective(float("nan"))
+
+
+def test_cached_local_matrix_follows_every_transform_field():
+    """The local matrix is cached; setting any field recomputes it, and the fields cannot
+    be changed in place behind the cache's back."""
+    from lightamp.core.transforms import compose, quat_to_matrix
+    rng = np.random.default_rng(5)
+    node = Node("n")
+    for _ in range(20):
+        t, q, s = rng.normal(size=3), rng.normal(size=4), rng.uniform(0.5, 2, 3)
+        node.translation, node.rotation, node.scale = t, q, s
+        want = np.eye(4)
+        want[:3, :3] = quat_to_matrix(q) * s[None, :]
+        want[:3, 3] = t
+        assert_allclose(node.local_matrix(), want, atol=1e-14)
+        assert_allclose(compose(t, q, s), want, atol=1e-14)
+    with pytest.raises(ValueError, match="read-only"):
+        node.translation[0] = 5.0
+    with pytest.raises(ValueError, match="read-only"):
+        node.local_matrix()[0, 3] = 5.0

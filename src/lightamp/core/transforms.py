@@ -12,6 +12,8 @@ Conventions (the whole project uses them):
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -148,10 +150,23 @@ def compose(
     scale: ArrayLike = (1.0, 1.0, 1.0),
 ) -> Array:
     """4×4 matrix ``T · R · S`` from translation, quaternion rotation and per-axis scale."""
-    m = np.eye(4)
-    m[:3, :3] = quat_to_matrix(rotation) * np.asarray(scale, dtype=np.float64)[None, :]
-    m[:3, 3] = translation
-    return m
+    # Scalar arithmetic: for one matrix it is many times faster than array calls.
+    x, y, z, w = np.asarray(rotation, dtype=np.float64).reshape(4).tolist()
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if n > _EPS:
+        x, y, z, w = x / n, y / n, z / n, w / n
+    else:                                      # as normalize(): a zero quaternion stays zero
+        x = y = z = w = 0.0
+    sx, sy, sz = np.asarray(scale, dtype=np.float64).reshape(3).tolist()
+    tx, ty, tz = np.asarray(translation, dtype=np.float64).reshape(3).tolist()
+    xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    return np.array([
+        [(1 - 2 * (yy + zz)) * sx, 2 * (xy - wz) * sy, 2 * (xz + wy) * sz, tx],
+        [2 * (xy + wz) * sx, (1 - 2 * (xx + zz)) * sy, 2 * (yz - wx) * sz, ty],
+        [2 * (xz - wy) * sx, 2 * (yz + wx) * sy, (1 - 2 * (xx + yy)) * sz, tz],
+        [0.0, 0.0, 0.0, 1.0],
+    ])
 
 
 def invert_rigid(m: ArrayLike) -> Array:

@@ -26,6 +26,13 @@ Array = NDArray[np.float64]
 UpdateHook = Callable[["Node", float, float], None]
 
 
+def _frozen(a: Array) -> Array:
+    """``a``, made read-only: transform fields are replaced, never changed in place, so a
+    node's cached matrix cannot go stale."""
+    a.flags.writeable = False
+    return a
+
+
 class Node:
     """A transform in the scene graph, with children and an optional update hook.
 
@@ -67,7 +74,8 @@ class Node:
 
     @translation.setter
     def translation(self, value: ArrayLike) -> None:
-        self._translation = finite_vector(value, 3, self._label(), "translation")
+        self._translation = _frozen(finite_vector(value, 3, self._label(), "translation"))
+        self._local = None
 
     @property
     def rotation(self) -> Array:
@@ -79,7 +87,8 @@ class Node:
         n = float(np.linalg.norm(q))
         if n < 1e-9:
             raise ValueError(f"{self._label()}: rotation must be a non-zero quaternion")
-        self._rotation = q / n
+        self._rotation = _frozen(q / n)
+        self._local = None
 
     @property
     def scale(self) -> Array:
@@ -91,11 +100,15 @@ class Node:
                  if np.ndim(value) == 0 else value, 3, self._label(), "scale")
         if np.any(np.abs(s) < 1e-12):
             raise ValueError(f"{self._label()}: scale must be non-zero, got {tuple(s)}")
-        self._scale = s
+        self._scale = _frozen(s)
+        self._local = None
 
     def local_matrix(self) -> Array:
-        """4×4 node-to-parent matrix ``T · R · S``."""
-        return compose(self._translation, self._rotation, self._scale)
+        """4×4 node-to-parent matrix ``T · R · S`` (read-only; recomputed only after the
+        translation, rotation or scale is set)."""
+        if self._local is None:
+            self._local = _frozen(compose(self._translation, self._rotation, self._scale))
+        return self._local
 
     def compute_world_matrix(self) -> Array:
         """Node-to-world matrix computed now from the chain of parents (no caching)."""
@@ -247,12 +260,14 @@ class LightNode(Node):
         """Write this node's world position and −Z axis into the light."""
         m = self.world_matrix
         if isinstance(self.light, PointLight):
-            self.light.position = (float(m[0, 3]), float(m[1, 3]), float(m[2, 3]))
+            x, y, z = m[:3, 3].tolist()
+            self.light.position = (x, y, z)
         if isinstance(self.light, (SpotLight, DirectionalLight)):
-            d = normalize(-m[:3, 2])
-            if not np.any(d):
+            x, y, z = m[:3, 2].tolist()
+            n = math.sqrt(x * x + y * y + z * z)
+            if not n > 1e-12:
                 raise ValueError(f"{self._label()}: world −Z axis is degenerate")
-            self.light.direction = (float(d[0]), float(d[1]), float(d[2]))
+            self.light.direction = (-x / n, -y / n, -z / n)
 
 
 class ViewerNode(Node):
