@@ -224,14 +224,15 @@ class LightSet:
         self._pack(np.asarray(self.position, np.float64).reshape(n, 3),
                    np.asarray(self.direction, np.float64).reshape(n, 3))
         self.intensity = np.asarray(self.intensity, dtype=np.float64).reshape(n)
-        for name in ("gain_d", "gain_a", "d_min", "d_max"):
-            v = getattr(self, name)
-            if v is not None:
-                setattr(self, name, np.broadcast_to(np.asarray(v, np.float64), (n,)))
-        for name in ("beam", "enabled"):
-            v = getattr(self, name)
-            if v is not None:
-                setattr(self, name, np.broadcast_to(np.asarray(v, bool), (n,)))
+        for names, dtype in ((("gain_d", "gain_a", "d_min", "d_max"), np.float64),
+                             (("beam", "enabled"), bool)):
+            for name in names:
+                v = getattr(self, name)
+                if v is not None:      # read-only views: replaced, never changed in place
+                    v = np.asarray(v, dtype)
+                    v = v.view() if v.shape == (n,) else np.broadcast_to(v, (n,))
+                    v.flags.writeable = False
+                    setattr(self, name, v)
         self.validate()
 
     def __len__(self) -> int:
@@ -272,39 +273,57 @@ class LightSet:
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first bad light (by index) and field."""
+        kind = self.kind
+        if kind.size and not (0 <= int(kind.min()) and int(kind.max()) <= SPOT):
+            i = int(np.flatnonzero((kind < 0) | (kind > SPOT))[0])
+            raise ValueError(f"light {i}: kind must be 0, 1 or 2")
+        g = self.geometry
+        # Derived from kind and beam (hence: validate again after changing those).
+        g[3] = kind != DIRECTIONAL
+        beam = self.beam
+        self.beam_indices = (np.flatnonzero(beam & (kind == SPOT)) if beam is not None
+                             else np.empty(0, np.intp))
+        # Fields a kind does not use are zeroed, so no stale value can reach a result.
+        g[0:3, kind == DIRECTIONAL] = 0.0
+        oriented = kind != POINT
+        g[4:7, ~oriented] = 0.0
+        # One cheap test of everything; only a failure pays for naming the culprit.
+        norm2 = np.einsum("ij,ij->j", g[4:7], g[4:7])
+        with np.errstate(invalid="ignore", over="ignore"):
+            fine = (np.isfinite(g[0:3]).all()
+                    and float(np.abs(norm2 - oriented).max(initial=0.0)) < 1e-6
+                    and float(self.intensity.min(initial=0.0)) >= 0.0
+                    and np.isfinite(self.intensity).all()
+                    and all(v is None or (float(v.min(initial=0.0)) >= 0
+                                          and np.isfinite(v).all())
+                            for v in (self.gain_d, self.gain_a)))
+        if not fine:
+            self._name_the_culprit(norm2, oriented)
+        if beam is not None and self.beam_indices.size:
+            if self.d_min is None or self.d_max is None:
+                raise ValueError("LightSet: beam lamps need d_min and d_max arrays")
+            lo, hi = self.d_min[self.beam_indices], self.d_max[self.beam_indices]
+            bad = ~(np.isfinite(lo) & np.isfinite(hi) & (lo >= 0) & (lo < hi))
+            if bad.any():
+                i = int(self.beam_indices[np.flatnonzero(bad)[0]])
+                raise ValueError(f"light {i}: beam d_min must be finite, ≥ 0 and < d_max")
 
+    def _name_the_culprit(self, norm2: NDArray[np.float64],
+                          oriented: NDArray[np.bool_]) -> None:
         def first(mask: NDArray[np.bool_], what: str) -> None:
             if np.any(mask):
                 i = int(np.flatnonzero(mask)[0])
                 raise ValueError(f"light {i}: {what}")
 
-        first(~np.isin(self.kind, (DIRECTIONAL, POINT, SPOT)), "kind must be 0, 1 or 2")
-        # Derived from kind and beam (hence: validate again after changing those).
-        self.geometry[3] = self.kind != DIRECTIONAL
-        beam = np.zeros(len(self), bool) if self.beam is None else self.beam
-        self.beam_indices = np.flatnonzero(beam & (self.kind == SPOT))
-        # Fields a kind does not use are zeroed, so no stale value can reach a result.
-        self.position[self.kind == DIRECTIONAL] = 0.0
-        self.direction[self.kind == POINT] = 0.0
         first(~(np.isfinite(self.intensity) & (self.intensity >= 0)),
               "intensity must be finite and ≥ 0")
-        positional = self.kind != DIRECTIONAL
-        first(positional & ~np.all(np.isfinite(self.position), axis=1),
-              "position must be finite")
-        oriented = self.kind != POINT
-        norm = np.linalg.norm(self.direction, axis=1)
-        first(oriented & ~(np.isfinite(norm) & (np.abs(norm - 1) < 1e-6)),
-              "direction must be a finite unit vector")
+        first(~np.all(np.isfinite(self.position), axis=1), "position must be finite")
+        with np.errstate(invalid="ignore"):
+            first(oriented & ~(np.abs(norm2 - 1) < 1e-6), "direction must be a finite unit vector")
         for name in ("gain_d", "gain_a"):
             v = getattr(self, name)
             if v is not None:
                 first(~(np.isfinite(v) & (v >= 0)), f"{name} must be finite and ≥ 0")
-        if self.beam is not None and np.any(self.beam):
-            if self.d_min is None or self.d_max is None:
-                raise ValueError("LightSet: beam lamps need d_min and d_max arrays")
-            ok = np.isfinite(self.d_min) & np.isfinite(self.d_max) & (self.d_min >= 0)
-            first(self.beam & ~(ok & (self.d_min < self.d_max)),
-                  "beam d_min must be finite, ≥ 0 and < d_max")
 
     @classmethod
     def from_lights(cls, lights: Sequence[Light], *, gain_d: float = 1.0,
