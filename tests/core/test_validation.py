@@ -107,3 +107,16 @@ def test_absurdly_far_lights_still_give_finite_results():
                      direction=[[0, 0, 1]] * 2, intensity=[1, 1])
     eff = la.Amplifier().update(ls, VIEWER)
     assert np.all(np.isfinite(eff)) and np.all(eff >= 1.0)
+
+
+def test_lightset_per_light_arrays_are_read_only_views():
+    """Gains and beam ranges are replaced, not written in place (their derived values are
+    cached), so an in-place write fails loudly instead of being ignored."""
+    d_max = np.array([10.0, 12.0])
+    ls = la.LightSet(kind=[2, 2], position=[[0, 0, -1], [0, 0, -2]],
+                     direction=[[0, 0, 1]] * 2, intensity=[1, 1], gain_d=[1.0, 2.0],
+                     beam=[True, True], d_min=1.0, d_max=d_max)
+    for name in ("gain_d", "d_min", "d_max", "beam"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(ls, name)[0] = 0
+    assert ls.gain_d.tolist() == [1.0, 2.0] and d_max.flags.writeable
