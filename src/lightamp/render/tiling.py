@@ -65,8 +65,6 @@ class TileLists:
     first_slot : Lights-block slot of the first positional light (the directional
         lights come before it).
     counts : ``(tiles_y, tiles_x)`` number of lights in each tile's list.
-    slots : ``(tiles_y, tiles_x, N)`` the lists: block slots of positional lights,
-        ascending; only the first ``counts`` entries of a tile are meaningful.
     keep : ``(tiles_y, tiles_x, N)`` whether positional light ``k`` (block slot
         ``first_slot + k``) is in the tile's list.
     bounds : ``(tiles_y, tiles_x, N)`` the bound ``U`` of each positional light there.
@@ -78,10 +76,22 @@ class TileLists:
     tiles_y: int
     first_slot: int
     counts: NDArray[np.int64]
-    slots: NDArray[np.int64]
     keep: NDArray[np.bool_]
     bounds: Array
     error: float
+
+    @property
+    def slots(self) -> NDArray[np.int64]:
+        """``(tiles_y, tiles_x, N)`` the lists: block slots of positional lights,
+        ascending; only the first ``counts`` entries of a tile are meaningful."""
+        n = self.keep.shape[2]
+        keep = self.keep.reshape(-1, n)
+        counts = self.counts.ravel()
+        tile_of, light_of = np.nonzero(keep)                 # row-major: ascending lights
+        place = np.arange(len(tile_of)) - np.repeat(np.cumsum(counts) - counts, counts)
+        lists = np.zeros(keep.shape, np.int64)
+        lists[tile_of, place] = light_of + self.first_slot
+        return lists.reshape(self.keep.shape)
 
     def left_out_bound(self) -> Array:
         """``(tiles_y, tiles_x)`` the sum of the bounds of the lights left out."""
@@ -249,8 +259,7 @@ def _tile_brackets(surfaces: TileSurfaces, pack: LightPack, rows: NDArray[np.int
     tiles with a depth range, ``(n·l)⁺ ≤ max(n·(p − x)) / d`` over the tile's points x
     (``edges_x``, ``edges_y``: NDC coordinates of the tiles' edges)."""
     col, amb = pack.diffuse[rows], pack.ambient[rows]
-    ndl: Array | float = 1.0
-    lit: Array | float = 1.0
+    ndl = lit = None
     if depth is not None and surfaces.flat.any():
         # Unit-depth rays through the tile corners (eye space, z = −1).
         inv = np.linalg.inv(np.asarray(projection, np.float64))
@@ -265,21 +274,35 @@ def _tile_brackets(surfaces: TileSurfaces, pack: LightPack, rows: NDArray[np.int
             for c in (0, 1):
                 v = np.einsum("ijk,ijk->ij", nr, rays[a:a + nr.shape[0], c:c + nr.shape[1]])
                 low = np.minimum(low, np.minimum(near * v, far * v))
-        height_above = np.einsum("ijk,nk->nij", nr, p) - low[None]
-        height_above += 1e-4 + 1e-5 * np.linalg.norm(p, axis=1)[:, None, None]
+        # Off flat tiles the height is +inf: (n·l)⁺ ≤ 1 there and the light counts as lit.
+        low = np.where(surfaces.flat, low - 1e-4, -np.inf)
+        height_above = np.einsum("ijk,nk->nij", nr, p)
+        height_above -= low[None]
+        height_above += 1e-5 * np.linalg.norm(p, axis=1)[:, None, None]
+        # (n·l)⁺ ≤ min(1, height / d); a light below the plane (height ≤ 0) has n·l ≤ 0
+        # at every point of the tile, so no diffuse and no specular term (0/0 → 0).
         with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(dist > 0, np.minimum(1.0, height_above / dist), 1.0)
-        flat = surfaces.flat[None]
-        ndl = np.where(flat, np.clip(ratio, 0.0, 1.0), 1.0)
-        lit = np.where(~flat | (height_above > 0), 1.0, 0.0)
+            ndl = np.divide(height_above, dist)
+        np.fmax(ndl, 0.0, out=ndl)
+        np.minimum(ndl, 1.0, out=ndl)
+        if (surfaces.specular[surfaces.flat] > 0).any():
+            lit = height_above > 0
+    spec = bool(surfaces.specular.any())
     b = np.zeros(dist.shape)
+    # Material colours are 0 where no node can draw, so b is 0 there (ndl, lit ≤ 1).
     for c in range(3):
-        term = ndl * (surfaces.diffuse[None, ..., c] * col[:, c, None, None])
-        term += lit * (surfaces.specular[None, ..., c] * col[:, c, None, None])
+        term = np.multiply.outer(col[:, c], surfaces.diffuse[..., c])
+        if ndl is not None:
+            term *= ndl
+        if spec:
+            s = np.multiply.outer(col[:, c], surfaces.specular[..., c])
+            if lit is not None:
+                s *= lit
+            term += s
         if amb[:, c].any():
-            term += surfaces.ambient[None, ..., c] * amb[:, c, None, None]
+            term += np.multiply.outer(amb[:, c], surfaces.ambient[..., c])
         np.maximum(b, term, out=b)
-    return np.where(surfaces.covered[None], b, 0.0)
+    return b
 
 
 def _off_cone(p: Array, axis: Array, tan_half: Array, length: Array, slack: Array,
@@ -315,8 +338,12 @@ def _off_cone(p: Array, axis: Array, tan_half: Array, length: Array, slack: Arra
         grow = na + tan_half[:, None] * np.sqrt(np.maximum(0.0, 1.0 - na * na))
         s_apex, grow = ((s_apex[:, None, :], grow[:, None, :]) if columns
                         else (s_apex[:, :, None], grow[:, :, None]))
+        # top = s_apex + max(t_lo·grow, t_hi·grow): the far end where the cone grows
+        # towards the plane's inside, the near end where it shrinks.
         with np.errstate(invalid="ignore"):  # inf · 0 where the range is empty anyway
-            top = np.maximum(s_apex + t_lo * grow, s_apex + t_hi * grow)
+            top = np.where(grow >= 0, t_hi, t_lo)
+            top *= grow
+        top += s_apex
         off = off | (top < -slack[:, None, None])
     return off
 
@@ -385,13 +412,23 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
         z_near, z_far = depth[..., 0], depth[..., 1]
         empty = z_near > z_far
         z_near, z_far = np.where(empty, 0.0, z_near), np.where(empty, 0.0, z_far)
-        pz = -p[:, 2][:, None, None]                          # the lights' depths
-        dist = np.maximum(dist, np.maximum(z_near[None] - pz, pz - z_far[None]))
+        pz = -p[:, 2]                                         # the lights' depths
+        np.maximum(dist, np.subtract.outer(-pz, -z_near), out=dist)
+        np.maximum(dist, np.subtract.outer(pz, z_far), out=dist)
+        if surfaces is not None:   # nothing is drawn in an empty tile: no material there
+            none = ~empty[..., None]
+            surfaces = TileSurfaces(surfaces.ambient * none, surfaces.diffuse * none,
+                                    surfaces.specular * none, surfaces.normal,
+                                    surfaces.flat & ~empty, surfaces.covered & ~empty)
     bt = b[:, None, None] if surfaces is None else _tile_brackets(
         surfaces, pack, rows, p, dist, projection, _edges(width, tile)[c0:c1 + 1],
         _edges(height, tile)[r0:r1 + 1], None if depth is None else (z_near, z_far))
-    with np.errstate(invalid="ignore"):
-        bounds = np.where(bt > 0, bt * _attenuation(k, dist), 0.0)
+    bounds = _attenuation(k, dist)
+    if (k[:, 0] > 0).all():   # attenuation finite: bt · att is 0 where bt is
+        bounds *= bt
+    else:
+        with np.errstate(invalid="ignore"):
+            bounds = np.where(bt > 0, bt * bounds, 0.0)
 
     spot = pack.cos_cutoff[rows] > -1.5
     cos_wide = np.clip(pack.cos_cutoff[rows] - _COS_SLACK, -1.0, 1.0)
@@ -411,36 +448,32 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
                         None if depth is None else (z_near, z_far))
         # Off the truncated cone, only the part beyond `length` may still be lit.
         truncated = (length < visible)[:, None, None]
+        on_sp = bounds[sp]
         if truncated.any():
             tail = np.where(truncated, bs[:, None, None]
                             * _attenuation(ks, np.maximum(dist[sp], length[:, None, None])), 0.0)
+            on_sp = np.where(off, np.minimum(on_sp, tail), on_sp)
         else:
-            tail = 0.0
-        bounds[sp] = np.where(off, np.minimum(bounds[sp], tail), bounds[sp])
+            on_sp *= ~off     # bounds are ≥ 0: min(bound, 0) = 0 off the cone
+        bounds[sp] = on_sp
 
     # Leave out the smallest bounds of each tile while their sum stays within the budget:
     # keep every light whose bound is ≥ the first sorted bound that overflows the budget.
-    if depth is not None:
+    if depth is not None and surfaces is None:
         bounds = np.where(empty[None], 0.0, bounds)           # nothing drawn there
-    full = np.zeros((n, tiles_y, tiles_x))
-    full[:, r0:r1, c0:c1] = bounds
-    u = full.reshape(n, tiles_x * tiles_y).T                 # (tiles, N)
+    full = np.zeros((tiles_y, tiles_x, n))                   # tile by tile
+    u = np.moveaxis(bounds, 0, -1).reshape((r1 - r0) * (c1 - c0), n)   # (window tiles, N)
+    full[r0:r1, c0:c1] = u.reshape(r1 - r0, c1 - c0, n)
     if cull and n:
-        small = np.where(u <= error, u, np.inf)              # larger ones are always kept
-        ordered = np.sort(small, axis=1)
+        # Sorted ascending, the first partial sum over the budget is at a bound ≤ every
+        # bound over the budget, so keeping the bounds ≥ it keeps all of those too.
+        ordered = np.sort(u, axis=1)
         over = np.cumsum(ordered, axis=1) > error
-        first = np.where(over.any(axis=1), np.argmax(over, axis=1), n - 1)
-        cut = np.where(over.any(axis=1), np.take_along_axis(ordered, first[:, None], 1)[:, 0],
-                       np.inf)
-        keep = ((u >= cut[:, None]) | (u > error)) & (u > 0)
+        first = np.argmax(over, axis=1)
+        cut = np.where(over[:, -1], ordered[np.arange(len(u)), first], np.inf)
+        keep = np.zeros((tiles_y, tiles_x, n), bool)
+        keep[r0:r1, c0:c1] = ((u >= cut[:, None]) & (u > 0)).reshape(r1 - r0, c1 - c0, n)
     else:
-        keep = np.ones_like(u, bool)
-    counts = keep.sum(axis=1)
-    tile_of, light_of = np.nonzero(keep)                     # row-major: ascending lights
-    place = np.arange(len(tile_of)) - np.repeat(np.cumsum(counts) - counts, counts)
-    lists = np.zeros((len(u), n), np.int64)
-    lists[tile_of, place] = light_of + n_dir
-    shape = (tiles_y, tiles_x)
-    return TileLists(tile, tiles_x, tiles_y, n_dir, counts.reshape(shape),
-                     lists.reshape(*shape, n), keep.reshape(*shape, n),
-                     np.moveaxis(full, 0, -1), float(error))
+        keep = np.ones((tiles_y, tiles_x, n), bool)
+    return TileLists(tile, tiles_x, tiles_y, n_dir, keep.sum(axis=2), keep, full,
+                     float(error))
