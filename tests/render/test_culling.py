@@ -192,6 +192,35 @@ def test_deferred_lighting_draws_what_forward_lighting_draws(make_renderer, alwa
         assert np.mean(a != b) < 1e-3                  # a level now and then (rounding)
 
 
+@pytest.mark.parametrize("eye", ["left", "right"])
+def test_deferred_positions_hold_far_away_and_off_axis(make_renderer, monkeypatch, eye):
+    """The G-buffer stores the linear eye depth (float32) and lit.frag rebuilds the
+    position along the pixel's ray through this eye's (off-axis) frustum: lanterns
+    0.3 m above a ground seen 20–75 m away light it as in forward shading. (A position
+    from the 24-bit depth buffer, ≈ 6 mm off at 70 m, misses by ≈ 1e-2 here.) A ball
+    near the eye shows the octahedral normals at every angle, highlights included."""
+    scene = Scene(global_ambient=(0.02, 0.02, 0.03))
+    scene.add(MeshNode("ground", plane(40, 90, subdivisions=16),
+                       Material(diffuse=(0.6, 0.6, 0.55)), translation=(0, 0, -40)))
+    scene.add(MeshNode("ball", sphere(0.5, segments=32, rings=16),
+                       Material(diffuse=(0.3, 0.5, 0.8), specular=(0.6, 0.6, 0.6),
+                                shininess=40), translation=(0.4, 1.3, 1.0)))
+    for x, z in ((-3, -20), (2, -35), (-1, -50), (4, -62), (0, -75)):
+        scene.add(LightNode(PointLight(position=(x, 0.3, z), attenuation=(0, 0, 1),
+                                       intensity=0.2)))
+    scene.add(LightNode(PointLight(position=(1.5, 2.5, 3.0), attenuation=(1, 0, 0))))
+    scene.update(0, 0)
+    viewer = Viewer(position=(0, 1.7, 4), forward=(0, -0.04, -1), convergence_m=2.0)
+    assert viewer.projection_matrix(eye)[0, 2] != 0.0           # off-axis
+    monkeypatch.setattr(renderer_module, "DEFERRED_FROM_LIGHTS", 0.0)
+    got, want = (make_renderer(160, 120, mode="hdr", deferred=d, light_culling=False)
+                 for d in (True, False))
+    a, b = got.render_linear(scene, viewer, eye), want.render_linear(scene, viewer, eye)
+    assert got.stats["deferred"] and not want.stats["deferred"]
+    assert (a[:60].max(axis=2) > 0.05).mean() > 0.01           # far pools of light drawn
+    np.testing.assert_allclose(a, b, atol=FLOAT_TOL)
+
+
 def test_msaa_uses_the_lists_without_a_prepass(make_renderer, always_prepass):
     scene, viewer = _park(seed=5), Viewer(**VIEW)
     r = make_renderer(W, H, samples=2)

@@ -61,6 +61,21 @@ def _coarser_depth(depth: NDArray[np.float64]) -> NDArray[np.float64]:
                      far.reshape(ty, 2, tx, 2).max(axis=(1, 3))], axis=-1)
 
 
+def _pixel_rays(projection: NDArray[np.float64], width: int, height: int
+                ) -> tuple[float, float, float, float] | None:
+    """``(sx, ox, sy, oy)``: a pixel's eye-space ray for the deferred pass, ``x/−z = sx ·
+    x_window + ox`` and ``y/−z = sy · y_window + oy`` (window coordinates of the full
+    viewport, pixel centres at +0.5), so the position is ``−z · (x/−z, y/−z, −1)``.
+    ``None`` when ``projection`` is not an (off-axis) perspective frustum."""
+    p = projection
+    if not (p[0, 1] == p[0, 3] == p[1, 0] == p[1, 3] == 0.0 and p[0, 0] != 0.0
+            and p[1, 1] != 0.0 and np.array_equal(p[3], (0.0, 0.0, -1.0, 0.0))):
+        return None
+    # x_ndc = 2 x_window / width − 1 = p00 · x/−z − p02
+    return (2.0 / (width * p[0, 0]), (p[0, 2] - 1.0) / p[0, 0],
+            2.0 / (height * p[1, 1]), (p[1, 2] - 1.0) / p[1, 1])
+
+
 def _unit_beam_mesh() -> Mesh:
     """Cone side, apex at the origin, opening along −Z to z = −1 with radius 1."""
     side = cone(1.0, 1.0, segments=48, caps=False)
@@ -100,9 +115,11 @@ class Renderer:
         (tighter lists). Deferred: the G-buffer's depth, every frame. Forward: a depth
         pre-pass, when the lists average ≥ ``PREPASS_FROM_LIGHTS`` lights per tile; the
         lit pass then shades each pixel once (depth test ``<=``, no depth writes).
-    deferred : without MSAA and when the lists average ≥ ``DEFERRED_FROM_LIGHTS``
-        lights per tile, draw the meshes once into a G-buffer (eye-space position,
-        normal, material slot, texture colour of the nearest surface) and light every
+    deferred : without MSAA, with a perspective projection and when the lists average
+        ≥ ``DEFERRED_FROM_LIGHTS`` lights per tile, draw the meshes once into a G-buffer
+        (linear eye depth, octahedral normal, material slot of the nearest surface, its
+        texture colour where one is textured; the position is rebuilt along the pixel's
+        ray) and light every
         pixel once in a full-screen pass, with the same shader code and the same result
         as drawing them lit; the pre-pass's depth ranges then come from the G-buffer's
         depth at no extra pass. ``False``: forward shading (each mesh drawn lit).
@@ -230,7 +247,7 @@ class Renderer:
         self._materials = self._keep(ctx.buffer(reserve=self.max_materials * 64,
                                                 dynamic=True))
         self._g_progs = {(texels, tex): self._keep(build_program(
-            ctx, "lit.vert", "gbuffer.frag", {"TEXELS": int(texels), "TEXTURED": int(tex)}))
+            ctx, "gbuffer.vert", "gbuffer.frag", {"TEXELS": int(texels), "TEXTURED": int(tex)}))
             for texels in (False, True) for tex in (False, True) if texels or not tex}
         for prog in self._g_progs.values():
             if "u_texture" in prog:
@@ -274,8 +291,7 @@ class Renderer:
                                  "lit.frag", defines)
             for name, attr, value in (("Lights", "binding", 0), ("Tiles", "binding", 1),
                                       ("Materials", "binding", 2), ("u_texture", "value", 0),
-                                      ("u_g_position", "value", 2), ("u_g_normal", "value", 3),
-                                      ("u_g_texel", "value", 4),
+                                      ("u_g_surface", "value", 2), ("u_g_texel", "value", 3),
                                       ("u_viewport", "value", (self.width, self.height))):
                 if name in prog:  # unused ones are compiled away
                     setattr(prog[name], attr, value)
@@ -515,6 +531,7 @@ class Renderer:
             return coarse[0] >= threshold
 
         deferred = (self.deferred and self.samples == 0 and bool(meshes)
+                    and _pixel_rays(projection, self.width, self.height) is not None
                     and busy(DEFERRED_FROM_LIGHTS))
         slots = self._material_slots(meshes, ambient) if deferred else None
         # Depth ranges: free with the G-buffer; in forward shading they cost a depth
@@ -541,7 +558,8 @@ class Renderer:
                  bool(pack.ambient[pack.positional].any()))
         if slots is not None:
             drawn = covers.covered if depth is None else depth[..., 0] <= depth[..., 1]
-            return len(meshes) + self._lighting_pass(meshes, light, tiles, covers, drawn)
+            return len(meshes) + self._lighting_pass(meshes, light, tiles, covers, drawn,
+                                                     projection)
         ctx, fbo = self.ctx, self._draw_fbo
         if prepass:  # the depth is there: shade each pixel once
             ctx.depth_func = "<="
@@ -587,17 +605,14 @@ class Renderer:
         return slots
 
     def _gbuffer(self, texels: bool) -> moderngl.Framebuffer:
-        """The G-buffer on the shared depth: position + slot, normal (+ texture colour)."""
+        """The G-buffer on the shared depth: one RGBA32F target (eye depth, octahedral
+        normal, material slot), + the texture colour where a textured material is drawn."""
         fbo = self._gbuffers.get(texels)
         if fbo is None:
             size = (self.width, self.height)
-            if not self._g_targets:
-                self._g_targets += [self._keep(self.ctx.texture(size, 4, dtype="f4"))
-                                    for _ in range(2)]
-            if texels and len(self._g_targets) == 2:
+            while len(self._g_targets) < 1 + texels:
                 self._g_targets.append(self._keep(self.ctx.texture(size, 4, dtype="f4")))
-            fbo = self._keep(self.ctx.framebuffer(self._g_targets[:3 if texels else 2],
-                                                  self._depth))
+            fbo = self._keep(self.ctx.framebuffer(self._g_targets[:1 + texels], self._depth))
             self._gbuffers[texels] = fbo
         return fbo
 
@@ -623,7 +638,8 @@ class Renderer:
         return fbo
 
     def _lighting_pass(self, meshes: list[MeshNode], light: tuple[int, int, int, bool],
-                       tiles: TileLists, covers: TileSurfaces, drawn: NDArray[np.bool_]) -> int:
+                       tiles: TileLists, covers: TileSurfaces, drawn: NDArray[np.bool_],
+                       projection: NDArray[np.float64]) -> int:
         """Light the G-buffer into the colour target (deferred); returns the draw count.
 
         Only tiles where something may be drawn are lit, each with the program it needs:
@@ -648,7 +664,8 @@ class Renderer:
         every = np.concatenate(quads).astype("f4")
         if len(every):
             self._quads.write(every.tobytes())
-        for unit, target in enumerate(self._g_targets[:3 if texels else 2], start=2):
+        rays = _pixel_rays(projection, w, h)
+        for unit, target in enumerate(self._g_targets[:1 + texels], start=2):
             target.use(unit)
         self._materials.bind_to_uniform_block(2)
         self._draw_fbo.use()
@@ -658,6 +675,8 @@ class Renderer:
             if len(corners):
                 prog = self._lit_program(*light, specular, texels, True, positional)
                 prog["u_clamp"].value = self.mode == "ldr"
+                if "u_ray" in prog.extra["names"]:  # compiled away where nothing needs x
+                    prog["u_ray"].value = rays
                 vao = self._lit_vaos.get(("tiles", id(prog)))
                 if vao is None:
                     vao = ctx.vertex_array(prog, [(self._quads, "2f", "in_pixel")])

@@ -1,20 +1,32 @@
-// G-buffer pass of deferred lighting: what lit.frag needs of each pixel's nearest surface
-// (lit.vert does the rest). TEXELS: a third target holds the texture colour; TEXTURED:
-// this material has a texture (else white).
-uniform float u_material;       // slot in lit.frag's Materials block
+// G-buffer pass of deferred lighting (gbuffer.vert does the rest): one RGBA32F target
+//   x: linear eye depth (-z, metres; lit.frag rebuilds the position along the pixel's ray)
+//   y, z: the normal, octahedral encoding (unit direction, eye space)
+//   w: slot in lit.frag's Materials block (the clear value -1: nothing drawn)
+// TEXELS: a second target holds the texture colour; TEXTURED: this material has a
+// texture (else white).
+uniform float u_material;
 uniform sampler2D u_texture;
-in vec3 v_position;
+in float v_depth;
 in vec3 v_normal;
+#if TEXTURED
 in vec2 v_uv;
-layout(location = 0) out vec4 g_position;
-layout(location = 1) out vec4 g_normal;
+#endif
+layout(location = 0) out vec4 g_surface;
 #if TEXELS
-layout(location = 2) out vec4 g_texel;
+layout(location = 1) out vec4 g_texel;
 #endif
 
+// Octahedral encoding of a direction (need not be unit): the point where it meets
+// |x| + |y| + |z| = 1, the lower half folded over the diagonals. Exact to float32
+// rounding, so the decoded direction is the interpolated normal's to ~1e-7.
+vec2 octahedral(vec3 v) {
+    vec3 p = v / (abs(v.x) + abs(v.y) + abs(v.z));
+    vec2 s = vec2(p.x >= 0.0 ? 1.0 : -1.0, p.y >= 0.0 ? 1.0 : -1.0);
+    return p.z >= 0.0 ? p.xy : (1.0 - abs(p.yx)) * s;
+}
+
 void main() {
-    g_position = vec4(v_position, u_material);
-    g_normal = vec4(normalize(v_normal), 0.0);
+    g_surface = vec4(v_depth, octahedral(v_normal), u_material);
 #if TEXELS && TEXTURED
     g_texel = texture(u_texture, v_uv);
 #elif TEXELS

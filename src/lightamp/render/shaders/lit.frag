@@ -9,7 +9,7 @@
 //   LIGHT_AMBIENT    0 when every positional light's ambient colour is 0 (the term is then 0)
 //   SPECULAR         0 when the material's specular colour is 0 (the term is then 0)
 //   TEXTURED         1 when the material has a texture (GL_MODULATE)
-//   DEFERRED         1: a full-screen pass; position, normal, material slot and texture
+//   DEFERRED         1: a full-screen pass; depth, normal, material slot and texture
 //                    colour of each pixel's nearest surface come from the G-buffer
 //                    (shaders/gbuffer.frag), materials from the Materials block
 //   MAX_MATERIALS    slots in the Materials block (DEFERRED only)
@@ -50,9 +50,12 @@ struct Material {
 layout(std140) uniform Materials {
     Material u_materials[MAX_MATERIALS];
 };
-uniform sampler2D u_g_position;  // xyz: eye-space position, w: material slot (< 0: empty)
-uniform sampler2D u_g_normal;    // xyz: unit normal, eye space
+uniform sampler2D u_g_surface;  // x: eye depth -z, yz: octahedral normal, w: material slot
+                                 // (< 0: empty)
 uniform sampler2D u_g_texel;     // rgb: the material texture's colour (TEXTURED)
+// The pixel's ray: eye-space x/-z = u_ray.x * gl_FragCoord.x + u_ray.y, y/-z likewise
+// with u_ray.zw (from this eye's perspective projection and the viewport).
+uniform vec4 u_ray;
 // This pixel's surface, read from the G-buffer at the start of main.
 vec3 v_position;
 vec3 u_base_color, u_mat_ambient, u_mat_diffuse, u_mat_specular;
@@ -97,10 +100,15 @@ vec3 bracket(Light L, vec3 l) {
 void main() {
 #if DEFERRED
     ivec2 px = ivec2(gl_FragCoord.xy);
-    vec4 g = texelFetch(u_g_position, px, 0);
+    vec4 g = texelFetch(u_g_surface, px, 0);
     if (g.w < 0.0) discard;  // nothing drawn here: the background stays
-    v_position = g.xyz;
-    n = texelFetch(u_g_normal, px, 0).xyz;  // normalised in the G-buffer pass
+    v_position = g.x * vec3(u_ray.x * gl_FragCoord.x + u_ray.y,
+                            u_ray.z * gl_FragCoord.y + u_ray.w, -1.0);
+    // octahedral decoding: unfold the lower half, then the unit normal
+    n = vec3(g.yz, 1.0 - abs(g.y) - abs(g.z));
+    float fold = max(-n.z, 0.0);
+    n.xy += vec2(n.x >= 0.0 ? -fold : fold, n.y >= 0.0 ? -fold : fold);
+    n = normalize(n);
     Material M = u_materials[int(g.w)];
     u_base_color = M.base.rgb;
     u_mat_ambient = M.ambient.rgb;
