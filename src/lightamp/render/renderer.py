@@ -3,8 +3,10 @@
 Per frame: lights are packed once (world space, :func:`~.lightpack.pack_lights`); per eye
 they are moved into that eye's space and uploaded as one uniform block, each screen tile
 gets the list of positional lights that can matter there (:mod:`.tiling`, an error
-bound ``cull_error``), the meshes are drawn with ``shaders/lit.frag``, then the visible
-beams and glows are added, and in HDR mode the float image is tone-mapped. Rows of every
+bound ``cull_error``, tighter with the depth ranges of :mod:`.depth`), the meshes are lit
+with ``shaders/lit.frag`` (deferred, :mod:`.deferred`, or drawn lit here), then the
+visible beams and glows are added (:mod:`.beams`), and in HDR mode the float image is
+tone-mapped. Meshes and textures live in a :class:`~.gpu_cache.GpuCache`. Rows of every
 returned image run top to bottom.
 """
 
@@ -17,20 +19,24 @@ import moderngl
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.lights import SpotLight
-from ..core.transforms import gl_bytes, look_rotation
+from ..core.transforms import gl_bytes
 from ..core.viewer import Eye, Viewer
-from ..scene.geometry import Mesh, cone
 from ..scene.nodes import MeshNode, Scene
+from .beams import BeamPass
 from .context import RenderError, build_program, create_headless_context
+from .deferred import DeferredPass, pixel_rays
+from .depth import coarser_depth, depth_prepass, tile_depths
+from .gpu_cache import GpuCache
 from .lightpack import LIGHT_BYTES, LightPack, eye_space_block, pack_lights
 from .tiling import TileLists, TileSurfaces, bracket_bounds, tile_light_lists, tile_surfaces
 
 Mode = Literal["ldr", "hdr"]
 Tonemap = Literal["aces", "reinhard"]
 _TONEMAPS = {"aces": 0, "reinhard": 1}
-#: Meshes and textures unused for this many renders are released from the GPU caches.
+#: Meshes and textures unused for this many renders are released from the GPU caches,
+#: checked every ``_EVICT_EVERY`` renders.
 _EVICT_AFTER = 240
+_EVICT_EVERY = 64
 #: Default light-culling error, linear colour per channel: half an 8-bit level in LDR;
 #: in HDR ``_HDR_CULL_ERROR · min(1, 1 / exposure)``.
 LDR_CULL_ERROR = 0.5 / 255.0
@@ -44,45 +50,6 @@ PREPASS_FROM_LIGHTS = 4.0
 #: that one forward pass beats a G-buffer pass plus a lighting pass (llvmpipe, benchmark
 #: park: 1 light 2.8× flat forward vs 3.0× deferred; 8 lights 4.5× vs 3.5×).
 DEFERRED_FROM_LIGHTS = 4.0
-
-
-def _mat3_bytes(m: NDArray[np.float64]) -> bytes:
-    return np.ascontiguousarray(np.asarray(m, np.float32).T).tobytes()
-
-
-def _coarser_depth(depth: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Per-tile depth ranges ``(tiles_y, tiles_x, 2)`` for tiles twice as large."""
-    ty, tx = -(-depth.shape[0] // 2), -(-depth.shape[1] // 2)
-    near = np.full((2 * ty, 2 * tx), np.inf)
-    far = np.full((2 * ty, 2 * tx), -np.inf)
-    near[:depth.shape[0], :depth.shape[1]] = depth[..., 0]
-    far[:depth.shape[0], :depth.shape[1]] = depth[..., 1]
-    return np.stack([near.reshape(ty, 2, tx, 2).min(axis=(1, 3)),
-                     far.reshape(ty, 2, tx, 2).max(axis=(1, 3))], axis=-1)
-
-
-def _pixel_rays(projection: NDArray[np.float64], width: int, height: int
-                ) -> tuple[float, float, float, float] | None:
-    """``(sx, ox, sy, oy)``: a pixel's eye-space ray for the deferred pass, ``x/−z = sx ·
-    x_window + ox`` and ``y/−z = sy · y_window + oy`` (window coordinates of the full
-    viewport, pixel centres at +0.5), so the position is ``−z · (x/−z, y/−z, −1)``.
-    ``None`` when ``projection`` is not an (off-axis) perspective frustum."""
-    p = projection
-    if not (p[0, 1] == p[0, 3] == p[1, 0] == p[1, 3] == 0.0 and p[0, 0] != 0.0
-            and p[1, 1] != 0.0 and np.array_equal(p[3], (0.0, 0.0, -1.0, 0.0))):
-        return None
-    # x_ndc = 2 x_window / width − 1 = p00 · x/−z − p02
-    return (2.0 / (width * p[0, 0]), (p[0, 2] - 1.0) / p[0, 0],
-            2.0 / (height * p[1, 1]), (p[1, 2] - 1.0) / p[1, 1])
-
-
-def _unit_beam_mesh() -> Mesh:
-    """Cone side, apex at the origin, opening along −Z to z = −1 with radius 1."""
-    side = cone(1.0, 1.0, segments=48, caps=False)
-    m = np.eye(4)
-    m[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]  # +Y → +Z, so the base (−Y) goes to −Z
-    m[2, 3] = -0.5
-    return side.transformed(m)
 
 
 class Renderer:
@@ -173,14 +140,12 @@ class Renderer:
         self._owns_ctx = ctx is None
         self.ctx = create_headless_context() if ctx is None else ctx
         self._closed = False
-        self._objects: list[Any] = []      # framebuffers, fixed programs and buffers
-        self._meshes: dict[int, dict[str, Any]] = {}
-        self._textures: dict[int, tuple[Any, moderngl.Texture, int]] = {}
-        self._lit: dict[int, moderngl.Program] = {}
-        self._lit_vaos: dict[tuple[int, int], moderngl.VertexArray] = {}
-        self._gbuffers: dict[bool, moderngl.Framebuffer] = {}
-        self._g_targets: list[moderngl.Texture] = []
-        self._renders = 0
+        # Framebuffers, fixed programs, buffers and what the passes make: released on close.
+        self._objects: list[Any] = []
+        self._cache = GpuCache(self.ctx)
+        self._lit: dict[tuple[Any, ...], moderngl.Program] = {}
+        self._ubo: moderngl.Buffer | None = None
+        self._ubo_capacity = 0
         #: Counters: ``shader_builds`` (lit programs compiled), ``draws`` (last image),
         #: ``tile_lights`` (mean positional lights per tile list, last image), ``prepass``
         #: (whether the last lit image used per-tile depth ranges: a pre-pass or the
@@ -197,6 +162,7 @@ class Renderer:
 
     # --- setup ------------------------------------------------------------------------
     def _keep(self, obj: Any) -> Any:
+        """Own ``obj`` (released on close)."""
         self._objects.append(obj)
         return obj
 
@@ -222,39 +188,14 @@ class Renderer:
             self._screen_vao = self._keep(ctx.vertex_array(self._tonemap_prog, []))
         self._flat_prog = self._keep(build_program(ctx, "lit.vert", "flat.frag"))
         self._depth_prog = self._keep(build_program(ctx, "lit.vert", "depth.frag"))
-        self._flat_vaos: dict[int, moderngl.VertexArray] = {}
-        self._beam_prog = self._keep(build_program(ctx, "beam.vert", "beam.frag"))
-        beam = _unit_beam_mesh()
-        self._beam_vbo = self._keep(ctx.buffer(np.hstack([beam.positions, beam.normals])
-                                               .astype("f4").tobytes()))
-        self._beam_ibo = self._keep(ctx.buffer(beam.indices.astype("u4").tobytes()))
-        self._beam_vao = self._keep(ctx.vertex_array(
-            self._beam_prog, [(self._beam_vbo, "3f 3f", "in_position", "in_normal")],
-            self._beam_ibo, skip_errors=True))
-        self._glow_prog = self._keep(build_program(ctx, "glow.vert", "glow.frag"))
-        quad = np.array([-1, -1, 1, -1, -1, 1, 1, 1], "f4")
-        self._glow_vbo = self._keep(ctx.buffer(quad.tobytes()))
-        self._glow_vao = self._keep(ctx.vertex_array(
-            self._glow_prog, [(self._glow_vbo, "2f", "in_corner")]))
-        self._ubo: moderngl.Buffer | None = None
-        self._ubo_capacity = 0
+        self._beam_pass = BeamPass(ctx, self._keep)
         # The Tiles block (lit.frag): its full declared size, allocated once.
         block = min(65536, int(ctx.info["GL_MAX_UNIFORM_BLOCK_SIZE"])) // 16 * 16
         self._list_words = block // 4
         self._lists = self._keep(ctx.buffer(reserve=block, dynamic=True))
-        # Deferred lighting: the Materials block (4 vec4 per slot) and a full-screen pass.
-        self.max_materials = min(1024, int(ctx.info["GL_MAX_UNIFORM_BLOCK_SIZE"]) // 64)
-        self._materials = self._keep(ctx.buffer(reserve=self.max_materials * 64,
-                                                dynamic=True))
-        self._g_progs = {(texels, tex): self._keep(build_program(
-            ctx, "gbuffer.vert", "gbuffer.frag", {"TEXELS": int(texels), "TEXTURED": int(tex)}))
-            for texels in (False, True) for tex in (False, True) if texels or not tex}
-        for prog in self._g_progs.values():
-            if "u_texture" in prog:
-                prog["u_texture"].value = 0
-        # The deferred lighting pass's tile quads (6 corners of 2 floats per tile).
-        n_tiles = -(-self.width // self.tile_size) * -(-self.height // self.tile_size)
-        self._quads = self._keep(ctx.buffer(reserve=n_tiles * 48, dynamic=True))
+        self._deferred_pass = DeferredPass(ctx, self._keep, self._cache, self.width,
+                                           self.height, self.tile_size, self._depth)
+        self.max_materials = self._deferred_pass.max_materials
 
     # --- resources --------------------------------------------------------------------
     @property
@@ -310,48 +251,6 @@ class Renderer:
         self._ubo = self.ctx.buffer(reserve=capacity * LIGHT_BYTES, dynamic=True)
         self._ubo_capacity = capacity
 
-    def _depth_pass(self, meshes: list[MeshNode], view: NDArray[np.float64],
-                    projection: NDArray[np.float64], tile: int) -> NDArray[np.float64]:
-        """Draw only depth; return ``(tiles_y, tiles_x, 2)`` the nearest and farthest
-        eye-space depth (−z, metres) drawn in each tile (near > far: nothing drawn)."""
-        fbo, prog = self._draw_fbo, self._depth_prog
-        fbo.color_mask = (False, False, False, False)
-        prog["u_projection"].write(gl_bytes(projection))
-        for node in meshes:
-            prog["u_model_view"].write(gl_bytes(view @ node.world_matrix))
-            self._vao(prog, self._gpu_mesh(node.mesh), self._lit_vaos,
-                      (id(node.mesh), id(prog))).render(moderngl.TRIANGLES)
-        fbo.color_mask = (True, True, True, True)
-        return self._tile_depths(fbo, projection, tile)
-
-    def _tile_depths(self, fbo: moderngl.Framebuffer, projection: NDArray[np.float64],
-                     tile: int) -> NDArray[np.float64]:
-        """Read ``fbo``'s depth back; per tile the nearest and farthest eye-space depth."""
-        w, h = self.width, self.height
-        d = np.frombuffer(fbo.read(viewport=(0, 0, w, h), components=1, attachment=-1, dtype="f4",
-                                   alignment=1), np.float32).reshape(h, w)
-        tx, ty = -(-w // tile), -(-h // tile)
-        if (ty * tile, tx * tile) != (h, w):
-            d = np.pad(d, ((0, ty * tile - h), (0, tx * tile - w)), constant_values=1.0)
-        # 1.0 is the clear value (background): it never lowers a minimum, and a tile whose
-        # minimum is 1.0 drew nothing. Reduced over each tile's rows first (long contiguous
-        # runs), then across its columns: 3× faster than one reduction over both axes.
-        drawn = np.where(d < 1.0, d, np.float32(0.0))
-        lo = d.reshape(ty, tile, -1).min(axis=1).reshape(ty, tx, tile).min(axis=2)
-        hi = drawn.reshape(ty, tile, -1).max(axis=1).reshape(ty, tx, tile).max(axis=2)
-        lo, hi = lo.astype(np.float64), hi.astype(np.float64)
-        empty = lo >= 1.0
-        # ±4 steps of a 24-bit depth buffer, then window depth → eye distance (perspective)
-        slack = 4.0 / (1 << 24)
-        p22, p23 = projection[2, 2], projection[2, 3]
-
-        def eye_depth(z: NDArray[np.float64]) -> NDArray[np.float64]:
-            return p23 / (2.0 * np.clip(z, 0.0, 1.0) - 1.0 + p22)
-
-        near = np.where(empty, np.inf, eye_depth(lo - slack))
-        far = np.where(empty, -np.inf, eye_depth(hi + slack))
-        return np.stack([near, far], axis=-1)
-
     def _prepass_applies(self, pack: LightPack, projection: NDArray[np.float64]) -> bool:
         perspective = np.allclose(projection[3], (0.0, 0.0, -1.0, 0.0))
         return (self.depth_prepass and self.light_culling and self.samples == 0
@@ -362,11 +261,11 @@ class Renderer:
         """Per mesh node: world corners of its bounding box, material, flat world normal
         (``worlds``: the nodes' world matrices, stacked)."""
         out = []
-        entries = [self._gpu_mesh(node.mesh) for node in meshes]
-        boxes = (np.stack([e["corners"] for e in entries]) @ worlds[:, :3, :3].transpose(0, 2, 1)
+        entries = [self._cache.mesh(node.mesh) for node in meshes]
+        boxes = (np.stack([e.corners for e in entries]) @ worlds[:, :3, :3].transpose(0, 2, 1)
                  + worlds[:, None, :3, 3]) if meshes else []
         for node, entry, corners, m in zip(meshes, entries, boxes, worlds, strict=True):
-            normal = entry["flat_normal"]
+            normal = entry.flat_normal
             if normal is not None:
                 normal = np.linalg.inv(m[:3, :3]).T @ normal
                 length = float(np.linalg.norm(normal))
@@ -394,70 +293,6 @@ class Renderer:
         self.last_tiles = tiles
         self.stats["tile_lights"] = float(tiles.counts.mean()) if tiles.counts.size else 0.0
 
-    def _gpu_mesh(self, mesh: Mesh) -> dict[str, Any]:
-        entry = self._meshes.get(id(mesh))
-        if entry is None or entry["mesh"] is not mesh:
-            uvs = mesh.uvs if mesh.uvs is not None else np.zeros((mesh.vertex_count, 2))
-            data = np.hstack([mesh.positions, mesh.normals, uvs]).astype("f4")
-            lo, hi = mesh.bounds()
-            corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                                for z in (lo[2], hi[2])])
-            normals = np.asarray(mesh.normals, np.float64)
-            flat = (len(normals) > 0 and float(np.ptp(normals, axis=0).max()) <= 1e-7
-                    and float(np.linalg.norm(normals[0])) > 0)
-            entry = {"mesh": mesh, "vbo": self.ctx.buffer(data.tobytes()),
-                     "ibo": self.ctx.buffer(mesh.indices.astype("u4").tobytes()),
-                     "count": mesh.triangle_count * 3, "corners": corners,
-                     "flat_normal": normals[0] / np.linalg.norm(normals[0]) if flat else None}
-            self._meshes[id(mesh)] = entry
-        entry["used"] = self._renders
-        return entry
-
-    def _vao(self, prog: moderngl.Program, entry: dict[str, Any],
-             cache: dict[Any, moderngl.VertexArray], key: Any) -> moderngl.VertexArray:
-        vao = cache.get(key)
-        if vao is None:
-            vao = self.ctx.vertex_array(
-                prog, [(entry["vbo"], "3f 3f 2f", "in_position", "in_normal", "in_uv")],
-                entry["ibo"], skip_errors=True)
-            cache[key] = vao
-            entry.setdefault("vaos", []).append((cache, key))
-        return vao
-
-    def _texture(self, image: NDArray[np.uint8]) -> moderngl.Texture:
-        hit = self._textures.get(id(image))
-        if hit is not None and hit[0] is image:
-            self._textures[id(image)] = (image, hit[1], self._renders)
-            return hit[1]
-        if hit is not None:
-            hit[1].release()
-        h, w, c = image.shape
-        # Row 0 is the top of the image; GL's first row is v = 0 (the bottom).
-        tex = self.ctx.texture((w, h), c, np.ascontiguousarray(image[::-1]).tobytes())
-        tex.build_mipmaps()
-        tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-        tex.repeat_x = tex.repeat_y = True
-        self._textures[id(image)] = (image, tex, self._renders)
-        return tex
-
-    def _evict(self) -> None:
-        old = [k for k, e in self._meshes.items() if self._renders - e["used"] > _EVICT_AFTER]
-        for k in old:
-            self._release_mesh(self._meshes.pop(k))
-        for k, (_, tex, used) in list(self._textures.items()):
-            if self._renders - used > _EVICT_AFTER:
-                tex.release()
-                del self._textures[k]
-
-    @staticmethod
-    def _release_mesh(entry: dict[str, Any]) -> None:
-        for cache, key in entry.get("vaos", []):
-            vao = cache.pop(key, None)
-            if vao is not None:
-                vao.release()
-        entry["vbo"].release()
-        entry["ibo"].release()
-
     # --- drawing ----------------------------------------------------------------------
     def pack(self, scene: Scene) -> LightPack:
         """Pack the scene's lights for this frame (share it across eyes)."""
@@ -473,7 +308,7 @@ class Renderer:
         if not isinstance(scene, Scene):
             raise ValueError(f"render: scene must be a Scene, got {type(scene).__name__}")
         ctx = self.ctx
-        self._renders += 1
+        frame = self._cache.next_frame()
         fbo = self._draw_fbo
         fbo.use()
         ctx.viewport = (0, 0, self.width, self.height)
@@ -495,16 +330,18 @@ class Renderer:
             prog["u_projection"].write(proj)
             for node, mv in zip(meshes, model_views, strict=True):
                 prog["u_model_view"].write(gl_bytes(mv))
-                self._vao(prog, self._gpu_mesh(node.mesh), self._flat_vaos,
-                          id(node.mesh)).render(moderngl.TRIANGLES)
+                self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
             draws = len(meshes)
         else:
             draws = self._draw_lit(scene, pack, meshes, worlds, model_views, view, projection)
             if (self.beams or self.glow) and pack.beams:
-                draws += self._draw_beams(pack, view, proj)
+                draws += self._beam_pass.draw(
+                    fbo, pack, view, proj, beams=self.beams, glow=self.glow,
+                    beam_strength=self.beam_strength, glow_size=self.glow_size,
+                    glow_strength=self.glow_strength)
         self.stats["draws"] = draws
-        if self._renders % 64 == 0:
-            self._evict()
+        if frame % _EVICT_EVERY == 0:
+            self._cache.evict(_EVICT_AFTER)
 
     def _draw_lit(self, scene: Scene, pack: LightPack, meshes: list[MeshNode],
                   worlds: NDArray[np.float64], model_views: NDArray[np.float64],
@@ -531,26 +368,31 @@ class Renderer:
             return coarse[0] >= threshold
 
         deferred = (self.deferred and self.samples == 0 and bool(meshes)
-                    and _pixel_rays(projection, self.width, self.height) is not None
+                    and pixel_rays(projection, self.width, self.height) is not None
                     and busy(DEFERRED_FROM_LIGHTS))
-        slots = self._material_slots(meshes, ambient) if deferred else None
+        slots = self._deferred_pass.material_slots(meshes, ambient) if deferred else None
         # Depth ranges: free with the G-buffer; in forward shading they cost a depth
         # pre-pass, which pays when the lists are long.
         prepass = self._prepass_applies(pack, projection) and (
             slots is not None or busy(PREPASS_FROM_LIGHTS))
+        w, h = self.width, self.height
+        depth = None
         if slots is not None:
-            gbuffer = self._gbuffer_pass(meshes, slots, model_views, normal_matrices, proj)
-            depth = self._tile_depths(gbuffer, projection, tile) if prepass else None
-        else:
-            depth = self._depth_pass(meshes, view, projection, tile) if prepass else None
+            gbuffer = self._deferred_pass.gbuffer_pass(meshes, slots, model_views,
+                                                       normal_matrices, proj)
+            if prepass:
+                depth = tile_depths(gbuffer, projection, w, h, tile)
+        elif prepass:
+            depth = depth_prepass(self._depth_prog, self._draw_fbo, self._cache, meshes, view,
+                                  projection, w, h, tile)
         while True:  # tiles twice as large until the lists fit the Tiles block
-            covers = tile_surfaces(surfaces, view, projection, self.width, self.height, tile)
+            covers = tile_surfaces(surfaces, view, projection, w, h, tile)
             tiles = self._light_lists(pack, view, projection, tile, surfaces, depth, covers)
             words = tiles.block_words()
             if len(words) <= self._list_words:
                 break
             tile *= 2
-            depth = None if depth is None else _coarser_depth(depth)
+            depth = None if depth is None else coarser_depth(depth)
         self._upload_lights(pack, view, capacity, tiles, words)
         self.stats["prepass"] = bool(prepass)
         self.stats["deferred"] = slots is not None
@@ -558,8 +400,22 @@ class Renderer:
                  bool(pack.ambient[pack.positional].any()))
         if slots is not None:
             drawn = covers.covered if depth is None else depth[..., 0] <= depth[..., 1]
-            return len(meshes) + self._lighting_pass(meshes, light, tiles, covers, drawn,
-                                                     projection)
+
+            def lit_program(specular: bool, textured: bool, positional: bool
+                            ) -> moderngl.Program:
+                return self._lit_program(*light, specular, textured, True, positional)
+
+            return len(meshes) + self._deferred_pass.lighting_pass(
+                self._draw_fbo, meshes, lit_program, self.mode == "ldr", tiles, covers, drawn,
+                projection)
+        self._draw_forward(meshes, light, model_views, normal_matrices, proj, ambient, prepass)
+        return len(meshes)
+
+    def _draw_forward(self, meshes: list[MeshNode], light: tuple[int, int, int, bool],
+                      model_views: NDArray[np.float64], normal_matrices: NDArray[np.float64],
+                      proj: bytes, ambient: NDArray[np.float64], prepass: bool) -> None:
+        """Draw each mesh lit (``light``: the lit program's light defines); after a depth
+        pre-pass each pixel is shaded once."""
         ctx, fbo = self.ctx, self._draw_fbo
         if prepass:  # the depth is there: shade each pixel once
             ctx.depth_func = "<="
@@ -573,122 +429,17 @@ class Renderer:
                 prog["u_clamp"].value = self.mode == "ldr"
                 ready.add(id(prog))
             if "u_normal_matrix" in prog.extra["names"]:
-                prog["u_normal_matrix"].write(_mat3_bytes(normal_matrices[j]))
+                prog["u_normal_matrix"].write(gl_bytes(normal_matrices[j]))
             self._set_material(prog, node, ambient)
             prog["u_model_view"].write(gl_bytes(model_views[j]))
-            self._vao(prog, self._gpu_mesh(node.mesh), self._lit_vaos,
-                      (id(node.mesh), id(prog))).render(moderngl.TRIANGLES)
+            self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
         if prepass:
             ctx.depth_func = "<"
             fbo.depth_mask = True
-        return len(meshes)
-
-    def _material_slots(self, meshes: list[MeshNode], scene_ambient: NDArray[np.float64]
-                        ) -> list[int] | None:
-        """Write the Materials block for ``meshes``; each mesh's slot (``None``: more
-        materials than the block holds, so no deferred lighting)."""
-        index: dict[int, int] = {}
-        rows: list[list[float]] = []
-        slots = []
-        for node in meshes:
-            m = node.material
-            k = index.get(id(m))
-            if k is None:
-                k = index[id(m)] = len(rows)
-                base = np.asarray(m.emission) + np.asarray(m.ambient) * scene_ambient
-                rows.append([*base, 0.0, *m.ambient, 0.0, *m.diffuse, 0.0, *m.specular,
-                             m.shininess])
-            slots.append(k)
-        if len(rows) > self.max_materials:
-            return None
-        self._materials.write(np.asarray(rows, np.float32).tobytes())
-        return slots
-
-    def _gbuffer(self, texels: bool) -> moderngl.Framebuffer:
-        """The G-buffer on the shared depth: one RGBA32F target (eye depth, octahedral
-        normal, material slot), + the texture colour where a textured material is drawn."""
-        fbo = self._gbuffers.get(texels)
-        if fbo is None:
-            size = (self.width, self.height)
-            while len(self._g_targets) < 1 + texels:
-                self._g_targets.append(self._keep(self.ctx.texture(size, 4, dtype="f4")))
-            fbo = self._keep(self.ctx.framebuffer(self._g_targets[:1 + texels], self._depth))
-            self._gbuffers[texels] = fbo
-        return fbo
-
-    def _gbuffer_pass(self, meshes: list[MeshNode], slots: list[int],
-                      model_views: NDArray[np.float64], normal_matrices: NDArray[np.float64],
-                      proj: bytes) -> moderngl.Framebuffer:
-        """Draw the meshes into the G-buffer (and the depth); returns its framebuffer."""
-        texels = any(node.material.texture is not None for node in meshes)
-        fbo = self._gbuffer(texels)
-        fbo.use()
-        fbo.clear(0.0, 0.0, 0.0, -1.0, depth=1.0)  # slot −1: nothing drawn
-        for j, node in enumerate(meshes):
-            textured = node.material.texture is not None
-            prog = self._g_progs[(texels, textured)]
-            if textured:
-                self._texture(node.material.texture).use(0)
-            prog["u_projection"].write(proj)
-            prog["u_model_view"].write(gl_bytes(model_views[j]))
-            prog["u_normal_matrix"].write(_mat3_bytes(normal_matrices[j]))
-            prog["u_material"].value = float(slots[j])
-            self._vao(prog, self._gpu_mesh(node.mesh), self._lit_vaos,
-                      (id(node.mesh), id(prog))).render(moderngl.TRIANGLES)
-        return fbo
-
-    def _lighting_pass(self, meshes: list[MeshNode], light: tuple[int, int, int, bool],
-                       tiles: TileLists, covers: TileSurfaces, drawn: NDArray[np.bool_],
-                       projection: NDArray[np.float64]) -> int:
-        """Light the G-buffer into the colour target (deferred); returns the draw count.
-
-        Only tiles where something may be drawn are lit, each with the program it needs:
-        without the list loop where its list is empty, without the specular term where
-        no specular material's screen rectangle reaches (the term is 0 there).
-        """
-        ctx = self.ctx
-        texels = any(node.material.texture is not None for node in meshes)
-        tile, w, h = tiles.tile, self.width, self.height
-        spec = covers.specular.max(axis=2) > 0
-        classes = [(positional, specular, drawn & ((tiles.counts > 0) == positional)
-                    & (spec == specular)) for positional in (True, False)
-                   for specular in (True, False)]
-        quads = []
-        for *_, where in classes:
-            # One quad per run of such tiles along a row: llvmpipe pays per triangle.
-            steps = np.diff(np.pad(where, ((0, 0), (1, 1))).astype(np.int8), axis=1)
-            (r, c0), (_, c1) = np.nonzero(steps == 1), np.nonzero(steps == -1)
-            x0, y0 = c0 * tile, r * tile
-            x1, y1 = np.minimum(c1 * tile, w), np.minimum(y0 + tile, h)
-            quads.append(np.stack([x0, y0, x1, y0, x0, y1, x0, y1, x1, y0, x1, y1], -1))
-        every = np.concatenate(quads).astype("f4")
-        if len(every):
-            self._quads.write(every.tobytes())
-        rays = _pixel_rays(projection, w, h)
-        for unit, target in enumerate(self._g_targets[:1 + texels], start=2):
-            target.use(unit)
-        self._materials.bind_to_uniform_block(2)
-        self._draw_fbo.use()
-        ctx.disable(moderngl.DEPTH_TEST)
-        draws, first = 0, 0
-        for (positional, specular, _), corners in zip(classes, quads, strict=True):
-            if len(corners):
-                prog = self._lit_program(*light, specular, texels, True, positional)
-                prog["u_clamp"].value = self.mode == "ldr"
-                if "u_ray" in prog.extra["names"]:  # compiled away where nothing needs x
-                    prog["u_ray"].value = rays
-                vao = self._lit_vaos.get(("tiles", id(prog)))
-                if vao is None:
-                    vao = ctx.vertex_array(prog, [(self._quads, "2f", "in_pixel")])
-                    self._lit_vaos[("tiles", id(prog))] = vao
-                vao.render(moderngl.TRIANGLES, vertices=6 * len(corners), first=first)
-                draws += 1
-            first += 6 * len(corners)
-        ctx.enable(moderngl.DEPTH_TEST)
-        return draws
 
     def _set_material(self, prog: moderngl.Program, node: MeshNode,
                       scene_ambient: NDArray[np.float64]) -> None:
+        """Write ``node``'s material uniforms that changed; bind its texture."""
         m = node.material
         base = np.asarray(m.emission) + np.asarray(m.ambient) * scene_ambient
         names, last = prog.extra["names"], prog.extra["last"]
@@ -699,53 +450,7 @@ class Renderer:
                 prog[name].value = value
                 last[name] = value
         if m.texture is not None:
-            self._texture(m.texture).use(0)
-
-    def _draw_beams(self, pack: LightPack, view: NDArray[np.float64], proj: bytes) -> int:
-        ctx = self.ctx
-        ctx.enable(moderngl.BLEND)
-        ctx.blend_func = moderngl.ONE, moderngl.ONE
-        ctx.blend_equation = moderngl.FUNC_ADD
-        self._draw_fbo.depth_mask = False
-        draws = 0
-        for node, ratio in pack.beams:
-            if ratio <= 0:
-                continue
-            light = node.light
-            assert isinstance(light, SpotLight) and light.beam is not None
-            color = np.asarray(light.color, np.float64)
-            if self.beams:
-                length = light.beam.length
-                radius = light.beam.radius
-                if radius is None:
-                    radius = length * math.tan(math.radians(min(light.cutoff, 89.0)))
-                model = np.eye(4)
-                model[:3, :3] = look_rotation(light.direction) * np.array([radius, radius,
-                                                                           length])
-                model[:3, 3] = light.position
-                mv = view @ model
-                p = self._beam_prog
-                p["u_model_view"].write(gl_bytes(mv))
-                p["u_projection"].write(proj)
-                p["u_normal_matrix"].write(_mat3_bytes(np.linalg.inv(mv[:3, :3]).T))
-                p["u_color"].value = tuple(color * self.beam_strength)
-                p["u_ratio"].value = float(ratio)
-                self._beam_vao.render(moderngl.TRIANGLES)
-                draws += 1
-            if self.glow and self.glow_size > 0:
-                center = view[:3, :3] @ np.asarray(light.position) + view[:3, 3]
-                if center[2] < -1e-6:  # in front of the eye
-                    g = self._glow_prog
-                    g["u_center"].value = tuple(center)
-                    g["u_size"].value = self.glow_size
-                    g["u_projection"].write(proj)
-                    g["u_color"].value = tuple(color * self.glow_strength)
-                    g["u_ratio"].value = float(ratio)
-                    self._glow_vao.render(moderngl.TRIANGLE_STRIP)
-                    draws += 1
-        self._draw_fbo.depth_mask = True
-        ctx.disable(moderngl.BLEND)
-        return draws
+            self._cache.texture(m.texture).use(0)
 
     def _resolve(self) -> None:
         if self._draw_fbo is not self._fbo:
@@ -837,12 +542,8 @@ class Renderer:
     def gl_objects(self) -> list[tuple[str, int]]:
         """``(type name, GL name)`` of every live GL object this renderer owns (for leak
         checks; the context itself is not listed)."""
-        objs: list[Any] = list(self._objects)
-        for e in self._meshes.values():
-            objs += [e["vbo"], e["ibo"]]
-        objs += list(self._lit_vaos.values()) + list(getattr(self, "_flat_vaos", {}).values())
-        objs += [tex for _, tex, _ in self._textures.values()] + list(self._lit.values())
-        if getattr(self, "_ubo", None) is not None:
+        objs: list[Any] = [*self._objects, *self._cache.objects(), *self._lit.values()]
+        if self._ubo is not None:
             objs.append(self._ubo)
         return [(type(o).__name__, int(o.glo)) for o in objs]
 
@@ -851,20 +552,11 @@ class Renderer:
         if self._closed:
             return
         self._closed = True
-        for entry in self._meshes.values():
-            self._release_mesh(entry)
-        self._meshes.clear()
-        for vao in list(self._lit_vaos.values()) + list(getattr(self, "_flat_vaos", {})
-                                                          .values()):
-            vao.release()
-        self._lit_vaos.clear()
-        for _, tex, _ in self._textures.values():
-            tex.release()
-        self._textures.clear()
+        self._cache.release()
         for prog in self._lit.values():
             prog.release()
         self._lit.clear()
-        if getattr(self, "_ubo", None) is not None:
+        if self._ubo is not None:
             self._ubo.release()
             self._ubo = None
         for obj in reversed(self._objects):

@@ -1,0 +1,97 @@
+"""Visible beams (a cone per spot with a ``Beam``) and lamp glows, added over the image."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import moderngl
+import numpy as np
+from numpy.typing import NDArray
+
+from ..core.lights import SpotLight
+from ..core.transforms import gl_bytes, look_rotation
+from ..scene.geometry import Mesh, cone
+from .context import build_program
+from .lightpack import LightPack
+
+
+def unit_beam_mesh() -> Mesh:
+    """Cone side, apex at the origin, opening along −Z to z = −1 with radius 1."""
+    side = cone(1.0, 1.0, segments=48, caps=False)
+    m = np.eye(4)
+    m[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]  # +Y → +Z, so the base (−Y) goes to −Z
+    m[2, 3] = -0.5
+    return side.transformed(m)
+
+
+class BeamPass:
+    """The beam and glow programs and geometry; ``keep`` takes ownership of each GL
+    object made (the renderer releases them)."""
+
+    def __init__(self, ctx: moderngl.Context, keep: Callable[[Any], Any]) -> None:
+        self.ctx = ctx
+        self._beam_prog = keep(build_program(ctx, "beam.vert", "beam.frag"))
+        beam = unit_beam_mesh()
+        vbo = keep(ctx.buffer(np.hstack([beam.positions, beam.normals]).astype("f4")
+                              .tobytes()))
+        ibo = keep(ctx.buffer(beam.indices.astype("u4").tobytes()))
+        self._beam_vao = keep(ctx.vertex_array(
+            self._beam_prog, [(vbo, "3f 3f", "in_position", "in_normal")], ibo,
+            skip_errors=True))
+        self._glow_prog = keep(build_program(ctx, "glow.vert", "glow.frag"))
+        quad = np.array([-1, -1, 1, -1, -1, 1, 1, 1], "f4")
+        glow_vbo = keep(ctx.buffer(quad.tobytes()))
+        self._glow_vao = keep(ctx.vertex_array(self._glow_prog, [(glow_vbo, "2f",
+                                                                  "in_corner")]))
+
+    def draw(self, fbo: moderngl.Framebuffer, pack: LightPack, view: NDArray[np.float64],
+             proj: bytes, *, beams: bool, glow: bool, beam_strength: float,
+             glow_size: float, glow_strength: float) -> int:
+        """Add the beams and/or glows of ``pack.beams`` to ``fbo`` (depth-tested, no depth
+        writes); returns the draw count. Strengths are per unit of ``effective / base``."""
+        ctx = self.ctx
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE
+        ctx.blend_equation = moderngl.FUNC_ADD
+        fbo.depth_mask = False
+        draws = 0
+        for node, ratio in pack.beams:
+            if ratio <= 0:
+                continue
+            light = node.light
+            assert isinstance(light, SpotLight) and light.beam is not None
+            color = np.asarray(light.color, np.float64)
+            if beams:
+                length = light.beam.length
+                radius = light.beam.radius
+                if radius is None:
+                    radius = length * math.tan(math.radians(min(light.cutoff, 89.0)))
+                model = np.eye(4)
+                model[:3, :3] = look_rotation(light.direction) * np.array([radius, radius,
+                                                                           length])
+                model[:3, 3] = light.position
+                mv = view @ model
+                p = self._beam_prog
+                p["u_model_view"].write(gl_bytes(mv))
+                p["u_projection"].write(proj)
+                p["u_normal_matrix"].write(gl_bytes(np.linalg.inv(mv[:3, :3]).T))
+                p["u_color"].value = tuple(color * beam_strength)
+                p["u_ratio"].value = float(ratio)
+                self._beam_vao.render(moderngl.TRIANGLES)
+                draws += 1
+            if glow and glow_size > 0:
+                center = view[:3, :3] @ np.asarray(light.position) + view[:3, 3]
+                if center[2] < -1e-6:  # in front of the eye
+                    g = self._glow_prog
+                    g["u_center"].value = tuple(center)
+                    g["u_size"].value = glow_size
+                    g["u_projection"].write(proj)
+                    g["u_color"].value = tuple(color * glow_strength)
+                    g["u_ratio"].value = float(ratio)
+                    self._glow_vao.render(moderngl.TRIANGLE_STRIP)
+                    draws += 1
+        fbo.depth_mask = True
+        ctx.disable(moderngl.BLEND)
+        return draws

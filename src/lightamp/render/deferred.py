@@ -1,0 +1,171 @@
+"""Deferred lighting: the meshes drawn once into a G-buffer, then every pixel lit once.
+
+The G-buffer is one RGBA32F target (linear eye depth, octahedral normal, material slot)
+on the renderer's depth buffer, plus the texture colour where a textured material is
+drawn. Materials go to the ``Materials`` uniform block, one slot each. The lighting pass
+is ``lit.frag`` with ``DEFERRED`` over quads covering the screen tiles, each kind of tile
+with the program it needs; it gives the same image as drawing the meshes lit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import moderngl
+import numpy as np
+from numpy.typing import NDArray
+
+from ..core.transforms import gl_bytes
+from ..scene.nodes import MeshNode
+from .context import build_program
+from .gpu_cache import GpuCache
+from .tiling import TileLists, TileSurfaces
+
+
+def pixel_rays(projection: NDArray[np.float64], width: int, height: int
+               ) -> tuple[float, float, float, float] | None:
+    """``(sx, ox, sy, oy)``: a pixel's eye-space ray for the deferred pass, ``x/−z = sx ·
+    x_window + ox`` and ``y/−z = sy · y_window + oy`` (window coordinates of the full
+    viewport, pixel centres at +0.5), so the position is ``−z · (x/−z, y/−z, −1)``.
+    ``None`` when ``projection`` is not an (off-axis) perspective frustum."""
+    p = projection
+    if not (p[0, 1] == p[0, 3] == p[1, 0] == p[1, 3] == 0.0 and p[0, 0] != 0.0
+            and p[1, 1] != 0.0 and np.array_equal(p[3], (0.0, 0.0, -1.0, 0.0))):
+        return None
+    # x_ndc = 2 x_window / width − 1 = p00 · x/−z − p02
+    return (2.0 / (width * p[0, 0]), (p[0, 2] - 1.0) / p[0, 0],
+            2.0 / (height * p[1, 1]), (p[1, 2] - 1.0) / p[1, 1])
+
+
+class DeferredPass:
+    """The G-buffer, its programs, the ``Materials`` block and the tile quads for one
+    image size; ``keep`` takes ownership of each GL object made (the renderer releases
+    them), ``depth`` is the renderer's depth buffer."""
+
+    def __init__(self, ctx: moderngl.Context, keep: Callable[[Any], Any], cache: GpuCache,
+                 width: int, height: int, tile_size: int,
+                 depth: moderngl.Renderbuffer) -> None:
+        self.ctx, self._keep, self._cache = ctx, keep, cache
+        self.width, self.height = width, height
+        self._depth = depth
+        #: Materials the block holds (4 vec4 per slot).
+        self.max_materials = min(1024, int(ctx.info["GL_MAX_UNIFORM_BLOCK_SIZE"]) // 64)
+        self._materials = keep(ctx.buffer(reserve=self.max_materials * 64, dynamic=True))
+        self._g_progs = {(texels, tex): keep(build_program(
+            ctx, "gbuffer.vert", "gbuffer.frag", {"TEXELS": int(texels), "TEXTURED": int(tex)}))
+            for texels in (False, True) for tex in (False, True) if texels or not tex}
+        for prog in self._g_progs.values():
+            if "u_texture" in prog:
+                prog["u_texture"].value = 0
+        # The lighting pass's tile quads (6 corners of 2 floats per tile).
+        n_tiles = -(-width // tile_size) * -(-height // tile_size)
+        self._quads = keep(ctx.buffer(reserve=n_tiles * 48, dynamic=True))
+        self._gbuffers: dict[bool, moderngl.Framebuffer] = {}
+        self._targets: list[moderngl.Texture] = []
+        self._quad_vaos: dict[int, moderngl.VertexArray] = {}  # by id(program)
+
+    def material_slots(self, meshes: list[MeshNode], scene_ambient: NDArray[np.float64]
+                       ) -> list[int] | None:
+        """Write the Materials block for ``meshes``; each mesh's slot (``None``: more
+        materials than the block holds, so no deferred lighting)."""
+        index: dict[int, int] = {}
+        rows: list[list[float]] = []
+        slots = []
+        for node in meshes:
+            m = node.material
+            k = index.get(id(m))
+            if k is None:
+                k = index[id(m)] = len(rows)
+                base = np.asarray(m.emission) + np.asarray(m.ambient) * scene_ambient
+                rows.append([*base, 0.0, *m.ambient, 0.0, *m.diffuse, 0.0, *m.specular,
+                             m.shininess])
+            slots.append(k)
+        if len(rows) > self.max_materials:
+            return None
+        self._materials.write(np.asarray(rows, np.float32).tobytes())
+        return slots
+
+    def _gbuffer(self, texels: bool) -> moderngl.Framebuffer:
+        """The G-buffer's framebuffer, with the texture-colour target if ``texels``."""
+        fbo = self._gbuffers.get(texels)
+        if fbo is None:
+            size = (self.width, self.height)
+            while len(self._targets) < 1 + texels:
+                self._targets.append(self._keep(self.ctx.texture(size, 4, dtype="f4")))
+            fbo = self._keep(self.ctx.framebuffer(self._targets[:1 + texels], self._depth))
+            self._gbuffers[texels] = fbo
+        return fbo
+
+    def gbuffer_pass(self, meshes: list[MeshNode], slots: list[int],
+                     model_views: NDArray[np.float64], normal_matrices: NDArray[np.float64],
+                     proj: bytes) -> moderngl.Framebuffer:
+        """Draw the meshes into the G-buffer (and the depth); returns its framebuffer."""
+        texels = any(node.material.texture is not None for node in meshes)
+        fbo = self._gbuffer(texels)
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, -1.0, depth=1.0)  # slot −1: nothing drawn
+        for j, node in enumerate(meshes):
+            textured = node.material.texture is not None
+            prog = self._g_progs[(texels, textured)]
+            if textured:
+                self._cache.texture(node.material.texture).use(0)
+            prog["u_projection"].write(proj)
+            prog["u_model_view"].write(gl_bytes(model_views[j]))
+            prog["u_normal_matrix"].write(gl_bytes(normal_matrices[j]))
+            prog["u_material"].value = float(slots[j])
+            self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
+        return fbo
+
+    def lighting_pass(self, fbo: moderngl.Framebuffer, meshes: list[MeshNode],
+                      lit_program: Callable[[bool, bool, bool], moderngl.Program],
+                      clamp: bool, tiles: TileLists, covers: TileSurfaces,
+                      drawn: NDArray[np.bool_], projection: NDArray[np.float64]) -> int:
+        """Light the G-buffer into ``fbo``; returns the draw count.
+
+        ``lit_program(specular, textured, positional)`` is the deferred lit program for
+        this frame's lights; ``clamp`` clamps the colour (LDR). Only tiles where something
+        may be drawn (``drawn``) are lit, each with the program it needs: without the list
+        loop where its list is empty, without the specular term where no specular
+        material's screen rectangle reaches (the term is 0 there).
+        """
+        ctx = self.ctx
+        texels = any(node.material.texture is not None for node in meshes)
+        tile, w, h = tiles.tile, self.width, self.height
+        spec = covers.specular.max(axis=2) > 0
+        classes = [(positional, specular, drawn & ((tiles.counts > 0) == positional)
+                    & (spec == specular)) for positional in (True, False)
+                   for specular in (True, False)]
+        quads = []
+        for *_, where in classes:
+            # One quad per run of such tiles along a row: llvmpipe pays per triangle.
+            steps = np.diff(np.pad(where, ((0, 0), (1, 1))).astype(np.int8), axis=1)
+            (r, c0), (_, c1) = np.nonzero(steps == 1), np.nonzero(steps == -1)
+            x0, y0 = c0 * tile, r * tile
+            x1, y1 = np.minimum(c1 * tile, w), np.minimum(y0 + tile, h)
+            quads.append(np.stack([x0, y0, x1, y0, x0, y1, x0, y1, x1, y0, x1, y1], -1))
+        every = np.concatenate(quads).astype("f4")
+        if len(every):
+            self._quads.write(every.tobytes())
+        rays = pixel_rays(projection, w, h)
+        for unit, target in enumerate(self._targets[:1 + texels], start=2):
+            target.use(unit)
+        self._materials.bind_to_uniform_block(2)
+        fbo.use()
+        ctx.disable(moderngl.DEPTH_TEST)
+        draws, first = 0, 0
+        for (positional, specular, _), corners in zip(classes, quads, strict=True):
+            if len(corners):
+                prog = lit_program(specular, texels, positional)
+                prog["u_clamp"].value = clamp
+                if "u_ray" in prog.extra["names"]:  # compiled away where nothing needs x
+                    prog["u_ray"].value = rays
+                vao = self._quad_vaos.get(id(prog))
+                if vao is None:
+                    vao = self._keep(ctx.vertex_array(prog, [(self._quads, "2f", "in_pixel")]))
+                    self._quad_vaos[id(prog)] = vao
+                vao.render(moderngl.TRIANGLES, vertices=6 * len(corners), first=first)
+                draws += 1
+            first += 6 * len(corners)
+        ctx.enable(moderngl.DEPTH_TEST)
+        return draws
