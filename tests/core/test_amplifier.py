@@ -9,6 +9,7 @@ from numpy.testing import assert_allclose
 import lightamp as la
 from lightamp.core import terms
 from lightamp.core.amplifier import _BLOCK
+from lightamp.core.lights import W_ROW
 
 VIEWER = la.Viewer(position=(0, 1.7, 0), forward=(0, 0, -1))
 
@@ -225,7 +226,7 @@ def test_lightset_arrays_replaced_or_written_in_place_are_used():
     fresh.direction[1] = (1.0, 0.0, 0.0)
     assert_allclose(amp.update(ls, VIEWER), amp.update(fresh, VIEWER), rtol=1e-15)
     assert amp.terms(ls, VIEWER).A[1] == 0.0
-    assert ls.geometry[3].tolist() == [1.0, 1.0]
+    assert ls.geometry[W_ROW].tolist() == [1.0, 1.0]
 
 
 def test_constant_and_per_light_gains_agree():

@@ -184,9 +184,9 @@ class Amplifier:
         """``D_beam`` of the beam lamps ``at`` (columns of ``geometry``): 1 within
         ``d_min`` of the ray, 0 beyond ``d_max``, linear between; ``inv_span = 1/(d_max −
         d_min)``."""
-        g = np.take(geometry, at, axis=1)
-        v = np.subtract(g[0:3], eye_column, out=g[0:3])
-        d = beam_distance_rows(v, g[4:7])
+        g = np.take(geometry[0:6], at, axis=1)       # rows d, p (DIRECTION/POSITION_ROWS)
+        np.subtract(g[3:6], eye_column, out=g[3:6])  # p − e
+        d = beam_distance_rows(g.reshape(2, 3, -1))
         np.minimum(d, d_max, out=d)
         np.subtract(d_max, d, out=d)              # ≥ 0
         d *= inv_span

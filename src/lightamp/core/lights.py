@@ -23,6 +23,9 @@ if TYPE_CHECKING:
 #: Kind codes used in :class:`LightSet` arrays.
 DIRECTIONAL, POINT, SPOT = 0, 1, 2
 
+#: Rows of :attr:`LightSet.geometry`: direction, then the homogeneous position ``(p, w)``.
+DIRECTION_ROWS, POSITION_ROWS, W_ROW = slice(0, 3), slice(3, 6), 6
+
 _ORIGIN = (0.0, 0.0, 0.0)
 _MINUS_Z = (0.0, 0.0, -1.0)
 
@@ -198,7 +201,7 @@ class LightSet:
     directions of point lights are not used; validation sets them to zero.
 
     ``position`` and ``direction`` are column-major views into one ``(7, N)`` array,
-    :attr:`geometry`: rows ``x, y, z, w, dx, dy, dz`` with ``w`` 1 for positional lights and
+    :attr:`geometry`: rows ``dx, dy, dz, x, y, z, w`` with ``w`` 1 for positional lights and
     0 for directional ones (OpenGL's homogeneous light position), so the amplifier maps
     every light to the gaze frame in one matrix product. Write them in place (or assign
     new arrays: :attr:`geometry` then repacks); call :meth:`validate` after changing
@@ -240,13 +243,13 @@ class LightSet:
 
     def _pack(self, position: NDArray[np.float64], direction: NDArray[np.float64]) -> None:
         g = self._geometry
-        g[0:3], g[4:7] = position.T, direction.T
-        g[3] = self.kind != DIRECTIONAL
-        self.position, self.direction = g[0:3].T, g[4:7].T
+        g[POSITION_ROWS], g[DIRECTION_ROWS] = position.T, direction.T
+        g[W_ROW] = self.kind != DIRECTIONAL
+        self.position, self.direction = g[POSITION_ROWS].T, g[DIRECTION_ROWS].T
 
     @property
     def geometry(self) -> NDArray[np.float64]:
-        """The ``(7, N)`` rows ``x, y, z, w, dx, dy, dz`` that ``position`` and
+        """The ``(7, N)`` rows ``dx, dy, dz, x, y, z, w`` that ``direction`` and
         ``direction`` view (repacked first if either was replaced by a new array)."""
         g = self._geometry
         if self.position.base is not g or self.direction.base is not g:
@@ -279,18 +282,19 @@ class LightSet:
             raise ValueError(f"light {i}: kind must be 0, 1 or 2")
         g = self.geometry
         # Derived from kind and beam (hence: validate again after changing those).
-        g[3] = kind != DIRECTIONAL
+        g[W_ROW] = kind != DIRECTIONAL
         beam = self.beam
         self.beam_indices = (np.flatnonzero(beam & (kind == SPOT)) if beam is not None
                              else np.empty(0, np.intp))
         # Fields a kind does not use are zeroed, so no stale value can reach a result.
-        g[0:3, kind == DIRECTIONAL] = 0.0
+        g[POSITION_ROWS, kind == DIRECTIONAL] = 0.0
         oriented = kind != POINT
-        g[4:7, ~oriented] = 0.0
+        g[DIRECTION_ROWS, ~oriented] = 0.0
         # One cheap test of everything; only a failure pays for naming the culprit.
-        norm2 = np.einsum("ij,ij->j", g[4:7], g[4:7])
+        d = g[DIRECTION_ROWS]
+        norm2 = np.einsum("ij,ij->j", d, d)
         with np.errstate(invalid="ignore", over="ignore"):
-            fine = (np.isfinite(g[0:3]).all()
+            fine = (np.isfinite(g[POSITION_ROWS]).all()
                     and float(np.abs(norm2 - oriented).max(initial=0.0)) < 1e-6
                     and float(self.intensity.min(initial=0.0)) >= 0.0
                     and np.isfinite(self.intensity).all()

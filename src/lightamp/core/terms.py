@@ -64,7 +64,7 @@ def gaze_basis(gaze: ArrayLike) -> Array:
 
 def gaze_frame_matrix(eye: ArrayLike, gaze: ArrayLike, c_scale: float = 1.0,
                       a_scale: float = 1.0) -> Array:
-    """``(4, 7)`` matrix taking a light's geometry column ``(p, w, d)`` (see
+    """``(4, 7)`` matrix taking a light's geometry column ``(d, p, w)`` (see
     :attr:`lightamp.LightSet.geometry`) to ``(x, y, c_scale·c, −a_scale·d·g)``.
 
     ``x, y`` are the light's offset from the eye across the gaze, ``c`` its distance along
@@ -75,10 +75,10 @@ def gaze_frame_matrix(eye: ArrayLike, gaze: ArrayLike, c_scale: float = 1.0,
     u, w, g = _basis(gaze)
     k, a = float(c_scale), -float(a_scale)
     return np.array([
-        [*u, -(u[0] * ex + u[1] * ey + u[2] * ez), 0.0, 0.0, 0.0],
-        [*w, -(w[0] * ex + w[1] * ey + w[2] * ez), 0.0, 0.0, 0.0],
-        [k * g[0], k * g[1], k * g[2], -k * (g[0] * ex + g[1] * ey + g[2] * ez), 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, a * g[0], a * g[1], a * g[2]],
+        [0.0, 0.0, 0.0, *u, -(u[0] * ex + u[1] * ey + u[2] * ez)],
+        [0.0, 0.0, 0.0, *w, -(w[0] * ex + w[1] * ey + w[2] * ez)],
+        [0.0, 0.0, 0.0, k * g[0], k * g[1], k * g[2], -k * (g[0] * ex + g[1] * ey + g[2] * ez)],
+        [a * g[0], a * g[1], a * g[2], 0.0, 0.0, 0.0, 0.0],
     ])
 
 
@@ -108,10 +108,10 @@ def screen_term_unchecked(q: Array, hi: float, out: Array | None,
 
 
 def _geometry(position: ArrayLike) -> Array:
-    """``(7, N)`` geometry columns of positional lights (``w = 1``, no direction)."""
+    """``(7, N)`` geometry columns of positional lights (no direction, ``w = 1``)."""
     p = np.atleast_2d(np.asarray(position, dtype=np.float64))
     g = np.zeros((7, p.shape[0]))
-    g[:3], g[3] = p.T, 1.0
+    g[3:6], g[6] = p.T, 1.0
     return g
 
 
@@ -143,17 +143,17 @@ def beam_distance(position: ArrayLike, direction: ArrayLike, eye: ArrayLike) -> 
 
     Behind the lamp (``t < 0``) the nearest point is the lamp itself. ``d`` is unit.
     """
-    # Rows (3, N): contiguous for the column-major arrays of a LightSet.
+    d = np.asarray(direction, dtype=np.float64).T
     v = np.asarray(position, dtype=np.float64).T - np.asarray(eye, dtype=np.float64)[:, None]
-    return beam_distance_rows(v, np.asarray(direction, dtype=np.float64).T)
+    return beam_distance_rows(np.stack([d, v]))
 
 
-def beam_distance_rows(v: Array, direction: Array) -> Array:
-    """:func:`beam_distance` from rows: ``v = p − e`` and unit ``direction``, ``(3, N)``."""
-    t = np.einsum("ij,ij->j", v, direction)
+def beam_distance_rows(dv: Array) -> Array:
+    """:func:`beam_distance` from rows ``dv = (d, v)``, shape ``(2, 3, N)``: unit directions
+    and ``v = p − e``. One product gives both ``v·d`` and ``|v|²``."""
+    t, dist2 = np.einsum("kij,ij->kj", dv, dv[1])
     np.minimum(t, 0.0, out=t)                # −(nearest ray parameter), t ≥ 0
     np.square(t, out=t)
-    dist2 = np.einsum("ij,ij->j", v, v)
     dist2 -= t                               # |v + t·d|² = |v|² − t² for a unit d
     np.maximum(dist2, 0.0, out=dist2)
     return np.sqrt(dist2, out=dist2)
