@@ -338,12 +338,13 @@ class LightSet:
         normalised. If anything is wrong, each light's own :meth:`Light.validate` runs to
         raise a ``ValueError`` naming the light (index and name) and the field.
         """
-        rows = []
+        values: list[Any] = []
+        put = values.extend
         for i, light in enumerate(lights):
             if not isinstance(light, Light):
                 raise ValueError(f"light {i}: expected a lightamp light, got {type(light)!r}")
             b = getattr(light, "beam", None)
-            rows.append((
+            put((
                 light.kind_code, light.intensity,
                 gain_d if light.gain_d is None else light.gain_d,
                 gain_a if light.gain_a is None else light.gain_a,
@@ -352,7 +353,7 @@ class LightSet:
                 *getattr(light, "position", _ORIGIN), *getattr(light, "direction", _MINUS_Z),
             ))
         try:
-            cols = np.array(rows, dtype=np.float64).reshape(len(rows), 14).T
+            cols = np.fromiter(values, np.float64, len(values)).reshape(-1, 14).T
             d = cols[11:14].T.copy()
             norm = np.sqrt(np.einsum("ij,ij->i", d, d))
             good = np.isfinite(norm) & (norm > 1e-12)
