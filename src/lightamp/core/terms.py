@@ -44,6 +44,7 @@ def orientation_term(direction: ArrayLike, gaze: ArrayLike) -> Array:
 
 
 def _basis(gaze: ArrayLike) -> tuple[tuple[float, float, float], ...]:
+    """``u, w, g``: two unit vectors across the gaze and the unit gaze (plain floats)."""
     gx, gy, gz = np.asarray(gaze, dtype=np.float64).reshape(3).tolist()
     n = math.sqrt(gx * gx + gy * gy + gz * gz)
     gx, gy, gz = gx / n, gy / n, gz / n
@@ -55,11 +56,6 @@ def _basis(gaze: ArrayLike) -> tuple[tuple[float, float, float], ...]:
     m = math.sqrt(ux * ux + uy * uy + uz * uz)
     ux, uy, uz = ux / m, uy / m, uz / m
     return (ux, uy, uz), (gy * uz - gz * uy, gz * ux - gx * uz, gx * uy - gy * ux), (gx, gy, gz)
-
-
-def gaze_basis(gaze: ArrayLike) -> Array:
-    """Rows ``u, w, g``: two unit vectors across the gaze and the unit gaze, ``(3, 3)``."""
-    return np.array(_basis(gaze))
 
 
 def gaze_frame_matrix(eye: ArrayLike, gaze: ArrayLike, c_scale: float = 1.0,
