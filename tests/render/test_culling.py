@@ -235,3 +235,220 @@ def test_bad_culling_settings_are_refused(gl_ctx):
         renderer_module.Renderer(8, 8, ctx=gl_ctx, cull_error=float("nan"))
     with pytest.raises(ValueError, match="tile_size"):
         renderer_module.Renderer(8, 8, ctx=gl_ctx, tile_size=2)
+
+
+# --- the lists against a straightforward reference -------------------------------------
+# tile_light_lists evaluates narrow spots only in the tiles their cone may reach and the
+# other lights densely; the reference below evaluates every light in every tile of the
+# window (the algorithm as first written). Both must give the same bounds and lists,
+# bit for bit.
+
+def _reference_brackets(surfaces, pack, rows, p, dist, projection, edges_x, edges_y, depth):
+    col, amb = pack.diffuse[rows], pack.ambient[rows]
+    ndl = lit = None
+    if depth is not None and surfaces.flat.any():
+        inv = np.linalg.inv(np.asarray(projection, np.float64))
+        gx, gy = np.meshgrid(edges_x, edges_y)
+        e = np.stack([gx, gy, np.zeros_like(gx), np.ones_like(gx)], -1) @ inv.T
+        e = e[..., :3] / e[..., 3:]
+        rays = e / -e[..., 2:3]
+        nr = surfaces.normal
+        near, far = depth
+        low = np.full(nr.shape[:2], np.inf)
+        for a in (0, 1):
+            for c in (0, 1):
+                v = np.einsum("ijk,ijk->ij", nr, rays[a:a + nr.shape[0], c:c + nr.shape[1]])
+                low = np.minimum(low, np.minimum(near * v, far * v))
+        low = np.where(surfaces.flat, low - 1e-4, -np.inf)
+        height = np.einsum("ijk,nk->nij", nr, p) - low[None]
+        height += 1e-5 * np.linalg.norm(p, axis=1)[:, None, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ndl = np.minimum(np.fmax(height / dist, 0.0), 1.0)
+        if (surfaces.specular[surfaces.flat] > 0).any():
+            lit = height > 0
+    b = np.zeros(dist.shape)
+    for c in range(3):
+        term = np.multiply.outer(col[:, c], surfaces.diffuse[..., c])
+        if ndl is not None:
+            term = term * ndl
+        s = np.multiply.outer(col[:, c], surfaces.specular[..., c])
+        if lit is not None:
+            s = s * lit
+        term = term + s + np.multiply.outer(amb[:, c], surfaces.ambient[..., c])
+        b = np.maximum(b, term)
+    return b
+
+
+def _reference_off_cone(p, axis, tan_half, length, slack, sides, depth):
+    n = len(p)
+    t_lo, t_hi = np.zeros((n, 1, 1)), length[:, None, None]
+    if depth is not None:
+        q = -p[:, 2][:, None, None]
+        rate = -axis[:, 2]
+        spread = tan_half * np.sqrt(np.maximum(0.0, 1.0 - axis[:, 2] ** 2))
+        up, dn = (rate + spread)[:, None, None], (rate - spread)[:, None, None]
+        zn = depth[0][None] - slack[:, None, None]
+        zf = depth[1][None] + slack[:, None, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r1, r2 = (zn - q) / up, (zf - q) / dn
+        lo1 = np.where(up > 0, r1, np.where(q >= zn, 0.0, np.where(up < 0, 0.0, np.inf)))
+        hi1 = np.where(up < 0, r1, np.inf)
+        lo2 = np.where(dn < 0, r2, np.where((dn == 0) & (q > zf), np.inf, 0.0))
+        hi2 = np.where(dn > 0, r2, np.inf)
+        t_lo = np.maximum(np.maximum(lo1, lo2), 0.0)
+        t_hi = np.minimum(np.minimum(hi1, hi2), t_hi)
+    off = t_lo > t_hi
+    for planes, columns in zip(sides, (True, True, False, False), strict=True):
+        s_apex = p @ planes[:, :3].T + planes[:, 3][None]
+        na = axis @ planes[:, :3].T
+        grow = na + tan_half[:, None] * np.sqrt(np.maximum(0.0, 1.0 - na * na))
+        s_apex, grow = ((s_apex[:, None, :], grow[:, None, :]) if columns
+                        else (s_apex[:, :, None], grow[:, :, None]))
+        with np.errstate(invalid="ignore"):
+            top = np.where(grow >= 0, t_hi, t_lo) * grow + s_apex
+        off = off | (top < -slack[:, None, None])
+    return off
+
+
+def _reference_lists(pack, view, projection, width, height, *, tile, error, bracket,
+                     cull=True, depth=None, surfaces=None):
+    """``(keep, bounds)``: every light evaluated in every tile of the window."""
+    from lightamp.render import tiling as t
+    tiles_x, tiles_y = -(-width // tile), -(-height // tile)
+    rows = np.flatnonzero(pack.positional)
+    n = len(rows)
+    view = np.asarray(view, np.float64)
+    p = pack.position[rows] @ view[:3, :3].T + view[:3, 3]
+    axis = pack.direction[rows] @ view[:3, :3].T
+    k = pack.attenuation[rows]
+    b = np.asarray(bracket, np.float64)[rows]
+    r0, r1, c0, c1 = 0, tiles_y, 0, tiles_x
+    if depth is not None and cull:
+        drawn = depth[..., 0] <= depth[..., 1]
+        if drawn.any():
+            rs, cs = np.flatnonzero(drawn.any(axis=1)), np.flatnonzero(drawn.any(axis=0))
+            r0, r1, c0, c1 = int(rs[0]), int(rs[-1]) + 1, int(cs[0]), int(cs[-1]) + 1
+        else:
+            r1 = c1 = 0
+        depth = depth[r0:r1, c0:c1]
+        if surfaces is not None:
+            surfaces = t.TileSurfaces(*(a[r0:r1, c0:c1] for a in (
+                surfaces.ambient, surfaces.diffuse, surfaces.specular, surfaces.normal,
+                surfaces.flat, surfaces.covered)))
+    left, right, bottom, top = t._side_planes(projection, width, height, tile)
+    left, right, bottom, top = left[c0:c1], right[c0:c1], bottom[r0:r1], top[r0:r1]
+
+    def outside(planes):
+        return np.maximum(0.0, -(p @ planes[:, :3].T + planes[:, 3][None]))
+
+    dist = np.maximum(np.maximum(outside(left), outside(right))[:, None, :],
+                      np.maximum(outside(bottom), outside(top))[:, :, None])
+    z = None
+    if depth is not None:
+        empty = depth[..., 0] > depth[..., 1]
+        z = np.where(empty, 0.0, depth[..., 0]), np.where(empty, 0.0, depth[..., 1])
+        pz = -p[:, 2]
+        dist = np.maximum(dist, np.subtract.outer(-pz, -z[0]))
+        dist = np.maximum(dist, np.subtract.outer(pz, z[1]))
+        if surfaces is not None:
+            none = ~empty[..., None]
+            surfaces = t.TileSurfaces(surfaces.ambient * none, surfaces.diffuse * none,
+                                      surfaces.specular * none, surfaces.normal,
+                                      surfaces.flat & ~empty, surfaces.covered & ~empty)
+    bt = b[:, None, None] if surfaces is None else _reference_brackets(
+        surfaces, pack, rows, p, dist, projection, t._edges(width, tile)[c0:c1 + 1],
+        t._edges(height, tile)[r0:r1 + 1], z)
+    with np.errstate(invalid="ignore"):
+        bounds = np.where(bt > 0, bt * t._attenuation(k, dist), 0.0)
+    cos_wide = np.clip(pack.cos_cutoff[rows] - t._COS_SLACK, -1.0, 1.0)
+    sp = np.flatnonzero((pack.cos_cutoff[rows] > -1.5) & (cos_wide > 1e-3))
+    if len(sp):
+        inv = np.linalg.inv(np.asarray(projection, np.float64))
+        corners = np.array([[x, y, 1.0, 1.0] for x in (-1, 1) for y in (-1, 1)]) @ inv.T
+        far = float(np.max(np.linalg.norm(corners[:, :3] / corners[:, 3:], axis=1)))
+        ps, ks, bs = p[sp], k[sp], b[sp]
+        visible = np.linalg.norm(ps, axis=1) + 2.0 * far
+        length = np.minimum(visible, t._reach_distance(
+            bs, ks, error * t._TRUNCATION_SHARE / max(n, 1)))
+        cw = cos_wide[sp]
+        slack = t._GEOMETRIC_SLACK + t._RELATIVE_SLACK * (np.linalg.norm(ps, axis=1) + length)
+        off = _reference_off_cone(ps, axis[sp], np.sqrt(1.0 - cw ** 2) / cw, length, slack,
+                                  (left, right, bottom, top), z)
+        tail = np.where((length < visible)[:, None, None], bs[:, None, None]
+                        * t._attenuation(ks, np.maximum(dist[sp], length[:, None, None])), 0.0)
+        bounds[sp] = np.where(off, np.minimum(bounds[sp], tail), bounds[sp])
+    if depth is not None and surfaces is None:
+        bounds = np.where(empty[None], 0.0, bounds)
+    full = np.zeros((tiles_y, tiles_x, n))
+    full[r0:r1, c0:c1] = np.moveaxis(bounds, 0, -1)
+    keep = np.ones((tiles_y, tiles_x, n), bool)
+    if cull and n:
+        u = full.reshape(-1, n)
+        ordered = np.sort(u, axis=1)
+        over = np.cumsum(ordered, axis=1) > error
+        cut = np.where(over[:, -1], ordered[np.arange(len(u)), np.argmax(over, axis=1)],
+                       np.inf)
+        keep = ((u >= cut[:, None]) & (u > 0)).reshape(keep.shape)
+    return keep, full
+
+
+def _list_calls(make_renderer, monkeypatch, scene, viewer, **kwargs):
+    """The arguments of every tile_light_lists call while rendering ``scene``."""
+    calls = []
+    real = renderer_module.tile_light_lists
+
+    def record(*args, **kw):
+        calls.append((args, kw))
+        return real(*args, **kw)
+
+    monkeypatch.setattr(renderer_module, "tile_light_lists", record)
+    make_renderer(W, H, mode="hdr", **kwargs).render_linear(scene, viewer)
+    monkeypatch.setattr(renderer_module, "tile_light_lists", real)
+    return calls
+
+
+def _far_park():
+    """The park, plus what takes the rare paths: a spot with a black bracket (its cone
+    truncated at length 0), a light with no constant attenuation, a spot aimed at the
+    viewer and a wide one."""
+    scene = _park(seed=19)
+    scene.add(LightNode(SpotLight(position=(0.5, 2.0, -4.0), direction=(0, -1, 0),
+                                  cutoff=30, color=(0, 0, 0), ambient=(0, 0, 0))))
+    scene.add(LightNode(PointLight(position=(-2.0, 1.0, -5.0), attenuation=(0, 1.0, 1.0),
+                                   intensity=0.2)))
+    scene.add(LightNode(SpotLight(position=(0.0, 1.5, -8.0), direction=(0, -0.2, 1),
+                                  cutoff=10, attenuation=(1, 0.2, 0.1))))
+    scene.add(LightNode(SpotLight(position=(3.0, 2.5, -6.0), direction=(0, -1, 0),
+                                  cutoff=89.99)))
+    scene.update(0, 0)
+    return scene
+
+
+@pytest.mark.parametrize("sparse", [True, False])
+@pytest.mark.parametrize("prepass", [True, False])
+def test_lists_equal_the_dense_reference(make_renderer, always_prepass, monkeypatch, prepass,
+                                         sparse):
+    """Spots evaluated in the tiles their cone may reach (``sparse``, as with many spots
+    or tiles) or in every tile: the same as the reference."""
+    from lightamp.render import tiling
+    monkeypatch.setattr(tiling, "_SPARSE_FROM", 0 if sparse else 10**9)
+    viewer = Viewer(**VIEW)
+    checked = left_out = depths = 0
+    for scene in (_park(seed=3), _far_park()):
+        for args, kw in _list_calls(make_renderer, monkeypatch, scene, viewer,
+                                    depth_prepass=prepass, cull_error=2e-3):
+            variants = [kw, dict(kw, error=0.0), dict(kw, error=0.5), dict(kw, cull=False)]
+            depths += kw["depth"] is not None
+            if kw["depth"] is not None:
+                variants.append(dict(kw, surfaces=None))
+            for v in variants:
+                got = renderer_module.tile_light_lists(*args, **v)
+                keep, bounds = _reference_lists(*args, **v)
+                np.testing.assert_array_equal(got.bounds, bounds)
+                np.testing.assert_array_equal(got.keep, keep)
+                np.testing.assert_array_equal(got.counts, keep.sum(axis=2))
+                if v is kw:
+                    left_out += int((~keep).sum())
+                checked += 1
+    assert checked >= (18 if prepass else 16) and left_out > 100
+    assert (depths > 0) is prepass

@@ -52,6 +52,9 @@ _GEOMETRIC_SLACK = 1e-4
 _RELATIVE_SLACK = 1e-5
 #: Cosine slack for the spot cone test (float32 ``cs >= cos(cutoff)`` at the boundary).
 _COS_SLACK = 1e-4
+#: Narrow spots × window tiles from which the spots are evaluated only in the tiles their
+#: cone may reach (below, densely: fewer, larger array operations).
+_SPARSE_FROM = 8000
 
 
 @dataclass
@@ -233,13 +236,6 @@ def _side_planes(projection: Array, width: int, height: int, tile: int
     return _normalised(left), _normalised(right), _normalised(bottom), _normalised(top)
 
 
-def _attenuation(k: Array, d: Array) -> Array:
-    """``1 / (kc + kl·d + kq·d²)`` with ``k`` ``(N, 3)`` broadcast against ``d``."""
-    shape = (-1,) + (1,) * (d.ndim - 1)
-    kc, kl, kq = (k[:, j].reshape(shape) for j in range(3))
-    with np.errstate(divide="ignore"):
-        return 1.0 / (kc + d * (kl + d * kq))
-
 
 def _reach_distance(bound: Array, k: Array, level: float) -> Array:
     """Distance beyond which ``bound · att`` is ≤ ``level`` (``inf`` if never)."""
@@ -252,100 +248,208 @@ def _reach_distance(bound: Array, k: Array, level: float) -> Array:
     return np.where(need <= 0, 0.0, np.nan_to_num(d, nan=np.inf, posinf=np.inf))
 
 
-def _tile_brackets(surfaces: TileSurfaces, pack: LightPack, rows: NDArray[np.intp],
-                   p: Array, dist: Array, projection: Array, edges_x: Array, edges_y: Array,
-                   depth: tuple[Array, Array] | None) -> Array:
-    """``(N, tiles_y, tiles_x)`` bound of the bracket with each tile's materials; on flat
-    tiles with a depth range, ``(n·l)⁺ ≤ max(n·(p − x)) / d`` over the tile's points x
-    (``edges_x``, ``edges_y``: NDC coordinates of the tiles' edges)."""
-    col, amb = pack.diffuse[rows], pack.ambient[rows]
-    ndl = lit = None
-    if depth is not None and surfaces.flat.any():
-        # Unit-depth rays through the tile corners (eye space, z = −1).
-        inv = np.linalg.inv(np.asarray(projection, np.float64))
-        gx, gy = np.meshgrid(edges_x, edges_y)
-        e = np.stack([gx, gy, np.zeros_like(gx), np.ones_like(gx)], -1) @ inv.T
-        e = e[..., :3] / e[..., 3:]
-        rays = e / -e[..., 2:3]
-        nr = surfaces.normal
-        near, far = depth
-        low = np.full(nr.shape[:2], np.inf)                                # min n·x
-        for a in (0, 1):
-            for c in (0, 1):
-                v = np.einsum("ijk,ijk->ij", nr, rays[a:a + nr.shape[0], c:c + nr.shape[1]])
-                low = np.minimum(low, np.minimum(near * v, far * v))
-        # Off flat tiles the height is +inf: (n·l)⁺ ≤ 1 there and the light counts as lit.
-        low = np.where(surfaces.flat, low - 1e-4, -np.inf)
-        height_above = np.einsum("ijk,nk->nij", nr, p)
-        height_above -= low[None]
-        height_above += 1e-5 * np.linalg.norm(p, axis=1)[:, None, None]
-        # (n·l)⁺ ≤ min(1, height / d); a light below the plane (height ≤ 0) has n·l ≤ 0
-        # at every point of the tile, so no diffuse and no specular term (0/0 → 0).
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ndl = np.divide(height_above, dist)
-        np.fmax(ndl, 0.0, out=ndl)
-        np.minimum(ndl, 1.0, out=ndl)
-        if (surfaces.specular[surfaces.flat] > 0).any():
-            lit = height_above > 0
-    spec = bool(surfaces.specular.any())
-    b = np.zeros(dist.shape)
-    # Material colours are 0 where no node can draw, so b is 0 there (ndl, lit ≤ 1).
-    for c in range(3):
-        term = np.multiply.outer(col[:, c], surfaces.diffuse[..., c])
-        if ndl is not None:
-            term *= ndl
-        if spec:
-            s = np.multiply.outer(col[:, c], surfaces.specular[..., c])
-            if lit is not None:
-                s *= lit
-            term += s
-        if amb[:, c].any():
-            term += np.multiply.outer(amb[:, c], surfaces.ambient[..., c])
-        np.maximum(b, term, out=b)
-    return b
+
+def _attenuation(k: Array, d: Array) -> Array:
+    """``1 / (kc + kl·d + kq·d²)`` with ``k`` ``(N, 3)`` broadcast against ``d``."""
+    shape = (-1,) + (1,) * (d.ndim - 1)
+    kc, kl, kq = (k[:, j].reshape(shape) for j in range(3))
+    with np.errstate(divide="ignore"):
+        return 1.0 / (kc + d * (kl + d * kq))
 
 
-def _off_cone(p: Array, axis: Array, tan_half: Array, length: Array, slack: Array,
-              sides: tuple[Array, Array, Array, Array],
-              depth: tuple[Array, Array] | None) -> NDArray[np.bool_]:
-    """``(N, tiles_y, tiles_x)``: the spot cone (apex ``p``, unit ``axis``, truncated at
-    ``length``) has no point inside the tile's side planes (and depth range)."""
-    n = len(p)
-    t_lo, t_hi = np.zeros((n, 1, 1)), length[:, None, None]
-    if depth is not None:
-        # Depth along the cone at axial distance t lies in [q + t·dn, q + t·up]; keep
-        # the t where that meets the tile's depth range.
-        q = -p[:, 2][:, None, None]
-        rate = -axis[:, 2]
-        spread = tan_half * np.sqrt(np.maximum(0.0, 1.0 - axis[:, 2] ** 2))
-        up, dn = (rate + spread)[:, None, None], (rate - spread)[:, None, None]
-        zn = depth[0][None] - slack[:, None, None]
-        zf = depth[1][None] + slack[:, None, None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r1, r2 = (zn - q) / up, (zf - q) / dn
-        lo1 = np.where(up > 0, r1, np.where(q >= zn, 0.0, np.where(up < 0, 0.0, np.inf)))
-        hi1 = np.where(up < 0, r1, np.inf)
-        lo2 = np.where(dn < 0, r2, np.where((dn == 0) & (q > zf), np.inf, 0.0))
-        hi2 = np.where(dn > 0, r2, np.inf)
-        t_lo = np.maximum(np.maximum(lo1, lo2), 0.0)
-        t_hi = np.minimum(np.minimum(hi1, hi2), t_hi)
-    off = t_lo > t_hi
-    for planes, columns in zip(sides, (True, True, False, False), strict=True):
-        # The piece of cone between t_lo and t_hi is the hull of two discs; its maximum
-        # over a plane lies on one of their rims.
+class _Pairs:
+    """Where per-light and per-tile arrays meet. Every bound is computed elementwise, so
+    both layouts give the same numbers, and a light's bound in a tile does not depend on
+    which other pairs are computed with it:
+
+    - dense (``tiles`` is ``None``): the ``lights`` with every tile of the window, arrays
+      ``(m, wy, wx)`` by broadcasting;
+    - sparse: the pairs ``(lights[j], tiles[j])`` (light, window tile ``row · wx +
+      column``), arrays ``(P,)``.
+    """
+
+    def __init__(self, lights: NDArray[np.intp], wy: int, wx: int,
+                 tiles: NDArray[np.intp] | None = None) -> None:
+        self.lights, self.tiles = lights, tiles
+        if tiles is not None:
+            self.rows, self.cols = np.divmod(tiles, wx)
+            self._lc, self._lr = lights * wx + self.cols, lights * wy + self.rows
+
+    def light(self, x: Array) -> Array:
+        """Per light ``(n,)``."""
+        return x[self.lights][:, None, None] if self.tiles is None else x.take(self.lights)
+
+    def tile(self, x: Array) -> Array:
+        """Per window tile ``(wy, wx)``."""
+        return x[None] if self.tiles is None else np.ascontiguousarray(x).take(self.tiles)
+
+    def col(self, x: Array) -> Array:
+        """Per light and window column ``(n, wx)``."""
+        return x[self.lights][:, None, :] if self.tiles is None else x.take(self._lc)
+
+    def row(self, x: Array) -> Array:
+        """Per light and window row ``(n, wy)``."""
+        return x[self.lights][:, :, None] if self.tiles is None else x.take(self._lr)
+
+    def dot(self, normal: Array, p: Array) -> Array:
+        """``normal (wy, wx, 3)`` · ``p (n, 3)``."""
+        if self.tiles is None:
+            return np.einsum("ijk,nk->nij", normal, p[self.lights])
+        return np.einsum("pk,pk->p", normal.reshape(-1, 3)[self.tiles], p[self.lights])
+
+
+def _att(pr: _Pairs, k: Array, d: Array) -> Array:
+    """:func:`_attenuation` for the pairs ``pr`` (same operations, in place)."""
+    t = d * pr.light(k[:, 2])
+    t += pr.light(k[:, 1])
+    t *= d
+    t += pr.light(k[:, 0])
+    with np.errstate(divide="ignore"):
+        return np.divide(1.0, t, out=t)
+
+
+def _low_points(surfaces: TileSurfaces, projection: Array, edges_x: Array, edges_y: Array,
+                depth: tuple[Array, Array]) -> Array:
+    """``(wy, wx)`` on flat tiles a lower bound of ``n·x`` over the tile's points ``x``
+    (``−inf`` elsewhere; ``edges_x``, ``edges_y``: NDC coordinates of the tiles' edges)."""
+    # Unit-depth rays through the tile corners (eye space, z = −1).
+    inv = np.linalg.inv(np.asarray(projection, np.float64))
+    e = np.zeros((len(edges_y), len(edges_x), 4))
+    e[..., 0], e[..., 1], e[..., 3] = edges_x[None], edges_y[:, None], 1.0
+    e = e @ inv.T
+    e = e[..., :3] / e[..., 3:]
+    rays = e / -e[..., 2:3]
+    nr = surfaces.normal
+    near, far = depth
+    low = np.full(nr.shape[:2], np.inf)                                # min n·x
+    for a in (0, 1):
+        for c in (0, 1):
+            v = np.einsum("ijk,ijk->ij", nr, rays[a:a + nr.shape[0], c:c + nr.shape[1]])
+            low = np.minimum(low, np.minimum(near * v, far * v))
+    # Off flat tiles the height is +inf: (n·l)⁺ ≤ 1 there and the light counts as lit.
+    return np.where(surfaces.flat, low - 1e-4, -np.inf)
+
+
+def _cone_planes(p: Array, axis: Array, tan_half: Array,
+                 sides: tuple[Array, Array, Array, Array]) -> list[tuple[Array, Array]]:
+    """Per side plane set (left, right: ``(N, tiles_x)``; bottom, top: ``(N, tiles_y)``) the
+    signed distance of the apex and the rate ``grow`` at which the cone's largest signed
+    distance grows along its axis."""
+    out = []
+    for planes in sides:
         s_apex = p @ planes[:, :3].T + planes[:, 3][None]          # (N, P)
         na = axis @ planes[:, :3].T
-        grow = na + tan_half[:, None] * np.sqrt(np.maximum(0.0, 1.0 - na * na))
-        s_apex, grow = ((s_apex[:, None, :], grow[:, None, :]) if columns
-                        else (s_apex[:, :, None], grow[:, :, None]))
-        # top = s_apex + max(t_lo·grow, t_hi·grow): the far end where the cone grows
+        out.append((s_apex, na + tan_half[:, None] * np.sqrt(np.maximum(0.0, 1.0 - na * na))))
+    return out
+
+
+def _off_cone_no_depth(planes: list[tuple[Array, Array]], length: Array, slack: Array
+                       ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """``(N, tiles_x)``, ``(N, tiles_y)``: the truncated cone (axial range ``0 … length``)
+    lies outside a column's (a row's) side plane; off in a tile = off in its column or
+    its row. With a depth range the axial range only shrinks, so a tile off here is off
+    there too (the rim's signed distance is monotone in the axial distance)."""
+    offs = []
+    for s_apex, grow in planes:
+        # The piece of cone between t_lo and t_hi is the hull of two discs; its maximum
+        # over a plane lies on one of their rims: the far end where the cone grows
+        # towards the plane's inside, the near end where it shrinks.
+        top = np.where(grow >= 0, length[:, None], 0.0)
+        top *= grow
+        top += s_apex
+        offs.append(top < -slack[:, None])
+    return offs[0] | offs[1], offs[2] | offs[3]
+
+
+def _off_range(q: Array, up: Array, dn: Array, sl: Array, length: Array, near: Array,
+               far: Array, planes: list[tuple[Array, Array]]) -> NDArray[np.bool_]:
+    """The spot cone (apex depth ``q``, depth along it growing at a rate in ``[dn, up]``,
+    truncated at ``length``, slack ``sl``) has no point between the depths ``near`` and
+    ``far`` inside the side ``planes`` (apex signed distance, ``grow``): every argument
+    in one layout of pairs. Each bound of the axial range and each rim distance below is
+    monotone in ``near``, ``far`` and the range, so a pair off for a wider depth range or
+    for fewer planes is off here too."""
+    # Depth along the cone at axial distance t lies in [q + t·dn, q + t·up]; keep the t
+    # where that meets the tile's depth range.
+    zn = near - sl
+    zf = far + sl
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r1, r2 = (zn - q) / up, (zf - q) / dn
+    # t_lo = max(lo1, lo2, 0), t_hi = min(hi1, hi2, length); the usual signs of the rates
+    # skip the terms that are 0 or inf (only the sign of a zero t_lo may differ, which no
+    # comparison below sees).
+    if (up > 0).all():
+        lo1, hi1 = r1, None
+    elif (up < 0).all():
+        lo1, hi1 = None, r1
+    else:
+        lo1 = np.where(up > 0, r1, np.where(q >= zn, 0.0, np.where(up < 0, 0.0, np.inf)))
+        hi1 = np.where(up < 0, r1, np.inf)
+    if (dn < 0).all():
+        lo2, hi2 = r2, None
+    elif (dn > 0).all():
+        lo2, hi2 = None, r2
+    else:
+        lo2 = np.where(dn < 0, r2, np.where((dn == 0) & (q > zf), np.inf, 0.0))
+        hi2 = np.where(dn > 0, r2, np.inf)
+    lo = [x for x in (lo1, lo2) if x is not None]
+    t_lo = np.maximum(lo[0], 0.0) if len(lo) == 1 else np.maximum(np.maximum(*lo), 0.0)
+    hi = [x for x in (hi1, hi2) if x is not None]
+    t_hi = np.minimum(np.minimum(*hi) if len(hi) == 2 else hi[0], length) if hi else (
+        np.broadcast_to(length, t_lo.shape))
+    off = t_lo > t_hi
+    for s_apex, grow in planes:
+        # The piece of cone between t_lo and t_hi is the hull of two discs; its maximum
+        # over a plane lies on one of their rims: the far end where the cone grows
         # towards the plane's inside, the near end where it shrinks.
         with np.errstate(invalid="ignore"):  # inf · 0 where the range is empty anyway
             top = np.where(grow >= 0, t_hi, t_lo)
             top *= grow
         top += s_apex
-        off = off | (top < -slack[:, None, None])
+        off |= top < -sl
     return off
+
+
+@dataclass
+class _Cones:
+    """Narrow spots in eye space: apex depth ``q``, depth rates ``up``/``dn``, ``slack``,
+    truncation ``length`` and per side plane set (left, right, bottom, top) the apex's
+    signed distance and ``grow`` (:func:`_cone_planes`), all ``(S, …)``."""
+
+    q: Array
+    up: Array
+    dn: Array
+    slack: Array
+    length: Array
+    planes: list[tuple[Array, Array]]
+
+    @classmethod
+    def of(cls, p: Array, axis: Array, tan_half: Array, length: Array, slack: Array,
+           planes: list[tuple[Array, Array]]) -> _Cones:
+        rate = -axis[:, 2]
+        spread = tan_half * np.sqrt(np.maximum(0.0, 1.0 - axis[:, 2] ** 2))
+        return cls(-p[:, 2], rate + spread, rate - spread, slack, length, planes)
+
+    def off(self, pr: _Pairs, near: Array, far: Array) -> NDArray[np.bool_]:
+        """For the pairs ``pr`` (lights index the cones; tiles ``(wy, wx)``) whether the
+        cone misses the tile and its depth range."""
+        (la, lg), (ra, rg), (ba, bg), (ta, tg) = self.planes
+        planes = [(pr.col(la), pr.col(lg)), (pr.col(ra), pr.col(rg)),
+                  (pr.row(ba), pr.row(bg)), (pr.row(ta), pr.row(tg))]
+        return _off_range(pr.light(self.q), pr.light(self.up), pr.light(self.dn),
+                          pr.light(self.slack), pr.light(self.length), pr.tile(near),
+                          pr.tile(far), planes)
+
+    def off_lines(self, lights: NDArray[np.intp], near: Array, far: Array, columns: bool
+                  ) -> NDArray[np.bool_]:
+        """``(len(lights), wx or wy)``: the cone misses every tile of the column (row) whose
+        depth range lies within ``near … far`` (per column or row)."""
+        def li(x: Array) -> Array:
+            return x[lights][:, None]
+        planes = [(a[lights], g[lights]) for a, g in (
+            self.planes[:2] if columns else self.planes[2:])]
+        return _off_range(li(self.q), li(self.up), li(self.dn), li(self.slack),
+                          li(self.length), near[None], far[None], planes)
 
 
 def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int,
@@ -371,6 +475,10 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
         the materials that can appear there, nothing is lit where no node can draw, and
         on flat tiles (with ``depth``) ``n·l`` is bounded by the light's height above
         the surface over its distance.
+
+    Narrow spots are evaluated only in the tiles their cone may reach (a cheap test per
+    column and row first), every other light in every tile of the window; each bound is
+    the same elementwise computation either way.
     """
     if not (np.isfinite(error) and error >= 0):
         raise ValueError(f"tile_light_lists: error must be finite and ≥ 0, got {error!r}")
@@ -399,6 +507,7 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
             surfaces = TileSurfaces(*(a[r0:r1, c0:c1] for a in (
                 surfaces.ambient, surfaces.diffuse, surfaces.specular, surfaces.normal,
                 surfaces.flat, surfaces.covered)))
+    wy, wx = r1 - r0, c1 - c0
     left, right, bottom, top = _side_planes(projection, width, height, tile)
     left, right, bottom, top = left[c0:c1], right[c0:c1], bottom[r0:r1], top[r0:r1]
 
@@ -407,33 +516,92 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
 
     d_col = np.maximum(outside(left), outside(right))       # (N, tiles_x)
     d_row = np.maximum(outside(bottom), outside(top))       # (N, tiles_y)
-    dist = np.maximum(d_col[:, None, :], d_row[:, :, None])  # (N, tiles_y, tiles_x)
+    drawn_tiles = np.ones((wy, wx), bool)                   # where a bound may be > 0
+    z_near = z_far = empty = low = None
     if depth is not None:
         z_near, z_far = depth[..., 0], depth[..., 1]
         empty = z_near > z_far
         z_near, z_far = np.where(empty, 0.0, z_near), np.where(empty, 0.0, z_far)
+        drawn_tiles = ~empty
         pz = -p[:, 2]                                         # the lights' depths
-        np.maximum(dist, np.subtract.outer(-pz, -z_near), out=dist)
-        np.maximum(dist, np.subtract.outer(pz, z_far), out=dist)
         if surfaces is not None:   # nothing is drawn in an empty tile: no material there
             none = ~empty[..., None]
             surfaces = TileSurfaces(surfaces.ambient * none, surfaces.diffuse * none,
                                     surfaces.specular * none, surfaces.normal,
                                     surfaces.flat & ~empty, surfaces.covered & ~empty)
-    bt = b[:, None, None] if surfaces is None else _tile_brackets(
-        surfaces, pack, rows, p, dist, projection, _edges(width, tile)[c0:c1 + 1],
-        _edges(height, tile)[r0:r1 + 1], None if depth is None else (z_near, z_far))
-    bounds = _attenuation(k, dist)
-    if (k[:, 0] > 0).all():   # attenuation finite: bt · att is 0 where bt is
-        bounds *= bt
-    else:
-        with np.errstate(invalid="ignore"):
-            bounds = np.where(bt > 0, bt * bounds, 0.0)
+            if surfaces.flat.any():
+                low = _low_points(surfaces, projection, _edges(width, tile)[c0:c1 + 1],
+                                  _edges(height, tile)[r0:r1 + 1], (z_near, z_far))
+    if surfaces is not None:
+        drawn_tiles = surfaces.covered
+        col, amb = pack.diffuse[rows], pack.ambient[rows]
+        channels = [tuple(np.ascontiguousarray(m[..., c]) for m in (
+            surfaces.diffuse, surfaces.specular, surfaces.ambient)) for c in range(3)]
+        spec = bool(surfaces.specular.any())
+        amb_any = [bool(amb[:, c].any()) for c in range(3)]
+        lit_flat = low is not None and bool((surfaces.specular[surfaces.flat] > 0).any())
+        height_slack = 1e-5 * np.linalg.norm(p, axis=1)
+    finite_att = bool((k[:, 0] > 0).all())
 
+    def brackets(pr: _Pairs, dist: Array) -> Array:
+        """Bound of the bracket with each tile's materials; on flat tiles with a depth
+        range, ``(n·l)⁺ ≤ max(n·(p − x)) / d`` over the tile's points x."""
+        ndl = lit = None
+        if low is not None:
+            height_above = pr.dot(surfaces.normal, p)
+            height_above -= pr.tile(low)
+            height_above += pr.light(height_slack)
+            # (n·l)⁺ ≤ min(1, height / d); a light below the plane (height ≤ 0) has n·l ≤ 0
+            # at every point of the tile, so no diffuse and no specular term (0/0 → 0).
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ndl = np.divide(height_above, dist)
+            np.fmax(ndl, 0.0, out=ndl)
+            np.minimum(ndl, 1.0, out=ndl)
+            if lit_flat:
+                lit = height_above > 0
+        bt = None
+        term, s = np.empty(dist.shape), np.empty(dist.shape)
+        # Material colours are 0 where no node can draw, so b is 0 there (ndl, lit ≤ 1).
+        for c, (diffuse, specular, ambient) in enumerate(channels):
+            light_c = pr.light(col[:, c])
+            np.multiply(light_c, pr.tile(diffuse), out=term)
+            if ndl is not None:
+                term *= ndl
+            if spec:
+                np.multiply(light_c, pr.tile(specular), out=s)
+                if lit is not None:
+                    s *= lit
+                term += s
+            if amb_any[c]:
+                term += np.multiply(pr.light(amb[:, c]), pr.tile(ambient), out=s)
+            if bt is None:     # bt starts at 0 and every term is ≥ 0
+                bt, term = term, np.empty(dist.shape)
+            else:
+                np.maximum(bt, term, out=bt)
+        return bt
+
+    def bounds_of(pr: _Pairs) -> tuple[Array, Array]:
+        """The bounds ``U`` of the pairs ``pr`` (spot cones not applied) and ``d``."""
+        dist = np.maximum(pr.col(d_col), pr.row(d_row))
+        if depth is not None:
+            np.maximum(dist, pr.light(-pz) - pr.tile(-z_near), out=dist)
+            np.maximum(dist, pr.light(pz) - pr.tile(z_far), out=dist)
+        bt = pr.light(b) if surfaces is None else brackets(pr, dist)
+        bound = _att(pr, k, dist)
+        if finite_att:   # attenuation finite: bt · att is 0 where bt is
+            bound *= bt
+        else:
+            with np.errstate(invalid="ignore"):
+                bound = np.where(bt > 0, bt * bound, 0.0)
+        return bound, dist
+
+    full = np.zeros((tiles_y, tiles_x, n))                   # tile by tile
+    window = full[r0:r1, c0:c1]
     spot = pack.cos_cutoff[rows] > -1.5
     cos_wide = np.clip(pack.cos_cutoff[rows] - _COS_SLACK, -1.0, 1.0)
     sp = np.flatnonzero(spot & (cos_wide > 1e-3))  # wider cones: no useful test
-    if len(sp):
+    dense = np.arange(n)
+    if len(sp) and wy and wx:
         inv = np.linalg.inv(np.asarray(projection, np.float64))
         corners = np.array([[x, y, 1.0, 1.0] for x in (-1, 1) for y in (-1, 1)]) @ inv.T
         far = float(np.max(np.linalg.norm(corners[:, :3] / corners[:, 3:], axis=1)))
@@ -444,26 +612,69 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
         cw = cos_wide[sp]
         tan_half = np.sqrt(1.0 - cw ** 2) / cw
         slack = _GEOMETRIC_SLACK + _RELATIVE_SLACK * (np.linalg.norm(ps, axis=1) + length)
-        off = _off_cone(ps, axs, tan_half, length, slack, (left, right, bottom, top),
-                        None if depth is None else (z_near, z_far))
-        # Off the truncated cone, only the part beyond `length` may still be lit.
-        truncated = (length < visible)[:, None, None]
-        on_sp = bounds[sp]
-        if truncated.any():
-            tail = np.where(truncated, bs[:, None, None]
-                            * _attenuation(ks, np.maximum(dist[sp], length[:, None, None])), 0.0)
-            on_sp = np.where(off, np.minimum(on_sp, tail), on_sp)
-        else:
-            on_sp *= ~off     # bounds are ≥ 0: min(bound, 0) = 0 off the cone
-        bounds[sp] = on_sp
+        planes = _cone_planes(ps, axs, tan_half, (left, right, bottom, top))
+        cones = _Cones.of(ps, axs, tan_half, length, slack, planes)
+        truncated = length < visible
+        # Whole cones (nothing cut off at `length`), when there are many: only in the
+        # tiles their cone may reach. Others in every tile, cone applied afterwards.
+        whole = np.flatnonzero(~truncated)
+        if len(whole) * wy * wx < _SPARSE_FROM:
+            whole = whole[:0]
+        if len(whole):
+            if depth is None:
+                off_col, off_row = _off_cone_no_depth(planes, length, slack)
+                off_col, off_row = off_col[whole], off_row[whole]
+            else:
+                # Per column and per row with the depth range of its drawn tiles: a cone
+                # off there is off in each of its tiles (narrower range, more planes).
+                near_in = np.where(drawn_tiles, z_near, np.inf)
+                far_in = np.where(drawn_tiles, z_far, -np.inf)
+                lines = []
+                for ax, columns in ((0, True), (1, False)):
+                    lo, hi = near_in.min(axis=ax), far_in.max(axis=ax)
+                    some = lo <= hi
+                    lines.append(cones.off_lines(whole, np.where(some, lo, 0.0),
+                                                 np.where(some, hi, 0.0), columns))
+                off_col, off_row = lines
+            may = ~off_col[:, None, :] & ~off_row[:, :, None] & drawn_tiles[None]
+            j, t = np.nonzero(may.reshape(len(whole), wy * wx))
+            j = whole[j]
+            if depth is not None and len(j):
+                on = ~cones.off(_Pairs(j, wy, wx, t), z_near, z_far)
+                j, t = j[on], t[on]
+            pr = _Pairs(sp[j], wy, wx, t)
+            full[r0 + pr.rows, c0 + pr.cols, sp[j]] = bounds_of(pr)[0]
+            is_dense = np.ones(n, bool)
+            is_dense[sp[whole]] = False
+            dense = np.flatnonzero(is_dense)
+    if len(dense) and wy and wx:
+        pr = _Pairs(dense, wy, wx)
+        bound, dist = bounds_of(pr)
+        if len(sp) and len(whole) < len(sp):
+            # Off its cone a spot adds nothing, but for a truncated cone the part beyond
+            # `length` may still be lit.
+            cut = np.setdiff1d(np.arange(len(sp)), whole, assume_unique=True)
+            at = np.searchsorted(dense, sp[cut])
+            if depth is None:
+                off_col, off_row = _off_cone_no_depth(planes, length, slack)
+                off = off_col[cut][:, None, :] | off_row[cut][:, :, None]
+            else:
+                off = cones.off(_Pairs(cut, wy, wx), z_near, z_far)
+            on = bound[at]
+            if truncated[cut].any():
+                d = np.maximum(dist[at], length[cut][:, None, None])
+                tail = np.where(truncated[cut][:, None, None],
+                                bs[cut][:, None, None] * _attenuation(ks[cut], d), 0.0)
+                bound[at] = np.where(off, np.minimum(on, tail), on)
+            else:
+                bound[at] = np.where(off, np.minimum(on, 0.0), on)
+        if depth is not None and surfaces is None:
+            bound = np.where(empty[None], 0.0, bound)           # nothing drawn there
+        window[..., dense] = np.moveaxis(bound, 0, -1)
 
     # Leave out the smallest bounds of each tile while their sum stays within the budget:
     # keep every light whose bound is ≥ the first sorted bound that overflows the budget.
-    if depth is not None and surfaces is None:
-        bounds = np.where(empty[None], 0.0, bounds)           # nothing drawn there
-    full = np.zeros((tiles_y, tiles_x, n))                   # tile by tile
-    u = np.moveaxis(bounds, 0, -1).reshape((r1 - r0) * (c1 - c0), n)   # (window tiles, N)
-    full[r0:r1, c0:c1] = u.reshape(r1 - r0, c1 - c0, n)
+    u = window.reshape(wy * wx, n)                            # (window tiles, N)
     if cull and n:
         # Sorted ascending, the first partial sum over the budget is at a bound ≤ every
         # bound over the budget, so keeping the bounds ≥ it keeps all of those too.
@@ -472,7 +683,7 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
         first = np.argmax(over, axis=1)
         cut = np.where(over[:, -1], ordered[np.arange(len(u)), first], np.inf)
         keep = np.zeros((tiles_y, tiles_x, n), bool)
-        keep[r0:r1, c0:c1] = ((u >= cut[:, None]) & (u > 0)).reshape(r1 - r0, c1 - c0, n)
+        keep[r0:r1, c0:c1] = ((u >= cut[:, None]) & (u > 0)).reshape(wy, wx, n)
     else:
         keep = np.ones((tiles_y, tiles_x, n), bool)
     return TileLists(tile, tiles_x, tiles_y, n_dir, keep.sum(axis=2), keep, full,
