@@ -202,21 +202,18 @@ class Amplifier:
                 dt: float = 1 / 60) -> Array:
         """This frame's target effective intensities (no adaptation), in the lights' order.
 
-        Lights with their own ``update`` function get its value (checked finite, ≥ 0).
+        Lights with their own ``update`` function get its value (checked finite, ≥ 0); for
+        a :class:`LightSet`, those of the lights it was packed from (``LightSet.lights``).
         """
-        if isinstance(lights, LightSet):
-            ls, objects = lights, None
-        else:
-            objects = list(lights)
-            ls = LightSet.from_lights(objects, gain_d=self.gain_d, gain_a=self.gain_a)
+        ls = (lights if isinstance(lights, LightSet) else
+              LightSet.from_lights(list(lights), gain_d=self.gain_d, gain_a=self.gain_a))
         eff = np.empty(len(ls))
         self._evaluate(ls, viewer, eff)
         if ls.enabled is not None:
             eff[~ls.enabled] = 0.0
-        if objects is not None:
-            for i, light in enumerate(objects):
-                if light.update is not None and light.enabled:
-                    eff[i] = _custom(light, i, viewer, dt)
+        if ls.lights is not None:
+            for i in ls.custom.tolist():
+                eff[i] = _custom(ls.lights[i], i, viewer, dt)
         return eff
 
     def update(self, lights: Sequence[Light] | LightSet, viewer: Viewer,
@@ -232,8 +229,9 @@ class Amplifier:
         target = self.targets(lights, viewer, dt)
         if not self.adapts:
             return target
-        key = (("set", id(lights), len(lights)) if isinstance(lights, LightSet)
-               else ("list", tuple(map(id, lights))))
+        objects = lights.lights if isinstance(lights, LightSet) else lights
+        key = (("set", id(lights), len(lights)) if objects is None
+               else ("list", tuple(map(id, objects))))
         prev = self._prev
         if prev is not None and key != self._prev_key:
             prev = _remap(self._prev_key, prev, key, target)
@@ -279,8 +277,9 @@ def _custom(light: Light, index: int, viewer: Viewer, dt: float) -> float:
 
 
 def _remap(old_key: object, prev: Array, key: tuple, target: Array) -> Array | None:
-    """Carry adaptation state across a change in a light list, matching lights by identity;
-    ``None`` (start afresh) for another or resized :class:`LightSet`."""
+    """Carry adaptation state across a change in a light list (or the lights a
+    :class:`LightSet` was packed from), matching lights by identity; ``None`` (start
+    afresh) for another or resized bare :class:`LightSet`."""
     if not (isinstance(old_key, tuple) and old_key[0] == key[0] == "list"):
         return None
     where = {k: i for i, k in enumerate(old_key[1])}

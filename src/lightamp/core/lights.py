@@ -8,12 +8,14 @@ All vectors are in world coordinates (a scene graph writes them each frame).
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from itertools import chain
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from .checks import finite_vector
 
@@ -31,6 +33,40 @@ _MINUS_Z = (0.0, 0.0, -1.0)
 
 #: ``(light, viewer, dt) -> effective intensity``: a light's own update (paper §4).
 UpdateFn = Callable[[Any, "Viewer", float], float]
+
+
+class _Clock:
+    """Ticks on every field assignment of any light or beam; each object keeps the tick of
+    its last assignment (``_stamp``), so a cache can tell in O(1) that nothing changed and
+    otherwise which objects did (see :class:`LightTable`)."""
+
+    now = 0
+    quiet = 0        # > 0 while validating: normalising a field is not a change
+
+
+class _Stamped:
+    """Mixin: assigning any attribute stamps the object with a new tick of :class:`_Clock`
+    (kept in a slot, out of the instance ``__dict__`` that holds the fields)."""
+
+    __slots__ = ("_stamp",)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, value)
+        if not _Clock.quiet:
+            _Clock.now += 1
+            object.__setattr__(self, "_stamp", _Clock.now)
+
+    def validate(self, *args: Any) -> None:
+        """Check and normalise every field (``ValueError`` naming the item and field);
+        normalising is not a change: it leaves the stamp alone."""
+        _Clock.quiet += 1
+        try:
+            self._check(*args)
+        finally:
+            _Clock.quiet -= 1
+
+    def _check(self, *args: Any) -> None:
+        raise NotImplementedError
 
 
 def _vec3(value: Any, label: str, fieldname: str, *, unit: bool) -> tuple[float, float, float]:
@@ -57,7 +93,7 @@ def _scalar(value: Any, label: str, fieldname: str, *, lo: float = 0.0,
 
 
 @dataclass
-class Beam:
+class Beam(_Stamped):
     """A visible beam on a spot: the amplifier then uses the beam-line term (SPEC §3).
 
     ``d_min``/``d_max`` (metres): at or nearer than ``d_min`` from the beam ray the term is 1,
@@ -70,7 +106,7 @@ class Beam:
     length: float = 30.0
     radius: float | None = None
 
-    def validate(self, label: str = "beam") -> None:
+    def _check(self, label: str = "beam") -> None:
         self.d_min = _scalar(self.d_min, label, "beam.d_min")
         self.d_max = _scalar(self.d_max, label, "beam.d_max")
         if self.d_min >= self.d_max:
@@ -82,7 +118,7 @@ class Beam:
 
 
 @dataclass(kw_only=True)
-class Light:
+class Light(_Stamped):
     """Fields common to all lights (OpenGL fixed-function style, SPEC §2).
 
     Attributes
@@ -94,6 +130,11 @@ class Light:
     update : optional ``(light, viewer, dt) -> effective`` replacing the rule for this light.
     enabled : a disabled light gets effective intensity 0.
     name : used in error messages and by the scene graph.
+
+    Fields are checked by :meth:`validate` (at construction, and whenever a set of lights
+    is packed again after a field was assigned), so a bad assignment is reported naming
+    the light and the field at the next frame. Every assignment is also recorded (see
+    :attr:`stamp`), which lets :class:`LightTable` repack only the lights that changed.
     """
 
     kind_code: ClassVar[int] = -1
@@ -114,13 +155,24 @@ class Light:
     def kind(self) -> str:
         return {DIRECTIONAL: "directional", POINT: "point", SPOT: "spot"}[self.kind_code]
 
+    @property
+    def stamp(self) -> int:
+        """A number that grows whenever a field of this light, or of its beam, is assigned
+        (one clock for all lights and beams)."""
+        b = getattr(self, "beam", None)
+        return self._stamp if b is None else max(self._stamp, b._stamp)
+
     def label(self, index: int | None = None) -> str:
         who = f"light {index}" if index is not None else type(self).__name__
         return f"{who} ({self.name!r})" if self.name else who
 
     def validate(self, index: int | None = None) -> None:
-        """Check and normalise every field; raise ``ValueError`` naming light and field."""
-        label = self.label(index)
+        """Check and normalise every field; raise ``ValueError`` naming the light (with
+        ``index``, if given, and name) and the field. Normalising is not a change: it
+        leaves :attr:`stamp` alone."""
+        super().validate(self.label(index))
+
+    def _check(self, label: str) -> None:
         self.color = _vec3(self.color, label, "color", unit=False)
         self.ambient = _vec3(self.ambient, label, "ambient", unit=False)
         if min(self.color) < 0 or min(self.ambient) < 0:
@@ -141,9 +193,9 @@ class DirectionalLight(Light):
     kind_code: ClassVar[int] = DIRECTIONAL
     direction: tuple[float, float, float] = (0.0, -1.0, 0.0)
 
-    def validate(self, index: int | None = None) -> None:
-        super().validate(index)
-        self.direction = _vec3(self.direction, self.label(index), "direction", unit=True)
+    def _check(self, label: str) -> None:
+        super()._check(label)
+        self.direction = _vec3(self.direction, label, "direction", unit=True)
 
 
 @dataclass(kw_only=True)
@@ -154,9 +206,8 @@ class PointLight(Light):
     position: tuple[float, float, float] = (0.0, 0.0, 0.0)
     attenuation: tuple[float, float, float] = (1.0, 0.0, 0.0)
 
-    def validate(self, index: int | None = None) -> None:
-        super().validate(index)
-        label = self.label(index)
+    def _check(self, label: str) -> None:
+        super()._check(label)
         self.position = _vec3(self.position, label, "position", unit=False)
         self.attenuation = _vec3(self.attenuation, label, "attenuation", unit=False)
         if min(self.attenuation) < 0 or max(self.attenuation) == 0:
@@ -178,16 +229,15 @@ class SpotLight(PointLight):
     exponent: float = 0.0
     beam: Beam | None = None
 
-    def validate(self, index: int | None = None) -> None:
-        super().validate(index)
-        label = self.label(index)
+    def _check(self, label: str) -> None:
+        super()._check(label)
         self.direction = _vec3(self.direction, label, "direction", unit=True)
         self.cutoff = _scalar(self.cutoff, label, "cutoff", lo_open=True, hi=90.0)
         self.exponent = _scalar(self.exponent, label, "exponent")
         if self.beam is not None:
             if not isinstance(self.beam, Beam):
                 raise ValueError(f"{label}: beam must be a lightamp.Beam, got {self.beam!r}")
-            self.beam.validate(label)
+            self.beam._check(label)
 
 
 @dataclass
@@ -199,6 +249,10 @@ class LightSet:
     ``None`` (the amplifier's gains). ``beam`` ``(N,) bool`` marks beam lamps, with
     ``d_min``/``d_max`` ``(N,)`` read where it is set. Positions of directional lights and
     directions of point lights are not used; validation sets them to zero.
+
+    ``lights`` optionally holds the objects the set was packed from (in order; see
+    :meth:`from_lights` and :class:`LightTable`): the amplifier then calls their custom
+    ``update`` functions and keys adaptation state on them, as for a list of lights.
 
     ``position`` and ``direction`` are column-major views into one ``(7, N)`` array,
     :attr:`geometry`: rows ``dx, dy, dz, x, y, z, w`` with ``w`` 1 for positional lights and
@@ -218,6 +272,7 @@ class LightSet:
     d_min: NDArray[np.float64] | None = None
     d_max: NDArray[np.float64] | None = None
     enabled: NDArray[np.bool_] | None = None
+    lights: Sequence[Light] | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self.kind = np.asarray(self.kind, dtype=np.int8)
@@ -227,6 +282,8 @@ class LightSet:
         self._pack(np.asarray(self.position, np.float64).reshape(n, 3),
                    np.asarray(self.direction, np.float64).reshape(n, 3))
         self.intensity = np.asarray(self.intensity, dtype=np.float64).reshape(n)
+        if self.lights is not None and len(self.lights) != n:
+            raise ValueError(f"LightSet: {len(self.lights)} source lights for {n} lights")
         for names, dtype in ((("gain_d", "gain_a", "d_min", "d_max"), np.float64),
                              (("beam", "enabled"), bool)):
             for name in names:
@@ -290,6 +347,11 @@ class LightSet:
         g[POSITION_ROWS, kind == DIRECTIONAL] = 0.0
         oriented = kind != POINT
         g[DIRECTION_ROWS, ~oriented] = 0.0
+        src, on = self.lights, self.enabled
+        #: Indices of the enabled lights with their own ``update`` function.
+        self.custom = (np.empty(0, np.intp) if src is None else np.array(
+            [i for i, light in enumerate(src)
+             if light.update is not None and (on is None or on[i])], np.intp))
         # One cheap test of everything; only a failure pays for naming the culprit.
         d = g[DIRECTION_ROWS]
         norm2 = np.einsum("ij,ij->j", d, d)
@@ -359,8 +421,205 @@ class LightSet:
             good = np.isfinite(norm) & (norm > 1e-12)
             d[good] /= norm[good, None]
             return cls(cols[0].astype(np.int8), cols[8:11].T, d, cols[1], cols[2], cols[3],
-                       cols[5] != 0, cols[6], cols[7], cols[4] != 0)
+                       cols[5] != 0, cols[6], cols[7], cols[4] != 0, tuple(lights))
         except (TypeError, ValueError) as exc:
             for i, light in enumerate(lights):
                 light.validate(i)                 # raises, naming light and field
             raise ValueError(f"lights: {exc}") from exc
+
+
+#: Columns of :attr:`LightTable.fields` (one row per light).
+TABLE_COLUMNS: dict[str, int | slice] = {
+    "kind": 0, "intensity": 1, "gain_d": 2, "gain_a": 3, "enabled": 4, "beam": 5,
+    "d_min": 6, "d_max": 7, "color": slice(8, 11), "ambient": slice(11, 14),
+    "attenuation": slice(14, 17), "cutoff": 17, "exponent": 18,
+}
+_WIDTH, _GEOMETRY = 19, slice(19, 25)     # a record: the fields, then direction, position
+_NAN = math.nan
+_NO_ATTENUATION = (1.0, 0.0, 0.0)
+
+
+def _record(light: Light) -> tuple[Any, ...]:
+    """One light's row of :attr:`LightTable.fields`, then its direction and position."""
+    b = getattr(light, "beam", None)
+    return (
+        light.kind_code, light.intensity,
+        _NAN if light.gain_d is None else light.gain_d,
+        _NAN if light.gain_a is None else light.gain_a,
+        bool(light.enabled), b is not None,
+        1.0 if b is None else b.d_min, 10.0 if b is None else b.d_max,
+        *light.color, *light.ambient, *getattr(light, "attenuation", _NO_ATTENUATION),
+        getattr(light, "cutoff", 180.0), getattr(light, "exponent", 0.0),
+        *getattr(light, "direction", _ORIGIN), *getattr(light, "position", _ORIGIN),
+    )
+
+
+class _Column:
+    def __init__(self, name: str) -> None:
+        self.at = TABLE_COLUMNS[name]
+
+    def __get__(self, table: LightTable, owner: type) -> NDArray[np.float64]:
+        return table.fields[:, self.at]
+
+
+class LightTable:
+    """Light objects and their fields as arrays, kept in step with the objects at a small
+    cost per frame: what a frame loop hands the amplifier and the renderer.
+
+    Each frame, :meth:`sync` with the frame's lights (the same objects, in order) costs
+    O(1) when no light or beam field was assigned anywhere since the last sync; otherwise
+    only the lights whose fields were assigned are validated (``ValueError`` naming light,
+    index and field) and repacked. Other objects, or another order, rebuild the table.
+    Geometry that moves every frame is written in one vectorised step by :meth:`place`
+    (a scene graph's world transforms), not tracked per field.
+
+    Attributes
+    ----------
+    lights : the objects, in table order.
+    fields : ``(N, 19)`` read-only float64, columns named by :data:`TABLE_COLUMNS`; the
+        properties below are views of it. ``gain_d``/``gain_a`` are NaN where the light
+        takes the amplifier's gain; ``cutoff`` is 180 (GL's "not a spot") and
+        ``attenuation`` (1, 0, 0) for lights without them.
+    """
+
+    kind = _Column("kind")
+    intensity = _Column("intensity")
+    color = _Column("color")
+    ambient = _Column("ambient")
+    attenuation = _Column("attenuation")
+    cutoff = _Column("cutoff")
+    exponent = _Column("exponent")
+
+    def __init__(self, lights: Sequence[Light] = ()) -> None:
+        self.lights: tuple[Light, ...] = ()
+        self._rebuild(lights)
+
+    def __len__(self) -> int:
+        return len(self.lights)
+
+    @property
+    def enabled(self) -> NDArray[np.bool_]:
+        """``(N,) bool``, read-only."""
+        return self._set.enabled  # type: ignore[return-value]
+
+    @property
+    def beam(self) -> NDArray[np.bool_]:
+        """``(N,) bool``: spots with a :class:`Beam`, read-only."""
+        return self._set.beam  # type: ignore[return-value]
+
+    def sync(self, lights: Sequence[Light]) -> bool:
+        """Bring the table in step with ``lights``; ``True`` if anything was repacked."""
+        if len(lights) != len(self.lights) or not all(map(operator.is_, lights, self.lights)):
+            self._rebuild(lights)
+            return True
+        if _Clock.now == self._seen:
+            return False
+        seen = self._seen
+        changed = {i for i, light in enumerate(self.lights) if light._stamp > seen}
+        changed.update(i for i, b in self._beams if b._stamp > seen)
+        if changed:
+            self._repack(sorted(changed))
+        self._seen = _Clock.now
+        return bool(changed)
+
+    def place(self, position: ArrayLike, direction: ArrayLike) -> None:
+        """Write every light's world ``position`` and ``direction`` (``(N, 3)`` each; rows a
+        light's kind lacks are ignored) into the light set and into the light objects,
+        in one step. Directions are normalised. Placing is not editing: it does not mark
+        the lights changed. ``ValueError`` naming the light if a used row is not finite
+        or a direction is zero."""
+        n = len(self.lights)
+        p = np.asarray(position, np.float64).reshape(n, 3)
+        d = np.asarray(direction, np.float64).reshape(n, 3)
+        g = self._set.geometry
+        with np.errstate(invalid="ignore", over="ignore"):
+            norm = np.sqrt(np.einsum("ij,ij->i", d, d))
+            bad_p = ~np.isfinite(p).all(axis=1) & self._positional
+            bad_d = ~(np.isfinite(norm) & (norm > 1e-12)) & self._oriented
+        if bad_p.any() or bad_d.any():
+            i = int(np.flatnonzero(bad_p | bad_d)[0])
+            what = "position must be finite" if bad_p[i] else "direction must be a finite " \
+                "non-zero vector"
+            raise ValueError(f"{self.lights[i].label(i)}: {what}, got "
+                             f"{tuple((p if bad_p[i] else d)[i].tolist())}")
+        d = d / np.where(self._oriented, norm, 1.0)[:, None]
+        np.copyto(g[POSITION_ROWS], p.T, where=self._positional)
+        np.copyto(g[DIRECTION_ROWS], d.T, where=self._oriented)
+        for dct, v in zip(self._position_dicts, p[self._positional].tolist(), strict=True):
+            dct["position"] = tuple(v)
+        for dct, v in zip(self._direction_dicts, d[self._oriented].tolist(), strict=True):
+            dct["direction"] = tuple(v)
+
+    def light_set(self, gain_d: float = 1.0, gain_a: float = 1.0) -> LightSet:
+        """The :class:`LightSet` the amplifier reads: one object while the lights stay the
+        same (its arrays are replaced when a field changes); ``position``/``direction``
+        are the lights' (world) geometry. Lights without their own gains take
+        ``gain_d``/``gain_a`` (give the amplifier's); if no light has its own, the set's
+        gains are ``None``, so the amplifier folds its scalars into one matrix."""
+        ls = self._set
+        key = (id(self.fields), gain_d, gain_a)
+        if key != self._gains_key:
+            for name, default in (("gain_d", gain_d), ("gain_a", gain_a)):
+                raw = self.fields[:, TABLE_COLUMNS[name]]
+                own = ~np.isnan(raw)
+                v = np.where(own, raw, default) if own.any() else None
+                if v is not None:
+                    v.flags.writeable = False
+                setattr(ls, name, v)
+            self._gains_key = key
+        return ls
+
+    # --- internals ----------------------------------------------------------------------
+    def _rebuild(self, lights: Sequence[Light]) -> None:
+        lights = tuple(lights)
+        for i, light in enumerate(lights):
+            if not isinstance(light, Light):
+                raise ValueError(f"light {i}: expected a lightamp light, got {type(light)!r}")
+            light.validate(i)
+        rec = np.fromiter(chain.from_iterable(map(_record, lights)), np.float64,
+                          25 * len(lights)).reshape(-1, 25)
+        kind = rec[:, 0].astype(np.int8)
+        geometry = rec[:, _GEOMETRY]
+        self.lights = lights
+        self._set_fields(rec[:, :_WIDTH].copy())
+        self._set = LightSet(kind, geometry[:, 3:], geometry[:, :3], **self._arrays(),
+                             lights=lights)
+        self._positional, self._oriented = kind != DIRECTIONAL, kind != POINT
+        self._position_dicts = [x.__dict__ for x in lights if x.kind_code != DIRECTIONAL]
+        self._direction_dicts = [x.__dict__ for x in lights if x.kind_code != POINT]
+        self._seen = _Clock.now
+
+    def _repack(self, changed: list[int]) -> None:
+        lights = [self.lights[i] for i in changed]
+        for i, light in zip(changed, lights, strict=True):
+            light.validate(i)                     # raises naming light, index and field
+        rec = np.fromiter(chain.from_iterable(map(_record, lights)), np.float64,
+                          25 * len(lights)).reshape(-1, 25)
+        fields = self.fields.copy()               # copy on write: views handed out stay
+        fields[changed] = rec[:, :_WIDTH]
+        self._set_fields(fields)
+        ls = self._set
+        for name, v in self._arrays().items():
+            setattr(ls, name, v)
+        g = ls.geometry
+        g[DIRECTION_ROWS, changed], g[POSITION_ROWS, changed] = rec[:, 19:22].T, rec[:, 22:].T
+        ls.validate()
+
+    def _set_fields(self, fields: NDArray[np.float64]) -> None:
+        fields.flags.writeable = False
+        self.fields = fields
+        self._gains_key: tuple[Any, ...] | None = None
+        beam = fields[:, TABLE_COLUMNS["beam"]]
+        self._beams = [(i, self.lights[i].beam) for i in np.flatnonzero(beam).tolist()]
+
+    def _arrays(self) -> dict[str, Any]:
+        """The :class:`LightSet` arrays from :attr:`fields` (gains: see :meth:`gains`)."""
+        f = self.fields
+        out: dict[str, Any] = {k: f[:, TABLE_COLUMNS[k]] for k in ("intensity", "d_min",
+                                                                   "d_max")}
+        for k in ("enabled", "beam"):
+            v = f[:, TABLE_COLUMNS[k]] != 0
+            v.flags.writeable = False
+            out[k] = v
+        out["gain_d"] = out["gain_a"] = None
+        return out
