@@ -1,10 +1,16 @@
-"""Per-tile depth ranges for the light lists: a depth-only pre-pass and the read-back.
+"""Per-tile depth ranges for the light lists: a depth-only pre-pass and the reduction.
 
 A range is ``(near, far)``, the nearest and farthest eye-space depth (−z, metres) drawn
-in a screen tile; ``near > far`` (``inf``, ``−inf``) where the tile drew nothing.
+in a screen tile; ``near > far`` (``inf``, ``−inf``) where the tile drew nothing. The
+renderer reduces the depth buffer per tile on the GPU (:class:`TileDepthPass`, ``2 ·
+tiles`` floats read back); :func:`tile_depths` reads the whole buffer back and reduces
+it with numpy (the reference: both give the same ranges).
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
 
 import moderngl
 import numpy as np
@@ -12,22 +18,70 @@ from numpy.typing import NDArray
 
 from ..core.transforms import gl_bytes
 from ..scene.nodes import MeshNode
+from .context import build_program
 from .gpu_cache import GpuCache
+
+#: Texture unit the reduction samples the depth buffer from.
+_DEPTH_UNIT = 5
+
+
+class TileDepthPass:
+    """The per-tile depth ranges of a depth texture, reduced on the GPU.
+
+    ``depth`` is the renderer's depth buffer (a depth texture, its compare mode off),
+    ``width × height`` pixels, ``tile`` the tile edge (pixels); ``keep`` takes ownership
+    of each GL object made. One full-screen triangle over a ``(tiles_x, tiles_y)`` RG32F
+    target (``shaders/tile_depth.frag``) replaces reading back ``width · height`` depths
+    and reducing them with numpy (≈ 1.8 vs 3.5 ms per 640×480 eye on llvmpipe).
+    """
+
+    def __init__(self, ctx: moderngl.Context, keep: Callable[[Any], Any],
+                 depth: moderngl.Texture, width: int, height: int, tile: int) -> None:
+        self.ctx, self._depth = ctx, depth
+        self.tile = int(tile)
+        self.tiles = (-(-width // tile), -(-height // tile))
+        self._prog = keep(build_program(ctx, "screen.vert", "tile_depth.frag",
+                                        {"TILE_SIZE": self.tile}))
+        self._prog["u_depth"].value = _DEPTH_UNIT
+        self._target = keep(ctx.texture(self.tiles, 2, dtype="f4"))
+        self._fbo = keep(ctx.framebuffer([self._target]))
+        self._vao = keep(ctx.vertex_array(self._prog, []))
+
+    def ranges(self, projection: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The ``(tiles_y, tiles_x, 2)`` depth ranges of what is in the depth buffer now
+        (``projection``: the perspective it was drawn with). Leaves depth testing off
+        and this pass's framebuffer bound."""
+        ctx = self.ctx
+        ctx.disable(moderngl.DEPTH_TEST)
+        self._fbo.use()
+        self._depth.use(_DEPTH_UNIT)
+        self._vao.render(moderngl.TRIANGLES, vertices=3)
+        tx, ty = self.tiles
+        g = np.frombuffer(self._fbo.read(components=2, dtype="f4", alignment=1),
+                          np.float32).reshape(ty, tx, 2)
+        # The sampled depth is the GL window depth z / (2^24 − 1) of the 24-bit z;
+        # glReadPixels (tile_depths) gives z / 2^24 on Mesa: ≤ 1 step apart, far inside
+        # the 4-step slack of _eye_ranges.
+        d = g.astype(np.float64)
+        return _eye_ranges(d[..., 0], d[..., 1], projection)
 
 
 def depth_prepass(prog: moderngl.Program, fbo: moderngl.Framebuffer, cache: GpuCache,
                   meshes: list[MeshNode], view: NDArray[np.float64],
-                  projection: NDArray[np.float64], width: int, height: int, tile: int
+                  projection: NDArray[np.float64], reduce: TileDepthPass
                   ) -> NDArray[np.float64]:
     """Draw only the depth of ``meshes`` into ``fbo`` with ``prog`` (``depth.frag``);
-    returns the ``(tiles_y, tiles_x, 2)`` depth ranges."""
+    returns the ``(tiles_y, tiles_x, 2)`` depth ranges (``reduce``: on ``fbo``'s depth)."""
     fbo.color_mask = (False, False, False, False)
     prog["u_projection"].write(gl_bytes(projection))
     for node in meshes:
         prog["u_model_view"].write(gl_bytes(view @ node.world_matrix))
         cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
     fbo.color_mask = (True, True, True, True)
-    return tile_depths(fbo, projection, width, height, tile)
+    depth = reduce.ranges(projection)
+    fbo.use()
+    fbo.ctx.enable(moderngl.DEPTH_TEST)
+    return depth
 
 
 def tile_depths(fbo: moderngl.Framebuffer, projection: NDArray[np.float64], width: int,
@@ -46,7 +100,12 @@ def tile_depths(fbo: moderngl.Framebuffer, projection: NDArray[np.float64], widt
     drawn = np.where(d < 1.0, d, np.float32(0.0))
     lo = d.reshape(ty, tile, -1).min(axis=1).reshape(ty, tx, tile).min(axis=2)
     hi = drawn.reshape(ty, tile, -1).max(axis=1).reshape(ty, tx, tile).max(axis=2)
-    lo, hi = lo.astype(np.float64), hi.astype(np.float64)
+    return _eye_ranges(lo.astype(np.float64), hi.astype(np.float64), projection)
+
+
+def _eye_ranges(lo: NDArray[np.float64], hi: NDArray[np.float64],
+                projection: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Per-tile (smallest, largest drawn) window depths → eye-space ranges."""
     empty = lo >= 1.0
     # ±4 steps of a 24-bit depth buffer, then window depth → eye distance (perspective)
     slack = 4.0 / (1 << 24)

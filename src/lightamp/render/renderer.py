@@ -25,7 +25,7 @@ from ..scene.nodes import MeshNode, Scene
 from .beams import BeamPass
 from .context import RenderError, build_program, create_headless_context
 from .deferred import DeferredPass, pixel_rays
-from .depth import coarser_depth, depth_prepass, tile_depths
+from .depth import TileDepthPass, coarser_depth, depth_prepass
 from .gpu_cache import GpuCache
 from .lightpack import LIGHT_BYTES, LightPack, eye_space_block, pack_lights
 from .tiling import TileLists, TileSurfaces, bracket_bounds, tile_light_lists, tile_surfaces
@@ -78,8 +78,8 @@ class Renderer:
         out only lights that contribute exactly nothing (spots off their cone).
     tile_size : tile edge in pixels for the light lists (≥ 4).
     depth_prepass : allow per-tile depth ranges for the lists (with culling, without
-        MSAA, perspective only): read the depth back and bound each tile's depth range
-        (tighter lists). Deferred: the G-buffer's depth, every frame. Forward: a depth
+        MSAA, perspective only): each tile's depth range, reduced on the GPU from the
+        depth buffer (tighter lists). Deferred: the G-buffer's depth, every frame. Forward: a depth
         pre-pass, when the lists average ≥ ``PREPASS_FROM_LIGHTS`` lights per tile; the
         lit pass then shades each pixel once (depth test ``<=``, no depth writes).
     deferred : without MSAA, with a perspective projection and when the lists average
@@ -174,7 +174,9 @@ class Renderer:
         size = (self.width, self.height)
         dtype = "f1" if self.mode == "ldr" else "f4"
         self._color = self._keep(ctx.texture(size, 4, dtype=dtype))
-        self._depth = self._keep(ctx.depth_renderbuffer(size))
+        # A depth texture (not a renderbuffer): TileDepthPass samples it.
+        self._depth = self._keep(ctx.depth_texture(size))
+        self._depth.compare_func = ""
         self._fbo = self._keep(ctx.framebuffer([self._color], self._depth))
         self._draw_fbo = self._fbo
         if self.samples:
@@ -193,6 +195,8 @@ class Renderer:
         block = min(65536, int(ctx.info["GL_MAX_UNIFORM_BLOCK_SIZE"])) // 16 * 16
         self._list_words = block // 4
         self._lists = self._keep(ctx.buffer(reserve=block, dynamic=True))
+        self._tile_depth = TileDepthPass(ctx, self._keep, self._depth, self.width,
+                                         self.height, self.tile_size)
         self._deferred_pass = DeferredPass(ctx, self._keep, self._cache, self.width,
                                            self.height, self.tile_size, self._depth)
         self.max_materials = self._deferred_pass.max_materials
@@ -378,13 +382,13 @@ class Renderer:
         w, h = self.width, self.height
         depth = None
         if slots is not None:
-            gbuffer = self._deferred_pass.gbuffer_pass(meshes, slots, model_views,
-                                                       normal_matrices, proj)
+            self._deferred_pass.gbuffer_pass(meshes, slots, model_views, normal_matrices,
+                                             proj)
             if prepass:
-                depth = tile_depths(gbuffer, projection, w, h, tile)
+                depth = self._tile_depth.ranges(projection)
         elif prepass:
             depth = depth_prepass(self._depth_prog, self._draw_fbo, self._cache, meshes, view,
-                                  projection, w, h, tile)
+                                  projection, self._tile_depth)
         while True:  # tiles twice as large until the lists fit the Tiles block
             covers = tile_surfaces(surfaces, view, projection, w, h, tile)
             tiles = self._light_lists(pack, view, projection, tile, surfaces, depth, covers)
