@@ -52,6 +52,46 @@ PREPASS_FROM_LIGHTS = 4.0
 DEFERRED_FROM_LIGHTS = 4.0
 
 
+class _Frame:
+    """What both eyes of one frame share (eye-independent, computed on first use): the
+    drawn mesh nodes and their world matrices, their boxes, materials and flat normals
+    (``surfaces``), the lights' bracket bounds, the Materials block, and the coarse
+    estimate of lights per tile that chooses deferred lighting or a pre-pass (taken
+    from the first eye drawn, so both eyes of a stereo frame are drawn the same way)."""
+
+    def __init__(self, renderer: Renderer, scene: Scene, pack: LightPack) -> None:
+        self.renderer, self.scene, self.pack = renderer, scene, pack
+        self.meshes = [n for n in scene.mesh_nodes()
+                       if n.world_visible and n.mesh.triangle_count > 0]
+        self.worlds = (np.stack([n.world_matrix for n in self.meshes]) if self.meshes
+                       else np.zeros((0, 4, 4)))
+        self.ambient = np.asarray(scene.global_ambient, np.float64)
+        self._surfaces: list[tuple[Any, Any, Any]] | None = None
+        self._bracket: NDArray[np.float64] | None = None
+        self._slots: tuple[list[int] | None] | None = None
+        #: Mean lights per tile of the coarse lists (``None``: not estimated yet).
+        self.estimate: float | None = None
+
+    @property
+    def surfaces(self) -> list[tuple[Any, Any, Any]]:
+        if self._surfaces is None:
+            self._surfaces = self.renderer._surfaces(self.meshes, self.worlds)
+        return self._surfaces
+
+    @property
+    def bracket(self) -> NDArray[np.float64]:
+        if self._bracket is None:
+            self._bracket = bracket_bounds(self.pack, [m for _, m, _ in self.surfaces])
+        return self._bracket
+
+    def slots(self) -> list[int] | None:
+        """The meshes' Materials-block slots (the block written once per frame)."""
+        if self._slots is None:
+            self._slots = (self.renderer._deferred_pass.material_slots(self.meshes,
+                                                                       self.ambient),)
+        return self._slots[0]
+
+
 class Renderer:
     """Draws a :class:`~lightamp.scene.Scene` for a :class:`~lightamp.core.Viewer`.
 
@@ -279,9 +319,8 @@ class Renderer:
 
     def _light_lists(self, pack: LightPack, view: NDArray[np.float64],
                      projection: NDArray[np.float64], tile: int,
-                     surfaces: list[tuple[Any, Any, Any]], depth: NDArray[np.float64] | None,
+                     bracket: NDArray[np.float64], depth: NDArray[np.float64] | None,
                      covers: TileSurfaces | None) -> TileLists:
-        bracket = bracket_bounds(pack, [mat for _, mat, _ in surfaces])
         return tile_light_lists(pack, view, projection, self.width, self.height, tile=tile,
                                 error=self.cull_error, bracket=bracket,
                                 cull=self.light_culling, depth=depth, surfaces=covers)
@@ -306,11 +345,17 @@ class Renderer:
         if self._closed:
             raise RenderError("this Renderer is closed")
 
-    def _draw(self, scene: Scene, viewer: Viewer, eye: Eye, pack: LightPack,
-              flat: tuple[float, float, float] | None = None) -> None:
+    def _frame(self, scene: Scene, pack: LightPack) -> _Frame:
         self._check_open()
         if not isinstance(scene, Scene):
             raise ValueError(f"render: scene must be a Scene, got {type(scene).__name__}")
+        return _Frame(self, scene, pack)
+
+    def _draw(self, work: _Frame, viewer: Viewer, eye: Eye,
+              flat: tuple[float, float, float] | None = None) -> None:
+        """Draw one eye of ``work`` (lit, or in the flat colour ``flat``)."""
+        self._check_open()
+        scene, pack = work.scene, work.pack
         ctx = self.ctx
         frame = self._cache.next_frame()
         fbo = self._draw_fbo
@@ -324,10 +369,8 @@ class Renderer:
         view = viewer.view_matrix(eye)
         projection = viewer.projection_matrix(eye)
         proj = gl_bytes(projection)
-        meshes = [n for n in scene.mesh_nodes()
-                  if n.world_visible and n.mesh.triangle_count > 0]
-        worlds = np.stack([n.world_matrix for n in meshes]) if meshes else np.zeros((0, 4, 4))
-        model_views = view @ worlds
+        meshes = work.meshes
+        model_views = view @ work.worlds
         if flat is not None:
             prog = self._flat_prog
             prog["u_color"].value = flat
@@ -337,7 +380,7 @@ class Renderer:
                 self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
             draws = len(meshes)
         else:
-            draws = self._draw_lit(scene, pack, meshes, worlds, model_views, view, projection)
+            draws = self._draw_lit(work, model_views, view, projection)
             if (self.beams or self.glow) and pack.beams:
                 draws += self._beam_pass.draw(
                     fbo, pack, view, proj, beams=self.beams, glow=self.glow,
@@ -347,34 +390,34 @@ class Renderer:
         if frame % _EVICT_EVERY == 0:
             self._cache.evict(_EVICT_AFTER)
 
-    def _draw_lit(self, scene: Scene, pack: LightPack, meshes: list[MeshNode],
-                  worlds: NDArray[np.float64], model_views: NDArray[np.float64],
+    def _draw_lit(self, work: _Frame, model_views: NDArray[np.float64],
                   view: NDArray[np.float64], projection: NDArray[np.float64]) -> int:
         """Lights, lists and the lit meshes (deferred or forward); returns the draw count."""
+        pack, meshes, ambient = work.pack, work.meshes, work.ambient
         capacity = self._capacity(len(pack))
         self._light_buffers(capacity)
-        ambient = np.asarray(scene.global_ambient, np.float64)
         proj = gl_bytes(projection)
         normal_matrices = np.linalg.inv(model_views[:, :3, :3]).transpose(0, 2, 1)
-        surfaces = self._surfaces(meshes, worlds)
+        surfaces = work.surfaces
         tile = self.tile_size
         n_positional = int(pack.positional.sum())
-        coarse: list[float] = []
 
         def busy(threshold: float) -> bool:
             """Whether the lists hold ≥ ``threshold`` lights per tile: estimated with lists
-            4× coarser and without the nodes' rectangles (cheap, never shorter)."""
+            4× coarser and without the nodes' rectangles (cheap, never shorter), once per
+            frame (the first eye drawn)."""
             if n_positional < threshold or not self.light_culling:
                 return n_positional >= threshold
-            if not coarse:
-                coarse.append(float(self._light_lists(pack, view, projection, 4 * tile,
-                                                      surfaces, None, None).counts.mean()))
-            return coarse[0] >= threshold
+            if work.estimate is None:
+                work.estimate = float(self._light_lists(pack, view, projection, 4 * tile,
+                                                        work.bracket, None, None)
+                                      .counts.mean())
+            return work.estimate >= threshold
 
         deferred = (self.deferred and self.samples == 0 and bool(meshes)
                     and pixel_rays(projection, self.width, self.height) is not None
                     and busy(DEFERRED_FROM_LIGHTS))
-        slots = self._deferred_pass.material_slots(meshes, ambient) if deferred else None
+        slots = work.slots() if deferred else None
         # Depth ranges: free with the G-buffer; in forward shading they cost a depth
         # pre-pass, which pays when the lists are long.
         prepass = self._prepass_applies(pack, projection) and (
@@ -391,7 +434,8 @@ class Renderer:
                                   projection, self._tile_depth)
         while True:  # tiles twice as large until the lists fit the Tiles block
             covers = tile_surfaces(surfaces, view, projection, w, h, tile)
-            tiles = self._light_lists(pack, view, projection, tile, surfaces, depth, covers)
+            tiles = self._light_lists(pack, view, projection, tile, work.bracket, depth,
+                                      covers)
             words = tiles.block_words()
             if len(words) <= self._list_words:
                 break
@@ -476,7 +520,10 @@ class Renderer:
         empty array): for a window or a benchmark.
         """
         pack = self.pack(scene) if lights is None else lights
-        self._draw(scene, viewer, eye, pack)
+        return self._render_eye(self._frame(scene, pack), viewer, eye, read)
+
+    def _render_eye(self, work: _Frame, viewer: Viewer, eye: Eye, read: bool) -> NDArray[Any]:
+        self._draw(work, viewer, eye)
         self._resolve()
         if self.mode == "hdr":
             self._tonemap_pass()
@@ -497,7 +544,7 @@ class Renderer:
         """The colour before display mapping, float32 ``(H, W, 3)``: unclamped linear in
         HDR mode; in LDR mode the clamped colour (what the framebuffer holds) / 255."""
         pack = self.pack(scene) if lights is None else lights
-        self._draw(scene, viewer, eye, pack)
+        self._draw(self._frame(scene, pack), viewer, eye)
         self._resolve()
         if self.mode == "ldr":
             return self._read(self._fbo, "f1").astype(np.float32) / 255.0
@@ -508,13 +555,15 @@ class Renderer:
                       read: bool = True
                       ) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]:
         """Both eyes from one light packing: ``(H, 2W, 3)`` left | right for
-        ``"side-by-side"``, or the tuple ``(left, right)`` for ``"separate"``."""
+        ``"side-by-side"``, or the tuple ``(left, right)`` for ``"separate"``. The eyes
+        share the frame's eye-independent work (node boxes, bracket bounds, Materials
+        block, the deferred/pre-pass choice)."""
         if layout not in ("side-by-side", "separate"):
             raise ValueError(f"render_stereo: layout must be 'side-by-side' or 'separate', "
                              f"got {layout!r}")
-        pack = self.pack(scene)
-        left = self.render(scene, viewer, "left", lights=pack, read=read)
-        right = self.render(scene, viewer, "right", lights=pack, read=read)
+        work = self._frame(scene, self.pack(scene))
+        left = self._render_eye(work, viewer, "left", read)
+        right = self._render_eye(work, viewer, "right", read)
         if layout == "separate":
             return left, right
         return np.concatenate([left, right], axis=1)
@@ -523,7 +572,7 @@ class Renderer:
                     color: tuple[float, float, float] = (1.0, 1.0, 1.0),
                     read: bool = True) -> NDArray[Any] | None:
         """The same geometry in one flat colour, no lighting: the rasteriser's floor."""
-        self._draw(scene, viewer, eye, LightPack(*([np.zeros(0)] * 8), beams=[]),
+        self._draw(self._frame(scene, LightPack(*([np.zeros(0)] * 8), beams=[])), viewer, eye,
                    flat=tuple(float(c) for c in color))
         self._resolve()
         if not read:
