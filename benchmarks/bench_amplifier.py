@@ -10,13 +10,23 @@ Run: ``make bench`` (or ``python benchmarks/bench_amplifier.py [--quick]``).
 
 All three run in the same process, side by side; the table gives medians and ratios. The
 amplifier and the floor are timed interleaved, so both see the same machine noise.
+
+``--frame`` times instead what a frame loop pays per frame around the amplifier, in the
+renderer benchmark's night park (``bench_render.build_scene``) at 64 and 1,000 lights, the
+way it was (*objects*: each light node written into its light, the lights packed into a
+LightSet and validated, ``effective`` set node by node, the GPU pack read light by light)
+against the scene's light table (*table*: world geometry placed in one vectorised step,
+the amplifier on the kept LightSet, the GPU pack gathered from the table's arrays).
+Both are timed interleaved on two copies of the same scene.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -100,13 +110,110 @@ def timed(fns: dict, *, min_time: float, max_reps: int = 2000) -> dict[str, floa
     return {k: float(np.min(v)) for k, v in times.items()}
 
 
+# --- per frame, in a scene ------------------------------------------------------------------
+def _sync_objects(nodes) -> None:
+    """The per-node light sync as it was (world origin and −Z into each light object),
+    with plain attribute writes as before lights recorded assignments."""
+    for node in nodes:
+        m, light = node.world_matrix, node.light
+        if isinstance(light, la.PointLight):
+            x, y, z = m[:3, 3].tolist()
+            light.__dict__["position"] = (x, y, z)
+        if isinstance(light, (la.SpotLight, la.DirectionalLight)):
+            x, y, z = m[:3, 2].tolist()
+            n = math.sqrt(x * x + y * y + z * z)
+            light.__dict__["direction"] = (-x / n, -y / n, -z / n)
+
+
+def _amplify_objects(amp, nodes, viewer) -> None:
+    """FrameLoop's step 3 as it was: light objects in, effective set node by node."""
+    eff = np.asarray(amp.update([n.light for n in nodes], viewer, 1 / 60), np.float64)
+    for node, value in zip(nodes, eff, strict=True):
+        node.set_effective(value)
+
+
+def _pack_objects(scene):
+    """``pack_lights`` as it was: light by light, from the objects."""
+    nodes = [n for n in scene.light_nodes() if n.light.enabled and n.world_visible]
+    k = len(nodes)
+    positional, position, direction = np.zeros(k, bool), np.zeros((k, 3)), np.zeros((k, 3))
+    diffuse, ambient, cos_cutoff = np.zeros((k, 3)), np.zeros((k, 3)), np.full(k, -2.0)
+    attenuation, exponent, beams = np.tile([1.0, 0.0, 0.0], (k, 1)), np.zeros(k), []
+    for i, node in enumerate(nodes):
+        light = node.light
+        eff = float(node.effective)
+        if not (np.isfinite(eff) and eff >= 0):
+            raise ValueError("effective")
+        diffuse[i] = np.asarray(light.color) * eff
+        ambient[i] = light.ambient
+        if isinstance(light, la.PointLight):
+            positional[i] = True
+            position[i] = light.position
+            attenuation[i] = light.attenuation
+        if isinstance(light, (la.SpotLight, la.DirectionalLight)):
+            direction[i] = light.direction
+        if isinstance(light, la.SpotLight):
+            cos_cutoff[i] = np.cos(np.radians(light.cutoff))
+            exponent[i] = light.exponent
+            if light.beam is not None:
+                beams.append((node, node.ratio))
+    return positional, position, direction, diffuse, ambient, cos_cutoff, attenuation, beams
+
+
+def _frame_contenders(n: int) -> tuple[dict, list, list]:
+    """The per-frame stages, objects vs table, on two copies of the park with ``n`` lights."""
+    from bench_render import build_scene
+
+    from lightamp.render.lightpack import pack_lights
+    from lightamp.scene import FrameLoop
+
+    viewer = la.Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1))
+    old, new = build_scene(n), build_scene(n)
+    amp_old = la.presets.helicopter()
+    loop = FrameLoop(new, viewer, la.presets.helicopter())
+    for scene in (old, new):
+        scene.update(0.0, 1 / 60)
+    old_nodes = old.light_nodes()
+    fns = {
+        "sync old": lambda: _sync_objects(old_nodes),
+        "sync new": new._place_lights,
+        "amplifier old": lambda: _amplify_objects(amp_old, old_nodes, viewer),
+        "amplifier new": lambda: loop.update_lights(1 / 60),
+        "pack old": lambda: _pack_objects(old),
+        "pack new": lambda: pack_lights(new),
+    }
+    return fns, old_nodes, new.light_nodes()
+
+
+def frame_costs(sizes: list[int], min_time: float) -> None:
+    """Per-frame costs around the amplifier, objects vs table, interleaved (µs, best run)."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    print(f"{'lights':>7} {'stage':>10} {'objects µs':>11} {'table µs':>9} {'ratio':>7}")
+    for n in sizes:
+        fns, old_nodes, new_nodes = _frame_contenders(n)
+        t = timed(fns, min_time=min_time)
+        np.testing.assert_allclose([x.effective for x in new_nodes],
+                                   [x.effective for x in old_nodes], rtol=1e-12)
+        for stage in ("sync", "amplifier", "pack"):
+            a, b = t[f"{stage} old"], t[f"{stage} new"]
+            print(f"{n:>7,} {stage:>10} {a * 1e6:11.1f} {b * 1e6:9.1f} {a / b:6.1f}×")
+        a = sum(v for k, v in t.items() if k.endswith("old"))
+        b = sum(v for k, v in t.items() if k.endswith("new"))
+        print(f"{n:>7,} {'all three':>10} {a * 1e6:11.1f} {b * 1e6:9.1f} {a / b:6.1f}×")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer sizes, shorter timing")
     ap.add_argument("--naive-max", type=int, default=100_000,
                     help="largest size for the (slow) naive loop")
     ap.add_argument("--sizes", type=int, nargs="+", help="light counts to time")
+    ap.add_argument("--frame", action="store_true",
+                    help="per-frame costs around the amplifier in a scene (64, 1000 lights)")
     args = ap.parse_args()
+    if args.frame:
+        frame_costs(args.sizes or [64, 1000], 0.2 if args.quick else 1.0)
+        return
     sizes = args.sizes or ([10, 1_000, 10_000] if args.quick
                            else [10, 1_000, 10_000, 100_000, 1_000_000])
     min_time = 0.2 if args.quick else 1.0

@@ -524,31 +524,48 @@ class LightTable:
 
     def place(self, position: ArrayLike, direction: ArrayLike) -> None:
         """Write every light's world ``position`` and ``direction`` (``(N, 3)`` each; rows a
-        light's kind lacks are ignored) into the light set and into the light objects,
-        in one step. Directions are normalised. Placing is not editing: it does not mark
-        the lights changed. ``ValueError`` naming the light if a used row is not finite
-        or a direction is zero."""
+        light's kind lacks are ignored) into the light set, and into the light objects that
+        moved, in one step. Directions are normalised. Placing is not editing: it does not
+        mark the lights changed. ``ValueError`` naming the light (its table index also in
+        the error's ``index``) if a used row is not finite or a direction is zero."""
         n = len(self.lights)
         p = np.asarray(position, np.float64).reshape(n, 3)
         d = np.asarray(direction, np.float64).reshape(n, 3)
+        norm2 = np.einsum("ij,ij->i", d, d)
+        if not (math.isfinite(float(np.add.reduce(p, axis=None)) + float(norm2.sum()))
+                and norm2.min(initial=1.0) > 1e-24):
+            self._check_placement(p, d, norm2)    # raises if a row that is used is bad
+        q = np.empty((6, n))                      # rows as in LightSet.geometry
+        with np.errstate(invalid="ignore", divide="ignore"):
+            np.divide(d.T, np.sqrt(norm2), out=q[DIRECTION_ROWS])
+        q[POSITION_ROWS] = p.T
+        np.copyto(q[DIRECTION_ROWS], 0.0, where=~self._oriented)
+        np.copyto(q[POSITION_ROWS], 0.0, where=~self._positional)
         g = self._set.geometry
-        with np.errstate(invalid="ignore", over="ignore"):
-            norm = np.sqrt(np.einsum("ij,ij->i", d, d))
+        moved = np.flatnonzero((q != g[:6]).any(axis=0))
+        g[:6] = q
+        if moved.size:                            # the objects follow their table rows
+            rows = q[:, moved].T.tolist()
+            for i, r in zip(moved.tolist(), rows, strict=True):
+                dct, kind = self._dicts[i], self._kinds[i]
+                if kind != POINT:
+                    dct["direction"] = (r[0], r[1], r[2])
+                if kind != DIRECTIONAL:
+                    dct["position"] = (r[3], r[4], r[5])
+
+    def _check_placement(self, p: NDArray[np.float64], d: NDArray[np.float64],
+                         norm2: NDArray[np.float64]) -> None:
+        with np.errstate(invalid="ignore"):
             bad_p = ~np.isfinite(p).all(axis=1) & self._positional
-            bad_d = ~(np.isfinite(norm) & (norm > 1e-12)) & self._oriented
+            bad_d = ~(np.isfinite(norm2) & (norm2 > 1e-24)) & self._oriented
         if bad_p.any() or bad_d.any():
             i = int(np.flatnonzero(bad_p | bad_d)[0])
-            what = "position must be finite" if bad_p[i] else "direction must be a finite " \
-                "non-zero vector"
-            raise ValueError(f"{self.lights[i].label(i)}: {what}, got "
+            what = ("position must be finite" if bad_p[i]
+                    else "direction must be a finite non-zero vector")
+            err = ValueError(f"{self.lights[i].label(i)}: {what}, got "
                              f"{tuple((p if bad_p[i] else d)[i].tolist())}")
-        d = d / np.where(self._oriented, norm, 1.0)[:, None]
-        np.copyto(g[POSITION_ROWS], p.T, where=self._positional)
-        np.copyto(g[DIRECTION_ROWS], d.T, where=self._oriented)
-        for dct, v in zip(self._position_dicts, p[self._positional].tolist(), strict=True):
-            dct["position"] = tuple(v)
-        for dct, v in zip(self._direction_dicts, d[self._oriented].tolist(), strict=True):
-            dct["direction"] = tuple(v)
+            err.index = i                         # type: ignore[attr-defined]
+            raise err
 
     def light_set(self, gain_d: float = 1.0, gain_a: float = 1.0) -> LightSet:
         """The :class:`LightSet` the amplifier reads: one object while the lights stay the
@@ -585,8 +602,8 @@ class LightTable:
         self._set = LightSet(kind, geometry[:, 3:], geometry[:, :3], **self._arrays(),
                              lights=lights)
         self._positional, self._oriented = kind != DIRECTIONAL, kind != POINT
-        self._position_dicts = [x.__dict__ for x in lights if x.kind_code != DIRECTIONAL]
-        self._direction_dicts = [x.__dict__ for x in lights if x.kind_code != POINT]
+        self._dicts = [x.__dict__ for x in lights]
+        self._kinds = kind.tolist()
         self._seen = _Clock.now
 
     def _repack(self, changed: list[int]) -> None:

@@ -9,17 +9,19 @@ lists of :mod:`.tiling`), each group in scene order.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from operator import attrgetter
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.lights import DirectionalLight, PointLight, SpotLight
+from ..core.lights import DIRECTIONAL, SPOT
 from ..scene.nodes import LightNode, Scene
 
 #: Floats per light in the uniform block (5 vec4).
 LIGHT_FLOATS = 20
 LIGHT_BYTES = LIGHT_FLOATS * 4
 _NO_SPOT = -2.0
+_EFFECTIVE, _VISIBLE = attrgetter("effective"), attrgetter("world_visible")
 
 
 @dataclass
@@ -58,38 +60,29 @@ class LightPack:
 
 
 def pack_lights(scene: Scene) -> LightPack:
-    """Pack the scene's enabled lights (call after ``Scene.update`` and the amplifier)."""
-    nodes = [n for n in scene.light_nodes() if n.light.enabled and n.world_visible]
-    k = len(nodes)
-    positional = np.zeros(k, bool)
-    position = np.zeros((k, 3))
-    direction = np.zeros((k, 3))
-    diffuse = np.zeros((k, 3))
-    ambient = np.zeros((k, 3))
-    cos_cutoff = np.full(k, _NO_SPOT)
-    attenuation = np.tile([1.0, 0.0, 0.0], (k, 1))
-    exponent = np.zeros(k)
-    beams: list[tuple[LightNode, float]] = []
-    for i, node in enumerate(nodes):
-        light = node.light
-        eff = float(node.effective)
-        if not (np.isfinite(eff) and eff >= 0):
-            raise ValueError(f"{node._label()}: effective intensity must be finite, ≥ 0")
-        diffuse[i] = np.asarray(light.color) * eff
-        ambient[i] = light.ambient
-        if isinstance(light, PointLight):
-            positional[i] = True
-            position[i] = light.position
-            attenuation[i] = light.attenuation
-        if isinstance(light, (SpotLight, DirectionalLight)):
-            direction[i] = light.direction
-        if isinstance(light, SpotLight):
-            cos_cutoff[i] = np.cos(np.radians(light.cutoff))
-            exponent[i] = light.exponent
-            if light.beam is not None:
-                beams.append((node, node.ratio))
-    return LightPack(positional, position, direction, diffuse, ambient, cos_cutoff,
-                     attenuation, exponent, beams)
+    """Pack the scene's enabled, visible lights (call after ``Scene.update`` and the
+    amplifier), from the scene's light table: array gathers, no per-light fields read
+    except each node's ``effective`` and ``world_visible``."""
+    table = scene.light_table()
+    nodes = scene.light_nodes()
+    n = len(nodes)
+    eff = np.fromiter(map(_EFFECTIVE, nodes), np.float64, n)
+    keep = np.fromiter(map(_VISIBLE, nodes), bool, n)
+    keep &= table.enabled
+    idx = np.flatnonzero(keep)
+    e = eff[idx]
+    if not (np.isfinite(e).all() and e.min(initial=0.0) >= 0.0):
+        i = int(idx[np.flatnonzero(~(np.isfinite(e) & (e >= 0)))[0]])
+        raise ValueError(f"{nodes[i]._label()}: effective intensity must be finite, ≥ 0")
+    ls = table.light_set()
+    kind = table.kind[idx]
+    spot = kind == SPOT
+    cutoff = table.cutoff[idx]
+    beams = [(nodes[i], nodes[i].ratio) for i in np.flatnonzero(keep & table.beam).tolist()]
+    return LightPack(kind != DIRECTIONAL, ls.position[idx], ls.direction[idx],
+                     table.color[idx] * e[:, None], table.ambient[idx],
+                     np.where(spot, np.cos(np.radians(cutoff)), _NO_SPOT),
+                     table.attenuation[idx], table.exponent[idx], beams)
 
 
 def eye_space_block(pack: LightPack, view: NDArray[np.float64], capacity: int) -> bytes:

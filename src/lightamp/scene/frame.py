@@ -7,7 +7,11 @@ One :meth:`FrameLoop.step` is one frame, in this order:
 2. run the scene's update hooks and recompute world transforms (lights get world values;
    a viewer node writes ``node world matrix · tracked pose`` into its viewer);
 3. run the amplifier once for the head (cyclopean) pose: every light node's
-   ``effective`` is set (without an amplifier: its base, 0 when disabled);
+   ``effective`` is set (without an amplifier: its base, 0 when disabled). An
+   :class:`~lightamp.core.Amplifier` reads the scene's light table
+   (:meth:`~lightamp.scene.Scene.light_table`: arrays kept in step with the lights, so
+   a frame packs nothing unless a light changed); any other object with
+   ``update(lights, viewer, dt)`` gets the list of light objects;
 4. call ``on_frame(state)``, where a renderer draws both eyes from the same intensities.
 
 The clock is the caller's: ``step(t, dt)`` takes the time, so a run from a trace with a
@@ -123,17 +127,7 @@ class FrameLoop:
                              f"scene")
         self.scene.update(t, dt)
         # 3. light updates, once for the head pose
-        nodes = self.scene.light_nodes()
-        if self.amplifier is not None:
-            eff = np.asarray(self.amplifier.update([n.light for n in nodes], self.viewer, dt),
-                             dtype=np.float64)
-            if eff.shape != (len(nodes),):
-                raise ValueError(f"FrameLoop: amplifier returned shape {eff.shape} for "
-                                 f"{len(nodes)} lights")
-        else:
-            eff = np.array([n.base if n.light.enabled else 0.0 for n in nodes], np.float64)
-        for node, value in zip(nodes, eff, strict=True):
-            node.set_effective(value)  # rejects NaN/inf: nothing non-finite reaches a light
+        eff = self.update_lights(dt)
         state = FrameState(self.index, t, dt, pose, self.viewer, eff)
         self.index += 1
         self.last_state = state
@@ -141,6 +135,32 @@ class FrameLoop:
         if self.on_frame is not None:
             self.on_frame(state)
         return state
+
+    def update_lights(self, dt: float = 1 / 60) -> NDArray[np.float64]:
+        """Step 3 alone: set every light node's ``effective`` for the viewer's current pose
+        and the lights' current world transforms; returns them (``(N,)``, in
+        :meth:`~lightamp.scene.Scene.light_nodes` order). ``dt`` (seconds) is for
+        adaptation and custom update functions."""
+        nodes = self.scene.light_nodes()
+        amp = self.amplifier
+        if isinstance(amp, Amplifier):
+            lights = self.scene.light_table().light_set(amp.gain_d, amp.gain_a)
+            eff = amp.update(lights, self.viewer, dt)
+        elif amp is not None:
+            eff = np.asarray(amp.update([n.light for n in nodes], self.viewer, dt),
+                             dtype=np.float64)
+            if eff.shape != (len(nodes),):
+                raise ValueError(f"FrameLoop: amplifier returned shape {eff.shape} for "
+                                 f"{len(nodes)} lights")
+        else:
+            table = self.scene.light_table()
+            eff = np.where(table.enabled, table.intensity, 0.0)
+        if not (np.isfinite(eff).all() and eff.min(initial=0.0) >= 0.0):
+            for node, value in zip(nodes, eff.tolist(), strict=True):
+                node.set_effective(value)  # raises naming the node: no NaN reaches a light
+        for node, value in zip(nodes, eff.tolist(), strict=True):
+            node.effective = value
+        return eff
 
     def run(self, frames: int, dt: float, *, t0: float = 0.0) -> Iterator[FrameState]:
         """Step ``frames`` times with a fixed ``dt`` starting at ``t0``; yields each state."""

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..core.checks import finite_vector
-from ..core.lights import DirectionalLight, Light, PointLight, SpotLight
+from ..core.lights import DirectionalLight, Light, LightTable, PointLight, SpotLight
 from ..core.pose import Pose
 from ..core.transforms import compose, look_rotation, normalize, quat_from_matrix, quat_to_matrix
 from ..core.viewer import Viewer
@@ -45,6 +45,10 @@ class Node:
     on_update : ``hook(node, t, dt)`` called by :meth:`Scene.update` before transforms
         are recomputed (``t`` seconds since the start, ``dt`` seconds since last frame).
     """
+
+    #: Ticks on every change of any graph's structure (add, remove, a light node's light
+    #: replaced), so a scene can cache its list of light nodes.
+    _topology = 0
 
     def __init__(self, name: str = "", *, translation: ArrayLike = (0.0, 0.0, 0.0),
                  rotation: ArrayLike = (0.0, 0.0, 0.0, 1.0),
@@ -166,6 +170,7 @@ class Node:
             child._parent._children.remove(child)
         child._parent = self
         self._children.append(child)
+        Node._topology += 1
         return child
 
     def remove(self, child: Node) -> None:
@@ -174,6 +179,7 @@ class Node:
             raise ValueError(f"{self._label()}: {child._label()} is not a child")
         self._children.remove(child)
         child._parent = None
+        Node._topology += 1
 
     def walk(self) -> Iterator[Node]:
         """This node and all descendants, depth first, parents before children."""
@@ -239,6 +245,20 @@ class LightNode(Node):
         self.effective: float = self.base if light.enabled else 0.0
 
     @property
+    def light(self) -> Light:
+        """The core light this node carries (replaceable by another one)."""
+        return self._light
+
+    @light.setter
+    def light(self, light: Light) -> None:
+        if not isinstance(light, Light):
+            raise ValueError(f"{self._label()}: light must be a lightamp Light, got "
+                             f"{type(light).__name__}")
+        light.validate()
+        self._light = light
+        Node._topology += 1
+
+    @property
     def base(self) -> float:
         """The author's intensity (``light.intensity``)."""
         return float(self.light.intensity)
@@ -257,7 +277,8 @@ class LightNode(Node):
         self.effective = x
 
     def sync_light(self) -> None:
-        """Write this node's world position and −Z axis into the light."""
+        """Write this node's world position and −Z axis into the light (``Scene.update``
+        does this for all light nodes at once, see :meth:`Scene.light_table`)."""
         m = self.world_matrix
         if isinstance(self.light, PointLight):
             x, y, z = m[:3, 3].tolist()
@@ -359,6 +380,10 @@ class Scene:
         if np.any(self.global_ambient < 0) or np.any(self.background < 0):
             raise ValueError("scene: global_ambient and background must be ≥ 0")
         self.root = Node("root")
+        self._table = LightTable()
+        self._nodes_at = -1
+        self._nodes: list[LightNode] = []
+        self._lights: list[Light] = []
 
     def add(self, node: Node) -> Node:
         """Attach ``node`` under the root; returns it."""
@@ -380,21 +405,53 @@ class Scene:
 
     def update_transforms(self) -> None:
         """Recompute every world matrix from the local ones and sync lights and viewers
-        (no hooks)."""
+        (no hooks). All light nodes' world positions and −Z axes go into the lights and
+        the :meth:`light_table` in one vectorised step."""
         stack: list[tuple[Node, Array, bool]] = [(self.root, np.eye(4), True)]
         while stack:
             node, parent, shown = stack.pop()
             node.world_matrix = parent @ node.local_matrix()
             node.world_visible = shown and node.visible
-            if isinstance(node, LightNode):
-                node.sync_light()
-            elif isinstance(node, ViewerNode):
+            if isinstance(node, ViewerNode):
                 node.sync_viewer()
             stack.extend((c, node.world_matrix, node.world_visible) for c in node._children)
+        self._place_lights()
+
+    def _place_lights(self) -> None:
+        """Every light node's world origin and −Z axis into its light and the light table,
+        in one vectorised step (after the world matrices are computed)."""
+        nodes = self._light_nodes()
+        if nodes:
+            table = self.light_table()
+            world = np.concatenate([n.world_matrix for n in nodes]).reshape(-1, 4, 4)
+            try:
+                table.place(world[:, :3, 3], -world[:, :3, 2])
+            except ValueError as exc:             # name the node, not only its light
+                node = nodes[exc.index]           # type: ignore[attr-defined]
+                raise ValueError(f"{node._label()}: world transform is not finite or its "
+                                 f"−Z axis is degenerate ({exc})") from None
+
+    def _light_nodes(self) -> list[LightNode]:
+        """The light nodes (cached until the structure of a graph changes)."""
+        if self._nodes_at != Node._topology:
+            self._nodes = [n for n in self.root.walk() if isinstance(n, LightNode)]
+            self._lights = [n.light for n in self._nodes]
+            self._nodes_at = Node._topology
+        return self._nodes
 
     def light_nodes(self) -> list[LightNode]:
         """Every light node, in :meth:`Node.walk` order (the order of :meth:`lights`)."""
-        return [n for n in self.root.walk() if isinstance(n, LightNode)]
+        return list(self._light_nodes())
+
+    def light_table(self) -> LightTable:
+        """The light nodes' lights as arrays (:class:`~lightamp.core.lights.LightTable`,
+        in :meth:`light_nodes` order), brought in step now: O(1) when nothing changed;
+        lights whose fields were assigned are validated and repacked; adding, removing or
+        replacing light nodes rebuilds it. Positions and directions are the world values
+        of the last :meth:`update` (or what was assigned to a light since)."""
+        self._light_nodes()
+        self._table.sync(self._lights)
+        return self._table
 
     def mesh_nodes(self) -> list[MeshNode]:
         return [n for n in self.root.walk() if isinstance(n, MeshNode)]
@@ -404,4 +461,6 @@ class Scene:
         return [n for n in self.root.walk() if isinstance(n, ViewerNode)]
 
     def lights(self) -> list[Light]:
-        return [n.light for n in self.light_nodes()]
+        """Every light node's light, in :meth:`light_nodes` order."""
+        self._light_nodes()
+        return list(self._lights)
