@@ -452,3 +452,24 @@ def test_lists_equal_the_dense_reference(make_renderer, always_prepass, monkeypa
                 checked += 1
     assert checked >= (18 if prepass else 16) and left_out > 100
     assert (depths > 0) is prepass
+
+
+def test_bracket_bounds_is_the_largest_bracket_over_materials_and_channels():
+    from lightamp.render.lightpack import pack_lights
+    from lightamp.render.tiling import bracket_bounds
+    scene = _far_park()
+    pack = pack_lights(scene)
+    rng = np.random.default_rng(2)
+    mats = [Material(ambient=tuple(rng.uniform(0, 0.3, 3)), diffuse=tuple(rng.uniform(0, 1, 3)),
+                     specular=tuple(rng.uniform(0, 1, 3)) if k % 3 else (0, 0, 0))
+            for k in range(12)]
+    mats += mats[:5]                                      # the same colours twice
+    want = np.zeros(len(pack))
+    for m in mats:
+        for c in range(3):
+            want = np.maximum(want, m.ambient[c] * pack.ambient[:, c]
+                              + (m.diffuse[c] + m.specular[c]) * pack.diffuse[:, c])
+    got = bracket_bounds(pack, iter(mats))
+    np.testing.assert_array_equal(got, want)
+    assert (got > 0).sum() >= len(pack) - 2               # the black spot is 0
+    np.testing.assert_array_equal(bracket_bounds(pack, []), np.zeros(len(pack)))

@@ -198,14 +198,22 @@ def tile_surfaces(nodes: Sequence[tuple[Array, Material, Array | None]], view: A
 def bracket_bounds(pack: LightPack, materials: Iterable[Material]) -> Array:
     """``(N,)`` per light of ``pack``: the largest ``a_m·a_i + d_m·d_i + s_m·s_i`` over the
     three channels and the ``materials`` (an upper bound of the lighting bracket, since
-    ``(n·l)⁺ ≤ 1`` and ``(n·h)⁺^s ≤ 1``). 0 for every light when there are no materials."""
-    mats = list(materials)
-    if not mats or len(pack) == 0:
+    ``(n·l)⁺ ≤ 1`` and ``(n·h)⁺^s ≤ 1``). 0 for every light when there are no materials.
+
+    Depends on the lights' colours and the materials only, not on the eye."""
+    # Materials with the same colours give the same values: each counted once.
+    colours = dict.fromkeys((tuple(m.ambient), tuple(m.diffuse), tuple(m.specular))
+                            for m in materials)
+    if not colours or len(pack) == 0:
         return np.zeros(len(pack))
-    am = np.array([m.ambient for m in mats])
-    dsm = np.array([m.diffuse for m in mats]) + np.array([m.specular for m in mats])
-    b = am[:, None, :] * pack.ambient[None] + dsm[:, None, :] * pack.diffuse[None]
-    return b.max(axis=(0, 2))
+    cols = np.array([(*a, *d, *s) for a, d, s in colours]).T        # (9, M)
+    am, dsm = cols[0:3], cols[3:6] + cols[6:9]
+    out = None
+    for c in range(3):
+        b = np.multiply.outer(pack.ambient[:, c], am[c])
+        b += np.multiply.outer(pack.diffuse[:, c], dsm[c])
+        out = b.max(axis=1) if out is None else np.maximum(out, b.max(axis=1), out=out)
+    return out
 
 
 def _normalised(planes: Array) -> Array:
