@@ -2,9 +2,12 @@
 
 The G-buffer is one RGBA32F target (linear eye depth, octahedral normal, material slot)
 on the renderer's depth buffer, plus the texture colour where a textured material is
-drawn. Materials go to the ``Materials`` uniform block, one slot each. The lighting pass
-is ``lit.frag`` with ``DEFERRED`` over quads covering the screen tiles, each kind of tile
-with the program it needs; it gives the same image as drawing the meshes lit.
+drawn. It is never cleared: the lighting pass depth-tests its quads (drawn at the far
+plane, passing where the depth buffer holds something nearer), so it reads only pixels
+the G-buffer pass wrote this frame. Materials go to the ``Materials`` uniform block, one
+slot each. The lighting pass is ``lit.frag`` with ``DEFERRED`` over quads covering the
+screen tiles, each kind of tile with the program it needs; it gives the same image as
+drawing the meshes lit.
 """
 
 from __future__ import annotations
@@ -100,17 +103,21 @@ class DeferredPass:
     def gbuffer_pass(self, meshes: list[MeshNode], slots: list[int],
                      model_views: NDArray[np.float64], normal_matrices: NDArray[np.float64],
                      proj: bytes) -> moderngl.Framebuffer:
-        """Draw the meshes into the G-buffer (and the depth); returns its framebuffer."""
+        """Draw the meshes into the G-buffer and the depth buffer (cleared by the caller;
+        the G-buffer's targets are not cleared: see the module notes); returns its
+        framebuffer."""
         texels = any(node.material.texture is not None for node in meshes)
         fbo = self._gbuffer(texels)
         fbo.use()
-        fbo.clear(0.0, 0.0, 0.0, -1.0, depth=1.0)  # slot −1: nothing drawn
+        ready: set[int] = set()
         for j, node in enumerate(meshes):
             textured = node.material.texture is not None
             prog = self._g_progs[(texels, textured)]
             if textured:
                 self._cache.texture(node.material.texture).use(0)
-            prog["u_projection"].write(proj)
+            if id(prog) not in ready:
+                prog["u_projection"].write(proj)
+                ready.add(id(prog))
             prog["u_model_view"].write(gl_bytes(model_views[j]))
             prog["u_normal_matrix"].write(gl_bytes(normal_matrices[j]))
             prog["u_material"].value = float(slots[j])
@@ -152,7 +159,11 @@ class DeferredPass:
             target.use(unit)
         self._materials.bind_to_uniform_block(2)
         fbo.use()
-        ctx.disable(moderngl.DEPTH_TEST)
+        # Quads at the far plane (window depth 1, the clear value): they pass only where
+        # the G-buffer pass drew; no depth writes (the beams test against that depth).
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.depth_func = ">"
+        fbo.depth_mask = False
         draws, first = 0, 0
         for (positional, specular, _), corners in zip(classes, quads, strict=True):
             if len(corners):
@@ -167,5 +178,6 @@ class DeferredPass:
                 vao.render(moderngl.TRIANGLES, vertices=6 * len(corners), first=first)
                 draws += 1
             first += 6 * len(corners)
-        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.depth_func = "<"
+        fbo.depth_mask = True
         return draws

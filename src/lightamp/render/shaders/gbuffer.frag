@@ -1,7 +1,8 @@
 // G-buffer pass of deferred lighting (gbuffer.vert does the rest): one RGBA32F target
 //   x: linear eye depth (-z, metres; lit.frag rebuilds the position along the pixel's ray)
 //   y, z: the normal, octahedral encoding (unit direction, eye space)
-//   w: slot in lit.frag's Materials block (the clear value -1: nothing drawn)
+//   w: slot in lit.frag's Materials block
+// Not cleared: lit.frag reads only pixels drawn this frame (its quads are depth-tested).
 // TEXELS: a second target holds the texture colour; TEXTURED: this material has a
 // texture (else white).
 uniform float u_material;

@@ -51,7 +51,7 @@ layout(std140) uniform Materials {
     Material u_materials[MAX_MATERIALS];
 };
 uniform sampler2D u_g_surface;  // x: eye depth -z, yz: octahedral normal, w: material slot
-                                 // (< 0: empty)
+                                 // (read only where drawn: the quads are depth-tested)
 uniform sampler2D u_g_texel;     // rgb: the material texture's colour (TEXTURED)
 // The pixel's ray: eye-space x/-z = u_ray.x * gl_FragCoord.x + u_ray.y, y/-z likewise
 // with u_ray.zw (from this eye's perspective projection and the viewport).
@@ -100,8 +100,7 @@ vec3 bracket(Light L, vec3 l) {
 void main() {
 #if DEFERRED
     ivec2 px = ivec2(gl_FragCoord.xy);
-    vec4 g = texelFetch(u_g_surface, px, 0);
-    if (g.w < 0.0) discard;  // nothing drawn here: the background stays
+    vec4 g = texelFetch(u_g_surface, px, 0);  // drawn this frame (the depth test)
     v_position = g.x * vec3(u_ray.x * gl_FragCoord.x + u_ray.y,
                             u_ray.z * gl_FragCoord.y + u_ray.w, -1.0);
     // octahedral decoding: unfold the lower half, then the unit normal
