@@ -256,3 +256,34 @@ def test_replaced_beam_range_is_used():
     assert amp.update(ls, VIEWER)[0] == pytest.approx(1 + 6 / 9)
     ls.d_max = np.array([5.0])
     assert amp.update(ls, VIEWER)[0] == pytest.approx(1 + 1 / 4)
+
+
+def test_few_beam_lamps_in_floats_equal_the_vectorised_path():
+    """Up to ``_FEW_BEAMS`` beam lamps are evaluated with plain floats: the same values."""
+    from lightamp.core import amplifier as amplifier_module
+    rng = np.random.default_rng(8)
+    n = 40
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    p = rng.normal(size=(n, 3)) * rng.choice([0.5, 5, 50], size=(n, 1))
+    p[0] = VIEWER.position                                # a lamp at the eye
+    kind = np.full(n, 2)
+    for count in (1, 3, amplifier_module._FEW_BEAMS, amplifier_module._FEW_BEAMS + 1):
+        beam = np.zeros(n, bool)
+        beam[rng.choice(n, count, replace=False)] = True
+        beam[0] = True
+        ls = la.LightSet(kind, p, d, rng.random(n) + 0.5, beam=beam,
+                         d_min=rng.uniform(0, 2, n), d_max=rng.uniform(3, 12, n))
+        idx, d_max, inv_span = ls.beam_lamps
+        floats = amplifier_module._few_beams(ls.geometry, idx, VIEWER.position, d_max,
+                                             inv_span)
+        arrays = la.Amplifier._beam(ls.geometry, idx, VIEWER.position[:, None], d_max,
+                                    inv_span)
+        assert_allclose(floats, arrays, rtol=1e-12, atol=1e-12)
+        assert floats.min() >= 0 and floats.max() <= 1 and floats.max() > 0
+        one_by_one = [la.Amplifier(gain_a=0.0).update(
+            la.LightSet([2], p[i:i + 1], d[i:i + 1], [1.0], beam=[True],
+                        d_min=ls.d_min[i:i + 1], d_max=ls.d_max[i:i + 1]), VIEWER)[0] - 1
+            for i in idx]
+        assert_allclose(la.Amplifier(gain_a=0.0).terms(ls, VIEWER).D[idx], one_by_one,
+                        rtol=1e-12, atol=1e-12)

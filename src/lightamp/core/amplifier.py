@@ -30,6 +30,9 @@ Array = NDArray[np.float64]
 
 #: Lights per vectorised block: temporaries stay in cache, so large sets stream once.
 _BLOCK = 16384
+#: Up to this many beam lamps in a block are evaluated with plain floats (a dozen numpy
+#: calls on a few columns cost more than the arithmetic).
+_FEW_BEAMS = 8
 
 
 @dataclass(frozen=True)
@@ -152,8 +155,10 @@ class Amplifier:
                 np.matmul(m, geometry[:, lo:hi], out=q[:, :size])
                 np.maximum(q[3, :size], 0.0, out=a)   # unit d, g: only the 0 bound binds
                 screen_term_unchecked(q[:, :size], fd, dd, work[2][:size])
-                beam_d = (self._beam(geometry, beam, eye_column, d_max[b0:b1], inv_span[b0:b1])
-                          if b1 > b0 else None)
+                beam_d = (None if b1 == b0 else
+                          self._beam(geometry, beam, eye_column, d_max[b0:b1], inv_span[b0:b1])
+                          if b1 - b0 > _FEW_BEAMS else
+                          _few_beams(geometry, beam, eye, d_max[b0:b1], inv_span[b0:b1]))
                 if gain and beam_d is not None:
                     dd[beam - lo] = beam_d if fd == 1.0 else fd * beam_d
                 f = dd if fold_d else np.multiply(dd, _slice(gd, lo, hi), out=factor)
@@ -244,6 +249,20 @@ class Amplifier:
             out = prev + (target - prev) * alpha
         self._prev, self._prev_key = out.copy(), key
         return out
+
+
+def _few_beams(geometry: Array, at: NDArray[np.intp], eye: Array, d_max: Array,
+               inv_span: Array) -> Array:
+    """:meth:`Amplifier._beam` for a few lamps, in plain floats (same formula)."""
+    ex, ey, ez = eye.tolist()
+    out = []
+    for (dx, dy, dz, px, py, pz), hi, inv in zip(geometry[0:6, at].T.tolist(), d_max.tolist(),
+                                                inv_span.tolist(), strict=True):
+        vx, vy, vz = px - ex, py - ey, pz - ez
+        t = min(vx * dx + vy * dy + vz * dz, 0.0)          # −(nearest ray parameter)
+        dist = math.sqrt(max(vx * vx + vy * vy + vz * vz - t * t, 0.0))
+        out.append(min((hi - min(dist, hi)) * inv, 1.0))
+    return np.array(out)
 
 
 def _slice(gain: float | Array, lo: int, hi: int) -> float | Array:
