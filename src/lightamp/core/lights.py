@@ -508,8 +508,10 @@ class LightTable:
         return self._set.beam  # type: ignore[return-value]
 
     def sync(self, lights: Sequence[Light]) -> bool:
-        """Bring the table in step with ``lights``; ``True`` if anything was repacked."""
-        if len(lights) != len(self.lights) or not all(map(operator.is_, lights, self.lights)):
+        """Bring the table in step with ``lights``; ``True`` if anything was repacked.
+        Given :attr:`lights` itself (a tuple), the objects are known to be the same."""
+        if lights is not self.lights and (len(lights) != len(self.lights) or not all(
+                map(operator.is_, lights, self.lights))):
             self._rebuild(lights)
             return True
         if _Clock.now == self._seen:
@@ -588,7 +590,7 @@ class LightTable:
 
     # --- internals ----------------------------------------------------------------------
     def _rebuild(self, lights: Sequence[Light]) -> None:
-        lights = tuple(lights)
+        lights = lights if isinstance(lights, tuple) else tuple(lights)
         for i, light in enumerate(lights):
             if not isinstance(light, Light):
                 raise ValueError(f"light {i}: expected a lightamp light, got {type(light)!r}")

@@ -155,7 +155,7 @@ class FrameLoop:
         else:
             table = self.scene.light_table()
             eff = np.where(table.enabled, table.intensity, 0.0)
-        if not (np.isfinite(eff).all() and eff.min(initial=0.0) >= 0.0):
+        if not (eff.min(initial=0.0) >= 0.0 and eff.max(initial=0.0) < math.inf):  # NaN too
             for node, value in zip(nodes, eff.tolist(), strict=True):
                 node.set_effective(value)  # raises naming the node: no NaN reaches a light
         for node, value in zip(nodes, eff.tolist(), strict=True):

@@ -383,7 +383,7 @@ class Scene:
         self._table = LightTable()
         self._nodes_at = -1
         self._nodes: list[LightNode] = []
-        self._lights: list[Light] = []
+        self._lights: tuple[Light, ...] = ()
 
     def add(self, node: Node) -> Node:
         """Attach ``node`` under the root; returns it."""
@@ -435,7 +435,7 @@ class Scene:
         """The light nodes (cached until the structure of a graph changes)."""
         if self._nodes_at != Node._topology:
             self._nodes = [n for n in self.root.walk() if isinstance(n, LightNode)]
-            self._lights = [n.light for n in self._nodes]
+            self._lights = tuple(n.light for n in self._nodes)
             self._nodes_at = Node._topology
         return self._nodes
 
@@ -451,7 +451,8 @@ class Scene:
         of the last :meth:`update` (or what was assigned to a light since)."""
         self._light_nodes()
         self._table.sync(self._lights)
-        return self._table
+        self._lights = self._table.lights         # the same objects: later syncs skip the
+        return self._table                        # per-light identity check
 
     def mesh_nodes(self) -> list[MeshNode]:
         return [n for n in self.root.walk() if isinstance(n, MeshNode)]
