@@ -424,6 +424,27 @@ def _far_park():
     return scene
 
 
+def _walls(seed=23):
+    """A patch of floor on the left and a shiny wall on the right, apart on screen: flat
+    tiles with two normals, specular on flat tiles."""
+    rng = np.random.default_rng(seed)
+    scene = Scene(global_ambient=(0.02, 0.02, 0.03))
+    scene.add(MeshNode("floor", plane(3, 6), Material(diffuse=(0.6, 0.6, 0.55)),
+                       translation=(-2.5, 0, -5)))
+    s = np.sqrt(0.5)
+    scene.add(MeshNode("wall", plane(6, 3), Material(diffuse=(0.4, 0.5, 0.4),
+                                                     specular=(0.3, 0.3, 0.3), shininess=10),
+                       translation=(2.5, 2.0, -6.0), rotation=(0, 0, s, s)))
+    for k in range(16):
+        pos = (rng.uniform(-4, 4), rng.uniform(0.5, 3.0), rng.uniform(-9, -2))
+        light = (PointLight(position=pos, attenuation=(1, 1.0, 4.0), intensity=0.4) if k % 2
+                 else SpotLight(position=pos, direction=(rng.uniform(-1, 1), -1, 0),
+                                cutoff=rng.uniform(10, 30), attenuation=(1, 0.5, 1.0)))
+        scene.add(LightNode(light))
+    scene.update(0, 0)
+    return scene
+
+
 @pytest.mark.parametrize("sparse", [True, False])
 @pytest.mark.parametrize("prepass", [True, False])
 def test_lists_equal_the_dense_reference(make_renderer, always_prepass, monkeypatch, prepass,
@@ -434,7 +455,7 @@ def test_lists_equal_the_dense_reference(make_renderer, always_prepass, monkeypa
     monkeypatch.setattr(tiling, "_SPARSE_FROM", 0 if sparse else 10**9)
     viewer = Viewer(**VIEW)
     checked = left_out = depths = 0
-    for scene in (_park(seed=3), _far_park()):
+    for scene in (_park(seed=3), _far_park(), _walls()):
         for args, kw in _list_calls(make_renderer, monkeypatch, scene, viewer,
                                     depth_prepass=prepass, cull_error=2e-3):
             variants = [kw, dict(kw, error=0.0), dict(kw, error=0.5), dict(kw, cull=False)]

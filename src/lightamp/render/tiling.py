@@ -36,6 +36,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -257,6 +258,36 @@ def _reach_distance(bound: Array, k: Array, level: float) -> Array:
 
 
 
+@dataclass(frozen=True)
+class _Frustum:
+    """What the tile lists need of one projection and tiling (read-only arrays)."""
+
+    sides: tuple[Array, Array, Array, Array]     # _side_planes
+    edges_x: Array
+    edges_y: Array
+    inverse: Array                               # projection⁻¹
+    far: float                                   # farthest corner of the far plane, m
+
+
+@lru_cache(maxsize=16)
+def _frustum_of(projection: bytes, width: int, height: int, tile: int) -> _Frustum:
+    proj = np.frombuffer(projection, np.float64).reshape(4, 4)
+    inv = np.linalg.inv(proj)
+    corners = np.array([[x, y, 1.0, 1.0] for x in (-1, 1) for y in (-1, 1)]) @ inv.T
+    far = float(np.max(np.linalg.norm(corners[:, :3] / corners[:, 3:], axis=1)))
+    out = _Frustum(_side_planes(proj, width, height, tile), _edges(width, tile),
+                   _edges(height, tile), inv, far)
+    for a in (*out.sides, out.edges_x, out.edges_y, out.inverse):
+        a.setflags(write=False)
+    return out
+
+
+def _frustum(projection: Array, width: int, height: int, tile: int) -> _Frustum:
+    """:class:`_Frustum` of ``projection`` (cached: the projection rarely changes)."""
+    proj = np.ascontiguousarray(projection, np.float64)
+    return _frustum_of(proj.tobytes(), width, height, tile)
+
+
 def _attenuation(k: Array, d: Array) -> Array:
     """``1 / (kc + kl·d + kq·d²)`` with ``k`` ``(N, 3)`` broadcast against ``d``."""
     shape = (-1,) + (1,) * (d.ndim - 1)
@@ -316,12 +347,12 @@ def _att(pr: _Pairs, k: Array, d: Array) -> Array:
         return np.divide(1.0, t, out=t)
 
 
-def _low_points(surfaces: TileSurfaces, projection: Array, edges_x: Array, edges_y: Array,
+def _low_points(surfaces: TileSurfaces, inv: Array, edges_x: Array, edges_y: Array,
                 depth: tuple[Array, Array]) -> Array:
     """``(wy, wx)`` on flat tiles a lower bound of ``n·x`` over the tile's points ``x``
-    (``−inf`` elsewhere; ``edges_x``, ``edges_y``: NDC coordinates of the tiles' edges)."""
+    (``−inf`` elsewhere; ``inv``: the inverse projection; ``edges_x``, ``edges_y``: NDC
+    coordinates of the tiles' edges)."""
     # Unit-depth rays through the tile corners (eye space, z = −1).
-    inv = np.linalg.inv(np.asarray(projection, np.float64))
     e = np.zeros((len(edges_y), len(edges_x), 4))
     e[..., 0], e[..., 1], e[..., 3] = edges_x[None], edges_y[:, None], 1.0
     e = e @ inv.T
@@ -448,16 +479,27 @@ class _Cones:
                           pr.light(self.slack), pr.light(self.length), pr.tile(near),
                           pr.tile(far), planes)
 
-    def off_lines(self, lights: NDArray[np.intp], near: Array, far: Array, columns: bool
-                  ) -> NDArray[np.bool_]:
-        """``(len(lights), wx or wy)``: the cone misses every tile of the column (row) whose
-        depth range lies within ``near … far`` (per column or row)."""
+    def off_lines(self, lights: NDArray[np.intp], near: Array, far: Array
+                  ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        """``(len(lights), wx)``, ``(len(lights), wy)``: the cone misses every tile of the
+        column (row) whose depth range lies within the column's (row's) extremes of
+        ``near`` and ``far`` (``(wy, wx)``, ``±inf`` where nothing is drawn), tested with
+        the column's (row's) side planes only."""
+        lo = np.concatenate([near.min(axis=0), near.min(axis=1)])
+        hi = np.concatenate([far.max(axis=0), far.max(axis=1)])
+        some = lo <= hi
+        lo, hi = np.where(some, lo, 0.0), np.where(some, hi, 0.0)
+        (la, lg), (ra, rg), (ba, bg), (ta, tg) = (
+            (a[lights], g[lights]) for a, g in self.planes)
+        planes = [(np.concatenate([la, ba], 1), np.concatenate([lg, bg], 1)),
+                  (np.concatenate([ra, ta], 1), np.concatenate([rg, tg], 1))]
+
         def li(x: Array) -> Array:
             return x[lights][:, None]
-        planes = [(a[lights], g[lights]) for a, g in (
-            self.planes[:2] if columns else self.planes[2:])]
-        return _off_range(li(self.q), li(self.up), li(self.dn), li(self.slack),
-                          li(self.length), near[None], far[None], planes)
+        off = _off_range(li(self.q), li(self.up), li(self.dn), li(self.slack),
+                         li(self.length), lo[None], hi[None], planes)
+        wx = near.shape[1]
+        return off[:, :wx], off[:, wx:]
 
 
 def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int,
@@ -516,7 +558,8 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
                 surfaces.ambient, surfaces.diffuse, surfaces.specular, surfaces.normal,
                 surfaces.flat, surfaces.covered)))
     wy, wx = r1 - r0, c1 - c0
-    left, right, bottom, top = _side_planes(projection, width, height, tile)
+    frustum = _frustum(projection, width, height, tile)
+    left, right, bottom, top = frustum.sides
     left, right, bottom, top = left[c0:c1], right[c0:c1], bottom[r0:r1], top[r0:r1]
 
     def outside(planes: Array) -> Array:
@@ -538,8 +581,8 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
                                     surfaces.specular * none, surfaces.normal,
                                     surfaces.flat & ~empty, surfaces.covered & ~empty)
             if surfaces.flat.any():
-                low = _low_points(surfaces, projection, _edges(width, tile)[c0:c1 + 1],
-                                  _edges(height, tile)[r0:r1 + 1], (z_near, z_far))
+                low = _low_points(surfaces, frustum.inverse, frustum.edges_x[c0:c1 + 1],
+                                  frustum.edges_y[r0:r1 + 1], (z_near, z_far))
     if surfaces is not None:
         drawn_tiles = surfaces.covered
         col, amb = pack.diffuse[rows], pack.ambient[rows]
@@ -549,6 +592,11 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
         amb_any = [bool(amb[:, c].any()) for c in range(3)]
         lit_flat = low is not None and bool((surfaces.specular[surfaces.flat] > 0).any())
         height_slack = 1e-5 * np.linalg.norm(p, axis=1)
+        n_p = None     # n·p per light where every flat tile has the same normal n
+        if low is not None:
+            normals = surfaces.normal[surfaces.flat]
+            if (normals == normals[0]).all():   # off flat tiles the height is +inf anyway
+                n_p = np.einsum("ijk,nk->nij", normals[None, :1], p)[:, 0, 0]
     finite_att = bool((k[:, 0] > 0).all())
 
     def brackets(pr: _Pairs, dist: Array) -> Array:
@@ -556,8 +604,11 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
         range, ``(n·l)⁺ ≤ max(n·(p − x)) / d`` over the tile's points x."""
         ndl = lit = None
         if low is not None:
-            height_above = pr.dot(surfaces.normal, p)
-            height_above -= pr.tile(low)
+            if n_p is None:
+                height_above = pr.dot(surfaces.normal, p)
+                height_above -= pr.tile(low)
+            else:
+                height_above = pr.light(n_p) - pr.tile(low)
             height_above += pr.light(height_slack)
             # (n·l)⁺ ≤ min(1, height / d); a light below the plane (height ≤ 0) has n·l ≤ 0
             # at every point of the tile, so no diffuse and no specular term (0/0 → 0).
@@ -610,9 +661,7 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
     sp = np.flatnonzero(spot & (cos_wide > 1e-3))  # wider cones: no useful test
     dense = np.arange(n)
     if len(sp) and wy and wx:
-        inv = np.linalg.inv(np.asarray(projection, np.float64))
-        corners = np.array([[x, y, 1.0, 1.0] for x in (-1, 1) for y in (-1, 1)]) @ inv.T
-        far = float(np.max(np.linalg.norm(corners[:, :3] / corners[:, 3:], axis=1)))
+        far = frustum.far
         ps, axs, ks, bs = p[sp], axis[sp], k[sp], b[sp]
         visible = np.linalg.norm(ps, axis=1) + 2.0 * far
         fade = _reach_distance(bs, ks, error * _TRUNCATION_SHARE / max(n, 1))
@@ -637,13 +686,7 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
                 # off there is off in each of its tiles (narrower range, more planes).
                 near_in = np.where(drawn_tiles, z_near, np.inf)
                 far_in = np.where(drawn_tiles, z_far, -np.inf)
-                lines = []
-                for ax, columns in ((0, True), (1, False)):
-                    lo, hi = near_in.min(axis=ax), far_in.max(axis=ax)
-                    some = lo <= hi
-                    lines.append(cones.off_lines(whole, np.where(some, lo, 0.0),
-                                                 np.where(some, hi, 0.0), columns))
-                off_col, off_row = lines
+                off_col, off_row = cones.off_lines(whole, near_in, far_in)
             may = ~off_col[:, None, :] & ~off_row[:, :, None] & drawn_tiles[None]
             j, t = np.nonzero(may.reshape(len(whole), wy * wx))
             j = whole[j]
