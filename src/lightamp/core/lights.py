@@ -576,7 +576,7 @@ class LightTable:
         ``gain_d``/``gain_a`` (give the amplifier's); if no light has its own, the set's
         gains are ``None``, so the amplifier folds its scalars into one matrix."""
         ls = self._set
-        key = (id(self.fields), gain_d, gain_a)
+        key = (gain_d, gain_a)                    # reset whenever the fields change
         if key != self._gains_key:
             for name, default in (("gain_d", gain_d), ("gain_a", gain_a)):
                 raw = self.fields[:, TABLE_COLUMNS[name]]
@@ -620,8 +620,8 @@ class LightTable:
         ls = self._set
         for name, v in self._arrays().items():
             setattr(ls, name, v)
-        g = ls.geometry
-        g[DIRECTION_ROWS, changed], g[POSITION_ROWS, changed] = rec[:, 19:22].T, rec[:, 22:].T
+        g, geometry = ls.geometry, rec[:, _GEOMETRY]
+        g[DIRECTION_ROWS, changed], g[POSITION_ROWS, changed] = geometry[:, :3].T, geometry[:, 3:].T
         ls.validate()
 
     def _set_fields(self, fields: NDArray[np.float64]) -> None:
@@ -632,7 +632,8 @@ class LightTable:
         self._beams = [(i, self.lights[i].beam) for i in np.flatnonzero(beam).tolist()]
 
     def _arrays(self) -> dict[str, Any]:
-        """The :class:`LightSet` arrays from :attr:`fields` (gains: see :meth:`gains`)."""
+        """The :class:`LightSet` arrays from :attr:`fields` (gains: see
+        :meth:`light_set`)."""
         f = self.fields
         out: dict[str, Any] = {k: f[:, TABLE_COLUMNS[k]] for k in ("intensity", "d_min",
                                                                    "d_max")}

@@ -233,7 +233,7 @@ class LightNode(Node):
         if not isinstance(light, Light):
             raise ValueError(f"LightNode: light must be a lightamp Light, got "
                              f"{type(light).__name__}")
-        light.validate()
+        light.validate()                          # before its fields place the node
         node_kwargs.setdefault("name", light.name)
         if "translation" not in node_kwargs and "rotation" not in node_kwargs:
             if isinstance(light, PointLight):
