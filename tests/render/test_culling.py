@@ -461,7 +461,12 @@ def test_lists_equal_the_dense_reference(make_renderer, always_prepass, monkeypa
             variants = [kw, dict(kw, error=0.0), dict(kw, error=0.5), dict(kw, cull=False)]
             depths += kw["depth"] is not None
             if kw["depth"] is not None:
-                variants.append(dict(kw, surfaces=None))
+                nothing = kw["depth"].copy()
+                nothing[..., 0], nothing[..., 1] = 1.0, 0.0        # no tile drawn
+                some = kw["depth"].copy()
+                some[:, :2] = nothing[:, :2]                      # a window of columns
+                variants += [dict(kw, surfaces=None), dict(kw, depth=nothing),
+                             dict(kw, depth=some), dict(kw, depth=some, cull=False)]
             for v in variants:
                 got = renderer_module.tile_light_lists(*args, **v)
                 keep, bounds = _reference_lists(*args, **v)
@@ -471,8 +476,32 @@ def test_lists_equal_the_dense_reference(make_renderer, always_prepass, monkeypa
                 if v is kw:
                     left_out += int((~keep).sum())
                 checked += 1
-    assert checked >= (18 if prepass else 16) and left_out > 100
+    assert checked >= (36 if prepass else 24) and left_out > 100
     assert (depths > 0) is prepass
+
+
+def test_lists_without_positional_lights_or_spots_in_view(make_renderer, always_prepass,
+                                                          monkeypatch):
+    from lightamp.render import tiling
+    monkeypatch.setattr(tiling, "_SPARSE_FROM", 0)
+    viewer = Viewer(**VIEW)
+    moon = Scene()
+    moon.add(MeshNode("floor", plane(20, 20), Material()))
+    moon.add(LightNode(DirectionalLight(direction=(0.2, -1, -0.3))))
+    behind = _park(seed=29, n_lights=0)                   # spots behind the viewer only
+    for x in (-2.0, 0.0, 2.0):
+        behind.add(LightNode(SpotLight(position=(x, 2.0, 8.0), direction=(0, -0.3, 1),
+                                       cutoff=20)))
+    for scene in (moon, behind):
+        scene.update(0, 0)
+        calls = _list_calls(make_renderer, monkeypatch, scene, viewer)
+        assert calls
+        for args, kw in calls:
+            got = renderer_module.tile_light_lists(*args, **kw)
+            keep, bounds = _reference_lists(*args, **kw)
+            np.testing.assert_array_equal(got.bounds, bounds)
+            np.testing.assert_array_equal(got.keep, keep)
+            assert got.keep.shape[2] == (0 if scene is moon else 3)
 
 
 def test_bracket_bounds_is_the_largest_bracket_over_materials_and_channels():
