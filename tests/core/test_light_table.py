@@ -175,3 +175,13 @@ def test_adaptation_state_survives_a_rebuild():
     table.sync(lights[::-1])                            # another order: a new set
     again = amp.update(table.light_set(amp.gain_d, amp.gain_a), VIEWER, dt=0.0)
     assert_allclose(again, first[::-1])                 # each light kept its own state
+
+
+def test_a_change_elsewhere_repacks_nothing_here():
+    lights = _lights()
+    table = LightTable(lights)
+    fields = table.fields
+    other = la.PointLight()
+    other.intensity = 2.0                               # the clock moves, not these lights
+    lights[2].validate()                                # normalising is not a change
+    assert table.sync(lights) is False and table.fields is fields
