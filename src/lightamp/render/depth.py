@@ -23,6 +23,10 @@ from .gpu_cache import GpuCache
 
 #: Texture unit the reduction samples the depth buffer from.
 _DEPTH_UNIT = 5
+#: The reduction's bands (each a share of every tile's rows) and their spacing in rows:
+#: llvmpipe bins the target in 64-pixel squares, one raster thread each.
+_PARTS = 2
+_BIN = 64
 
 
 class TileDepthPass:
@@ -40,10 +44,14 @@ class TileDepthPass:
         self.ctx, self._depth = ctx, depth
         self.tile = int(tile)
         self.tiles = (-(-width // tile), -(-height // tile))
-        self._prog = keep(build_program(ctx, "screen.vert", "tile_depth.frag",
-                                        {"TILE_SIZE": self.tile}))
+        tx, ty = self.tiles
+        self._stride = -(-ty // _BIN) * _BIN
+        self._prog = keep(build_program(ctx, "screen.vert", "tile_depth.frag", {
+            "TILE_SIZE": self.tile, "TILES_Y": ty, "PARTS": _PARTS,
+            "PART_ROWS": self._stride}))
         self._prog["u_depth"].value = _DEPTH_UNIT
-        self._target = keep(ctx.texture(self.tiles, 2, dtype="f4"))
+        self._target = keep(ctx.texture((tx, (_PARTS - 1) * self._stride + ty), 2,
+                                        dtype="f4"))
         self._fbo = keep(ctx.framebuffer([self._target]))
         self._vao = keep(ctx.vertex_array(self._prog, []))
 
@@ -57,8 +65,11 @@ class TileDepthPass:
         self._depth.use(_DEPTH_UNIT)
         self._vao.render(moderngl.TRIANGLES, vertices=3)
         tx, ty = self.tiles
-        g = np.frombuffer(self._fbo.read(components=2, dtype="f4", alignment=1),
-                          np.float32).reshape(ty, tx, 2)
+        bands = np.frombuffer(self._fbo.read(components=2, dtype="f4", alignment=1),
+                              np.float32).reshape(-1, tx, 2)
+        parts = [bands[p * self._stride:p * self._stride + ty] for p in range(_PARTS)]
+        g = np.stack([np.minimum.reduce([b[..., 0] for b in parts]),
+                      np.maximum.reduce([b[..., 1] for b in parts])], axis=-1)
         # The sampled depth is the GL window depth z / (2^24 − 1) of the 24-bit z;
         # glReadPixels (tile_depths) gives z / 2^24 on Mesa: ≤ 1 step apart, far inside
         # the 4-step slack of _eye_ranges.
