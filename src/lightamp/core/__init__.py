@@ -15,6 +15,7 @@ from .lights import (
     DirectionalLight,
     Light,
     LightSet,
+    LightTable,
     PointLight,
     SpotLight,
 )
@@ -24,8 +25,8 @@ from .viewer import Viewer
 
 __all__ = [
     "DIRECTIONAL", "POINT", "SPOT", "PROFILES", "Amplifier", "Beam", "DirectionalLight",
-    "HMDProfile", "Light", "LightSet", "PointLight", "Pose", "PoseSource", "SpotLight",
-    "Terms", "Viewer",
+    "HMDProfile", "Light", "LightSet", "LightTable", "PointLight", "Pose", "PoseSource",
+    "SpotLight", "Terms", "Viewer",
     "beam_line_term", "get_profile", "inverse_screen_distance", "orientation_term",
     "presets", "screen_center_term",
 ]
