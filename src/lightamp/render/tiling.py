@@ -154,7 +154,7 @@ def tile_surfaces(nodes: Sequence[tuple[Array, Material, Array | None]], view: A
     mats = np.zeros((*shape, 9))        # ambient, diffuse, specular: one maximum per node
     normal = np.zeros((*shape, 3))
     flat = np.ones(shape, bool)
-    count = np.zeros(shape, np.int64)
+    covered = np.zeros(shape, bool)
     if nodes:
         proj = np.asarray(projection, np.float64)
         view = np.asarray(view, np.float64)
@@ -186,12 +186,11 @@ def tile_surfaces(nodes: Sequence[tuple[Array, Material, Array | None]], view: A
                 flat[block] = False
             else:
                 n_eye = rot @ np.asarray(nrm, np.float64)
-                fresh = count[block] == 0
+                fresh = ~covered[block]
                 normal[block] = np.where(fresh[..., None], n_eye, normal[block])
                 same = np.abs(normal[block] - n_eye).max(axis=-1) <= 1e-6
                 flat[block] &= same
-            count[block] += 1
-    covered = count > 0
+            covered[block] = True
     return TileSurfaces(mats[..., 0:3], mats[..., 3:6], mats[..., 6:9], normal, flat & covered,
                         covered)
 
@@ -734,7 +733,8 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
         first = np.argmax(over, axis=1)
         cut = np.where(over[:, -1], ordered[np.arange(len(u)), first], np.inf)
         keep = np.zeros((tiles_y, tiles_x, n), bool)
-        keep[r0:r1, c0:c1] = ((u >= cut[:, None]) & (u > 0)).reshape(wy, wx, n)
+        # The sum first over the budget grew by its bound, so cut > 0: only bounds > 0 kept.
+        keep[r0:r1, c0:c1] = (u >= cut[:, None]).reshape(wy, wx, n)
     else:
         keep = np.ones((tiles_y, tiles_x, n), bool)
     return TileLists(tile, tiles_x, tiles_y, n_dir, keep.sum(axis=2), keep, full,
