@@ -22,6 +22,11 @@ pass do.
     .venv/bin/python benchmarks/bench_render.py            # full run
     .venv/bin/python benchmarks/bench_render.py --quick    # a few frames
     .venv/bin/python benchmarks/bench_render.py --hmd quest3   # a current headset (GPU)
+    .venv/bin/python benchmarks/bench_render.py --stages   # where a lit stereo frame goes
+
+``--stages`` times each stage of the lit stereo frame with a ``finish()`` before and
+after it (so nothing overlaps: the stages add up to more than a normal frame) and the
+flat pass, per light count.
 """
 
 from __future__ import annotations
@@ -30,6 +35,10 @@ import argparse
 import json
 import statistics
 import time
+from collections import Counter
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
 
@@ -155,6 +164,84 @@ def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
     }
 
 
+#: (module, attribute, label) of the stages --stages times.
+_STAGES = [
+    ("lightamp.render.deferred", "DeferredPass.gbuffer_pass", "G-buffer pass"),
+    ("lightamp.render.depth", "TileDepthPass.ranges", "depth ranges (GPU reduction)"),
+    ("lightamp.render.depth", "depth_prepass", "depth pre-pass (forward)"),
+    ("lightamp.render.renderer", "tile_surfaces", "node rectangles (tile_surfaces)"),
+    ("lightamp.render.renderer", "Renderer._light_lists", "tile lists (incl. estimate)"),
+    ("lightamp.render.deferred", "DeferredPass.material_slots", "Materials block"),
+    ("lightamp.render.renderer", "Renderer._upload_lights", "Lights + Tiles upload"),
+    ("lightamp.render.deferred", "DeferredPass.lighting_pass", "lighting pass"),
+    ("lightamp.render.renderer", "Renderer._draw_forward", "forward lit pass"),
+    ("lightamp.render.beams", "BeamPass.draw", "beams + glow"),
+]
+
+
+@contextmanager
+def _stage_timers(renderer: Renderer) -> Iterator[Counter[str]]:
+    """Wrap each of ``_STAGES`` with ``finish()`` before and after; yields the seconds
+    spent per label (restored on exit)."""
+    import importlib
+
+    acc: Counter[str] = Counter()
+    undo: list[tuple[Any, str, Any]] = []
+
+    def timed(f: Callable[..., Any], label: str) -> Callable[..., Any]:
+        def g(*a: Any, **k: Any) -> Any:
+            renderer.ctx.finish()
+            t = time.perf_counter()
+            try:
+                out = f(*a, **k)
+                renderer.ctx.finish()
+                return out
+            finally:
+                acc[label] += time.perf_counter() - t
+        return g
+
+    for module, attr, label in _STAGES:
+        owner: Any = importlib.import_module(module)
+        *path, name = attr.split(".")
+        for part in path:
+            owner = getattr(owner, part)
+        undo.append((owner, name, owner.__dict__[name]))
+        setattr(owner, name, timed(getattr(owner, name), label))
+    try:
+        yield acc
+    finally:
+        for owner, name, f in reversed(undo):
+            setattr(owner, name, f)
+
+
+def stages(n_lights: int, frames: int, renderer: Renderer, hmd: str = "v8",
+           spread: float = 70.0) -> None:
+    """Print ms per stereo frame per stage (each between ``finish()``es) and the flat
+    pass, for one light count (a fixed pose)."""
+    scene = build_scene(n_lights, spread=spread)
+    scene.update(0.0, 1 / 60)
+    viewer = Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1), hmd=hmd)
+    for _ in range(3):
+        renderer.render_stereo(scene, viewer, read=False)
+    with _stage_timers(renderer) as acc:
+        t0 = time.perf_counter()
+        for _ in range(frames):
+            renderer.render_stereo(scene, viewer, read=False)
+        total = (time.perf_counter() - t0) / frames
+    t0 = time.perf_counter()
+    for _ in range(frames):
+        renderer.render_flat(scene, viewer, "left", read=False)
+        renderer.render_flat(scene, viewer, "right", read=False)
+    flat = (time.perf_counter() - t0) / frames
+    print(f"{n_lights} lights: lit stereo frame {1e3 * total:.1f} ms with the stages "
+          f"serialised (deferred: {renderer.stats['deferred']}, "
+          f"{renderer.stats['tile_lights']:.2f} lights per tile); flat {1e3 * flat:.1f} ms")
+    for label, seconds in acc.most_common():
+        print(f"  {label:32s} {1e3 * seconds / frames:7.2f}")
+    print(f"  {'rest (matrices, state, python)':32s} "
+          f"{1e3 * (total - sum(acc.values()) / frames):7.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a few frames only")
@@ -169,12 +256,20 @@ def main() -> None:
     ap.add_argument("--forward", action="store_true",
                     help="forward shading (each mesh drawn lit) instead of deferred lighting")
     ap.add_argument("--json", help="also write the results to this file")
+    ap.add_argument("--stages", action="store_true",
+                    help="time each stage of the lit frame (serialised) instead")
     args = ap.parse_args()
     frames, warmup = (5, 2) if args.quick else (args.frames, 5)
     profile = Viewer(hmd=args.hmd).profile
     options = {"light_culling": not args.no_culling, "deferred": not args.forward}
     with Renderer(profile.width, profile.height, mode="ldr", **options) as r:
         gl = r.ctx.info["GL_RENDERER"]
+        if args.stages:
+            print(f"renderer: {gl}; {profile.name} stereo 2×{profile.width}×{profile.height}; "
+                  f"{frames} frames (mean)")
+            for n in args.lights:
+                stages(n, frames, r, args.hmd, args.spread)
+            return
         rows = [bench(n, frames, warmup, r, args.hmd, args.spread) for n in args.lights]
     print(f"renderer: {gl}; {profile.name} stereo 2×{profile.width}×{profile.height}; "
           f"{frames} frames (median); lights spread over {args.spread:g} m; culling "

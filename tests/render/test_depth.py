@@ -34,20 +34,22 @@ def _window(ranges, projection):
 
 
 @pytest.mark.parametrize("deferred", [True, False])
-@pytest.mark.parametrize("size", [(96, 72), (70, 45)])     # 45, 70: partial edge tiles
-def test_gpu_tile_depths_match_the_read_back(make_renderer, monkeypatch, deferred, size):
+@pytest.mark.parametrize("size, tile", [((96, 72), 16), ((70, 45), 16), ((70, 45), 5)])
+def test_gpu_tile_depths_match_the_read_back(make_renderer, monkeypatch, deferred, size,
+                                             tile):
+    """Partial edge tiles (45, 70 px) and an odd tile edge (the two bands' rows differ)."""
     monkeypatch.setattr(renderer_module, "PREPASS_FROM_LIGHTS", 0.0)
     monkeypatch.setattr(renderer_module, "DEFERRED_FROM_LIGHTS", 0.0)
     w, h = size
     scene = _scene()
     viewer = Viewer(position=(0, 1.7, 4), forward=(0, 0.1, -1))
-    r = make_renderer(w, h, deferred=deferred)
+    r = make_renderer(w, h, deferred=deferred, tile_size=tile)
     r.render(scene, viewer, "left")
     assert r.stats["prepass"] and r.stats["deferred"] is deferred
     projection = viewer.projection_matrix("left")
     got = r._tile_depth.ranges(projection)
     want = tile_depths(r._fbo, projection, w, h, r.tile_size)
-    assert got.shape == want.shape == (-(-h // 16), -(-w // 16), 2)
+    assert got.shape == want.shape == (-(-h // tile), -(-w // tile), 2)
     empty = np.isinf(want[..., 0])
     assert empty.any() and not empty.all()       # sky above, ground and objects below
     np.testing.assert_array_equal(np.isinf(got), np.isinf(want))
