@@ -2,8 +2,9 @@
 
 Each test renders the same scene with culling and with every light at every pixel
 (``light_culling=False``, the reference path) and compares real pixels read back. The
-bound (``Renderer.cull_error``) is on the linear colour per channel, summed over the
-lights left out of a tile; float32 shading differences are allowed on top (2e-5).
+bound (``Renderer.cull_error``) is on the linear colour per channel: the lights left out
+of a tile may add up to twice it, and the tile's offset (half that) centres them; float32
+shading differences are allowed on top (2e-5).
 """
 
 import numpy as np
@@ -74,11 +75,44 @@ def test_culling_changes_no_pixel_by_more_than_the_bound(make_renderer, always_p
     assert want.max() > 0.15                           # and the scene is really lit
     diff = np.abs(got.astype(np.float64) - want)
     assert diff.max() <= error + FLOAT_TOL, diff.max()
-    # The bound the lists claim per tile is ≤ the budget, and the pixels obey it.
+    # The bounds left out of a tile sum to ≤ twice the budget, the tile's offset is half
+    # that sum, and no pixel moves by more than its tile's offset.
     left_out = tiles.left_out_bound()
-    assert left_out.max() <= error
+    assert left_out.max() <= 2 * error
+    np.testing.assert_allclose(tiles.offset, left_out / 2, rtol=1e-12, atol=0)
+    assert (error == 0) == (left_out.max() == 0)
     ty, tx = _tile_of_pixels(tiles, H, W)
-    assert np.all(diff.max(axis=2) <= left_out[ty, tx] + FLOAT_TOL)
+    assert np.all(diff.max(axis=2) <= tiles.offset[ty, tx] + FLOAT_TOL)
+
+
+@pytest.mark.parametrize("prepass", [True, False])
+def test_the_offset_stands_in_for_the_lights_left_out(make_renderer, always_prepass,
+                                                      prepass):
+    """Each pixel of the culled render is the full render, less what the lights left
+    out of its tile add there (each rendered alone), plus the tile's offset."""
+    scene, viewer = _park(seed=11), Viewer(**VIEW)
+    r = make_renderer(W, H, mode="hdr", cull_error=2e-3, depth_prepass=prepass)
+    got = r.render_linear(scene, viewer).astype(np.float64)
+    tiles = r.last_tiles
+    ty, tx = _tile_of_pixels(tiles, H, W)
+    ref = make_renderer(W, H, mode="hdr", light_culling=False)
+    want = ref.render_linear(scene, viewer).astype(np.float64)
+    positional = [n for n in scene.light_nodes() if not isinstance(n.light, DirectionalLight)]
+    for node in positional:
+        node.light.enabled = False
+    dark = ref.render_linear(scene, viewer).astype(np.float64)
+    missing = np.zeros_like(want)
+    for k, node in enumerate(positional):   # block order = scene order within the kind
+        node.light.enabled = True
+        alone = ref.render_linear(scene, viewer).astype(np.float64) - dark
+        node.light.enabled = False
+        missing += np.where(tiles.keep[ty, tx, k][..., None], 0.0, alone)
+    for node in positional:
+        node.light.enabled = True
+    drawn = dark.max(axis=2) > 0                       # the lit pass ran there
+    offset = np.where(drawn, tiles.offset[ty, tx], 0.0)[..., None]
+    assert tiles.offset.max() > 2e-4 and (~tiles.keep).sum() > 100
+    np.testing.assert_allclose(got, want - missing + offset, rtol=0, atol=FLOAT_TOL)
 
 
 def test_ldr_default_bound_moves_pixels_by_at_most_one_level(make_renderer, always_prepass):
@@ -222,12 +256,19 @@ def test_deferred_positions_hold_far_away_and_off_axis(make_renderer, monkeypatc
 
 
 def test_msaa_uses_the_lists_without_a_prepass(make_renderer, always_prepass):
+    """Linear colour within the budget; in LDR each sample is rounded to 8 bits (≤ 1 level
+    apart) and the resolve rounds their mean once more, so ≤ 2 levels."""
     scene, viewer = _park(seed=5), Viewer(**VIEW)
+    r = make_renderer(W, H, samples=2, mode="hdr", cull_error=0.5 / 255)
+    got = r.render_linear(scene, viewer).astype(np.float64)
+    assert r.stats["prepass"] is False and r.last_tiles.counts.mean() < 24
+    want = make_renderer(W, H, samples=2, mode="hdr", light_culling=False).render_linear(
+        scene, viewer)
+    assert np.abs(got - want).max() <= 0.5 / 255 + FLOAT_TOL
     r = make_renderer(W, H, samples=2)
     got = r.render(scene, viewer).astype(int)
-    assert r.stats["prepass"] is False and r.last_tiles.counts.mean() < 24
     want = make_renderer(W, H, samples=2, light_culling=False).render(scene, viewer)
-    assert np.abs(got - want.astype(int)).max() <= 1
+    assert np.abs(got - want.astype(int)).max() <= 2
 
 
 def test_bad_culling_settings_are_refused(gl_ctx):
@@ -385,7 +426,7 @@ def _reference_lists(pack, view, projection, width, height, *, tile, error, brac
     if cull and n:
         u = full.reshape(-1, n)
         ordered = np.sort(u, axis=1)
-        over = np.cumsum(ordered, axis=1) > error
+        over = np.cumsum(ordered, axis=1) > 2 * (1 - 1e-6) * error
         cut = np.where(over[:, -1], ordered[np.arange(len(u)), np.argmax(over, axis=1)],
                        np.inf)
         keep = ((u >= cut[:, None]) & (u > 0)).reshape(keep.shape)

@@ -47,9 +47,10 @@ _HDR_CULL_ERROR = 1e-4
 PREPASS_FROM_LIGHTS = 4.0
 #: Deferred lighting is used when the lists (estimated as for the pre-pass; every
 #: positional light without culling) hold at least this many lights per tile. Below
-#: that one forward pass beats a G-buffer pass plus a lighting pass (llvmpipe, benchmark
-#: park: 1 light 2.8× flat forward vs 3.0× deferred; 8 lights 4.5× vs 3.5×).
-DEFERRED_FROM_LIGHTS = 4.0
+#: that one forward pass is as fast as a G-buffer pass plus a lighting pass (llvmpipe,
+#: benchmark park: 1 light, estimate 1: forward 2.38–2.40× flat vs deferred 2.42–2.45×;
+#: 8 lights, estimate ≈ 3–4: forward 4.5× vs deferred 2.7–2.9×).
+DEFERRED_FROM_LIGHTS = 2.0
 
 
 class _Frame:
@@ -112,16 +113,19 @@ class Renderer:
     glow_strength : glow brightness per unit of ``effective / base``.
     light_culling : evaluate positional lights only in the screen tiles where they can
         matter (``False``: every light at every pixel, the reference path).
-    cull_error : the most that the lights left out of a tile may add up to, linear colour
-        per channel, ≥ 0. Default: half an 8-bit level (0.5/255) in LDR, so the image
-        moves by at most one level; ``1e-4 · min(1, 1/exposure)`` in HDR. ``0`` leaves
-        out only lights that contribute exactly nothing (spots off their cone).
+    cull_error : the most that culling may move any pixel's colour, linear, per channel,
+        ≥ 0: the lights left out of a tile may add up to twice this, and the tile's
+        offset (half their bounds' sum, added to its pixels) centres them. Default: half
+        an 8-bit level (0.5/255) in LDR, so the image moves by at most one level;
+        ``1e-4 · min(1, 1/exposure)`` in HDR. ``0`` leaves out only lights that
+        contribute exactly nothing (spots off their cone).
     tile_size : tile edge in pixels for the light lists (≥ 4).
     depth_prepass : allow per-tile depth ranges for the lists (with culling, without
         MSAA, perspective only): each tile's depth range, reduced on the GPU from the
-        depth buffer (tighter lists). Deferred: the G-buffer's depth, every frame. Forward: a depth
-        pre-pass, when the lists average ≥ ``PREPASS_FROM_LIGHTS`` lights per tile; the
-        lit pass then shades each pixel once (depth test ``<=``, no depth writes).
+        depth buffer (tighter lists). Deferred: the G-buffer's depth, every frame.
+        Forward: a depth pre-pass, when the lists average ≥ ``PREPASS_FROM_LIGHTS``
+        lights per tile; the lit pass then shades each pixel once (depth test ``<=``,
+        no depth writes).
     deferred : without MSAA, with a perspective projection and when the lists average
         ≥ ``DEFERRED_FROM_LIGHTS`` lights per tile, draw the meshes once into a G-buffer
         (linear eye depth, octahedral normal, material slot of the nearest surface, its
@@ -268,7 +272,9 @@ class Renderer:
         if prog is None:
             defines = {
                 "MAX_LIGHTS": capacity, "NUM_DIRECTIONAL": n_dir, "TILE_SIZE": tile,
-                "TILES_X": -(-self.width // tile), "LIST_VEC4S": self._list_words // 4,
+                "TILES_X": -(-self.width // tile),
+                "NUM_TILES": -(-self.width // tile) * -(-self.height // tile),
+                "LIST_VEC4S": self._list_words // 4,
                 "LIGHT_AMBIENT": int(light_ambient), "SPECULAR": int(specular),
                 "TEXTURED": int(textured), "DEFERRED": int(deferred),
                 "MAX_MATERIALS": self.max_materials, "POSITIONAL": int(positional)}

@@ -25,11 +25,15 @@ the tile is computed, in the eye's space:
   where ``B_i·att_i`` has fallen to a small part of the budget; the part of the cone
   beyond ``L_i`` is then still counted, as ``B_i·att_i(max(L_i, d_ij))``.
 
-Per tile the lights are left out smallest bound first while the **sum** of the bounds
-left out stays ≤ ``error``. So at every pixel the lit colour (each channel, before the
-LDR clamp and the texture, which can only shrink a difference) differs from evaluating
-every light by at most ``error``. With ``error = 0`` only lights that contribute exactly
-nothing (spots off their cone, lights with a zero bracket) are left out.
+Per tile the lights are left out smallest bound first while the **sum** ``S_j`` of the
+bounds left out stays ≤ ``2·error``, and the tile gets the **offset** ``S_j / 2``, which
+the lit pass adds to every channel of its pixels. What the left-out lights would add at
+a pixel lies in ``[0, S_j]`` (every term is ≥ 0), so with the offset the lit colour (each
+channel, before the LDR clamp and the texture, which can only shrink a difference)
+differs from evaluating every light by at most ``S_j / 2 ≤ error``: twice the lights'
+worth of tails can be left out for the same error as leaving them out uncompensated.
+With ``error = 0`` only lights that contribute exactly nothing (spots off their cone,
+lights with a zero bracket) are left out, and every offset is 0.
 """
 
 from __future__ import annotations
@@ -46,6 +50,10 @@ from .lightpack import LightPack
 
 Array = NDArray[np.float64]
 
+#: The bounds left out of a tile may sum to this times the error: the tile's offset (half
+#: the sum) then centres what they could add, so no pixel moves by more than the error.
+#: A hair under 2 so that the float32 offset cannot push it over.
+_OFFSET_SHARE = 2.0 * (1.0 - 1e-6)
 #: Part of the error budget that the truncated end of all spot cones may use together.
 _TRUNCATION_SHARE = 1.0 / 16.0
 #: Slack (metres, plus a relative part) for float32 positions in the shader.
@@ -72,7 +80,10 @@ class TileLists:
     keep : ``(tiles_y, tiles_x, N)`` whether positional light ``k`` (block slot
         ``first_slot + k``) is in the tile's list.
     bounds : ``(tiles_y, tiles_x, N)`` the bound ``U`` of each positional light there.
-    error : the budget: the bounds left out of a tile sum to at most this.
+    error : the budget: each pixel's colour moves by at most this (the bounds left out
+        of a tile sum to at most twice this).
+    offset : ``(tiles_y, tiles_x)`` half the sum of the bounds left out of each tile,
+        added to the tile's lit colour (linear, every channel).
     """
 
     tile: int
@@ -83,6 +94,7 @@ class TileLists:
     keep: NDArray[np.bool_]
     bounds: Array
     error: float
+    offset: Array
 
     @property
     def slots(self) -> NDArray[np.int64]:
@@ -102,20 +114,24 @@ class TileLists:
         return np.where(self.keep, 0.0, self.bounds).sum(axis=2)
 
     def block_words(self) -> NDArray[np.uint32]:
-        """The lists as ``shaders/lit.frag``'s ``Tiles`` block reads them: 16-bit halves
-        in ``uint32`` words; word ``t`` (tile ``t = row · tiles_x + column``) is
-        ``count | first << 16``, halves ``first … first + count − 1`` are the tile's block
-        slots. Padded to whole ``uvec4``."""
+        """The lists as ``shaders/lit.frag``'s ``Tiles`` block reads them, ``uint32``
+        words: word ``t`` (tile ``t = row · tiles_x + column``) is ``count | first << 16``,
+        word ``tiles + t`` the tile's offset (float32 bits); then 16-bit halves, halves
+        ``first … first + count − 1`` being the tile's block slots. Padded to whole
+        ``uvec4``."""
         n_tiles = self.tiles_x * self.tiles_y
         counts = self.counts.ravel()
         _, light = np.nonzero(self.keep.reshape(n_tiles, -1))   # tile by tile, ascending
-        halves = np.zeros((2 * n_tiles + len(light) + 7) & ~7, np.uint32)
-        halves[0:2 * n_tiles:2] = counts
-        halves[1:2 * n_tiles:2] = 2 * n_tiles + np.cumsum(counts) - counts
-        halves[2 * n_tiles:2 * n_tiles + len(light)] = light + self.first_slot
+        start = 4 * n_tiles                                     # first list half
+        halves = np.zeros((start + len(light) + 7) & ~7, np.uint32)
         if len(halves) > 0x10000:
             raise ValueError(f"{len(halves)} list entries do not fit 16-bit offsets")
-        return halves[0::2] | halves[1::2] << 16
+        halves[0:2 * n_tiles:2] = counts
+        halves[1:2 * n_tiles:2] = start + np.cumsum(counts) - counts
+        halves[start:start + len(light)] = light + self.first_slot
+        words = halves[0::2] | halves[1::2] << 16
+        words[n_tiles:2 * n_tiles] = self.offset.astype(np.float32).ravel().view(np.uint32)
+        return words
 
 
 @dataclass
@@ -725,17 +741,20 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
     # Leave out the smallest bounds of each tile while their sum stays within the budget:
     # keep every light whose bound is ≥ the first sorted bound that overflows the budget.
     u = window.reshape(wy * wx, n)                            # (window tiles, N)
+    offset = np.zeros((tiles_y, tiles_x))
     if cull and n:
         # Sorted ascending, the first partial sum over the budget is at a bound ≤ every
         # bound over the budget, so keeping the bounds ≥ it keeps all of those too.
         ordered = np.sort(u, axis=1)
-        over = np.cumsum(ordered, axis=1) > error
+        over = np.cumsum(ordered, axis=1) > _OFFSET_SHARE * error
         first = np.argmax(over, axis=1)
         cut = np.where(over[:, -1], ordered[np.arange(len(u)), first], np.inf)
         keep = np.zeros((tiles_y, tiles_x, n), bool)
         # The sum first over the budget grew by its bound, so cut > 0: only bounds > 0 kept.
-        keep[r0:r1, c0:c1] = (u >= cut[:, None]).reshape(wy, wx, n)
+        kept = u >= cut[:, None]
+        keep[r0:r1, c0:c1] = kept.reshape(wy, wx, n)
+        offset[r0:r1, c0:c1] = (0.5 * np.where(kept, 0.0, u).sum(axis=1)).reshape(wy, wx)
     else:
         keep = np.ones((tiles_y, tiles_x, n), bool)
     return TileLists(tile, tiles_x, tiles_y, n_dir, keep.sum(axis=2), keep, full,
-                     float(error))
+                     float(error), offset)

@@ -5,6 +5,7 @@
 //   NUM_DIRECTIONAL  lights [0, NUM_DIRECTIONAL) are directional, evaluated at every pixel
 //   TILE_SIZE        screen tile edge, pixels (window coordinates, origin bottom left)
 //   TILES_X          tiles across the image
+//   NUM_TILES        tiles in the image
 //   LIST_VEC4S       uvec4 slots in the Tiles block
 //   LIGHT_AMBIENT    0 when every positional light's ambient colour is 0 (the term is then 0)
 //   SPECULAR         0 when the material's specular colour is 0 (the term is then 0)
@@ -19,11 +20,12 @@
 // c = e_m + a_m*a_scene + sum_i att_i * spot_i * (a_m*a_i + (n.l)+ d_m*d_i + f_i (n.h)+^s s_m*s_i)
 //
 // Positional lights come from this pixel's tile list (the Tiles block, built on the CPU by
-// render/tiling.py), read as 16-bit halves: word t (tile t = tile_y * TILES_X + tile_x)
-// is count | first << 16, and halves first .. first + count - 1 are the lights' indices
-// in the Lights block. Lights left out of a tile contribute (together) less than the
-// renderer's cull_error there. A uniform block, not a texture: on llvmpipe a per-lane
-// block load is much cheaper than a texelFetch.
+// render/tiling.py): word t (tile t = tile_y * TILES_X + tile_x) is count | first << 16,
+// word NUM_TILES + t the tile's offset (float bits), and 16-bit halves first .. first +
+// count - 1 are the lights' indices in the Lights block. The lights left out of a tile
+// could add between 0 and twice its offset there, so adding the offset keeps every pixel
+// within the renderer's cull_error of evaluating them all. A uniform block, not a
+// texture: on llvmpipe a per-lane block load is much cheaper than a texelFetch.
 struct Light {
     vec4 position;  // xyz: eye-space position; directional: unit vector toward the light
     vec4 color;     // rgb = colour * effective intensity (diffuse and specular)
@@ -124,8 +126,9 @@ void main() {
         c += u_mat_ambient * u_lights[i].ambient.rgb
              + bracket(u_lights[i], u_lights[i].position.xyz);
 #endif
-#if POSITIONAL
     ivec2 tile = ivec2(gl_FragCoord.xy) / TILE_SIZE;
+    c += uintBitsToFloat(tile_word(NUM_TILES + tile.y * TILES_X + tile.x));
+#if POSITIONAL
     uint head = tile_word(tile.y * TILES_X + tile.x);
     int count = int(head & 0xffffu);
     int first = int(head >> 16);
