@@ -12,7 +12,9 @@ effective intensities), so lit / flat compares only the draws: the scene update 
 charged to both sides.
 
 and reports fps, the amplifier on/off frame-time ratio, the amplifier's own time per
-frame, and lit / flat. Images are not read back (``read=False`` waits for the GPU).
+frame (``FrameLoop.update_lights``, as the step runs it: the amplifier on the scene's
+light table, the effective intensities written back to the nodes), and lit / flat.
+Images are not read back (``read=False`` waits for the GPU).
 ``tile lts`` is the mean positional lights per tile list, ``prepass`` the share of
 frames whose lists used per-tile depth ranges (deferred: the G-buffer's depth; forward:
 a depth pre-pass), ``deferred`` the share lit with deferred lighting. The flat pass
@@ -142,7 +144,7 @@ def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
         flat.step(t, 1 / 60)
         t3 = time.perf_counter()
         a0 = time.perf_counter()
-        amp.update(scene.lights(), viewer, 1 / 60)
+        on.update_lights(1 / 60)   # step 3 alone, as the frame loop runs it
         a1 = time.perf_counter()
         if k >= warmup:
             times["lit+amp"].append(t1 - t0)
