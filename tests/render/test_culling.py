@@ -177,9 +177,10 @@ def test_spot_off_its_cone_is_left_out_exactly(make_renderer, always_prepass):
 
 @pytest.mark.parametrize("prepass", [True, False])
 def test_lists_too_long_for_the_tiles_block_use_larger_tiles(make_renderer, always_prepass,
-                                                             prepass):
-    """24 lights in each of 30 tiles (16 px) need 390 words, more than a 256-word Tiles
-    block: the tiles grow until the lists fit, and the image stays the same."""
+                                                             monkeypatch, prepass):
+    """24 lights in each of 30 tiles (16 px) need 420 words, more than a 256-word Tiles
+    block: the tiles grow until the lists fit, and the image stays the same. Tiles whose
+    heads and offsets alone would fill half the block are not tried at all."""
     scene, viewer = _park(seed=13), Viewer(**VIEW)
     want = make_renderer(W, H, mode="hdr", light_culling=False).render_linear(scene, viewer)
     small = make_renderer(W, H, mode="hdr", light_culling=False, depth_prepass=prepass)
@@ -191,8 +192,18 @@ def test_lists_too_long_for_the_tiles_block_use_larger_tiles(make_renderer, alwa
     culled._list_words = 64
     got = culled.render_linear(scene, viewer)
     tiles = culled.last_tiles
-    assert tiles.tile > 16 and len(tiles.block_words()) <= 64
+    assert tiles.tile > 16 and len(tiles.block_words()) == tiles.block_size() <= 64
     assert culled.stats["prepass"] is prepass
+    assert np.abs(got.astype(np.float64) - want).max() <= 2e-3 + FLOAT_TOL
+    fine = make_renderer(W, H, mode="hdr", cull_error=2e-3, depth_prepass=prepass,
+                         tile_size=4)
+    fine._list_words = 256                  # 4 px: 432 tiles; 8 px: 108; 16 px: 30
+    sizes = []
+    real = renderer_module.tile_light_lists
+    monkeypatch.setattr(renderer_module, "tile_light_lists",
+                        lambda *a, **k: sizes.append(k["tile"]) or real(*a, **k))
+    got = fine.render_linear(scene, viewer)
+    assert min(sizes) == 16 and fine.last_tiles.block_size() <= 256
     assert np.abs(got.astype(np.float64) - want).max() <= 2e-3 + FLOAT_TOL
 
 

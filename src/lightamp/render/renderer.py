@@ -406,6 +406,10 @@ class Renderer:
         normal_matrices = np.linalg.inv(model_views[:, :3, :3]).transpose(0, 2, 1)
         surfaces = work.surfaces
         tile = self.tile_size
+        # Tile heads and offsets (two words a tile) may fill at most half the Tiles block:
+        # at a headset's resolution 16 px tiles would not fit even with empty lists.
+        while 4 * -(-self.width // tile) * -(-self.height // tile) > self._list_words:
+            tile *= 2
         n_positional = int(pack.positional.sum())
 
         def busy(threshold: float) -> bool:
@@ -438,12 +442,15 @@ class Renderer:
         elif prepass:
             depth = depth_prepass(self._depth_prog, self._draw_fbo, self._cache, meshes, view,
                                   projection, self._tile_depth)
+        step = self.tile_size
+        while depth is not None and step < tile:    # ranges for the tiles started with
+            depth, step = coarser_depth(depth), 2 * step
         while True:  # tiles twice as large until the lists fit the Tiles block
             covers = tile_surfaces(surfaces, view, projection, w, h, tile)
             tiles = self._light_lists(pack, view, projection, tile, work.bracket, depth,
                                       covers)
-            words = tiles.block_words()
-            if len(words) <= self._list_words:
+            if tiles.block_size() <= self._list_words:
+                words = tiles.block_words()
                 break
             tile *= 2
             depth = None if depth is None else coarser_depth(depth)

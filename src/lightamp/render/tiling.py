@@ -113,6 +113,11 @@ class TileLists:
         """``(tiles_y, tiles_x)`` the sum of the bounds of the lights left out."""
         return np.where(self.keep, 0.0, self.bounds).sum(axis=2)
 
+    def block_size(self) -> int:
+        """Length of :meth:`block_words` (``uint32`` words)."""
+        halves = 4 * self.tiles_x * self.tiles_y + int(self.counts.sum())
+        return ((halves + 7) & ~7) // 2
+
     def block_words(self) -> NDArray[np.uint32]:
         """The lists as ``shaders/lit.frag``'s ``Tiles`` block reads them, ``uint32``
         words: word ``t`` (tile ``t = row · tiles_x + column``) is ``count | first << 16``,
