@@ -13,4 +13,7 @@ out=${OUT:-out/gpu}
 mkdir -p "$out"
 nvidia-smi --query-gpu=name,driver_version --format=csv | tee "$out/gpu.txt"
 python3 benchmarks/bench_render.py --hmd quest3 --frames 120 --json "$out/quest3.json"
+# Every light at every pixel: no per-tile CPU work and no mid-frame read-back.
+python3 benchmarks/bench_render.py --hmd quest3 --frames 120 --no-culling \
+  --json "$out/quest3-no-culling.json"
 python3 benchmarks/bench_render.py --frames 120 --json "$out/v8.json"

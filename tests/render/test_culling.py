@@ -178,16 +178,19 @@ def test_spot_off_its_cone_is_left_out_exactly(make_renderer, always_prepass):
 @pytest.mark.parametrize("prepass", [True, False])
 def test_lists_too_long_for_the_tiles_block_use_larger_tiles(make_renderer, always_prepass,
                                                              monkeypatch, prepass):
-    """24 lights in each of 30 tiles (16 px) need 420 words, more than a 256-word Tiles
-    block: the tiles grow until the lists fit, and the image stays the same. Tiles whose
-    heads and offsets alone would fill half the block are not tried at all."""
+    """Up to 24 lights in each of 30 tiles (16 px) need up to 420 words, more than a
+    256-word Tiles block: the tiles grow until the lists fit, and the image stays the
+    same. Tiles whose heads and offsets alone would fill half the block are not tried."""
     scene, viewer = _park(seed=13), Viewer(**VIEW)
     want = make_renderer(W, H, mode="hdr", light_culling=False).render_linear(scene, viewer)
-    small = make_renderer(W, H, mode="hdr", light_culling=False, depth_prepass=prepass)
+    small = make_renderer(W, H, mode="hdr", cull_error=0.0, depth_prepass=prepass)
     small._list_words = 256
     got = small.render_linear(scene, viewer)
-    assert small.last_tiles.tile == 32 and (small.last_tiles.counts == 24).all()
+    assert small.last_tiles.tile == 32 and small.last_tiles.counts.max() > 16
     np.testing.assert_allclose(got, want, atol=FLOAT_TOL)
+    every = make_renderer(W, H, mode="hdr", light_culling=False)
+    every.render_linear(scene, viewer)                # one tile, every light in its list
+    assert every.last_tiles.counts.shape == (1, 1) and every.last_tiles.counts[0, 0] == 24
     culled = make_renderer(W, H, mode="hdr", cull_error=2e-3, depth_prepass=prepass)
     culled._list_words = 64
     got = culled.render_linear(scene, viewer)

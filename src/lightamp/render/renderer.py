@@ -112,7 +112,9 @@ class Renderer:
     glow_size : half-width of the glow sprite, metres.
     glow_strength : glow brightness per unit of ``effective / base``.
     light_culling : evaluate positional lights only in the screen tiles where they can
-        matter (``False``: every light at every pixel, the reference path).
+        matter (``False``: every light at every pixel, the reference path; one tile
+        covers the image, so there is no per-tile work on the CPU — on a GPU with tens
+        of lights this may well be the faster path).
     cull_error : the most that culling may move any pixel's colour, linear, per channel,
         ≥ 0: the lights left out of a tile may add up to twice this, and the tile's
         offset (half their bounds' sum, added to its pixels) centres them. Default: half
@@ -408,7 +410,9 @@ class Renderer:
         tile = self.tile_size
         # Tile heads and offsets (two words a tile) may fill at most half the Tiles block:
         # at a headset's resolution 16 px tiles would not fit even with empty lists.
-        while 4 * -(-self.width // tile) * -(-self.height // tile) > self._list_words:
+        # Without culling one tile covers the image: its list is every positional light.
+        while (4 * -(-self.width // tile) * -(-self.height // tile) > self._list_words
+               or not self.light_culling and tile < max(self.width, self.height)):
             tile *= 2
         n_positional = int(pack.positional.sum())
 
