@@ -578,3 +578,24 @@ def test_bracket_bounds_is_the_largest_bracket_over_materials_and_channels():
     np.testing.assert_array_equal(got, want)
     assert (got > 0).sum() >= len(pack) - 2               # the black spot is 0
     np.testing.assert_array_equal(bracket_bounds(pack, []), np.zeros(len(pack)))
+
+
+def test_without_culling_one_tile_lists_every_light_with_the_drawn_materials():
+    from lightamp.render.lightpack import pack_lights
+    from lightamp.render.tiling import every_light_lists
+    scene = _park(seed=3)
+    pack = pack_lights(scene)
+    shiny = Material(diffuse=(0.1, 0.2, 0.3), specular=(0.7, 0.6, 0.5))
+    dull = Material(diffuse=(0.4, 0.1, 0.0))
+    covers, tiles = every_light_lists(pack, [dull, shiny, dull], W, H, 128, 1e-3)
+    n = int(pack.positional.sum())
+    assert n == 24 and tiles.counts.tolist() == [[n]] and tiles.keep.all()
+    assert tiles.first_slot == len(pack) - n and tiles.left_out_bound().max() == 0
+    assert len(tiles.block_words()) == tiles.block_size()
+    np.testing.assert_array_equal(covers.diffuse[0, 0], (0.4, 0.2, 0.3))
+    np.testing.assert_array_equal(covers.specular[0, 0], (0.7, 0.6, 0.5))
+    assert covers.covered.all() and not covers.flat.any()
+    empty, _ = every_light_lists(pack, [], W, H, 128, 1e-3)
+    assert not empty.covered.any()
+    with pytest.raises(ValueError, match="does not cover"):
+        every_light_lists(pack, [dull], W, H, 64, 1e-3)

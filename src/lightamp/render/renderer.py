@@ -28,7 +28,14 @@ from .deferred import DeferredPass, pixel_rays
 from .depth import TileDepthPass, coarser_depth, depth_prepass
 from .gpu_cache import GpuCache
 from .lightpack import LIGHT_BYTES, LightPack, eye_space_block, pack_lights
-from .tiling import TileLists, TileSurfaces, bracket_bounds, tile_light_lists, tile_surfaces
+from .tiling import (
+    TileLists,
+    TileSurfaces,
+    bracket_bounds,
+    every_light_lists,
+    tile_light_lists,
+    tile_surfaces,
+)
 
 Mode = Literal["ldr", "hdr"]
 Tonemap = Literal["aces", "reinhard"]
@@ -406,7 +413,6 @@ class Renderer:
         self._light_buffers(capacity)
         proj = gl_bytes(projection)
         normal_matrices = np.linalg.inv(model_views[:, :3, :3]).transpose(0, 2, 1)
-        surfaces = work.surfaces
         tile = self.tile_size
         # Tile heads and offsets (two words a tile) may fill at most half the Tiles block:
         # at a headset's resolution 16 px tiles would not fit even with empty lists.
@@ -450,7 +456,12 @@ class Renderer:
         while depth is not None and step < tile:    # ranges for the tiles started with
             depth, step = coarser_depth(depth), 2 * step
         while True:  # tiles twice as large until the lists fit the Tiles block
-            covers = tile_surfaces(surfaces, view, projection, w, h, tile)
+            if not self.light_culling:
+                covers, tiles = every_light_lists(pack, (n.material for n in meshes), w, h,
+                                                  tile, self.cull_error)
+                words = tiles.block_words()
+                break
+            covers = tile_surfaces(work.surfaces, view, projection, w, h, tile)
             tiles = self._light_lists(pack, view, projection, tile, work.bracket, depth,
                                       covers)
             if tiles.block_size() <= self._list_words:

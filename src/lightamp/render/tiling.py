@@ -216,6 +216,27 @@ def tile_surfaces(nodes: Sequence[tuple[Array, Material, Array | None]], view: A
                         covered)
 
 
+def every_light_lists(pack: LightPack, materials: Iterable[Material], width: int,
+                      height: int, tile: int, error: float
+                      ) -> tuple[TileSurfaces, TileLists]:
+    """Without culling: one tile (``tile`` ≥ both image sides) whose list is every
+    positional light, and its surfaces from the ``materials`` drawn, with nothing computed
+    per tile or per light (the bounds are ``inf``: nothing is left out)."""
+    if tile < max(width, height):
+        raise ValueError(f"every_light_lists: a {tile} px tile does not cover "
+                         f"{width}×{height}")
+    unique = {id(m): m for m in materials}.values()
+    cols = np.array([(*m.ambient, *m.diffuse, *m.specular) for m in unique], np.float64)
+    top = cols.max(axis=0) if len(cols) else np.zeros(9)
+    one = (1, 1)
+    surfaces = TileSurfaces(top[None, None, 0:3], top[None, None, 3:6], top[None, None, 6:9],
+                            np.zeros((*one, 3)), np.zeros(one, bool), np.full(one, len(cols) > 0))
+    n = int(np.count_nonzero(pack.positional))
+    lists = TileLists(tile, 1, 1, len(pack) - n, np.full(one, n), np.ones((*one, n), bool),
+                      np.full((*one, n), np.inf), float(error), np.zeros(one))
+    return surfaces, lists
+
+
 def bracket_bounds(pack: LightPack, materials: Iterable[Material]) -> Array:
     """``(N,)`` per light of ``pack``: the largest ``a_m·a_i + d_m·d_i + s_m·s_i`` over the
     three channels and the ``materials`` (an upper bound of the lighting bracket, since
