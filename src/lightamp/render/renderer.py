@@ -341,12 +341,12 @@ class Renderer:
                                 cull=self.light_culling, depth=depth, surfaces=covers)
 
     def _upload_lights(self, pack: LightPack, view: NDArray[np.float64], capacity: int,
-                       tiles: TileLists, words: NDArray[np.uint32]) -> None:
-        """Write this eye's Lights block and tile lists (``words``), bind both."""
+                       tiles: TileLists) -> None:
+        """Write this eye's Lights block and tile lists, bind both."""
         assert self._ubo is not None
         self._ubo.write(eye_space_block(pack, view, capacity))
         self._ubo.bind_to_uniform_block(0)
-        self._lists.write(words.tobytes())
+        self._lists.write(tiles.block_words().tobytes())
         self._lists.bind_to_uniform_block(1)
         self.last_tiles = tiles
         self.stats["tile_lights"] = float(tiles.counts.mean()) if tiles.counts.size else 0.0
@@ -455,21 +455,19 @@ class Renderer:
         step = self.tile_size
         while depth is not None and step < tile:    # ranges for the tiles started with
             depth, step = coarser_depth(depth), 2 * step
-        while True:  # tiles twice as large until the lists fit the Tiles block
-            if not self.light_culling:
-                covers, tiles = every_light_lists(pack, (n.material for n in meshes), w, h,
-                                                  tile, self.cull_error)
-                words = tiles.block_words()
-                break
-            covers = tile_surfaces(work.surfaces, view, projection, w, h, tile)
-            tiles = self._light_lists(pack, view, projection, tile, work.bracket, depth,
-                                      covers)
-            if tiles.block_size() <= self._list_words:
-                words = tiles.block_words()
-                break
-            tile *= 2
-            depth = None if depth is None else coarser_depth(depth)
-        self._upload_lights(pack, view, capacity, tiles, words)
+        if not self.light_culling:
+            covers, tiles = every_light_lists(pack, (n.material for n in meshes), w, h,
+                                              tile, self.cull_error)
+        else:
+            while True:  # tiles twice as large until the lists fit the Tiles block
+                covers = tile_surfaces(work.surfaces, view, projection, w, h, tile)
+                tiles = self._light_lists(pack, view, projection, tile, work.bracket, depth,
+                                          covers)
+                if tiles.block_size() <= self._list_words:
+                    break
+                tile *= 2
+                depth = None if depth is None else coarser_depth(depth)
+        self._upload_lights(pack, view, capacity, tiles)
         self.stats["prepass"] = bool(prepass)
         self.stats["deferred"] = slots is not None
         light = (capacity, pack.num_directional, tile,
