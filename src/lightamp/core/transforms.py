@@ -207,3 +207,9 @@ def transform_points(m: ArrayLike, p: ArrayLike) -> Array:
 def gl_bytes(m: ArrayLike) -> bytes:
     """A matrix as the column-major float32 bytes that a GLSL ``mat4`` uniform expects."""
     return np.ascontiguousarray(np.asarray(m, dtype=np.float32).T).tobytes()
+
+
+def gl_bytes_each(ms: ArrayLike) -> list[bytes]:
+    """:func:`gl_bytes` of each matrix of a stack ``(N, k, k)``, converted in one step."""
+    a = np.ascontiguousarray(np.asarray(ms, dtype=np.float32).transpose(0, 2, 1))
+    return [m.tobytes() for m in a]

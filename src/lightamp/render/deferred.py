@@ -19,7 +19,7 @@ import moderngl
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.transforms import gl_bytes
+from ..core.transforms import gl_bytes_each
 from ..scene.nodes import MeshNode
 from .context import build_program
 from .gpu_cache import GpuCache
@@ -109,18 +109,21 @@ class DeferredPass:
         texels = any(node.material.texture is not None for node in meshes)
         fbo = self._gbuffer(texels)
         fbo.use()
-        ready: set[int] = set()
-        for j, node in enumerate(meshes):
+        uniforms: dict[int, tuple[Any, Any, Any]] = {}
+        for node, mv, nm, slot in zip(meshes, gl_bytes_each(model_views),
+                                      gl_bytes_each(normal_matrices), slots, strict=True):
             textured = node.material.texture is not None
             prog = self._g_progs[(texels, textured)]
             if textured:
                 self._cache.texture(node.material.texture).use(0)
-            if id(prog) not in ready:
+            u = uniforms.get(id(prog))
+            if u is None:
                 prog["u_projection"].write(proj)
-                ready.add(id(prog))
-            prog["u_model_view"].write(gl_bytes(model_views[j]))
-            prog["u_normal_matrix"].write(gl_bytes(normal_matrices[j]))
-            prog["u_material"].value = float(slots[j])
+                u = uniforms[id(prog)] = (prog["u_model_view"], prog["u_normal_matrix"],
+                                          prog["u_material"])
+            u[0].write(mv)
+            u[1].write(nm)
+            u[2].value = float(slot)
             self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
         return fbo
 

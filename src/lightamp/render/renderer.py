@@ -19,7 +19,7 @@ import moderngl
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.transforms import gl_bytes
+from ..core.transforms import gl_bytes, gl_bytes_each
 from ..core.viewer import Eye, Viewer
 from ..scene.nodes import MeshNode, Scene
 from .beams import BeamPass
@@ -390,8 +390,9 @@ class Renderer:
             prog = self._flat_prog
             prog["u_color"].value = flat
             prog["u_projection"].write(proj)
-            for node, mv in zip(meshes, model_views, strict=True):
-                prog["u_model_view"].write(gl_bytes(mv))
+            u_model_view = prog["u_model_view"]
+            for node, mv in zip(meshes, gl_bytes_each(model_views), strict=True):
+                u_model_view.write(mv)
                 self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
             draws = len(meshes)
         else:
@@ -495,7 +496,8 @@ class Renderer:
             ctx.depth_func = "<="
             fbo.depth_mask = False
         ready: set[int] = set()
-        for j, node in enumerate(meshes):
+        for node, mv, nm in zip(meshes, gl_bytes_each(model_views),
+                                gl_bytes_each(normal_matrices), strict=True):
             m = node.material
             prog = self._lit_program(*light, any(m.specular), m.texture is not None)
             if id(prog) not in ready:
@@ -503,9 +505,9 @@ class Renderer:
                 prog["u_clamp"].value = self.mode == "ldr"
                 ready.add(id(prog))
             if "u_normal_matrix" in prog.extra["names"]:
-                prog["u_normal_matrix"].write(gl_bytes(normal_matrices[j]))
+                prog["u_normal_matrix"].write(nm)
             self._set_material(prog, node, ambient)
-            prog["u_model_view"].write(gl_bytes(model_views[j]))
+            prog["u_model_view"].write(mv)
             self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
         if prepass:
             ctx.depth_func = "<"
