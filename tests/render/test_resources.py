@@ -2,6 +2,7 @@
 
 import ctypes
 import ctypes.util
+import gc
 import subprocess
 import sys
 
@@ -99,6 +100,36 @@ def test_owned_contexts_are_released():
         if k == 1:
             before = _rss_mb()
     assert _rss_mb() - before < 30
+
+
+def test_renderers_with_their_own_contexts_do_not_draw_into_each_other():
+    # moderngl sends GL calls to whichever context is current: each renderer must make
+    # its own current, or the one made last receives the other's draws and read-backs.
+    scene, viewer = _scene(3), Viewer(position=(0, 0.5, 4))
+    with Renderer(48, 32) as solo:
+        expected_ldr = solo.render(scene, viewer)
+    with Renderer(40, 24, mode="hdr") as solo:
+        expected_hdr = solo.render_stereo(scene, viewer)
+    with Renderer(48, 32) as ldr, Renderer(40, 24, mode="hdr") as hdr:
+        for _ in range(2):  # interleaved, each after the other has drawn
+            assert np.array_equal(ldr.render(scene, viewer), expected_ldr)
+            np.testing.assert_allclose(hdr.render_stereo(scene, viewer), expected_hdr,
+                                       atol=1e-6)
+        ldr.close()  # closing one leaves the other working
+        np.testing.assert_allclose(hdr.render_stereo(scene, viewer), expected_hdr, atol=1e-6)
+
+
+def test_a_renderer_collected_mid_frame_leaves_the_others_context_current():
+    scene, viewer = _scene(3), Viewer(position=(0, 0.5, 4))
+    with Renderer(48, 32) as kept:
+        forgotten = Renderer(24, 24)
+        forgotten.render(scene, viewer)
+        image = kept.render(scene, viewer)
+        del forgotten
+        gc.collect()  # its close runs here, as it might between two of kept's GL calls
+        # a raw read of kept's framebuffer, no renderer call to make its context current
+        raw = np.frombuffer(kept.framebuffer.read(components=3, alignment=1), np.uint8)
+        assert np.array_equal(raw.reshape(32, 48, 3)[::-1], image)
 
 
 def test_shader_rebuilt_only_when_light_capacity_changes(make_renderer, monkeypatch):

@@ -12,8 +12,10 @@ returned image run top to bottom.
 
 from __future__ import annotations
 
+import functools
 import math
-from typing import Any, Literal
+from collections.abc import Callable
+from typing import Any, Literal, TypeVar
 
 import moderngl
 import numpy as np
@@ -100,6 +102,30 @@ class _Frame:
         return self._slots[0]
 
 
+_Method = TypeVar("_Method", bound=Callable[..., Any])
+#: The context a renderer made current last (``None``: none yet, or it was released).
+_current: moderngl.Context | None = None
+
+
+def _make_current(ctx: moderngl.Context) -> None:
+    """Make ``ctx`` current: moderngl sends GL calls to whichever context is current, so
+    two renderers with contexts of their own would otherwise draw into (and crash) each
+    other's. It stays current afterwards (glcontext's EGL backend cannot restore the one
+    before: its exit leaves none current)."""
+    global _current
+    ctx.__enter__()
+    _current = ctx
+
+
+def _in_context(method: _Method) -> _Method:
+    """``method`` with the renderer's context made current first."""
+    @functools.wraps(method)
+    def run(self: Renderer, *args: Any, **kwargs: Any) -> Any:
+        _make_current(self.ctx)
+        return method(self, *args, **kwargs)
+    return run  # type: ignore[return-value]
+
+
 class Renderer:
     """Draws a :class:`~lightamp.scene.Scene` for a :class:`~lightamp.core.Viewer`.
 
@@ -114,7 +140,9 @@ class Renderer:
     glow : draw a glow sprite at each beam lamp.
     samples : MSAA samples (0 = off).
     ctx : an existing moderngl context (a window's); ``None`` creates a headless EGL one,
-        owned (and released) by the renderer.
+        owned (and released) by the renderer. Each renderer call makes the renderer's
+        context current and leaves it so: code drawing in another context with moderngl
+        makes that one current again (``with ctx:``).
     beam_strength : beam brightness per unit of ``effective / base`` (linear units).
     glow_size : half-width of the glow sprite, metres.
     glow_strength : glow brightness per unit of ``effective / base``.
@@ -208,6 +236,7 @@ class Renderer:
         #: The tile lists of the last lit image (``None`` before one, or for no lights).
         self.last_tiles: TileLists | None = None
         try:
+            _make_current(self.ctx)
             self._setup()
         except Exception:
             self.close()
@@ -538,6 +567,7 @@ class Renderer:
         img = np.frombuffer(data, np.uint8 if dtype == "f1" else np.float32)
         return np.ascontiguousarray(img.reshape(self.height, self.width, 3)[::-1])
 
+    @_in_context
     def render(self, scene: Scene, viewer: Viewer, eye: Eye = "center", *,
                lights: LightPack | None = None, read: bool = True) -> NDArray[Any]:
         """One eye's image ``(H, W, 3)``: uint8 (LDR) or float32 in [0, 1] (HDR).
@@ -567,6 +597,7 @@ class Renderer:
         """The framebuffer holding the last displayed image (to blit into a window)."""
         return self._fbo if self.mode == "ldr" else self._display_fbo
 
+    @_in_context
     def render_linear(self, scene: Scene, viewer: Viewer, eye: Eye = "center", *,
                       lights: LightPack | None = None) -> NDArray[np.float32]:
         """The colour before display mapping, float32 ``(H, W, 3)``: unclamped linear in
@@ -578,6 +609,7 @@ class Renderer:
             return self._read(self._fbo, "f1").astype(np.float32) / 255.0
         return self._read(self._fbo, "f4")
 
+    @_in_context
     def render_stereo(self, scene: Scene, viewer: Viewer, *,
                       layout: Literal["side-by-side", "separate"] = "side-by-side",
                       read: bool = True
@@ -596,6 +628,7 @@ class Renderer:
             return left, right
         return np.concatenate([left, right], axis=1)
 
+    @_in_context
     def render_flat(self, scene: Scene, viewer: Viewer, eye: Eye = "center", *,
                     color: tuple[float, float, float] = (1.0, 1.0, 1.0),
                     read: bool = True) -> NDArray[Any] | None:
@@ -633,6 +666,14 @@ class Renderer:
         if self._closed:
             return
         self._closed = True
+        # Released in this renderer's context, then the one current before is made current
+        # again: a close from the garbage collector may come in the middle of another
+        # renderer's frame.
+        global _current
+        before = _current
+        if isinstance(self.ctx.mglo, moderngl.InvalidObject):  # released by its owner
+            return
+        _make_current(self.ctx)
         self._cache.release()
         for prog in self._lit.values():
             prog.release()
@@ -645,6 +686,11 @@ class Renderer:
         self._objects.clear()
         if self._owns_ctx:
             self.ctx.release()
+        if (before is not None and before is not self.ctx
+                and not isinstance(before.mglo, moderngl.InvalidObject)):
+            _make_current(before)
+        else:
+            _current = None
 
     def __enter__(self) -> Renderer:
         return self
