@@ -198,6 +198,22 @@ def frustum(left: float, right: float, bottom: float, top: float,
     return m
 
 
+def boxes_in_frustum(corners: ArrayLike, clip_from_world: ArrayLike) -> NDArray[np.bool_]:
+    """Which boxes may reach the view volume: ``corners`` ``(M, 8, 3)`` are each box's
+    world corners, ``clip_from_world`` the ``projection @ view`` matrix (clip z in [−w, w]).
+
+    A box is out when all its corners lie beyond one of the six clip planes (``x > w``,
+    ``x < −w``, and so on): the box is their convex hull, so it is beyond that plane too.
+    Conservative (a box near a frustum corner may be kept), never drops a visible box.
+    """
+    c = np.asarray(corners, np.float64)
+    m = np.asarray(clip_from_world, np.float64)
+    h = c @ m[:, :3].T + m[:, 3]                                 # (M, 8, 4) clip space
+    xyz, w = h[..., :3], h[..., 3:]
+    beyond = np.concatenate([xyz > w, xyz < -w], axis=-1)       # (M, 8, 6)
+    return ~beyond.all(axis=1).any(axis=1)
+
+
 def transform_points(m: ArrayLike, p: ArrayLike) -> Array:
     """Apply a 4×4 affine matrix to points ``(..., 3)``."""
     m, p = np.asarray(m, dtype=np.float64), np.asarray(p, dtype=np.float64)

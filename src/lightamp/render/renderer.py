@@ -21,7 +21,7 @@ import moderngl
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.transforms import gl_bytes, gl_bytes_each
+from ..core.transforms import boxes_in_frustum, gl_bytes, gl_bytes_each
 from ..core.viewer import Eye, Viewer
 from ..scene.nodes import MeshNode, Scene
 from .beams import BeamPass
@@ -76,6 +76,7 @@ class _Frame:
         self.worlds = (np.stack([n.world_matrix for n in self.meshes]) if self.meshes
                        else np.zeros((0, 4, 4)))
         self.ambient = np.asarray(scene.global_ambient, np.float64)
+        self._boxes: NDArray[np.float64] | None = None
         self._surfaces: list[tuple[Any, Any, Any]] | None = None
         self._bracket: NDArray[np.float64] | None = None
         self._slots: tuple[list[int] | None] | None = None
@@ -83,9 +84,19 @@ class _Frame:
         self.estimate: float | None = None
 
     @property
+    def boxes(self) -> NDArray[np.float64]:
+        """``(M, 8, 3)``: the world corners of each mesh node's bounding box."""
+        if self._boxes is None:
+            corners = [self.renderer._cache.mesh(node.mesh).corners for node in self.meshes]
+            w = self.worlds
+            self._boxes = (np.stack(corners) @ w[:, :3, :3].transpose(0, 2, 1)
+                           + w[:, None, :3, 3]) if corners else np.zeros((0, 8, 3))
+        return self._boxes
+
+    @property
     def surfaces(self) -> list[tuple[Any, Any, Any]]:
         if self._surfaces is None:
-            self._surfaces = self.renderer._surfaces(self.meshes, self.worlds)
+            self._surfaces = self.renderer._surfaces(self.meshes, self.worlds, self.boxes)
         return self._surfaces
 
     @property
@@ -171,6 +182,9 @@ class Renderer:
         pixel once in a full-screen pass, with the same shader code and the same result
         as drawing them lit; the pre-pass's depth ranges then come from the G-buffer's
         depth at no extra pass. ``False``: forward shading (each mesh drawn lit).
+    frustum_culling : draw only the mesh nodes whose bounding boxes may reach the eye's
+        view volume (a box beyond one of its six planes is left out; the image is the
+        same). ``False``: draw every mesh node.
 
     Notes
     -----
@@ -187,7 +201,8 @@ class Renderer:
                  beam_strength: float = 0.3, glow_size: float = 0.4,
                  glow_strength: float = 1.0, light_culling: bool = True,
                  cull_error: float | None = None, tile_size: int = 16,
-                 depth_prepass: bool = True, deferred: bool = True) -> None:
+                 depth_prepass: bool = True, deferred: bool = True,
+                 frustum_culling: bool = True) -> None:
         if int(width) != width or int(height) != height or width < 1 or height < 1:
             raise ValueError(f"Renderer: width and height must be integers ≥ 1, got "
                              f"{width}×{height}")
@@ -218,6 +233,7 @@ class Renderer:
         self.tile_size = int(tile_size)
         self.depth_prepass = bool(depth_prepass)
         self.deferred = bool(deferred)
+        self.frustum_culling = bool(frustum_culling)
         self._owns_ctx = ctx is None
         self.ctx = create_headless_context() if ctx is None else ctx
         self._closed = False
@@ -228,11 +244,13 @@ class Renderer:
         self._ubo: moderngl.Buffer | None = None
         self._ubo_capacity = 0
         #: Counters: ``shader_builds`` (lit programs compiled), ``draws`` (last image),
+        #: ``meshes`` (mesh nodes drawn in the last image: those in the eye's view volume),
         #: ``tile_lights`` (mean positional lights per tile list, last image), ``prepass``
         #: (whether the last lit image used per-tile depth ranges: a pre-pass or the
         #: G-buffer), ``deferred`` (whether it used deferred lighting).
-        self.stats: dict[str, Any] = {"shader_builds": 0, "draws": 0, "tile_lights": 0.0,
-                                      "prepass": False, "deferred": False}
+        self.stats: dict[str, Any] = {"shader_builds": 0, "draws": 0, "meshes": 0,
+                                      "tile_lights": 0.0, "prepass": False,
+                                      "deferred": False}
         #: The tile lists of the last lit image (``None`` before one, or for no lights).
         self.last_tiles: TileLists | None = None
         try:
@@ -344,14 +362,12 @@ class Renderer:
         return (self.depth_prepass and self.light_culling and self.samples == 0
                 and perspective and bool(pack.positional.any()))
 
-    def _surfaces(self, meshes: list[MeshNode], worlds: NDArray[np.float64]
-                  ) -> list[tuple[Any, Any, Any]]:
+    def _surfaces(self, meshes: list[MeshNode], worlds: NDArray[np.float64],
+                  boxes: NDArray[np.float64]) -> list[tuple[Any, Any, Any]]:
         """Per mesh node: world corners of its bounding box, material, flat world normal
-        (``worlds``: the nodes' world matrices, stacked)."""
+        (``worlds``: the nodes' world matrices, stacked; ``boxes``: their box corners)."""
         out = []
         entries = [self._cache.mesh(node.mesh) for node in meshes]
-        boxes = (np.stack([e.corners for e in entries]) @ worlds[:, :3, :3].transpose(0, 2, 1)
-                 + worlds[:, None, :3, 3]) if meshes else []
         for node, entry, corners, m in zip(meshes, entries, boxes, worlds, strict=True):
             normal = entry.flat_normal
             if normal is not None:
@@ -413,8 +429,10 @@ class Renderer:
         view = viewer.view_matrix(eye)
         projection = viewer.projection_matrix(eye)
         proj = gl_bytes(projection)
-        meshes = work.meshes
-        model_views = view @ work.worlds
+        shown = (np.flatnonzero(boxes_in_frustum(work.boxes, projection @ view))
+                 if self.frustum_culling else np.arange(len(work.meshes)))
+        meshes = [work.meshes[i] for i in shown]
+        model_views = view @ work.worlds[shown]
         if flat is not None:
             prog = self._flat_prog
             prog["u_color"].value = flat
@@ -425,20 +443,22 @@ class Renderer:
                 self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
             draws = len(meshes)
         else:
-            draws = self._draw_lit(work, model_views, view, projection)
+            draws = self._draw_lit(work, meshes, shown, model_views, view, projection)
             if (self.beams or self.glow) and pack.beams:
                 draws += self._beam_pass.draw(
                     fbo, pack, view, proj, beams=self.beams, glow=self.glow,
                     beam_strength=self.beam_strength, glow_size=self.glow_size,
                     glow_strength=self.glow_strength)
         self.stats["draws"] = draws
+        self.stats["meshes"] = len(meshes)
         if frame % _EVICT_EVERY == 0:
             self._cache.evict(_EVICT_AFTER)
 
-    def _draw_lit(self, work: _Frame, model_views: NDArray[np.float64],
+    def _draw_lit(self, work: _Frame, meshes: list[MeshNode], shown: NDArray[np.intp],
+                  model_views: NDArray[np.float64],
                   view: NDArray[np.float64], projection: NDArray[np.float64]) -> int:
         """Lights, lists and the lit meshes (deferred or forward); returns the draw count."""
-        pack, meshes, ambient = work.pack, work.meshes, work.ambient
+        pack, ambient = work.pack, work.ambient
         capacity = self._capacity(len(pack))
         self._light_buffers(capacity)
         proj = gl_bytes(projection)
@@ -467,7 +487,8 @@ class Renderer:
         deferred = (self.deferred and self.samples == 0 and bool(meshes)
                     and pixel_rays(projection, self.width, self.height) is not None
                     and busy(DEFERRED_FROM_LIGHTS))
-        slots = work.slots() if deferred else None
+        every_slot = work.slots() if deferred else None
+        slots = None if every_slot is None else [every_slot[i] for i in shown]
         # Depth ranges: free with the G-buffer; in forward shading they cost a depth
         # pre-pass, which pays when the lists are long.
         prepass = self._prepass_applies(pack, projection) and (
