@@ -147,9 +147,14 @@ class DeferredPass:
                     & (spec == specular)) for positional in (True, False)
                    for specular in (True, False)]
         quads = []
+        edges = np.zeros((drawn.shape[0], drawn.shape[1] + 2), np.int8)  # 0 | tiles | 0
         for *_, where in classes:
+            if not where.any():
+                quads.append(np.zeros((0, 12)))
+                continue
             # One quad per run of such tiles along a row: llvmpipe pays per triangle.
-            steps = np.diff(np.pad(where, ((0, 0), (1, 1))).astype(np.int8), axis=1)
+            edges[:, 1:-1] = where
+            steps = edges[:, 1:] - edges[:, :-1]
             (r, c0), (_, c1) = np.nonzero(steps == 1), np.nonzero(steps == -1)
             x0, y0 = c0 * tile, r * tile
             x1, y1 = np.minimum(c1 * tile, w), np.minimum(y0 + tile, h)
