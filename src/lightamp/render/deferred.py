@@ -73,20 +73,21 @@ class DeferredPass:
         """Write the Materials block for ``meshes``; each mesh's slot (``None``: more
         materials than the block holds, so no deferred lighting)."""
         index: dict[int, int] = {}
-        rows: list[list[float]] = []
+        rows: list[tuple[Any, ...]] = []
         slots = []
         for node in meshes:
             m = node.material
             k = index.get(id(m))
             if k is None:
                 k = index[id(m)] = len(rows)
-                base = np.asarray(m.emission) + np.asarray(m.ambient) * scene_ambient
-                rows.append([*base, 0.0, *m.ambient, 0.0, *m.diffuse, 0.0, *m.specular,
-                             m.shininess])
+                rows.append((*m.emission, 0.0, *m.ambient, 0.0, *m.diffuse, 0.0, *m.specular,
+                             m.shininess))
             slots.append(k)
         if len(rows) > self.max_materials:
             return None
-        self._materials.write(np.asarray(rows, np.float32).tobytes())
+        block = np.array(rows, np.float64).reshape(-1, 16)
+        block[:, 0:3] += block[:, 4:7] * scene_ambient   # base = e_m + a_m * a_scene
+        self._materials.write(block.astype(np.float32).tobytes())
         return slots
 
     def _gbuffer(self, texels: bool) -> moderngl.Framebuffer:
