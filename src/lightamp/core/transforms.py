@@ -131,17 +131,24 @@ def look_rotation(forward: ArrayLike, up: ArrayLike = (0.0, 1.0, 0.0)) -> Array:
     Maps local coordinates (−Z forward) to world. If ``up`` is parallel to ``forward``
     another up is chosen, so the result is always a rotation.
     """
-    f = normalize(forward)
-    if not np.any(f):
-        raise ValueError("forward must be a non-zero vector")
-    u = np.asarray(up, dtype=np.float64)
-    right = np.cross(f, u)
-    if np.linalg.norm(right) < 1e-9:
-        alt = (1.0, 0.0, 0.0) if abs(f[0]) < 0.9 else (0.0, 0.0, 1.0)
-        right = np.cross(f, alt)
-    right = normalize(right)
-    true_up = np.cross(right, f)
-    return np.stack([right, true_up, -f], axis=1)
+    # Plain floats: this runs for the viewer and each beam every frame, and numpy's
+    # per-call cost on 3-vectors (np.cross above all) is ~10x the arithmetic.
+    fx, fy, fz = (float(c) for c in np.asarray(forward, np.float64).reshape(3))
+    n = math.sqrt(fx * fx + fy * fy + fz * fz)
+    if not (_EPS < n < math.inf):  # also NaN and inf
+        raise ValueError(f"forward must be a finite non-zero vector, got {(fx, fy, fz)}")
+    fx, fy, fz = fx / n, fy / n, fz / n
+    ux, uy, uz = (float(c) for c in np.asarray(up, np.float64).reshape(3))
+    rx, ry, rz = fy * uz - fz * uy, fz * ux - fx * uz, fx * uy - fy * ux
+    r = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if r < 1e-9:
+        ux, uy, uz = (1.0, 0.0, 0.0) if abs(fx) < 0.9 else (0.0, 0.0, 1.0)
+        rx, ry, rz = fy * uz - fz * uy, fz * ux - fx * uz, fx * uy - fy * ux
+        r = math.sqrt(rx * rx + ry * ry + rz * rz)
+    rx, ry, rz = rx / r, ry / r, rz / r
+    return np.array([[rx, ry * fz - rz * fy, -fx],
+                     [ry, rz * fx - rx * fz, -fy],
+                     [rz, rx * fy - ry * fx, -fz]])
 
 
 def compose(
