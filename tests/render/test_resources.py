@@ -102,6 +102,14 @@ def test_owned_contexts_are_released():
     assert _rss_mb() - before < 30
 
 
+def test_a_closed_renderer_with_its_own_context_says_so():
+    r = Renderer(16, 16)
+    r.close()
+    for call in (r.render, r.render_linear, r.render_stereo, r.render_flat):
+        with pytest.raises(RenderError, match="closed"):
+            call(_scene(), Viewer())
+
+
 def test_renderers_with_their_own_contexts_do_not_draw_into_each_other():
     # moderngl sends GL calls to whichever context is current: each renderer must make
     # its own current, or the one made last receives the other's draws and read-backs.

@@ -129,9 +129,11 @@ def _make_current(ctx: moderngl.Context) -> None:
 
 
 def _in_context(method: _Method) -> _Method:
-    """``method`` with the renderer's context made current first."""
+    """``method`` with the renderer's context made current first (a closed renderer
+    raises :class:`RenderError`)."""
     @functools.wraps(method)
     def run(self: Renderer, *args: Any, **kwargs: Any) -> Any:
+        self._check_open()
         _make_current(self.ctx)
         return method(self, *args, **kwargs)
     return run  # type: ignore[return-value]
@@ -710,7 +712,7 @@ class Renderer:
         if (before is not None and before is not self.ctx
                 and not isinstance(before.mglo, moderngl.InvalidObject)):
             _make_current(before)
-        else:
+        elif self._owns_ctx:
             _current = None
 
     def __enter__(self) -> Renderer:
