@@ -133,7 +133,8 @@ def _in_context(method: _Method) -> _Method:
     raises :class:`RenderError`)."""
     @functools.wraps(method)
     def run(self: Renderer, *args: Any, **kwargs: Any) -> Any:
-        self._check_open()
+        if self._closed:
+            raise RenderError("this Renderer is closed")
         _make_current(self.ctx)
         return method(self, *args, **kwargs)
     return run  # type: ignore[return-value]
@@ -403,12 +404,7 @@ class Renderer:
         """Pack the scene's lights for this frame (share it across eyes)."""
         return pack_lights(scene)
 
-    def _check_open(self) -> None:
-        if self._closed:
-            raise RenderError("this Renderer is closed")
-
     def _frame(self, scene: Scene, pack: LightPack) -> _Frame:
-        self._check_open()
         if not isinstance(scene, Scene):
             raise ValueError(f"render: scene must be a Scene, got {type(scene).__name__}")
         return _Frame(self, scene, pack)
@@ -416,7 +412,6 @@ class Renderer:
     def _draw(self, work: _Frame, viewer: Viewer, eye: Eye,
               flat: tuple[float, float, float] | None = None) -> None:
         """Draw one eye of ``work`` (lit, or in the flat colour ``flat``)."""
-        self._check_open()
         scene, pack = work.scene, work.pack
         ctx = self.ctx
         frame = self._cache.next_frame()
