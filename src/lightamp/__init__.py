@@ -9,12 +9,15 @@ from .core import (
     Amplifier,
     Beam,
     DirectionalLight,
+    Fov,
+    Head,
     HMDProfile,
     Light,
     LightSet,
     PointLight,
     Pose,
     SpotLight,
+    View,
     Viewer,
     presets,
 )
@@ -22,6 +25,6 @@ from .core import (
 __version__ = "0.1.0"
 
 __all__ = [
-    "PROFILES", "Amplifier", "Beam", "DirectionalLight", "HMDProfile", "Light", "LightSet",
-    "PointLight", "Pose", "SpotLight", "Viewer", "presets", "__version__",
+    "PROFILES", "Amplifier", "Beam", "DirectionalLight", "Fov", "HMDProfile", "Head", "Light",
+    "LightSet", "PointLight", "Pose", "SpotLight", "View", "Viewer", "presets", "__version__",
 ]

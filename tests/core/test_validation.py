@@ -55,7 +55,7 @@ def test_viewer_rejects_non_finite(field):
 def test_viewer_mutated_to_nan_is_caught_at_update():
     v = la.Viewer()
     v.position = np.array([0, math.nan, 0])
-    with pytest.raises(ValueError, match="viewer: position"):
+    with pytest.raises(ValueError, match="head: position"):
         la.Amplifier().update([la.PointLight()], v)
 
 

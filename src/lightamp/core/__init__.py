@@ -1,11 +1,12 @@
 """lightamp's engine-agnostic core: numpy only, no OpenGL, no files.
 
-Another engine can use this package alone: build lights, a viewer, an amplifier, and call
+Another engine can use this package alone: build lights, a head, an amplifier, and call
 ``Amplifier.update`` once per frame.
 """
 
 from . import presets
 from .amplifier import Amplifier, Terms
+from .head import Head
 from .hmd import PROFILES, HMDProfile, get_profile
 from .lights import (
     DIRECTIONAL,
@@ -21,12 +22,13 @@ from .lights import (
 )
 from .pose import Pose, PoseSource
 from .terms import beam_line_term, inverse_screen_distance, orientation_term, screen_center_term
+from .view import Fov, View, mono_view, side_by_side, stereo_views
 from .viewer import Viewer
 
 __all__ = [
     "DIRECTIONAL", "POINT", "SPOT", "PROFILES", "Amplifier", "Beam", "DirectionalLight",
-    "HMDProfile", "Light", "LightSet", "LightTable", "PointLight", "Pose", "PoseSource",
-    "SpotLight", "Terms", "Viewer",
+    "Fov", "HMDProfile", "Head", "Light", "LightSet", "LightTable", "PointLight", "Pose",
+    "PoseSource", "SpotLight", "Terms", "View", "Viewer",
     "beam_line_term", "get_profile", "inverse_screen_distance", "orientation_term",
-    "presets", "screen_center_term",
+    "mono_view", "presets", "screen_center_term", "side_by_side", "stereo_views",
 ]

@@ -1,4 +1,4 @@
-"""The amplifier: each frame, every light's effective intensity from the viewer's pose.
+"""The amplifier: each frame, every light's effective intensity from the head's pose.
 
 Effective intensity is always recomputed from the base (SPEC §2): the same pose gives the
 same result on frame 1 and frame 1,000,000. Only temporal adaptation (SPEC §8, off by
@@ -15,6 +15,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from .head import Head
 from .lights import Light, LightSet
 from .terms import (
     FOVEA_DEG,
@@ -23,7 +24,6 @@ from .terms import (
     gaze_frame_matrix,
     screen_term_unchecked,
 )
-from .viewer import Viewer
 
 Rule = Literal["gain", "paper"]
 Array = NDArray[np.float64]
@@ -105,7 +105,7 @@ class Amplifier:
         self._prev, self._prev_key = None, None
 
     # --- pure per-frame evaluation ----------------------------------------------------
-    def terms(self, lights: LightSet, viewer: Viewer) -> Terms:
+    def terms(self, lights: LightSet, head: Head) -> Terms:
         """All terms for a :class:`LightSet`, without state or custom updates.
 
         Raises ``ValueError`` naming the light if an effective value comes out negative or
@@ -113,10 +113,10 @@ class Amplifier:
         """
         n = len(lights)
         out = Terms(np.empty(n), np.empty(n), np.empty(n), np.empty(n))
-        self._evaluate(lights, viewer, out.effective, out)
+        self._evaluate(lights, head, out.effective, out)
         return out
 
-    def _evaluate(self, ls: LightSet, viewer: Viewer, effective: Array,
+    def _evaluate(self, ls: LightSet, head: Head, effective: Array,
                   terms: Terms | None = None, *, retry: bool = True) -> None:
         """Fill ``effective`` (and ``terms``' ``A``, ``D``, ``factor``, if given).
 
@@ -124,7 +124,7 @@ class Amplifier:
         in cache: one matrix product maps a block to the gaze frame, then about ten array
         passes; a block's (few) beam lamps are gathered and evaluated on their own.
         """
-        eye, gaze = _viewer_arrays(viewer)
+        eye, gaze = _head_arrays(head)
         geometry = ls.geometry
         n = len(ls)
         gain = self.rule == "gain"
@@ -178,10 +178,10 @@ class Amplifier:
         if not ok:
             ls.validate()              # names the culprit, or clears fields its kind ignores
             if retry:
-                return self._evaluate(ls, viewer, effective, terms, retry=False)
+                return self._evaluate(ls, head, effective, terms, retry=False)
             i = int(np.flatnonzero(~(np.isfinite(effective) & (effective >= 0)))[0])
             raise ValueError(f"light {i}: effective intensity {effective[i]} is not finite "
-                             f"(position {ls.position[i]} too far from the viewer?)")
+                             f"(position {ls.position[i]} too far from the head?)")
 
     @staticmethod
     def _beam(geometry: Array, at: NDArray[np.intp], eye_column: Array, d_max: Array,
@@ -203,7 +203,7 @@ class Amplifier:
             self._work = (np.empty((4, size)), *(np.empty(size) for _ in range(3)))
         return self._work
 
-    def targets(self, lights: Sequence[Light] | LightSet, viewer: Viewer,
+    def targets(self, lights: Sequence[Light] | LightSet, head: Head,
                 dt: float = 1 / 60) -> Array:
         """This frame's target effective intensities (no adaptation), in the lights' order.
 
@@ -213,15 +213,15 @@ class Amplifier:
         ls = (lights if isinstance(lights, LightSet) else
               LightSet.from_lights(list(lights), gain_d=self.gain_d, gain_a=self.gain_a))
         eff = np.empty(len(ls))
-        self._evaluate(ls, viewer, eff)
+        self._evaluate(ls, head, eff)
         if ls.enabled is not None:
             eff[~ls.enabled] = 0.0
         if ls.lights is not None:
             for i in ls.custom.tolist():
-                eff[i] = _custom(ls.lights[i], i, viewer, dt)
+                eff[i] = _custom(ls.lights[i], i, head, dt)
         return eff
 
-    def update(self, lights: Sequence[Light] | LightSet, viewer: Viewer,
+    def update(self, lights: Sequence[Light] | LightSet, head: Head,
                dt: float = 1 / 60) -> Array:
         """Effective intensities for this frame, one per light, in the lights' order.
 
@@ -231,7 +231,7 @@ class Amplifier:
         dt = float(dt)
         if not (math.isfinite(dt) and dt >= 0):
             raise ValueError(f"Amplifier.update: dt must be finite and ≥ 0, got {dt!r}")
-        target = self.targets(lights, viewer, dt)
+        target = self.targets(lights, head, dt)
         if not self.adapts:
             return target
         objects = lights.lights if isinstance(lights, LightSet) else lights
@@ -269,23 +269,23 @@ def _slice(gain: float | Array, lo: int, hi: int) -> float | Array:
     return gain if isinstance(gain, float) else gain[lo:hi]
 
 
-def _viewer_arrays(viewer: Viewer) -> tuple[Array, Array]:
-    eye = np.asarray(viewer.position, dtype=np.float64)
-    gaze = np.asarray(viewer.gaze_direction, dtype=np.float64)
+def _head_arrays(head: Head) -> tuple[Array, Array]:
+    eye = np.asarray(head.position, dtype=np.float64)
+    gaze = np.asarray(head.gaze_direction, dtype=np.float64)
     if eye.shape != (3,) or gaze.shape != (3,):
-        raise ValueError(f"viewer: position and gaze must be 3-vectors, got {eye}, {gaze}")
+        raise ValueError(f"head: position and gaze must be 3-vectors, got {eye}, {gaze}")
     ex, ey, ez = eye.tolist()
     gx, gy, gz = gaze.tolist()
     g2 = gx * gx + gy * gy + gz * gz
     if not math.isfinite(ex * ex + ey * ey + ez * ez):
-        raise ValueError(f"viewer: position must be finite, got {eye}")
+        raise ValueError(f"head: position must be finite, got {eye}")
     if not (math.isfinite(g2) and g2 > 1e-24):
-        raise ValueError(f"viewer: gaze direction must be a finite non-zero vector, got {gaze}")
+        raise ValueError(f"head: gaze direction must be a finite non-zero vector, got {gaze}")
     return eye, gaze
 
 
-def _custom(light: Light, index: int, viewer: Viewer, dt: float) -> float:
-    value = light.update(light, viewer, dt)
+def _custom(light: Light, index: int, head: Head, dt: float) -> float:
+    value = light.update(light, head, dt)
     try:
         x = float(value)
     except (TypeError, ValueError) as exc:

@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from .checks import finite_vector
 
 if TYPE_CHECKING:
-    from .viewer import Viewer
+    from .head import Head
 
 #: Kind codes used in :class:`LightSet` arrays.
 DIRECTIONAL, POINT, SPOT = 0, 1, 2
@@ -31,8 +31,8 @@ DIRECTION_ROWS, POSITION_ROWS, W_ROW = slice(0, 3), slice(3, 6), 6
 _ORIGIN = (0.0, 0.0, 0.0)
 _MINUS_Z = (0.0, 0.0, -1.0)
 
-#: ``(light, viewer, dt) -> effective intensity``: a light's own update (paper §4).
-UpdateFn = Callable[[Any, "Viewer", float], float]
+#: ``(light, head, dt) -> effective intensity``: a light's own update (paper §4).
+UpdateFn = Callable[[Any, "Head", float], float]
 
 
 class _Clock:
@@ -127,7 +127,7 @@ class Light(_Stamped):
     ambient : RGB ambient colour of the light (GL_AMBIENT); not amplified.
     intensity : base intensity, ≥ 0, may exceed 1.
     gain_d, gain_a : per-light gains of the gain rule; ``None`` takes the amplifier's.
-    update : optional ``(light, viewer, dt) -> effective`` replacing the rule for this light.
+    update : optional ``(light, head, dt) -> effective`` replacing the rule for this light.
     enabled : a disabled light gets effective intensity 0.
     name : used in error messages and by the scene graph.
 
