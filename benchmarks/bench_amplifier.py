@@ -125,9 +125,9 @@ def _sync_objects(nodes) -> None:
             light.__dict__["direction"] = (-x / n, -y / n, -z / n)
 
 
-def _amplify_objects(amp, nodes, viewer) -> None:
+def _amplify_objects(amp, nodes, head) -> None:
     """FrameLoop's step 3 as it was: light objects in, effective set node by node."""
-    eff = np.asarray(amp.update([n.light for n in nodes], viewer, 1 / 60), np.float64)
+    eff = np.asarray(amp.update([n.light for n in nodes], head, 1 / 60), np.float64)
     for node, value in zip(nodes, eff, strict=True):
         node.set_effective(value)
 
@@ -167,17 +167,17 @@ def _frame_contenders(n: int) -> tuple[dict, list, list]:
     from lightamp.render.lightpack import pack_lights
     from lightamp.scene import FrameLoop
 
-    viewer = la.Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1))
+    head = la.Head.looking((0, 1.7, 5), (0, -0.1, -1))
     old, new = build_scene(n), build_scene(n)
     amp_old = la.presets.helicopter()
-    loop = FrameLoop(new, viewer, la.presets.helicopter())
+    loop = FrameLoop(new, head, la.presets.helicopter())
     for scene in (old, new):
         scene.update(0.0, 1 / 60)
     old_nodes = old.light_nodes()
     fns = {
         "sync old": lambda: _sync_objects(old_nodes),
         "sync new": new._place_lights,
-        "amplifier old": lambda: _amplify_objects(amp_old, old_nodes, viewer),
+        "amplifier old": lambda: _amplify_objects(amp_old, old_nodes, head),
         "amplifier new": lambda: loop.update_lights(1 / 60),
         "pack old": lambda: _pack_objects(old),
         "pack new": lambda: pack_lights(new),
@@ -217,8 +217,8 @@ def main() -> None:
     sizes = args.sizes or ([10, 1_000, 10_000] if args.quick
                            else [10, 1_000, 10_000, 100_000, 1_000_000])
     min_time = 0.2 if args.quick else 1.0
-    viewer = la.Viewer(position=(0, 1.7, 0), forward=(0.3, -0.1, -1))
-    eye, gaze = viewer.position, viewer.gaze_direction
+    head = la.Head.looking((0, 1.7, 0), (0.3, -0.1, -1))
+    eye, gaze = head.position, head.gaze_direction
     amp = la.Amplifier(gain_d=1.0, gain_a=1.0)
 
     print(f"{'lights':>10} {'naive ms':>10} {'amplifier ms':>13} {'floor ms':>9} "
@@ -226,11 +226,11 @@ def main() -> None:
     for n in sizes:
         ls = make_lights(n)
         floor = Floor(n)
-        t = timed({"amp": lambda ls=ls: amp.update(ls, viewer),
+        t = timed({"amp": lambda ls=ls: amp.update(ls, head),
                    "floor": lambda ls=ls, f=floor: f(ls, eye, gaze)}, min_time=min_time)
         t_amp, t_floor = t["amp"], t["floor"]
         if n <= args.naive_max:
-            np.testing.assert_allclose(amp.update(ls, viewer), naive(ls, eye, gaze),
+            np.testing.assert_allclose(amp.update(ls, head), naive(ls, eye, gaze),
                                        rtol=1e-9, atol=1e-12)
             # Alone: its allocations would evict the others' working set if interleaved.
             t_naive = timed({"naive": lambda ls=ls: naive(ls, eye, gaze)},

@@ -44,10 +44,11 @@ from typing import Any
 
 import numpy as np
 
-from lightamp.core import DirectionalLight, PointLight, SpotLight, Viewer, presets
+from lightamp.core import DirectionalLight, Head, PointLight, SpotLight, get_profile, presets
 from lightamp.render import Renderer
 from lightamp.scene import (
     FrameLoop,
+    FrameState,
     LightNode,
     Material,
     MeshNode,
@@ -115,24 +116,26 @@ def triangles(scene: Scene) -> int:
 def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
           hmd: str = "v8", spread: float = 70.0) -> dict[str, float]:
     scene = build_scene(n_lights, spread=spread)
-    viewer = Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1), hmd=hmd)
+    profile = get_profile(hmd)
+    head = Head.looking((0, 1.7, 5), (0, -0.1, -1))
     amp = presets.helicopter()
-    def draw(state: object) -> None:
-        renderer.render_stereo(scene, viewer, read=False)
+    def draw(state: FrameState) -> None:
+        renderer.render_stereo(scene, profile.views(state.head), read=False)
 
-    def draw_flat(state: object) -> None:
-        renderer.render_flat(scene, viewer, "left", read=False)
-        renderer.render_flat(scene, viewer, "right", read=False)
+    def draw_flat(state: FrameState) -> None:
+        for view in profile.views(state.head):
+            renderer.render_flat(scene, view, read=False)
 
-    on = FrameLoop(scene, viewer, amp, on_frame=draw)
-    off = FrameLoop(scene, viewer, None, on_frame=draw)
-    flat = FrameLoop(scene, viewer, None, on_frame=draw_flat)
+    on = FrameLoop(scene, head, amp, on_frame=draw)
+    off = FrameLoop(scene, head, None, on_frame=draw)
+    flat = FrameLoop(scene, head, None, on_frame=draw_flat)
     times: dict[str, list[float]] = {"lit+amp": [], "lit": [], "flat": [], "amp": []}
     tile_lights: list[float] = []
     prepasses = deferred = 0
     for k in range(warmup + frames):
         t = k / 60
-        viewer.set_pose((np.sin(t), 1.7, 5), forward=(np.sin(2 * t) * 0.3, -0.1, -1))
+        head = Head.looking((np.sin(t), 1.7, 5), (np.sin(2 * t) * 0.3, -0.1, -1))
+        on.head = off.head = flat.head = head
         t0 = time.perf_counter()
         on.step(t, 1 / 60)
         t1 = time.perf_counter()
@@ -222,18 +225,18 @@ def stages(n_lights: int, frames: int, renderer: Renderer, hmd: str = "v8",
     pass, for one light count (a fixed pose)."""
     scene = build_scene(n_lights, spread=spread)
     scene.update(0.0, 1 / 60)
-    viewer = Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1), hmd=hmd)
+    views = get_profile(hmd).views(Head.looking((0, 1.7, 5), (0, -0.1, -1)))
     for _ in range(3):
-        renderer.render_stereo(scene, viewer, read=False)
+        renderer.render_stereo(scene, views, read=False)
     with _stage_timers(renderer) as acc:
         t0 = time.perf_counter()
         for _ in range(frames):
-            renderer.render_stereo(scene, viewer, read=False)
+            renderer.render_stereo(scene, views, read=False)
         total = (time.perf_counter() - t0) / frames
     t0 = time.perf_counter()
     for _ in range(frames):
-        renderer.render_flat(scene, viewer, "left", read=False)
-        renderer.render_flat(scene, viewer, "right", read=False)
+        for view in views:
+            renderer.render_flat(scene, view, read=False)
     flat = (time.perf_counter() - t0) / frames
     print(f"{n_lights} lights: lit stereo frame {1e3 * total:.1f} ms with the stages "
           f"serialised (deferred: {renderer.stats['deferred']}, "
@@ -262,7 +265,7 @@ def main() -> None:
                     help="time each stage of the lit frame (serialised) instead")
     args = ap.parse_args()
     frames, warmup = (5, 2) if args.quick else (args.frames, 5)
-    profile = Viewer(hmd=args.hmd).profile
+    profile = get_profile(args.hmd)
     options = {"light_culling": not args.no_culling, "deferred": not args.forward}
     with Renderer(profile.width, profile.height, mode="ldr", **options) as r:
         gl = r.ctx.info["GL_RENDERER"]

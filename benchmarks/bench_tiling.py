@@ -26,7 +26,7 @@ from typing import Any
 from bench_render import build_scene
 
 import lightamp.render.renderer as renderer_module
-from lightamp.core import Viewer
+from lightamp.core import PROFILES, Head
 
 _NAMES = ("bracket_bounds", "tile_surfaces", "tile_light_lists")
 
@@ -44,12 +44,12 @@ def record_calls(n_lights: int) -> list[tuple[str, tuple[Any, ...], dict[str, An
 
     scene = build_scene(n_lights)
     scene.update(0.0, 1 / 60)
-    viewer = Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1), hmd="v8")
+    views = PROFILES["v8"].views(Head.looking((0, 1.7, 5), (0, -0.1, -1)))
     try:
         for name in _NAMES:
             setattr(renderer_module, name, recorder(name))
         with renderer_module.Renderer(640, 480) as r:
-            r.render_stereo(scene, viewer, read=False)
+            r.render_stereo(scene, views, read=False)
     finally:
         for name in _NAMES:
             setattr(renderer_module, name, real[name])

@@ -18,7 +18,6 @@ from .core import (
     Pose,
     SpotLight,
     View,
-    Viewer,
     presets,
 )
 
@@ -26,5 +25,5 @@ __version__ = "0.1.0"
 
 __all__ = [
     "PROFILES", "Amplifier", "Beam", "DirectionalLight", "Fov", "HMDProfile", "Head", "Light",
-    "LightSet", "PointLight", "Pose", "SpotLight", "View", "Viewer", "presets", "__version__",
+    "LightSet", "PointLight", "Pose", "SpotLight", "View", "presets", "__version__",
 ]

@@ -11,7 +11,7 @@ from lightamp.core import terms
 from lightamp.core.amplifier import _BLOCK
 from lightamp.core.lights import W_ROW
 
-VIEWER = la.Viewer(position=(0, 1.7, 0), forward=(0, 0, -1))
+HEAD = la.Head.looking((0, 1.7, 0), (0, 0, -1))
 
 
 @pytest.mark.parametrize(
@@ -29,7 +29,7 @@ def test_helicopter_examples_of_spec(d_beam, a_term, expected):
     normal = np.array([math.cos(ang), 0.0, -math.sin(ang)])
     pos = np.array([0, 1.7, 0]) - r * dirv + dist * normal
     lamp = la.presets.helicopter_lamp(position=pos, direction=dirv)
-    got = amp.update([lamp], VIEWER)
+    got = amp.update([lamp], HEAD)
     assert abs(got[0] - expected) < 1e-9
 
 
@@ -39,7 +39,7 @@ def test_gain_rule_kinds():
     bulb = la.PointLight(position=(0, 1.7, -4), intensity=2.0)           # on axis: D=1
     spot = la.SpotLight(position=(0, 1.7, -4), direction=(0, 0, 1), intensity=1.0)
     away = la.SpotLight(position=(0, 1.7, -4), direction=(0, 0, -1), intensity=1.0)
-    got = amp.update([moon, bulb, spot, away], VIEWER)
+    got = amp.update([moon, bulb, spot, away], HEAD)
     assert_allclose(got, [0.5 * 4, 2.0 * 3, 1 + 2 + 3, 1 + 2])
 
 
@@ -47,7 +47,7 @@ def test_per_light_gains_override():
     amp = la.Amplifier(gain_d=1.0)
     a = la.PointLight(position=(0, 1.7, -4), gain_d=5.0)
     b = la.PointLight(position=(0, 1.7, -4))
-    assert_allclose(amp.update([a, b], VIEWER), [6.0, 2.0])
+    assert_allclose(amp.update([a, b], HEAD), [6.0, 2.0])
 
 
 def test_paper_literal_rule():
@@ -57,35 +57,35 @@ def test_paper_literal_rule():
     side = la.PointLight(position=(1.0, 1.7, -1.0))       # s = 1 ⇒ factor 1
     axis = la.SpotLight(position=(0, 1.7, -3), direction=(0, 0, 1))
     behind = la.PointLight(position=(0, 1.7, 3.0))
-    got = amp.update([moon, side, axis, behind], VIEWER)
+    got = amp.update([moon, side, axis, behind], HEAD)
     assert_allclose(got, [1.0, 1.0, 1 / s_f + 1, 0.0])
 
 
 def test_max_gain_caps_ratio():
     amp = la.Amplifier(gain_d=10.0, max_gain=3.0)
-    assert_allclose(amp.update([la.PointLight(position=(0, 1.7, -2), intensity=2.0)], VIEWER),
+    assert_allclose(amp.update([la.PointLight(position=(0, 1.7, -2), intensity=2.0)], HEAD),
                     [6.0])
 
 
 def test_never_compounds():
     amp = la.presets.helicopter()
     lamp = la.presets.helicopter_lamp(position=(0, 1.7, -20), direction=(0, 0, 1))
-    first = amp.update([lamp], VIEWER)
+    first = amp.update([lamp], HEAD)
     for _ in range(1000):
-        last = amp.update([lamp], VIEWER)
+        last = amp.update([lamp], HEAD)
     assert_allclose(first, last, rtol=0, atol=0)
     assert lamp.intensity == 5.0
 
 
-def test_custom_update_called_with_light_viewer_dt():
+def test_custom_update_called_with_light_head_dt():
     seen = []
 
-    def update(light, viewer, dt):
-        seen.append((light.name, viewer is VIEWER, dt))
+    def update(light, head, dt):
+        seen.append((light.name, head is HEAD, dt))
         return 42.0
 
     lights = [la.PointLight(name="a", update=update), la.PointLight(name="b")]
-    got = la.Amplifier().update(lights, VIEWER, dt=0.25)
+    got = la.Amplifier().update(lights, HEAD, dt=0.25)
     assert got[0] == 42.0 and seen == [("a", True, 0.25)]
 
 
@@ -93,19 +93,19 @@ def test_custom_update_called_with_light_viewer_dt():
 def test_custom_update_bad_result_names_light(bad):
     light = la.PointLight(name="flare", update=lambda *_: bad)
     with pytest.raises(ValueError, match="light 0 \\('flare'\\)"):
-        la.Amplifier().update([light], VIEWER)
+        la.Amplifier().update([light], HEAD)
 
 
 def test_disabled_light_is_dark():
-    got = la.Amplifier().update([la.PointLight(position=(0, 1.7, -2), enabled=False)], VIEWER)
+    got = la.Amplifier().update([la.PointLight(position=(0, 1.7, -2), enabled=False)], HEAD)
     assert got[0] == 0.0
 
 
 def test_gaze_overrides_head_direction():
     light = la.PointLight(position=(5.0, 1.7, 0.0))        # 90° to the right of the head
-    head = la.Amplifier().update([light], VIEWER)
-    eyes = la.Viewer(position=(0, 1.7, 0), forward=(0, 0, -1), gaze=(1, 0, 0))
-    assert head[0] == 1.0 and la.Amplifier().update([light], eyes)[0] == 2.0
+    facing = la.Amplifier().update([light], HEAD)
+    eyes = la.Head.looking((0, 1.7, 0), (0, 0, -1), gaze=(1, 0, 0))
+    assert facing[0] == 1.0 and la.Amplifier().update([light], eyes)[0] == 2.0
 
 
 def test_lightset_matches_list():
@@ -125,17 +125,17 @@ def test_lightset_matches_list():
             lights.append(la.SpotLight(position=pos, direction=d, beam=la.Beam(0.5, 8.0)))
     amp = la.Amplifier(gain_d=1.5, gain_a=0.7)
     ls = la.LightSet.from_lights(lights, gain_d=amp.gain_d, gain_a=amp.gain_a)
-    assert_allclose(amp.update(lights, VIEWER), amp.update(ls, VIEWER), rtol=1e-15)
+    assert_allclose(amp.update(lights, HEAD), amp.update(ls, HEAD), rtol=1e-15)
 
 
 def test_adaptation_frame_rate_independent():
     def run(fps: int) -> float:
         amp = la.Amplifier(gain_d=4.0, rise_s=0.2, fall_s=1.0)
         light = la.PointLight(position=(10.0, 1.7, 0.0))     # off-gaze: D small
-        amp.update([light], VIEWER, dt=1 / fps)
+        amp.update([light], HEAD, dt=1 / fps)
         light.position = (0.0, 1.7, -10.0)                    # now on the gaze axis: target 5
         for _ in range(fps // 2):                             # half a second
-            out = amp.update([light], VIEWER, dt=1 / fps)
+            out = amp.update([light], HEAD, dt=1 / fps)
         return float(out[0])
 
     a, b = run(30), run(240)
@@ -148,21 +148,21 @@ def test_adaptation_frame_rate_independent():
 def test_adaptation_separate_rise_and_fall():
     amp = la.Amplifier(gain_d=4.0, rise_s=0.1, fall_s=10.0)
     light = la.PointLight(position=(0.0, 1.7, -10.0))
-    amp.update([light], VIEWER)                                   # starts at target 5
+    amp.update([light], HEAD)                                   # starts at target 5
     light.position = (10.0, 1.7, 0.0)                             # target 1: slow fall
-    fell = amp.update([light], VIEWER, dt=0.1)[0]
+    fell = amp.update([light], HEAD, dt=0.1)[0]
     assert_allclose(fell, 1 + 4 * math.exp(-0.1 / 10.0))
     light.position = (0.0, 1.7, -10.0)                            # target 5: fast rise
-    rose = amp.update([light], VIEWER, dt=0.1)[0]
+    rose = amp.update([light], HEAD, dt=0.1)[0]
     assert_allclose(rose, 5 + (fell - 5) * math.exp(-1.0))
 
 
 def test_adaptation_dt_zero_holds():
     amp = la.Amplifier(gain_d=4.0, rise_s=0.5)
     light = la.PointLight(position=(10.0, 1.7, 0.0))
-    first = amp.update([light], VIEWER)
+    first = amp.update([light], HEAD)
     light.position = (0.0, 1.7, -10.0)
-    assert_allclose(amp.update([light], VIEWER, dt=0.0), first)
+    assert_allclose(amp.update([light], HEAD, dt=0.0), first)
 
 
 def test_blocked_evaluation_matches_per_light():
@@ -175,12 +175,12 @@ def test_blocked_evaluation_matches_per_light():
     ls = la.LightSet(kind, rng.normal(size=(n, 3)) * 30, d, rng.random(n) * 4,
                      beam=(kind == 2) & (rng.random(n) < 0.1), d_min=1.0, d_max=10.0)
     amp = la.Amplifier()
-    whole = amp.update(ls, VIEWER)
+    whole = amp.update(ls, HEAD)
     picks = rng.choice(n, 300, replace=False)
     for i in picks:
         one = la.LightSet(ls.kind[i:i + 1], ls.position[i:i + 1], ls.direction[i:i + 1],
                           ls.intensity[i:i + 1], beam=ls.beam[i:i + 1], d_min=1.0, d_max=10.0)
-        assert whole[i] == pytest.approx(amp.update(one, VIEWER)[0], rel=1e-12)
+        assert whole[i] == pytest.approx(amp.update(one, HEAD)[0], rel=1e-12)
 
 
 def test_terms_agree_with_update():
@@ -192,9 +192,9 @@ def test_terms_agree_with_update():
     ls = la.LightSet(kind, rng.normal(size=(n, 3)) * 10, d, rng.random(n),
                      beam=(kind == 2) & (rng.random(n) < 0.2), d_min=0.5, d_max=4.0)
     amp = la.Amplifier(gain_d=0.8, gain_a=1.9)
-    t = amp.terms(ls, VIEWER)
+    t = amp.terms(ls, HEAD)
     # update folds constant gains into the gaze-frame matrix: equal to the last bits
-    assert_allclose(t.effective, amp.update(ls, VIEWER), rtol=1e-14, atol=0)
+    assert_allclose(t.effective, amp.update(ls, HEAD), rtol=1e-14, atol=0)
     assert_allclose(t.factor, 1 + 0.8 * t.D + 1.9 * t.A, rtol=1e-15)
     assert np.all(t.D[kind == 0] == 0) and np.all(t.A[kind == 1] == 0)
     assert np.all((t.A >= 0) & (t.A <= 1) & (t.D >= 0) & (t.D <= 1))
@@ -204,14 +204,14 @@ def test_adaptation_state_follows_lights_not_positions():
     amp = la.Amplifier(gain_d=4.0, rise_s=1.0, fall_s=1.0)
     near = la.PointLight(position=(0.0, 1.7, -10.0))         # on the axis: target 5
     side = la.PointLight(position=(10.0, 1.7, 0.0))          # at 90°: target 1
-    amp.update([near, side], VIEWER)
+    amp.update([near, side], HEAD)
     # The list reordered: each light keeps its own state (no jump toward the other's).
-    assert_allclose(amp.update([side, near], VIEWER, dt=0.0), [1.0, 5.0])
+    assert_allclose(amp.update([side, near], HEAD, dt=0.0), [1.0, 5.0])
     # Another LightSet of the same size starts afresh at its own targets.
     ls = la.LightSet.from_lights([side, near], gain_d=4.0)
     ls2 = la.LightSet.from_lights([near, side], gain_d=4.0)
-    amp.update(ls, VIEWER)
-    assert_allclose(amp.update(ls2, VIEWER, dt=0.0), [5.0, 1.0])
+    amp.update(ls, HEAD)
+    assert_allclose(amp.update(ls2, HEAD, dt=0.0), [5.0, 1.0])
 
 
 def test_lightset_arrays_replaced_or_written_in_place_are_used():
@@ -221,11 +221,11 @@ def test_lightset_arrays_replaced_or_written_in_place_are_used():
     moved = [[0, 1.7, -5], [0, 1.7, -8]]
     ls.position = np.array(moved)             # a new array
     fresh = la.LightSet([1, 2], moved, [[0, 0, 1], [0, 0, 1]], [1, 1])
-    assert_allclose(amp.update(ls, VIEWER), amp.update(fresh, VIEWER), rtol=1e-15)
+    assert_allclose(amp.update(ls, HEAD), amp.update(fresh, HEAD), rtol=1e-15)
     ls.direction[1] = (1.0, 0.0, 0.0)         # in place: the spot no longer faces the eye
     fresh.direction[1] = (1.0, 0.0, 0.0)
-    assert_allclose(amp.update(ls, VIEWER), amp.update(fresh, VIEWER), rtol=1e-15)
-    assert amp.terms(ls, VIEWER).A[1] == 0.0
+    assert_allclose(amp.update(ls, HEAD), amp.update(fresh, HEAD), rtol=1e-15)
+    assert amp.terms(ls, HEAD).A[1] == 0.0
     assert ls.geometry[W_ROW].tolist() == [1.0, 1.0]
 
 
@@ -240,11 +240,11 @@ def test_constant_and_per_light_gains_agree():
     beam = dict(beam=(kind == 2) & (rng.random(n) < 0.3), d_min=0.5, d_max=6.0)
     for rule, gd, ga in (("gain", 0.7, 2.5), ("gain", 0.0, 0.0), ("paper", 1.0, 1.0)):
         amp = la.Amplifier(rule, gain_d=gd, gain_a=ga, max_gain=3.0)
-        shared = amp.update(la.LightSet(*args, **beam), VIEWER)
+        shared = amp.update(la.LightSet(*args, **beam), HEAD)
         own = amp.update(la.LightSet(*args, gain_d=np.full(n, gd), gain_a=np.full(n, ga),
-                                     **beam), VIEWER)
+                                     **beam), HEAD)
         assert_allclose(shared, own, rtol=1e-13)
-        assert_allclose(shared, amp.terms(la.LightSet(*args, **beam), VIEWER).effective,
+        assert_allclose(shared, amp.terms(la.LightSet(*args, **beam), HEAD).effective,
                         rtol=1e-13)
 
 
@@ -253,9 +253,9 @@ def test_replaced_beam_range_is_used():
     lamp = [[4.0, 1.7, -10.0]]                # 4 m beside the eye, beam along +z
     ls = la.LightSet([2], lamp, [[0, 0, 1]], [1.0], beam=[True], d_min=1.0, d_max=10.0)
     amp = la.Amplifier(gain_a=0.0)
-    assert amp.update(ls, VIEWER)[0] == pytest.approx(1 + 6 / 9)
+    assert amp.update(ls, HEAD)[0] == pytest.approx(1 + 6 / 9)
     ls.d_max = np.array([5.0])
-    assert amp.update(ls, VIEWER)[0] == pytest.approx(1 + 1 / 4)
+    assert amp.update(ls, HEAD)[0] == pytest.approx(1 + 1 / 4)
 
 
 def test_few_beam_lamps_in_floats_equal_the_vectorised_path():
@@ -266,7 +266,7 @@ def test_few_beam_lamps_in_floats_equal_the_vectorised_path():
     d = rng.normal(size=(n, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     p = rng.normal(size=(n, 3)) * rng.choice([0.5, 5, 50], size=(n, 1))
-    p[0] = VIEWER.position                                # a lamp at the eye
+    p[0] = HEAD.position                                # a lamp at the eye
     kind = np.full(n, 2)
     for count in (1, 3, amplifier_module._FEW_BEAMS, amplifier_module._FEW_BEAMS + 1):
         beam = np.zeros(n, bool)
@@ -275,15 +275,15 @@ def test_few_beam_lamps_in_floats_equal_the_vectorised_path():
         ls = la.LightSet(kind, p, d, rng.random(n) + 0.5, beam=beam,
                          d_min=rng.uniform(0, 2, n), d_max=rng.uniform(3, 12, n))
         idx, d_max, inv_span = ls.beam_lamps
-        floats = amplifier_module._few_beams(ls.geometry, idx, VIEWER.position, d_max,
+        floats = amplifier_module._few_beams(ls.geometry, idx, HEAD.position, d_max,
                                              inv_span)
-        arrays = la.Amplifier._beam(ls.geometry, idx, VIEWER.position[:, None], d_max,
+        arrays = la.Amplifier._beam(ls.geometry, idx, HEAD.position[:, None], d_max,
                                     inv_span)
         assert_allclose(floats, arrays, rtol=1e-12, atol=1e-12)
         assert floats.min() >= 0 and floats.max() <= 1 and floats.max() > 0
         one_by_one = [la.Amplifier(gain_a=0.0).update(
             la.LightSet([2], p[i:i + 1], d[i:i + 1], [1.0], beam=[True],
-                        d_min=ls.d_min[i:i + 1], d_max=ls.d_max[i:i + 1]), VIEWER)[0] - 1
+                        d_min=ls.d_min[i:i + 1], d_max=ls.d_max[i:i + 1]), HEAD)[0] - 1
             for i in idx]
-        assert_allclose(la.Amplifier(gain_a=0.0).terms(ls, VIEWER).D[idx], one_by_one,
+        assert_allclose(la.Amplifier(gain_a=0.0).terms(ls, HEAD).D[idx], one_by_one,
                         rtol=1e-12, atol=1e-12)

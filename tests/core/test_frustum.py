@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from lightamp.core import Viewer
+from lightamp.core import PROFILES, Head
 from lightamp.core.transforms import boxes_in_frustum
 
 
@@ -12,14 +12,14 @@ def _corners(lo, hi):
                      for i in (0, 1) for j in (0, 1) for k in (0, 1)])
 
 
-def _clip(viewer, eye="left"):
-    return viewer.projection_matrix(eye) @ viewer.view_matrix(eye)
+def _clip(view):
+    return view.projection() @ view.view_matrix()
 
 
 def test_boxes_beyond_each_plane_are_dropped_and_straddling_ones_kept():
-    viewer = Viewer(position=(0, 0, 0), forward=(0, 0, -1), hmd="v8")
-    clip = _clip(viewer, "center")
-    far = viewer.profile.far_m
+    view = PROFILES["v8"].view(Head.looking((0, 0, 0), (0, 0, -1)))
+    clip = _clip(view)
+    far = view.far
     boxes = {
         "ahead": ([-0.5, -0.5, -6], [0.5, 0.5, -5]),
         "behind": ([-0.5, -0.5, 2], [0.5, 0.5, 3]),
@@ -41,8 +41,8 @@ def test_boxes_beyond_each_plane_are_dropped_and_straddling_ones_kept():
 
 def test_no_box_with_a_point_in_view_is_dropped():
     rng = np.random.default_rng(3)
-    viewer = Viewer(position=(0.3, 1.7, 2), forward=(0.2, -0.1, -1), hmd="v8")
-    clip = _clip(viewer)
+    left, _ = PROFILES["v8"].views(Head.looking((0.3, 1.7, 2), (0.2, -0.1, -1)))
+    clip = _clip(left)
     lo = rng.uniform(-40, 40, (400, 3))
     hi = lo + rng.uniform(0.1, 15, (400, 3))
     corners = np.stack([_corners(a, b) for a, b in zip(lo, hi, strict=True)])

@@ -9,7 +9,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 import lightamp as la
 from lightamp.core.lights import TABLE_COLUMNS, LightTable
 
-VIEWER = la.Viewer(position=(0, 1.7, 0), forward=(0.2, -0.1, -1))
+HEAD = la.Head.looking((0, 1.7, 0), (0.2, -0.1, -1))
 
 
 def _lights():
@@ -35,7 +35,7 @@ def _same_as_fresh(table, lights, amp):
     assert_array_equal(ls.beam_indices, ref.beam_indices)
     assert_allclose(ls.geometry, ref.geometry, rtol=0, atol=1e-15)
     # The amplifier on the kept set equals the amplifier on the objects, packed afresh.
-    assert_allclose(amp.update(ls, VIEWER), amp.update(lights, VIEWER), rtol=1e-12)
+    assert_allclose(amp.update(ls, HEAD), amp.update(lights, HEAD), rtol=1e-12)
 
 
 EDITS = [
@@ -63,12 +63,12 @@ def test_an_assigned_field_is_picked_up(what, edit):
     amp = la.Amplifier(gain_d=1.5, gain_a=0.7)
     table = LightTable(lights)
     table.light_set(amp.gain_d, amp.gain_a)
-    before = amp.update(table.light_set(amp.gain_d, amp.gain_a), VIEWER).copy()
+    before = amp.update(table.light_set(amp.gain_d, amp.gain_a), HEAD).copy()
     assert table.sync(lights) is False                   # nothing changed: nothing repacked
     edit(lights)
     assert table.sync(lights) is True
     _same_as_fresh(table, lights, amp)
-    assert not np.array_equal(amp.update(table.light_set(amp.gain_d, amp.gain_a), VIEWER),
+    assert not np.array_equal(amp.update(table.light_set(amp.gain_d, amp.gain_a), HEAD),
                               before) or what in ("color", "ambient", "attenuation",
                                                   "cutoff", "exponent")
     assert table.sync(lights) is False
@@ -171,9 +171,9 @@ def test_adaptation_state_survives_a_rebuild():
     lights = _lights()
     amp = la.Amplifier(gain_d=4.0, rise_s=1.0, fall_s=1.0)
     table = LightTable(lights)
-    first = amp.update(table.light_set(amp.gain_d, amp.gain_a), VIEWER).copy()
+    first = amp.update(table.light_set(amp.gain_d, amp.gain_a), HEAD).copy()
     table.sync(lights[::-1])                            # another order: a new set
-    again = amp.update(table.light_set(amp.gain_d, amp.gain_a), VIEWER, dt=0.0)
+    again = amp.update(table.light_set(amp.gain_d, amp.gain_a), HEAD, dt=0.0)
     assert_allclose(again, first[::-1])                 # each light kept its own state
 
 

@@ -9,7 +9,7 @@ from numpy.testing import assert_allclose
 
 import lightamp as la
 from lightamp.core import terms
-from lightamp.core.transforms import quat_to_matrix
+from lightamp.core.transforms import quat_from_matrix, quat_to_matrix
 
 #: LIGHTAMP_HYPOTHESIS_SCALE=20 for a long hunt; the default keeps the suite quick.
 SCALE = float(os.environ.get("LIGHTAMP_HYPOTHESIS_SCALE", "1"))
@@ -38,9 +38,9 @@ def light(draw):
 
 
 @st.composite
-def viewer(draw):
+def head(draw):
     gaze = draw(st.none() | nonzero)
-    return la.Viewer(position=draw(vec), orientation=draw(unit_q), gaze=gaze)
+    return la.Head(position=draw(vec), orientation=draw(unit_q), gaze=gaze)
 
 
 def upper_bound(rule: str, gd: float, ga: float) -> float:
@@ -50,7 +50,7 @@ def upper_bound(rule: str, gd: float, ga: float) -> float:
 
 
 @settings(max_examples=int(300 * SCALE), deadline=None)
-@given(st.lists(light(), min_size=1, max_size=8), viewer(), st.sampled_from(["gain", "paper"]),
+@given(st.lists(light(), min_size=1, max_size=8), head(), st.sampled_from(["gain", "paper"]),
        gain, gain)
 def test_finite_and_within_rule_bounds(lights, v, rule, gd, ga):
     amp = la.Amplifier(rule, gain_d=gd, gain_a=ga)
@@ -72,15 +72,15 @@ def _moved(light, rot, shift):
 
 
 @settings(max_examples=int(200 * SCALE), deadline=None)
-@given(st.lists(light(), min_size=1, max_size=6), viewer(), unit_q, vec)
+@given(st.lists(light(), min_size=1, max_size=6), head(), unit_q, vec)
 def test_invariant_under_rigid_motion_of_the_world(lights, v, q, shift):
     rot, shift = quat_to_matrix(q), np.asarray(shift)
     amp = la.Amplifier(gain_d=1.3, gain_a=0.9)
     before = amp.update(lights, v)
     gaze = None if v.gaze is None else rot @ v.gaze
-    moved_viewer = la.Viewer(position=rot @ v.position + shift, orientation=rot @ v.rotation,
-                             gaze=gaze)
-    after = amp.update([_moved(light, rot, shift) for light in lights], moved_viewer)
+    moved_head = la.Head(position=rot @ v.position + shift,
+                         orientation=quat_from_matrix(rot @ v.rotation), gaze=gaze)
+    after = amp.update([_moved(light, rot, shift) for light in lights], moved_head)
     assert_allclose(after, before, rtol=1e-6, atol=1e-6 * (1 + np.max(before)))
 
 
@@ -103,7 +103,7 @@ def test_turning_gaze_toward_light_never_lowers_screen_term(eye, p, g, t):
 
 
 @settings(max_examples=int(200 * SCALE), deadline=None)
-@given(st.lists(light(), min_size=1, max_size=6), viewer())
+@given(st.lists(light(), min_size=1, max_size=6), head())
 def test_light_at_eye_and_on_axis_are_finite(lights, v):
     # Put every positional light exactly at the eye, then exactly on the gaze axis.
     for where in (v.position, v.position + 3.0 * v.gaze_direction):

@@ -15,7 +15,7 @@ def clamp01(x: float) -> float:
 
 
 def scalar_effective(light, eye, g, rule, gd, ga):
-    """One light, one viewer, straight from the SPEC's words."""
+    """One light, one head, straight from the SPEC's words."""
     a = 0.0
     if not isinstance(light, la.PointLight) or isinstance(light, la.SpotLight):
         a = clamp01(-float(np.dot(light.direction, g)))
@@ -58,9 +58,9 @@ def test_matches_scalar_reference(rule):
         else:
             lights.append(la.SpotLight(position=pos, direction=d, intensity=base,
                                        beam=la.Beam(d_min=0.5, d_max=6.0)))
-    viewer = la.Viewer(position=(0.3, 1.7, -0.2), forward=(0.4, -0.2, -1.0))
+    head = la.Head.looking((0.3, 1.7, -0.2), (0.4, -0.2, -1.0))
     amp = la.Amplifier(rule, gain_d=1.7, gain_a=0.6)
-    got = amp.update(lights, viewer)
-    g = viewer.gaze_direction
-    want = [scalar_effective(light, viewer.position, g, rule, 1.7, 0.6) for light in lights]
+    got = amp.update(lights, head)
+    g = head.gaze_direction
+    want = [scalar_effective(light, head.position, g, rule, 1.7, 0.6) for light in lights]
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)

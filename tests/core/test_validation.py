@@ -7,7 +7,7 @@ import pytest
 
 import lightamp as la
 
-VIEWER = la.Viewer()
+HEAD = la.Head()
 
 
 @pytest.mark.parametrize(
@@ -38,23 +38,24 @@ def test_update_names_index_and_name_of_mutated_light():
     lights = [la.PointLight(), la.SpotLight(name="lamp")]
     lights[1].direction = (0, 0, 0)
     with pytest.raises(ValueError, match=r"light 1 \('lamp'\): direction"):
-        la.Amplifier().update(lights, VIEWER)
+        la.Amplifier().update(lights, HEAD)
 
 
 def test_not_a_light():
     with pytest.raises(ValueError, match="light 0"):
-        la.Amplifier().update([object()], VIEWER)
+        la.Amplifier().update([object()], HEAD)
 
 
 @pytest.mark.parametrize("field", ["position", "forward", "up", "gaze"])
-def test_viewer_rejects_non_finite(field):
-    with pytest.raises(ValueError, match=f"viewer: {field}"):
-        la.Viewer(**{field: (0, math.nan, -1)})
+def test_head_rejects_non_finite(field):
+    kwargs = {"position": (0, 0, 0), "forward": (0, 0, -1), **{field: (0, math.nan, -1)}}
+    with pytest.raises(ValueError, match=f"head: {field}"):
+        la.Head.looking(**kwargs)
 
 
-def test_viewer_mutated_to_nan_is_caught_at_update():
-    v = la.Viewer()
-    v.position = np.array([0, math.nan, 0])
+def test_head_changed_to_nan_is_caught_at_update():
+    v = la.Head()
+    object.__setattr__(v, "position", np.array([0, math.nan, 0]))   # past its checks
     with pytest.raises(ValueError, match="head: position"):
         la.Amplifier().update([la.PointLight()], v)
 
@@ -70,7 +71,7 @@ def test_amplifier_options_validated(kw):
 @pytest.mark.parametrize("dt", [-0.1, math.nan, math.inf])
 def test_bad_dt(dt):
     with pytest.raises(ValueError, match="dt"):
-        la.Amplifier().update([la.PointLight()], VIEWER, dt=dt)
+        la.Amplifier().update([la.PointLight()], HEAD, dt=dt)
 
 
 def test_lightset_validation_names_index():
@@ -81,16 +82,16 @@ def test_lightset_validation_names_index():
                      direction=[[0, 0, 1]] * 2, intensity=[1, 1])
     ls.position[1, 1] = math.nan              # changed in place after validation
     with pytest.raises(ValueError, match="light 1: position"):
-        la.Amplifier().update(ls, VIEWER)
+        la.Amplifier().update(ls, HEAD)
     ls.position[1, 1] = 0.0
     ls.intensity[0] = -2.0
     with pytest.raises(ValueError, match="light 0: intensity"):
-        la.Amplifier().update(ls, VIEWER)
+        la.Amplifier().update(ls, HEAD)
 
 
 def test_unknown_hmd():
     with pytest.raises(ValueError, match="unknown HMD profile 'rift9'"):
-        la.Viewer(hmd="rift9")
+        la.core.get_profile("rift9")
 
 
 def test_garbage_in_fields_a_kind_ignores_never_reaches_a_light():
@@ -98,14 +99,14 @@ def test_garbage_in_fields_a_kind_ignores_never_reaches_a_light():
                      direction=[[0, 0, 1], [0, 0, 1]], intensity=[1, 1])
     ls.position[0] = math.nan            # a directional light's position: not used
     ls.direction[1] = math.inf           # a point light's direction: not used
-    eff = la.Amplifier().update(ls, VIEWER)
+    eff = la.Amplifier().update(ls, HEAD)
     assert np.all(np.isfinite(eff)) and eff[1] == 2.0
 
 
 def test_absurdly_far_lights_still_give_finite_results():
     ls = la.LightSet(kind=[1, 2], position=[[1e308, 1e308, -1e308], [-1e308, 0, 1e308]],
                      direction=[[0, 0, 1]] * 2, intensity=[1, 1])
-    eff = la.Amplifier().update(ls, VIEWER)
+    eff = la.Amplifier().update(ls, HEAD)
     assert np.all(np.isfinite(eff)) and np.all(eff >= 1.0)
 
 

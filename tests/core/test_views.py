@@ -47,7 +47,7 @@ def test_symmetric_profiles_give_the_viewers_matrices(name, convergence_m):
                 profile, head, eye, profile.ipd_m, None if eye == "center" else convergence_m)
             assert_allclose(view.view_matrix(), old_view, rtol=1e-12, atol=1e-13)
             assert_allclose(view.projection(), old_projection, rtol=1e-12, atol=1e-15)
-            assert view.viewport == (0, 0, profile.width, profile.height)
+            assert view.viewport is None
 
 
 def test_ipd_override_moves_the_eyes_along_the_heads_right_axis():

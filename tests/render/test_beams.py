@@ -2,9 +2,10 @@
 
 import numpy as np
 
-from lightamp.core import Beam, SpotLight, Viewer, presets
+from lightamp.core import PROFILES, Beam, Head, SpotLight, presets
 from lightamp.scene import FrameLoop, LightNode, Material, MeshNode, Scene, box
 
+V8 = PROFILES["v8"]
 W, H = 80, 60
 SIDE = dict(position=(0, 0, 0), forward=(0, 0, -1))
 
@@ -31,23 +32,24 @@ def test_beam_brightens_with_effective_over_base(make_renderer):
     scene, lamp = _scene()
     r = make_renderer(W, H, mode="hdr", glow=False)
     lamp.set_effective(lamp.base)
-    one = r.render_linear(scene, Viewer(**SIDE))
+    one = r.render_linear(scene, V8.view(Head.looking(**SIDE)))
     lamp.set_effective(3 * lamp.base)
-    three = r.render_linear(scene, Viewer(**SIDE))
+    three = r.render_linear(scene, V8.view(Head.looking(**SIDE)))
     lamp.set_effective(0.0)
-    zero = r.render_linear(scene, Viewer(**SIDE))
+    zero = r.render_linear(scene, V8.view(Head.looking(**SIDE)))
     assert one.sum() > 1.0 and zero.sum() == 0.0
     np.testing.assert_allclose(three.sum(), 3 * one.sum(), rtol=1e-4)  # additive, linear
     ldr = make_renderer(W, H, glow=False)
     lamp.set_effective(lamp.base)
-    a = ldr.render(scene, Viewer(**SIDE)).astype(int).sum()
+    a = ldr.render(scene, V8.view(Head.looking(**SIDE))).astype(int).sum()
     lamp.set_effective(3 * lamp.base)
-    assert ldr.render(scene, Viewer(**SIDE)).astype(int).sum() > 1.5 * a
+    assert ldr.render(scene, V8.view(Head.looking(**SIDE))).astype(int).sum() > 1.5 * a
 
 
 def test_beam_is_brighter_near_axis_and_fades_with_length(make_renderer):
     scene, _ = _scene()
-    img = make_renderer(W, H, mode="hdr", glow=False).render_linear(scene, Viewer(**SIDE))
+    r = make_renderer(W, H, mode="hdr", glow=False)
+    img = r.render_linear(scene, V8.view(Head.looking(**SIDE)))
     lum = img.sum(axis=2)
     cols = np.flatnonzero(lum.sum(axis=0) > 0)
     near_col, far_col = cols[len(cols) // 5], cols[-len(cols) // 5]
@@ -62,13 +64,13 @@ def test_beam_is_depth_tested_but_writes_no_depth(make_renderer):
     r = make_renderer(W, H, mode="hdr", glow=False)
     open_scene, _ = _scene()
     walled, _ = _scene(wall=True)
-    beam = r.render_linear(open_scene, Viewer(**SIDE)).sum(axis=2)
-    hidden = r.render_linear(walled, Viewer(**SIDE)).sum(axis=2)
-    wall = r.render_flat(walled, Viewer(**SIDE)).sum(axis=2) > 0
+    beam = r.render_linear(open_scene, V8.view(Head.looking(**SIDE))).sum(axis=2)
+    hidden = r.render_linear(walled, V8.view(Head.looking(**SIDE))).sum(axis=2)
+    wall = r.render_flat(walled, V8.view(Head.looking(**SIDE))).sum(axis=2) > 0
     assert beam[wall].sum() > 1.0 and wall.sum() > 20
     assert hidden[wall].max() == 0.0                      # the wall in front hides it
     np.testing.assert_allclose(hidden[~wall], beam[~wall], atol=1e-6)
-    back_only = r.render_linear(_scene(backdrop=True)[0], Viewer(**SIDE))
+    back_only = r.render_linear(_scene(backdrop=True)[0], V8.view(Head.looking(**SIDE)))
     # Behind the beam the backdrop still shows through, with the beam added on top.
     lit = back_only.sum(axis=2)
     np.testing.assert_allclose(lit, 0.6 + beam, rtol=1e-4, atol=1e-4)
@@ -78,9 +80,9 @@ def test_glow_follows_the_lamp_and_the_ratio(make_renderer):
     scene, lamp = _scene()
     r = make_renderer(W, H, mode="hdr", beams=False, glow=True)
     lamp.set_effective(lamp.base)
-    one = r.render_linear(scene, Viewer(**SIDE)).sum(axis=2)
+    one = r.render_linear(scene, V8.view(Head.looking(**SIDE))).sum(axis=2)
     lamp.set_effective(2 * lamp.base)
-    two = r.render_linear(scene, Viewer(**SIDE)).sum(axis=2)
+    two = r.render_linear(scene, V8.view(Head.looking(**SIDE))).sum(axis=2)
     np.testing.assert_allclose(two.sum(), 2 * one.sum(), rtol=1e-4)
     row, col = np.unravel_index(np.argmax(one), one.shape)
     # The lamp at (-3, 0, -8) projects left of centre on the horizon.
@@ -91,20 +93,21 @@ def test_amplified_searchlight_flares_when_looked_into(make_renderer):
     scene = Scene(global_ambient=(0, 0, 0))
     lamp = scene.add(LightNode(presets.helicopter_lamp(), translation=(0, 5, -20)))
     lamp.look_at((0, 0, 0))
-    viewer = Viewer(position=(0, 0, 0))
     r = make_renderer(W, H, mode="hdr")
     frames = []
-    loop = FrameLoop(scene, viewer, presets.helicopter(),
-                     on_frame=lambda s: frames.append(r.render_linear(scene, viewer).sum()))
-    viewer.set_pose((0, 0, 0), forward=(0, 5, -20))   # looking into the lamp
+
+    def draw(state):
+        frames.append(r.render_linear(scene, V8.view(state.head)).sum())
+
+    loop = FrameLoop(scene, Head(), presets.helicopter(), on_frame=draw)
+    loop.head = Head.looking((0, 0, 0), (0, 5, -20))     # looking into the lamp
     into = loop.step(0.0, 1 / 60).effective[0]
-    viewer.set_pose((0, 0, 0), forward=(1, 0, 0.2))   # looking away
+    loop.head = Head.looking((0, 0, 0), (1, 0, 0.2))     # looking away
     away = loop.step(1 / 60, 1 / 60).effective[0]
     assert into > away >= 5.0
-    viewer.set_pose((0, 0, 0), forward=(0, 5, -20))
+    loop.head = Head.looking((0, 0, 0), (0, 5, -20))
     loop.step(2 / 60, 1 / 60)
     assert frames[0] == frames[2] and frames[0] > 0
     # The same view with standard lighting (effective = base) is clearly darker.
-    FrameLoop(scene, viewer, None, on_frame=lambda s: frames.append(
-        r.render_linear(scene, viewer).sum())).step(3 / 60, 1 / 60)
+    FrameLoop(scene, loop.head, None, on_frame=draw).step(3 / 60, 1 / 60)
     assert frames[0] > 1.5 * frames[3]

@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 
 import lightamp.render.renderer as renderer_module
-from lightamp.core import Beam, DirectionalLight, PointLight, SpotLight, Viewer
+from lightamp.core import PROFILES, Beam, DirectionalLight, Head, PointLight, SpotLight
 from lightamp.scene import LightNode, Material, MeshNode, Scene, box, plane, sphere
 
+V8 = PROFILES["v8"]
 W, H = 96, 72
 FLOAT_TOL = 2e-5
 VIEW = dict(position=(0.0, 1.7, 4.0), forward=(0.0, -0.25, -1.0))
@@ -62,11 +63,11 @@ def always_prepass(monkeypatch):
 @pytest.mark.parametrize("error", [0.0, 2e-3])
 def test_culling_changes_no_pixel_by_more_than_the_bound(make_renderer, always_prepass,
                                                          prepass, error):
-    scene, viewer = _park(), Viewer(**VIEW)
+    scene, view = _park(), V8.view(Head.looking(**VIEW))
     culled = make_renderer(W, H, mode="hdr", cull_error=error, depth_prepass=prepass)
     every = make_renderer(W, H, mode="hdr", light_culling=False)
-    got = culled.render_linear(scene, viewer)
-    want = every.render_linear(scene, viewer)
+    got = culled.render_linear(scene, view)
+    want = every.render_linear(scene, view)
     tiles = culled.last_tiles
     assert culled.stats["prepass"] is prepass
     n = tiles.keep.shape[2]
@@ -90,21 +91,21 @@ def test_the_offset_stands_in_for_the_lights_left_out(make_renderer, always_prep
                                                       prepass):
     """Each pixel of the culled render is the full render, less what the lights left
     out of its tile add there (each rendered alone), plus the tile's offset."""
-    scene, viewer = _park(seed=11), Viewer(**VIEW)
+    scene, view = _park(seed=11), V8.view(Head.looking(**VIEW))
     r = make_renderer(W, H, mode="hdr", cull_error=2e-3, depth_prepass=prepass)
-    got = r.render_linear(scene, viewer).astype(np.float64)
+    got = r.render_linear(scene, view).astype(np.float64)
     tiles = r.last_tiles
     ty, tx = _tile_of_pixels(tiles, H, W)
     ref = make_renderer(W, H, mode="hdr", light_culling=False)
-    want = ref.render_linear(scene, viewer).astype(np.float64)
+    want = ref.render_linear(scene, view).astype(np.float64)
     positional = [n for n in scene.light_nodes() if not isinstance(n.light, DirectionalLight)]
     for node in positional:
         node.light.enabled = False
-    dark = ref.render_linear(scene, viewer).astype(np.float64)
+    dark = ref.render_linear(scene, view).astype(np.float64)
     missing = np.zeros_like(want)
     for k, node in enumerate(positional):   # block order = scene order within the kind
         node.light.enabled = True
-        alone = ref.render_linear(scene, viewer).astype(np.float64) - dark
+        alone = ref.render_linear(scene, view).astype(np.float64) - dark
         node.light.enabled = False
         missing += np.where(tiles.keep[ty, tx, k][..., None], 0.0, alone)
     for node in positional:
@@ -116,11 +117,11 @@ def test_the_offset_stands_in_for_the_lights_left_out(make_renderer, always_prep
 
 
 def test_ldr_default_bound_moves_pixels_by_at_most_one_level(make_renderer, always_prepass):
-    scene, viewer = _park(seed=7), Viewer(**VIEW)
+    scene, view = _park(seed=7), V8.view(Head.looking(**VIEW))
     culled = make_renderer(W, H)
     assert culled.cull_error == pytest.approx(0.5 / 255)
-    got = culled.render(scene, viewer).astype(int)
-    want = make_renderer(W, H, light_culling=False).render(scene, viewer).astype(int)
+    got = culled.render(scene, view).astype(int)
+    want = make_renderer(W, H, light_culling=False).render(scene, view).astype(int)
     assert culled.last_tiles.counts.mean() < 12
     assert np.abs(got - want).max() <= 1
     assert want.max() > 80
@@ -129,23 +130,23 @@ def test_ldr_default_bound_moves_pixels_by_at_most_one_level(make_renderer, alwa
 @pytest.mark.parametrize("prepass", [True, False])
 def test_a_light_left_out_of_a_tile_adds_nothing_above_its_bound_there(
         make_renderer, always_prepass, prepass):
-    scene, viewer = _park(seed=11), Viewer(**VIEW)
+    scene, view = _park(seed=11), V8.view(Head.looking(**VIEW))
     r = make_renderer(W, H, mode="hdr", cull_error=2e-3, depth_prepass=prepass)
-    r.render_linear(scene, viewer)
+    r.render_linear(scene, view)
     tiles = r.last_tiles
     ty, tx = _tile_of_pixels(tiles, H, W)
     positional = [n for n in scene.light_nodes() if not isinstance(n.light, DirectionalLight)]
     ref = make_renderer(W, H, mode="hdr", light_culling=False)
     for node in positional:
         node.light.enabled = False
-    dark = ref.render_linear(scene, viewer).astype(np.float64)
+    dark = ref.render_linear(scene, view).astype(np.float64)
     checked = 0
     for k, node in enumerate(positional):   # block order = scene order within the kind
         out = ~tiles.keep[ty, tx, k]
         if not out.any():
             continue
         node.light.enabled = True
-        alone = ref.render_linear(scene, viewer).astype(np.float64) - dark
+        alone = ref.render_linear(scene, view).astype(np.float64) - dark
         node.light.enabled = False
         extra = np.abs(alone).max(axis=2)[out]
         assert np.all(extra <= tiles.bounds[ty, tx, k][out] + FLOAT_TOL), (k, extra.max())
@@ -162,16 +163,16 @@ def test_spot_off_its_cone_is_left_out_exactly(make_renderer, always_prepass):
     scene.add(LightNode(SpotLight(position=(0, 3, -3), direction=(0, -1, 0), cutoff=12,
                                   exponent=2, intensity=2.0)))
     scene.update(0, 0)
-    viewer = Viewer(**VIEW)
+    view = V8.view(Head.looking(**VIEW))
     r = make_renderer(W, H, mode="hdr", cull_error=0.0)
-    img = r.render_linear(scene, viewer)
+    img = r.render_linear(scene, view)
     tiles = r.last_tiles
     ty, tx = _tile_of_pixels(tiles, H, W)
     out = ~tiles.keep[ty, tx, 0]
     lit = img.max(axis=2) > 0
     assert 0.3 < out.mean() < 0.995 and lit.any()
     assert not lit[out].any()                          # nothing at all where it is left out
-    full = make_renderer(W, H, mode="hdr", light_culling=False).render_linear(scene, viewer)
+    full = make_renderer(W, H, mode="hdr", light_culling=False).render_linear(scene, view)
     np.testing.assert_allclose(img, full, atol=FLOAT_TOL)
 
 
@@ -181,19 +182,19 @@ def test_lists_too_long_for_the_tiles_block_use_larger_tiles(make_renderer, alwa
     """Up to 24 lights in each of 30 tiles (16 px) need up to 420 words, more than a
     256-word Tiles block: the tiles grow until the lists fit, and the image stays the
     same. Tiles whose heads and offsets alone would fill half the block are not tried."""
-    scene, viewer = _park(seed=13), Viewer(**VIEW)
-    want = make_renderer(W, H, mode="hdr", light_culling=False).render_linear(scene, viewer)
+    scene, view = _park(seed=13), V8.view(Head.looking(**VIEW))
+    want = make_renderer(W, H, mode="hdr", light_culling=False).render_linear(scene, view)
     small = make_renderer(W, H, mode="hdr", cull_error=0.0, depth_prepass=prepass)
     small._list_words = 256
-    got = small.render_linear(scene, viewer)
+    got = small.render_linear(scene, view)
     assert small.last_tiles.tile == 32 and small.last_tiles.counts.max() > 16
     np.testing.assert_allclose(got, want, atol=FLOAT_TOL)
     every = make_renderer(W, H, mode="hdr", light_culling=False)
-    every.render_linear(scene, viewer)                # one tile, every light in its list
+    every.render_linear(scene, view)                # one tile, every light in its list
     assert every.last_tiles.counts.shape == (1, 1) and every.last_tiles.counts[0, 0] == 24
     culled = make_renderer(W, H, mode="hdr", cull_error=2e-3, depth_prepass=prepass)
     culled._list_words = 64
-    got = culled.render_linear(scene, viewer)
+    got = culled.render_linear(scene, view)
     tiles = culled.last_tiles
     assert tiles.tile > 16 and len(tiles.block_words()) == tiles.block_size() <= 64
     assert culled.stats["prepass"] is prepass
@@ -205,7 +206,7 @@ def test_lists_too_long_for_the_tiles_block_use_larger_tiles(make_renderer, alwa
     real = renderer_module.tile_light_lists
     monkeypatch.setattr(renderer_module, "tile_light_lists",
                         lambda *a, **k: sizes.append(k["tile"]) or real(*a, **k))
-    got = fine.render_linear(scene, viewer)
+    got = fine.render_linear(scene, view)
     assert min(sizes) == 16 and fine.last_tiles.block_size() <= 256
     assert np.abs(got.astype(np.float64) - want).max() <= 2e-3 + FLOAT_TOL
 
@@ -217,7 +218,7 @@ def test_deferred_lighting_draws_what_forward_lighting_draws(make_renderer, alwa
     """The G-buffer path (default without MSAA) against drawing every mesh lit: same
     lists, same shader code, so the same pixels — with a textured and a shiny object, a
     spot, a beam and the background in view."""
-    scene, viewer = _park(seed=17), Viewer(**VIEW)
+    scene, view = _park(seed=17), V8.view(Head.looking(**VIEW))
     checker = np.kron([[1, 0], [0, 1]], np.ones((8, 8)))[..., None] * [200, 120, 40] + 30
     scene.add(MeshNode("crate2", box((1, 1, 1)),
                        Material(diffuse=(0.9, 0.9, 0.9), texture=checker.astype(np.uint8)),
@@ -228,7 +229,7 @@ def test_deferred_lighting_draws_what_forward_lighting_draws(make_renderer, alwa
     monkeypatch.setattr(renderer_module, "DEFERRED_FROM_LIGHTS", 0.0)
     got, want = (make_renderer(W, H, mode=mode, deferred=d, depth_prepass=prepass)
                  for d in (True, False))
-    a, b = got.render_linear(scene, viewer), want.render_linear(scene, viewer)
+    a, b = got.render_linear(scene, view), want.render_linear(scene, view)
     # G-buffer draws + one lighting draw per kind of tile (list or not, specular or not)
     assert want.stats["draws"] + 1 <= got.stats["draws"] <= want.stats["draws"] + 4
     assert got.stats["prepass"] is prepass and got.stats["deferred"]
@@ -258,12 +259,13 @@ def test_deferred_positions_hold_far_away_and_off_axis(make_renderer, monkeypatc
                                        intensity=0.2)))
     scene.add(LightNode(PointLight(position=(1.5, 2.5, 3.0), attenuation=(1, 0, 0))))
     scene.update(0, 0)
-    viewer = Viewer(position=(0, 1.7, 4), forward=(0, -0.04, -1), convergence_m=2.0)
-    assert viewer.projection_matrix(eye)[0, 2] != 0.0           # off-axis
+    left, right = V8.views(Head.looking((0, 1.7, 4), (0, -0.04, -1)), convergence_m=2.0)
+    view = left if eye == "left" else right
+    assert view.projection()[0, 2] != 0.0           # off-axis
     monkeypatch.setattr(renderer_module, "DEFERRED_FROM_LIGHTS", 0.0)
     got, want = (make_renderer(160, 120, mode="hdr", deferred=d, light_culling=False)
                  for d in (True, False))
-    a, b = got.render_linear(scene, viewer, eye), want.render_linear(scene, viewer, eye)
+    a, b = got.render_linear(scene, view), want.render_linear(scene, view)
     assert got.stats["deferred"] and not want.stats["deferred"]
     assert (a[:60].max(axis=2) > 0.05).mean() > 0.01           # far pools of light drawn
     np.testing.assert_allclose(a, b, atol=FLOAT_TOL)
@@ -272,16 +274,16 @@ def test_deferred_positions_hold_far_away_and_off_axis(make_renderer, monkeypatc
 def test_msaa_uses_the_lists_without_a_prepass(make_renderer, always_prepass):
     """Linear colour within the budget; in LDR each sample is rounded to 8 bits (≤ 1 level
     apart) and the resolve rounds their mean once more, so ≤ 2 levels."""
-    scene, viewer = _park(seed=5), Viewer(**VIEW)
+    scene, view = _park(seed=5), V8.view(Head.looking(**VIEW))
     r = make_renderer(W, H, samples=2, mode="hdr", cull_error=0.5 / 255)
-    got = r.render_linear(scene, viewer).astype(np.float64)
+    got = r.render_linear(scene, view).astype(np.float64)
     assert r.stats["prepass"] is False and r.last_tiles.counts.mean() < 24
     want = make_renderer(W, H, samples=2, mode="hdr", light_culling=False).render_linear(
-        scene, viewer)
+        scene, view)
     assert np.abs(got - want).max() <= 0.5 / 255 + FLOAT_TOL
     r = make_renderer(W, H, samples=2)
-    got = r.render(scene, viewer).astype(int)
-    want = make_renderer(W, H, samples=2, light_culling=False).render(scene, viewer)
+    got = r.render(scene, view).astype(int)
+    want = make_renderer(W, H, samples=2, light_culling=False).render(scene, view)
     assert np.abs(got - want.astype(int)).max() <= 2
 
 
@@ -447,7 +449,7 @@ def _reference_lists(pack, view, projection, width, height, *, tile, error, brac
     return keep, full
 
 
-def _list_calls(make_renderer, monkeypatch, scene, viewer, **kwargs):
+def _list_calls(make_renderer, monkeypatch, scene, view, **kwargs):
     """The arguments of every tile_light_lists call while rendering ``scene``."""
     calls = []
     real = renderer_module.tile_light_lists
@@ -457,7 +459,7 @@ def _list_calls(make_renderer, monkeypatch, scene, viewer, **kwargs):
         return real(*args, **kw)
 
     monkeypatch.setattr(renderer_module, "tile_light_lists", record)
-    make_renderer(W, H, mode="hdr", **kwargs).render_linear(scene, viewer)
+    make_renderer(W, H, mode="hdr", **kwargs).render_linear(scene, view)
     monkeypatch.setattr(renderer_module, "tile_light_lists", real)
     return calls
 
@@ -508,10 +510,10 @@ def test_lists_equal_the_dense_reference(make_renderer, always_prepass, monkeypa
     or tiles) or in every tile: the same as the reference."""
     from lightamp.render import tiling
     monkeypatch.setattr(tiling, "_SPARSE_FROM", 0 if sparse else 10**9)
-    viewer = Viewer(**VIEW)
+    view = V8.view(Head.looking(**VIEW))
     checked = left_out = depths = 0
     for scene in (_park(seed=3), _far_park(), _walls()):
-        for args, kw in _list_calls(make_renderer, monkeypatch, scene, viewer,
+        for args, kw in _list_calls(make_renderer, monkeypatch, scene, view,
                                     depth_prepass=prepass, cull_error=2e-3):
             variants = [kw, dict(kw, error=0.0), dict(kw, error=0.5), dict(kw, cull=False)]
             depths += kw["depth"] is not None
@@ -539,17 +541,17 @@ def test_lists_without_positional_lights_or_spots_in_view(make_renderer, always_
                                                           monkeypatch):
     from lightamp.render import tiling
     monkeypatch.setattr(tiling, "_SPARSE_FROM", 0)
-    viewer = Viewer(**VIEW)
+    view = V8.view(Head.looking(**VIEW))
     moon = Scene()
     moon.add(MeshNode("floor", plane(20, 20), Material()))
     moon.add(LightNode(DirectionalLight(direction=(0.2, -1, -0.3))))
-    behind = _park(seed=29, n_lights=0)                   # spots behind the viewer only
+    behind = _park(seed=29, n_lights=0)                   # spots behind the head only
     for x in (-2.0, 0.0, 2.0):
         behind.add(LightNode(SpotLight(position=(x, 2.0, 8.0), direction=(0, -0.3, 1),
                                        cutoff=20)))
     for scene in (moon, behind):
         scene.update(0, 0)
-        calls = _list_calls(make_renderer, monkeypatch, scene, viewer)
+        calls = _list_calls(make_renderer, monkeypatch, scene, view)
         assert calls
         for args, kw in calls:
             got = renderer_module.tile_light_lists(*args, **kw)

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 import lightamp.render.renderer as renderer_module
-from lightamp.core import PointLight, Viewer
+from lightamp.core import PROFILES, Head, PointLight
 from lightamp.render.depth import tile_depths
 from lightamp.scene import LightNode, Material, MeshNode, Scene, box, plane, sphere
 
-
+V8 = PROFILES["v8"]
 def _scene():
     scene = Scene()
     scene.add(MeshNode("ground", plane(30, 60, subdivisions=4), Material(),
@@ -42,11 +42,11 @@ def test_gpu_tile_depths_match_the_read_back(make_renderer, monkeypatch, deferre
     monkeypatch.setattr(renderer_module, "DEFERRED_FROM_LIGHTS", 0.0)
     w, h = size
     scene = _scene()
-    viewer = Viewer(position=(0, 1.7, 4), forward=(0, 0.1, -1))
+    view, _ = V8.views(Head.looking((0, 1.7, 4), (0, 0.1, -1)))
     r = make_renderer(w, h, deferred=deferred, tile_size=tile)
-    r.render(scene, viewer, "left")
+    r.render(scene, view)
     assert r.stats["prepass"] and r.stats["deferred"] is deferred
-    projection = viewer.projection_matrix("left")
+    projection = view.projection()
     got = r._tile_depth.ranges(projection)
     want = tile_depths(r._fbo, projection, w, h, r.tile_size)
     assert got.shape == want.shape == (-(-h // tile), -(-w // tile), 2)

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from lightamp.core import DirectionalLight, PointLight, SpotLight, Viewer
+from lightamp.core import PROFILES, DirectionalLight, Head, PointLight, SpotLight
 from lightamp.scene import LightNode, Material, MeshNode, Scene, box, plane, sphere
 
-
+V8 = PROFILES["v8"]
 def _scene():
-    """Balls and boxes in two rows from far left to far right, one row behind the viewer,
+    """Balls and boxes in two rows from far left to far right, one row behind the head,
     on a ground plane, lit by each kind of light."""
     scene = Scene()
     scene.add(MeshNode("ground", plane(80, 80, subdivisions=4),
@@ -30,18 +30,18 @@ def _scene():
                                      {"mode": "hdr"}, {"samples": 2}])
 def test_meshes_out_of_view_are_not_drawn_and_change_no_pixel(make_renderer, options):
     scene = _scene()
-    viewer = Viewer(position=(0, 1.7, 3), forward=(0, -0.1, -1), hmd="v8")
+    views = V8.views(Head.looking((0, 1.7, 3), (0, -0.1, -1)))
     culled = make_renderer(96, 72, **options)
     every = make_renderer(96, 72, frustum_culling=False, **options)
     total = len(scene.mesh_nodes())
-    for eye in ("left", "right"):
-        image = culled.render(scene, viewer, eye)
+    for view in views:
+        image = culled.render(scene, view)
         assert 3 < culled.stats["meshes"] < total / 2   # most are out of view, some in it
-        reference = every.render(scene, viewer, eye)
+        reference = every.render(scene, view)
         assert every.stats["meshes"] == total
         assert np.array_equal(image, reference)
-        flat = culled.render_flat(scene, viewer, eye)
-        assert np.array_equal(flat, every.render_flat(scene, viewer, eye))
+        flat = culled.render_flat(scene, view)
+        assert np.array_equal(flat, every.render_flat(scene, view))
         assert culled.stats["meshes"] < total
 
 
@@ -49,11 +49,11 @@ def test_a_mesh_beside_the_view_is_culled_until_it_turns_into_it(make_renderer):
     scene = Scene()
     ball = scene.add(MeshNode("ball", sphere(0.5), translation=(0, 0, -5)))
     scene.add(LightNode(PointLight(position=(0, 2, 0))))
-    viewer = Viewer(position=(0, 0, 0), forward=(1, 0, 0))  # looking along +X: ball aside
+    view = V8.view(Head.looking((0, 0, 0), (1, 0, 0)))  # looking along +X: ball aside
     r = make_renderer(32, 32)
     scene.update(0.0, 0.0)
-    assert not r.render(scene, viewer).any() and r.stats["meshes"] == 0
-    viewer.set_pose((0, 0, 0), forward=(0, 0, -1))
+    assert not r.render(scene, view).any() and r.stats["meshes"] == 0
+    view = V8.view(Head.looking((0, 0, 0), (0, 0, -1)))
     scene.update(0.0, 0.0)
-    assert r.render(scene, viewer).any() and r.stats["meshes"] == 1
+    assert r.render(scene, view).any() and r.stats["meshes"] == 1
     assert ball.world_visible

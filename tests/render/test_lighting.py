@@ -11,11 +11,12 @@ import numpy as np
 import pytest
 
 import lightamp.render.renderer as renderer_module
-from lightamp.core import DirectionalLight, PointLight, SpotLight, Viewer
+from lightamp.core import PROFILES, DirectionalLight, Head, PointLight, SpotLight
 from lightamp.core.transforms import quat_from_axis_angle
 from lightamp.render.reference import intersect, pixel_rays, shade
 from lightamp.scene import LightNode, Material, MeshNode, Scene, box, plane, sphere
 
+V8 = PROFILES["v8"]
 W, H = 64, 48
 
 
@@ -24,11 +25,11 @@ def _world_mesh(node):
     return m.positions, m.normals, m.indices
 
 
-def _reference(scene, viewer, eye="center", stride=3, clamp=True):
+def _reference(scene, view, stride=3, clamp=True):
     """(pixels (N, 2), expected colours (N, 3), surface points, normals) of sample hits."""
     rows, cols = np.mgrid[1:H:stride, 1:W:stride]
     pix = np.stack([rows.ravel(), cols.ravel()], 1)
-    o, d = pixel_rays(viewer.view_matrix(eye), viewer.projection_matrix(eye), W, H, pix)
+    o, d = pixel_rays(view.view_matrix(), view.projection(), W, H, pix)
     best_t = np.full(len(pix), np.inf)
     colour = np.zeros((len(pix), 3))
     pts_all = np.zeros((len(pix), 3))
@@ -41,7 +42,7 @@ def _reference(scene, viewer, eye="center", stride=3, clamp=True):
         if closer.any():
             best_t[closer] = t[closer]
             pts_all[closer], nrm_all[closer] = pts[closer], nrm[closer]
-            colour[closer] = shade(pts[closer], nrm[closer], viewer.eye_position(eye),
+            colour[closer] = shade(pts[closer], nrm[closer], view.position,
                                    node.material, lights, eff, scene.global_ambient,
                                    clamp=clamp)
     keep = np.isfinite(best_t)
@@ -58,10 +59,10 @@ def shading(request, monkeypatch):
     return request.param
 
 
-def _check_ldr(make_renderer, scene, viewer, *, min_samples=40):
+def _check_ldr(make_renderer, scene, view, *, min_samples=40):
     scene.update(0.0, 0.0)
-    img = make_renderer(W, H).render(scene, viewer)
-    pix, ref, _, _ = _reference(scene, viewer)
+    img = make_renderer(W, H).render(scene, view)
+    pix, ref, _, _ = _reference(scene, view)
     assert len(pix) >= min_samples
     got = img[pix[:, 0], pix[:, 1]].astype(int)
     want = np.round(ref * 255).astype(int)
@@ -70,10 +71,10 @@ def _check_ldr(make_renderer, scene, viewer, *, min_samples=40):
     return ref
 
 
-def _check_hdr(make_renderer, scene, viewer):
+def _check_hdr(make_renderer, scene, view):
     scene.update(0.0, 0.0)
-    lin = make_renderer(W, H, mode="hdr").render_linear(scene, viewer)
-    pix, ref, _, _ = _reference(scene, viewer, clamp=False)
+    lin = make_renderer(W, H, mode="hdr").render_linear(scene, view)
+    pix, ref, _, _ = _reference(scene, view, clamp=False)
     got = lin[pix[:, 0], pix[:, 1]].astype(np.float64)
     np.testing.assert_allclose(got, ref, rtol=2e-4, atol=2e-4)
     return ref
@@ -94,16 +95,16 @@ VIEW = dict(position=(0.0, 3.0, 3.5), forward=(0.0, -0.8, -1.0))
 def test_directional_light_on_a_plane(make_renderer):
     scene = _floor_scene(DirectionalLight(direction=(0.4, -1.0, -0.3), color=(1.0, 0.9, 0.8),
                                           ambient=(0.1, 0.1, 0.2)))
-    ref = _check_ldr(make_renderer, scene, Viewer(**VIEW))
-    _check_hdr(make_renderer, scene, Viewer(**VIEW))
+    ref = _check_ldr(make_renderer, scene, V8.view(Head.looking(**VIEW)))
+    _check_hdr(make_renderer, scene, V8.view(Head.looking(**VIEW)))
     assert ref.max() < 1  # unsaturated, so LDR compares the full equation
 
 
 def test_point_light_attenuation_on_a_plane(make_renderer):
     light = PointLight(position=(0.5, 1.2, -0.5), attenuation=(0.5, 0.3, 0.4), intensity=2.5)
     scene = _floor_scene(light)
-    _check_ldr(make_renderer, scene, Viewer(**VIEW))
-    ref = _check_hdr(make_renderer, scene, Viewer(**VIEW))
+    _check_ldr(make_renderer, scene, V8.view(Head.looking(**VIEW)))
+    ref = _check_hdr(make_renderer, scene, V8.view(Head.looking(**VIEW)))
     assert ref.max() / ref.min() > 5  # attenuation makes a real gradient
 
 
@@ -112,11 +113,11 @@ def test_spot_inside_and_outside_the_cutoff(make_renderer, exponent):
     spot = SpotLight(position=(0.0, 2.0, -1.0), direction=(0.2, -1.0, 0.1), cutoff=25.0,
                      exponent=exponent, attenuation=(1.0, 0.1, 0.0), intensity=1.5)
     scene = _floor_scene(spot, global_ambient=(0.1, 0.1, 0.1))
-    viewer = Viewer(**VIEW)
-    _check_ldr(make_renderer, scene, viewer)
-    _check_hdr(make_renderer, scene, viewer)
+    view = V8.view(Head.looking(**VIEW))
+    _check_ldr(make_renderer, scene, view)
+    _check_hdr(make_renderer, scene, view)
     # Both sides of the cutoff are among the samples.
-    _, _, pts, _ = _reference(scene, viewer)
+    _, _, pts, _ = _reference(scene, view)
     to_p = pts - np.asarray(spot.position)
     cs = (to_p / np.linalg.norm(to_p, axis=1, keepdims=True)) @ np.asarray(spot.direction)
     cos_cut = np.cos(np.radians(spot.cutoff))
@@ -135,9 +136,9 @@ def test_sphere_with_specular_highlight_and_mixed_lights(make_renderer):
     scene.add(LightNode(DirectionalLight(direction=(-1, 0, -0.3), color=(0.2, 0.3, 0.6))))
     scene.add(LightNode(SpotLight(position=(-2, 0.5, -2), direction=(1, -0.1, -1), cutoff=30,
                                   exponent=4, color=(0.3, 0.6, 0.2))))
-    viewer = Viewer(position=(0, 0, 0))
-    ref = _check_ldr(make_renderer, scene, viewer, min_samples=30)
-    _check_hdr(make_renderer, scene, viewer)
+    view = V8.view(Head((0, 0, 0)))
+    ref = _check_ldr(make_renderer, scene, view, min_samples=30)
+    _check_hdr(make_renderer, scene, view)
     assert ball.world_visible and ref.max() > 0.9  # the highlight is in the samples
 
 
@@ -167,9 +168,9 @@ def test_sixty_four_lights_of_every_kind_in_one_pass(make_renderer):
     scene.update(0, 0)
     for node in scene.light_nodes()[::4]:
         node.set_effective(node.base * 3.0)  # amplified values above 1 reach the shader
-    viewer = Viewer(**VIEW)
-    _check_hdr(make_renderer, scene, viewer)
-    _check_ldr(make_renderer, scene, viewer)
+    view = V8.view(Head.looking(**VIEW))
+    _check_hdr(make_renderer, scene, view)
+    _check_ldr(make_renderer, scene, view)
 
 
 def test_disabled_light_contributes_nothing(make_renderer):
@@ -177,10 +178,10 @@ def test_disabled_light_contributes_nothing(make_renderer):
     scene = _floor_scene(light)
     scene.update(0, 0)
     r = make_renderer(W, H, mode="hdr")
-    on = r.render_linear(scene, Viewer(**VIEW))
+    on = r.render_linear(scene, V8.view(Head.looking(**VIEW)))
     light.enabled = False
-    off = r.render_linear(scene, Viewer(**VIEW))
-    pix, ref, _, _ = _reference(scene, Viewer(**VIEW), clamp=False)
+    off = r.render_linear(scene, V8.view(Head.looking(**VIEW)))
+    pix, ref, _, _ = _reference(scene, V8.view(Head.looking(**VIEW)), clamp=False)
     np.testing.assert_allclose(off[pix[:, 0], pix[:, 1]], ref, atol=2e-4)
     assert on.sum() > off.sum()
 
@@ -194,10 +195,10 @@ def test_texture_modulates_the_lit_colour(make_renderer):
     scene = _floor_scene(DirectionalLight(direction=(0, -1, 0)), tex_mat)
     scene.update(0, 0)
     r = make_renderer(W, H)
-    img = r.render(scene, Viewer(position=(0, 6, 0), forward=(0, -1, 0), up=(0, 0, -1)))
+    img = r.render(scene, V8.view(Head.looking((0, 6, 0), (0, -1, 0), up=(0, 0, -1))))
     plain = _floor_scene(DirectionalLight(direction=(0, -1, 0)), Material(diffuse=(0.8,) * 3))
     plain.update(0, 0)
-    ref = r.render(plain, Viewer(position=(0, 6, 0), forward=(0, -1, 0), up=(0, 0, -1)))
+    ref = r.render(plain, V8.view(Head.looking((0, 6, 0), (0, -1, 0), up=(0, 0, -1))))
     # White squares keep the lit colour, black squares go to 0; nothing gets brighter.
     assert np.all(img.astype(int) <= ref.astype(int) + 1)
     assert (img[..., 0] < 5).mean() > 0.2 and (np.abs(img.astype(int) - ref) <= 1).mean() > 0.2

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 import lightamp.render.renderer as renderer_module
-from lightamp.core import Beam, DirectionalLight, PointLight, SpotLight, Viewer
+from lightamp.core import PROFILES, Beam, DirectionalLight, Head, PointLight, SpotLight
 from lightamp.render import Renderer, RenderError
 from lightamp.scene import LightNode, Material, MeshNode, Scene, box, sphere
 
-
+V8 = PROFILES["v8"]
 def _scene(n_lights=2):
     scene = Scene()
     scene.add(MeshNode("b", box()))
@@ -64,8 +64,8 @@ def _rss_mb():
 def test_close_deletes_every_gl_object(gl_ctx):
     is_ = _gl_is()
     r = Renderer(32, 32, ctx=gl_ctx, mode="hdr", samples=2)
-    r.render(_scene(), Viewer(position=(0, 0, 4)))
-    r.render_flat(_scene(), Viewer(position=(0, 0, 4)))
+    r.render(_scene(), V8.view(Head((0, 0, 4))))
+    r.render_flat(_scene(), V8.view(Head((0, 0, 4))))
     objs = r.gl_objects()
     kinds = {k for k, _ in objs}
     assert {"Buffer", "Texture", "Program", "VertexArray", "Framebuffer",
@@ -75,18 +75,18 @@ def test_close_deletes_every_gl_object(gl_ctx):
     still = [(k, glo) for k, glo in objs if k in is_ and is_[k](glo)]
     assert still == []
     with pytest.raises(RenderError, match="closed"):
-        r.render(_scene(), Viewer())
+        r.render(_scene(), V8.view(Head()))
 
 
 def test_two_hundred_renderers_leak_nothing(gl_ctx):
-    scene, viewer = _scene(), Viewer(position=(0, 0, 4))
+    scene, view = _scene(), V8.view(Head((0, 0, 4)))
     for _ in range(5):  # warm up allocator and shader cache
         with Renderer(128, 128, ctx=gl_ctx, mode="hdr") as r:
-            r.render(scene, viewer)
+            r.render(scene, view)
     before = _rss_mb()
     for _ in range(200):
         with Renderer(128, 128, ctx=gl_ctx, mode="hdr") as r:  # ≈ 0.6 MB of targets each
-            img = r.render(scene, viewer)
+            img = r.render(scene, view)
     grown = _rss_mb() - before
     assert img.mean() > 0
     assert grown < 30, f"RSS grew {grown:.1f} MB over 200 renderers"
@@ -96,7 +96,7 @@ def test_owned_contexts_are_released():
     before = None
     for k in range(12):
         with Renderer(64, 64) as r:
-            r.render(_scene(), Viewer(position=(0, 0, 4)))
+            r.render(_scene(), V8.view(Head((0, 0, 4))))
         if k == 1:
             before = _rss_mb()
     assert _rss_mb() - before < 30
@@ -105,34 +105,36 @@ def test_owned_contexts_are_released():
 def test_a_closed_renderer_with_its_own_context_says_so():
     r = Renderer(16, 16)
     r.close()
-    for call in (r.render, r.render_linear, r.render_stereo, r.render_flat):
+    for call, view in ((r.render, V8.view(Head())), (r.render_linear, V8.view(Head())),
+                       (r.render_stereo, V8.views(Head())), (r.render_flat, V8.view(Head()))):
         with pytest.raises(RenderError, match="closed"):
-            call(_scene(), Viewer())
+            call(_scene(), view)
 
 
 def test_renderers_with_their_own_contexts_do_not_draw_into_each_other():
     # moderngl sends GL calls to whichever context is current: each renderer must make
     # its own current, or the one made last receives the other's draws and read-backs.
-    scene, viewer = _scene(3), Viewer(position=(0, 0.5, 4))
+    scene, view = _scene(3), V8.view(Head((0, 0.5, 4)))
+    views = V8.views(Head((0, 0.5, 4)))
     with Renderer(48, 32) as solo:
-        expected_ldr = solo.render(scene, viewer)
+        expected_ldr = solo.render(scene, view)
     with Renderer(40, 24, mode="hdr") as solo:
-        expected_hdr = solo.render_stereo(scene, viewer)
+        expected_hdr = solo.render_stereo(scene, views)
     with Renderer(48, 32) as ldr, Renderer(40, 24, mode="hdr") as hdr:
         for _ in range(2):  # interleaved, each after the other has drawn
-            assert np.array_equal(ldr.render(scene, viewer), expected_ldr)
-            np.testing.assert_allclose(hdr.render_stereo(scene, viewer), expected_hdr,
+            assert np.array_equal(ldr.render(scene, view), expected_ldr)
+            np.testing.assert_allclose(hdr.render_stereo(scene, views), expected_hdr,
                                        atol=1e-6)
         ldr.close()  # closing one leaves the other working
-        np.testing.assert_allclose(hdr.render_stereo(scene, viewer), expected_hdr, atol=1e-6)
+        np.testing.assert_allclose(hdr.render_stereo(scene, views), expected_hdr, atol=1e-6)
 
 
 def test_a_renderer_collected_mid_frame_leaves_the_others_context_current():
-    scene, viewer = _scene(3), Viewer(position=(0, 0.5, 4))
+    scene, view = _scene(3), V8.view(Head((0, 0.5, 4)))
     with Renderer(48, 32) as kept:
         forgotten = Renderer(24, 24)
-        forgotten.render(scene, viewer)
-        image = kept.render(scene, viewer)
+        forgotten.render(scene, view)
+        image = kept.render(scene, view)
         del forgotten
         gc.collect()  # its close runs here, as it might between two of kept's GL calls
         # a raw read of kept's framebuffer, no renderer call to make its context current
@@ -144,16 +146,16 @@ def test_shader_rebuilt_only_when_light_capacity_changes(make_renderer, monkeypa
     # forward shading throughout: deferred lighting adds its own variants (per tile kind)
     monkeypatch.setattr(renderer_module, "DEFERRED_FROM_LIGHTS", float("inf"))
     r = make_renderer(16, 16)
-    viewer = Viewer(position=(0, 0, 4))
+    view = V8.view(Head((0, 0, 4)))
     for n in (1, 3, 8, 2):
-        r.render(_scene(n), viewer)
+        r.render(_scene(n), view)
     assert r.stats["shader_builds"] == 1           # all fit the 8-light build
-    r.render(_scene(9), viewer)
-    r.render(_scene(64), viewer)
-    r.render(_scene(16), viewer)
+    r.render(_scene(9), view)
+    r.render(_scene(64), view)
+    r.render(_scene(16), view)
     assert r.stats["shader_builds"] == 3           # 16 and 64 slots, reused
     with pytest.raises(ValueError, match="at most"):
-        r.render(_scene(r.max_lights + 1), viewer)
+        r.render(_scene(r.max_lights + 1), view)
 
 
 @pytest.mark.parametrize("deferred", [False, True])
@@ -163,9 +165,9 @@ def test_shader_variants_are_built_once_each(make_renderer, monkeypatch, deferre
     has specular and a texture."""
     monkeypatch.setattr(renderer_module, "DEFERRED_FROM_LIGHTS", 0.0)
     r = make_renderer(16, 16, deferred=deferred)
-    viewer = Viewer(position=(0, 0, 4))
+    view = V8.view(Head((0, 0, 4)))
     scene = _scene(3)
-    r.render(scene, viewer)
+    r.render(scene, view)
     assert r.stats["shader_builds"] == 1
     scene.add(MeshNode("shiny", box(), Material(specular=(0.5, 0.5, 0.5), shininess=8),
                        translation=(0, 1, 0)))
@@ -173,35 +175,35 @@ def test_shader_variants_are_built_once_each(make_renderer, monkeypatch, deferre
                        translation=(0, -1, 0)))
     scene.update(0, 0)
     for _ in range(3):
-        r.render(scene, viewer)
+        r.render(scene, view)
     # forward: + specular, + textured; deferred: one program for both
     assert r.stats["shader_builds"] == (2 if deferred else 3)
     scene.add(LightNode(DirectionalLight(direction=(0, -1, 0))))
     scene.update(0, 0)
     for _ in range(2):
-        r.render(scene, viewer)
+        r.render(scene, view)
     # each again with one directional light
     assert r.stats["shader_builds"] == (3 if deferred else 6)
 
 
 def test_mesh_cache_follows_mesh_identity(make_renderer):
     r = make_renderer(16, 16)
-    scene, viewer = _scene(), Viewer(position=(0, 0, 4))
+    scene, view = _scene(), V8.view(Head((0, 0, 4)))
     node = scene.find("b")
-    r.render(scene, viewer)
+    r.render(scene, view)
     n = len(r.gl_objects())
     for _ in range(3):
-        r.render(scene, viewer)
+        r.render(scene, view)
     assert len(r.gl_objects()) == n
-    before = r.render(scene, viewer)
+    before = r.render(scene, view)
     node.mesh = box((2, 2, 2))
-    after = r.render(scene, viewer)
+    after = r.render(scene, view)
     assert after.shape == (16, 16, 3)
     assert (after.max(axis=2) > 0).sum() > (before.max(axis=2) > 0).sum()   # the new, bigger box
     from lightamp.render.renderer import _EVICT_AFTER
 
     for _ in range(_EVICT_AFTER + 65):          # eviction runs every 64 renders
-        r.render(scene, viewer)
+        r.render(scene, view)
     assert len(r.gl_objects()) == n              # the old box's buffers were released
 
 

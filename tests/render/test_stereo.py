@@ -1,10 +1,11 @@
-"""Stereo: per-eye views from the core Viewer; disparity of near and far objects."""
+"""Stereo: per-eye views from an HMD profile's stereo rig; disparity of near and far objects."""
 
 import numpy as np
 
-from lightamp.core import Viewer
+from lightamp.core import PROFILES, Head
 from lightamp.scene import Material, MeshNode, Scene, box
 
+V8 = PROFILES["v8"]
 W, H = 160, 120
 
 
@@ -25,27 +26,27 @@ def _centroid_x(img, channel):
 
 
 def test_near_object_shifts_the_right_way_far_one_does_not(make_renderer):
-    viewer = Viewer(position=(0, 0, 0), hmd="v8", ipd_m=0.064)
+    views = V8.views(Head((0, 0, 0)), ipd_m=0.064)
     r = make_renderer(W, H)
-    both = r.render_stereo(_scene(), viewer)
+    both = r.render_stereo(_scene(), views)
     assert both.shape == (H, 2 * W, 3)
     left, right = both[:, :W], both[:, W:]
     # The left eye sits at −IPD/2: a near object straight ahead appears right of centre in
     # the left image and left of centre in the right image (parallel axes).
     near_l, near_r = _centroid_x(left, 0), _centroid_x(right, 0)
-    tx, _ = viewer.profile.tan_half_fov
+    tx, _ = V8.tan_half_fov
     expected = 0.064 / 1.0 * (W / 2) / tx          # pixels, at 1 m
     assert near_l > near_r
     assert abs((near_l - near_r) - expected) < 1.0
     far_l, far_r = _centroid_x(left, 1), _centroid_x(right, 1)
     assert abs(far_l - far_r) < 0.2                # 500 m: well under a pixel
-    separate = r.render_stereo(_scene(), viewer, layout="separate")
+    separate = r.render_stereo(_scene(), views, layout="separate")
     np.testing.assert_array_equal(separate[0], left)
 
 
 def test_convergence_plane_has_zero_disparity(make_renderer):
-    viewer = Viewer(position=(0, 0, 0), convergence_m=1.0)
+    views = V8.views(Head((0, 0, 0)), convergence_m=1.0)
     r = make_renderer(W, H)
-    left, right = r.render_stereo(_scene(), viewer, layout="separate")
+    left, right = r.render_stereo(_scene(), views, layout="separate")
     assert abs(_centroid_x(left, 0) - _centroid_x(right, 0)) < 0.5
     assert _centroid_x(left, 1) < _centroid_x(right, 1)  # beyond it: uncrossed

@@ -76,10 +76,10 @@ def test_scripted_head_catches_the_beam_at_the_pass(scenario):
     loop.step(f, 1 / 30)
     light = scenario.lamp.light
     p, d = np.asarray(light.position)[None], np.asarray(light.direction)[None]
-    assert beam_line_term(p, d, scenario.viewer.position)[0] == pytest.approx(1.0)
-    assert orientation_term(d, scenario.viewer.gaze_direction)[0] > 0.99
+    assert beam_line_term(p, d, scenario.head.position)[0] == pytest.approx(1.0)
+    assert orientation_term(d, scenario.head.gaze_direction)[0] > 0.99
     assert scenario.lamp.effective > 15.9
     # Early on the head is looking around the room, not at the lamp.
     loop.step(0.0, 1 / 30)
     assert orientation_term(np.asarray(light.direction)[None],
-                            scenario.viewer.gaze_direction)[0] < 0.9
+                            scenario.head.gaze_direction)[0] < 0.9

@@ -55,4 +55,4 @@ def test_session_mouse_and_keys_move_the_head(session):
     session.frame(1.0, look=(100.0, -50.0), move=(1.0, 0.0, 0.0))
     assert session.head.yaw < yaw and session.head.pitch > pitch     # right and up
     assert np.linalg.norm(session.head.position - pos) == pytest.approx(1.5)
-    assert session.scenario.viewer.position == pytest.approx(session.head.position)
+    assert session.scenario.head.position == pytest.approx(session.head.position)

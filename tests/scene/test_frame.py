@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from lightamp.core import Amplifier, PointLight, Pose, SpotLight, Viewer, presets
+from lightamp.core import Amplifier, Head, PointLight, Pose, SpotLight, presets
 from lightamp.core.transforms import quat_from_ypr_deg
 from lightamp.scene import FrameLoop, LightNode, Node, Scene
 
@@ -32,20 +32,18 @@ def _scene():
 
 def test_frame_k_intensities_come_from_frame_k_pose():
     scene, source = _scene(), SweepingHead()
-    viewer = Viewer(hmd="v8")
     amp = presets.helicopter()
     seen = []
-    loop = FrameLoop(scene, viewer, amp, source,
+    loop = FrameLoop(scene, Head(), amp, source,
                      on_frame=lambda s: seen.append(s.effective.copy()))
-    reference_viewer = Viewer(hmd="v8")
     previous = None
     for k in range(12):
         t = k / 60
         state = loop.step(t, 1 / 60)
         assert state.index == k and state.pose.t == t
         # Evaluate directly: this frame's pose, this frame's light transforms.
-        reference_viewer.apply(source.sample(t))
-        expected = amp.update(scene.lights(), reference_viewer, 1 / 60)
+        reference_head = Head.from_pose(source.sample(t))
+        expected = amp.update(scene.lights(), reference_head, 1 / 60)
         assert_allclose(state.effective, expected, rtol=1e-12)
         assert_allclose([n.effective for n in scene.light_nodes()], expected, rtol=1e-12)
         assert_allclose(seen[-1], expected)  # the renderer callback sees the same frame
@@ -56,32 +54,31 @@ def test_frame_k_intensities_come_from_frame_k_pose():
 
 def test_lights_are_moved_before_amplification():
     scene = _scene()
-    viewer = Viewer(position=(0, 1.7, 0), forward=(0, 0.3, -1))
-    loop = FrameLoop(scene, viewer, presets.helicopter())
+    head = Head.looking((0, 1.7, 0), (0, 0.3, -1))
+    loop = FrameLoop(scene, head, presets.helicopter())
     state = loop.step(1.0, 0.1)
     lamp = scene.find("searchlight")
     assert_allclose(lamp.light.position, [10 * np.cos(1.0), 20, -30])
-    assert_allclose(state.effective[0], presets.helicopter().update([lamp.light], viewer)[0])
+    assert_allclose(state.effective[0], presets.helicopter().update([lamp.light], head)[0])
 
 
-def test_without_amplifier_effective_is_base_and_no_pose_keeps_viewer():
+def test_without_amplifier_effective_is_base_and_no_pose_keeps_head():
     scene = _scene()
     scene.find("bulb").light.enabled = False
-    viewer = Viewer(position=(1, 2, 3))
+    head = Head(position=(1, 2, 3))
 
     class Silent:
         def sample(self, t):
             return None
 
-    state = FrameLoop(scene, viewer, None, Silent()).step(0.0, 0.0)
+    state = FrameLoop(scene, head, None, Silent()).step(0.0, 0.0)
     assert_allclose(state.effective, [5.0, 0.0, 1.0])
     assert state.pose is None
-    assert_allclose(viewer.position, [1, 2, 3])
+    assert state.head is head
 
 
 def test_bad_pose_is_dropped_and_last_good_held():
     scene = _scene()
-    viewer = Viewer()
     good = Pose.make(0.0, (1, 2, 3))
     bad = Pose(1.0, np.array([np.nan, 0, 0]), np.array([0, 0, 0, 1.0]))
 
@@ -89,19 +86,20 @@ def test_bad_pose_is_dropped_and_last_good_held():
         def sample(self, t):
             return good if t == 0 else bad
 
-    loop = FrameLoop(scene, viewer, Amplifier(), Source())
+    loop = FrameLoop(scene, Head(), Amplifier(), Source())
     loop.step(0.0, 0.0)
     state = loop.step(1.0, 1.0)
     assert loop.dropped_poses == 1 and state.pose is None
-    assert_allclose(viewer.position, [1, 2, 3])
+    assert_allclose(state.head.position, [1, 2, 3])
+    assert_allclose(loop.head.position, [1, 2, 3])
     assert np.all(np.isfinite(state.effective))
 
 
 def test_run_and_bad_arguments():
-    loop = FrameLoop(_scene(), Viewer(), Amplifier())
+    loop = FrameLoop(_scene(), Head(), Amplifier())
     states = list(loop.run(3, 0.5))
     assert [s.t for s in states] == [0.0, 0.5, 1.0]
     with pytest.raises(ValueError, match="dt"):
         loop.step(0.0, -1.0)
     with pytest.raises(ValueError, match="scene"):
-        FrameLoop(object(), Viewer())
+        FrameLoop(object(), Head())

@@ -11,9 +11,9 @@ from lightamp.core import (
     Amplifier,
     Beam,
     DirectionalLight,
+    Head,
     PointLight,
     SpotLight,
-    Viewer,
     presets,
 )
 from lightamp.render.lightpack import pack_lights
@@ -66,7 +66,7 @@ def _reference_pack(scene):
     return out, beams
 
 
-def _check_frame(scene, loop, viewer, amp, state):
+def _check_frame(scene, loop, head, amp, state):
     """This frame's intensities and pack equal a from-scratch computation on the objects."""
     # World geometry, as the node graph gives it (not as the table says).
     for node in scene.light_nodes():
@@ -77,7 +77,7 @@ def _check_frame(scene, loop, viewer, amp, state):
             axis = -m[:3, 2] / np.linalg.norm(m[:3, 2])
             assert_allclose(node.light.direction, axis, atol=1e-12)
     fresh = Amplifier(amp.rule, gain_d=amp.gain_d, gain_a=amp.gain_a, max_gain=amp.max_gain)
-    want = fresh.update([n.light for n in scene.light_nodes()], viewer, DT)
+    want = fresh.update([n.light for n in scene.light_nodes()], head, DT)
     assert_allclose(state.effective, want, rtol=1e-12, atol=1e-15)
     assert_allclose([n.effective for n in scene.light_nodes()], want, rtol=1e-12, atol=1e-15)
     pack = pack_lights(scene)
@@ -119,15 +119,15 @@ CHANGES = [
 @pytest.mark.parametrize(("what", "change"), CHANGES, ids=[c[0] for c in CHANGES])
 def test_every_change_reaches_the_amplifier_and_the_pack(what, change):
     scene = _scene()
-    viewer = Viewer(position=(0, 1.7, 0), forward=(0.1, 0.2, -1))
+    head = Head.looking((0, 1.7, 0), (0.1, 0.2, -1))
     amp = presets.helicopter()
-    loop = FrameLoop(scene, viewer, amp)
+    loop = FrameLoop(scene, head, amp)
     before = loop.step(0.0, DT)
-    _check_frame(scene, loop, viewer, amp, before)
+    _check_frame(scene, loop, head, amp, before)
     before_pack = pack_lights(scene)
     change(scene)
     state = loop.step(0.0, DT)                  # the same time and pose: only the change
-    _check_frame(scene, loop, viewer, amp, state)
+    _check_frame(scene, loop, head, amp, state)
     moved = (state.effective.shape != before.effective.shape
              or not np.array_equal(state.effective, before.effective))
     after_pack = pack_lights(scene)
@@ -141,7 +141,7 @@ def test_every_change_reaches_the_amplifier_and_the_pack(what, change):
 def test_a_change_between_frames_reaches_the_pack_without_a_frame():
     """The renderer packs after edits made since the last frame (no step in between)."""
     scene = _scene()
-    loop = FrameLoop(scene, Viewer(), presets.helicopter())
+    loop = FrameLoop(scene, Head(), presets.helicopter())
     loop.step(0.0, DT)
     scene.find("spot").light.cutoff = 10.0
     scene.find("bulb").light.enabled = False
@@ -154,7 +154,7 @@ def test_a_change_between_frames_reaches_the_pack_without_a_frame():
 
 def test_without_amplifier_a_changed_base_is_used():
     scene = _scene()
-    loop = FrameLoop(scene, Viewer(), None)
+    loop = FrameLoop(scene, Head(), None)
     loop.step(0.0, DT)
     scene.find("bulb").light.intensity = 2.5
     scene.find("moon").light.enabled = False
@@ -171,7 +171,7 @@ def test_without_amplifier_a_changed_base_is_used():
 )
 def test_an_invalid_assignment_is_rejected_naming_light_and_field(name, field, value):
     scene = _scene()
-    loop = FrameLoop(scene, Viewer(), presets.helicopter())
+    loop = FrameLoop(scene, Head(), presets.helicopter())
     loop.step(0.0, DT)
     _edit_light(scene, name, field, value)
     with pytest.raises(ValueError, match=rf"light \d+ \('{name}'\): {field}"):
@@ -184,11 +184,11 @@ def test_no_nan_reaches_a_light():
     scene = _scene()
 
     class Broken:                                # any object with update() may amplify
-        def update(self, lights, viewer, dt):
+        def update(self, lights, head, dt):
             return np.array([1.0, np.nan, 1.0, 1.0, 1.0])
 
     with pytest.raises(ValueError, match="bulb.*effective"):
-        FrameLoop(scene, Viewer(), Broken()).step(0.0, DT)
+        FrameLoop(scene, Head(), Broken()).step(0.0, DT)
     assert all(np.isfinite(n.effective) for n in scene.light_nodes())
     scene.find("bulb").effective = math.inf      # written behind the node's back
     with pytest.raises(ValueError, match="bulb.*effective"):
@@ -205,12 +205,12 @@ def test_a_degenerate_world_axis_names_the_node():
 
 def test_adaptation_state_is_kept_when_a_node_is_added():
     scene = _scene()
-    viewer = Viewer(position=(0, 1.7, 0), forward=(0.1, 0.2, -1))
+    head = Head.looking((0, 1.7, 0), (0.1, 0.2, -1))
     amp = Amplifier(gain_d=4.0, rise_s=2.0, fall_s=2.0)
-    loop = FrameLoop(scene, viewer, amp)
+    loop = FrameLoop(scene, head, amp)
     first = loop.step(0.0, DT).effective.copy()
     late = scene.add(LightNode(PointLight(name="late", position=(0, 1.7, -3)))).light
     state = loop.step(0.0, 0.0)                  # dt = 0: adapted values hold
     assert_allclose(state.effective[:-1], first)
-    target = Amplifier(gain_d=4.0).update([late], viewer)[0]
+    target = Amplifier(gain_d=4.0).update([late], head)[0]
     assert state.effective[-1] == pytest.approx(target) and target > 1.5   # starts there

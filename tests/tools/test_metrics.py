@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from lightamp.core import PROFILES, Head
 from lightamp.core.hmd import get_profile
-from lightamp.core.viewer import Viewer
 from lightamp.tools.metrics import (
     foveal_mask,
     image_metrics,
@@ -75,10 +75,9 @@ def test_foveal_mask_scales_with_the_fov_not_the_pixels():
 
 
 def test_foveal_mask_follows_a_tracked_gaze():
-    v = Viewer(hmd="v8", forward=(0, 0, -1))
     left = np.array([-math.sin(math.radians(15)), 0.0, -math.cos(math.radians(15))])
-    v.set_gaze(left)
-    mask = foveal_mask(120, 160, v)
+    head = Head.looking((0, 0, 0), (0, 0, -1), gaze=left)
+    mask = foveal_mask(120, 160, PROFILES["v8"].view(head), gaze=head.gaze)
     cols = np.nonzero(mask.any(axis=0))[0]
     assert cols.mean() < 80 - 20        # moved to the left half
     assert not mask[60, 80]

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from lightamp import Amplifier, PointLight, Viewer
+from lightamp import Amplifier, Head, PointLight
 from lightamp.core import Pose
 from lightamp.core.transforms import quat_from_ypr_deg
 from lightamp.tracking import TraceSource, write_trace
@@ -37,11 +37,11 @@ def session(with_gaze):
 
 
 def replay(path):
-    src, viewer, amp = TraceSource(path), Viewer(position=EYE), Amplifier()
+    src, amp = TraceSource(path), Amplifier()
     out = []
     for k in range(len(PHASES)):
-        viewer.apply(src.sample(k + 0.5))
-        out.append(amp.update([AHEAD, RIGHT], viewer))
+        head = Head.from_pose(src.sample(k + 0.5))
+        out.append(amp.update([AHEAD, RIGHT], head))
     return np.array(out)
 
 
@@ -64,7 +64,7 @@ def test_amplification_follows_the_eyes(tmp_path):
 def test_gaze_is_in_head_coordinates(tmp_path):
     # The same head-relative gaze means a different world direction once the head turns.
     write_trace(tmp_path / "eyes.csv", session(with_gaze=True))
-    src, viewer = TraceSource(tmp_path / "eyes.csv"), Viewer(position=EYE)
-    viewer.apply(src.sample(2.5))
-    np.testing.assert_allclose(viewer.gaze_direction, (0, 0, -1), atol=1e-12)
-    np.testing.assert_allclose(viewer.forward, direction(-30), atol=1e-12)
+    src = TraceSource(tmp_path / "eyes.csv")
+    head = Head.from_pose(src.sample(2.5))
+    np.testing.assert_allclose(head.gaze_direction, (0, 0, -1), atol=1e-12)
+    np.testing.assert_allclose(head.forward, direction(-30), atol=1e-12)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from lightamp import Amplifier, PointLight, Viewer
+from lightamp import Amplifier, Head, PointLight
 from lightamp.core import Pose
 from lightamp.core.transforms import quat_from_ypr_deg, quat_to_matrix
 from lightamp.tracking import (
@@ -38,12 +38,12 @@ def intensities(source, times):
     """Effective intensity of a point light on the fovea edge, frame by frame."""
     a = math.radians(EDGE_DEG)
     light = PointLight(position=(5 * math.sin(a), 1.7, -5 * math.cos(a)), intensity=1.0)
-    amp, viewer, out = Amplifier(), Viewer(position=(0, 1.7, 0)), []
+    amp, head, out = Amplifier(), Head(position=(0, 1.7, 0)), []
     for t in times:
         pose = source.sample(t)
         if pose is not None:
-            viewer.apply(pose)
-        out.append(amp.update([light], viewer)[0])
+            head = Head.from_pose(pose)
+        out.append(amp.update([light], head)[0])
     return np.array(out)
 
 

@@ -23,12 +23,11 @@ from .lights import (
 from .pose import Pose, PoseSource
 from .terms import beam_line_term, inverse_screen_distance, orientation_term, screen_center_term
 from .view import Fov, View, mono_view, side_by_side, stereo_views
-from .viewer import Viewer
 
 __all__ = [
     "DIRECTIONAL", "POINT", "SPOT", "PROFILES", "Amplifier", "Beam", "DirectionalLight",
     "Fov", "HMDProfile", "Head", "Light", "LightSet", "LightTable", "PointLight", "Pose",
-    "PoseSource", "SpotLight", "Terms", "View", "Viewer",
+    "PoseSource", "SpotLight", "Terms", "View",
     "beam_line_term", "get_profile", "inverse_screen_distance", "orientation_term",
     "mono_view", "presets", "screen_center_term", "side_by_side", "stereo_views",
 ]

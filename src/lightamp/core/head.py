@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .checks import finite_vector
+from .pose import Pose
 from .transforms import look_rotation, quat_from_matrix, quat_to_matrix
 
 Array = NDArray[np.float64]
@@ -80,6 +81,14 @@ class Head:
         f = unit_direction(forward, "head", "forward")
         u = finite_vector(up, 3, "head", "up")
         return cls(position, quat_from_matrix(look_rotation(f, u)), gaze)
+
+    @classmethod
+    def from_pose(cls, pose: Pose) -> Head:
+        """The head of a tracker sample: its pose, and its gaze (head coordinates) turned
+        into world."""
+        rotation = quat_to_matrix(pose.orientation)
+        gaze = None if pose.gaze is None else rotation @ np.asarray(pose.gaze, np.float64)
+        return cls(pose.position, pose.orientation, gaze)
 
     @classmethod
     def from_matrix(cls, matrix: ArrayLike, gaze: ArrayLike | None = None) -> Head:

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 from .head import Head
-from .view import Fov, View, Viewport, mono_view, stereo_views
+from .view import Fov, View, mono_view, stereo_views
 
 
 @dataclass(frozen=True)
@@ -78,25 +78,19 @@ class HMDProfile:
         tx, ty = self._tan_half()
         return Fov.from_tangents(-tx, tx, ty, -ty)
 
-    @property
-    def viewport(self) -> Viewport:
-        """One eye's whole image: ``(0, 0, width, height)``."""
-        return (0, 0, self.width, self.height)
-
     def views(self, head: Head, ipd_m: float | None = None,
               convergence_m: float | None = None) -> tuple[View, View]:
         """``(left, right)`` eye views for ``head``: eyes ± IPD/2 (the profile's unless
         ``ipd_m`` is given) along the head's right axis, parallel axes, frusta shifted
         off-axis about ``convergence_m`` metres (``None``: symmetric, zero disparity at
-        infinity). Each view covers one eye's image, ``viewport``."""
+        infinity). Each view covers a whole target (one eye's image; lay them out in
+        one target with :func:`~lightamp.core.view.side_by_side`)."""
         return stereo_views(head, self.fov, ipd_m=self.ipd_m if ipd_m is None else ipd_m,
-                            convergence_m=convergence_m, near=self.near_m, far=self.far_m,
-                            viewport=self.viewport)
+                            convergence_m=convergence_m, near=self.near_m, far=self.far_m)
 
     def view(self, head: Head) -> View:
         """One view at the head (cyclopean eye): mono, a desktop window."""
-        return mono_view(head, self.fov, near=self.near_m, far=self.far_m,
-                         viewport=self.viewport)
+        return mono_view(head, self.fov, near=self.near_m, far=self.far_m)
 
 
 PROFILES: dict[str, HMDProfile] = {

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import DirectionalLight, PointLight, SpotLight, Viewer, presets
+from ..core import PROFILES, DirectionalLight, Head, PointLight, SpotLight, presets
 from ..scene import FrameLoop, LightNode, Material, MeshNode, Node, Scene, box, cylinder, plane
 from ..scene import sphere as sphere_mesh
 from .image import save_png
@@ -82,13 +82,15 @@ def main(argv: list[str] | None = None) -> Path:
     w, h = (int(x) for x in args.size.lower().split("x"))
     scene = build_demo_scene()
     target = (-2.5, 4.5, -22) if args.gaze == "lamp" else (12, 1.0, -12)
-    viewer = Viewer(position=(0, 1.7, 0), forward=np.subtract(target, (0, 1.7, 0)))
+    head = Head.looking((0, 1.7, 0), np.subtract(target, (0, 1.7, 0)))
     amp = None if args.no_amplifier else presets.helicopter()
-    loop = FrameLoop(scene, viewer, amp)
+    loop = FrameLoop(scene, head, amp)
     state = loop.step(0.0, 1 / 60)
+    v8 = PROFILES["v8"]
     with Renderer(w, h, mode=args.mode, tonemap=args.tonemap, exposure=args.exposure,
                   samples=args.samples, beam_strength=0.5) as r:
-        img = r.render_stereo(scene, viewer) if args.stereo else r.render(scene, viewer)
+        img = (r.render_stereo(scene, v8.views(head)) if args.stereo
+               else r.render(scene, v8.view(head)))
     out = save_png(img, args.out)
     names = [n.name for n in scene.light_nodes()]
     eff = ", ".join(f"{n}={e:.2f}" for n, e in zip(names, state.effective, strict=True))

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.transforms import boxes_in_frustum, gl_bytes, gl_bytes_each
-from ..core.viewer import Eye, Viewer
+from ..core.view import View
 from ..scene.nodes import MeshNode, Scene
 from .beams import BeamPass
 from .context import RenderError, build_program, create_headless_context
@@ -141,7 +141,7 @@ def _in_context(method: _Method) -> _Method:
 
 
 class Renderer:
-    """Draws a :class:`~lightamp.scene.Scene` for a :class:`~lightamp.core.Viewer`.
+    """Draws a :class:`~lightamp.scene.Scene` as seen by :class:`~lightamp.core.View` s.
 
     Parameters
     ----------
@@ -409,9 +409,12 @@ class Renderer:
             raise ValueError(f"render: scene must be a Scene, got {type(scene).__name__}")
         return _Frame(self, scene, pack)
 
-    def _draw(self, work: _Frame, viewer: Viewer, eye: Eye,
+    def _draw(self, work: _Frame, view: View,
               flat: tuple[float, float, float] | None = None) -> None:
-        """Draw one eye of ``work`` (lit, or in the flat colour ``flat``)."""
+        """Draw one view of ``work`` (lit, or in the flat colour ``flat``)."""
+        if not isinstance(view, View):
+            raise ValueError(f"render: view must be a lightamp View, got "
+                             f"{type(view).__name__}")
         scene, pack = work.scene, work.pack
         ctx = self.ctx
         frame = self._cache.next_frame()
@@ -423,8 +426,8 @@ class Renderer:
         fbo.clear(*bg, 1.0, depth=1.0)
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         ctx.enable(moderngl.DEPTH_TEST)
-        view = viewer.view_matrix(eye)
-        projection = viewer.projection_matrix(eye)
+        projection = view.projection()
+        view = view.view_matrix()
         proj = gl_bytes(projection)
         shown = (np.flatnonzero(boxes_in_frustum(work.boxes, projection @ view))
                  if self.frustum_culling else np.arange(len(work.meshes)))
@@ -586,9 +589,9 @@ class Renderer:
         return np.ascontiguousarray(img.reshape(self.height, self.width, 3)[::-1])
 
     @_in_context
-    def render(self, scene: Scene, viewer: Viewer, eye: Eye = "center", *,
+    def render(self, scene: Scene, view: View, *,
                lights: LightPack | None = None, read: bool = True) -> NDArray[Any]:
-        """One eye's image ``(H, W, 3)``: uint8 (LDR) or float32 in [0, 1] (HDR).
+        """One view's image ``(H, W, 3)``: uint8 (LDR) or float32 in [0, 1] (HDR).
 
         ``lights`` is this frame's :meth:`pack` (packed here if ``None``). Call after
         ``Scene.update`` and the amplifier (i.e. in ``FrameLoop``'s ``on_frame``).
@@ -596,10 +599,10 @@ class Renderer:
         empty array): for a window or a benchmark.
         """
         pack = self.pack(scene) if lights is None else lights
-        return self._render_eye(self._frame(scene, pack), viewer, eye, read)
+        return self._render_eye(self._frame(scene, pack), view, read)
 
-    def _render_eye(self, work: _Frame, viewer: Viewer, eye: Eye, read: bool) -> NDArray[Any]:
-        self._draw(work, viewer, eye)
+    def _render_eye(self, work: _Frame, view: View, read: bool) -> NDArray[Any]:
+        self._draw(work, view)
         self._resolve()
         if self.mode == "hdr":
             self._tonemap_pass()
@@ -616,19 +619,19 @@ class Renderer:
         return self._fbo if self.mode == "ldr" else self._display_fbo
 
     @_in_context
-    def render_linear(self, scene: Scene, viewer: Viewer, eye: Eye = "center", *,
+    def render_linear(self, scene: Scene, view: View, *,
                       lights: LightPack | None = None) -> NDArray[np.float32]:
         """The colour before display mapping, float32 ``(H, W, 3)``: unclamped linear in
         HDR mode; in LDR mode the clamped colour (what the framebuffer holds) / 255."""
         pack = self.pack(scene) if lights is None else lights
-        self._draw(self._frame(scene, pack), viewer, eye)
+        self._draw(self._frame(scene, pack), view)
         self._resolve()
         if self.mode == "ldr":
             return self._read(self._fbo, "f1").astype(np.float32) / 255.0
         return self._read(self._fbo, "f4")
 
     @_in_context
-    def render_stereo(self, scene: Scene, viewer: Viewer, *,
+    def render_stereo(self, scene: Scene, views: tuple[View, View], *,
                       layout: Literal["side-by-side", "separate"] = "side-by-side",
                       read: bool = True
                       ) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]:
@@ -640,18 +643,18 @@ class Renderer:
             raise ValueError(f"render_stereo: layout must be 'side-by-side' or 'separate', "
                              f"got {layout!r}")
         work = self._frame(scene, self.pack(scene))
-        left = self._render_eye(work, viewer, "left", read)
-        right = self._render_eye(work, viewer, "right", read)
+        left = self._render_eye(work, views[0], read)
+        right = self._render_eye(work, views[1], read)
         if layout == "separate":
             return left, right
         return np.concatenate([left, right], axis=1)
 
     @_in_context
-    def render_flat(self, scene: Scene, viewer: Viewer, eye: Eye = "center", *,
+    def render_flat(self, scene: Scene, view: View, *,
                     color: tuple[float, float, float] = (1.0, 1.0, 1.0),
                     read: bool = True) -> NDArray[Any] | None:
         """The same geometry in one flat colour, no lighting: the rasteriser's floor."""
-        self._draw(self._frame(scene, LightPack(*([np.zeros(0)] * 8), beams=[])), viewer, eye,
+        self._draw(self._frame(scene, LightPack(*([np.zeros(0)] * 8), beams=[])), view,
                    flat=tuple(float(c) for c in color))
         self._resolve()
         if not read:

@@ -112,7 +112,7 @@ def render_figure3(scenario: HelicopterScenario, renderer: Renderer,
         for amp_name, amplified in (("standard", False), ("amplified", True)):
             scenario.still(t, pose=pose, amplified=amplified, target=target)
             key = f"{aim_name}_{amp_name}"
-            images[key] = _display(renderer.render(scenario.scene, scenario.viewer))
+            images[key] = _display(renderer.render(scenario.scene, scenario.views()[0]))
             intensity[key] = scenario.lamp.effective
     return Figure3(images, intensity)
 
@@ -134,7 +134,7 @@ def _staging(out_dir: Path) -> Iterator[Path]:
 
 def _row(state: FrameState, scenario: HelicopterScenario, metrics: dict[str, float]
          ) -> dict[str, float]:
-    v = state.viewer
+    v = state.head
     light = scenario.lamp.light
     p, d = np.asarray(light.position), np.asarray(light.direction)
     g = np.asarray(v.gaze_direction)
@@ -185,8 +185,7 @@ def render_video(scenario: HelicopterScenario, renderer: Renderer, path: Path, *
     source = scenario.head_motion() if pose_source is None else pose_source
     loop = scenario.frame_loop(amplified=True, pose_source=source)
     w, h = cfg.resolution
-    eyes = ("left", "right") if stereo else ("center",)
-    fixed = {e: foveal_mask(h, w, scenario.viewer, cfg.viewer.fovea, eye=e) for e in eyes}
+    fixed = [foveal_mask(h, w, v, cfg.viewer.fovea) for v in scenario.views(stereo=stereo)]
     rows: list[dict[str, float]] = []
     writer = imageio.get_writer(path, format="FFMPEG", mode="I", fps=fps, codec="libx264",
                                 quality=8, pixelformat="yuv420p", macro_block_size=1,
@@ -197,12 +196,12 @@ def render_video(scenario: HelicopterScenario, renderer: Renderer, path: Path, *
             for k in range(n):
                 state = loop.step(k / fps, 1.0 / fps)
                 pack = renderer.pack(scenario.scene)
-                views = [_display(renderer.render(scenario.scene, scenario.viewer, e,
-                                                  lights=pack)) for e in eyes]
+                eyes = scenario.views(state.head, stereo=stereo)
+                views = [_display(renderer.render(scenario.scene, v, lights=pack)) for v in eyes]
                 # With a tracked gaze the fovea moves on the screen: its mask follows it.
-                masks = fixed if scenario.viewer.gaze is None else {
-                    e: foveal_mask(h, w, scenario.viewer, cfg.viewer.fovea, eye=e) for e in eyes}
-                m = [image_metrics(img, masks[e]) for img, e in zip(views, eyes, strict=True)]
+                masks = fixed if state.head.gaze is None else [
+                    foveal_mask(h, w, v, cfg.viewer.fovea, gaze=state.head.gaze) for v in eyes]
+                m = [image_metrics(img, mask) for img, mask in zip(views, masks, strict=True)]
                 metrics = {key: float(np.mean([x[key] for x in m])) for key in m[0]}
                 rows.append(_row(state, scenario, metrics))
                 writer.append_data(_even(np.concatenate(views, axis=1)))

@@ -1,4 +1,4 @@
-"""The helicopter scenario assembled: scene, viewer, amplifier, head motion, lamp aim.
+"""The helicopter scenario assembled: scene, head, HMD, amplifier, head motion, lamp aim.
 
 :func:`build_scenario` turns a :class:`~lightamp.scenarios.config.ScenarioConfig` into a
 :class:`HelicopterScenario`. Only the searchlight is amplified (the paper's scene): the
@@ -14,12 +14,14 @@ from numpy.typing import NDArray
 
 from lightamp.core import presets
 from lightamp.core.amplifier import Amplifier
+from lightamp.core.head import Head
+from lightamp.core.hmd import HMDProfile, get_profile
 from lightamp.core.lights import DirectionalLight, PointLight
 from lightamp.core.pose import Pose
 from lightamp.core.transforms import normalize, quat_to_matrix
-from lightamp.core.viewer import Viewer
+from lightamp.core.view import View
 from lightamp.scene.frame import FrameLoop, FrameState
-from lightamp.scene.nodes import LightNode, Node, Scene
+from lightamp.scene.nodes import HeadNode, LightNode, Node, Scene
 
 from .city import Layout, build_city
 from .config import ScenarioConfig
@@ -39,11 +41,14 @@ NIGHT_AMBIENT = (0.05, 0.055, 0.07)
 @dataclass
 class HelicopterScenario:
     """Everything one run needs. ``lamp`` is the searchlight's node (``lamp.light`` its
-    core :class:`~lightamp.core.SpotLight`, ``lamp.effective`` this frame's intensity)."""
+    core :class:`~lightamp.core.SpotLight`, ``lamp.effective`` this frame's intensity);
+    ``head_node`` carries the head (at the scene's root: its tracked poses are world
+    poses), ``profile`` is the HMD the views are made for."""
 
     config: ScenarioConfig
     scene: Scene
-    viewer: Viewer
+    head_node: HeadNode
+    profile: HMDProfile
     layout: Layout
     path: FlightPath
     aim: SearchlightAim
@@ -54,6 +59,17 @@ class HelicopterScenario:
     @property
     def eye(self) -> Array:
         return self.layout.eye
+
+    @property
+    def head(self) -> Head:
+        """The head as of the last frame (world)."""
+        return self.head_node.head
+
+    def views(self, head: Head | None = None, *, stereo: bool = False) -> tuple[View, ...]:
+        """The HMD's views of ``head`` (default :attr:`head`): ``(left, right)`` in
+        stereo, else the one cyclopean view."""
+        head = self.head if head is None else head
+        return self.profile.views(head) if stereo else (self.profile.view(head),)
 
     def lamp_position(self, t: float) -> Array:
         """World position of the searchlight at ``t`` (from the flight path, no scene
@@ -79,7 +95,7 @@ class HelicopterScenario:
     def frame_loop(self, *, amplified: bool = True, pose_source=None,
                    on_frame=None) -> FrameLoop:
         """A frame loop over this scenario, with or without the amplifier."""
-        return FrameLoop(self.scene, self.viewer, self.amplifier if amplified else None,
+        return FrameLoop(self.scene, self.head_node, self.amplifier if amplified else None,
                          pose_source, on_frame=on_frame)
 
     def still(self, t: float, *, pose: Pose, amplified: bool,
@@ -88,14 +104,14 @@ class HelicopterScenario:
         ``target`` (world; ``None`` sweeps as in the video); returns the frame state."""
         self.aim.fixed(target)
         try:
-            self.viewer.apply(pose)
+            self.head_node.track(pose)
             return self.frame_loop(amplified=amplified).step(t, 0.0)
         finally:
             self.aim.fixed(None)
 
 
 def build_scenario(config: ScenarioConfig) -> HelicopterScenario:
-    """Build the night scene, the helicopter and its searchlight, the viewer and the
+    """Build the night scene, the helicopter and its searchlight, the head and the
     amplifier ``presets.helicopter((c0, c1, c2))`` with the configured fovea."""
     c = config
     scene = Scene(global_ambient=NIGHT_AMBIENT, background=NIGHT_SKY)
@@ -110,9 +126,13 @@ def build_scenario(config: ScenarioConfig) -> HelicopterScenario:
     scene.add(heli)
     for light in _ambient_lights(layout):
         scene.add(LightNode(light))
-    viewer = Viewer(position=layout.eye, forward=(0.0, 0.0, 1.0), hmd=c.viewer.hmd.lower())
+    head_node = scene.add(HeadNode(name="head", translation=(0.0, 0.0, 0.0)))
+    start = Head.looking(layout.eye, (0.0, 0.0, 1.0))
+    head_node.track(Pose.make(0.0, start.position, start.orientation))
+    scene.update_transforms()
     amp = presets.helicopter((c.lamp.c0, c.lamp.c1, c.lamp.c2), fovea_deg=c.viewer.fovea)
-    return HelicopterScenario(c, scene, viewer, layout, path, aim, heli, lamp, amp)
+    return HelicopterScenario(c, scene, head_node, get_profile(c.viewer.hmd), layout, path,
+                              aim, heli, lamp, amp)
 
 
 def _ambient_lights(layout: Layout) -> list:

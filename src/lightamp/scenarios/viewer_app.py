@@ -258,9 +258,9 @@ class ViewerSession:
         r = self._renderer()
         w, h = self.config.resolution
         if self.stereo:
-            img = r.render_stereo(sc.scene, sc.viewer)
+            img = r.render_stereo(sc.scene, sc.views(stereo=True))
         else:
-            mono = r.render(sc.scene, sc.viewer)
+            mono = r.render(sc.scene, sc.views()[0])
             img = np.zeros((h, 2 * w, 3), mono.dtype)
             img[:, w // 2:w // 2 + w] = mono
         return img if img.dtype == np.uint8 else to_uint8(img)

@@ -2,17 +2,18 @@
 
 One :meth:`FrameLoop.step` is one frame, in this order:
 
-1. read the pose source for time ``t`` and apply the sample to the viewer (with a
-   :class:`~lightamp.scene.ViewerNode`: hand it to the node, as a pose in its frame);
+1. read the pose source for time ``t``: the sample becomes the head (with a
+   :class:`~lightamp.scene.HeadNode`: it goes to the node, as a pose in its frame);
 2. run the scene's update hooks and recompute world transforms (lights get world values;
-   a viewer node writes ``node world matrix · tracked pose`` into its viewer);
+   a head node computes its world head, ``node world matrix · tracked pose``);
 3. run the amplifier once for the head (cyclopean) pose: every light node's
    ``effective`` is set (without an amplifier: its base, 0 when disabled). An
    :class:`~lightamp.core.Amplifier` reads the scene's light table
    (:meth:`~lightamp.scene.Scene.light_table`: arrays kept in step with the lights, so
    a frame packs nothing unless a light changed); any other object with
-   ``update(lights, viewer, dt)`` gets the list of light objects;
-4. call ``on_frame(state)``, where a renderer draws both eyes from the same intensities.
+   ``update(lights, head, dt)`` gets the list of light objects;
+4. call ``on_frame(state)``, where a renderer draws the views made from ``state.head``
+   (both eyes from the same intensities).
 
 The clock is the caller's: ``step(t, dt)`` takes the time, so a run from a trace with a
 fixed ``dt`` is deterministic frame for frame.
@@ -28,9 +29,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.amplifier import Amplifier
+from ..core.head import Head
 from ..core.pose import Pose, PoseSource
-from ..core.viewer import Viewer
-from .nodes import Scene, ViewerNode
+from .nodes import HeadNode, Scene
 
 
 @dataclass
@@ -41,9 +42,9 @@ class FrameState:
     ----------
     index : frame number, from 0.
     t, dt : the frame's time and step, seconds.
-    pose : the pose applied this frame, or ``None`` if the source gave none (the viewer
-        kept its last pose). With a viewer node it is relative to the node's frame.
-    viewer : the viewer, already moved to this frame's (world) pose.
+    pose : the pose applied this frame, or ``None`` if the source gave none (the head
+        kept its last pose). With a head node it is relative to the node's frame.
+    head : this frame's (world) :class:`~lightamp.core.Head`.
     effective : ``(N,)`` effective intensities, in :meth:`Scene.light_nodes` order.
     """
 
@@ -51,7 +52,7 @@ class FrameState:
     t: float
     dt: float
     pose: Pose | None
-    viewer: Viewer
+    head: Head
     effective: NDArray[np.float64]
 
 
@@ -61,47 +62,59 @@ class FrameLoop:
     Parameters
     ----------
     scene : the scene graph.
-    viewer : the head: a :class:`~lightamp.core.Viewer`, moved by the pose source each
-        frame; or a :class:`~lightamp.scene.ViewerNode` in the scene (a viewer that rides
+    head : a :class:`~lightamp.core.Head` (world), replaced by the pose source's sample
+        each frame; or a :class:`~lightamp.scene.HeadNode` in the scene (a head that rides
         on the graph: the pose source gives the head pose in the node's frame); or
-        ``None`` for the scene's only viewer node. A ``Viewer`` that a viewer node in the
-        scene carries is driven through that node.
+        ``None`` for the scene's only head node.
     amplifier : computes effective intensities; ``None`` leaves every light at its base.
     pose_source : gives a :class:`~lightamp.core.Pose` per frame; ``None`` keeps the
-        viewer where it is (move it yourself between steps; with a viewer node, move the
-        node or call its ``track``).
-    on_frame : ``callback(state)`` called last in each frame (render both eyes there).
+        head where it is (set :attr:`head` yourself between steps; with a head node, move
+        the node or call its ``track``).
+    on_frame : ``callback(state)`` called last in each frame (render the views there).
 
     Attributes
     ----------
-    viewer : the :class:`~lightamp.core.Viewer` the amplifier and renderer read.
-    viewer_node : the :class:`~lightamp.scene.ViewerNode` carrying it, or ``None``.
+    head_node : the :class:`~lightamp.scene.HeadNode` driving the head, or ``None``.
     dropped_poses : samples rejected because a field was non-finite (the last good
         pose is held, SPEC §9).
     """
 
-    def __init__(self, scene: Scene, viewer: Viewer | ViewerNode | None = None,
+    def __init__(self, scene: Scene, head: Head | HeadNode | None = None,
                  amplifier: Amplifier | None = None,
                  pose_source: PoseSource | None = None, *,
                  on_frame: Callable[[FrameState], None] | None = None) -> None:
         if not isinstance(scene, Scene):
             raise ValueError(f"FrameLoop: scene must be a Scene, got {type(scene).__name__}")
-        node = _viewer_node(scene, viewer)
+        node = _head_node(scene, head)
         if amplifier is not None and not hasattr(amplifier, "update"):
-            raise ValueError("FrameLoop: amplifier must have an update(lights, viewer, dt)")
+            raise ValueError("FrameLoop: amplifier must have an update(lights, head, dt)")
         if pose_source is not None and not callable(getattr(pose_source, "sample", None)):
             raise ValueError("FrameLoop: pose_source must have a sample(t) method")
         if on_frame is not None and not callable(on_frame):
             raise ValueError("FrameLoop: on_frame must be callable")
         self.scene = scene
-        self.viewer_node = node
-        self.viewer: Viewer = node.viewer if node is not None else viewer
+        self.head_node = node
+        self._head: Head = node.head if node is not None else head  # type: ignore[assignment]
         self.amplifier = amplifier
         self.pose_source = pose_source
         self.on_frame = on_frame
         self.index = 0
         self.dropped_poses = 0
         self.last_state: FrameState | None = None
+
+    @property
+    def head(self) -> Head:
+        """The head the amplifier reads (world): the last frame's, or the one set."""
+        return self.head_node.head if self.head_node is not None else self._head
+
+    @head.setter
+    def head(self, head: Head) -> None:
+        if self.head_node is not None:
+            raise ValueError(f"FrameLoop: the head is {self.head_node._label()}'s; move the "
+                             f"node or call its track()")
+        if not isinstance(head, Head):
+            raise ValueError(f"FrameLoop: head must be a Head, got {type(head).__name__}")
+        self._head = head
 
     def step(self, t: float, dt: float) -> FrameState:
         """Run one frame at time ``t`` (seconds) after a step of ``dt`` seconds."""
@@ -117,18 +130,18 @@ class FrameLoop:
                 self.dropped_poses += 1
                 pose = None
             if pose is not None:
-                if self.viewer_node is not None:
-                    self.viewer_node.track(pose)   # the world pose is written in step 2
+                if self.head_node is not None:
+                    self.head_node.track(pose)     # the world head is computed in step 2
                 else:
-                    self.viewer.apply(pose)
-        # 2. animations and transforms (a viewer node writes its viewer's world pose)
-        if self.viewer_node is not None and not _in_scene(self.scene, self.viewer_node):
-            raise ValueError(f"FrameLoop: {self.viewer_node._label()} is no longer in the "
+                    self._head = Head.from_pose(pose)
+        # 2. animations and transforms (a head node computes its world head)
+        if self.head_node is not None and not _in_scene(self.scene, self.head_node):
+            raise ValueError(f"FrameLoop: {self.head_node._label()} is no longer in the "
                              f"scene")
         self.scene.update(t, dt)
         # 3. light updates, once for the head pose
         eff = self.update_lights(dt)
-        state = FrameState(self.index, t, dt, pose, self.viewer, eff)
+        state = FrameState(self.index, t, dt, pose, self.head, eff)
         self.index += 1
         self.last_state = state
         # 4. render
@@ -137,7 +150,7 @@ class FrameLoop:
         return state
 
     def update_lights(self, dt: float = 1 / 60) -> NDArray[np.float64]:
-        """Step 3 alone: set every light node's ``effective`` for the viewer's current pose
+        """Step 3 alone: set every light node's ``effective`` for the head's current pose
         and the lights' current world transforms; returns them (``(N,)``, in
         :meth:`~lightamp.scene.Scene.light_nodes` order). ``dt`` (seconds) is for
         adaptation and custom update functions."""
@@ -145,9 +158,9 @@ class FrameLoop:
         amp = self.amplifier
         if isinstance(amp, Amplifier):
             lights = self.scene.light_table().light_set(amp.gain_d, amp.gain_a)
-            eff = amp.update(lights, self.viewer, dt)
+            eff = amp.update(lights, self.head, dt)
         elif amp is not None:
-            eff = np.asarray(amp.update([n.light for n in nodes], self.viewer, dt),
+            eff = np.asarray(amp.update([n.light for n in nodes], self.head, dt),
                              dtype=np.float64)
             if eff.shape != (len(nodes),):
                 raise ValueError(f"FrameLoop: amplifier returned shape {eff.shape} for "
@@ -170,32 +183,27 @@ class FrameLoop:
             yield self.step(t0 + k * dt, dt)
 
 
-def _in_scene(scene: Scene, node: ViewerNode) -> bool:
+def _in_scene(scene: Scene, node: HeadNode) -> bool:
     p = node
     while p.parent is not None:
         p = p.parent
     return p is scene.root
 
 
-def _viewer_node(scene: Scene, viewer: Viewer | ViewerNode | None) -> ViewerNode | None:
-    """The viewer node that drives ``viewer`` in ``scene``, or ``None`` for a bare viewer."""
-    if isinstance(viewer, ViewerNode):
-        if not _in_scene(scene, viewer):
-            raise ValueError(f"FrameLoop: {viewer._label()} is not in the scene "
+def _head_node(scene: Scene, head: Head | HeadNode | None) -> HeadNode | None:
+    """The head node that drives the head in ``scene``, or ``None`` for a bare head."""
+    if isinstance(head, HeadNode):
+        if not _in_scene(scene, head):
+            raise ValueError(f"FrameLoop: {head._label()} is not in the scene "
                              f"(add it, or a parent, to the scene first)")
-        return viewer
-    nodes = scene.viewer_nodes()
-    if viewer is None:
+        return head
+    if head is None:
+        nodes = scene.head_nodes()
         if len(nodes) != 1:
-            raise ValueError(f"FrameLoop: viewer is None, so the scene must hold exactly one "
-                             f"ViewerNode; it holds {len(nodes)}")
+            raise ValueError(f"FrameLoop: head is None, so the scene must hold exactly one "
+                             f"HeadNode; it holds {len(nodes)}")
         return nodes[0]
-    if not isinstance(viewer, Viewer):
-        raise ValueError(f"FrameLoop: viewer must be a Viewer or a ViewerNode, got "
-                         f"{type(viewer).__name__}")
-    carriers = [n for n in nodes if n.viewer is viewer]
-    if len(carriers) > 1:
-        names = ", ".join(repr(n.name) for n in carriers)
-        raise ValueError(f"FrameLoop: the viewer is carried by {len(carriers)} viewer nodes "
-                         f"({names}); give one")
-    return carriers[0] if carriers else None
+    if not isinstance(head, Head):
+        raise ValueError(f"FrameLoop: head must be a Head or a HeadNode, got "
+                         f"{type(head).__name__}")
+    return None

@@ -1,4 +1,4 @@
-"""The scene graph: nodes with local transforms; mesh, light and viewer nodes; the scene.
+"""The scene graph: nodes with local transforms; mesh, light and head nodes; the scene.
 
 A node's local matrix is ``T · R · S`` (translation, quaternion ``(x, y, z, w)``, per-axis
 scale) and maps the node's frame into its parent's: ``world = parent.world · local``.
@@ -15,10 +15,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..core.checks import finite_vector
+from ..core.head import Head
 from ..core.lights import DirectionalLight, Light, LightTable, PointLight, SpotLight
 from ..core.pose import Pose
 from ..core.transforms import compose, look_rotation, normalize, quat_from_matrix, quat_to_matrix
-from ..core.viewer import Viewer
 from .geometry import Mesh
 from .material import Material
 
@@ -291,42 +291,47 @@ class LightNode(Node):
             self.light.direction = (-x / n, -y / n, -z / n)
 
 
-class ViewerNode(Node):
-    """A node carrying a core :class:`~lightamp.core.Viewer`: the node's frame is the
-    head tracker's space, so a viewer can ride on a moving parent (a vehicle, a platform).
+class HeadNode(Node):
+    """A node whose frame is the head tracker's space, so a head can ride on a moving
+    parent (a vehicle, a platform). :attr:`head` is the world :class:`~lightamp.core.Head`
+    the amplifier reads and views are made from.
 
     The tracked head pose (:attr:`tracked`, set by :meth:`track`) is relative to the node:
     its position is in the node's frame (metres) and its orientation maps head axes to the
-    node's axes. After each :meth:`Scene.update` the viewer holds the world pose
+    node's axes. After each :meth:`Scene.update` :attr:`head` is the world pose
     ``world_matrix · tracked`` (position through the full matrix; orientation the
-    orthonormalised image of the head's −Z and +Y), and a tracked gaze (head coordinates)
+    orthonormalised image of the head's −Z and +Y), with a tracked gaze (head coordinates)
     turned into world. Without a tracked pose the head sits at the node's origin and looks
-    down the node's −Z. Move the node (or its parents), not the viewer: the viewer's pose
-    is overwritten on every update.
+    down the node's −Z.
 
-    If neither ``translation`` nor ``rotation`` is given, they are taken from the viewer's
-    current pose, so a viewer placed in world coordinates and added at the root stays
-    where it was. A gaze already set on the viewer is kept as a head-relative gaze.
+    If neither ``translation`` nor ``rotation`` is given, they are taken from ``head``'s
+    pose, so a head placed in world coordinates and added at the root stays where it was.
+    A gaze on ``head`` is kept as a head-relative gaze.
     """
 
-    def __init__(self, viewer: Viewer | None = None, *, name: str = "viewer",
+    def __init__(self, head: Head | None = None, *, name: str = "head",
                  **node_kwargs: Any) -> None:
-        viewer = Viewer() if viewer is None else viewer
-        if not isinstance(viewer, Viewer):
-            raise ValueError(f"ViewerNode {name!r}: viewer must be a lightamp Viewer, got "
-                             f"{type(viewer).__name__}")
+        head = Head() if head is None else head
+        if not isinstance(head, Head):
+            raise ValueError(f"HeadNode {name!r}: head must be a lightamp Head, got "
+                             f"{type(head).__name__}")
         if "translation" not in node_kwargs and "rotation" not in node_kwargs:
-            node_kwargs["translation"] = viewer.position
-            node_kwargs["rotation"] = viewer.orientation
+            node_kwargs["translation"] = head.position
+            node_kwargs["rotation"] = head.orientation
         super().__init__(name, **node_kwargs)
-        self.viewer = viewer
-        gaze = None if viewer.gaze is None else viewer.rotation.T @ viewer.gaze
+        gaze = None if head.gaze is None else head.rotation.T @ head.gaze
         self.track(Pose.make(0.0, (0.0, 0.0, 0.0), gaze=gaze))
+        self._head = head
 
     @property
     def tracked(self) -> Pose:
         """The head pose in the node's frame (the last :meth:`track`)."""
         return self._tracked
+
+    @property
+    def head(self) -> Head:
+        """The world head as of the last :meth:`Scene.update` (before one: as built)."""
+        return self._head
 
     def track(self, pose: Pose) -> None:
         """Take a tracker sample, relative to this node; applied at the next scene update.
@@ -353,13 +358,13 @@ class ViewerNode(Node):
         head[:3, 3] = m[:3, :3] @ self._tracked.position + m[:3, 3]
         return head
 
-    def sync_viewer(self) -> None:
-        """Write the world head pose and gaze into the viewer."""
-        head = self.head_world_matrix()
+    def sync_head(self) -> None:
+        """Compute the world :attr:`head` from the node's world matrix and the tracked pose."""
+        m = self.head_world_matrix()
         g = self._tracked.gaze
         try:
-            self.viewer.set_pose(head[:3, 3], orientation=head[:3, :3])
-            self.viewer.set_gaze(None if g is None else head[:3, :3] @ g)
+            self._head = Head(m[:3, 3], quat_from_matrix(m[:3, :3]),
+                              None if g is None else m[:3, :3] @ g)
         except ValueError as exc:
             raise ValueError(f"{self._label()}: world pose: {exc}") from None
 
@@ -394,7 +399,7 @@ class Scene:
 
     def update(self, t: float, dt: float) -> None:
         """Run update hooks (parents first), recompute world matrices, sync lights and
-        viewers."""
+        heads."""
         t, dt = float(t), float(dt)
         if not (math.isfinite(t) and math.isfinite(dt) and dt >= 0):
             raise ValueError(f"scene.update: t must be finite and dt finite ≥ 0, got {t}, {dt}")
@@ -404,7 +409,7 @@ class Scene:
         self.update_transforms()
 
     def update_transforms(self) -> None:
-        """Recompute every world matrix from the local ones and sync lights and viewers
+        """Recompute every world matrix from the local ones and sync lights and heads
         (no hooks). All light nodes' world positions and −Z axes go into the lights and
         the :meth:`light_table` in one vectorised step."""
         stack: list[tuple[Node, Array, bool]] = [(self.root, np.eye(4), True)]
@@ -412,8 +417,8 @@ class Scene:
             node, parent, shown = stack.pop()
             node.world_matrix = parent @ node.local_matrix()
             node.world_visible = shown and node.visible
-            if isinstance(node, ViewerNode):
-                node.sync_viewer()
+            if isinstance(node, HeadNode):
+                node.sync_head()
             stack.extend((c, node.world_matrix, node.world_visible) for c in node._children)
         self._place_lights()
 
@@ -457,9 +462,9 @@ class Scene:
     def mesh_nodes(self) -> list[MeshNode]:
         return [n for n in self.root.walk() if isinstance(n, MeshNode)]
 
-    def viewer_nodes(self) -> list[ViewerNode]:
-        """Every viewer node, in :meth:`Node.walk` order."""
-        return [n for n in self.root.walk() if isinstance(n, ViewerNode)]
+    def head_nodes(self) -> list[HeadNode]:
+        """Every head node, in :meth:`Node.walk` order."""
+        return [n for n in self.root.walk() if isinstance(n, HeadNode)]
 
     def lights(self) -> list[Light]:
         """Every light node's light, in :meth:`light_nodes` order."""

@@ -25,9 +25,10 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lightamp.core.head import Head
 from lightamp.core.hmd import HMDProfile, get_profile
 from lightamp.core.terms import FOVEA_DEG
-from lightamp.core.viewer import Eye, Viewer
+from lightamp.core.view import View
 
 Array = NDArray[np.float64]
 Encoding = Literal["srgb", "linear"]
@@ -92,18 +93,19 @@ def pixel_rays(height: int, width: int, projection: ArrayLike) -> Array:
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
-def foveal_mask(height: int, width: int, viewer: Viewer | HMDProfile | str | None = None,
-                fovea_deg: float = FOVEA_DEG, *, eye: Eye = "center") -> NDArray[np.bool_]:
+def foveal_mask(height: int, width: int, view: View | HMDProfile | str | None = None,
+                fovea_deg: float = FOVEA_DEG, *, gaze: ArrayLike | None = None
+                ) -> NDArray[np.bool_]:
     """Pixels within the foveal cone, ``(H, W)`` bool.
 
     Parameters
     ----------
-    height, width : image size in pixels (one eye's image).
-    viewer : a :class:`~lightamp.core.Viewer` (its projection for ``eye``, and its tracked
-        gaze if any), or an HMD profile / profile name (symmetric frustum, gaze at the
-        screen centre). ``None`` is the V8.
+    height, width : image size in pixels (one view's image).
+    view : a :class:`~lightamp.core.View` (its projection), or an HMD profile / profile
+        name (its symmetric frustum). ``None`` is the V8.
     fovea_deg : full angle of the cone, degrees, in ``(0, 180)``.
-    eye : which eye's projection, for a viewer.
+    gaze : a tracked gaze, a world direction (:attr:`lightamp.core.Head.gaze`), with a
+        ``view``; ``None`` is the view's axis, the screen centre.
 
     Notes
     -----
@@ -113,16 +115,19 @@ def foveal_mask(height: int, width: int, viewer: Viewer | HMDProfile | str | Non
     """
     if not (math.isfinite(fovea_deg) and 0 < fovea_deg < 180):
         raise ValueError(f"fovea_deg must be in (0, 180), got {fovea_deg!r}")
-    gaze = np.array([0.0, 0.0, -1.0])
-    if isinstance(viewer, Viewer):
-        proj = viewer.projection_matrix(eye)
-        if viewer.gaze is not None:
-            gaze = viewer.rotation.T @ viewer.gaze_direction
-    else:
-        prof = get_profile(viewer)
-        proj = Viewer(hmd=prof).projection_matrix("center")
-    rays = pixel_rays(height, width, proj)
-    return rays @ gaze >= math.cos(math.radians(fovea_deg) / 2)
+    eye_gaze = np.array([0.0, 0.0, -1.0])
+    if not isinstance(view, View):
+        if gaze is not None:
+            raise ValueError("foveal_mask: a gaze needs a View (to turn it into eye space)")
+        view = get_profile(view).view(Head())
+    elif gaze is not None:
+        g = np.asarray(gaze, dtype=np.float64).reshape(3)
+        n = float(np.linalg.norm(g))
+        if not (math.isfinite(n) and n > 0):
+            raise ValueError(f"foveal_mask: gaze must be a finite non-zero direction, got {g}")
+        eye_gaze = view.rotation.T @ (g / n)
+    rays = pixel_rays(height, width, view.projection())
+    return rays @ eye_gaze >= math.cos(math.radians(fovea_deg) / 2)
 
 
 def region_luminance(image: ArrayLike, mask: ArrayLike, *,

@@ -1,4 +1,4 @@
-"""Viewer pose, HMD profiles (SPEC §7) and per-eye matrices."""
+"""Head pose, HMD profiles (SPEC §7) and per-eye matrices."""
 
 import math
 
@@ -25,9 +25,11 @@ def test_current_headsets_present():
 
 def test_orientation_inputs_agree():
     q = tf.quat_from_ypr_deg(30, -10, 5)
-    a = la.Viewer(orientation=q)
-    b = la.Viewer(orientation=tf.quat_to_matrix(q))
-    c = la.Viewer(forward=a.forward, up=a.up)
+    a = la.Head(orientation=q)
+    m = np.eye(4)
+    m[:3, :3] = tf.quat_to_matrix(q)
+    b = la.Head.from_matrix(m)
+    c = la.Head.looking((0, 0, 0), a.forward, a.up)
     for v in (b, c):
         assert_allclose(v.rotation, a.rotation, atol=1e-12)
 
@@ -41,50 +43,49 @@ def test_ypr_round_trip_and_signs():
 
 
 def test_view_matrix_puts_eye_at_origin_looking_down_minus_z():
-    v = la.Viewer(position=(1, 2, 3), forward=(1, 0, 0))
+    v = la.PROFILES["v8"].view(la.Head.looking((1, 2, 3), (1, 0, 0)))
     m = v.view_matrix()
     assert_allclose(tf.transform_points(m, [1, 2, 3]), [0, 0, 0], atol=1e-12)
     assert_allclose(tf.transform_points(m, [5, 2, 3]), [0, 0, -4], atol=1e-12)
 
 
 def test_eyes_offset_by_ipd_along_right():
-    v = la.Viewer(forward=(0, 0, -1), ipd_m=0.064)
-    assert_allclose(v.eye_position("left"), [-0.032, 0, 0])
-    assert_allclose(v.eye_position("right"), [0.032, 0, 0])
+    left, right = la.PROFILES["v8"].views(la.Head.looking((0, 0, 0), (0, 0, -1)), ipd_m=0.064)
+    assert_allclose(left.position, [-0.032, 0, 0])
+    assert_allclose(right.position, [0.032, 0, 0])
 
 
 def test_projection_matches_profile_fov():
-    v = la.Viewer(hmd="v8")
-    proj = v.projection_matrix()
-    th, tv = v.profile.tan_half_fov
+    profile = la.PROFILES["v8"]
+    proj = profile.view(la.Head()).projection()
+    th, tv = profile.tan_half_fov
     corner = proj @ np.array([th, tv, -1.0, 1.0])
     assert_allclose(corner[:2] / corner[3], [1.0, 1.0])
 
 
 def test_off_axis_zero_disparity_at_convergence():
-    v = la.Viewer(ipd_m=0.064, convergence_m=2.0)
+    views = la.PROFILES["v8"].views(la.Head(), ipd_m=0.064, convergence_m=2.0)
     p = np.array([0.0, 0.0, -2.0, 1.0])
     xs = []
-    for eye in ("left", "right"):
-        clip = v.projection_matrix(eye) @ v.view_matrix(eye) @ p
+    for view in views:
+        clip = view.projection() @ view.view_matrix() @ p
         xs.append(clip[0] / clip[3])
     assert_allclose(xs[0], xs[1], atol=1e-12)
 
 
 def test_near_point_disparity_sign_with_parallel_axes():
-    v = la.Viewer(ipd_m=0.064)
+    views = la.PROFILES["v8"].views(la.Head(), ipd_m=0.064)
     p = np.array([0.0, 0.0, -0.5, 1.0])
     x = {}
-    for eye in ("left", "right"):
-        clip = v.projection_matrix(eye) @ v.view_matrix(eye) @ p
+    for eye, view in zip(("left", "right"), views, strict=True):
+        clip = view.projection() @ view.view_matrix() @ p
         x[eye] = clip[0] / clip[3]
     assert x["left"] > 0 > x["right"]          # seen right of centre by the left eye
 
 
 def test_apply_pose_turns_head_gaze_to_world():
-    v = la.Viewer()
     pose = la.Pose.make(0.0, (0, 1.7, 0), tf.quat_from_ypr_deg(90, 0, 0), gaze=(1, 0, -1))
-    v.apply(pose)
+    v = la.Head.from_pose(pose)
     assert_allclose(v.gaze, [-1 / math.sqrt(2), 0, -1 / math.sqrt(2)], atol=1e-12)
 
 
