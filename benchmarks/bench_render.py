@@ -44,8 +44,17 @@ from typing import Any
 
 import numpy as np
 
-from lightamp.core import DirectionalLight, Head, PointLight, SpotLight, get_profile, presets
-from lightamp.render import Renderer
+from lightamp.core import (
+    DirectionalLight,
+    Head,
+    PointLight,
+    SpotLight,
+    get_profile,
+    presets,
+    side_by_side,
+)
+from lightamp.outputs import OffscreenTarget
+from lightamp.render import Renderer, RenderOptions
 from lightamp.scene import (
     FrameLoop,
     FrameState,
@@ -119,12 +128,16 @@ def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
     profile = get_profile(hmd)
     head = Head.looking((0, 1.7, 5), (0, -0.1, -1))
     amp = presets.helicopter()
+    w, h = renderer.width, renderer.height
+    target = OffscreenTarget.for_renderer(renderer, 2)     # the pair side by side
+
     def draw(state: FrameState) -> None:
-        renderer.render_stereo(scene, profile.views(state.head), read=False)
+        renderer.render(scene, side_by_side(profile.views(state.head), w, h), target)
+        renderer.ctx.finish()
 
     def draw_flat(state: FrameState) -> None:
-        for view in profile.views(state.head):
-            renderer.render_flat(scene, view, read=False)
+        renderer.render_flat(scene, side_by_side(profile.views(state.head), w, h), target)
+        renderer.ctx.finish()
 
     on = FrameLoop(scene, head, amp, on_frame=draw)
     off = FrameLoop(scene, head, None, on_frame=draw)
@@ -181,6 +194,7 @@ _STAGES = [
     ("lightamp.render.deferred", "DeferredPass.lighting_pass", "lighting pass"),
     ("lightamp.render.renderer", "Renderer._draw_forward", "forward lit pass"),
     ("lightamp.render.beams", "BeamPass.draw", "beams + glow"),
+    ("lightamp.render.renderer", "Renderer._present", "into the target (copy / tone map)"),
 ]
 
 
@@ -225,18 +239,22 @@ def stages(n_lights: int, frames: int, renderer: Renderer, hmd: str = "v8",
     pass, for one light count (a fixed pose)."""
     scene = build_scene(n_lights, spread=spread)
     scene.update(0.0, 1 / 60)
-    views = get_profile(hmd).views(Head.looking((0, 1.7, 5), (0, -0.1, -1)))
+    views = side_by_side(get_profile(hmd).views(Head.looking((0, 1.7, 5), (0, -0.1, -1))),
+                         renderer.width, renderer.height)
+    target = OffscreenTarget.for_renderer(renderer, 2)
     for _ in range(3):
-        renderer.render_stereo(scene, views, read=False)
+        renderer.render(scene, views, target)
+        renderer.ctx.finish()
     with _stage_timers(renderer) as acc:
         t0 = time.perf_counter()
         for _ in range(frames):
-            renderer.render_stereo(scene, views, read=False)
+            renderer.render(scene, views, target)
+            renderer.ctx.finish()
         total = (time.perf_counter() - t0) / frames
     t0 = time.perf_counter()
     for _ in range(frames):
-        for view in views:
-            renderer.render_flat(scene, view, read=False)
+        renderer.render_flat(scene, views, target)
+        renderer.ctx.finish()
     flat = (time.perf_counter() - t0) / frames
     print(f"{n_lights} lights: lit stereo frame {1e3 * total:.1f} ms with the stages "
           f"serialised (deferred: {renderer.stats['deferred']}, "
@@ -266,8 +284,8 @@ def main() -> None:
     args = ap.parse_args()
     frames, warmup = (5, 2) if args.quick else (args.frames, 5)
     profile = get_profile(args.hmd)
-    options = {"light_culling": not args.no_culling, "deferred": not args.forward}
-    with Renderer(profile.width, profile.height, mode="ldr", **options) as r:
+    options = RenderOptions(light_culling=not args.no_culling, deferred=not args.forward)
+    with Renderer(profile.width, profile.height, mode="ldr", options=options) as r:
         gl = r.ctx.info["GL_RENDERER"]
         if args.stages:
             print(f"renderer: {gl}; {profile.name} stereo 2×{profile.width}×{profile.height}; "

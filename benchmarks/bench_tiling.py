@@ -26,7 +26,8 @@ from typing import Any
 from bench_render import build_scene
 
 import lightamp.render.renderer as renderer_module
-from lightamp.core import PROFILES, Head
+from lightamp.core import PROFILES, Head, side_by_side
+from lightamp.outputs import OffscreenTarget
 
 _NAMES = ("bracket_bounds", "tile_surfaces", "tile_light_lists")
 
@@ -44,12 +45,14 @@ def record_calls(n_lights: int) -> list[tuple[str, tuple[Any, ...], dict[str, An
 
     scene = build_scene(n_lights)
     scene.update(0.0, 1 / 60)
-    views = PROFILES["v8"].views(Head.looking((0, 1.7, 5), (0, -0.1, -1)))
+    views = side_by_side(PROFILES["v8"].views(Head.looking((0, 1.7, 5), (0, -0.1, -1))),
+                         640, 480)
     try:
         for name in _NAMES:
             setattr(renderer_module, name, recorder(name))
         with renderer_module.Renderer(640, 480) as r:
-            r.render_stereo(scene, views, read=False)
+            with OffscreenTarget.for_renderer(r, 2) as target:
+                r.render(scene, views, target)
     finally:
         for name in _NAMES:
             setattr(renderer_module, name, real[name])

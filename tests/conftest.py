@@ -4,11 +4,14 @@ Without OpenGL the GL tests are skipped, unless ``LIGHTAMP_REQUIRE_GL`` or ``CI`
 they fail instead: CI must never pass with its GL tests skipped.
 """
 
+import dataclasses
 import os
 
 import pytest
 
-from lightamp.render import RenderError, create_headless_context
+from lightamp.render import Renderer, RenderError, RenderOptions, create_headless_context
+
+_OPTIONS = {f.name for f in dataclasses.fields(RenderOptions)}
 
 
 @pytest.fixture(scope="session")
@@ -22,6 +25,25 @@ def gl_ctx():
         pytest.skip(f"no OpenGL context: {exc}")
     yield ctx
     ctx.release()
+
+
+@pytest.fixture
+def make_renderer(gl_ctx):
+    """``make_renderer(w, h, **kwargs)``: renderers on the shared context, closed after.
+    Keywords that are :class:`RenderOptions` fields (``light_culling=False``, …) go into
+    its ``options``."""
+    made = []
+
+    def make(width, height, **kwargs):
+        kwargs.setdefault("ctx", gl_ctx)
+        options = {k: kwargs.pop(k) for k in list(kwargs) if k in _OPTIONS}
+        r = Renderer(width, height, options=RenderOptions(**options), **kwargs)
+        made.append(r)
+        return r
+
+    yield make
+    for r in made:
+        r.close()
 
 
 def pytest_collection_modifyitems(config, items):

@@ -11,10 +11,11 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "lightamp"
 ALLOWED = {
     "core": ({"core"}, {"numpy"}),
     "scene": ({"core", "scene"}, {"numpy", "trimesh"}),
-    "render": ({"core", "scene", "render"}, {"numpy", "moderngl", "glfw", "PIL"}),
+    "render": ({"core", "scene", "render"}, {"numpy", "moderngl", "PIL"}),
+    "outputs": ({"core", "scene", "render", "outputs"}, {"numpy", "moderngl", "glfw", "imageio"}),
     "tracking": ({"core", "tracking"}, {"numpy"}),
     "tools": ({"core", "tools"}, {"numpy", "matplotlib", "PIL"}),
-    "scenarios": ({"core", "scene", "render", "tracking", "tools", "scenarios"},
+    "scenarios": ({"core", "scene", "render", "outputs", "tracking", "tools", "scenarios"},
                   {"numpy", "pydantic", "annotated_types", "tqdm", "imageio", "glfw"}),
 }
 

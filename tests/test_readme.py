@@ -27,3 +27,13 @@ def test_readme_head_node_example_rides_the_cabin():
     namespace: dict = {}
     exec(compile(code, str(README), "exec"), namespace)
     np.testing.assert_allclose(namespace["state"].head.position, (2.0, 1.7, 0.0), atol=1e-12)
+
+
+def test_readme_views_and_targets_example_draws_both_eyes():
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+    code = next(b for b in blocks if "OffscreenTarget" in b)
+    namespace: dict = {}
+    exec(compile(code, str(README), "exec"), namespace)
+    image = namespace["image"]
+    assert image.shape == (48, 128, 3) and image.dtype == np.uint8
+    assert image[:, :64].max() > 50 and image[:, 64:].max() > 50     # the ball in each eye

@@ -152,7 +152,7 @@ def record(out: Path, source_spec: str, duration: float, rate: float, use_filter
 @click.argument("args", nargs=-1, type=click.UNPROCESSED)
 def render_scene(args: tuple[str, ...]) -> None:
     """Render the lit test scene with a visible beam to a PNG (--help for options)."""
-    from .render.demo_scene import main as demo_scene
+    from .scenarios.demo_scene import main as demo_scene
 
     argv = list(args) or ["out/scene.png"]
     if argv[0].startswith("-") and argv[0] not in ("-h", "--help"):

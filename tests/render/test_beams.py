@@ -3,9 +3,17 @@
 import numpy as np
 
 from lightamp.core import PROFILES, Beam, Head, SpotLight, presets
+from lightamp.outputs import OffscreenTarget, render_image
 from lightamp.scene import FrameLoop, LightNode, Material, MeshNode, Scene, box
 
 V8 = PROFILES["v8"]
+
+def flat_image(renderer, scene, view):
+    """``render_flat`` of one view, read back."""
+    with OffscreenTarget.for_renderer(renderer) as target:
+        renderer.render_flat(scene, view, target)
+        return target.read()
+
 W, H = 80, 60
 SIDE = dict(position=(0, 0, 0), forward=(0, 0, -1))
 
@@ -41,9 +49,9 @@ def test_beam_brightens_with_effective_over_base(make_renderer):
     np.testing.assert_allclose(three.sum(), 3 * one.sum(), rtol=1e-4)  # additive, linear
     ldr = make_renderer(W, H, glow=False)
     lamp.set_effective(lamp.base)
-    a = ldr.render(scene, V8.view(Head.looking(**SIDE))).astype(int).sum()
+    a = render_image(ldr, scene, V8.view(Head.looking(**SIDE))).astype(int).sum()
     lamp.set_effective(3 * lamp.base)
-    assert ldr.render(scene, V8.view(Head.looking(**SIDE))).astype(int).sum() > 1.5 * a
+    assert render_image(ldr, scene, V8.view(Head.looking(**SIDE))).astype(int).sum() > 1.5 * a
 
 
 def test_beam_is_brighter_near_axis_and_fades_with_length(make_renderer):
@@ -66,7 +74,7 @@ def test_beam_is_depth_tested_but_writes_no_depth(make_renderer):
     walled, _ = _scene(wall=True)
     beam = r.render_linear(open_scene, V8.view(Head.looking(**SIDE))).sum(axis=2)
     hidden = r.render_linear(walled, V8.view(Head.looking(**SIDE))).sum(axis=2)
-    wall = r.render_flat(walled, V8.view(Head.looking(**SIDE))).sum(axis=2) > 0
+    wall = flat_image(r, walled, V8.view(Head.looking(**SIDE))).sum(axis=2) > 0
     assert beam[wall].sum() > 1.0 and wall.sum() > 20
     assert hidden[wall].max() == 0.0                      # the wall in front hides it
     np.testing.assert_allclose(hidden[~wall], beam[~wall], atol=1e-6)

@@ -12,6 +12,8 @@ import pytest
 
 import lightamp.render.renderer as renderer_module
 from lightamp.core import PROFILES, Beam, DirectionalLight, Head, PointLight, SpotLight
+from lightamp.outputs import render_image
+from lightamp.render import RenderOptions
 from lightamp.scene import LightNode, Material, MeshNode, Scene, box, plane, sphere
 
 V8 = PROFILES["v8"]
@@ -120,8 +122,8 @@ def test_ldr_default_bound_moves_pixels_by_at_most_one_level(make_renderer, alwa
     scene, view = _park(seed=7), V8.view(Head.looking(**VIEW))
     culled = make_renderer(W, H)
     assert culled.cull_error == pytest.approx(0.5 / 255)
-    got = culled.render(scene, view).astype(int)
-    want = make_renderer(W, H, light_culling=False).render(scene, view).astype(int)
+    got = render_image(culled, scene, view).astype(int)
+    want = render_image(make_renderer(W, H, light_culling=False), scene, view).astype(int)
     assert culled.last_tiles.counts.mean() < 12
     assert np.abs(got - want).max() <= 1
     assert want.max() > 80
@@ -282,16 +284,17 @@ def test_msaa_uses_the_lists_without_a_prepass(make_renderer, always_prepass):
         scene, view)
     assert np.abs(got - want).max() <= 0.5 / 255 + FLOAT_TOL
     r = make_renderer(W, H, samples=2)
-    got = r.render(scene, view).astype(int)
-    want = make_renderer(W, H, samples=2, light_culling=False).render(scene, view)
+    got = render_image(r, scene, view).astype(int)
+    want = render_image(make_renderer(W, H, samples=2, light_culling=False), scene, view)
     assert np.abs(got - want.astype(int)).max() <= 2
 
 
 def test_bad_culling_settings_are_refused(gl_ctx):
     with pytest.raises(ValueError, match="cull_error"):
-        renderer_module.Renderer(8, 8, ctx=gl_ctx, cull_error=float("nan"))
+        renderer_module.Renderer(8, 8, ctx=gl_ctx,
+                                 options=RenderOptions(cull_error=float("nan")))
     with pytest.raises(ValueError, match="tile_size"):
-        renderer_module.Renderer(8, 8, ctx=gl_ctx, tile_size=2)
+        renderer_module.Renderer(8, 8, ctx=gl_ctx, options=RenderOptions(tile_size=2))
 
 
 # --- the lists against a straightforward reference -------------------------------------

@@ -11,6 +11,7 @@ import pytest
 
 import lightamp.render.renderer as renderer_module
 from lightamp.core import PROFILES, Head, PointLight
+from lightamp.outputs import render_image
 from lightamp.render.depth import tile_depths
 from lightamp.scene import LightNode, Material, MeshNode, Scene, box, plane, sphere
 
@@ -44,7 +45,7 @@ def test_gpu_tile_depths_match_the_read_back(make_renderer, monkeypatch, deferre
     scene = _scene()
     view, _ = V8.views(Head.looking((0, 1.7, 4), (0, 0.1, -1)))
     r = make_renderer(w, h, deferred=deferred, tile_size=tile)
-    r.render(scene, view)
+    render_image(r, scene, view)
     assert r.stats["prepass"] and r.stats["deferred"] is deferred
     projection = view.projection()
     got = r._tile_depth.ranges(projection)

@@ -5,6 +5,7 @@ import pytest
 from PIL import Image
 
 from lightamp.core import PROFILES, DirectionalLight, Head
+from lightamp.outputs import render_image
 from lightamp.render import save_png
 from lightamp.render.reference import tonemap
 from lightamp.scene import LightNode, Material, MeshNode, Scene, plane
@@ -24,7 +25,7 @@ def _scene(intensity):
 
 
 def test_ldr_clamps_per_channel(make_renderer):
-    img = make_renderer(W, H).render(_scene(3.0), V8.view(Head.looking(**TOP)))
+    img = render_image(make_renderer(W, H), _scene(3.0), V8.view(Head.looking(**TOP)))
     assert img.dtype == np.uint8 and img.shape == (H, W, 3)
     # 3 × (1, 0.5, 0.25) = (3, 1.5, 0.75): red and green clip, blue keeps its value.
     np.testing.assert_array_equal(img[H // 2, W // 2], [255, 255, round(0.75 * 255)])
@@ -37,7 +38,7 @@ def test_hdr_tonemaps_the_linear_colour(make_renderer, op, exposure):
     scene, view = _scene(3.0), V8.view(Head.looking(**TOP))
     lin = r.render_linear(scene, view)
     np.testing.assert_allclose(lin[H // 2, W // 2], [3.0, 1.5, 0.75], rtol=1e-5)  # unclamped
-    out = r.render(scene, view)
+    out = render_image(r, scene, view)
     assert out.dtype == np.float32 and out.shape == (H, W, 3)
     np.testing.assert_allclose(out, tonemap(lin, op, exposure), atol=2e-5)
     assert 0.0 <= out.min() and out.max() <= 1.0
@@ -55,17 +56,17 @@ def test_tonemap_formulas():
 
 
 def test_png_round_trip(make_renderer, tmp_path):
-    img = make_renderer(W, H).render(_scene(0.6), V8.view(Head.looking(**TOP)))
+    img = render_image(make_renderer(W, H), _scene(0.6), V8.view(Head.looking(**TOP)))
     path = save_png(img, tmp_path / "sub" / "frame.png")
     np.testing.assert_array_equal(np.asarray(Image.open(path)), img)
-    hdr = make_renderer(W, H, mode="hdr").render(_scene(0.6), V8.view(Head.looking(**TOP)))
+    hdr = render_image(make_renderer(W, H, mode="hdr"), _scene(0.6), V8.view(Head.looking(**TOP)))
     back = np.asarray(Image.open(save_png(hdr, tmp_path / "hdr.png"))).astype(float) / 255
     np.testing.assert_allclose(back, hdr, atol=0.5 / 255 + 1e-6)
 
 
 def test_msaa_resolves(make_renderer):
-    a = make_renderer(W, H, samples=4).render(_scene(0.6), V8.view(Head.looking(**TOP)))
-    b = make_renderer(W, H).render(_scene(0.6), V8.view(Head.looking(**TOP)))
+    a = render_image(make_renderer(W, H, samples=4), _scene(0.6), V8.view(Head.looking(**TOP)))
+    b = render_image(make_renderer(W, H), _scene(0.6), V8.view(Head.looking(**TOP)))
     assert np.abs(a.astype(int) - b).max() <= 1
 
 

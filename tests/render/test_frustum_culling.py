@@ -4,9 +4,17 @@ import numpy as np
 import pytest
 
 from lightamp.core import PROFILES, DirectionalLight, Head, PointLight, SpotLight
+from lightamp.outputs import OffscreenTarget, render_image
 from lightamp.scene import LightNode, Material, MeshNode, Scene, box, plane, sphere
 
 V8 = PROFILES["v8"]
+
+def flat_image(renderer, scene, view):
+    """``render_flat`` of one view, read back."""
+    with OffscreenTarget.for_renderer(renderer) as target:
+        renderer.render_flat(scene, view, target)
+        return target.read()
+
 def _scene():
     """Balls and boxes in two rows from far left to far right, one row behind the head,
     on a ground plane, lit by each kind of light."""
@@ -35,13 +43,13 @@ def test_meshes_out_of_view_are_not_drawn_and_change_no_pixel(make_renderer, opt
     every = make_renderer(96, 72, frustum_culling=False, **options)
     total = len(scene.mesh_nodes())
     for view in views:
-        image = culled.render(scene, view)
+        image = render_image(culled, scene, view)
         assert 3 < culled.stats["meshes"] < total / 2   # most are out of view, some in it
-        reference = every.render(scene, view)
+        reference = render_image(every, scene, view)
         assert every.stats["meshes"] == total
         assert np.array_equal(image, reference)
-        flat = culled.render_flat(scene, view)
-        assert np.array_equal(flat, every.render_flat(scene, view))
+        flat = flat_image(culled, scene, view)
+        assert np.array_equal(flat, flat_image(every, scene, view))
         assert culled.stats["meshes"] < total
 
 
@@ -52,8 +60,8 @@ def test_a_mesh_beside_the_view_is_culled_until_it_turns_into_it(make_renderer):
     view = V8.view(Head.looking((0, 0, 0), (1, 0, 0)))  # looking along +X: ball aside
     r = make_renderer(32, 32)
     scene.update(0.0, 0.0)
-    assert not r.render(scene, view).any() and r.stats["meshes"] == 0
+    assert not render_image(r, scene, view).any() and r.stats["meshes"] == 0
     view = V8.view(Head.looking((0, 0, 0), (0, 0, -1)))
     scene.update(0.0, 0.0)
-    assert r.render(scene, view).any() and r.stats["meshes"] == 1
+    assert render_image(r, scene, view).any() and r.stats["meshes"] == 1
     assert ball.world_visible

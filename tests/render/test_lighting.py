@@ -13,6 +13,7 @@ import pytest
 import lightamp.render.renderer as renderer_module
 from lightamp.core import PROFILES, DirectionalLight, Head, PointLight, SpotLight
 from lightamp.core.transforms import quat_from_axis_angle
+from lightamp.outputs import render_image
 from lightamp.render.reference import intersect, pixel_rays, shade
 from lightamp.scene import LightNode, Material, MeshNode, Scene, box, plane, sphere
 
@@ -61,7 +62,7 @@ def shading(request, monkeypatch):
 
 def _check_ldr(make_renderer, scene, view, *, min_samples=40):
     scene.update(0.0, 0.0)
-    img = make_renderer(W, H).render(scene, view)
+    img = render_image(make_renderer(W, H), scene, view)
     pix, ref, _, _ = _reference(scene, view)
     assert len(pix) >= min_samples
     got = img[pix[:, 0], pix[:, 1]].astype(int)
@@ -195,10 +196,10 @@ def test_texture_modulates_the_lit_colour(make_renderer):
     scene = _floor_scene(DirectionalLight(direction=(0, -1, 0)), tex_mat)
     scene.update(0, 0)
     r = make_renderer(W, H)
-    img = r.render(scene, V8.view(Head.looking((0, 6, 0), (0, -1, 0), up=(0, 0, -1))))
+    img = render_image(r, scene, V8.view(Head.looking((0, 6, 0), (0, -1, 0), up=(0, 0, -1))))
     plain = _floor_scene(DirectionalLight(direction=(0, -1, 0)), Material(diffuse=(0.8,) * 3))
     plain.update(0, 0)
-    ref = r.render(plain, V8.view(Head.looking((0, 6, 0), (0, -1, 0), up=(0, 0, -1))))
+    ref = render_image(r, plain, V8.view(Head.looking((0, 6, 0), (0, -1, 0), up=(0, 0, -1))))
     # White squares keep the lit colour, black squares go to 0; nothing gets brighter.
     assert np.all(img.astype(int) <= ref.astype(int) + 1)
     assert (img[..., 0] < 5).mean() > 0.2 and (np.abs(img.astype(int) - ref) <= 1).mean() > 0.2

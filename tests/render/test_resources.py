@@ -11,10 +11,18 @@ import pytest
 
 import lightamp.render.renderer as renderer_module
 from lightamp.core import PROFILES, Beam, DirectionalLight, Head, PointLight, SpotLight
+from lightamp.outputs import OffscreenTarget, render_image
 from lightamp.render import Renderer, RenderError
 from lightamp.scene import LightNode, Material, MeshNode, Scene, box, sphere
 
 V8 = PROFILES["v8"]
+
+def flat_image(renderer, scene, view):
+    """``render_flat`` of one view, read back."""
+    with OffscreenTarget.for_renderer(renderer) as target:
+        renderer.render_flat(scene, view, target)
+        return target.read()
+
 def _scene(n_lights=2):
     scene = Scene()
     scene.add(MeshNode("b", box()))
@@ -64,8 +72,8 @@ def _rss_mb():
 def test_close_deletes_every_gl_object(gl_ctx):
     is_ = _gl_is()
     r = Renderer(32, 32, ctx=gl_ctx, mode="hdr", samples=2)
-    r.render(_scene(), V8.view(Head((0, 0, 4))))
-    r.render_flat(_scene(), V8.view(Head((0, 0, 4))))
+    render_image(r, _scene(), V8.view(Head((0, 0, 4))))
+    flat_image(r, _scene(), V8.view(Head((0, 0, 4))))
     objs = r.gl_objects()
     kinds = {k for k, _ in objs}
     assert {"Buffer", "Texture", "Program", "VertexArray", "Framebuffer",
@@ -75,18 +83,18 @@ def test_close_deletes_every_gl_object(gl_ctx):
     still = [(k, glo) for k, glo in objs if k in is_ and is_[k](glo)]
     assert still == []
     with pytest.raises(RenderError, match="closed"):
-        r.render(_scene(), V8.view(Head()))
+        render_image(r, _scene(), V8.view(Head()))
 
 
 def test_two_hundred_renderers_leak_nothing(gl_ctx):
     scene, view = _scene(), V8.view(Head((0, 0, 4)))
     for _ in range(5):  # warm up allocator and shader cache
         with Renderer(128, 128, ctx=gl_ctx, mode="hdr") as r:
-            r.render(scene, view)
+            render_image(r, scene, view)
     before = _rss_mb()
     for _ in range(200):
         with Renderer(128, 128, ctx=gl_ctx, mode="hdr") as r:  # ≈ 0.6 MB of targets each
-            img = r.render(scene, view)
+            img = render_image(r, scene, view)
     grown = _rss_mb() - before
     assert img.mean() > 0
     assert grown < 30, f"RSS grew {grown:.1f} MB over 200 renderers"
@@ -96,7 +104,7 @@ def test_owned_contexts_are_released():
     before = None
     for k in range(12):
         with Renderer(64, 64) as r:
-            r.render(_scene(), V8.view(Head((0, 0, 4))))
+            render_image(r, _scene(), V8.view(Head((0, 0, 4))))
         if k == 1:
             before = _rss_mb()
     assert _rss_mb() - before < 30
@@ -105,10 +113,10 @@ def test_owned_contexts_are_released():
 def test_a_closed_renderer_with_its_own_context_says_so():
     r = Renderer(16, 16)
     r.close()
-    for call, view in ((r.render, V8.view(Head())), (r.render_linear, V8.view(Head())),
-                       (r.render_stereo, V8.views(Head())), (r.render_flat, V8.view(Head()))):
+    for call, args in ((r.render, (V8.views(Head()), None)), (r.render_linear, (V8.view(Head()),)),
+                       (r.render_flat, (V8.view(Head()), None))):
         with pytest.raises(RenderError, match="closed"):
-            call(_scene(), view)
+            call(_scene(), *args)
 
 
 def test_renderers_with_their_own_contexts_do_not_draw_into_each_other():
@@ -117,29 +125,32 @@ def test_renderers_with_their_own_contexts_do_not_draw_into_each_other():
     scene, view = _scene(3), V8.view(Head((0, 0.5, 4)))
     views = V8.views(Head((0, 0.5, 4)))
     with Renderer(48, 32) as solo:
-        expected_ldr = solo.render(scene, view)
+        expected_ldr = render_image(solo, scene, view)
     with Renderer(40, 24, mode="hdr") as solo:
-        expected_hdr = solo.render_stereo(scene, views)
+        expected_hdr = render_image(solo, scene, views)
     with Renderer(48, 32) as ldr, Renderer(40, 24, mode="hdr") as hdr:
         for _ in range(2):  # interleaved, each after the other has drawn
-            assert np.array_equal(ldr.render(scene, view), expected_ldr)
-            np.testing.assert_allclose(hdr.render_stereo(scene, views), expected_hdr,
+            assert np.array_equal(render_image(ldr, scene, view), expected_ldr)
+            np.testing.assert_allclose(render_image(hdr, scene, views), expected_hdr,
                                        atol=1e-6)
         ldr.close()  # closing one leaves the other working
-        np.testing.assert_allclose(hdr.render_stereo(scene, views), expected_hdr, atol=1e-6)
+        np.testing.assert_allclose(render_image(hdr, scene, views), expected_hdr, atol=1e-6)
 
 
 def test_a_renderer_collected_mid_frame_leaves_the_others_context_current():
     scene, view = _scene(3), V8.view(Head((0, 0.5, 4)))
     with Renderer(48, 32) as kept:
         forgotten = Renderer(24, 24)
-        forgotten.render(scene, view)
-        image = kept.render(scene, view)
-        del forgotten
-        gc.collect()  # its close runs here, as it might between two of kept's GL calls
-        # a raw read of kept's framebuffer, no renderer call to make its context current
-        raw = np.frombuffer(kept.framebuffer.read(components=3, alignment=1), np.uint8)
-        assert np.array_equal(raw.reshape(32, 48, 3)[::-1], image)
+        render_image(forgotten, scene, view)
+        with OffscreenTarget.for_renderer(kept) as target:
+            kept.render(scene, view, target)
+            image = target.read()
+            del forgotten
+            gc.collect()  # its close runs here, as it might between two of kept's GL calls
+            # a raw read of kept's target, no renderer or target call to make its
+            # context current
+            raw = np.frombuffer(target.framebuffer.read(components=3, alignment=1), np.uint8)
+            assert np.array_equal(raw.reshape(32, 48, 3)[::-1], image)
 
 
 def test_shader_rebuilt_only_when_light_capacity_changes(make_renderer, monkeypatch):
@@ -148,14 +159,14 @@ def test_shader_rebuilt_only_when_light_capacity_changes(make_renderer, monkeypa
     r = make_renderer(16, 16)
     view = V8.view(Head((0, 0, 4)))
     for n in (1, 3, 8, 2):
-        r.render(_scene(n), view)
+        render_image(r, _scene(n), view)
     assert r.stats["shader_builds"] == 1           # all fit the 8-light build
-    r.render(_scene(9), view)
-    r.render(_scene(64), view)
-    r.render(_scene(16), view)
+    render_image(r, _scene(9), view)
+    render_image(r, _scene(64), view)
+    render_image(r, _scene(16), view)
     assert r.stats["shader_builds"] == 3           # 16 and 64 slots, reused
     with pytest.raises(ValueError, match="at most"):
-        r.render(_scene(r.max_lights + 1), view)
+        render_image(r, _scene(r.max_lights + 1), view)
 
 
 @pytest.mark.parametrize("deferred", [False, True])
@@ -167,7 +178,7 @@ def test_shader_variants_are_built_once_each(make_renderer, monkeypatch, deferre
     r = make_renderer(16, 16, deferred=deferred)
     view = V8.view(Head((0, 0, 4)))
     scene = _scene(3)
-    r.render(scene, view)
+    render_image(r, scene, view)
     assert r.stats["shader_builds"] == 1
     scene.add(MeshNode("shiny", box(), Material(specular=(0.5, 0.5, 0.5), shininess=8),
                        translation=(0, 1, 0)))
@@ -175,13 +186,13 @@ def test_shader_variants_are_built_once_each(make_renderer, monkeypatch, deferre
                        translation=(0, -1, 0)))
     scene.update(0, 0)
     for _ in range(3):
-        r.render(scene, view)
+        render_image(r, scene, view)
     # forward: + specular, + textured; deferred: one program for both
     assert r.stats["shader_builds"] == (2 if deferred else 3)
     scene.add(LightNode(DirectionalLight(direction=(0, -1, 0))))
     scene.update(0, 0)
     for _ in range(2):
-        r.render(scene, view)
+        render_image(r, scene, view)
     # each again with one directional light
     assert r.stats["shader_builds"] == (3 if deferred else 6)
 
@@ -190,20 +201,20 @@ def test_mesh_cache_follows_mesh_identity(make_renderer):
     r = make_renderer(16, 16)
     scene, view = _scene(), V8.view(Head((0, 0, 4)))
     node = scene.find("b")
-    r.render(scene, view)
+    render_image(r, scene, view)
     n = len(r.gl_objects())
     for _ in range(3):
-        r.render(scene, view)
+        render_image(r, scene, view)
     assert len(r.gl_objects()) == n
-    before = r.render(scene, view)
+    before = render_image(r, scene, view)
     node.mesh = box((2, 2, 2))
-    after = r.render(scene, view)
+    after = render_image(r, scene, view)
     assert after.shape == (16, 16, 3)
     assert (after.max(axis=2) > 0).sum() > (before.max(axis=2) > 0).sum()   # the new, bigger box
     from lightamp.render.renderer import _EVICT_AFTER
 
     for _ in range(_EVICT_AFTER + 65):          # eviction runs every 64 renders
-        r.render(scene, view)
+        render_image(r, scene, view)
     assert len(r.gl_objects()) == n              # the old box's buffers were released
 
 

@@ -3,6 +3,7 @@
 import numpy as np
 
 from lightamp.core import PROFILES, Head
+from lightamp.outputs import OffscreenTarget, render_image
 from lightamp.scene import Material, MeshNode, Scene, box
 
 V8 = PROFILES["v8"]
@@ -28,7 +29,7 @@ def _centroid_x(img, channel):
 def test_near_object_shifts_the_right_way_far_one_does_not(make_renderer):
     views = V8.views(Head((0, 0, 0)), ipd_m=0.064)
     r = make_renderer(W, H)
-    both = r.render_stereo(_scene(), views)
+    both = render_image(r, _scene(), views)
     assert both.shape == (H, 2 * W, 3)
     left, right = both[:, :W], both[:, W:]
     # The left eye sits at −IPD/2: a near object straight ahead appears right of centre in
@@ -40,13 +41,18 @@ def test_near_object_shifts_the_right_way_far_one_does_not(make_renderer):
     assert abs((near_l - near_r) - expected) < 1.0
     far_l, far_r = _centroid_x(left, 1), _centroid_x(right, 1)
     assert abs(far_l - far_r) < 0.2                # 500 m: well under a pixel
-    separate = r.render_stereo(_scene(), views, layout="separate")
-    np.testing.assert_array_equal(separate[0], left)
+    separate = [OffscreenTarget.for_renderer(r) for _ in views]   # one target per eye
+    r.render(_scene(), views, separate)
+    np.testing.assert_array_equal(separate[0].read(), left)
+    np.testing.assert_array_equal(separate[1].read(), right)
+    for target in separate:
+        target.release()
 
 
 def test_convergence_plane_has_zero_disparity(make_renderer):
     views = V8.views(Head((0, 0, 0)), convergence_m=1.0)
     r = make_renderer(W, H)
-    left, right = r.render_stereo(_scene(), views, layout="separate")
+    both = render_image(r, _scene(), views)
+    left, right = both[:, :W], both[:, W:]
     assert abs(_centroid_x(left, 0) - _centroid_x(right, 0)) < 0.5
     assert _centroid_x(left, 1) < _centroid_x(right, 1)  # beyond it: uncrossed

@@ -28,7 +28,8 @@ def session(gl, small_config):
 def test_session_renders_and_toggles(session):
     # The session starts looking at where the helicopter passes; step to the pass.
     f = session.config.helicopter.front_time
-    mono = session.frame(f)
+    session.frame(f)
+    mono = session.image()
     assert mono.shape == (120, 320, 3) and mono.dtype == np.uint8
     assert mono[:, :40].max() == 0 and mono[:, 40:280].max() > 0      # mono, centred
     lit = session.scenario.lamp.effective
@@ -36,10 +37,12 @@ def test_session_renders_and_toggles(session):
     session.frame(0.0)
     assert session.scenario.lamp.effective == 5.0 < lit
     session.toggle("stereo")
-    stereo = session.frame(0.0)
+    session.frame(0.0)
+    stereo = session.image()
     assert stereo[:, :160].max() > 0 and stereo[:, 160:].max() > 0
     session.toggle("mode")
-    assert session.mode == "hdr" and session.frame(0.0).dtype == np.uint8
+    session.frame(0.0)
+    assert session.mode == "hdr" and session.image().dtype == np.uint8
     session.toggle("paused")
     t = session.t
     session.frame(0.5)

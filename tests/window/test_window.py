@@ -1,4 +1,4 @@
-"""render.window.Window on a real X server (Xvfb, Mesa llvmpipe through GLX)."""
+"""outputs.Window on a real X server (Xvfb, Mesa llvmpipe through GLX)."""
 
 import os
 import time
@@ -8,8 +8,8 @@ import moderngl
 import numpy as np
 import pytest
 
+from lightamp.outputs import Window, letterbox
 from lightamp.render import RenderError
-from lightamp.render.window import Window, letterbox
 
 
 def _poll_until(win, done, timeout_s=3.0):

@@ -1,20 +1,21 @@
-"""The real-time renderer: fixed-function lighting per pixel, beams, LDR/HDR, stereo.
+"""The real-time renderer: fixed-function lighting per pixel, beams, LDR/HDR, views.
 
 Per frame: lights are packed once (world space, :func:`~.lightpack.pack_lights`); per eye
 they are moved into that eye's space and uploaded as one uniform block, each screen tile
 gets the list of positional lights that can matter there (:mod:`.tiling`, an error
 bound ``cull_error``, tighter with the depth ranges of :mod:`.depth`), the meshes are lit
 with ``shaders/lit.frag`` (deferred, :mod:`.deferred`, or drawn lit here), then the
-visible beams and glows are added (:mod:`.beams`), and in HDR mode the float image is
-tone-mapped. Meshes and textures live in a :class:`~.gpu_cache.GpuCache`. Rows of every
-returned image run top to bottom.
+visible beams and glows are added (:mod:`.beams`), and the display image (tone-mapped
+in HDR mode) is written into the view's viewport of the target it was handed
+(:mod:`.target`). Meshes and textures live in a :class:`~.gpu_cache.GpuCache`. Rows of
+every returned array run top to bottom.
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, Literal, TypeVar
 
 import moderngl
@@ -30,6 +31,8 @@ from .deferred import DeferredPass, pixel_rays
 from .depth import TileDepthPass, coarser_depth, depth_prepass
 from .gpu_cache import GpuCache
 from .lightpack import LIGHT_BYTES, LightPack, eye_space_block, pack_lights
+from .options import RenderOptions
+from .target import Target, view_viewport
 from .tiling import (
     TileLists,
     TileSurfaces,
@@ -42,6 +45,8 @@ from .tiling import (
 Mode = Literal["ldr", "hdr"]
 Tonemap = Literal["aces", "reinhard"]
 _TONEMAPS = {"aces": 0, "reinhard": 1}
+#: tonemap.frag's operator that copies the (clamped) LDR colour unchanged.
+_COPY = 2
 #: Meshes and textures unused for this many renders are released from the GPU caches,
 #: checked every ``_EVICT_EVERY`` renders.
 _EVICT_AFTER = 240
@@ -118,11 +123,11 @@ _Method = TypeVar("_Method", bound=Callable[..., Any])
 _current: moderngl.Context | None = None
 
 
-def _make_current(ctx: moderngl.Context) -> None:
+def make_current(ctx: moderngl.Context) -> None:
     """Make ``ctx`` current: moderngl sends GL calls to whichever context is current, so
-    two renderers with contexts of their own would otherwise draw into (and crash) each
-    other's. It stays current afterwards (glcontext's EGL backend cannot restore the one
-    before: its exit leaves none current)."""
+    two renderers (or a renderer and a target) with contexts of their own would otherwise
+    draw into (and crash) each other's. It stays current afterwards (glcontext's EGL
+    backend cannot restore the one before: its exit leaves none current)."""
     global _current
     ctx.__enter__()
     _current = ctx
@@ -135,17 +140,22 @@ def _in_context(method: _Method) -> _Method:
     def run(self: Renderer, *args: Any, **kwargs: Any) -> Any:
         if self._closed:
             raise RenderError("this Renderer is closed")
-        _make_current(self.ctx)
+        make_current(self.ctx)
         return method(self, *args, **kwargs)
     return run  # type: ignore[return-value]
 
 
 class Renderer:
-    """Draws a :class:`~lightamp.scene.Scene` as seen by :class:`~lightamp.core.View` s.
+    """Draws a :class:`~lightamp.scene.Scene` as seen by :class:`~lightamp.core.View` s
+    into a :class:`~lightamp.render.target.Target` it is handed.
+
+        renderer = Renderer(640, 480)
+        eyes = side_by_side(profile.views(head), 640, 480)   # left | right in one target
+        renderer.render(scene, eyes, target)                 # both eyes, one light packing
 
     Parameters
     ----------
-    width, height : per-eye image size in pixels.
+    width, height : per-view image size in pixels (each view's viewport in a target).
     mode : ``"ldr"`` clamps every channel to [0, 1] as fixed-function GL does (the HMD of
         the paper); ``"hdr"`` renders linear float and tone-maps with ``exposure``.
     exposure : multiplies the linear colour before tone mapping (HDR only).
@@ -160,52 +170,24 @@ class Renderer:
     beam_strength : beam brightness per unit of ``effective / base`` (linear units).
     glow_size : half-width of the glow sprite, metres.
     glow_strength : glow brightness per unit of ``effective / base``.
-    light_culling : evaluate positional lights only in the screen tiles where they can
-        matter (``False``: every light at every pixel, the reference path; one tile
-        covers the image, so there is no per-tile work on the CPU — on a GPU with tens
-        of lights this may well be the faster path).
-    cull_error : the most that culling may move any pixel's colour, linear, per channel,
-        ≥ 0: the lights left out of a tile may add up to twice this, and the tile's
-        offset (half their bounds' sum, added to its pixels) centres them. Default: half
-        an 8-bit level (0.5/255) in LDR, so the image moves by at most one level;
-        ``1e-4 · min(1, 1/exposure)`` in HDR. ``0`` leaves out only lights that
-        contribute exactly nothing (spots off their cone).
-    tile_size : tile edge in pixels for the light lists (≥ 4).
-    depth_prepass : allow per-tile depth ranges for the lists (with culling, without
-        MSAA, perspective only): each tile's depth range, reduced on the GPU from the
-        depth buffer (tighter lists). Deferred: the G-buffer's depth, every frame.
-        Forward: a depth pre-pass, when the lists average ≥ ``PREPASS_FROM_LIGHTS``
-        lights per tile; the lit pass then shades each pixel once (depth test ``<=``,
-        no depth writes).
-    deferred : without MSAA, with a perspective projection and when the lists average
-        ≥ ``DEFERRED_FROM_LIGHTS`` lights per tile, draw the meshes once into a G-buffer
-        (linear eye depth, octahedral normal, material slot of the nearest surface, its
-        texture colour where one is textured; the position is rebuilt along the pixel's
-        ray) and light every
-        pixel once in a full-screen pass, with the same shader code and the same result
-        as drawing them lit; the pre-pass's depth ranges then come from the G-buffer's
-        depth at no extra pass. ``False``: forward shading (each mesh drawn lit).
-    frustum_culling : draw only the mesh nodes whose bounding boxes may reach the eye's
-        view volume (a box beyond one of its six planes is left out; the image is the
-        same). ``False``: draw every mesh node.
+    options : the performance switches (:class:`~lightamp.render.options.RenderOptions`:
+        light culling and its error, tile size, depth pre-pass, deferred lighting,
+        frustum culling); the defaults measure fastest and keep the image.
 
     Notes
     -----
-    :meth:`render` returns ``(H, W, 3)``: ``uint8`` in LDR mode (the clamped colour × 255,
-    rounded); in HDR mode ``float32`` display values in [0, 1], i.e.
+    :meth:`render` writes display values into the target: in LDR mode the clamped colour
+    (as fixed-function GL writes it; an 8-bit target holds it × 255, rounded); in HDR mode
     ``clamp(T(exposure · c), 0, 1)`` with ``T`` the tone-mapping operator applied to the
-    linear colour ``c``. Neither mode applies an sRGB transfer curve: values are what
-    fixed-function GL would write to the framebuffer. :meth:`render_linear` gives ``c``.
+    linear colour ``c``. Neither mode applies an sRGB transfer curve.
+    :meth:`render_linear` gives ``c`` from the renderer's own buffer.
     """
 
     def __init__(self, width: int, height: int, *, mode: Mode = "ldr", exposure: float = 1.0,
                  tonemap: Tonemap = "aces", beams: bool = True, glow: bool = True,
                  samples: int = 0, ctx: moderngl.Context | None = None,
                  beam_strength: float = 0.3, glow_size: float = 0.4,
-                 glow_strength: float = 1.0, light_culling: bool = True,
-                 cull_error: float | None = None, tile_size: int = 16,
-                 depth_prepass: bool = True, deferred: bool = True,
-                 frustum_culling: bool = True) -> None:
+                 glow_strength: float = 1.0, options: RenderOptions | None = None) -> None:
         if int(width) != width or int(height) != height or width < 1 or height < 1:
             raise ValueError(f"Renderer: width and height must be integers ≥ 1, got "
                              f"{width}×{height}")
@@ -219,10 +201,10 @@ class Renderer:
                 raise ValueError(f"Renderer: {name} must be finite and ≥ 0, got {value!r}")
         if int(samples) != samples or samples < 0:
             raise ValueError(f"Renderer: samples must be an integer ≥ 0, got {samples!r}")
-        if cull_error is not None and not (math.isfinite(cull_error) and cull_error >= 0):
-            raise ValueError(f"Renderer: cull_error must be finite and ≥ 0, got {cull_error!r}")
-        if int(tile_size) != tile_size or tile_size < 4:
-            raise ValueError(f"Renderer: tile_size must be an integer ≥ 4, got {tile_size!r}")
+        options = RenderOptions() if options is None else options
+        if not isinstance(options, RenderOptions):
+            raise ValueError(f"Renderer: options must be a RenderOptions, got "
+                             f"{type(options).__name__}")
         self.width, self.height = int(width), int(height)
         self.mode: Mode = mode
         self.exposure = float(exposure)
@@ -231,12 +213,7 @@ class Renderer:
         self.beam_strength, self.glow_size = float(beam_strength), float(glow_size)
         self.glow_strength = float(glow_strength)
         self.samples = int(samples)
-        self.light_culling = bool(light_culling)
-        self._cull_error = None if cull_error is None else float(cull_error)
-        self.tile_size = int(tile_size)
-        self.depth_prepass = bool(depth_prepass)
-        self.deferred = bool(deferred)
-        self.frustum_culling = bool(frustum_culling)
+        self.options = options
         self._owns_ctx = ctx is None
         self.ctx = create_headless_context() if ctx is None else ctx
         self._closed = False
@@ -257,7 +234,7 @@ class Renderer:
         #: The tile lists of the last lit image (``None`` before one, or for no lights).
         self.last_tiles: TileLists | None = None
         try:
-            _make_current(self.ctx)
+            make_current(self.ctx)
             self._setup()
         except Exception:
             self.close()
@@ -286,11 +263,9 @@ class Renderer:
             c = self._keep(ctx.renderbuffer(size, 4, samples=self.samples, dtype=dtype))
             d = self._keep(ctx.depth_renderbuffer(size, samples=self.samples))
             self._draw_fbo = self._keep(ctx.framebuffer([c], d))
-        if self.mode == "hdr":
-            self._display = self._keep(ctx.texture(size, 4, dtype="f4"))
-            self._display_fbo = self._keep(ctx.framebuffer([self._display]))
-            self._tonemap_prog = self._keep(build_program(ctx, "screen.vert", "tonemap.frag"))
-            self._screen_vao = self._keep(ctx.vertex_array(self._tonemap_prog, []))
+        # Writes each view's display image into its target (tone-mapped, or copied).
+        self._present_prog = self._keep(build_program(ctx, "screen.vert", "tonemap.frag"))
+        self._screen_vao = self._keep(ctx.vertex_array(self._present_prog, []))
         self._flat_prog = self._keep(build_program(ctx, "lit.vert", "flat.frag"))
         self._depth_prog = self._keep(build_program(ctx, "lit.vert", "depth.frag"))
         self._beam_pass = BeamPass(ctx, self._keep)
@@ -304,12 +279,22 @@ class Renderer:
                                            self.height, self.tile_size, self._depth)
         self.max_materials = self._deferred_pass.max_materials
 
+    # --- options (one source: self.options) ---------------------------------------------
+    light_culling = property(lambda self: self.options.light_culling,
+                             doc="RenderOptions.light_culling")
+    tile_size = property(lambda self: self.options.tile_size, doc="RenderOptions.tile_size")
+    depth_prepass = property(lambda self: self.options.depth_prepass,
+                             doc="RenderOptions.depth_prepass")
+    deferred = property(lambda self: self.options.deferred, doc="RenderOptions.deferred")
+    frustum_culling = property(lambda self: self.options.frustum_culling,
+                               doc="RenderOptions.frustum_culling")
+
     # --- resources --------------------------------------------------------------------
     @property
     def cull_error(self) -> float:
         """The light-culling error budget in use (linear colour per channel)."""
-        if self._cull_error is not None:
-            return self._cull_error
+        if self.options.cull_error is not None:
+            return float(self.options.cull_error)
         if self.mode == "ldr":
             return LDR_CULL_ERROR
         return _HDR_CULL_ERROR * min(1.0, 1.0 / self.exposure) if self.exposure > 0 \
@@ -589,89 +574,93 @@ class Renderer:
         return np.ascontiguousarray(img.reshape(self.height, self.width, 3)[::-1])
 
     @_in_context
-    def render(self, scene: Scene, view: View, *,
-               lights: LightPack | None = None, read: bool = True) -> NDArray[Any]:
-        """One view's image ``(H, W, 3)``: uint8 (LDR) or float32 in [0, 1] (HDR).
+    def render(self, scene: Scene, views: View | Sequence[View],
+               target: Target | Sequence[Target], *, lights: LightPack | None = None) -> None:
+        """Draw ``views`` (one :class:`~lightamp.core.View`, or several: both eyes) into
+        ``target``: each view's display image goes to its viewport there (the whole target
+        for ``None``), or, with one target per view, into its own.
 
-        ``lights`` is this frame's :meth:`pack` (packed here if ``None``). Call after
-        ``Scene.update`` and the amplifier (i.e. in ``FrameLoop``'s ``on_frame``).
-        ``read=False`` draws and waits for the GPU but reads nothing back (returns an
-        empty array): for a window or a benchmark.
+        The views share one light packing (``lights``: this frame's :meth:`pack`, packed
+        here if ``None``) and the frame's view-independent work (node boxes, bracket
+        bounds, Materials block, the deferred/pre-pass choice). Call after ``Scene.update``
+        and the amplifier (i.e. in ``FrameLoop``'s ``on_frame``). Nothing is read back
+        and the GPU is not waited for: the target does that when asked for its pixels.
         """
         pack = self.pack(scene) if lights is None else lights
-        return self._render_eye(self._frame(scene, pack), view, read)
+        self._views(self._frame(scene, pack), views, target)
 
-    def _render_eye(self, work: _Frame, view: View, read: bool) -> NDArray[Any]:
-        self._draw(work, view)
-        self._resolve()
-        if self.mode == "hdr":
-            self._tonemap_pass()
-        if not read:
-            self.ctx.finish()
-            return np.empty((0, 0, 3), np.uint8 if self.mode == "ldr" else np.float32)
-        if self.mode == "ldr":
-            return self._read(self._fbo, "f1")
-        return self._read(self._display_fbo, "f4")
+    @_in_context
+    def render_flat(self, scene: Scene, views: View | Sequence[View],
+                    target: Target | Sequence[Target], *,
+                    color: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> None:
+        """The same geometry in one flat colour, no lighting (the rasteriser's floor),
+        into ``target`` as :meth:`render` does."""
+        work = self._frame(scene, LightPack(*([np.zeros(0)] * 8), beams=[]))
+        self._views(work, views, target, flat=tuple(float(c) for c in color))
 
-    @property
-    def framebuffer(self) -> moderngl.Framebuffer:
-        """The framebuffer holding the last displayed image (to blit into a window)."""
-        return self._fbo if self.mode == "ldr" else self._display_fbo
+    def _views(self, work: _Frame, views: View | Sequence[View],
+               target: Target | Sequence[Target],
+               flat: tuple[float, float, float] | None = None) -> None:
+        views = (views,) if isinstance(views, View) else tuple(views)
+        if _is_target(target) or not isinstance(target, Sequence):
+            targets: tuple[Any, ...] = (target,) * len(views)
+        else:
+            targets = tuple(target)
+        if len(targets) != len(views):
+            raise ValueError(f"render: {len(views)} views but {len(targets)} targets (give "
+                             f"one target, or one per view)")
+        places = []
+        for k, (view, tgt) in enumerate(zip(views, targets, strict=True)):
+            if not isinstance(view, View):
+                raise ValueError(f"render: view {k} must be a lightamp View, got "
+                                 f"{type(view).__name__}")
+            if not _is_target(tgt):
+                raise ValueError(f"render: target {k} has no moderngl framebuffer "
+                                 f"(got {type(tgt).__name__})")
+            if tgt.framebuffer.ctx is not self.ctx:
+                raise ValueError(f"render: target {k}'s framebuffer belongs to another GL "
+                                 f"context than this renderer's")
+            places.append(view_viewport(view, tgt, (self.width, self.height), k))
+            for j in range(k):
+                if targets[j] is tgt and _overlap(places[j], places[k]):
+                    raise ValueError(f"render: views {j} and {k} overlap in their target "
+                                     f"({places[j]}, {places[k]}); lay them out with "
+                                     f"core.side_by_side or give one target per view")
+        for view, tgt, viewport in zip(views, targets, places, strict=True):
+            self._draw(work, view, flat)
+            self._resolve()
+            self._present(tgt.framebuffer, viewport, tonemap=flat is None)
+
+    def _present(self, fbo: moderngl.Framebuffer, viewport: tuple[int, int, int, int],
+                 *, tonemap: bool) -> None:
+        """Write the resolved image into ``fbo`` at ``viewport``: tone-mapped (HDR, lit)
+        or copied as it is."""
+        ctx = self.ctx
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND | moderngl.CULL_FACE)
+        fbo.use()
+        ctx.viewport = viewport
+        self._color.use(0)
+        p = self._present_prog
+        p["u_hdr"].value = 0
+        p["u_origin"].value = viewport[:2]
+        p["u_exposure"].value = self.exposure
+        p["u_operator"].value = (_TONEMAPS[self.tonemap] if tonemap and self.mode == "hdr"
+                                 else _COPY)
+        self._screen_vao.render(moderngl.TRIANGLES, vertices=3)
 
     @_in_context
     def render_linear(self, scene: Scene, view: View, *,
                       lights: LightPack | None = None) -> NDArray[np.float32]:
-        """The colour before display mapping, float32 ``(H, W, 3)``: unclamped linear in
-        HDR mode; in LDR mode the clamped colour (what the framebuffer holds) / 255."""
+        """One view's colour before display mapping, read from the renderer's own buffer,
+        float32 ``(H, W, 3)``, row 0 at the top: unclamped linear in HDR mode; in LDR
+        mode the clamped colour (what fixed-function GL writes) / 255. For measurements
+        and tests (it waits for the GPU)."""
         pack = self.pack(scene) if lights is None else lights
         self._draw(self._frame(scene, pack), view)
         self._resolve()
         if self.mode == "ldr":
             return self._read(self._fbo, "f1").astype(np.float32) / 255.0
         return self._read(self._fbo, "f4")
-
-    @_in_context
-    def render_stereo(self, scene: Scene, views: tuple[View, View], *,
-                      layout: Literal["side-by-side", "separate"] = "side-by-side",
-                      read: bool = True
-                      ) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]:
-        """Both eyes from one light packing: ``(H, 2W, 3)`` left | right for
-        ``"side-by-side"``, or the tuple ``(left, right)`` for ``"separate"``. The eyes
-        share the frame's eye-independent work (node boxes, bracket bounds, Materials
-        block, the deferred/pre-pass choice)."""
-        if layout not in ("side-by-side", "separate"):
-            raise ValueError(f"render_stereo: layout must be 'side-by-side' or 'separate', "
-                             f"got {layout!r}")
-        work = self._frame(scene, self.pack(scene))
-        left = self._render_eye(work, views[0], read)
-        right = self._render_eye(work, views[1], read)
-        if layout == "separate":
-            return left, right
-        return np.concatenate([left, right], axis=1)
-
-    @_in_context
-    def render_flat(self, scene: Scene, view: View, *,
-                    color: tuple[float, float, float] = (1.0, 1.0, 1.0),
-                    read: bool = True) -> NDArray[Any] | None:
-        """The same geometry in one flat colour, no lighting: the rasteriser's floor."""
-        self._draw(self._frame(scene, LightPack(*([np.zeros(0)] * 8), beams=[])), view,
-                   flat=tuple(float(c) for c in color))
-        self._resolve()
-        if not read:
-            self.ctx.finish()
-            return None
-        return self._read(self._fbo, "f1" if self.mode == "ldr" else "f4")
-
-    def _tonemap_pass(self) -> None:
-        ctx = self.ctx
-        ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND)
-        self._display_fbo.use()
-        self._color.use(0)
-        p = self._tonemap_prog
-        p["u_hdr"].value = 0
-        p["u_exposure"].value = self.exposure
-        p["u_operator"].value = _TONEMAPS[self.tonemap]
-        self._screen_vao.render(moderngl.TRIANGLES, vertices=3)
 
     # --- lifetime ---------------------------------------------------------------------
     def gl_objects(self) -> list[tuple[str, int]]:
@@ -694,7 +683,7 @@ class Renderer:
         before = _current
         if isinstance(self.ctx.mglo, moderngl.InvalidObject):  # released by its owner
             return
-        _make_current(self.ctx)
+        make_current(self.ctx)
         self._cache.release()
         for prog in self._lit.values():
             prog.release()
@@ -709,7 +698,7 @@ class Renderer:
             self.ctx.release()
         if (before is not None and before is not self.ctx
                 and not isinstance(before.mglo, moderngl.InvalidObject)):
-            _make_current(before)
+            make_current(before)
         elif self._owns_ctx:
             _current = None
 
@@ -727,4 +716,12 @@ class Renderer:
             pass
 
 
-__all__ = ["RenderError", "Renderer"]
+def _overlap(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> bool:
+    return a[0] < b[0] + b[2] and b[0] < a[0] + a[2] and a[1] < b[1] + b[3] and b[1] < a[1] + a[3]
+
+
+def _is_target(obj: object) -> bool:
+    return isinstance(getattr(obj, "framebuffer", None), moderngl.Framebuffer)
+
+
+__all__ = ["RenderError", "RenderOptions", "Renderer", "Target", "make_current"]

@@ -31,6 +31,8 @@ from numpy.typing import NDArray
 
 from lightamp.core.terms import beam_line_term, orientation_term
 from lightamp.core.transforms import ypr_deg_from_quat
+from lightamp.core.view import side_by_side
+from lightamp.outputs import VideoTarget, render_image
 from lightamp.render import Renderer, to_uint8
 from lightamp.scene.frame import FrameState
 from lightamp.tools.figure import compose_panels, save_image
@@ -112,7 +114,7 @@ def render_figure3(scenario: HelicopterScenario, renderer: Renderer,
         for amp_name, amplified in (("standard", False), ("amplified", True)):
             scenario.still(t, pose=pose, amplified=amplified, target=target)
             key = f"{aim_name}_{amp_name}"
-            images[key] = _display(renderer.render(scenario.scene, scenario.views()[0]))
+            images[key] = _display(render_image(renderer, scenario.scene, scenario.views()))
             intensity[key] = scenario.lamp.effective
     return Figure3(images, intensity)
 
@@ -165,19 +167,10 @@ def _write_csv(rows: list[dict[str, float]], path: Path) -> None:
             w.writerow([r["frame"] if k == "frame" else repr(float(r[k])) for k in CSV_COLUMNS])
 
 
-def _even(img: NDArray[np.uint8]) -> NDArray[np.uint8]:
-    """Pad to even width and height (H.264 in yuv420p needs them)."""
-    h, w = img.shape[:2]
-    if h % 2 == 0 and w % 2 == 0:
-        return img
-    return np.pad(img, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
-
-
 def render_video(scenario: HelicopterScenario, renderer: Renderer, path: Path, *,
                  stereo: bool, pose_source=None, progress: bool = True
                  ) -> list[dict[str, float]]:
     """Render the pass into an H.264 file at ``path``; returns the per-frame metric rows."""
-    import imageio.v2 as imageio
     from tqdm import tqdm
 
     cfg = scenario.config
@@ -185,29 +178,25 @@ def render_video(scenario: HelicopterScenario, renderer: Renderer, path: Path, *
     source = scenario.head_motion() if pose_source is None else pose_source
     loop = scenario.frame_loop(amplified=True, pose_source=source)
     w, h = cfg.resolution
+    eyes = 2 if stereo else 1
     fixed = [foveal_mask(h, w, v, cfg.viewer.fovea) for v in scenario.views(stereo=stereo)]
     rows: list[dict[str, float]] = []
-    writer = imageio.get_writer(path, format="FFMPEG", mode="I", fps=fps, codec="libx264",
-                                quality=8, pixelformat="yuv420p", macro_block_size=1,
-                                ffmpeg_log_level="error")
-    try:
-        with tqdm(total=n, desc="rendering helicopter.mp4", unit="frame",
-                  disable=not progress) as bar:
-            for k in range(n):
-                state = loop.step(k / fps, 1.0 / fps)
-                pack = renderer.pack(scenario.scene)
-                eyes = scenario.views(state.head, stereo=stereo)
-                views = [_display(renderer.render(scenario.scene, v, lights=pack)) for v in eyes]
-                # With a tracked gaze the fovea moves on the screen: its mask follows it.
-                masks = fixed if state.head.gaze is None else [
-                    foveal_mask(h, w, v, cfg.viewer.fovea, gaze=state.head.gaze) for v in eyes]
-                m = [image_metrics(img, mask) for img, mask in zip(views, masks, strict=True)]
-                metrics = {key: float(np.mean([x[key] for x in m])) for key in m[0]}
-                rows.append(_row(state, scenario, metrics))
-                writer.append_data(_even(np.concatenate(views, axis=1)))
-                bar.update(1)
-    finally:
-        writer.close()
+    with (VideoTarget(renderer.ctx, path, eyes * w, h, fps=fps) as video,
+          tqdm(total=n, desc="rendering helicopter.mp4", unit="frame",
+               disable=not progress) as bar):
+        for k in range(n):
+            state = loop.step(k / fps, 1.0 / fps)
+            views = side_by_side(scenario.views(state.head, stereo=stereo), w, h)
+            renderer.render(scenario.scene, views, video)
+            frame = video.write()
+            images = [frame[:, e * w:(e + 1) * w] for e in range(eyes)]
+            # With a tracked gaze the fovea moves on the screen: its mask follows it.
+            masks = fixed if state.head.gaze is None else [
+                foveal_mask(h, w, v, cfg.viewer.fovea, gaze=state.head.gaze) for v in views]
+            m = [image_metrics(img, mask) for img, mask in zip(images, masks, strict=True)]
+            metrics = {key: float(np.mean([x[key] for x in m])) for key in m[0]}
+            rows.append(_row(state, scenario, metrics))
+            bar.update(1)
     return rows
 
 

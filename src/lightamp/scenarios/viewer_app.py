@@ -30,7 +30,9 @@ from lightamp.core.transforms import (
     quat_to_matrix,
     ypr_deg_from_quat,
 )
-from lightamp.render import Renderer, to_uint8
+from lightamp.core.view import side_by_side
+from lightamp.outputs import OffscreenTarget
+from lightamp.render import Renderer
 
 from .config import ScenarioConfig
 from .demo import GLOW_SIZE_M
@@ -156,8 +158,8 @@ def run_viewer(config: ScenarioConfig, *, pose_source=None,  # noqa: ANN001 - an
     if not has_display():
         raise _no_display("DISPLAY and WAYLAND_DISPLAY are not set")
 
+    from lightamp.outputs import Window
     from lightamp.render import RenderError
-    from lightamp.render.window import Window
 
     w, h = config.resolution
     try:
@@ -206,10 +208,16 @@ class ViewerSession:
     config : the scenario.
     ctx : the moderngl context to render with (the window's, or a headless one).
     pose_source : drives the head instead of mouse and keys, if given.
+    target : where frames go (``2W × H``; a window's :class:`~lightamp.outputs.WindowTarget`);
+        ``None``: an offscreen image of the session's own, read with :meth:`image`.
     """
 
-    def __init__(self, config: ScenarioConfig, ctx, pose_source=None) -> None:  # noqa: ANN001
+    def __init__(self, config: ScenarioConfig, ctx, pose_source=None,  # noqa: ANN001
+                 target: OffscreenTarget | None = None) -> None:
         self.config, self.ctx, self.pose_source = config, ctx, pose_source
+        w, h = config.resolution
+        self._owns_target = target is None
+        self.target = OffscreenTarget(ctx, 2 * w, h) if target is None else target
         self.scenario = build_scenario(config)
         self.head = _Head(self.scenario.eye, *_yaw_pitch_towards(
             self.scenario.eye, self.scenario.lamp_position(config.helicopter.front_time)))
@@ -241,10 +249,10 @@ class ViewerSession:
         return self._renderers[self.mode]
 
     def frame(self, dt: float, *, wall_t: float = 0.0, look: tuple[float, float] = (0, 0),
-              move: tuple[float, float, float] = (0, 0, 0)) -> np.ndarray:
-        """Advance ``dt`` seconds and render: ``(H, 2W, 3)`` uint8, stereo side by side or
-        mono centred. ``look`` is the mouse motion in pixels, ``move`` (forward, right,
-        up) in [-1, 1]; ``wall_t`` is the time a pose source is read at."""
+              move: tuple[float, float, float] = (0, 0, 0)) -> None:
+        """Advance ``dt`` seconds and render into :attr:`target` (``2W × H``): stereo side
+        by side, or mono centred on black. ``look`` is the mouse motion in pixels, ``move``
+        (forward, right, up) in [-1, 1]; ``wall_t`` is the time a pose source is read at."""
         if not self.paused:
             self.t += dt
         self.head.yaw -= look[0] * MOUSE_DEG
@@ -258,12 +266,15 @@ class ViewerSession:
         r = self._renderer()
         w, h = self.config.resolution
         if self.stereo:
-            img = r.render_stereo(sc.scene, sc.views(stereo=True))
+            views = side_by_side(sc.views(stereo=True), w, h)
         else:
-            mono = r.render(sc.scene, sc.views()[0])
-            img = np.zeros((h, 2 * w, 3), mono.dtype)
-            img[:, w // 2:w // 2 + w] = mono
-        return img if img.dtype == np.uint8 else to_uint8(img)
+            self.target.clear()
+            views = (sc.views()[0].with_viewport((w // 2, 0, w, h)),)
+        r.render(sc.scene, views, self.target)
+
+    def image(self) -> np.ndarray:
+        """The last frame, ``(H, 2W, 3)`` uint8, row 0 at the top."""
+        return self.target.read()
 
     def title(self) -> str:
         return (f"lightamp  |  amplification {'ON' if self.amplified else 'off'} (Space)  |  "
@@ -274,6 +285,8 @@ class ViewerSession:
         for r in self._renderers.values():
             r.close()
         self._renderers.clear()
+        if self._owns_target:
+            self.target.release()
 
 
 _KEYS = {"KEY_SPACE": "amplified", "KEY_T": "stereo", "KEY_H": "mode", "KEY_P": "paused"}
@@ -285,7 +298,11 @@ def _loop(config: ScenarioConfig, win, pose_source, *, max_frames: int | None,  
     import glfw
 
     toggles = {getattr(glfw, name): what for name, what in _KEYS.items()}
-    session = ViewerSession(config, win.ctx, pose_source)
+    from lightamp.outputs import WindowTarget
+
+    w, h = config.resolution
+    target = WindowTarget(win, 2 * w, h)
+    session = ViewerSession(config, win.ctx, pose_source, target)
     if pose_source is None:
         win.capture_cursor()
 
@@ -295,7 +312,7 @@ def _loop(config: ScenarioConfig, win, pose_source, *, max_frames: int | None,  
     win.poll()
     cursor = win.cursor_pos()
     start = last = time.perf_counter()
-    frames, img = 0, None
+    frames = 0
     try:
         while max_frames is None or frames < max_frames:
             for key, action in script.get(frames, ()):
@@ -317,17 +334,16 @@ def _loop(config: ScenarioConfig, win, pose_source, *, max_frames: int | None,  
             cx, cy = win.cursor_pos()
             move = (held(glfw.KEY_W) - held(glfw.KEY_S), held(glfw.KEY_D) - held(glfw.KEY_A),
                     held(glfw.KEY_R) - held(glfw.KEY_F))
-            img = session.frame(dt, wall_t=wall_t, look=(cx - cursor[0], cy - cursor[1]),
-                                move=move)
+            session.frame(dt, wall_t=wall_t, look=(cx - cursor[0], cy - cursor[1]), move=move)
             cursor, last = (cx, cy), now
             win.set_title(session.title())
-            win.show(img)        # draw scaled, swap, poll events
+            target.present()     # draw scaled, swap, poll events
             frames += 1
         shot = None
-        if screenshot is not None and img is not None:
+        if screenshot is not None and frames:
             from lightamp.render import save_png
 
-            win.draw(img)        # the last frame again, into the back buffer, read back
+            win.draw(target.texture)  # the last frame again, into the back buffer, read back
             shot = save_png(win.read(), screenshot)
         return ViewerResult(frames=frames, closed=win.should_close,
                             amplified=session.amplified, stereo=session.stereo,
@@ -337,3 +353,4 @@ def _loop(config: ScenarioConfig, win, pose_source, *, max_frames: int | None,  
                             screenshot=shot)
     finally:
         session.close()
+        target.release()

@@ -1,11 +1,14 @@
 #version 330 core
-// Tone mapping of the linear HDR target: y = T(exposure * x), then clamp to [0, 1].
+// A view's display image into its target's viewport (texel for texel, from u_origin):
+// tone mapping of the linear HDR colour, y = T(exposure * x), then clamp to [0, 1]; or,
+// for LDR (and flat) images, the colour copied as it is (operator 2).
 //   Reinhard:    T(x) = x / (1 + x), per channel.
 //   ACES fitted: T(x) = M_out * RRTODT(M_in * x) (Stephen Hill's fit of the ACES RRT+ODT),
 //                RRTODT(v) = (v (v + 0.0245786) - 0.000090537) / (v (0.983729 v + 0.4329510) + 0.238081)
 uniform sampler2D u_hdr;
 uniform float u_exposure;
-uniform int u_operator;  // 0 = ACES fitted, 1 = Reinhard
+uniform int u_operator;  // 0 = ACES fitted, 1 = Reinhard, 2 = copy
+uniform ivec2 u_origin;  // the viewport's lower-left corner in the target
 in vec2 v_uv;
 out vec4 f_color;
 
@@ -25,7 +28,12 @@ vec3 rrt_odt(vec3 v) {
 }
 
 void main() {
-    vec3 x = u_exposure * texelFetch(u_hdr, ivec2(gl_FragCoord.xy), 0).rgb;
+    vec3 c = texelFetch(u_hdr, ivec2(gl_FragCoord.xy) - u_origin, 0).rgb;
+    if (u_operator == 2) {
+        f_color = vec4(c, 1.0);
+        return;
+    }
+    vec3 x = u_exposure * c;
     vec3 y = u_operator == 0 ? ACES_OUT * rrt_odt(ACES_IN * x) : x / (1.0 + x);
     f_color = vec4(clamp(y, 0.0, 1.0), 1.0);
 }

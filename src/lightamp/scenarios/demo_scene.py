@@ -1,7 +1,7 @@
 """Render a lit test scene with a visible, amplified searchlight beam to a PNG.
 
-    python -m lightamp.render.demo_scene out.png
-    python -m lightamp.render.demo_scene out.png --mode hdr --stereo --gaze away
+    python -m lightamp.scenarios.demo_scene out.png
+    python -m lightamp.scenarios.demo_scene out.png --mode hdr --stereo --gaze away
 
 A night street: ground, buildings, two street lamps, a moon, a ball, and a hovering
 helicopter whose searchlight (the paper's Figure 2 lamp, amplified with its constants)
@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from ..core import PROFILES, DirectionalLight, Head, PointLight, SpotLight, presets
+from ..outputs import render_image
+from ..render import Renderer, save_png
 from ..scene import FrameLoop, LightNode, Material, MeshNode, Node, Scene, box, cylinder, plane
 from ..scene import sphere as sphere_mesh
-from .image import save_png
-from .renderer import Renderer
 
 
 def build_demo_scene() -> Scene:
@@ -66,7 +66,7 @@ def build_demo_scene() -> Scene:
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = argparse.ArgumentParser(prog="python -m lightamp.render.demo_scene",
+    ap = argparse.ArgumentParser(prog="python -m lightamp.scenarios.demo_scene",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("out", type=Path, help="PNG to write")
     ap.add_argument("--mode", choices=["ldr", "hdr"], default="ldr")
@@ -89,8 +89,7 @@ def main(argv: list[str] | None = None) -> Path:
     v8 = PROFILES["v8"]
     with Renderer(w, h, mode=args.mode, tonemap=args.tonemap, exposure=args.exposure,
                   samples=args.samples, beam_strength=0.5) as r:
-        img = (r.render_stereo(scene, v8.views(head)) if args.stereo
-               else r.render(scene, v8.view(head)))
+        img = render_image(r, scene, v8.views(head) if args.stereo else v8.view(head))
     out = save_png(img, args.out)
     names = [n.name for n in scene.light_nodes()]
     eff = ", ".join(f"{n}={e:.2f}" for n, e in zip(names, state.effective, strict=True))

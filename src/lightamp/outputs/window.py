@@ -1,12 +1,14 @@
-"""A minimal glfw window whose moderngl context a :class:`Renderer` can draw with.
+"""A minimal glfw window whose moderngl context a :class:`Renderer` can draw with, and
+its target (:class:`WindowTarget`: the image the renderer draws, shown in the window).
 
     with Window(1280, 720, "lightamp") as win:
-        renderer = Renderer(1280, 720, ctx=win.ctx)
+        renderer = Renderer(640, 480, ctx=win.ctx)
+        target = WindowTarget(win, 640, 480)
         while not win.should_close:
             for key, action in win.key_events():
                 ...                              # react to glfw.KEY_* presses
-            ...                                  # FrameLoop.step, renderer.render(read=False)
-            win.show(renderer.framebuffer)       # draw scaled to the window, swap, poll
+            ...                                  # FrameLoop.step, renderer.render(scene,
+            target.present()                     #   views, target); draw scaled, swap, poll
 
 Images and framebuffers are drawn scaled to the window's *framebuffer* size (which differs
 from the window size on HiDPI screens), keeping their aspect ratio (black bars). Key
@@ -24,7 +26,8 @@ import moderngl
 import numpy as np
 from numpy.typing import NDArray
 
-from .context import RenderError
+from ..render.context import RenderError
+from .offscreen import OffscreenTarget
 
 _BLIT_VERT = """#version 330 core
 uniform bool top_down;   // an uploaded image's row 0 is its top, a framebuffer's its bottom
@@ -197,11 +200,18 @@ class Window:
             self._texture.filter = moderngl.LINEAR, moderngl.LINEAR
         return self._texture
 
-    def draw(self, source: NDArray[np.uint8] | moderngl.Framebuffer) -> None:
-        """Draw an image (``(H, W, 3)`` uint8, row 0 at the top) or a framebuffer's colour
-        to the window's back buffer, scaled to fit its framebuffer, aspect kept."""
+    def draw(self, source: NDArray[np.uint8] | moderngl.Framebuffer | moderngl.Texture
+             ) -> None:
+        """Draw an image (``(H, W, 3)`` uint8, row 0 at the top), a texture of this
+        context or a framebuffer's colour to the window's back buffer, scaled to fit its
+        framebuffer, aspect kept."""
         ctx = self.ctx
-        if isinstance(source, moderngl.Framebuffer):
+        if isinstance(source, moderngl.Texture):
+            texture = source
+            w, h = source.size
+            texture.filter = moderngl.LINEAR, moderngl.LINEAR
+            top_down = False
+        elif isinstance(source, moderngl.Framebuffer):
             w, h = source.size
             texture = self._image_texture(w, h)
             if self._copy is None:
@@ -242,7 +252,8 @@ class Window:
         """Process pending window events (keys, cursor, close) without waiting."""
         self._glfw.poll_events()
 
-    def show(self, source: NDArray[np.uint8] | moderngl.Framebuffer) -> None:
+    def show(self, source: NDArray[np.uint8] | moderngl.Framebuffer | moderngl.Texture
+             ) -> None:
         """:meth:`draw` ``source``, swap buffers and poll events."""
         self.draw(source)
         self.swap()
@@ -266,3 +277,16 @@ class Window:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class WindowTarget(OffscreenTarget):
+    """The image shown in a :class:`Window`: a renderer draws its views into it (an 8-bit
+    offscreen image in the window's context, ``width × height``), :meth:`present` shows
+    it scaled to the window (aspect kept), swaps and polls events."""
+
+    def __init__(self, window: Window, width: int, height: int) -> None:
+        super().__init__(window.ctx, width, height, dtype="f1")
+        self.window = window
+
+    def present(self) -> None:
+        self.window.show(self.texture)
