@@ -14,7 +14,8 @@ charged to both sides.
 and reports fps, the amplifier on/off frame-time ratio, the amplifier's own time per
 frame (``FrameLoop.update_lights``, as the step runs it: the amplifier on the scene's
 light table, the effective intensities written back to the nodes), and lit / flat.
-Images are not read back (``read=False`` waits for the GPU).
+Each eye goes into an 8-bit offscreen target of its own (as an OpenXR swapchain image per
+eye), drawn straight in; images are not read back (``ctx.finish()`` waits for the GPU).
 ``tile lts`` is the mean positional lights per tile list, ``prepass`` the share of
 frames whose lists used per-tile depth ranges (deferred: the G-buffer's depth; forward:
 a depth pre-pass), ``deferred`` the share lit with deferred lighting. The flat pass
@@ -51,7 +52,6 @@ from lightamp.core import (
     SpotLight,
     get_profile,
     presets,
-    side_by_side,
 )
 from lightamp.outputs import OffscreenTarget
 from lightamp.render import Renderer, RenderOptions
@@ -128,15 +128,14 @@ def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
     profile = get_profile(hmd)
     head = Head.looking((0, 1.7, 5), (0, -0.1, -1))
     amp = presets.helicopter()
-    w, h = renderer.width, renderer.height
-    target = OffscreenTarget.for_renderer(renderer, 2)     # the pair side by side
+    eyes = [OffscreenTarget.for_renderer(renderer) for _ in range(2)]  # one image per eye
 
     def draw(state: FrameState) -> None:
-        renderer.render(scene, side_by_side(profile.views(state.head), w, h), target)
+        renderer.render(scene, profile.views(state.head), eyes)
         renderer.ctx.finish()
 
     def draw_flat(state: FrameState) -> None:
-        renderer.render_flat(scene, side_by_side(profile.views(state.head), w, h), target)
+        renderer.render_flat(scene, profile.views(state.head), eyes)
         renderer.ctx.finish()
 
     on = FrameLoop(scene, head, amp, on_frame=draw)
@@ -239,9 +238,8 @@ def stages(n_lights: int, frames: int, renderer: Renderer, hmd: str = "v8",
     pass, for one light count (a fixed pose)."""
     scene = build_scene(n_lights, spread=spread)
     scene.update(0.0, 1 / 60)
-    views = side_by_side(get_profile(hmd).views(Head.looking((0, 1.7, 5), (0, -0.1, -1))),
-                         renderer.width, renderer.height)
-    target = OffscreenTarget.for_renderer(renderer, 2)
+    views = get_profile(hmd).views(Head.looking((0, 1.7, 5), (0, -0.1, -1)))
+    target = [OffscreenTarget.for_renderer(renderer) for _ in views]   # one image per eye
     for _ in range(3):
         renderer.render(scene, views, target)
         renderer.ctx.finish()

@@ -93,10 +93,12 @@ def test_views_land_in_their_viewports_and_nowhere_else(make_renderer):
     scene = _scene()
     left, right = V8.views(HEAD)
     want_left, want_right = _offscreen(r, scene, left), _offscreen(r, scene, right)
+    assert r.stats["direct"]                   # a whole 8-bit target: drawn straight in
     with OffscreenTarget(r.ctx, 2 * W + 10, H + 6) as target:
         target.clear((1.0, 0.0, 0.0))
         laid = (left.with_viewport((0, 6, W, H)), right.with_viewport((W + 10, 0, W, H)))
         r.render(scene, laid, target)
+        assert not r.stats["direct"]           # part of a target: drawn, then copied
         img = target.read()                    # row 0 at the top: y = 6 is 6 rows up
     np.testing.assert_array_equal(img[:H, :W], want_left)
     np.testing.assert_array_equal(img[6:, W + 10:], want_right)
@@ -107,6 +109,20 @@ def test_views_land_in_their_viewports_and_nowhere_else(make_renderer):
     np.testing.assert_array_equal(render_image(r, scene, (left, right)),
                                   np.concatenate([want_left, want_right], axis=1))
     assert len(side_by_side((left, right), W, H)) == 2
+
+
+@pytest.mark.parametrize("samples", [0, 2])
+def test_drawn_straight_in_or_copied_the_pixels_are_the_same(make_renderer, samples):
+    r = make_renderer(W, H, samples=samples)
+    scene, view = _scene(), V8.view(HEAD)
+    for draw in (r.render, r.render_flat):
+        with OffscreenTarget(r.ctx, W, H) as whole, OffscreenTarget(r.ctx, W, H + 2) as part:
+            draw(scene, view, whole)
+            assert r.stats["direct"] is (samples == 0)
+            draw(scene, view.with_viewport((0, 2, W, H)), part)
+            assert not r.stats["direct"]
+            np.testing.assert_array_equal(whole.read(), part.read()[:H])
+            assert whole.read().std() > 5
 
 
 def test_bad_targets_and_viewports_are_named(make_renderer, gl_ctx):

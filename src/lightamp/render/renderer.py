@@ -227,10 +227,11 @@ class Renderer:
         #: ``meshes`` (mesh nodes drawn in the last image: those in the eye's view volume),
         #: ``tile_lights`` (mean positional lights per tile list, last image), ``prepass``
         #: (whether the last lit image used per-tile depth ranges: a pre-pass or the
-        #: G-buffer), ``deferred`` (whether it used deferred lighting).
+        #: G-buffer), ``deferred`` (whether it used deferred lighting), ``direct``
+        #: (whether the last view was drawn straight into its target, without a copy).
         self.stats: dict[str, Any] = {"shader_builds": 0, "draws": 0, "meshes": 0,
                                       "tile_lights": 0.0, "prepass": False,
-                                      "deferred": False}
+                                      "deferred": False, "direct": False}
         #: The tile lists of the last lit image (``None`` before one, or for no lights).
         self.last_tiles: TileLists | None = None
         try:
@@ -627,9 +628,37 @@ class Renderer:
                                      f"({places[j]}, {places[k]}); lay them out with "
                                      f"core.side_by_side or give one target per view")
         for view, tgt, viewport in zip(views, targets, places, strict=True):
-            self._draw(work, view, flat)
-            self._resolve()
-            self._present(tgt.framebuffer, viewport, tonemap=flat is None)
+            direct = self._direct_framebuffer(tgt.framebuffer, viewport)
+            self.stats["direct"] = direct is not None
+            if direct is None:
+                self._draw(work, view, flat)
+                self._resolve()
+                self._present(tgt.framebuffer, viewport, tonemap=flat is None)
+                continue
+            own, self._draw_fbo = self._draw_fbo, direct
+            try:
+                self._draw(work, view, flat)
+            finally:
+                self._draw_fbo = own
+                direct.release()
+
+    def _direct_framebuffer(self, fbo: moderngl.Framebuffer,
+                            viewport: tuple[int, int, int, int]) -> moderngl.Framebuffer | None:
+        """A framebuffer of the target's colour texture and this renderer's depth, to draw
+        a view straight into, or ``None`` where the image must be copied: an LDR renderer
+        without MSAA, the view covering the whole 8-bit target. The pixels are the same
+        either way (the copy of an 8-bit image is exact); this saves the copy."""
+        if self.samples or self.mode == "hdr":
+            return None
+        if viewport != (0, 0, self.width, self.height) or fbo.size != (self.width, self.height):
+            return None
+        colour = fbo.color_attachments
+        if len(colour) != 1 or not isinstance(colour[0], moderngl.Texture):
+            return None
+        texture = colour[0]
+        if texture.dtype != "f1" or texture.samples:
+            return None
+        return self.ctx.framebuffer([texture], self._depth)
 
     def _present(self, fbo: moderngl.Framebuffer, viewport: tuple[int, int, int, int],
                  *, tonemap: bool) -> None:
