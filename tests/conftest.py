@@ -1,10 +1,8 @@
 """Shared fixtures: a real headless OpenGL context (EGL; Mesa llvmpipe here, a GPU elsewhere).
 
-Without OpenGL the GL tests are skipped, unless ``LIGHTAMP_REQUIRE_GL`` or ``CI`` is set, where
-they fail instead: CI must never pass with its GL tests skipped.
+Without OpenGL the GL tests fail, saying what to install (``make test`` installs Mesa's EGL
+through ``scripts/ensure-egl.sh``): the suite never passes with its GL tests left out.
 """
-
-import os
 
 import pytest
 
@@ -17,9 +15,7 @@ def gl_ctx():
     try:
         ctx = create_headless_context()
     except RenderError as exc:
-        if os.environ.get("LIGHTAMP_REQUIRE_GL") or os.environ.get("CI"):
-            pytest.fail(f"LIGHTAMP_REQUIRE_GL is set but no OpenGL context: {exc}")
-        pytest.skip(f"no OpenGL context: {exc}")
+        pytest.fail(f"no OpenGL context (run scripts/ensure-egl.sh): {exc}")
     yield ctx
     ctx.release()
 

@@ -11,7 +11,7 @@ SMALL = {"display.width": 160, "display.height": 120, "video.duration": 1.0,
 
 @pytest.fixture(scope="session")
 def gl(gl_ctx):
-    """Skips (or fails, with LIGHTAMP_REQUIRE_GL) when no OpenGL context can be made."""
+    """The shared headless context; fails, saying what to install, when none can be made."""
     return gl_ctx
 
 

@@ -3,8 +3,8 @@
 ``xvfb`` (session) starts ``Xvfb`` on a display number it picks itself (``-displayfd``),
 waits at most ``START_TIMEOUT_S`` for it and kills it after the session; ``display`` points
 ``DISPLAY`` at it for one test; ``xinput`` opens an XTest connection to it. Without the
-``Xvfb`` binary (or ``libXtst``, for ``xinput``) these tests are skipped, unless
-``LIGHTAMP_REQUIRE_GL`` is set (CI): then they fail. ``scripts/ensure-xvfb.sh`` installs both.
+``Xvfb`` binary (or ``libXtst``, for ``xinput``) these tests fail, saying so;
+``scripts/ensure-xvfb.sh`` (run by ``make test``) installs both.
 """
 
 from __future__ import annotations
@@ -28,9 +28,7 @@ SMALL = {"display.width": 160, "display.height": 120, "helicopter.front_time": 0
 
 
 def _unavailable(why: str) -> None:
-    if os.environ.get("LIGHTAMP_REQUIRE_GL") or os.environ.get("CI"):
-        pytest.fail(f"LIGHTAMP_REQUIRE_GL is set but {why} (run scripts/ensure-xvfb.sh)")
-    pytest.skip(why)
+    pytest.fail(f"{why} (run scripts/ensure-xvfb.sh)")
 
 
 @pytest.fixture(scope="session")
