@@ -1,4 +1,4 @@
-"""Amplification rules (SPEC §4), presets, custom updates, adaptation (SPEC §8)."""
+"""Amplification rules (docs/method.md), presets, custom updates, adaptation."""
 
 import math
 
@@ -19,7 +19,7 @@ VIEWER = la.Viewer(position=(0, 1.7, 0), forward=(0, 0, -1))
     [(1.0, 1.0, 16.0), (0.5, 0.0, 7.5), (0.0, 0.0, 5.0), (1.0, 0.5, 13.0)],
 )
 def test_helicopter_examples_of_spec(d_beam, a_term, expected):
-    """SPEC §4: 5 + 5·D + 6·A, reproduced through real geometry, to 1e-9."""
+    """The helicopter lamp: 5 + 5·D + 6·A, reproduced through real geometry, to 1e-9."""
     amp = la.presets.helicopter()
     dist = 10.0 - 9.0 * d_beam          # D = (d_max − dist)/(d_max − d_min)
     ang = math.acos(a_term)             # A = −d·g = cos(ang)

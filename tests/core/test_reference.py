@@ -1,4 +1,4 @@
-"""The vectorised amplifier against a plain scalar transcription of SPEC §3–§4."""
+"""The vectorised amplifier against a plain scalar transcription of docs/method.md."""
 
 import math
 
@@ -15,7 +15,7 @@ def clamp01(x: float) -> float:
 
 
 def scalar_effective(light, eye, g, rule, gd, ga):
-    """One light, one viewer, straight from the SPEC's words."""
+    """One light, one viewer, straight from docs/method.md's words."""
     a = 0.0
     if not isinstance(light, la.PointLight) or isinstance(light, la.SpotLight):
         a = clamp01(-float(np.dot(light.direction, g)))

@@ -1,4 +1,4 @@
-"""The three terms of SPEC §3, checked against values worked out by hand."""
+"""The three terms of docs/method.md, checked against values worked out by hand."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Bad input: a ValueError naming the light and the field (SPEC §9)."""
+"""Bad input: a ValueError naming the light and the field."""
 
 import math
 

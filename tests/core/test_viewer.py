@@ -1,4 +1,4 @@
-"""Viewer pose, HMD profiles (SPEC §7) and per-eye matrices."""
+"""Viewer pose, HMD profiles and per-eye matrices."""
 
 import math
 

@@ -1,7 +1,7 @@
 """The amplifier: each frame, every light's effective intensity from the viewer's pose.
 
-Effective intensity is always recomputed from the base (SPEC §2): the same pose gives the
-same result on frame 1 and frame 1,000,000. Only temporal adaptation (SPEC §8, off by
+Effective intensity is always recomputed from the base (docs/method.md): the same pose gives the
+same result on frame 1 and frame 1,000,000. Only temporal adaptation (off by
 default) carries state from frame to frame, and that state is the last effective value.
 """
 
@@ -37,7 +37,7 @@ _FEW_BEAMS = 8
 
 @dataclass(frozen=True)
 class Terms:
-    """Per-light terms of one frame (SPEC §3): ``A``, ``D`` (screen-centre or beam-line,
+    """Per-light terms of one frame (docs/method.md): ``A``, ``D`` (screen-centre or beam-line,
     whichever the light uses; 0 where the light kind has none), the rule's ``factor`` and
     ``effective = base · factor``."""
 
@@ -58,7 +58,7 @@ def _check_nonneg(value: float, name: str) -> float:
 
 
 class Amplifier:
-    """Computes effective light intensities for one frame (SPEC §4, §8).
+    """Computes effective light intensities for one frame (docs/method.md, amplification rules).
 
     Parameters
     ----------

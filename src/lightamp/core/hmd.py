@@ -1,4 +1,4 @@
-"""Head-mounted display profiles: per-eye resolution and field of view (SPEC §7).
+"""Head-mounted display profiles: per-eye resolution and field of view (docs/method.md).
 
 The paper's HMDs are given by a diagonal FOV; horizontal and vertical follow from the
 aspect, ``tan(h/2) = tan(diag/2)·W/√(W²+H²)``. Current headsets publish horizontal and

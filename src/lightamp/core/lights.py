@@ -94,7 +94,7 @@ def _scalar(value: Any, label: str, fieldname: str, *, lo: float = 0.0,
 
 @dataclass
 class Beam(_Stamped):
-    """A visible beam on a spot: the amplifier then uses the beam-line term (SPEC §3).
+    """A visible beam on a spot: the amplifier then uses the beam-line term (docs/method.md).
 
     ``d_min``/``d_max`` (metres): at or nearer than ``d_min`` from the beam ray the term is 1,
     at or beyond ``d_max`` it is 0, linear between. ``length`` and ``radius`` (metres, at the
@@ -119,7 +119,7 @@ class Beam(_Stamped):
 
 @dataclass(kw_only=True)
 class Light(_Stamped):
-    """Fields common to all lights (OpenGL fixed-function style, SPEC §2).
+    """Fields common to all lights (OpenGL fixed-function style, docs/method.md).
 
     Attributes
     ----------

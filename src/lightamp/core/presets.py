@@ -1,6 +1,6 @@
 """Ready-made amplifiers.
 
-- :func:`paper`: the paper's method as SPEC fixes it (gain rule, fovea 15°), with every
+- :func:`paper`: the paper's method as docs/method.md fixes it (gain rule, fovea 15°), with every
   extra beyond the paper (adaptation, caps) off.
 - :func:`paper_literal`: Figure 1 as printed (``rule="paper"``), for comparison only.
 - :func:`helicopter`: the helicopter lamp of Figure 2, ``5 + 5·D + 6·A`` for a lamp of base

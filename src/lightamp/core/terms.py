@@ -1,4 +1,4 @@
-"""The amplification terms of SPEC §3 as pure, vectorised functions.
+"""The amplification terms of docs/method.md as pure, vectorised functions.
 
 The public functions take lights along the leading axis (``(N, 3)`` arrays) and one
 viewer (``eye (3,)``, ``gaze (3,)`` unit). The amplifier's hot path uses the lower-level
@@ -113,7 +113,7 @@ def _geometry(position: ArrayLike) -> Array:
 
 def screen_center_term(position: ArrayLike, eye: ArrayLike, gaze: ArrayLike,
                        fovea_deg: float = FOVEA_DEG) -> Array:
-    """``D_screen = min(1, s_f / s)`` (SPEC §3), in ``[0, 1]``, shape ``(N,)``.
+    """``D_screen = min(1, s_f / s)``, in ``[0, 1]``, shape ``(N,)``.
 
     The paper's ``1 / distance_to_screen_center`` regularised to saturate at 1 inside the
     fovea; 0 for lights behind the viewer or at the eye. ``s = tan θ``, ``θ`` the angle

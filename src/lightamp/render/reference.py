@@ -2,14 +2,14 @@
 
 Written in world coordinates, independently of the shaders' eye-space code, so tests can
 compare pixels read back from the GPU with it. The lighting equation is OpenGL 2.1's
-fixed-function one (SPEC §6), with a local viewer:
+fixed-function one (docs/method.md, lighting and display), with a local viewer:
 
 .. math::
 
     c = e_m + a_m a_{scene} + \\sum_i att_i \\, spot_i \\,
         (a_m a_i + \\max(n\\cdot l_i, 0) d_m d_i + f_i \\max(n\\cdot h_i, 0)^{s} s_m s_i)
 
-with ``d_i = s_i = colour_i · effective_i`` (SPEC §2), ``a_i`` the light's ambient,
+with ``d_i = s_i = colour_i · effective_i``, ``a_i`` the light's ambient,
 ``att = 1 / (kc + kl·r + kq·r²)`` (1 for directional lights), ``spot = max(−l·axis, 0)^exp``
 inside the cutoff and 0 outside (1 for non-spots), ``h = normalize(l + v)`` with ``v`` the
 unit vector toward the eye, ``f_i = 1`` where ``n·l > 0`` else 0, and ``0^0 = 1``.

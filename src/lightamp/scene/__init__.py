@@ -2,7 +2,7 @@
 
 Nodes carry local transforms, meshes with fixed-function materials, core lights, and the
 viewer (a :class:`ViewerNode` puts the head tracker's space in the graph); the
-:class:`FrameLoop` runs SPEC §5's order (pose → transforms → amplifier → render).
+:class:`FrameLoop` runs the frame loop's order (pose → transforms → amplifier → render).
 """
 
 from .frame import FrameLoop, FrameState, PoseSource

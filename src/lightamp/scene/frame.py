@@ -1,4 +1,4 @@
-"""The frame loop of SPEC §5, outside any window class.
+"""The frame loop (docs/method.md), outside any window class.
 
 One :meth:`FrameLoop.step` is one frame, in this order:
 
@@ -56,7 +56,7 @@ class FrameState:
 
 
 class FrameLoop:
-    """Runs frames in SPEC §5's order (see the module docstring).
+    """Runs frames in the frame loop's order (see the module docstring).
 
     Parameters
     ----------
@@ -77,7 +77,7 @@ class FrameLoop:
     viewer : the :class:`~lightamp.core.Viewer` the amplifier and renderer read.
     viewer_node : the :class:`~lightamp.scene.ViewerNode` carrying it, or ``None``.
     dropped_poses : samples rejected because a field was non-finite (the last good
-        pose is held, SPEC §9).
+        pose is held).
     """
 
     def __init__(self, scene: Scene, viewer: Viewer | ViewerNode | None = None,
