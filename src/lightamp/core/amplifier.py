@@ -62,13 +62,18 @@ class Amplifier:
 
     Parameters
     ----------
-    rule : ``"gain"`` (default): ``base · (1 + gain_d·D + gain_a·A)``; ``"paper"``: the
+    rule
+        ``"gain"`` (default): ``base · (1 + gain_d·D + gain_a·A)``; ``"paper"``: the
         paper's Figure 1 as printed, ``base · factor`` with factor ``A`` (directional),
         ``1/max(s, s_f)`` (point), ``1/max(s, s_f) + A`` (spot); it dims lights off-gaze.
-    gain_d, gain_a : default gains (dimensionless, ≥ 0); a light's own gains override.
-    fovea_deg : angular size of the high-acuity area, degrees (default 15).
-    max_gain : optional cap on ``effective / base``.
-    rise_s, fall_s : time constants (seconds) of temporal adaptation toward the target
+    gain_d, gain_a
+        default gains (dimensionless, ≥ 0); a light's own gains override.
+    fovea_deg
+        angular size of the high-acuity area, degrees (default 15).
+    max_gain
+        optional cap on ``effective / base``.
+    rise_s, fall_s
+        time constants (seconds) of temporal adaptation toward the target
         when brightening / dimming; ``None`` is instantaneous. Frame-rate independent.
     """
 

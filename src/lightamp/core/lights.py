@@ -121,20 +121,27 @@ class Beam(_Stamped):
 class Light(_Stamped):
     """Fields common to all lights (OpenGL fixed-function style, docs/method.md).
 
-    Attributes
-    ----------
-    color : RGB, linear, multiplies diffuse and specular (GL_DIFFUSE/GL_SPECULAR).
-    ambient : RGB ambient colour of the light (GL_AMBIENT); not amplified.
-    intensity : base intensity, ≥ 0, may exceed 1.
-    gain_d, gain_a : per-light gains of the gain rule; ``None`` takes the amplifier's.
-    update : optional ``(light, viewer, dt) -> effective`` replacing the rule for this light.
-    enabled : a disabled light gets effective intensity 0.
-    name : used in error messages and by the scene graph.
-
     Fields are checked by :meth:`validate` (at construction, and whenever a set of lights
     is packed again after a field was assigned), so a bad assignment is reported naming
     the light and the field at the next frame. Every assignment is also recorded (see
     :attr:`stamp`), which lets :class:`LightTable` repack only the lights that changed.
+
+    Attributes
+    ----------
+    color
+        RGB, linear, multiplies diffuse and specular (GL_DIFFUSE/GL_SPECULAR).
+    ambient
+        RGB ambient colour of the light (GL_AMBIENT); not amplified.
+    intensity
+        base intensity, ≥ 0, may exceed 1.
+    gain_d, gain_a
+        per-light gains of the gain rule; ``None`` takes the amplifier's.
+    update
+        optional ``(light, viewer, dt) -> effective`` replacing the rule for this light.
+    enabled
+        a disabled light gets effective intensity 0.
+    name
+        used in error messages and by the scene graph.
     """
 
     kind_code: ClassVar[int] = -1
@@ -163,6 +170,7 @@ class Light(_Stamped):
         return self._stamp if b is None else max(self._stamp, b._stamp)
 
     def label(self, index: int | None = None) -> str:
+        """How errors name this light: ``light 3 ('lamp')``, or its class without an index."""
         who = f"light {index}" if index is not None else type(self).__name__
         return f"{who} ({self.name!r})" if self.name else who
 
@@ -455,8 +463,11 @@ def _record(light: Light) -> tuple[Any, ...]:
 
 
 class _Column:
+    """A read-only view of one field's columns of :attr:`LightTable.fields`."""
+
     def __init__(self, name: str) -> None:
         self.at = TABLE_COLUMNS[name]
+        self.__doc__ = f"``{name}`` of every light, a view of its columns of ``fields``."
 
     def __get__(self, table: LightTable, owner: type) -> NDArray[np.float64]:
         return table.fields[:, self.at]
@@ -475,8 +486,10 @@ class LightTable:
 
     Attributes
     ----------
-    lights : the objects, in table order.
-    fields : ``(N, 19)`` read-only float64, columns named by :data:`TABLE_COLUMNS`; the
+    lights
+        the objects, in table order.
+    fields
+        ``(N, 19)`` read-only float64, columns named by :data:`TABLE_COLUMNS`; the
         properties below are views of it. ``gain_d``/``gain_a`` are NaN where the light
         takes the amplifier's gain; ``cutoff`` is 180 (GL's "not a spot") and
         ``attenuation`` (1, 0, 0) for lights without them.

@@ -15,10 +15,14 @@ class Pose:
 
     Attributes
     ----------
-    t : seconds (the source's clock).
-    position : head position, world, metres, ``(3,)``.
-    orientation : head-to-world rotation as a unit quaternion ``(x, y, z, w)``.
-    gaze : eye-tracker gaze as a unit direction in *head* coordinates (``(0, 0, -1)`` is
+    t
+        seconds (the source's clock).
+    position
+        head position, world, metres, ``(3,)``.
+    orientation
+        head-to-world rotation as a unit quaternion ``(x, y, z, w)``.
+    gaze
+        eye-tracker gaze as a unit direction in *head* coordinates (``(0, 0, -1)`` is
         straight ahead), or ``None`` without an eye tracker.
     """
 

@@ -17,10 +17,14 @@ HELICOPTER_C = (5.0, 5.0, 6.0)
 
 
 def paper() -> Amplifier:
+    """The method as docs/method.md fixes it: gain rule, gains 1, a 15° fovea, nothing
+    beyond the paper (no adaptation, no cap)."""
     return Amplifier("gain", gain_d=1.0, gain_a=1.0, fovea_deg=15.0)
 
 
 def paper_literal() -> Amplifier:
+    """Figure 1 as printed (``rule="paper"``, 15° fovea); it dims lights away from the
+    gaze, so it is for comparison only."""
     return Amplifier("paper", fovea_deg=15.0)
 
 

@@ -27,15 +27,22 @@ class Viewer:
 
     Parameters
     ----------
-    position : head position in world coordinates, metres.
-    forward, up : head orientation as a forward axis and an approximate up (world).
-    orientation : head orientation as a quaternion ``(x, y, z, w)`` or a 3×3 matrix,
+    position
+        head position in world coordinates, metres.
+    forward, up
+        head orientation as a forward axis and an approximate up (world).
+    orientation
+        head orientation as a quaternion ``(x, y, z, w)`` or a 3×3 matrix,
         instead of ``forward``/``up``; local −Z is forward, +Y up.
-    gaze : eye-tracker gaze, a unit direction in world coordinates; ``None`` uses the
+    gaze
+        eye-tracker gaze, a unit direction in world coordinates; ``None`` uses the
         head's forward axis (the screen centre), as the paper does.
-    hmd : profile name (see :data:`lightamp.core.hmd.PROFILES`) or an :class:`HMDProfile`.
-    ipd_m : interpupillary distance in metres; ``None`` takes the profile's.
-    convergence_m : distance of the zero-disparity plane for off-axis stereo frusta;
+    hmd
+        profile name (see :data:`lightamp.core.hmd.PROFILES`) or an :class:`HMDProfile`.
+    ipd_m
+        interpupillary distance in metres; ``None`` takes the profile's.
+    convergence_m
+        distance of the zero-disparity plane for off-axis stereo frusta;
         ``None`` puts it at infinity (parallel, symmetric frusta).
     """
 

@@ -145,39 +145,55 @@ class Renderer:
 
     Parameters
     ----------
-    width, height : per-eye image size in pixels.
-    mode : ``"ldr"`` clamps every channel to [0, 1] as fixed-function GL does (the HMD of
+    width, height
+        per-eye image size in pixels.
+    mode
+        ``"ldr"`` clamps every channel to [0, 1] as fixed-function GL does (the HMD of
         the paper); ``"hdr"`` renders linear float and tone-maps with ``exposure``.
-    exposure : multiplies the linear colour before tone mapping (HDR only).
-    tonemap : ``"aces"`` (Hill's ACES fit) or ``"reinhard"`` (``x / (1 + x)``).
-    beams : draw the visible beams of spots that have a ``Beam``.
-    glow : draw a glow sprite at each beam lamp.
-    samples : MSAA samples (0 = off).
-    ctx : an existing moderngl context (a window's); ``None`` creates a headless EGL one,
+    exposure
+        multiplies the linear colour before tone mapping (HDR only).
+    tonemap
+        ``"aces"`` (Hill's ACES fit) or ``"reinhard"`` (``x / (1 + x)``).
+    beams
+        draw the visible beams of spots that have a ``Beam``.
+    glow
+        draw a glow sprite at each beam lamp.
+    samples
+        MSAA samples (0 = off).
+    ctx
+        an existing moderngl context (a window's); ``None`` creates a headless EGL one,
         owned (and released) by the renderer. Each renderer call makes the renderer's
         context current and leaves it so: code drawing in another context with moderngl
         makes that one current again (``with ctx:``).
-    beam_strength : beam brightness per unit of ``effective / base`` (linear units).
-    glow_size : half-width of the glow sprite, metres.
-    glow_strength : glow brightness per unit of ``effective / base``.
-    light_culling : evaluate positional lights only in the screen tiles where they can
+    beam_strength
+        beam brightness per unit of ``effective / base`` (linear units).
+    glow_size
+        half-width of the glow sprite, metres.
+    glow_strength
+        glow brightness per unit of ``effective / base``.
+    light_culling
+        evaluate positional lights only in the screen tiles where they can
         matter (``False``: every light at every pixel, the reference path; one tile
         covers the image, so there is no per-tile work on the CPU — on a GPU with tens
         of lights this may well be the faster path).
-    cull_error : the most that culling may move any pixel's colour, linear, per channel,
+    cull_error
+        the most that culling may move any pixel's colour, linear, per channel,
         ≥ 0: the lights left out of a tile may add up to twice this, and the tile's
         offset (half their bounds' sum, added to its pixels) centres them. Default: half
         an 8-bit level (0.5/255) in LDR, so the image moves by at most one level;
         ``1e-4 · min(1, 1/exposure)`` in HDR. ``0`` leaves out only lights that
         contribute exactly nothing (spots off their cone).
-    tile_size : tile edge in pixels for the light lists (≥ 4).
-    depth_prepass : allow per-tile depth ranges for the lists (with culling, without
+    tile_size
+        tile edge in pixels for the light lists (≥ 4).
+    depth_prepass
+        allow per-tile depth ranges for the lists (with culling, without
         MSAA, perspective only): each tile's depth range, reduced on the GPU from the
         depth buffer (tighter lists). Deferred: the G-buffer's depth, every frame.
         Forward: a depth pre-pass, when the lists average ≥ ``PREPASS_FROM_LIGHTS``
         lights per tile; the lit pass then shades each pixel once (depth test ``<=``,
         no depth writes).
-    deferred : without MSAA, with a perspective projection and when the lists average
+    deferred
+        without MSAA, with a perspective projection and when the lists average
         ≥ ``DEFERRED_FROM_LIGHTS`` lights per tile, draw the meshes once into a G-buffer
         (linear eye depth, octahedral normal, material slot of the nearest surface, its
         texture colour where one is textured; the position is rebuilt along the pixel's
@@ -185,7 +201,8 @@ class Renderer:
         pixel once in a full-screen pass, with the same shader code and the same result
         as drawing them lit; the pre-pass's depth ranges then come from the G-buffer's
         depth at no extra pass. ``False``: forward shading (each mesh drawn lit).
-    frustum_culling : draw only the mesh nodes whose bounding boxes may reach the eye's
+    frustum_culling
+        draw only the mesh nodes whose bounding boxes may reach the eye's
         view volume (a box beyond one of its six planes is left out; the image is the
         same). ``False``: draw every mesh node.
 

@@ -72,17 +72,25 @@ class TileLists:
 
     Attributes
     ----------
-    tile : tile edge, pixels.
-    tiles_x, tiles_y : tiles across and up (row 0 at the bottom of the image).
-    first_slot : Lights-block slot of the first positional light (the directional
+    tile
+        tile edge, pixels.
+    tiles_x, tiles_y
+        tiles across and up (row 0 at the bottom of the image).
+    first_slot
+        Lights-block slot of the first positional light (the directional
         lights come before it).
-    counts : ``(tiles_y, tiles_x)`` number of lights in each tile's list.
-    keep : ``(tiles_y, tiles_x, N)`` whether positional light ``k`` (block slot
+    counts
+        ``(tiles_y, tiles_x)`` number of lights in each tile's list.
+    keep
+        ``(tiles_y, tiles_x, N)`` whether positional light ``k`` (block slot
         ``first_slot + k``) is in the tile's list.
-    bounds : ``(tiles_y, tiles_x, N)`` the bound ``U`` of each positional light there.
-    error : the budget: each pixel's colour moves by at most this (the bounds left out
+    bounds
+        ``(tiles_y, tiles_x, N)`` the bound ``U`` of each positional light there.
+    error
+        the budget: each pixel's colour moves by at most this (the bounds left out
         of a tile sum to at most twice this).
-    offset : ``(tiles_y, tiles_x)`` half the sum of the bounds left out of each tile,
+    offset
+        ``(tiles_y, tiles_x)`` half the sum of the bounds left out of each tile,
         added to the tile's lit colour (linear, every channel).
     """
 
@@ -145,12 +153,16 @@ class TileSurfaces:
 
     Attributes
     ----------
-    ambient, diffuse, specular : ``(tiles_y, tiles_x, 3)`` the largest material colours
+    ambient, diffuse, specular
+        ``(tiles_y, tiles_x, 3)`` the largest material colours
         among the nodes whose screen rectangle covers the tile.
-    normal : ``(tiles_y, tiles_x, 3)`` eye-space unit normal where ``flat``.
-    flat : ``(tiles_y, tiles_x)`` every node that may cover the tile is flat (one normal
+    normal
+        ``(tiles_y, tiles_x, 3)`` eye-space unit normal where ``flat``.
+    flat
+        ``(tiles_y, tiles_x)`` every node that may cover the tile is flat (one normal
         for the whole mesh) with this same normal — a floor or a wall.
-    covered : ``(tiles_y, tiles_x)`` some node may draw there.
+    covered
+        ``(tiles_y, tiles_x)`` some node may draw there.
     """
 
     ambient: Array
@@ -549,27 +561,36 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
                      surfaces: TileSurfaces | None = None) -> TileLists:
     """The tile lists of one eye (see the module docstring for the bound).
 
-    Parameters
-    ----------
-    pack : this frame's lights (world coordinates).
-    view, projection : the eye's 4×4 matrices (world → eye, eye → clip).
-    width, height : image size, pixels.
-    tile : tile edge, pixels.
-    error : budget per tile, linear colour units per channel (≥ 0).
-    bracket : ``(len(pack),)`` from :func:`bracket_bounds`.
-    cull : ``False`` keeps every positional light in every tile (bounds still computed).
-    depth : optional ``(tiles_y, tiles_x, 2)``: the nearest and farthest eye-space depth
-        (``−z``, metres) of the fragments drawn in each tile (from a depth pre-pass);
-        ``near > far`` marks a tile with no fragments. Points seen through a tile then
-        also lie between those two planes, which tightens every bound.
-    surfaces : optional :func:`tile_surfaces`: the bracket is then bounded per tile with
-        the materials that can appear there, nothing is lit where no node can draw, and
-        on flat tiles (with ``depth``) ``n·l`` is bounded by the light's height above
-        the surface over its distance.
-
     Narrow spots are evaluated only in the tiles their cone may reach (a cheap test per
     column and row first), every other light in every tile of the window; each bound is
     the same elementwise computation either way.
+
+    Parameters
+    ----------
+    pack
+        this frame's lights (world coordinates).
+    view, projection
+        the eye's 4×4 matrices (world → eye, eye → clip).
+    width, height
+        image size, pixels.
+    tile
+        tile edge, pixels.
+    error
+        budget per tile, linear colour units per channel (≥ 0).
+    bracket
+        ``(len(pack),)`` from :func:`bracket_bounds`.
+    cull
+        ``False`` keeps every positional light in every tile (bounds still computed).
+    depth
+        optional ``(tiles_y, tiles_x, 2)``: the nearest and farthest eye-space depth
+        (``−z``, metres) of the fragments drawn in each tile (from a depth pre-pass);
+        ``near > far`` marks a tile with no fragments. Points seen through a tile then
+        also lie between those two planes, which tightens every bound.
+    surfaces
+        optional :func:`tile_surfaces`: the bracket is then bounded per tile with
+        the materials that can appear there, nothing is lit where no node can draw, and
+        on flat tiles (with ``depth``) ``n·l`` is bounded by the light's height above
+        the surface over its distance.
     """
     if not (np.isfinite(error) and error >= 0):
         raise ValueError(f"tile_light_lists: error must be finite and ≥ 0, got {error!r}")

@@ -68,13 +68,17 @@ class Window:
 
     Parameters
     ----------
-    width, height : window size in screen coordinates (the framebuffer may be larger).
-    title : window title.
-    vsync : swap at the display's refresh rate.
+    width, height
+        window size in screen coordinates (the framebuffer may be larger).
+    title
+        window title.
+    vsync
+        swap at the display's refresh rate.
 
     Raises
     ------
-    RenderError : no display, or glfw cannot create the window or the context.
+    RenderError
+        no display, or glfw cannot create the window or the context.
     """
 
     def __init__(self, width: int = 1280, height: int = 720, title: str = "lightamp", *,

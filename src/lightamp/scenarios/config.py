@@ -192,8 +192,10 @@ def load_config(path: Path | str | None = None, overrides: dict | None = None) -
 
     Parameters
     ----------
-    path : a TOML file; ``None`` uses the defaults only. A file may give any subset of keys.
-    overrides : nested (``{"video": {"fps": 10}}``) or dotted (``{"video.fps": 10}``)
+    path
+        a TOML file; ``None`` uses the defaults only. A file may give any subset of keys.
+    overrides
+        nested (``{"video": {"fps": 10}}``) or dotted (``{"video.fps": 10}``)
         values applied last; ``None`` values are ignored.
 
     Raises

@@ -218,17 +218,23 @@ def run_demo(config: ScenarioConfig, out_dir: Path, *, progress: bool = True,
 
     Parameters
     ----------
-    config : the scenario (see :func:`~lightamp.scenarios.load_config`).
-    out_dir : created if missing; an unwritable folder raises :class:`ScenarioError`
+    config
+        the scenario (see :func:`~lightamp.scenarios.load_config`).
+    out_dir
+        created if missing; an unwritable folder raises :class:`ScenarioError`
         before anything is rendered.
-    progress : show a tqdm progress bar while rendering the video.
-    stereo : side-by-side stereo video; ``None`` takes ``config.display.stereo``.
-    pose_source : any ``sample(t) -> Pose | None`` object to drive the head instead of
+    progress
+        show a tqdm progress bar while rendering the video.
+    stereo
+        side-by-side stereo video; ``None`` takes ``config.display.stereo``.
+    pose_source
+        any ``sample(t) -> Pose | None`` object to drive the head instead of
         the scripted motion (e.g. a recorded trace).
 
     Returns
     -------
-    The paths written: figure3.png, helicopter.mp4, metrics.csv, metrics.png.
+    list of Path
+        the files written: figure3.png, helicopter.mp4, metrics.csv, metrics.png.
     """
     out_dir = Path(out_dir)
     stereo = config.display.stereo if stereo is None else bool(stereo)

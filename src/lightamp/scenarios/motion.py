@@ -63,7 +63,8 @@ class CatchTheBeam:
 
     Parameters
     ----------
-    lamp_position : ``f(t) -> (3,)`` world position of the searchlight.
+    lamp_position
+        ``f(t) -> (3,)`` world position of the searchlight.
     """
 
     def __init__(self, cfg: HeadMotionConfig, eye: ArrayLike, lamp_position: Callable[[float],

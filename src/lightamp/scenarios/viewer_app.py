@@ -128,25 +128,34 @@ def run_viewer(config: ScenarioConfig, *, pose_source=None,  # noqa: ANN001 - an
 
     Parameters
     ----------
-    config : the scenario (``display.width/height`` per eye; the window is twice as wide).
-    pose_source : any ``sample(t) -> Pose | None`` (e.g. an OpenTrack receiver) that drives
+    config
+        the scenario (``display.width/height`` per eye; the window is twice as wide).
+    pose_source
+        any ``sample(t) -> Pose | None`` (e.g. an OpenTrack receiver) that drives
         the head instead of mouse and keys; ``t`` is seconds since the window opened. The
         caller keeps ownership of the source (and closes it). The cursor is captured only
         without one.
-    max_frames : stop after this many frames (``None``: run until closed).
-    screenshot : write the last frame shown, read back from the window, to this PNG.
-    time_step : advance the scene (and the pose source's clock) by this many seconds per
+    max_frames
+        stop after this many frames (``None``: run until closed).
+    screenshot
+        write the last frame shown, read back from the window, to this PNG.
+    time_step
+        advance the scene (and the pose source's clock) by this many seconds per
         frame instead of by the wall clock; for reproducible runs.
-    keys : scripted input, ``{frame index: [key, ...]}``, queued before that frame
+    keys
+        scripted input, ``{frame index: [key, ...]}``, queued before that frame
         renders and handled like real keys: a ``glfw.KEY_*`` code is a tap (press and
         release), a ``(code, glfw.PRESS | glfw.RELEASE)`` pair one event (hold ``W`` from
         one frame to another).
-    vsync : swap at the display's refresh rate.
+    vsync
+        swap at the display's refresh rate.
 
     Raises
     ------
-    NoDisplayError : no display, or no OpenGL 3.3 core window can be opened on it.
-    ValueError : ``max_frames`` < 1, ``time_step`` ≤ 0 or not finite, or a bad ``keys``.
+    NoDisplayError
+        no display, or no OpenGL 3.3 core window can be opened on it.
+    ValueError
+        ``max_frames`` < 1, ``time_step`` ≤ 0 or not finite, or a bad ``keys``.
     """
     if max_frames is not None and max_frames < 1:
         raise ValueError(f"run_viewer: max_frames must be ≥ 1, got {max_frames}")
@@ -203,9 +212,12 @@ class ViewerSession:
 
     Parameters
     ----------
-    config : the scenario.
-    ctx : the moderngl context to render with (the window's, or a headless one).
-    pose_source : drives the head instead of mouse and keys, if given.
+    config
+        the scenario.
+    ctx
+        the moderngl context to render with (the window's, or a headless one).
+    pose_source
+        drives the head instead of mouse and keys, if given.
     """
 
     def __init__(self, config: ScenarioConfig, ctx, pose_source=None) -> None:  # noqa: ANN001

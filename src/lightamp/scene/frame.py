@@ -39,12 +39,17 @@ class FrameState:
 
     Attributes
     ----------
-    index : frame number, from 0.
-    t, dt : the frame's time and step, seconds.
-    pose : the pose applied this frame, or ``None`` if the source gave none (the viewer
+    index
+        frame number, from 0.
+    t, dt
+        the frame's time and step, seconds.
+    pose
+        the pose applied this frame, or ``None`` if the source gave none (the viewer
         kept its last pose). With a viewer node it is relative to the node's frame.
-    viewer : the viewer, already moved to this frame's (world) pose.
-    effective : ``(N,)`` effective intensities, in :meth:`Scene.light_nodes` order.
+    viewer
+        the viewer, already moved to this frame's (world) pose.
+    effective
+        ``(N,)`` effective intensities, in :meth:`Scene.light_nodes` order.
     """
 
     index: int
@@ -60,23 +65,31 @@ class FrameLoop:
 
     Parameters
     ----------
-    scene : the scene graph.
-    viewer : the head: a :class:`~lightamp.core.Viewer`, moved by the pose source each
+    scene
+        the scene graph.
+    viewer
+        the head: a :class:`~lightamp.core.Viewer`, moved by the pose source each
         frame; or a :class:`~lightamp.scene.ViewerNode` in the scene (a viewer that rides
         on the graph: the pose source gives the head pose in the node's frame); or
         ``None`` for the scene's only viewer node. A ``Viewer`` that a viewer node in the
         scene carries is driven through that node.
-    amplifier : computes effective intensities; ``None`` leaves every light at its base.
-    pose_source : gives a :class:`~lightamp.core.Pose` per frame; ``None`` keeps the
+    amplifier
+        computes effective intensities; ``None`` leaves every light at its base.
+    pose_source
+        gives a :class:`~lightamp.core.Pose` per frame; ``None`` keeps the
         viewer where it is (move it yourself between steps; with a viewer node, move the
         node or call its ``track``).
-    on_frame : ``callback(state)`` called last in each frame (render both eyes there).
+    on_frame
+        ``callback(state)`` called last in each frame (render both eyes there).
 
     Attributes
     ----------
-    viewer : the :class:`~lightamp.core.Viewer` the amplifier and renderer read.
-    viewer_node : the :class:`~lightamp.scene.ViewerNode` carrying it, or ``None``.
-    dropped_poses : samples rejected because a field was non-finite (the last good
+    viewer
+        the :class:`~lightamp.core.Viewer` the amplifier and renderer read.
+    viewer_node
+        the :class:`~lightamp.scene.ViewerNode` carrying it, or ``None``.
+    dropped_poses
+        samples rejected because a field was non-finite (the last good
         pose is held).
     """
 

@@ -27,10 +27,13 @@ class Material:
 
     Attributes
     ----------
-    ambient, diffuse, specular, emission : linear RGB, each ≥ 0 (GL_AMBIENT 0.2,
+    ambient, diffuse, specular, emission
+        linear RGB, each ≥ 0 (GL_AMBIENT 0.2,
         GL_DIFFUSE 0.8, GL_SPECULAR 0, GL_EMISSION 0).
-    shininess : specular exponent, 0 … 128 as in OpenGL (GL_SHININESS, default 0).
-    texture : optional ``(H, W, 3|4)`` image, uint8 or float in [0, 1], row 0 at the top;
+    shininess
+        specular exponent, 0 … 128 as in OpenGL (GL_SHININESS, default 0).
+    texture
+        optional ``(H, W, 3|4)`` image, uint8 or float in [0, 1], row 0 at the top;
         it modulates the lit colour (``GL_MODULATE``). The renderer caches it by identity.
     """
 

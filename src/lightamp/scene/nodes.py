@@ -38,11 +38,16 @@ class Node:
 
     Parameters
     ----------
-    name : used by :meth:`find` and in error messages.
-    translation : position in the parent's frame, metres.
-    rotation : unit quaternion ``(x, y, z, w)`` (normalised on assignment).
-    scale : per-axis scale, non-zero.
-    on_update : ``hook(node, t, dt)`` called by :meth:`Scene.update` before transforms
+    name
+        used by :meth:`find` and in error messages.
+    translation
+        position in the parent's frame, metres.
+    rotation
+        unit quaternion ``(x, y, z, w)`` (normalised on assignment).
+    scale
+        per-axis scale, non-zero.
+    on_update
+        ``hook(node, t, dt)`` called by :meth:`Scene.update` before transforms
         are recomputed (``t`` seconds since the start, ``dt`` seconds since last frame).
     """
 
@@ -369,8 +374,10 @@ class Scene:
 
     Parameters
     ----------
-    global_ambient : ``GL_LIGHT_MODEL_AMBIENT``, linear RGB (default 0.2 as in GL).
-    background : clear colour, linear RGB.
+    global_ambient
+        ``GL_LIGHT_MODEL_AMBIENT``, linear RGB (default 0.2 as in GL).
+    background
+        clear colour, linear RGB.
     """
 
     def __init__(self, *, global_ambient: ArrayLike = (0.2, 0.2, 0.2),

@@ -98,12 +98,16 @@ def foveal_mask(height: int, width: int, viewer: Viewer | HMDProfile | str | Non
 
     Parameters
     ----------
-    height, width : image size in pixels (one eye's image).
-    viewer : a :class:`~lightamp.core.Viewer` (its projection for ``eye``, and its tracked
+    height, width
+        image size in pixels (one eye's image).
+    viewer
+        a :class:`~lightamp.core.Viewer` (its projection for ``eye``, and its tracked
         gaze if any), or an HMD profile / profile name (symmetric frustum, gaze at the
         screen centre). ``None`` is the V8.
-    fovea_deg : full angle of the cone, degrees, in ``(0, 180)``.
-    eye : which eye's projection, for a viewer.
+    fovea_deg
+        full angle of the cone, degrees, in ``(0, 180)``.
+    eye
+        which eye's projection, for a viewer.
 
     Notes
     -----

@@ -78,13 +78,19 @@ class SourceStats:
 
     Attributes
     ----------
-    name : the source's name, used in log messages.
-    received : samples (datagrams, trace rows, inner-source poses) that arrived.
-    accepted : samples that passed every check and became the current pose.
-    superseded : good samples replaced by a newer one before a frame used them (a
+    name
+        the source's name, used in log messages.
+    received
+        samples (datagrams, trace rows, inner-source poses) that arrived.
+    accepted
+        samples that passed every check and became the current pose.
+    superseded
+        good samples replaced by a newer one before a frame used them (a
         burst of datagrams between two frames keeps only the newest).
-    dropped : counts of rejected samples by reason (see :data:`REASONS`).
-    resyncs : times the guard gave up holding the old pose after a run of consistent
+    dropped
+        counts of rejected samples by reason (see :data:`REASONS`).
+    resyncs
+        times the guard gave up holding the old pose after a run of consistent
         "jump" samples (the tracker was re-centred), see :class:`PoseGuard`.
     """
 
@@ -190,12 +196,17 @@ class PoseGuard:
 
     Parameters
     ----------
-    stats : where drops are counted (a new :class:`SourceStats` if omitted).
-    max_speed_mps : fastest believable head translation, metres per second.
-    max_angular_speed_dps : fastest believable head rotation, degrees per second.
-    max_abs_position_m : positions farther than this from the world origin are dropped
+    stats
+        where drops are counted (a new :class:`SourceStats` if omitted).
+    max_speed_mps
+        fastest believable head translation, metres per second.
+    max_angular_speed_dps
+        fastest believable head rotation, degrees per second.
+    max_abs_position_m
+        positions farther than this from the world origin are dropped
         as ``"range"`` (keeps huge finite values from overflowing later maths).
-    resync_after : after this many consecutive "jump" samples that agree with each other
+    resync_after
+        after this many consecutive "jump" samples that agree with each other
         (each within the speed limits of the one before), accept the new position as the
         truth: the tracker was re-centred, not glitching. ``None`` never resyncs.
 
@@ -305,9 +316,12 @@ class GuardedSource(SourceWrapper):
 
     Parameters
     ----------
-    source : the source to guard.
-    name : name for logs and :attr:`stats`.
-    **limits : passed to :class:`PoseGuard` (``max_speed_mps``, ``max_angular_speed_dps``,
+    source
+        the source to guard.
+    name
+        name for logs and :attr:`stats`.
+    **limits
+        passed to :class:`PoseGuard` (``max_speed_mps``, ``max_angular_speed_dps``,
         ``max_abs_position_m``, ``resync_after``).
     """
 

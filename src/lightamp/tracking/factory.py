@@ -46,10 +46,13 @@ def open_source(spec: str, *, filter: bool = False, min_cutoff: float = MIN_CUTO
 
     Parameters
     ----------
-    spec : what to open.
-    filter : wrap it in a One Euro :class:`FilteredSource` with ``min_cutoff``, ``beta``,
+    spec
+        what to open.
+    filter
+        wrap it in a One Euro :class:`FilteredSource` with ``min_cutoff``, ``beta``,
         ``d_cutoff``.
-    origin : head position (world metres) for ``opentrack`` (the tracker's zero),
+    origin
+        head position (world metres) for ``opentrack`` (the tracker's zero),
         ``still`` and ``look-around``.
 
     Raises

@@ -167,16 +167,19 @@ class FilteredSource(SourceWrapper):
     """Wraps any source and One-Euro-filters its orientation and gaze (and, optionally,
     its position), using the poses' own time stamps.
 
-    Parameters
-    ----------
-    source : the source to filter.
-    min_cutoff, beta, d_cutoff : filter parameters for orientation and gaze (module
-        docstring; ``beta`` per rad/s).
-    position : also filter the position; ``None`` (default) passes it through, or give
-        ``(min_cutoff, beta)`` with ``beta`` per m/s.
-
     When the source has nothing new (``None``) this returns ``None`` too; when the gaze
     disappears (``None``) its filter restarts with the next gaze sample.
+
+    Parameters
+    ----------
+    source
+        the source to filter.
+    min_cutoff, beta, d_cutoff
+        filter parameters for orientation and gaze (module
+        docstring; ``beta`` per rad/s).
+    position
+        also filter the position; ``None`` (default) passes it through, or give
+        ``(min_cutoff, beta)`` with ``beta`` per m/s.
     """
 
     def __init__(self, source: PoseSource, *, min_cutoff: float = MIN_CUTOFF_HZ,

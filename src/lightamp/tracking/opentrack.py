@@ -71,16 +71,21 @@ def pose_from_opentrack(values: ArrayLike, t: float, *,
                         signs: Iterable[float] = DEFAULT_SIGNS) -> Pose:
     """Map one OpenTrack sample ``(x, y, z cm, yaw, pitch, roll deg)`` to a lightamp pose.
 
+    The values must be finite (:class:`OpenTrackReceiver` checks before calling).
+
     Parameters
     ----------
-    values : the six numbers of a datagram.
-    t : the pose's time stamp, seconds.
-    origin : world position (metres) of the tracker's zero, e.g. standing eye height.
-    origin_orientation : world orientation (quaternion) of the tracker's zero: the
+    values
+        the six numbers of a datagram.
+    t
+        the pose's time stamp, seconds.
+    origin
+        world position (metres) of the tracker's zero, e.g. standing eye height.
+    origin_orientation
+        world orientation (quaternion) of the tracker's zero: the
         tracker's frame is rotated by it, so its "forward" can face any way in the world.
-    signs : per-axis signs (see :func:`opentrack_signs`).
-
-    The values must be finite (:class:`OpenTrackReceiver` checks before calling).
+    signs
+        per-axis signs (see :func:`opentrack_signs`).
     """
     v = np.asarray(values, dtype=np.float64).reshape(6) * np.asarray(tuple(signs), float)
     base = safe_unit(origin_orientation)
@@ -131,16 +136,23 @@ class OpenTrackReceiver:
 
     Parameters
     ----------
-    host, port : where to listen (default ``127.0.0.1:4242``; port 0 lets the OS pick,
+    host, port
+        where to listen (default ``127.0.0.1:4242``; port 0 lets the OS pick,
         see :attr:`address`). Listening beyond loopback needs an explicit host.
-    origin : world position (metres) of the tracker's zero; default standing eye height.
-    origin_orientation : world orientation of the tracker's zero (quaternion).
-    invert : axis names to flip relative to the default mapping (module docstring).
-    max_speed_mps, max_angular_speed_dps, resync_after : jump limits of the
+    origin
+        world position (metres) of the tracker's zero; default standing eye height.
+    origin_orientation
+        world orientation of the tracker's zero (quaternion).
+    invert
+        axis names to flip relative to the default mapping (module docstring).
+    max_speed_mps, max_angular_speed_dps, resync_after
+        jump limits of the
         :class:`~lightamp.tracking.base.PoseGuard`.
-    max_datagrams_per_sample : most datagrams one ``sample`` call reads (bounds the time a
+    max_datagrams_per_sample
+        most datagrams one ``sample`` call reads (bounds the time a
         flood can take from a frame; the rest wait for the next frame).
-    recv_buffer_bytes : requested socket receive buffer, so bursts between frames are not
+    recv_buffer_bytes
+        requested socket receive buffer, so bursts between frames are not
         dropped by the kernel (the OS may grant less; see :attr:`recv_buffer_granted`).
 
     Notes

@@ -40,12 +40,17 @@ class Keyframe:
 
     Attributes
     ----------
-    t : time, seconds.
-    position : head position, world, metres.
-    orientation : head-to-world quaternion ``(x, y, z, w)``; or give ``ypr_deg``.
-    ypr_deg : ``(yaw, pitch, roll)`` in degrees (``R = Ry(yaw)·Rx(pitch)·Rz(roll)``,
+    t
+        time, seconds.
+    position
+        head position, world, metres.
+    orientation
+        head-to-world quaternion ``(x, y, z, w)``; or give ``ypr_deg``.
+    ypr_deg
+        ``(yaw, pitch, roll)`` in degrees (``R = Ry(yaw)·Rx(pitch)·Rz(roll)``,
         positive yaw turns left, positive pitch looks up, positive roll tilts left).
-    gaze : eye gaze in head coordinates (``(0, 0, -1)`` is straight ahead), or ``None``.
+    gaze
+        eye gaze in head coordinates (``(0, 0, -1)`` is straight ahead), or ``None``.
     """
 
     t: float
@@ -86,16 +91,18 @@ def _keyframe(k: Keyframe | Mapping[str, object], label: str) -> Keyframe:
 class ScriptedMotion(SampledTimes):
     """A :class:`~lightamp.tracking.base.PoseSource` that plays keyframed head motion.
 
-    Parameters
-    ----------
-    keyframes : :class:`Keyframe` objects or mappings with the same fields, in strictly
-        increasing time order; at least one.
-    ease : ``"smoothstep"`` (default) eases orientation and gaze in and out of every
-        keyframe (angular velocity zero at keyframes, continuous everywhere);
-        ``"linear"`` is plain slerp at constant angular speed per segment.
-
     ``sample(t)`` always returns a pose (stamped ``t``): the motion is a pure function of
     time, so the same times give the same poses.
+
+    Parameters
+    ----------
+    keyframes
+        :class:`Keyframe` objects or mappings with the same fields, in strictly
+        increasing time order; at least one.
+    ease
+        ``"smoothstep"`` (default) eases orientation and gaze in and out of every
+        keyframe (angular velocity zero at keyframes, continuous everywhere);
+        ``"linear"`` is plain slerp at constant angular speed per segment.
     """
 
     def __init__(self, keyframes: Sequence[Keyframe | Mapping[str, object]], *,
@@ -157,14 +164,19 @@ def look_around(targets: Sequence[tuple[float, float, float]], *,
 
     Parameters
     ----------
-    targets : ``(t, yaw_deg, pitch_deg)`` triples, times strictly increasing; yaw positive
+    targets
+        ``(t, yaw_deg, pitch_deg)`` triples, times strictly increasing; yaw positive
         turns left, pitch positive looks up, relative to ``base_orientation``.
-    position : where the head stays, world metres (default standing eye height 1.7 m).
-    dwell_s : how long the head holds each target before turning on (seconds, ≥ 0);
+    position
+        where the head stays, world metres (default standing eye height 1.7 m).
+    dwell_s
+        how long the head holds each target before turning on (seconds, ≥ 0);
         each target after the first is reached at its ``t`` and held until ``t + dwell_s``,
         so a turn takes ``t_next − t − dwell_s`` seconds.
-    base_orientation : head-to-world quaternion the yaw and pitch are relative to.
-    ease : as in :class:`ScriptedMotion`.
+    base_orientation
+        head-to-world quaternion the yaw and pitch are relative to.
+    ease
+        as in :class:`ScriptedMotion`.
     """
     if not (np.isfinite(dwell_s) and dwell_s >= 0):
         raise ValueError(f"look_around: dwell_s must be finite and ≥ 0, got {dwell_s!r}")

@@ -152,12 +152,15 @@ def read_trace(path: str | os.PathLike[str], *, strict: bool = True,
 
     Parameters
     ----------
-    path : the CSV file.
-    strict : ``True`` (default): the first bad row raises :class:`TraceError`, naming file,
+    path
+        the CSV file.
+    strict
+        ``True`` (default): the first bad row raises :class:`TraceError`, naming file,
         line and field. ``False``: bad rows (unparsable, non-finite, out-of-order or
         duplicate times) are dropped, logged with file and line, and counted in ``stats``.
         A bad header raises either way.
-    stats : counts for the lenient mode (a new one is made if omitted).
+    stats
+        counts for the lenient mode (a new one is made if omitted).
 
     Raises
     ------
@@ -230,9 +233,12 @@ def write_trace(path: str | os.PathLike[str], poses: Iterable[Pose], *,
 
     Parameters
     ----------
-    orientation : ``"quat"`` (qx,qy,qz,qw; exact) or ``"ypr"`` (yaw,pitch,roll degrees).
-    gaze : write gx,gy,gz columns; ``None`` (default) writes them if any pose has gaze.
-    comment : a first ``#`` line (``None`` for none).
+    orientation
+        ``"quat"`` (qx,qy,qz,qw; exact) or ``"ypr"`` (yaw,pitch,roll degrees).
+    gaze
+        write gx,gy,gz columns; ``None`` (default) writes them if any pose has gaze.
+    comment
+        a first ``#`` line (``None`` for none).
     """
     if orientation not in ("quat", "ypr"):
         raise ValueError(f"write_trace: orientation must be 'quat' or 'ypr', got "
@@ -294,9 +300,12 @@ class TraceSource(SampledTimes):
 
     Parameters
     ----------
-    trace : a path to a trace file, or a sequence of poses (times strictly increasing).
-    strict : for files, as in :func:`read_trace`.
-    time_offset : seconds added to the frame time before looking it up (``sample(0)``
+    trace
+        a path to a trace file, or a sequence of poses (times strictly increasing).
+    strict
+        for files, as in :func:`read_trace`.
+    time_offset
+        seconds added to the frame time before looking it up (``sample(0)``
         plays the trace from ``start`` when ``time_offset = start``).
     """
 
@@ -365,8 +374,10 @@ class TraceRecorder(SourceWrapper):
 
     Parameters
     ----------
-    source : the source to record.
-    hold : also record the held pose on frames where the source returned ``None``
+    source
+        the source to record.
+    hold
+        also record the held pose on frames where the source returned ``None``
         (default ``True``); ``False`` records only the poses the source returned.
     """
 
