@@ -1,16 +1,22 @@
-# lightamp: `make demo` runs the main job, `make test` the tests. Both set up what they need.
+# lightamp: `make demo` runs the main job, `make test` the tests, `make docs` the API
+# reference (site/api/). Each sets up what it needs.
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
+DOCS_STAMP := $(VENV)/.docs-stamp
 OUT    ?= out
 
-.PHONY: demo test lint bench bench-render sysdeps clean
+.PHONY: demo test lint docs bench bench-render sysdeps clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[test]'
 	touch $(STAMP)
+
+$(DOCS_STAMP): $(STAMP)
+	$(PY) -m pip install -q -e '.[docs]'
+	touch $(DOCS_STAMP)
 
 # Mesa's EGL and software rasteriser (llvmpipe) for headless rendering, and Xvfb for the
 # window tests; each installed only if missing.
@@ -25,7 +31,11 @@ test: sysdeps $(STAMP)
 	$(PY) -m pytest -q
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/ruff check src tests benchmarks scripts
+
+# The API reference from the docstrings (pdoc), HTML in site/api/; fails on any warning.
+docs: $(DOCS_STAMP)
+	$(PY) scripts/build_docs.py site/api
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_amplifier.py
@@ -34,4 +44,4 @@ bench-render: sysdeps $(STAMP)
 	$(PY) benchmarks/bench_render.py
 
 clean:
-	rm -rf $(VENV) $(OUT) .pytest_cache .hypothesis
+	rm -rf $(VENV) $(OUT) site .pytest_cache .hypothesis
