@@ -30,8 +30,8 @@ MODULES = ("lightamp", "lightamp.core", "lightamp.scene", "lightamp.render",
 #: Where every public name must have a docstring.
 FULLY_DOCUMENTED = ("lightamp.core",)
 #: What must be documented at ``lightamp.core`` (the names an engine developer needs).
-CORE_NAMES = ("Amplifier", "Light", "DirectionalLight", "PointLight", "SpotLight", "Beam",
-              "LightSet", "presets")
+CORE_NAMES = ("Head", "View", "Fov", "HMDProfile", "Amplifier", "Light", "DirectionalLight",
+              "PointLight", "SpotLight", "Beam", "LightSet", "presets")
 DOCFORMAT = "numpy"
 
 ENTRY_SECTIONS = ("Parameters", "Other Parameters", "Attributes", "Returns", "Yields",

@@ -84,3 +84,13 @@ def test_every_docstring_in_the_package_renders_well():
     assert len(seen) > 200
     found = [f"{where}: {p}" for where, doc in seen for p in problems(doc)]
     assert not found, "\n".join(found)
+
+
+def test_what_an_engine_developer_looks_up_is_documented_at_lightamp_core():
+    import lightamp.core
+
+    needed = {"Head", "View", "Fov", "Amplifier", "LightSet", "presets", "SpotLight"}
+    assert needed <= set(build_docs.CORE_NAMES)
+    for name in build_docs.CORE_NAMES:
+        assert name in lightamp.core.__all__, name
+        assert len(inspect.getdoc(getattr(lightamp.core, name)) or "") > 20, name

@@ -1,4 +1,4 @@
-"""Head, Fov and View (SPEC §7): profiles and the stereo rig make views; an asymmetric
+"""Head, Fov and View: profiles and the stereo rig make views; an asymmetric
 field of view projects as OpenXR does."""
 
 import math

@@ -1,4 +1,4 @@
-"""The head: what the amplifier reads each frame (SPEC §2, §5).
+"""The head: what the amplifier reads each frame (docs/method.md: the frame loop).
 
 A :class:`Head` is the cyclopean head pose in world coordinates and, with an eye tracker,
 the gaze. It says nothing about a display: views (eyes, fields of view) are made from it by
@@ -44,16 +44,19 @@ def unit_direction(value: ArrayLike, item: str, name: str) -> Array:
 class Head:
     """The head (cyclopean eye) pose in world coordinates, and an optional tracked gaze.
 
-    Parameters
-    ----------
-    position : head position, world, metres, ``(3,)``.
-    orientation : head-to-world rotation, a quaternion ``(x, y, z, w)`` (normalised here);
-        the head looks down its local −Z with +Y up.
-    gaze : eye-tracker gaze, a unit direction in *world* coordinates, or ``None`` for the
-        head's forward axis (the screen centre), as the paper does.
-
     A head is a value (its arrays are read-only): build a new one for a new pose. Bad
     input raises ``ValueError`` naming the field.
+
+    Parameters
+    ----------
+    position
+        head position, world, metres, ``(3,)``.
+    orientation
+        head-to-world rotation, a quaternion ``(x, y, z, w)`` (normalised here);
+        the head looks down its local −Z with +Y up.
+    gaze
+        eye-tracker gaze, a unit direction in *world* coordinates, or ``None`` for the
+        head's forward axis (the screen centre), as the paper does.
     """
 
     position: Array = field(default_factory=lambda: np.zeros(3))

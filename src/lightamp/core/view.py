@@ -1,4 +1,4 @@
-"""Views: what a renderer draws, one per eye or camera (SPEC §7).
+"""Views: what a renderer draws, one per eye or camera (docs/method.md: headsets and stereo).
 
 A :class:`View` is an eye pose, a field of view given as four angles as OpenXR gives them
 (:class:`Fov`, OpenXR's ``XrFovf``), near/far planes and a viewport. HMD profiles
@@ -101,18 +101,23 @@ def _viewport(value: object) -> Viewport | None:
 class View:
     """One eye or camera: what a renderer draws.
 
-    Parameters
-    ----------
-    position : eye position, world, metres.
-    orientation : eye-to-world rotation, quaternion ``(x, y, z, w)``; the eye looks down its
-        local −Z with +Y up.
-    fov : the (possibly asymmetric) field of view, a :class:`Fov`.
-    near, far : clip distances, metres, ``0 < near < far``.
-    viewport : ``(x, y, width, height)`` pixels in the target (origin lower left), or
-        ``None`` for the whole target.
-
     A view is a value (its arrays are read-only). Bad input raises ``ValueError`` naming
     the field.
+
+    Parameters
+    ----------
+    position
+        eye position, world, metres.
+    orientation
+        eye-to-world rotation, quaternion ``(x, y, z, w)``; the eye looks down its
+        local −Z with +Y up.
+    fov
+        the (possibly asymmetric) field of view, a :class:`Fov`.
+    near, far
+        clip distances, metres, ``0 < near < far``.
+    viewport
+        ``(x, y, width, height)`` pixels in the target (origin lower left), or
+        ``None`` for the whole target.
     """
 
     position: Array
