@@ -1,7 +1,9 @@
 """Shared fixtures: a real headless OpenGL context (EGL; Mesa llvmpipe here, a GPU elsewhere).
 
 Without OpenGL the GL tests fail, saying what to install (``make test`` installs Mesa's EGL
-through ``scripts/ensure-egl.sh``): the suite never passes with its GL tests left out.
+through ``scripts/ensure-egl.sh``): the suite never passes with its GL tests left out. A skip
+from anywhere is reported as a failure, but for the OpenXR runtime test's ``no OpenXR
+runtime`` on a machine without one.
 """
 
 import pytest
@@ -18,6 +20,39 @@ def gl_ctx():
         pytest.fail(f"no OpenGL context (run scripts/ensure-egl.sh): {exc}")
     yield ctx
     ctx.release()
+
+
+#: The one reason a test may be skipped for (the OpenXR runtime test, on a machine without).
+ALLOWED_SKIP = "no OpenXR runtime"
+
+
+def _skip_reason(report) -> str:
+    longrepr = report.longrepr
+    return str(longrepr[2] if isinstance(longrepr, tuple) and len(longrepr) == 3 else longrepr)
+
+
+def _fail_a_skip(report) -> None:
+    """Turn a skipped report into a failure unless it is the allowed one: a missing
+    dependency must fail, saying what to install, never pass as a skip."""
+    if report.skipped and not hasattr(report, "wasxfail"):
+        reason = _skip_reason(report)
+        if ALLOWED_SKIP not in reason:
+            report.outcome = "failed"
+            report.longrepr = f"skipped, and tests must not skip: {reason}"
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(item, call):
+    report = yield
+    _fail_a_skip(report)
+    return report
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_make_collect_report(collector):
+    report = yield
+    _fail_a_skip(report)
+    return report
 
 
 def pytest_collection_modifyitems(config, items):

@@ -32,3 +32,25 @@ def test_the_check_finds_a_skip():
     assert skip_lines("glfw = pytest.importor" + "skip('glfw')")
     assert not skip_lines(f"pytest.{'skip'}('{ALLOWED_REASON}')")
     assert not skip_lines("raw = x[60:]  # skip the first second (warm-up)")
+
+
+def test_a_skip_at_run_time_fails_the_suite(tmp_path):
+    """tests/conftest.py turns any skip but the OpenXR one into a failure."""
+    import shutil
+    import subprocess
+    import sys
+
+    shutil.copy(TESTS / "conftest.py", tmp_path / "conftest.py")
+    skip = "pytest." + "skip"
+    (tmp_path / "test_sample.py").write_text(
+        "import pytest\n\n"
+        f"def test_missing_dependency():\n    {skip}('no GL')\n\n"
+        f"def test_openxr():\n    {skip}('{ALLOWED_REASON}')\n\n"
+        "def test_fine():\n    pass\n")
+    run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                          str(tmp_path)], capture_output=True, text=True, cwd=tmp_path,
+                         timeout=120)
+    out = run.stdout + run.stderr
+    assert run.returncode == 1, out
+    assert "1 failed, 1 passed, 1 skipped" in out, out
+    assert "FAILED test_sample.py::test_missing_dependency" in out, out
