@@ -102,7 +102,8 @@ def plot_terms(path: str | Path, *, fovea_deg: float = 15.0, d_min: float = 1.0,
              label="A: light turned away from the eyes")
     ax1.plot(c["angle_deg"], c["D_screen"], color="tab:blue",
              label="D_screen: light away from the gaze")
-    ax1.axvspan(0.0, fovea_deg / 2, color="tab:blue", alpha=0.1, label=f"fovea ({fovea_deg:g}° across)")
+    ax1.axvspan(0.0, fovea_deg / 2, color="tab:blue", alpha=0.1,
+                label=f"fovea ({fovea_deg:g}° across)")
     ax1.set_xlabel("angle (degrees)")
     ax1.set_ylabel("term")
     ax1.set_ylim(0.0, 1.05)
