@@ -14,7 +14,9 @@ ALLOWED = {
     "render": ({"core", "scene", "render"}, {"numpy", "moderngl", "glfw", "PIL"}),
     "tracking": ({"core", "tracking"}, {"numpy"}),
     "tools": ({"core", "tools"}, {"numpy", "matplotlib", "PIL"}),
-    "scenarios": ({"core", "scene", "render", "tracking", "tools", "scenarios"},
+    "outputs": ({"core", "scene", "render", "tracking", "outputs"},
+                {"numpy", "moderngl", "glfw", "xr", "OpenGL"}),
+    "scenarios": ({"core", "scene", "render", "tracking", "tools", "outputs", "scenarios"},
                   {"numpy", "pydantic", "annotated_types", "tqdm", "imageio", "glfw"}),
 }
 
