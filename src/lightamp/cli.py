@@ -87,15 +87,27 @@ def demo(config_path: Path | None, out_dir: Path, trace: Path | None, stereo: bo
               help="Stop after N frames (default: run until Esc or the window is closed).")
 @click.option("--screenshot", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the last frame shown, read back from the window, to this PNG.")
+@click.option("--xr", "use_xr", is_flag=True,
+              help="Show it in an OpenXR headset (needs lightamp[xr] and a runtime).")
+@click.option("--report", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="With --xr: write the session's frames, poses and states to this JSON.")
 def view(config_path: Path | None, opentrack: str | None, source_spec: str | None,
          use_filter: bool, sets: tuple[str, ...], max_frames: int | None,
-         screenshot: Path | None) -> None:
+         screenshot: Path | None, use_xr: bool, report: Path | None) -> None:
     """Interactive window: mouse-look, WASD; keys toggle amplification, stereo, HDR."""
     from .scenarios import load_config, run_viewer
     from .tracking import close_source, open_source
 
     if opentrack and source_spec:
         raise click.UsageError("give --opentrack or --source, not both")
+    if use_xr:
+        if opentrack or source_spec or screenshot:
+            raise click.UsageError("--xr takes the head from the headset: no --opentrack, "
+                                   "--source or --screenshot with it")
+        _view_xr(config_path, sets, max_frames, use_filter, report)
+        return
+    if report is not None:
+        raise click.UsageError("--report goes with --xr")
     spec = f"opentrack:{opentrack}" if opentrack else source_spec
     try:
         config = load_config(config_path, _parse_sets(sets))
@@ -112,11 +124,32 @@ def view(config_path: Path | None, opentrack: str | None, source_spec: str | Non
         click.echo(f"wrote: {result.screenshot}")
 
 
+def _view_xr(config_path: Path | None, sets: tuple[str, ...], max_frames: int | None,
+             use_filter: bool, report: Path | None) -> None:
+    """``view --xr``: the scenario in the active OpenXR runtime."""
+    from .scenarios import load_config
+    from .scenarios.xr_app import run_xr_viewer
+
+    try:
+        config = load_config(config_path, _parse_sets(sets))
+        result = run_xr_viewer(config, max_frames=max_frames, use_filter=use_filter)
+        if report is not None:
+            result.save(report)
+    except (ValueError, OSError, RuntimeError) as exc:
+        raise _fail(exc) from exc
+    end = "ended cleanly" if result.ended_cleanly else f"ended in {result.states[-1:]}"
+    click.echo(f"xr: {result.frames} frames, {result.submitted} submitted to "
+               f"{result.info.get('system')}; session {end}")
+    if report is not None:
+        click.echo(f"wrote: {report}")
+
+
 @main.command()
 @click.argument("out", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--source", "source_spec", default=f"opentrack:{DEFAULT_OPENTRACK}",
               show_default=True, metavar="SPEC",
-              help="What to record: opentrack[:HOST:PORT], trace:FILE, look-around, still.")
+              help="What to record: opentrack[:HOST:PORT], trace:FILE, look-around, still, "
+                   "xr (an OpenXR headset: head and eye gaze).")
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=10.0,
               show_default=True, help="Seconds to record.")
 @click.option("--rate", type=click.FloatRange(min=0, min_open=True), default=60.0,
@@ -130,6 +163,9 @@ def record(out: Path, source_spec: str, duration: float, rate: float, use_filter
     from .tracking import close_source, open_source, record_session
     from .tracking.factory import record_frames
 
+    if source_spec.strip() == "xr":
+        _record_xr(out, duration, use_filter)
+        return
     try:
         source = open_source(source_spec, filter=use_filter)
     except (ValueError, OSError) as exc:
@@ -144,6 +180,26 @@ def record(out: Path, source_spec: str, duration: float, rate: float, use_filter
         raise _fail(exc) from exc
     finally:
         close_source(source)
+    click.echo(f"wrote {rows} poses to {out}")
+
+
+def _record_xr(out: Path, duration: float, use_filter: bool) -> None:
+    """``record --source xr``: the headset's head and gaze at its own frame rate."""
+    from tqdm import tqdm
+
+    from .scenarios import load_config
+    from .scenarios.xr_app import record_xr
+
+    try:
+        with tqdm(total=round(duration, 1), unit="s", desc="recording") as bar:
+            def progress(t: float, k: int) -> None:
+                bar.n = min(round(t, 1), bar.total)
+                bar.refresh()
+
+            rows = record_xr(out, load_config(None, {}), duration_s=duration,
+                             use_filter=use_filter, on_frame=progress)
+    except (ValueError, OSError, RuntimeError) as exc:
+        raise _fail(exc) from exc
     click.echo(f"wrote {rows} poses to {out}")
 
 

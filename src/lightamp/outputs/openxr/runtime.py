@@ -462,7 +462,7 @@ class XrSession:
             xr.begin_frame(self.session)
             frame = self._locate(frame_state, count)
             try:
-                if max_frames is None or count < max_frames:
+                if not self._exit_sent:
                     yield frame
                     count += 1
             finally:
