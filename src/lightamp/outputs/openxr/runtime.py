@@ -73,6 +73,9 @@ class XrError(RuntimeError):
 
 
 def _xr() -> Any:
+    # The OpenXR loader prints its own multi-line errors; ours say it in one line
+    # (XR_LOADER_DEBUG=error shows the loader's again).
+    os.environ.setdefault("XR_LOADER_DEBUG", "none")
     try:
         import xr
     except ImportError as exc:
@@ -97,6 +100,8 @@ def runtime_extensions() -> list[str]:
 def _runtime_detail(exc: Exception) -> str:
     where = os.environ.get("XR_RUNTIME_JSON")
     name = type(exc).__name__
+    if where and not os.path.isfile(where):
+        return f"{name}; XR_RUNTIME_JSON names {where}, which does not exist"
     return f"{name}, XR_RUNTIME_JSON={where}" if where else name
 
 

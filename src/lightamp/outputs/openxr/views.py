@@ -25,11 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from lightamp.core.pose import Pose
 from lightamp.core.transforms import normalize, quat_multiply, quat_slerp, quat_to_matrix
-
-try:  # the shared Fov/View of lightamp.core, once it has them
-    from lightamp.core import Fov, View  # type: ignore[attr-defined]
-except ImportError:  # pragma: no cover - until then, the same API here
-    from ._view import Fov, View
+from lightamp.core.view import Fov, View
 
 Array = NDArray[np.float64]
 
