@@ -77,6 +77,7 @@ def _info(xrs: XrSession) -> dict[str, Any]:
             "extensions": xrs.extensions, "eye_sizes": xrs.eye_sizes,
             "color_format": format_name(xrs.color_format) if xrs.color_format else None,
             "encoding": xrs.encoding,
+            "offered_formats": [format_name(f) for f in xrs.offered_formats],
             "depth_format": format_name(xrs.depth_format) if xrs.depth_format else None,
             "gaze": xrs.gaze_supported}
 

@@ -194,6 +194,7 @@ class XrSession:
         self.gaze_supported = False
         self.depth_format: int | None = None
         self.color_format: int | None = None
+        self.offered_formats: list[int] = []
         self.encoding = "srgb"
         self._provider = None
         self._spaces: list[Any] = []
@@ -355,7 +356,8 @@ class XrSession:
         xr = _xr()
         from .target import ExternalImages, Present
 
-        formats = list(xr.enumerate_swapchain_formats(self.session))
+        formats = [int(f) for f in xr.enumerate_swapchain_formats(self.session)]
+        self.offered_formats = formats
         self.color_format, self.encoding = choose_color_format(formats)
         if EXT_DEPTH in self.extensions:
             self.depth_format = choose_depth_format(formats)
