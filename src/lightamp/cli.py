@@ -91,9 +91,14 @@ def demo(config_path: Path | None, out_dir: Path, trace: Path | None, stereo: bo
               help="Show it in an OpenXR headset (needs lightamp[xr] and a runtime).")
 @click.option("--report", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="With --xr: write the session's frames, poses and states to this JSON.")
+@click.option("--xr-graphics", type=click.Choice(["auto", "egl", "glx"]), default="auto",
+              show_default=True,
+              help="With --xr: OpenGL through EGL (XR_MNDX_egl_enable) or GLX; auto: EGL "
+                   "where the runtime offers it.")
 def view(config_path: Path | None, opentrack: str | None, source_spec: str | None,
          use_filter: bool, sets: tuple[str, ...], max_frames: int | None,
-         screenshot: Path | None, use_xr: bool, report: Path | None) -> None:
+         screenshot: Path | None, use_xr: bool, report: Path | None,
+         xr_graphics: str) -> None:
     """Interactive window: mouse-look, WASD; keys toggle amplification, stereo, HDR."""
     from .scenarios import load_config, run_viewer
     from .tracking import close_source, open_source
@@ -104,7 +109,7 @@ def view(config_path: Path | None, opentrack: str | None, source_spec: str | Non
         if opentrack or source_spec or screenshot:
             raise click.UsageError("--xr takes the head from the headset: no --opentrack, "
                                    "--source or --screenshot with it")
-        _view_xr(config_path, sets, max_frames, use_filter, report)
+        _view_xr(config_path, sets, max_frames, use_filter, report, xr_graphics)
         return
     if report is not None:
         raise click.UsageError("--report goes with --xr")
@@ -125,14 +130,15 @@ def view(config_path: Path | None, opentrack: str | None, source_spec: str | Non
 
 
 def _view_xr(config_path: Path | None, sets: tuple[str, ...], max_frames: int | None,
-             use_filter: bool, report: Path | None) -> None:
+             use_filter: bool, report: Path | None, graphics: str) -> None:
     """``view --xr``: the scenario in the active OpenXR runtime."""
     from .scenarios import load_config
     from .scenarios.xr_app import run_xr_viewer
 
     try:
         config = load_config(config_path, _parse_sets(sets))
-        result = run_xr_viewer(config, max_frames=max_frames, use_filter=use_filter)
+        result = run_xr_viewer(config, max_frames=max_frames, use_filter=use_filter,
+                               graphics=graphics)
         if report is not None:
             result.save(report)
     except (ValueError, OSError, RuntimeError) as exc:

@@ -18,9 +18,10 @@ from lightamp.outputs.openxr.formats import (
     srgb_to_linear,
 )
 
-#: What Monado's null compositor offered an OpenGL session here (GL internal formats).
-MONADO = [GL_RGBA16F, 0x881B, GL_RGBA8, GL_SRGB8_ALPHA8, 0x8C41, GL_DEPTH_COMPONENT16,
-          GL_DEPTH_COMPONENT32F, GL_DEPTH24_STENCIL8]
+#: What Monado's null compositor (v25.1) offered an OpenGL session here, in its order:
+#: RGBA16, RGBA16F, SRGB8_ALPHA8, RGBA8, then depth 32F, 16, 24+S8, 32F+S8.
+MONADO = [0x805B, GL_RGBA16F, GL_SRGB8_ALPHA8, GL_RGBA8, GL_DEPTH_COMPONENT32F,
+          GL_DEPTH_COMPONENT16, GL_DEPTH24_STENCIL8, 0x8CAD]
 
 
 def test_srgb_is_preferred_and_written_as_is():

@@ -93,3 +93,8 @@ def test_view_and_record_in_a_real_runtime(tmp_path):
     assert len(poses) >= 3 and poses[-1].t >= 0.5
     eye = np.array(heads[0]["head"]["position"])
     assert all(np.linalg.norm(p.position - eye) < 0.5 for p in poses)  # anchored alike
+    # OpenGL on GLX too, where there is a display (SteamVR offers only this one)
+    if os.environ.get("DISPLAY"):
+        done = _run(["view", "--xr", "--frames", "4", "--xr-graphics", "glx"], env)
+        assert done.returncode == 0, done.stderr[-2000:]
+        assert "session ended cleanly" in done.stdout

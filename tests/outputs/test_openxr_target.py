@@ -8,7 +8,7 @@ import pytest
 
 from lightamp.core import Head, Viewer, get_profile
 from lightamp.outputs.openxr.formats import srgb_to_linear
-from lightamp.outputs.openxr.target import EyeCamera, ExternalImages, Present
+from lightamp.outputs.openxr.target import ExternalImages, EyeCamera, Present
 from lightamp.render import Renderer
 from lightamp.scene import Material, MeshNode, Scene, box
 

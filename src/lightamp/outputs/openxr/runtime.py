@@ -299,9 +299,9 @@ class XrSession:
             self._provider = EglContext()
             self._provider.make_current()
         else:
-            from xr.utils.gl.glfw_util import GLFWOffscreenContextProvider
+            from .glx import GlxContext
 
-            self._provider = GLFWOffscreenContextProvider()
+            self._provider = GlxContext()
             self._provider.make_current()
         # moderngl on the current context (its loader finds EGL's or GLX's)
         moderngl.init_context()
@@ -318,9 +318,9 @@ class XrSession:
             from xr.utils.gl.egl_util import EGLGraphicsBinding
 
             return EGLGraphicsBinding(self._provider)
-        from xr.utils.gl import GLXGraphicsBinding
+        from .glx import GlxBinding
 
-        return GLXGraphicsBinding(self._provider)
+        return GlxBinding()
 
     def _system_supports_gaze(self) -> bool:
         xr = _xr()
