@@ -107,6 +107,10 @@ def run_xr_viewer(config: ScenarioConfig, *, max_frames: int | None = None,
                 result.frames += 1
                 if on_frame is not None:
                     on_frame(result.frames)
+        except KeyboardInterrupt:                          # Ctrl-C: end the session cleanly
+            xrs.request_exit()
+            for _ in xrs.frames():
+                pass
         finally:
             for r in renderers.values():
                 r.close()
@@ -174,7 +178,9 @@ def record_xr(out: str | os.PathLike[str], config: ScenarioConfig, *, duration_s
                 if frame.t >= duration_s:
                     xrs.request_exit()
         except KeyboardInterrupt:
-            pass
+            xrs.request_exit()
+            for _ in xrs.frames():
+                pass
     return recorder.save(out)
 
 

@@ -203,6 +203,8 @@ class XrSession:
         self._t0: int | None = None
         self._last_time: int | None = None
         self._exit_sent = False
+        self._pending: int | None = None        # display time of a frame not yet ended
+        self._begun = False
         self._closed = False
 
     # --- opening ----------------------------------------------------------------------
@@ -465,8 +467,11 @@ class XrSession:
             if max_frames is not None and count >= max_frames and not self._exit_sent:
                 self.request_exit()    # frames go on (empty) while the runtime stops
                 waited_since = time.monotonic()
+            self._end_dangling()
             frame_state = xr.wait_frame(self.session)
+            self._pending, self._begun = int(frame_state.predicted_display_time), False
             xr.begin_frame(self.session)
+            self._begun = True
             frame = self._locate(frame_state, count)
             try:
                 if not self._exit_sent:
@@ -556,7 +561,22 @@ class XrSession:
                          depth=depth, size=chain["size"],
                          decode_srgb=self.encoding == "linear")
 
+    def _end_dangling(self) -> None:
+        """End a frame that was waited for (or begun) but never ended, e.g. when Ctrl-C
+        came between the calls: the runtime would block the next ``xrWaitFrame``."""
+        if self._pending is None:
+            return
+        xr = _xr()
+        if not self._begun:
+            xr.begin_frame(self.session)
+        xr.end_frame(self.session, xr.FrameEndInfo(
+            display_time=self._pending,
+            environment_blend_mode=xr.EnvironmentBlendMode.OPAQUE, layers=[]))
+        self._pending = None
+        self.frames_ended += 1
+
     def _end_frame(self, frame: XrFrame) -> None:
+        self._pending = None                    # ended below, whatever happens
         xr = _xr()
         layers = []
         rendered = bool(frame._acquired) and len(frame._acquired) == len(self._swapchains)
