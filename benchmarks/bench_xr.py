@@ -23,7 +23,6 @@ import statistics
 import time
 
 from lightamp.outputs.openxr.source import XrHeadSource
-from lightamp.outputs.openxr.target import EyeCamera
 from lightamp.scenarios import load_config
 from lightamp.scenarios.scenario import build_scenario
 from lightamp.scenarios.xr_app import _draw_eyes, _session
@@ -67,7 +66,7 @@ def main() -> None:
                 r = next(iter(renderers.values()))
                 pack = r.pack(sc.scene)
                 for view in frame.views:
-                    r.render(sc.scene, EyeCamera(view), lights=pack, read=False)
+                    r.render(sc.scene, view, lights=pack, read=False)
                 t3 = time.perf_counter()
                 times["xr eyes"].append(t2 - t1)
                 times["own eyes"].append(t3 - t2)

@@ -77,8 +77,8 @@ def test_view_and_record_in_a_real_runtime(tmp_path):
     heads = [row for row in r["rows"] if row["head"] is not None]
     assert len(heads) == frames
     for row in heads:
-        assert np.allclose(row["viewer"]["position"], row["head"]["position"], atol=1e-9)
-        assert _same_rotation(row["viewer"]["orientation"], row["head"]["orientation"])
+        assert np.allclose(row["amplifier"]["position"], row["head"]["position"], atol=1e-9)
+        assert _same_rotation(row["amplifier"]["orientation"], row["head"]["orientation"])
         assert np.isfinite(row["lamp"]) and row["lamp"] >= 5.0   # the lamp's base is 5
     ts = [row["t"] for row in r["rows"]]
     assert ts[0] == 0.0 and all(b > a for a, b in zip(ts, ts[1:], strict=False))

@@ -1,16 +1,11 @@
 """Drawing into textures someone else owns (as a runtime's swapchain images), on a real
-headless GL context: the present pass's encodings, depth, and a View drawn by the
-renderer as the stereo viewer's eye."""
+headless GL context: the present pass's encodings, and depth."""
 
-import moderngl
 import numpy as np
 import pytest
 
-from lightamp.core import Head, Viewer, get_profile
 from lightamp.outputs.openxr.formats import srgb_to_linear
-from lightamp.outputs.openxr.target import ExternalImages, EyeCamera, Present
-from lightamp.render import Renderer
-from lightamp.scene import Material, MeshNode, Scene, box
+from lightamp.outputs.openxr.target import ExternalImages, Present
 
 W, H = 32, 24
 
@@ -70,25 +65,3 @@ def test_present_copies_depth_into_an_owned_depth_texture(gl_ctx):
         owned.release()
         fbo.release()
         depth_src.release()
-
-
-def _scene():
-    scene = Scene(global_ambient=(0.2, 0.2, 0.2))
-    red = Material(diffuse=(0.8, 0.1, 0.1), emission=(0.2, 0, 0))
-    scene.add(MeshNode("box", box((0.3, 0.3, 0.3)), red, translation=(0.1, 0.05, -1.5)))
-    scene.update(0, 0)
-    return scene
-
-
-@pytest.mark.gl
-def test_a_view_renders_as_the_viewers_eye(gl_ctx):
-    prof = get_profile("v8")
-    viewer = Viewer(position=(0, 0, 0), hmd="v8")
-    left, _ = prof.views(Head(position=(0, 0, 0)))
-    scene = _scene()
-    with Renderer(prof.width // 4, prof.height // 4, ctx=gl_ctx) as r:
-        want = r.render(scene, viewer, "left")
-        got = r.render(scene, EyeCamera(left))
-        assert isinstance(r.framebuffer, moderngl.Framebuffer)
-    assert want.std() > 5                           # the box is in view
-    np.testing.assert_array_equal(got, want)

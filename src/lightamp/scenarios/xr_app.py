@@ -20,7 +20,6 @@ import numpy as np
 
 from lightamp.outputs.openxr.runtime import XrSession
 from lightamp.outputs.openxr.source import XrHeadSource
-from lightamp.outputs.openxr.target import EyeCamera
 from lightamp.outputs.openxr.views import Anchor
 from lightamp.render import Renderer
 from lightamp.tracking import FilteredSource, TraceRecorder
@@ -38,8 +37,8 @@ class XrRunResult:
     ``frames``: frames run through the frame loop; ``submitted``: frames ended with a
     projection layer; ``states``: the session states in order; ``ended_cleanly``: it
     reached ``EXITING`` without being lost; ``rows``: per frame ``t`` (s), ``head`` (the
-    runtime's head, world: position and quaternion), ``viewer`` (the pose the amplifier
-    read), ``gaze`` (world, or ``None``), ``lamp`` (the searchlight's effective
+    runtime's head, world: position and quaternion), ``amplifier`` (the head the
+    amplifier read), ``gaze`` (world, or ``None``), ``lamp`` (the searchlight's effective
     intensity); ``info``: runtime, system, graphics formats."""
 
     frames: int = 0
@@ -65,7 +64,7 @@ def scenario_anchor(scenario: HelicopterScenario) -> Anchor:
 
 
 def _session(scenario: HelicopterScenario, *, render: bool, graphics: str) -> XrSession:
-    prof = scenario.viewer.profile
+    prof = scenario.profile
     return XrSession(anchor=scenario_anchor(scenario), near=prof.near_m, far=prof.far_m,
                      render=render, graphics=graphics)  # type: ignore[arg-type]
 
@@ -103,7 +102,7 @@ def run_xr_viewer(config: ScenarioConfig, *, max_frames: int | None = None,
                 state = loop.step(frame.t, frame.dt)       # pose → transforms → amplifier
                 if frame.should_render:
                     _draw_eyes(xrs, frame, sc.scene, config, renderers)
-                result.rows.append(_row(frame, state.viewer, sc.lamp.effective))
+                result.rows.append(_row(frame, state.head, sc.lamp.effective))
                 result.frames += 1
                 if on_frame is not None:
                     on_frame(result.frames)
@@ -133,7 +132,7 @@ def _draw_eyes(xrs: XrSession, frame: Any, scene: Any, config: ScenarioConfig,
                 *target.size, mode=config.display.mode, exposure=config.display.exposure,
                 glow_size=GLOW_SIZE_M, ctx=xrs.ctx)
         pack = r.pack(scene) if pack is None else pack
-        r.render(scene, EyeCamera(view), lights=pack, read=False)
+        r.render(scene, view, lights=pack, read=False)
         fbo = r.framebuffer
         xrs.present.color(fbo.color_attachments[0], target.framebuffer,
                           decode_srgb=target.decode_srgb)
@@ -141,7 +140,7 @@ def _draw_eyes(xrs: XrSession, frame: Any, scene: Any, config: ScenarioConfig,
             xrs.present.depth(fbo.depth_attachment, target.depth)
 
 
-def _row(frame: Any, viewer: Any, lamp: float) -> dict[str, Any]:
+def _row(frame: Any, amplified: Any, lamp: float) -> dict[str, Any]:
     def vec(v: Any) -> list[float] | None:
         return None if v is None else [float(x) for x in np.ravel(v)]
 
@@ -149,9 +148,9 @@ def _row(frame: Any, viewer: Any, lamp: float) -> dict[str, Any]:
     return {"t": frame.t, "rendered": bool(frame.should_render),
             "head": None if h is None else {"position": vec(h.position),
                                             "orientation": vec(h.orientation)},
-            "viewer": {"position": vec(viewer.position),
-                       "orientation": vec(viewer.orientation)},
-            "gaze": vec(viewer.gaze), "lamp": float(lamp)}
+            "amplifier": {"position": vec(amplified.position),
+                          "orientation": vec(amplified.orientation)},
+            "gaze": vec(amplified.gaze), "lamp": float(lamp)}
 
 
 def record_xr(out: str | os.PathLike[str], config: ScenarioConfig, *, duration_s: float,

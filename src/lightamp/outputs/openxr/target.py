@@ -5,9 +5,6 @@ and framebuffers (one per swapchain image; the runtime keeps ownership). :class:
 copies the renderer's displayed image into one of them with a full-screen pass (a blit
 cannot decode sRGB), in the encoding the format wants (see :mod:`.formats`), and the
 renderer's depth into a depth image for ``XR_KHR_composition_layer_depth``.
-:class:`EyeCamera` lets today's :class:`~lightamp.render.Renderer` draw an OpenXR
-:class:`~.views.View` (it asks its viewer for ``view_matrix(eye)`` and
-``projection_matrix(eye)``).
 
 Until the renderer draws into a target it is handed, each eye is drawn into the
 renderer's own framebuffer and presented from there: one extra full-screen pass per eye.
@@ -20,10 +17,6 @@ import ctypes.util
 from collections.abc import Callable, Sequence
 
 import moderngl
-import numpy as np
-from numpy.typing import NDArray
-
-from .views import View
 
 _VERT = """
 #version 330 core
@@ -74,19 +67,6 @@ def _gl_framebuffer_texture_2d() -> Callable[..., None]:
         fn.restype = None
         return fn
     raise RuntimeError("OpenXR depth: no libOpenGL/libGL to attach the depth images with")
-
-
-class EyeCamera:
-    """A :class:`View` in the shape the renderer asks a viewer for (any ``eye``)."""
-
-    def __init__(self, view: View) -> None:
-        self.view = view
-
-    def view_matrix(self, eye: str = "center") -> NDArray[np.float64]:
-        return self.view.view_matrix()
-
-    def projection_matrix(self, eye: str = "center", **_: object) -> NDArray[np.float64]:
-        return self.view.projection()
 
 
 class ExternalImages:
@@ -169,4 +149,4 @@ class Present:
             obj.release()
 
 
-__all__ = ["EyeCamera", "ExternalImages", "Present"]
+__all__ = ["ExternalImages", "Present"]
