@@ -435,7 +435,7 @@ class XrSession:
 
     # --- frames -----------------------------------------------------------------------
     def frames(self, max_frames: int | None = None,
-               idle_timeout_s: float = 10.0) -> Iterator[XrFrame]:
+               idle_timeout_s: float = 30.0) -> Iterator[XrFrame]:
         """Frames until the session exits (or ``max_frames``, then a clean exit).
 
         The loop body draws each eye through :meth:`XrFrame.eye_target`; the frame is
