@@ -12,10 +12,11 @@ ALLOWED = {
     "core": ({"core"}, {"numpy"}),
     "scene": ({"core", "scene"}, {"numpy", "trimesh"}),
     "render": ({"core", "scene", "render"}, {"numpy", "moderngl", "PIL"}),
-    "outputs": ({"core", "scene", "render", "outputs"}, {"numpy", "moderngl", "glfw", "imageio"}),
     "tracking": ({"core", "tracking"}, {"numpy"}),
     "tools": ({"core", "tools"}, {"numpy", "matplotlib", "PIL"}),
-    "scenarios": ({"core", "scene", "render", "outputs", "tracking", "tools", "scenarios"},
+    "outputs": ({"core", "scene", "render", "tracking", "outputs"},
+                {"numpy", "moderngl", "glfw", "imageio", "xr", "OpenGL"}),
+    "scenarios": ({"core", "scene", "render", "tracking", "tools", "outputs", "scenarios"},
                   {"numpy", "pydantic", "annotated_types", "tqdm", "imageio", "glfw"}),
 }
 

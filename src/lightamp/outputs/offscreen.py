@@ -23,9 +23,12 @@ class OffscreenTarget:
 
     Parameters
     ----------
-    ctx : the renderer's moderngl context.
-    width, height : pixels (a stereo pair side by side: twice a view's width).
-    dtype : ``"f1"`` 8 bits per channel (what a display gets; :meth:`read` gives uint8)
+    ctx
+        the renderer's moderngl context.
+    width, height
+        pixels (a stereo pair side by side: twice a view's width).
+    dtype
+        ``"f1"`` 8 bits per channel (what a display gets; :meth:`read` gives uint8)
         or ``"f4"`` float (an HDR renderer's display values unquantised; float32).
     """
 

@@ -14,17 +14,21 @@ from ..render.renderer import make_current
 class TextureTarget:
     """Draw into the existing 2D texture ``glo`` (its GL name) of ``size`` pixels.
 
+    :meth:`release` frees only our framebuffer and wrapper; the texture stays its owner's.
+
     Parameters
     ----------
-    ctx : the renderer's moderngl context, the one the texture lives in (or shares).
-    glo : the texture's OpenGL name (e.g. an ``XrSwapchainImageOpenGLKHR.image``, or
+    ctx
+        the renderer's moderngl context, the one the texture lives in (or shares).
+    glo
+        the texture's OpenGL name (e.g. an ``XrSwapchainImageOpenGLKHR.image``, or
         another moderngl object's ``.glo``).
-    size : ``(width, height)`` of its level 0.
-    components, dtype : its format as moderngl says it (``4``, ``"f1"`` for RGBA8).
-    samples : its sample count (0 for a plain texture).
-
-    :meth:`release` frees only our framebuffer and wrapper; the texture stays its
-    owner's.
+    size
+        ``(width, height)`` of its level 0.
+    components, dtype
+        its format as moderngl says it (``4``, ``"f1"`` for RGBA8).
+    samples
+        its sample count (0 for a plain texture).
     """
 
     def __init__(self, ctx: moderngl.Context, glo: int, size: tuple[int, int], *,

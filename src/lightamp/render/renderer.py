@@ -146,7 +146,7 @@ def _in_context(method: _Method) -> _Method:
 
 
 class Renderer:
-    """Draws a :class:`~lightamp.scene.Scene` as seen by :class:`~lightamp.core.View` s
+    """Draws a :class:`~lightamp.scene.Scene` as seen from each :class:`~lightamp.core.View`
     into a :class:`~lightamp.render.target.Target` it is handed.
 
         renderer = Renderer(640, 480)
@@ -155,22 +155,34 @@ class Renderer:
 
     Parameters
     ----------
-    width, height : per-view image size in pixels (each view's viewport in a target).
-    mode : ``"ldr"`` clamps every channel to [0, 1] as fixed-function GL does (the HMD of
+    width, height
+        per-view image size in pixels (each view's viewport in a target).
+    mode
+        ``"ldr"`` clamps every channel to [0, 1] as fixed-function GL does (the HMD of
         the paper); ``"hdr"`` renders linear float and tone-maps with ``exposure``.
-    exposure : multiplies the linear colour before tone mapping (HDR only).
-    tonemap : ``"aces"`` (Hill's ACES fit) or ``"reinhard"`` (``x / (1 + x)``).
-    beams : draw the visible beams of spots that have a ``Beam``.
-    glow : draw a glow sprite at each beam lamp.
-    samples : MSAA samples (0 = off).
-    ctx : an existing moderngl context (a window's); ``None`` creates a headless EGL one,
+    exposure
+        multiplies the linear colour before tone mapping (HDR only).
+    tonemap
+        ``"aces"`` (Hill's ACES fit) or ``"reinhard"`` (``x / (1 + x)``).
+    beams
+        draw the visible beams of spots that have a ``Beam``.
+    glow
+        draw a glow sprite at each beam lamp.
+    samples
+        MSAA samples (0 = off).
+    ctx
+        an existing moderngl context (a window's); ``None`` creates a headless EGL one,
         owned (and released) by the renderer. Each renderer call makes the renderer's
         context current and leaves it so: code drawing in another context with moderngl
         makes that one current again (``with ctx:``).
-    beam_strength : beam brightness per unit of ``effective / base`` (linear units).
-    glow_size : half-width of the glow sprite, metres.
-    glow_strength : glow brightness per unit of ``effective / base``.
-    options : the performance switches (:class:`~lightamp.render.options.RenderOptions`:
+    beam_strength
+        beam brightness per unit of ``effective / base`` (linear units).
+    glow_size
+        half-width of the glow sprite, metres.
+    glow_strength
+        glow brightness per unit of ``effective / base``.
+    options
+        the performance switches (:class:`~lightamp.render.options.RenderOptions`:
         light culling and its error, tile size, depth pre-pass, deferred lighting,
         frustum culling); the defaults measure fastest and keep the image.
 
@@ -279,6 +291,12 @@ class Renderer:
         self._deferred_pass = DeferredPass(ctx, self._keep, self._cache, self.width,
                                            self.height, self.tile_size, self._depth)
         self.max_materials = self._deferred_pass.max_materials
+
+    @property
+    def depth_texture(self) -> moderngl.Texture:
+        """The depth of the last view drawn (GL window depth in [0, 1], ``width × height``),
+        e.g. for a compositor's depth layer (OpenXR's ``XR_KHR_composition_layer_depth``)."""
+        return self._depth
 
     # --- options (one source: self.options) ---------------------------------------------
     light_culling = property(lambda self: self.options.light_culling,

@@ -1,4 +1,4 @@
-"""What a renderer draws into: a :class:`Target` (SPEC §7's views end up in one).
+"""What a renderer draws into: a :class:`Target` (where the views of a frame end up).
 
 The renderer keeps its own working buffers (linear colour, depth, MSAA, G-buffer) at its
 per-view size; a target only receives each view's finished display image: the renderer
