@@ -78,6 +78,7 @@ def test_eyes_go_into_the_runtimes_images_as_targets(gl_ctx, dtype, decode):
     from lightamp.core import PROFILES, Head, PointLight
     from lightamp.outputs import render_image
     from lightamp.outputs.openxr.runtime import EyeTarget
+    from lightamp.render import make_current
     from lightamp.scenarios import load_config
     from lightamp.scenarios.xr_app import _draw_eyes
     from lightamp.scene import LightNode, Material, MeshNode, Scene, sphere
@@ -87,6 +88,7 @@ def test_eyes_go_into_the_runtimes_images_as_targets(gl_ctx, dtype, decode):
                        translation=(0, 1.7, -3)))
     scene.add(LightNode(PointLight(position=(1, 3, -1))))
     scene.update(0.0, 0.0)
+    make_current(gl_ctx)       # the "runtime's" textures are made in the renderer's context
     views = [v.with_viewport((0, 0, W, H))
              for v in PROFILES["quest3"].views(Head.looking((0, 1.7, 0), (0, 0, -1)))]
     owned = [gl_ctx.texture((W, H), 4, dtype=dtype) for _ in views]
