@@ -90,7 +90,8 @@ def demo(config_path: Path | None, out_dir: Path, trace: Path | None, stereo: bo
 @click.option("--xr", "use_xr", is_flag=True,
               help="Show it in an OpenXR headset (needs lightamp[xr] and a runtime).")
 @click.option("--report", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="With --xr: write the session's frames, poses and states to this JSON.")
+              help="With --xr: write the session's frames, poses, states and each eye's "
+                   "image statistics (read back from the runtime's images) to this JSON.")
 @click.option("--xr-graphics", type=click.Choice(["auto", "egl", "glx"]), default="auto",
               show_default=True,
               help="With --xr: OpenGL through EGL (XR_MNDX_egl_enable) or GLX; auto: EGL "
@@ -138,7 +139,7 @@ def _view_xr(config_path: Path | None, sets: tuple[str, ...], max_frames: int | 
     try:
         config = load_config(config_path, _parse_sets(sets))
         result = run_xr_viewer(config, max_frames=max_frames, use_filter=use_filter,
-                               graphics=graphics)
+                               graphics=graphics, measure=report is not None)
         if report is not None:
             result.save(report)
     except (ValueError, OSError, RuntimeError) as exc:

@@ -80,6 +80,15 @@ def test_view_and_record_in_a_real_runtime(tmp_path):
         assert np.allclose(row["amplifier"]["position"], row["head"]["position"], atol=1e-9)
         assert _same_rotation(row["amplifier"]["orientation"], row["head"]["orientation"])
         assert np.isfinite(row["lamp"]) and row["lamp"] >= 5.0   # the lamp's base is 5
+    # what went into the runtime's images is the scene (a night, not a blank image), and
+    # in an sRGB swapchain exactly the renderer's image
+    srgb = r["info"]["encoding"] == "srgb"
+    for row in r["rows"]:
+        if row["rendered"]:
+            assert len(row["images"]) == 2
+            for img in row["images"]:
+                assert img["std"] > 5.0 and img["max"] > 100 and img["mean"] < 128, img
+                assert img.get("as_drawn") is (True if srgb else None)
     ts = [row["t"] for row in r["rows"]]
     assert ts[0] == 0.0 and all(b > a for a, b in zip(ts, ts[1:], strict=False))
     assert r["info"]["color_format"] is not None and r["info"]["dropped_poses"] == 0

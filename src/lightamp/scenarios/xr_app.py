@@ -39,7 +39,9 @@ class XrRunResult:
     reached ``EXITING`` without being lost; ``rows``: per frame ``t`` (s), ``head`` (the
     runtime's head, world: position and quaternion), ``amplifier`` (the head the
     amplifier read), ``gaze`` (world, or ``None``), ``lamp`` (the searchlight's effective
-    intensity); ``info``: runtime, system, graphics formats."""
+    intensity), ``images`` (with ``measure``: each eye's image as the runtime holds it,
+    mean, standard deviation and maximum of its 8-bit values); ``info``: runtime, system,
+    graphics formats."""
 
     frames: int = 0
     submitted: int = 0
@@ -83,8 +85,10 @@ def _info(xrs: XrSession) -> dict[str, Any]:
 
 def run_xr_viewer(config: ScenarioConfig, *, max_frames: int | None = None,
                   use_filter: bool = False, amplified: bool = True, graphics: str = "auto",
+                  measure: bool = False,
                   on_frame: Callable[[int], None] | None = None) -> XrRunResult:
     """Run the scenario in the active OpenXR runtime until it ends (or ``max_frames``).
+    ``measure`` reads each eye's image back from the runtime's texture into the rows.
 
     Raises :class:`~lightamp.outputs.openxr.runtime.XrError` (one line) without pyopenxr,
     a runtime or a headset."""
@@ -100,9 +104,11 @@ def run_xr_viewer(config: ScenarioConfig, *, max_frames: int | None = None,
             for frame in xrs.frames(max_frames):
                 head.push(frame.head)
                 state = loop.step(frame.t, frame.dt)       # pose → transforms → amplifier
+                images = None
                 if frame.should_render:
-                    _draw_eyes(xrs, frame, sc.scene, config, renderers)
-                result.rows.append(_row(frame, state.head, sc.lamp.effective))
+                    images = _draw_eyes(xrs, frame, sc.scene, config, renderers,
+                                        measure=measure)
+                result.rows.append(_row(frame, state.head, sc.lamp.effective, images))
                 result.frames += 1
                 if on_frame is not None:
                     on_frame(result.frames)
@@ -121,9 +127,14 @@ def run_xr_viewer(config: ScenarioConfig, *, max_frames: int | None = None,
 
 
 def _draw_eyes(xrs: XrSession, frame: Any, scene: Any, config: ScenarioConfig,
-               renderers: dict[tuple[int, int], Renderer]) -> None:
-    """Both eyes from one light packing, each into its swapchain image."""
+               renderers: dict[tuple[int, int], Renderer], *,
+               measure: bool = False) -> list[dict[str, float]] | None:
+    """Both eyes from one light packing, each into its swapchain image. With ``measure``,
+    each image is read back from the runtime's texture: its mean and standard deviation
+    (8-bit values as stored), its brightest value and, for an sRGB image of an LDR render,
+    whether it holds the renderer's image byte for byte."""
     pack = None
+    stats = [] if measure else None
     for eye, view in enumerate(frame.views):
         target = frame.eye_target(eye)
         r = renderers.get(target.size)
@@ -138,9 +149,19 @@ def _draw_eyes(xrs: XrSession, frame: Any, scene: Any, config: ScenarioConfig,
                           decode_srgb=target.decode_srgb)
         if target.depth is not None and fbo.depth_attachment is not None:
             xrs.present.depth(fbo.depth_attachment, target.depth)
+        if stats is not None:
+            raw = np.frombuffer(target.framebuffer.read(components=3), np.uint8)
+            entry = {"mean": float(raw.mean()), "std": float(raw.std()),
+                     "max": float(raw.max())}
+            if r.mode == "ldr" and not target.decode_srgb:   # stored as drawn, byte for byte
+                drawn = np.frombuffer(fbo.read(components=3), np.uint8)
+                entry["as_drawn"] = bool(np.array_equal(raw, drawn))
+            stats.append(entry)
+    return stats
 
 
-def _row(frame: Any, amplified: Any, lamp: float) -> dict[str, Any]:
+def _row(frame: Any, amplified: Any, lamp: float,
+         images: list[dict[str, float]] | None) -> dict[str, Any]:
     def vec(v: Any) -> list[float] | None:
         return None if v is None else [float(x) for x in np.ravel(v)]
 
@@ -150,7 +171,7 @@ def _row(frame: Any, amplified: Any, lamp: float) -> dict[str, Any]:
                                             "orientation": vec(h.orientation)},
             "amplifier": {"position": vec(amplified.position),
                           "orientation": vec(amplified.orientation)},
-            "gaze": vec(amplified.gaze), "lamp": float(lamp)}
+            "gaze": vec(amplified.gaze), "lamp": float(lamp), "images": images}
 
 
 def record_xr(out: str | os.PathLike[str], config: ScenarioConfig, *, duration_s: float,
