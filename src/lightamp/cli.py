@@ -86,7 +86,8 @@ def demo(config_path: Path | None, out_dir: Path, trace: Path | None, stereo: bo
 @click.option("--frames", "max_frames", type=click.IntRange(min=1), default=None, metavar="N",
               help="Stop after N frames (default: run until Esc or the window is closed).")
 @click.option("--screenshot", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Write the last frame shown, read back from the window, to this PNG.")
+              help="Write the last frame shown, read back from the window (with --xr: both "
+                   "eyes as they went to the runtime), to this PNG.")
 @click.option("--xr", "use_xr", is_flag=True,
               help="Show it in an OpenXR headset (needs lightamp[xr] and a runtime).")
 @click.option("--report", type=click.Path(dir_okay=False, path_type=Path), default=None,
@@ -107,10 +108,10 @@ def view(config_path: Path | None, opentrack: str | None, source_spec: str | Non
     if opentrack and source_spec:
         raise click.UsageError("give --opentrack or --source, not both")
     if use_xr:
-        if opentrack or source_spec or screenshot:
-            raise click.UsageError("--xr takes the head from the headset: no --opentrack, "
-                                   "--source or --screenshot with it")
-        _view_xr(config_path, sets, max_frames, use_filter, report, xr_graphics)
+        if opentrack or source_spec:
+            raise click.UsageError("--xr takes the head from the headset: no --opentrack "
+                                   "or --source with it")
+        _view_xr(config_path, sets, max_frames, use_filter, report, xr_graphics, screenshot)
         return
     if report is not None:
         raise click.UsageError("--report goes with --xr")
@@ -131,7 +132,8 @@ def view(config_path: Path | None, opentrack: str | None, source_spec: str | Non
 
 
 def _view_xr(config_path: Path | None, sets: tuple[str, ...], max_frames: int | None,
-             use_filter: bool, report: Path | None, graphics: str) -> None:
+             use_filter: bool, report: Path | None, graphics: str,
+             screenshot: Path | None) -> None:
     """``view --xr``: the scenario in the active OpenXR runtime."""
     from .scenarios import load_config
     from .scenarios.xr_app import run_xr_viewer
@@ -139,7 +141,8 @@ def _view_xr(config_path: Path | None, sets: tuple[str, ...], max_frames: int | 
     try:
         config = load_config(config_path, _parse_sets(sets))
         result = run_xr_viewer(config, max_frames=max_frames, use_filter=use_filter,
-                               graphics=graphics, measure=report is not None)
+                               graphics=graphics, measure=report is not None,
+                               screenshot=screenshot)
         if report is not None:
             result.save(report)
     except (ValueError, OSError, RuntimeError) as exc:
@@ -147,8 +150,9 @@ def _view_xr(config_path: Path | None, sets: tuple[str, ...], max_frames: int | 
     end = "ended cleanly" if result.ended_cleanly else f"ended in {result.states[-1:]}"
     click.echo(f"xr: {result.frames} frames, {result.submitted} submitted to "
                f"{result.info.get('system')}; session {end}")
-    if report is not None:
-        click.echo(f"wrote: {report}")
+    for path in (report, result.screenshot):
+        if path is not None:
+            click.echo(f"wrote: {path}")
 
 
 @main.command()

@@ -61,10 +61,17 @@ def test_view_and_record_in_a_real_runtime(tmp_path):
     env = dict(os.environ)
     frames = 12
     report = tmp_path / "xr.json"
-    done = _run(["view", "--xr", "--frames", str(frames), "--report", str(report)], env)
+    shot = tmp_path / "eyes.png"
+    done = _run(["view", "--xr", "--frames", str(frames), "--report", str(report),
+                 "--screenshot", str(shot)], env)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "session ended cleanly" in done.stdout
     r = json.loads(report.read_text())
+    from PIL import Image
+
+    eyes = np.asarray(Image.open(shot).convert("RGB"))
+    (w, h), _ = r["info"]["eye_sizes"]
+    assert eyes.shape == (h, 2 * w, 3) and eyes.std() > 5.0
     # frames were submitted: every frame the runtime said to render went in with a layer
     assert r["frames"] == frames == len(r["rows"])
     rendered = sum(row["rendered"] for row in r["rows"])

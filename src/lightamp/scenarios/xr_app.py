@@ -49,6 +49,7 @@ class XrRunResult:
     ended_cleanly: bool = False
     rows: list[dict[str, Any]] = field(default_factory=list)
     info: dict[str, Any] = field(default_factory=dict)
+    screenshot: str | None = None
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write this result as JSON (staged, then moved into place)."""
@@ -85,10 +86,12 @@ def _info(xrs: XrSession) -> dict[str, Any]:
 
 def run_xr_viewer(config: ScenarioConfig, *, max_frames: int | None = None,
                   use_filter: bool = False, amplified: bool = True, graphics: str = "auto",
-                  measure: bool = False,
+                  measure: bool = False, screenshot: str | os.PathLike[str] | None = None,
                   on_frame: Callable[[int], None] | None = None) -> XrRunResult:
     """Run the scenario in the active OpenXR runtime until it ends (or ``max_frames``).
-    ``measure`` reads each eye's image back from the runtime's texture into the rows.
+    ``measure`` reads each eye's image back from the runtime's texture into the rows;
+    ``screenshot`` writes the last frame's eyes, side by side, as they went to the
+    runtime, to this PNG.
 
     Raises :class:`~lightamp.outputs.openxr.runtime.XrError` (one line) without pyopenxr,
     a runtime or a headset."""
@@ -100,6 +103,7 @@ def run_xr_viewer(config: ScenarioConfig, *, max_frames: int | None = None,
         source = FilteredSource(head) if use_filter else head
         loop = sc.frame_loop(amplified=amplified, pose_source=source)
         renderers: dict[tuple[int, int], Renderer] = {}
+        last_eyes: list[np.ndarray] | None = [] if screenshot is not None else None
         try:
             for frame in xrs.frames(max_frames):
                 head.push(frame.head)
@@ -107,7 +111,7 @@ def run_xr_viewer(config: ScenarioConfig, *, max_frames: int | None = None,
                 images = None
                 if frame.should_render:
                     images = _draw_eyes(xrs, frame, sc.scene, config, renderers,
-                                        measure=measure)
+                                        measure=measure, keep=last_eyes)
                 result.rows.append(_row(frame, state.head, sc.lamp.effective, images))
                 result.frames += 1
                 if on_frame is not None:
@@ -123,18 +127,27 @@ def run_xr_viewer(config: ScenarioConfig, *, max_frames: int | None = None,
         result.states = [s.name for s in xrs.state.history]
         result.ended_cleanly = xrs.state.ended_cleanly
         result.info["dropped_poses"] = head.stats.dropped_total
+    if last_eyes:
+        from lightamp.render import save_png
+
+        height = max(img.shape[0] for img in last_eyes)
+        result.screenshot = str(save_png(np.concatenate(
+            [np.pad(img, ((0, height - img.shape[0]), (0, 0), (0, 0))) for img in last_eyes],
+            axis=1), screenshot))
     return result
 
 
 def _draw_eyes(xrs: XrSession, frame: Any, scene: Any, config: ScenarioConfig,
-               renderers: dict[tuple[int, int], Renderer], *,
-               measure: bool = False) -> list[dict[str, float]] | None:
+               renderers: dict[tuple[int, int], Renderer], *, measure: bool = False,
+               keep: list[np.ndarray] | None = None) -> list[dict[str, float]] | None:
     """Both eyes from one light packing, each into its swapchain image. With ``measure``,
     each image is read back from the runtime's texture: its mean and standard deviation
     (8-bit values as stored), its brightest value and, for an sRGB image of an LDR render,
-    whether it holds the renderer's image byte for byte."""
+    whether it holds the renderer's image byte for byte. ``keep`` receives the eyes'
+    images (row 0 at the top) as they went to the runtime."""
     pack = None
     stats = [] if measure else None
+    shots: list[np.ndarray] = []
     for eye, view in enumerate(frame.views):
         target = frame.eye_target(eye)
         r = renderers.get(target.size)
@@ -157,6 +170,14 @@ def _draw_eyes(xrs: XrSession, frame: Any, scene: Any, config: ScenarioConfig,
                 drawn = np.frombuffer(fbo.read(components=3), np.uint8)
                 entry["as_drawn"] = bool(np.array_equal(raw, drawn))
             stats.append(entry)
+        if keep is not None:
+            # the runtime's image where it holds display values (sRGB), else the drawn one
+            src = fbo if target.decode_srgb or r.mode != "ldr" else target.framebuffer
+            w, h = target.size
+            raw = np.frombuffer(src.read(components=3, dtype="f1"), np.uint8)
+            shots.append(raw.reshape(h, w, 3)[::-1])
+    if keep is not None and len(shots) == len(frame.views):
+        keep[:] = shots
     return stats
 
 
