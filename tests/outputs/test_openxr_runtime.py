@@ -99,6 +99,8 @@ def test_view_and_record_in_a_real_runtime(tmp_path):
     ts = [row["t"] for row in r["rows"]]
     assert ts[0] == 0.0 and all(b > a for a, b in zip(ts, ts[1:], strict=False))
     assert r["info"]["color_format"] is not None and r["info"]["dropped_poses"] == 0
+    if r["info"]["depth_format"] is not None:      # XR_KHR_composition_layer_depth
+        assert r["info"]["frames_with_depth"] == r["submitted"]
     # recording: the same head, as a trace the demo can replay
     trace = tmp_path / "head.csv"
     done = _run(["record", str(trace), "--source", "xr", "--duration", "0.5"], env)

@@ -124,6 +124,7 @@ def run_xr_viewer(config: ScenarioConfig, *, max_frames: int | None = None,
             for r in renderers.values():
                 r.close()
         result.submitted = xrs.frames_submitted
+        result.info["frames_with_depth"] = xrs.frames_with_depth
         result.states = [s.name for s in xrs.state.history]
         result.ended_cleanly = xrs.state.ended_cleanly
         result.info["dropped_poses"] = head.stats.dropped_total
@@ -162,6 +163,7 @@ def _draw_eyes(xrs: XrSession, frame: Any, scene: Any, config: ScenarioConfig,
                           decode_srgb=target.decode_srgb)
         if target.depth is not None and fbo.depth_attachment is not None:
             xrs.present.depth(fbo.depth_attachment, target.depth)
+            target.depth_written = True           # HDR's display image has no depth
         if stats is not None:
             raw = np.frombuffer(target.framebuffer.read(components=3), np.uint8)
             entry = {"mean": float(raw.mean()), "std": float(raw.std()),

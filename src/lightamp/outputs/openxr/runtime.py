@@ -107,7 +107,9 @@ def _runtime_detail(exc: Exception) -> str:
 
 @dataclass
 class EyeTarget:
-    """One eye's acquired swapchain image: draw into ``framebuffer`` (and ``depth``)."""
+    """One eye's acquired swapchain image: draw into ``framebuffer`` (and ``depth``; set
+    ``depth_written`` when you did: depth is submitted only for frames whose every eye
+    wrote it)."""
 
     eye: int
     view: View
@@ -115,6 +117,7 @@ class EyeTarget:
     depth: Any | None
     size: tuple[int, int]
     decode_srgb: bool
+    depth_written: bool = False
 
 
 @dataclass
@@ -142,7 +145,8 @@ class XrFrame:
     views: list[View]
     _session: XrSession = field(repr=False)
     _xr_views: Any = field(repr=False, default=None)
-    _acquired: dict[int, int] = field(repr=False, default_factory=dict)
+    _acquired: dict[int, dict[str, int]] = field(repr=False, default_factory=dict)
+    _targets: dict[int, EyeTarget] = field(repr=False, default_factory=dict)
 
     def eye_target(self, eye: int) -> EyeTarget:
         """Acquire and wait for ``eye``'s swapchain image; it is released and submitted
@@ -172,7 +176,8 @@ class XrSession:
     color_format, encoding : the colour swapchain format and how values go in it.
     depth_format : the depth swapchain format, or ``None`` without depth.
     gaze_supported : whether eye gaze is tracked.
-    frames_submitted : frames ended with a projection layer; ``frames_ended`` all ended.
+    frames_submitted : frames ended with a projection layer; ``frames_ended`` all ended;
+        ``frames_with_depth`` those submitted with depth.
     """
 
     def __init__(self, *, anchor: Anchor | None = None, near: float = 0.05,
@@ -190,7 +195,7 @@ class XrSession:
         self.state = SessionStateMachine()
         self.instance = self.system = self.session = None
         self.ctx = None
-        self.frames_submitted = self.frames_ended = 0
+        self.frames_submitted = self.frames_ended = self.frames_with_depth = 0
         self.gaze_supported = False
         self.depth_format: int | None = None
         self.color_format: int | None = None
@@ -556,10 +561,12 @@ class XrSession:
         frame._acquired[eye] = indices
         depth = chain["depth_images"].framebuffers[indices["depth"]] if "depth" in chain \
             else None
-        return EyeTarget(eye=eye, view=frame.views[eye],
-                         framebuffer=chain["color_images"].framebuffers[indices["color"]],
-                         depth=depth, size=chain["size"],
-                         decode_srgb=self.encoding == "linear")
+        target = EyeTarget(eye=eye, view=frame.views[eye],
+                           framebuffer=chain["color_images"].framebuffers[indices["color"]],
+                           depth=depth, size=chain["size"],
+                           decode_srgb=self.encoding == "linear")
+        frame._targets[eye] = target
+        return target
 
     def _end_dangling(self) -> None:
         """End a frame that was waited for (or begun) but never ended, e.g. when Ctrl-C
@@ -578,7 +585,8 @@ class XrSession:
     def _end_frame(self, frame: XrFrame) -> None:
         self._pending = None                    # ended below, whatever happens
         xr = _xr()
-        layers = []
+        layers: list[Any] = []
+        depth_infos: list[Any] = []
         rendered = bool(frame._acquired) and len(frame._acquired) == len(self._swapchains)
         if frame._acquired:
             self.ctx.finish()
@@ -588,13 +596,13 @@ class XrSession:
                 xr.release_swapchain_image(chain[kind], xr.SwapchainImageReleaseInfo())
         if rendered and frame.should_render:
             proj_views = []
-            depth_infos = []
+            with_depth = all(t.depth_written for t in frame._targets.values())
             for eye, located in enumerate(frame._xr_views):
                 chain = self._swapchains[eye]
                 w, h = chain["size"]
                 rect = xr.Rect2Di(offset=xr.Offset2Di(0, 0), extent=xr.Extent2Di(w, h))
                 nxt = None
-                if "depth" in chain:
+                if "depth" in chain and with_depth:
                     info = xr.CompositionLayerDepthInfoKHR(
                         sub_image=xr.SwapchainSubImage(swapchain=chain["depth"],
                                                        image_rect=rect),
@@ -614,6 +622,7 @@ class XrSession:
         self.frames_ended += 1
         if layers:
             self.frames_submitted += 1
+            self.frames_with_depth += bool(depth_infos)
 
     # --- closing ----------------------------------------------------------------------
     def close(self) -> None:
