@@ -42,6 +42,17 @@ def test_without_pyopenxr_it_says_which_extra_to_install(monkeypatch):
         runtime.runtime_extensions()
 
 
+def test_failed_calls_are_one_line_naming_what_was_going_on():
+    import xr
+
+    lost = runtime._failed(xr.SessionLostError(), "running frames")
+    assert "session was lost while running frames" in str(lost) and "headset" in str(lost)
+    other = runtime._failed(xr.ValidationFailureError(), "opening the session")
+    assert str(other).startswith("OpenXR: the runtime refused a call while opening the "
+                                 "session (ValidationFailureError")
+    assert "\n" not in str(lost) + str(other)
+
+
 def test_bad_option_mixes_are_refused():
     done = _run(["view", "--xr", "--opentrack"], dict(os.environ), timeout=60)
     assert done.returncode == 2 and "--xr takes the head from the headset" in done.stderr

@@ -105,6 +105,16 @@ def _runtime_detail(exc: Exception) -> str:
     return f"{name}, XR_RUNTIME_JSON={where}" if where else name
 
 
+def _failed(exc: Exception, doing: str) -> XrError:
+    """One line for an OpenXR call that failed."""
+    xr = _xr()
+    if isinstance(exc, xr.SessionLostError | xr.InstanceLostError):
+        return XrError(f"OpenXR: the session was lost while {doing} ({type(exc).__name__}): "
+                       f"was the headset disconnected or the runtime stopped?")
+    return XrError(f"OpenXR: the runtime refused a call while {doing} "
+                   f"({type(exc).__name__}: {' '.join(str(exc).split()) or 'no detail'})")
+
+
 @dataclass
 class EyeTarget:
     """One eye's acquired swapchain image: draw into ``framebuffer`` (and ``depth``; set
@@ -227,6 +237,13 @@ class XrSession:
     def open(self) -> None:
         """Create the instance, system, GL context, session, spaces and swapchains."""
         xr = _xr()
+        try:
+            self._open()
+        except xr.ErrorResult as exc:
+            raise _failed(exc, "opening the session") from exc
+
+    def _open(self) -> None:
+        xr = _xr()
         offered = runtime_extensions()
         backend = self._backend(offered)
         wanted = [EXT_OPENGL] + ([EXT_EGL] if backend == "egl" else [])
@@ -239,7 +256,7 @@ class XrSession:
                 application_info=xr.ApplicationInfo(application_name=self.app_name,
                                                     engine_name="lightamp"),
                 enabled_extension_names=wanted))
-        except xr.ErrorResult as exc:
+        except xr.RuntimeUnavailableError as exc:
             raise XrError(NO_RUNTIME.format(detail=_runtime_detail(exc))) from exc
         self.extensions = wanted
         props = xr.get_instance_properties(self.instance)
@@ -445,7 +462,15 @@ class XrSession:
 
         The loop body draws each eye through :meth:`XrFrame.eye_target`; the frame is
         ended when the body returns. ``idle_timeout_s``: how long to wait for the
-        runtime to start the session before giving up (``XrError``)."""
+        runtime to start the session before giving up (``XrError``). An OpenXR call that
+        fails raises :class:`XrError` naming it."""
+        xr = _xr()
+        try:
+            yield from self._frames(max_frames, idle_timeout_s)
+        except xr.ErrorResult as exc:
+            raise _failed(exc, "running frames") from exc
+
+    def _frames(self, max_frames: int | None, idle_timeout_s: float) -> Iterator[XrFrame]:
         import time
 
         xr = _xr()
