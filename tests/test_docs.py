@@ -60,11 +60,17 @@ def test_rest_that_pdoc_leaves_as_it_is_is_a_problem():
 
 def _public_docstrings():
     """``(name, cleaned docstring)`` of every module, class, function and method defined in
-    lightamp (what the reference shows)."""
+    the reference's packages (``build_docs.MODULES``) and the modules they import: the
+    package's own code, without importing a module an optional extra would need."""
+    import sys
+
+    for name in build_docs.MODULES:
+        importlib.import_module(name)
     names = ["lightamp"] + [m.name for m in pkgutil.walk_packages(lightamp.__path__,
-                                                                   "lightamp.")]
+                                                                   "lightamp.")
+                            if m.name in sys.modules]
     for name in names:
-        module = importlib.import_module(name)
+        module = sys.modules[name]
         yield name, inspect.getdoc(module) or ""
         for attr, obj in vars(module).items():
             if attr.startswith("_") or getattr(obj, "__module__", None) != name:
