@@ -88,6 +88,15 @@ def test_docs_link_only_files_inside_the_repository():
     assert not problems, "\n".join(problems)
 
 
+def test_every_page_in_docs_is_linked_from_the_readme():
+    linked = {(README.parent / t.partition("#")[0]).resolve()
+              for t in link_targets(README.read_text()) if not t.startswith(WEB)}
+    pages = sorted((ROOT / "docs").rglob("*.md"))
+    assert len(pages) > 3
+    missing = [str(p.relative_to(ROOT)) for p in pages if p.resolve() not in linked]
+    assert not missing, f"not linked from README.md: {missing}"
+
+
 def test_the_link_check_catches_bad_links(tmp_path):
     (tmp_path / "docs").mkdir()
     (tmp_path / "docs" / "a.md").write_text("# A title\n")

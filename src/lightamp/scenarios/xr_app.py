@@ -1,7 +1,7 @@
 """``lightamp view --xr`` and ``lightamp record --source xr``: the scenario on a headset.
 
-One OpenXR frame, in the method's order (SPEC §5): ``xrWaitFrame`` and the head and eyes
-located at the predicted display time → the frame loop (pose → scene transforms → the
+One OpenXR frame, in the frame loop's order (docs/method.md): ``xrWaitFrame`` and the head
+and eyes located at the predicted display time → the frame loop (pose → scene transforms → the
 amplifier, once, for the head) → both eyes rendered with those intensities into the
 swapchain images → ``xrEndFrame``. The runtime's ``LOCAL`` space is anchored at the
 scenario's eye, facing the window, so a headset user stands where the demo's viewer does.

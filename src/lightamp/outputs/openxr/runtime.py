@@ -123,14 +123,21 @@ class XrFrame:
 
     Attributes
     ----------
-    index : frame number from 0 (frames the runtime had us wait for).
-    t : predicted display time, seconds since the first frame's.
-    dt : seconds since the previous frame's predicted display time.
-    display_time : the runtime's ``XrTime`` (nanoseconds).
-    should_render : the runtime will show this frame's layers.
-    head : the head pose (world, gaze in head coordinates) at ``t``, or ``None`` when the
+    index
+        frame number from 0 (frames the runtime had us wait for).
+    t
+        predicted display time, seconds since the first frame's.
+    dt
+        seconds since the previous frame's predicted display time.
+    display_time
+        the runtime's ``XrTime`` (nanoseconds).
+    should_render
+        the runtime will show this frame's layers.
+    head
+        the head pose (world, gaze in head coordinates) at ``t``, or ``None`` when the
         runtime could not locate it (the frame loop keeps the last pose).
-    views : one :class:`View` per eye (world), or ``[]`` when they could not be located.
+    views
+        one :class:`View` per eye (world), or ``[]`` when they could not be located.
     """
 
     index: int
@@ -155,24 +162,37 @@ class XrSession:
 
     Parameters
     ----------
-    anchor : where the runtime's ``LOCAL`` space sits in the scene.
-    near, far : clip planes of the eyes' views, metres (also the depth layer's).
-    graphics : ``"egl"`` (``XR_MNDX_egl_enable``), ``"glx"`` (``XR_KHR_opengl_enable`` on
+    anchor
+        where the runtime's ``LOCAL`` space sits in the scene.
+    near, far
+        clip planes of the eyes' views, metres (also the depth layer's).
+    graphics
+        ``"egl"`` (``XR_MNDX_egl_enable``), ``"glx"`` (``XR_KHR_opengl_enable`` on
         a hidden glfw window), or ``"auto"``: EGL where offered, else GLX.
-    eye_gaze : use ``XR_EXT_eye_gaze_interaction`` when the system supports it.
-    depth : submit depth (``XR_KHR_composition_layer_depth``) when offered.
-    render : make swapchains (``False``: a pose-only session that submits empty frames,
+    eye_gaze
+        use ``XR_EXT_eye_gaze_interaction`` when the system supports it.
+    depth
+        submit depth (``XR_KHR_composition_layer_depth``) when offered.
+    render
+        make swapchains (``False``: a pose-only session that submits empty frames,
         e.g. for recording a trace).
 
     Attributes
     ----------
-    ctx : the moderngl context on the session's GL context (render with it).
-    state : the :class:`SessionStateMachine`.
-    runtime_name, system_name : as the runtime reports them.
-    color_format, encoding : the colour swapchain format and how values go in it.
-    depth_format : the depth swapchain format, or ``None`` without depth.
-    gaze_supported : whether eye gaze is tracked.
-    frames_submitted : frames ended with a projection layer; ``frames_ended`` all ended.
+    ctx
+        the moderngl context on the session's GL context (render with it).
+    state
+        the :class:`SessionStateMachine`.
+    runtime_name, system_name
+        as the runtime reports them.
+    color_format, encoding
+        the colour swapchain format and how values go in it.
+    depth_format
+        the depth swapchain format, or ``None`` without depth.
+    gaze_supported
+        whether eye gaze is tracked.
+    frames_submitted
+        frames ended with a projection layer; ``frames_ended`` all ended.
     """
 
     def __init__(self, *, anchor: Anchor | None = None, near: float = 0.05,

@@ -81,14 +81,20 @@ class SessionStateMachine:
 
     Attributes
     ----------
-    state : the current :class:`SessionState`.
-    running : between a successful ``xrBeginSession`` and ``xrEndSession``: frames must
+    state
+        the current :class:`SessionState`.
+    running
+        between a successful ``xrBeginSession`` and ``xrEndSession``: frames must
         be waited, begun and ended.
-    quit : the app should leave its loop (``EXITING``, ``LOSS_PENDING``, instance lost).
-    exit_requested : the app asked to end (``xrRequestExitSession``), e.g. after
+    quit
+        the app should leave its loop (``EXITING``, ``LOSS_PENDING``, instance lost).
+    exit_requested
+        the app asked to end (``xrRequestExitSession``), e.g. after
         ``--frames N``; the runtime then goes STOPPING → IDLE → EXITING.
-    history : every state entered, in order.
-    unexpected : transitions outside :data:`EXPECTED` (followed anyway).
+    history
+        every state entered, in order.
+    unexpected
+        transitions outside :data:`EXPECTED` (followed anyway).
     """
 
     def __init__(self) -> None:

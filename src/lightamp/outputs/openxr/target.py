@@ -74,10 +74,14 @@ class ExternalImages:
 
     Parameters
     ----------
-    ctx : the moderngl context the textures live in.
-    names : the GL texture names.
-    size : ``(width, height)`` pixels.
-    depth : the textures hold depth (a depth format), not colour.
+    ctx
+        the moderngl context the textures live in.
+    names
+        the GL texture names.
+    size
+        ``(width, height)`` pixels.
+    depth
+        the textures hold depth (a depth format), not colour.
     """
 
     def __init__(self, ctx: moderngl.Context, names: Sequence[int], size: tuple[int, int], *,
