@@ -3,7 +3,7 @@
 Run: ``make bench`` (or ``python benchmarks/bench_amplifier.py [--quick]``).
 
 - *naive*: the paper's pseudocode as a Python loop over light objects, one light at a time;
-- *amplifier*: ``Amplifier.update`` on a struct-of-arrays :class:`lightamp.LightSet`;
+- *amplifier*: ``Amplifier.update`` on a struct-of-arrays :class:`lightamp.AmplifierLights`;
 - *floor*: one numpy pass that reads every input array once and writes one output
   (``base · (1 + p·g + d·g)``, into preallocated arrays), i.e. the memory traffic any
   vectorised version must pay.
@@ -14,9 +14,9 @@ amplifier and the floor are timed interleaved, so both see the same machine nois
 ``--frame`` times instead what a frame loop pays per frame around the amplifier, in the
 renderer benchmark's night park (``bench_render.build_scene``) at 64 and 1,000 lights, the
 way it was (*objects*: each light node written into its light, the lights packed into a
-LightSet and validated, ``effective`` set node by node, the GPU pack read light by light)
+AmplifierLights and validated, ``effective`` set node by node, the GPU pack read light by light)
 against the scene's light table (*table*: world geometry placed in one vectorised step,
-the amplifier on the kept LightSet, the GPU pack gathered from the table's arrays).
+the amplifier on the kept AmplifierLights, the GPU pack gathered from the table's arrays).
 Both are timed interleaved on two copies of the same scene.
 """
 
@@ -34,18 +34,18 @@ import lightamp as la
 from lightamp.core.terms import fovea_radius
 
 
-def make_lights(n: int, seed: int = 0) -> la.LightSet:
+def make_lights(n: int, seed: int = 0) -> la.AmplifierLights:
     rng = np.random.default_rng(seed)
     kind = rng.integers(0, 3, n).astype(np.int8)
     position = rng.normal(size=(n, 3)) * 20
     direction = rng.normal(size=(n, 3))
     direction /= np.linalg.norm(direction, axis=1, keepdims=True)
     beam = (kind == la.core.SPOT) & (rng.random(n) < 0.25)
-    return la.LightSet(kind, position, direction, rng.random(n) * 5, beam=beam,
+    return la.AmplifierLights(kind, position, direction, rng.random(n) * 5, beam=beam,
                        d_min=1.0, d_max=10.0)
 
 
-def naive(ls: la.LightSet, eye, gaze, gain_d=1.0, gain_a=1.0) -> list[float]:
+def naive(ls: la.AmplifierLights, eye, gaze, gain_d=1.0, gain_a=1.0) -> list[float]:
     """The paper's loop: for every light, its factor from the camera, one at a time."""
     s_f = fovea_radius()
     ex, ey, ez = eye
@@ -82,7 +82,7 @@ class Floor:
     def __init__(self, n: int) -> None:
         self.a, self.b = np.empty(n), np.empty(n)
 
-    def __call__(self, ls: la.LightSet, eye, gaze) -> np.ndarray:
+    def __call__(self, ls: la.AmplifierLights, eye, gaze) -> np.ndarray:
         np.matmul(ls.position, gaze, out=self.a)
         np.matmul(ls.direction, gaze, out=self.b)
         self.a += self.b

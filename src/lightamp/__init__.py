@@ -7,11 +7,11 @@ in subpackages and are imported only when used.
 from .core import (
     PROFILES,
     Amplifier,
+    AmplifierLights,
     Beam,
     DirectionalLight,
     HMDProfile,
     Light,
-    LightSet,
     PointLight,
     Pose,
     SpotLight,
@@ -22,6 +22,6 @@ from .core import (
 __version__ = "0.1.0"
 
 __all__ = [
-    "PROFILES", "Amplifier", "Beam", "DirectionalLight", "HMDProfile", "Light", "LightSet",
-    "PointLight", "Pose", "SpotLight", "Viewer", "presets", "__version__",
+    "PROFILES", "Amplifier", "AmplifierLights", "Beam", "DirectionalLight", "HMDProfile",
+    "Light", "PointLight", "Pose", "SpotLight", "Viewer", "presets", "__version__",
 ]

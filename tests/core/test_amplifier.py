@@ -9,7 +9,7 @@ from numpy.testing import assert_allclose
 import lightamp as la
 from lightamp.core import terms
 from lightamp.core.amplifier import _BLOCK
-from lightamp.core.lights import W_ROW
+from lightamp.core.light_arrays import W_ROW
 
 VIEWER = la.Viewer(position=(0, 1.7, 0), forward=(0, 0, -1))
 
@@ -124,7 +124,7 @@ def test_lightset_matches_list():
         else:
             lights.append(la.SpotLight(position=pos, direction=d, beam=la.Beam(0.5, 8.0)))
     amp = la.Amplifier(gain_d=1.5, gain_a=0.7)
-    ls = la.LightSet.from_lights(lights, gain_d=amp.gain_d, gain_a=amp.gain_a)
+    ls = la.AmplifierLights.from_lights(lights, gain_d=amp.gain_d, gain_a=amp.gain_a)
     assert_allclose(amp.update(lights, VIEWER), amp.update(ls, VIEWER), rtol=1e-15)
 
 
@@ -172,13 +172,13 @@ def test_blocked_evaluation_matches_per_light():
     kind = rng.integers(0, 3, n)
     d = rng.normal(size=(n, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    ls = la.LightSet(kind, rng.normal(size=(n, 3)) * 30, d, rng.random(n) * 4,
+    ls = la.AmplifierLights(kind, rng.normal(size=(n, 3)) * 30, d, rng.random(n) * 4,
                      beam=(kind == 2) & (rng.random(n) < 0.1), d_min=1.0, d_max=10.0)
     amp = la.Amplifier()
     whole = amp.update(ls, VIEWER)
     picks = rng.choice(n, 300, replace=False)
     for i in picks:
-        one = la.LightSet(ls.kind[i:i + 1], ls.position[i:i + 1], ls.direction[i:i + 1],
+        one = la.AmplifierLights(ls.kind[i:i + 1], ls.position[i:i + 1], ls.direction[i:i + 1],
                           ls.intensity[i:i + 1], beam=ls.beam[i:i + 1], d_min=1.0, d_max=10.0)
         assert whole[i] == pytest.approx(amp.update(one, VIEWER)[0], rel=1e-12)
 
@@ -189,7 +189,7 @@ def test_terms_agree_with_update():
     kind = rng.integers(0, 3, n)
     d = rng.normal(size=(n, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    ls = la.LightSet(kind, rng.normal(size=(n, 3)) * 10, d, rng.random(n),
+    ls = la.AmplifierLights(kind, rng.normal(size=(n, 3)) * 10, d, rng.random(n),
                      beam=(kind == 2) & (rng.random(n) < 0.2), d_min=0.5, d_max=4.0)
     amp = la.Amplifier(gain_d=0.8, gain_a=1.9)
     t = amp.terms(ls, VIEWER)
@@ -207,20 +207,20 @@ def test_adaptation_state_follows_lights_not_positions():
     amp.update([near, side], VIEWER)
     # The list reordered: each light keeps its own state (no jump toward the other's).
     assert_allclose(amp.update([side, near], VIEWER, dt=0.0), [1.0, 5.0])
-    # Another LightSet of the same size starts afresh at its own targets.
-    ls = la.LightSet.from_lights([side, near], gain_d=4.0)
-    ls2 = la.LightSet.from_lights([near, side], gain_d=4.0)
+    # Another AmplifierLights of the same size starts afresh at its own targets.
+    ls = la.AmplifierLights.from_lights([side, near], gain_d=4.0)
+    ls2 = la.AmplifierLights.from_lights([near, side], gain_d=4.0)
     amp.update(ls, VIEWER)
     assert_allclose(amp.update(ls2, VIEWER, dt=0.0), [5.0, 1.0])
 
 
 def test_lightset_arrays_replaced_or_written_in_place_are_used():
-    """``position``/``direction`` view ``LightSet.geometry``; replacing them repacks it."""
-    ls = la.LightSet([1, 2], [[0, 1.7, -5], [3, 1.7, -5]], [[0, 0, 1], [0, 0, 1]], [1, 1])
+    """``position``/``direction`` view ``AmplifierLights.geometry``; replacing them repacks it."""
+    ls = la.AmplifierLights([1, 2], [[0, 1.7, -5], [3, 1.7, -5]], [[0, 0, 1], [0, 0, 1]], [1, 1])
     amp = la.Amplifier()
     moved = [[0, 1.7, -5], [0, 1.7, -8]]
     ls.position = np.array(moved)             # a new array
-    fresh = la.LightSet([1, 2], moved, [[0, 0, 1], [0, 0, 1]], [1, 1])
+    fresh = la.AmplifierLights([1, 2], moved, [[0, 0, 1], [0, 0, 1]], [1, 1])
     assert_allclose(amp.update(ls, VIEWER), amp.update(fresh, VIEWER), rtol=1e-15)
     ls.direction[1] = (1.0, 0.0, 0.0)         # in place: the spot no longer faces the eye
     fresh.direction[1] = (1.0, 0.0, 0.0)
@@ -240,18 +240,18 @@ def test_constant_and_per_light_gains_agree():
     beam = dict(beam=(kind == 2) & (rng.random(n) < 0.3), d_min=0.5, d_max=6.0)
     for rule, gd, ga in (("gain", 0.7, 2.5), ("gain", 0.0, 0.0), ("paper", 1.0, 1.0)):
         amp = la.Amplifier(rule, gain_d=gd, gain_a=ga, max_gain=3.0)
-        shared = amp.update(la.LightSet(*args, **beam), VIEWER)
-        own = amp.update(la.LightSet(*args, gain_d=np.full(n, gd), gain_a=np.full(n, ga),
+        shared = amp.update(la.AmplifierLights(*args, **beam), VIEWER)
+        own = amp.update(la.AmplifierLights(*args, gain_d=np.full(n, gd), gain_a=np.full(n, ga),
                                      **beam), VIEWER)
         assert_allclose(shared, own, rtol=1e-13)
-        assert_allclose(shared, amp.terms(la.LightSet(*args, **beam), VIEWER).effective,
+        assert_allclose(shared, amp.terms(la.AmplifierLights(*args, **beam), VIEWER).effective,
                         rtol=1e-13)
 
 
 def test_replaced_beam_range_is_used():
     """The beam lamps' cached ``d_max``/span follow a replaced ``d_max`` array."""
     lamp = [[4.0, 1.7, -10.0]]                # 4 m beside the eye, beam along +z
-    ls = la.LightSet([2], lamp, [[0, 0, 1]], [1.0], beam=[True], d_min=1.0, d_max=10.0)
+    ls = la.AmplifierLights([2], lamp, [[0, 0, 1]], [1.0], beam=[True], d_min=1.0, d_max=10.0)
     amp = la.Amplifier(gain_a=0.0)
     assert amp.update(ls, VIEWER)[0] == pytest.approx(1 + 6 / 9)
     ls.d_max = np.array([5.0])
@@ -272,7 +272,7 @@ def test_few_beam_lamps_in_floats_equal_the_vectorised_path():
         beam = np.zeros(n, bool)
         beam[rng.choice(n, count, replace=False)] = True
         beam[0] = True
-        ls = la.LightSet(kind, p, d, rng.random(n) + 0.5, beam=beam,
+        ls = la.AmplifierLights(kind, p, d, rng.random(n) + 0.5, beam=beam,
                          d_min=rng.uniform(0, 2, n), d_max=rng.uniform(3, 12, n))
         idx, d_max, inv_span = ls.beam_lamps
         floats = amplifier_module._few_beams(ls.geometry, idx, VIEWER.position, d_max,
@@ -282,7 +282,7 @@ def test_few_beam_lamps_in_floats_equal_the_vectorised_path():
         assert_allclose(floats, arrays, rtol=1e-12, atol=1e-12)
         assert floats.min() >= 0 and floats.max() <= 1 and floats.max() > 0
         one_by_one = [la.Amplifier(gain_a=0.0).update(
-            la.LightSet([2], p[i:i + 1], d[i:i + 1], [1.0], beam=[True],
+            la.AmplifierLights([2], p[i:i + 1], d[i:i + 1], [1.0], beam=[True],
                         d_min=ls.d_min[i:i + 1], d_max=ls.d_max[i:i + 1]), VIEWER)[0] - 1
             for i in idx]
         assert_allclose(la.Amplifier(gain_a=0.0).terms(ls, VIEWER).D[idx], one_by_one,

@@ -7,7 +7,7 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 import lightamp as la
-from lightamp.core.lights import TABLE_COLUMNS, LightTable
+from lightamp.core.light_table import TABLE_COLUMNS, LightTable
 
 VIEWER = la.Viewer(position=(0, 1.7, 0), forward=(0.2, -0.1, -1))
 
@@ -25,11 +25,11 @@ def _lights():
 
 
 def _same_as_fresh(table, lights, amp):
-    """The table (kept in step) equals a table and a LightSet built from scratch now."""
+    """The table (kept in step) equals a table and a AmplifierLights built from scratch now."""
     fresh = LightTable(lights)
     assert_array_equal(table.fields, fresh.fields)
-    ls = table.light_set(amp.gain_d, amp.gain_a)
-    ref = la.LightSet.from_lights(lights, gain_d=amp.gain_d, gain_a=amp.gain_a)
+    ls = table.amplifier_lights(amp.gain_d, amp.gain_a)
+    ref = la.AmplifierLights.from_lights(lights, gain_d=amp.gain_d, gain_a=amp.gain_a)
     for name in ("kind", "intensity", "enabled", "beam", "d_min", "d_max"):
         assert_array_equal(getattr(ls, name), getattr(ref, name), err_msg=name)
     assert_array_equal(ls.beam_indices, ref.beam_indices)
@@ -62,13 +62,13 @@ def test_an_assigned_field_is_picked_up(what, edit):
     lights = _lights()
     amp = la.Amplifier(gain_d=1.5, gain_a=0.7)
     table = LightTable(lights)
-    table.light_set(amp.gain_d, amp.gain_a)
-    before = amp.update(table.light_set(amp.gain_d, amp.gain_a), VIEWER).copy()
+    table.amplifier_lights(amp.gain_d, amp.gain_a)
+    before = amp.update(table.amplifier_lights(amp.gain_d, amp.gain_a), VIEWER).copy()
     assert table.sync(lights) is False                   # nothing changed: nothing repacked
     edit(lights)
     assert table.sync(lights) is True
     _same_as_fresh(table, lights, amp)
-    assert not np.array_equal(amp.update(table.light_set(amp.gain_d, amp.gain_a), VIEWER),
+    assert not np.array_equal(amp.update(table.amplifier_lights(amp.gain_d, amp.gain_a), VIEWER),
                               before) or what in ("color", "ambient", "attenuation",
                                                   "cutoff", "exponent")
     assert table.sync(lights) is False
@@ -157,23 +157,23 @@ def test_place_writes_geometry_without_marking_changes():
 def test_gains_resolved_per_amplifier():
     lights = _lights()
     table = LightTable(lights)
-    ls = table.light_set(3.0, 0.5)
+    ls = table.amplifier_lights(3.0, 0.5)
     assert ls.gain_d.tolist() == [3.0, 2.0, 3.0, 3.0, 3.0]    # bulb keeps its own 2.0
     assert ls.gain_a is None                                     # none has its own
     lights[1].gain_d = None
     table.sync(lights)
-    ls = table.light_set(3.0, 0.5)
+    ls = table.amplifier_lights(3.0, 0.5)
     assert ls.gain_d is None                                     # folded by the amplifier
-    assert np.isnan(table.fields[:, TABLE_COLUMNS["gain_d"]]).all()
+    assert not table.fields[:, TABLE_COLUMNS["has_gain_d"]].any()
 
 
 def test_adaptation_state_survives_a_rebuild():
     lights = _lights()
     amp = la.Amplifier(gain_d=4.0, rise_s=1.0, fall_s=1.0)
     table = LightTable(lights)
-    first = amp.update(table.light_set(amp.gain_d, amp.gain_a), VIEWER).copy()
+    first = amp.update(table.amplifier_lights(amp.gain_d, amp.gain_a), VIEWER).copy()
     table.sync(lights[::-1])                            # another order: a new set
-    again = amp.update(table.light_set(amp.gain_d, amp.gain_a), VIEWER, dt=0.0)
+    again = amp.update(table.amplifier_lights(amp.gain_d, amp.gain_a), VIEWER, dt=0.0)
     assert_allclose(again, first[::-1])                 # each light kept its own state
 
 

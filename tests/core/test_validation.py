@@ -75,9 +75,9 @@ def test_bad_dt(dt):
 
 def test_lightset_validation_names_index():
     with pytest.raises(ValueError, match="light 2: direction"):
-        la.LightSet(kind=[1, 1, 2], position=np.zeros((3, 3)),
+        la.AmplifierLights(kind=[1, 1, 2], position=np.zeros((3, 3)),
                     direction=[[0, 0, 1], [0, 0, 1], [0, 0, 2]], intensity=[1, 1, 1])
-    ls = la.LightSet(kind=[1, 1], position=[[0, 0, -1], [0, 0, -2]],
+    ls = la.AmplifierLights(kind=[1, 1], position=[[0, 0, -1], [0, 0, -2]],
                      direction=[[0, 0, 1]] * 2, intensity=[1, 1])
     ls.position[1, 1] = math.nan              # changed in place after validation
     with pytest.raises(ValueError, match="light 1: position"):
@@ -94,7 +94,7 @@ def test_unknown_hmd():
 
 
 def test_garbage_in_fields_a_kind_ignores_never_reaches_a_light():
-    ls = la.LightSet(kind=[0, 1], position=[[0, 0, 0], [0, 0, -3]],
+    ls = la.AmplifierLights(kind=[0, 1], position=[[0, 0, 0], [0, 0, -3]],
                      direction=[[0, 0, 1], [0, 0, 1]], intensity=[1, 1])
     ls.position[0] = math.nan            # a directional light's position: not used
     ls.direction[1] = math.inf           # a point light's direction: not used
@@ -103,7 +103,7 @@ def test_garbage_in_fields_a_kind_ignores_never_reaches_a_light():
 
 
 def test_absurdly_far_lights_still_give_finite_results():
-    ls = la.LightSet(kind=[1, 2], position=[[1e308, 1e308, -1e308], [-1e308, 0, 1e308]],
+    ls = la.AmplifierLights(kind=[1, 2], position=[[1e308, 1e308, -1e308], [-1e308, 0, 1e308]],
                      direction=[[0, 0, 1]] * 2, intensity=[1, 1])
     eff = la.Amplifier().update(ls, VIEWER)
     assert np.all(np.isfinite(eff)) and np.all(eff >= 1.0)
@@ -113,7 +113,7 @@ def test_lightset_per_light_arrays_are_read_only_views():
     """Gains and beam ranges are replaced, not written in place (their derived values are
     cached), so an in-place write fails loudly instead of being ignored."""
     d_max = np.array([10.0, 12.0])
-    ls = la.LightSet(kind=[2, 2], position=[[0, 0, -1], [0, 0, -2]],
+    ls = la.AmplifierLights(kind=[2, 2], position=[[0, 0, -1], [0, 0, -2]],
                      direction=[[0, 0, 1]] * 2, intensity=[1, 1], gain_d=[1.0, 2.0],
                      beam=[True, True], d_min=1.0, d_max=d_max)
     for name in ("gain_d", "d_min", "d_max", "beam"):

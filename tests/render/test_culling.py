@@ -416,7 +416,7 @@ def _reference_lists(pack, view, projection, width, height, *, tile, error, brac
     with np.errstate(invalid="ignore"):
         bounds = np.where(bt > 0, bt * t._attenuation(k, dist), 0.0)
     cos_wide = np.clip(pack.cos_cutoff[rows] - t._COS_SLACK, -1.0, 1.0)
-    sp = np.flatnonzero((pack.cos_cutoff[rows] > -1.5) & (cos_wide > 1e-3))
+    sp = np.flatnonzero(pack.spot[rows] & (cos_wide > 1e-3))
     if len(sp):
         inv = np.linalg.inv(np.asarray(projection, np.float64))
         corners = np.array([[x, y, 1.0, 1.0] for x in (-1, 1) for y in (-1, 1)]) @ inv.T

@@ -43,10 +43,9 @@ def _reference_pack(scene):
     """The pack as it was computed before the light table: light by light, from objects."""
     nodes = [n for n in scene.light_nodes() if n.light.enabled and n.world_visible]
     k = len(nodes)
-    out = dict(positional=np.zeros(k, bool), position=np.zeros((k, 3)),
+    out = dict(positional=np.zeros(k, bool), spot=np.zeros(k, bool), position=np.zeros((k, 3)),
                direction=np.zeros((k, 3)), diffuse=np.zeros((k, 3)), ambient=np.zeros((k, 3)),
-               cos_cutoff=np.full(k, -2.0), attenuation=np.tile([1.0, 0, 0], (k, 1)),
-               exponent=np.zeros(k))
+               cos_cutoff=np.zeros(k), attenuation=np.zeros((k, 3)), exponent=np.zeros(k))
     beams = []
     for i, node in enumerate(nodes):
         light = node.light
@@ -59,6 +58,7 @@ def _reference_pack(scene):
         if isinstance(light, (SpotLight, DirectionalLight)):
             out["direction"][i] = light.direction
         if isinstance(light, SpotLight):
+            out["spot"][i] = True
             out["cos_cutoff"][i] = math.cos(math.radians(light.cutoff))
             out["exponent"][i] = light.exponent
             if light.beam is not None:

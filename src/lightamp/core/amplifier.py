@@ -15,7 +15,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from .lights import Light, LightSet
+from .light_arrays import AmplifierLights
+from .lights import Light
 from .terms import (
     FOVEA_DEG,
     beam_distance_rows,
@@ -105,18 +106,18 @@ class Amplifier:
         self._prev, self._prev_key = None, None
 
     # --- pure per-frame evaluation ----------------------------------------------------
-    def terms(self, lights: LightSet, viewer: Viewer) -> Terms:
-        """All terms for a :class:`LightSet`, without state or custom updates.
+    def terms(self, lights: AmplifierLights, viewer: Viewer) -> Terms:
+        """All terms for a :class:`AmplifierLights`, without state or custom updates.
 
         Raises ``ValueError`` naming the light if an effective value comes out negative or
-        non-finite (an array changed in place without :meth:`LightSet.validate`).
+        non-finite (an array changed in place without :meth:`AmplifierLights.validate`).
         """
         n = len(lights)
         out = Terms(np.empty(n), np.empty(n), np.empty(n), np.empty(n))
         self._evaluate(lights, viewer, out.effective, out)
         return out
 
-    def _evaluate(self, ls: LightSet, viewer: Viewer, effective: Array,
+    def _evaluate(self, ls: AmplifierLights, viewer: Viewer, effective: Array,
                   terms: Terms | None = None, *, retry: bool = True) -> None:
         """Fill ``effective`` (and ``terms``' ``A``, ``D``, ``factor``, if given).
 
@@ -203,15 +204,16 @@ class Amplifier:
             self._work = (np.empty((4, size)), *(np.empty(size) for _ in range(3)))
         return self._work
 
-    def targets(self, lights: Sequence[Light] | LightSet, viewer: Viewer,
+    def targets(self, lights: Sequence[Light] | AmplifierLights, viewer: Viewer,
                 dt: float = 1 / 60) -> Array:
         """This frame's target effective intensities (no adaptation), in the lights' order.
 
         Lights with their own ``update`` function get its value (checked finite, ≥ 0); for
-        a :class:`LightSet`, those of the lights it was packed from (``LightSet.lights``).
+        :class:`AmplifierLights`, those of the lights they were packed from (their
+        ``lights``).
         """
-        ls = (lights if isinstance(lights, LightSet) else
-              LightSet.from_lights(list(lights), gain_d=self.gain_d, gain_a=self.gain_a))
+        ls = (lights if isinstance(lights, AmplifierLights) else
+              AmplifierLights.from_lights(list(lights), gain_d=self.gain_d, gain_a=self.gain_a))
         eff = np.empty(len(ls))
         self._evaluate(ls, viewer, eff)
         if ls.enabled is not None:
@@ -221,7 +223,7 @@ class Amplifier:
                 eff[i] = _custom(ls.lights[i], i, viewer, dt)
         return eff
 
-    def update(self, lights: Sequence[Light] | LightSet, viewer: Viewer,
+    def update(self, lights: Sequence[Light] | AmplifierLights, viewer: Viewer,
                dt: float = 1 / 60) -> Array:
         """Effective intensities for this frame, one per light, in the lights' order.
 
@@ -234,7 +236,7 @@ class Amplifier:
         target = self.targets(lights, viewer, dt)
         if not self.adapts:
             return target
-        objects = lights.lights if isinstance(lights, LightSet) else lights
+        objects = lights.lights if isinstance(lights, AmplifierLights) else lights
         key = (("set", id(lights), len(lights)) if objects is None
                else ("list", tuple(map(id, objects))))
         prev = self._prev
@@ -297,8 +299,8 @@ def _custom(light: Light, index: int, viewer: Viewer, dt: float) -> float:
 
 def _remap(old_key: object, prev: Array, key: tuple, target: Array) -> Array | None:
     """Carry adaptation state across a change in a light list (or the lights a
-    :class:`LightSet` was packed from), matching lights by identity; ``None`` (start
-    afresh) for another or resized bare :class:`LightSet`."""
+    :class:`AmplifierLights` was packed from), matching lights by identity; ``None`` (start
+    afresh) for another or resized bare :class:`AmplifierLights`."""
     if not (isinstance(old_key, tuple) and old_key[0] == key[0] == "list"):
         return None
     where = {k: i for i, k in enumerate(old_key[1])}

@@ -1,44 +1,95 @@
-"""Light sources as plain data, and a struct-of-arrays set for thousands of them.
+"""Light sources as plain data, each kind's fields declared once.
 
 A light holds what the scene author set (the *base* intensity among it). The amplifier
 computes an *effective* intensity each frame from the base; it never writes the base.
 All vectors are in world coordinates (a scene graph writes them each frame).
+
+**One field list per kind.** A kind is a dataclass whose fields carry a :class:`Spec`
+(``dataclasses.field(metadata=...)``): how the field is checked, how wide it is, whether it
+is world geometry, and what it becomes in the renderer's GPU record. Everything else is
+generated from these lists: validation, the columns of
+:class:`~lightamp.core.light_table.LightTable`, the homogeneous geometry of
+:class:`~lightamp.core.light_arrays.AmplifierLights`, and the renderer's std140 block and
+GLSL struct (``lightamp.render.lightpack``). A field a kind lacks is 0 in every array;
+which kind a light is, and so which fields apply, is said by its kind code and by the
+flags of :func:`kind_has` — never by a special value.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
-import operator
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from itertools import chain
-from typing import TYPE_CHECKING, Any, ClassVar
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from .checks import finite_vector
 
 if TYPE_CHECKING:
     from .viewer import Viewer
 
-#: Kind codes used in :class:`LightSet` arrays.
+#: Kind codes (a light's ``kind_code``; the index of its class in :data:`KINDS`).
 DIRECTIONAL, POINT, SPOT = 0, 1, 2
-
-#: Rows of :attr:`LightSet.geometry`: direction, then the homogeneous position ``(p, w)``.
-DIRECTION_ROWS, POSITION_ROWS, W_ROW = slice(0, 3), slice(3, 6), 6
-
-_ORIGIN = (0.0, 0.0, 0.0)
-_MINUS_Z = (0.0, 0.0, -1.0)
 
 #: ``(light, viewer, dt) -> effective intensity``: a light's own update (paper §4).
 UpdateFn = Callable[[Any, "Viewer", float], float]
 
 
+@dataclass(frozen=True)
+class Spec:
+    """How one light field is checked, stored as arrays and sent to the GPU.
+
+    Attributes
+    ----------
+    size : floats per light: 1 (scalar) or 3 (vector).
+    lo, hi, lo_open : a scalar's range (``lo < x`` with ``lo_open``), or every component's
+        lower bound for a vector (``lo=None``: any sign).
+    unit : a vector normalised to unit length (and not zero).
+    optional : the field may be ``None``; arrays then keep a flag ``has_<name>``.
+    boolean : a truth value (stored as 0/1).
+    place : ``"point"`` or ``"vector"``: world geometry that a scene graph writes every
+        frame (``LightTable.place``); it goes to the homogeneous geometry, not the table's
+        fields, and into view space once per view on the GPU.
+    gpu : its name in the GPU record (``""``: not sent).
+    gpu_doc : what the GPU value is (the comment in the generated GLSL struct).
+    to_gpu : ``(N,)``/``(N, 3)`` field values → GPU values (e.g. degrees to a cosine).
+    times_effective : the GPU value is the field times this frame's effective intensity.
+    flag : the name of a GPU 0/1 flag that is 1 for the kinds that have this field.
+    flag_doc : what that flag says.
+    """
+
+    size: int = 1
+    lo: float | None = 0.0
+    hi: float = math.inf
+    lo_open: bool = False
+    unit: bool = False
+    optional: bool = False
+    boolean: bool = False
+    place: Literal["", "point", "vector"] = ""
+    gpu: str = ""
+    gpu_doc: str = ""
+    to_gpu: Callable[[Any], Any] | None = None
+    times_effective: bool = False
+    flag: str = ""
+    flag_doc: str = ""
+
+
+def _field(default: Any, spec: Spec) -> Any:
+    return dataclasses.field(default=default, metadata={"spec": spec})
+
+
+def _cos_degrees(x: Any) -> Any:
+    return np.cos(np.radians(x))
+
+
 class _Clock:
     """Ticks on every field assignment of any light or beam; each object keeps the tick of
     its last assignment (``_stamp``), so a cache can tell in O(1) that nothing changed and
-    otherwise which objects did (see :class:`LightTable`)."""
+    otherwise which objects did (see :class:`~lightamp.core.light_table.LightTable`)."""
 
     now = 0
     quiet = 0        # > 0 while validating: normalising a field is not a change
@@ -46,7 +97,8 @@ class _Clock:
 
 class _Stamped:
     """Mixin: assigning any attribute stamps the object with a new tick of :class:`_Clock`
-    (kept in a slot, out of the instance ``__dict__`` that holds the fields)."""
+    (kept in a slot, out of the instance ``__dict__`` that holds the fields); fields with a
+    :class:`Spec` are checked and normalised by :meth:`validate`."""
 
     __slots__ = ("_stamp",)
 
@@ -65,18 +117,39 @@ class _Stamped:
         finally:
             _Clock.quiet -= 1
 
-    def _check(self, *args: Any) -> None:
-        raise NotImplementedError
+    def _check(self, label: str, prefix: str = "") -> None:
+        for name, spec in specs(type(self)).items():
+            value = getattr(self, name)
+            if value is None and spec.optional:
+                continue
+            setattr(self, name, _checked(value, spec, label, prefix + name))
 
 
-def _vec3(value: Any, label: str, fieldname: str, *, unit: bool) -> tuple[float, float, float]:
-    v = finite_vector(value, 3, label, fieldname)
-    if unit:
-        n = float(np.linalg.norm(v))
-        if n < 1e-12:
-            raise ValueError(f"{label}: {fieldname} must be a non-zero vector, got {tuple(v)}")
-        v = v / n
-    return (float(v[0]), float(v[1]), float(v[2]))
+@functools.cache
+def specs(cls: type) -> dict[str, Spec]:
+    """The fields of a light kind (or :class:`Beam`) that carry a :class:`Spec`, in
+    declaration order."""
+    return {f.name: f.metadata["spec"] for f in dataclasses.fields(cls)
+            if "spec" in f.metadata}
+
+
+def _checked(value: Any, spec: Spec, label: str, name: str) -> Any:
+    if spec.boolean:
+        if value not in (True, False):
+            raise ValueError(f"{label}: {name} must be true or false, got {value!r}")
+        return bool(value)
+    if spec.size == 3:
+        v = finite_vector(value, 3, label, name)
+        if spec.unit:
+            n = float(np.linalg.norm(v))
+            if n < 1e-12:
+                raise ValueError(f"{label}: {name} must be a non-zero vector, got {tuple(v)}")
+            v = v / n
+        if spec.lo is not None and float(v.min()) < spec.lo:
+            raise ValueError(f"{label}: {name} must be ≥ {spec.lo}, got {tuple(v.tolist())}")
+        return (float(v[0]), float(v[1]), float(v[2]))
+    return _scalar(value, label, name, lo=-math.inf if spec.lo is None else spec.lo,
+                   lo_open=spec.lo_open, hi=spec.hi)
 
 
 def _scalar(value: Any, label: str, fieldname: str, *, lo: float = 0.0,
@@ -92,6 +165,11 @@ def _scalar(value: Any, label: str, fieldname: str, *, lo: float = 0.0,
     return x
 
 
+_SCALAR = Spec()
+_POSITIVE = Spec(lo_open=True)
+_GAIN = Spec(optional=True)
+
+
 @dataclass
 class Beam(_Stamped):
     """A visible beam on a spot: the amplifier then uses the beam-line term (SPEC §3).
@@ -101,14 +179,13 @@ class Beam(_Stamped):
     far end) shape the visible cone that the renderer draws.
     """
 
-    d_min: float = 1.0
-    d_max: float = 10.0
+    d_min: float = _field(1.0, _SCALAR)
+    d_max: float = _field(10.0, _SCALAR)
     length: float = 30.0
     radius: float | None = None
 
-    def _check(self, label: str = "beam") -> None:
-        self.d_min = _scalar(self.d_min, label, "beam.d_min")
-        self.d_max = _scalar(self.d_max, label, "beam.d_max")
+    def _check(self, label: str = "beam", prefix: str = "beam.") -> None:
+        super()._check(label, prefix)
         if self.d_min >= self.d_max:
             raise ValueError(f"{label}: beam.d_min ({self.d_min}) must be < beam.d_max "
                              f"({self.d_max})")
@@ -134,18 +211,21 @@ class Light(_Stamped):
     Fields are checked by :meth:`validate` (at construction, and whenever a set of lights
     is packed again after a field was assigned), so a bad assignment is reported naming
     the light and the field at the next frame. Every assignment is also recorded (see
-    :attr:`stamp`), which lets :class:`LightTable` repack only the lights that changed.
+    :attr:`stamp`), which lets a light table repack only the lights that changed.
     """
 
     kind_code: ClassVar[int] = -1
 
-    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    ambient: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    intensity: float = 1.0
-    gain_d: float | None = None
-    gain_a: float | None = None
-    update: UpdateFn | None = field(default=None, repr=False, compare=False)
-    enabled: bool = True
+    color: tuple[float, float, float] = _field((1.0, 1.0, 1.0), Spec(
+        size=3, gpu="diffuse", times_effective=True,
+        gpu_doc="colour × effective intensity (GL's diffuse and specular)"))
+    ambient: tuple[float, float, float] = _field((0.0, 0.0, 0.0), Spec(
+        size=3, gpu="ambient", gpu_doc="the light's ambient colour (not amplified)"))
+    intensity: float = _field(1.0, _SCALAR)
+    gain_d: float | None = _field(None, _GAIN)
+    gain_a: float | None = _field(None, _GAIN)
+    update: UpdateFn | None = dataclasses.field(default=None, repr=False, compare=False)
+    enabled: bool = _field(True, Spec(boolean=True))
     name: str = ""
 
     def __post_init__(self) -> None:
@@ -153,7 +233,8 @@ class Light(_Stamped):
 
     @property
     def kind(self) -> str:
-        return {DIRECTIONAL: "directional", POINT: "point", SPOT: "spot"}[self.kind_code]
+        """``"directional"``, ``"point"`` or ``"spot"``."""
+        return KIND_NAMES[self.kind_code]
 
     @property
     def stamp(self) -> int:
@@ -172,18 +253,14 @@ class Light(_Stamped):
         leaves :attr:`stamp` alone."""
         super().validate(self.label(index))
 
-    def _check(self, label: str) -> None:
-        self.color = _vec3(self.color, label, "color", unit=False)
-        self.ambient = _vec3(self.ambient, label, "ambient", unit=False)
-        if min(self.color) < 0 or min(self.ambient) < 0:
-            raise ValueError(f"{label}: color and ambient must be ≥ 0")
-        self.intensity = _scalar(self.intensity, label, "intensity")
-        if self.gain_d is not None:
-            self.gain_d = _scalar(self.gain_d, label, "gain_d")
-        if self.gain_a is not None:
-            self.gain_a = _scalar(self.gain_a, label, "gain_a")
+    def _check(self, label: str, prefix: str = "") -> None:
+        super()._check(label, prefix)
         if self.update is not None and not callable(self.update):
             raise ValueError(f"{label}: update must be callable")
+
+
+_DIRECTION = Spec(size=3, unit=True, lo=None, place="vector", gpu="direction",
+                  gpu_doc="unit, eye space: where a directional light travels, a spot's axis")
 
 
 @dataclass(kw_only=True)
@@ -191,11 +268,7 @@ class DirectionalLight(Light):
     """A light at infinity. ``direction`` is the way its light travels (unit, world)."""
 
     kind_code: ClassVar[int] = DIRECTIONAL
-    direction: tuple[float, float, float] = (0.0, -1.0, 0.0)
-
-    def _check(self, label: str) -> None:
-        super()._check(label)
-        self.direction = _vec3(self.direction, label, "direction", unit=True)
+    direction: tuple[float, float, float] = _field((0.0, -1.0, 0.0), _DIRECTION)
 
 
 @dataclass(kw_only=True)
@@ -203,14 +276,15 @@ class PointLight(Light):
     """A positional light radiating in all directions, with GL attenuation ``(kc, kl, kq)``."""
 
     kind_code: ClassVar[int] = POINT
-    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    attenuation: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    position: tuple[float, float, float] = _field((0.0, 0.0, 0.0), Spec(
+        size=3, lo=None, place="point", gpu="position", gpu_doc="eye-space position",
+        flag="positional", flag_doc="1: a positional light (GL's w), 0: directional"))
+    attenuation: tuple[float, float, float] = _field((1.0, 0.0, 0.0), Spec(
+        size=3, gpu="attenuation", gpu_doc="constant, linear, quadratic attenuation"))
 
-    def _check(self, label: str) -> None:
-        super()._check(label)
-        self.position = _vec3(self.position, label, "position", unit=False)
-        self.attenuation = _vec3(self.attenuation, label, "attenuation", unit=False)
-        if min(self.attenuation) < 0 or max(self.attenuation) == 0:
+    def _check(self, label: str, prefix: str = "") -> None:
+        super()._check(label, prefix)
+        if max(self.attenuation) == 0:
             raise ValueError(f"{label}: attenuation must be ≥ 0 and not all zero, "
                              f"got {self.attenuation}")
 
@@ -224,422 +298,45 @@ class SpotLight(PointLight):
     """
 
     kind_code: ClassVar[int] = SPOT
-    direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
-    cutoff: float = 30.0
-    exponent: float = 0.0
+    direction: tuple[float, float, float] = _field((0.0, 0.0, -1.0), _DIRECTION)
+    cutoff: float = _field(30.0, Spec(
+        lo_open=True, hi=90.0, gpu="cos_cutoff", to_gpu=_cos_degrees,
+        gpu_doc="cosine of the cone's half-angle", flag="spot",
+        flag_doc="1: a spot (cos_cutoff and exponent apply)"))
+    exponent: float = _field(0.0, Spec(gpu="exponent", gpu_doc="GL spot exponent"))
     beam: Beam | None = None
 
-    def _check(self, label: str) -> None:
-        super()._check(label)
-        self.direction = _vec3(self.direction, label, "direction", unit=True)
-        self.cutoff = _scalar(self.cutoff, label, "cutoff", lo_open=True, hi=90.0)
-        self.exponent = _scalar(self.exponent, label, "exponent")
+    def _check(self, label: str, prefix: str = "") -> None:
+        super()._check(label, prefix)
         if self.beam is not None:
             if not isinstance(self.beam, Beam):
                 raise ValueError(f"{label}: beam must be a lightamp.Beam, got {self.beam!r}")
             self.beam._check(label)
 
 
-@dataclass
-class LightSet:
-    """Struct-of-arrays lights for the vectorised amplifier (thousands to millions).
-
-    Shapes: ``kind (N,) int8`` (DIRECTIONAL/POINT/SPOT), ``position (N, 3)``,
-    ``direction (N, 3)`` unit, ``intensity (N,)`` base. ``gain_d``/``gain_a`` ``(N,)`` or
-    ``None`` (the amplifier's gains). ``beam`` ``(N,) bool`` marks beam lamps, with
-    ``d_min``/``d_max`` ``(N,)`` read where it is set. Positions of directional lights and
-    directions of point lights are not used; validation sets them to zero.
-
-    ``lights`` optionally holds the objects the set was packed from (in order; see
-    :meth:`from_lights` and :class:`LightTable`): the amplifier then calls their custom
-    ``update`` functions and keys adaptation state on them, as for a list of lights.
-
-    ``position`` and ``direction`` are column-major views into one ``(7, N)`` array,
-    :attr:`geometry`: rows ``dx, dy, dz, x, y, z, w`` with ``w`` 1 for positional lights and
-    0 for directional ones (OpenGL's homogeneous light position), so the amplifier maps
-    every light to the gaze frame in one matrix product. Write them in place (or assign
-    new arrays: :attr:`geometry` then repacks); call :meth:`validate` after changing
-    ``kind`` or ``beam``, or after giving a directional light a position.
-    """
-
-    kind: NDArray[np.int8]
-    position: NDArray[np.float64]
-    direction: NDArray[np.float64]
-    intensity: NDArray[np.float64]
-    gain_d: NDArray[np.float64] | None = None
-    gain_a: NDArray[np.float64] | None = None
-    beam: NDArray[np.bool_] | None = None
-    d_min: NDArray[np.float64] | None = None
-    d_max: NDArray[np.float64] | None = None
-    enabled: NDArray[np.bool_] | None = None
-    lights: Sequence[Light] | None = field(default=None, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        self.kind = np.asarray(self.kind, dtype=np.int8)
-        n = self.kind.shape[0]
-        self._geometry = np.empty((7, n))
-        self._beam_cache: tuple[tuple[Any, ...], tuple[Any, ...]] | None = None
-        self._pack(np.asarray(self.position, np.float64).reshape(n, 3),
-                   np.asarray(self.direction, np.float64).reshape(n, 3))
-        self.intensity = np.asarray(self.intensity, dtype=np.float64).reshape(n)
-        if self.lights is not None and len(self.lights) != n:
-            raise ValueError(f"LightSet: {len(self.lights)} source lights for {n} lights")
-        for names, dtype in ((("gain_d", "gain_a", "d_min", "d_max"), np.float64),
-                             (("beam", "enabled"), bool)):
-            for name in names:
-                v = getattr(self, name)
-                if v is not None:      # read-only views: replaced, never changed in place
-                    v = np.asarray(v, dtype)
-                    v = v.view() if v.shape == (n,) else np.broadcast_to(v, (n,))
-                    v.flags.writeable = False
-                    setattr(self, name, v)
-        self.validate()
-
-    def __len__(self) -> int:
-        return int(self.kind.shape[0])
-
-    def _pack(self, position: NDArray[np.float64], direction: NDArray[np.float64]) -> None:
-        g = self._geometry
-        g[POSITION_ROWS], g[DIRECTION_ROWS] = position.T, direction.T
-        g[W_ROW] = self.kind != DIRECTIONAL
-        self.position, self.direction = g[POSITION_ROWS].T, g[DIRECTION_ROWS].T
-
-    @property
-    def geometry(self) -> NDArray[np.float64]:
-        """The ``(7, N)`` rows ``dx, dy, dz, x, y, z, w`` that ``direction`` and
-        ``direction`` view (repacked first if either was replaced by a new array)."""
-        g = self._geometry
-        if self.position.base is not g or self.direction.base is not g:
-            n = len(self)
-            self._pack(np.asarray(self.position, np.float64).reshape(n, 3),
-                       np.asarray(self.direction, np.float64).reshape(n, 3))
-        return g
-
-    @property
-    def beam_lamps(self) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
-        """The beam lamps' indices, ``d_max`` and ``1 / (d_max − d_min)``; cached, and
-        recomputed when ``d_min``/``d_max`` are replaced or :meth:`validate` runs."""
-        key = (self.beam_indices, self.d_min, self.d_max)
-        cache = self._beam_cache
-        if cache is None or any(a is not b for a, b in zip(cache[0], key, strict=True)):
-            idx = self.beam_indices
-            if idx.size:
-                d_max = np.asarray(self.d_max)[idx]
-                inv_span = 1.0 / (d_max - np.asarray(self.d_min)[idx])
-            else:
-                d_max = inv_span = np.empty(0)
-            cache = self._beam_cache = (key, (idx, d_max, inv_span))
-        return cache[1]
-
-    def validate(self) -> None:
-        """Raise ``ValueError`` naming the first bad light (by index) and field."""
-        kind = self.kind
-        if kind.size and not (0 <= int(kind.min()) and int(kind.max()) <= SPOT):
-            i = int(np.flatnonzero((kind < 0) | (kind > SPOT))[0])
-            raise ValueError(f"light {i}: kind must be 0, 1 or 2")
-        g = self.geometry
-        # Derived from kind and beam (hence: validate again after changing those).
-        g[W_ROW] = kind != DIRECTIONAL
-        beam = self.beam
-        self.beam_indices = (np.flatnonzero(beam & (kind == SPOT)) if beam is not None
-                             else np.empty(0, np.intp))
-        # Fields a kind does not use are zeroed, so no stale value can reach a result.
-        g[POSITION_ROWS, kind == DIRECTIONAL] = 0.0
-        oriented = kind != POINT
-        g[DIRECTION_ROWS, ~oriented] = 0.0
-        src, on = self.lights, self.enabled
-        #: Indices of the enabled lights with their own ``update`` function.
-        self.custom = (np.empty(0, np.intp) if src is None else np.array(
-            [i for i, light in enumerate(src)
-             if light.update is not None and (on is None or on[i])], np.intp))
-        # One cheap test of everything; only a failure pays for naming the culprit.
-        d = g[DIRECTION_ROWS]
-        norm2 = np.einsum("ij,ij->j", d, d)
-        with np.errstate(invalid="ignore", over="ignore"):
-            fine = (np.isfinite(g[POSITION_ROWS]).all()
-                    and float(np.abs(norm2 - oriented).max(initial=0.0)) < 1e-6
-                    and float(self.intensity.min(initial=0.0)) >= 0.0
-                    and np.isfinite(self.intensity).all()
-                    and all(v is None or (float(v.min(initial=0.0)) >= 0
-                                          and np.isfinite(v).all())
-                            for v in (self.gain_d, self.gain_a)))
-        if not fine:
-            self._name_the_culprit(norm2, oriented)
-        if beam is not None and self.beam_indices.size:
-            if self.d_min is None or self.d_max is None:
-                raise ValueError("LightSet: beam lamps need d_min and d_max arrays")
-            lo, hi = self.d_min[self.beam_indices], self.d_max[self.beam_indices]
-            bad = ~(np.isfinite(lo) & np.isfinite(hi) & (lo >= 0) & (lo < hi))
-            if bad.any():
-                i = int(self.beam_indices[np.flatnonzero(bad)[0]])
-                raise ValueError(f"light {i}: beam d_min must be finite, ≥ 0 and < d_max")
-
-    def _name_the_culprit(self, norm2: NDArray[np.float64],
-                          oriented: NDArray[np.bool_]) -> None:
-        def first(mask: NDArray[np.bool_], what: str) -> None:
-            if np.any(mask):
-                i = int(np.flatnonzero(mask)[0])
-                raise ValueError(f"light {i}: {what}")
-
-        first(~(np.isfinite(self.intensity) & (self.intensity >= 0)),
-              "intensity must be finite and ≥ 0")
-        first(~np.all(np.isfinite(self.position), axis=1), "position must be finite")
-        with np.errstate(invalid="ignore"):
-            first(oriented & ~(np.abs(norm2 - 1) < 1e-6), "direction must be a finite unit vector")
-        for name in ("gain_d", "gain_a"):
-            v = getattr(self, name)
-            if v is not None:
-                first(~(np.isfinite(v) & (v >= 0)), f"{name} must be finite and ≥ 0")
-
-    @classmethod
-    def from_lights(cls, lights: Sequence[Light], *, gain_d: float = 1.0,
-                    gain_a: float = 1.0) -> LightSet:
-        """Pack light objects into arrays, checked in one vectorised pass per frame.
-
-        Per-light gains that are ``None`` take ``gain_d``/``gain_a``. Directions are
-        normalised. If anything is wrong, each light's own :meth:`Light.validate` runs to
-        raise a ``ValueError`` naming the light (index and name) and the field.
-        """
-        values: list[Any] = []
-        put = values.extend
-        for i, light in enumerate(lights):
-            if not isinstance(light, Light):
-                raise ValueError(f"light {i}: expected a lightamp light, got {type(light)!r}")
-            b = getattr(light, "beam", None)
-            put((
-                light.kind_code, light.intensity,
-                gain_d if light.gain_d is None else light.gain_d,
-                gain_a if light.gain_a is None else light.gain_a,
-                bool(light.enabled), b is not None,
-                1.0 if b is None else b.d_min, 10.0 if b is None else b.d_max,
-                *getattr(light, "position", _ORIGIN), *getattr(light, "direction", _MINUS_Z),
-            ))
-        try:
-            cols = np.fromiter(values, np.float64, len(values)).reshape(-1, 14).T
-            d = cols[11:14].T.copy()
-            norm = np.sqrt(np.einsum("ij,ij->i", d, d))
-            good = np.isfinite(norm) & (norm > 1e-12)
-            d[good] /= norm[good, None]
-            return cls(cols[0].astype(np.int8), cols[8:11].T, d, cols[1], cols[2], cols[3],
-                       cols[5] != 0, cols[6], cols[7], cols[4] != 0, tuple(lights))
-        except (TypeError, ValueError) as exc:
-            for i, light in enumerate(lights):
-                light.validate(i)                 # raises, naming light and field
-            raise ValueError(f"lights: {exc}") from exc
+#: The light kinds, by kind code: adding one here (a dataclass with its field list) is
+#: what the arrays and the GPU record need.
+KINDS: tuple[type[Light], ...] = (DirectionalLight, PointLight, SpotLight)
+KIND_NAMES: tuple[str, ...] = ("directional", "point", "spot")
+assert all(k.kind_code == i for i, k in enumerate(KINDS))
 
 
-#: Columns of :attr:`LightTable.fields` (one row per light).
-TABLE_COLUMNS: dict[str, int | slice] = {
-    "kind": 0, "intensity": 1, "gain_d": 2, "gain_a": 3, "enabled": 4, "beam": 5,
-    "d_min": 6, "d_max": 7, "color": slice(8, 11), "ambient": slice(11, 14),
-    "attenuation": slice(14, 17), "cutoff": 17, "exponent": 18,
-}
-_WIDTH, _GEOMETRY = 19, slice(19, 25)     # a record: the fields, then direction, position
-_NAN = math.nan
-_NO_ATTENUATION = (1.0, 0.0, 0.0)
+@functools.cache
+def all_specs() -> dict[str, Spec]:
+    """Every kind's fields with a :class:`Spec`, each name once, in order of first
+    declaration over :data:`KINDS` (the order of the table's columns and the GPU record)."""
+    out: dict[str, Spec] = {}
+    for kind in KINDS:
+        for name, spec in specs(kind).items():
+            if out.setdefault(name, spec) != spec:
+                raise TypeError(f"light field {name!r} is declared twice, differently")
+    return out
 
 
-def _record(light: Light) -> tuple[Any, ...]:
-    """One light's row of :attr:`LightTable.fields`, then its direction and position."""
-    b = getattr(light, "beam", None)
-    return (
-        light.kind_code, light.intensity,
-        _NAN if light.gain_d is None else light.gain_d,
-        _NAN if light.gain_a is None else light.gain_a,
-        bool(light.enabled), b is not None,
-        1.0 if b is None else b.d_min, 10.0 if b is None else b.d_max,
-        *light.color, *light.ambient, *getattr(light, "attenuation", _NO_ATTENUATION),
-        getattr(light, "cutoff", 180.0), getattr(light, "exponent", 0.0),
-        *getattr(light, "direction", _ORIGIN), *getattr(light, "position", _ORIGIN),
-    )
-
-
-class _Column:
-    def __init__(self, name: str) -> None:
-        self.at = TABLE_COLUMNS[name]
-
-    def __get__(self, table: LightTable, owner: type) -> NDArray[np.float64]:
-        return table.fields[:, self.at]
-
-
-class LightTable:
-    """Light objects and their fields as arrays, kept in step with the objects at a small
-    cost per frame: what a frame loop hands the amplifier and the renderer.
-
-    Each frame, :meth:`sync` with the frame's lights (the same objects, in order) costs
-    O(1) when no light or beam field was assigned anywhere since the last sync; otherwise
-    only the lights whose fields were assigned are validated (``ValueError`` naming light,
-    index and field) and repacked. Other objects, or another order, rebuild the table.
-    Geometry that moves every frame is written in one vectorised step by :meth:`place`
-    (a scene graph's world transforms), not tracked per field.
-
-    Attributes
-    ----------
-    lights : the objects, in table order.
-    fields : ``(N, 19)`` read-only float64, columns named by :data:`TABLE_COLUMNS`; the
-        properties below are views of it. ``gain_d``/``gain_a`` are NaN where the light
-        takes the amplifier's gain; ``cutoff`` is 180 (GL's "not a spot") and
-        ``attenuation`` (1, 0, 0) for lights without them.
-    """
-
-    kind = _Column("kind")
-    intensity = _Column("intensity")
-    color = _Column("color")
-    ambient = _Column("ambient")
-    attenuation = _Column("attenuation")
-    cutoff = _Column("cutoff")
-    exponent = _Column("exponent")
-
-    def __init__(self, lights: Sequence[Light] = ()) -> None:
-        self.lights: tuple[Light, ...] = ()
-        self._rebuild(lights)
-
-    def __len__(self) -> int:
-        return len(self.lights)
-
-    @property
-    def enabled(self) -> NDArray[np.bool_]:
-        """``(N,) bool``, read-only."""
-        return self._set.enabled  # type: ignore[return-value]
-
-    @property
-    def beam(self) -> NDArray[np.bool_]:
-        """``(N,) bool``: spots with a :class:`Beam`, read-only."""
-        return self._set.beam  # type: ignore[return-value]
-
-    def sync(self, lights: Sequence[Light]) -> bool:
-        """Bring the table in step with ``lights``; ``True`` if anything was repacked.
-        Given :attr:`lights` itself (a tuple), the objects are known to be the same."""
-        if lights is not self.lights and (len(lights) != len(self.lights) or not all(
-                map(operator.is_, lights, self.lights))):
-            self._rebuild(lights)
-            return True
-        if _Clock.now == self._seen:
-            return False
-        seen = self._seen
-        changed = {i for i, light in enumerate(self.lights) if light._stamp > seen}
-        changed.update(i for i, b in self._beams if b._stamp > seen)
-        if changed:
-            self._repack(sorted(changed))
-        self._seen = _Clock.now
-        return bool(changed)
-
-    def place(self, position: ArrayLike, direction: ArrayLike) -> None:
-        """Write every light's world ``position`` and ``direction`` (``(N, 3)`` each; rows a
-        light's kind lacks are ignored) into the light set, and into the light objects that
-        moved, in one step. Directions are normalised. Placing is not editing: it does not
-        mark the lights changed. ``ValueError`` naming the light (its table index also in
-        the error's ``index``) if a used row is not finite or a direction is zero."""
-        n = len(self.lights)
-        p = np.asarray(position, np.float64).reshape(n, 3)
-        d = np.asarray(direction, np.float64).reshape(n, 3)
-        norm2 = np.einsum("ij,ij->i", d, d)
-        if not (math.isfinite(float(np.add.reduce(p, axis=None)) + float(norm2.sum()))
-                and norm2.min(initial=1.0) > 1e-24):
-            self._check_placement(p, d, norm2)    # raises if a row that is used is bad
-        q = np.empty((6, n))                      # rows as in LightSet.geometry
-        with np.errstate(invalid="ignore", divide="ignore"):
-            np.divide(d.T, np.sqrt(norm2), out=q[DIRECTION_ROWS])
-        q[POSITION_ROWS] = p.T
-        np.copyto(q[DIRECTION_ROWS], 0.0, where=~self._oriented)
-        np.copyto(q[POSITION_ROWS], 0.0, where=~self._positional)
-        g = self._set.geometry
-        moved = np.flatnonzero((q != g[:6]).any(axis=0))
-        g[:6] = q
-        if moved.size:                            # the objects follow their table rows
-            rows = q[:, moved].T.tolist()
-            for i, r in zip(moved.tolist(), rows, strict=True):
-                dct, kind = self._dicts[i], self._kinds[i]
-                if kind != POINT:
-                    dct["direction"] = (r[0], r[1], r[2])
-                if kind != DIRECTIONAL:
-                    dct["position"] = (r[3], r[4], r[5])
-
-    def _check_placement(self, p: NDArray[np.float64], d: NDArray[np.float64],
-                         norm2: NDArray[np.float64]) -> None:
-        with np.errstate(invalid="ignore"):
-            bad_p = ~np.isfinite(p).all(axis=1) & self._positional
-            bad_d = ~(np.isfinite(norm2) & (norm2 > 1e-24)) & self._oriented
-        if bad_p.any() or bad_d.any():
-            i = int(np.flatnonzero(bad_p | bad_d)[0])
-            what = ("position must be finite" if bad_p[i]
-                    else "direction must be a finite non-zero vector")
-            err = ValueError(f"{self.lights[i].label(i)}: {what}, got "
-                             f"{tuple((p if bad_p[i] else d)[i].tolist())}")
-            err.index = i                         # type: ignore[attr-defined]
-            raise err
-
-    def light_set(self, gain_d: float = 1.0, gain_a: float = 1.0) -> LightSet:
-        """The :class:`LightSet` the amplifier reads: one object while the lights stay the
-        same (its arrays are replaced when a field changes); ``position``/``direction``
-        are the lights' (world) geometry. Lights without their own gains take
-        ``gain_d``/``gain_a`` (give the amplifier's); if no light has its own, the set's
-        gains are ``None``, so the amplifier folds its scalars into one matrix."""
-        ls = self._set
-        key = (gain_d, gain_a)                    # reset whenever the fields change
-        if key != self._gains_key:
-            for name, default in (("gain_d", gain_d), ("gain_a", gain_a)):
-                raw = self.fields[:, TABLE_COLUMNS[name]]
-                own = ~np.isnan(raw)
-                v = np.where(own, raw, default) if own.any() else None
-                if v is not None:
-                    v.flags.writeable = False
-                setattr(ls, name, v)
-            self._gains_key = key
-        return ls
-
-    # --- internals ----------------------------------------------------------------------
-    def _rebuild(self, lights: Sequence[Light]) -> None:
-        lights = lights if isinstance(lights, tuple) else tuple(lights)
-        for i, light in enumerate(lights):
-            if not isinstance(light, Light):
-                raise ValueError(f"light {i}: expected a lightamp light, got {type(light)!r}")
-            light.validate(i)
-        rec = np.fromiter(chain.from_iterable(map(_record, lights)), np.float64,
-                          25 * len(lights)).reshape(-1, 25)
-        kind = rec[:, 0].astype(np.int8)
-        geometry = rec[:, _GEOMETRY]
-        self.lights = lights
-        self._set_fields(rec[:, :_WIDTH].copy())
-        self._set = LightSet(kind, geometry[:, 3:], geometry[:, :3], **self._arrays(),
-                             lights=lights)
-        self._positional, self._oriented = kind != DIRECTIONAL, kind != POINT
-        self._dicts = [x.__dict__ for x in lights]
-        self._kinds = kind.tolist()
-        self._seen = _Clock.now
-
-    def _repack(self, changed: list[int]) -> None:
-        lights = [self.lights[i] for i in changed]
-        for i, light in zip(changed, lights, strict=True):
-            light.validate(i)                     # raises naming light, index and field
-        rec = np.fromiter(chain.from_iterable(map(_record, lights)), np.float64,
-                          25 * len(lights)).reshape(-1, 25)
-        fields = self.fields.copy()               # copy on write: views handed out stay
-        fields[changed] = rec[:, :_WIDTH]
-        self._set_fields(fields)
-        ls = self._set
-        for name, v in self._arrays().items():
-            setattr(ls, name, v)
-        g, geometry = ls.geometry, rec[:, _GEOMETRY]
-        g[DIRECTION_ROWS, changed], g[POSITION_ROWS, changed] = geometry[:, :3].T, geometry[:, 3:].T
-        ls.validate()
-
-    def _set_fields(self, fields: NDArray[np.float64]) -> None:
-        fields.flags.writeable = False
-        self.fields = fields
-        self._gains_key: tuple[Any, ...] | None = None
-        beam = fields[:, TABLE_COLUMNS["beam"]]
-        self._beams = [(i, self.lights[i].beam) for i in np.flatnonzero(beam).tolist()]
-
-    def _arrays(self) -> dict[str, Any]:
-        """The :class:`LightSet` arrays from :attr:`fields` (gains: see
-        :meth:`light_set`)."""
-        f = self.fields
-        out: dict[str, Any] = {k: f[:, TABLE_COLUMNS[k]] for k in ("intensity", "d_min",
-                                                                   "d_max")}
-        for k in ("enabled", "beam"):
-            v = f[:, TABLE_COLUMNS[k]] != 0
-            v.flags.writeable = False
-            out[k] = v
-        out["gain_d"] = out["gain_a"] = None
-        return out
+@functools.cache
+def kind_has(name: str) -> NDArray[np.bool_]:
+    """``(len(KINDS),) bool``: which kinds have the field ``name`` (index by kind code;
+    read-only)."""
+    has = np.array([any(f.name == name for f in dataclasses.fields(kind)) for kind in KINDS])
+    has.flags.writeable = False
+    return has

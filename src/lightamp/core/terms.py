@@ -2,7 +2,7 @@
 
 The public functions take lights along the leading axis (``(N, 3)`` arrays) and one
 viewer (``eye (3,)``, ``gaze (3,)`` unit). The amplifier's hot path uses the lower-level
-pieces instead: :func:`gaze_frame_matrix` maps a whole :attr:`lightamp.LightSet.geometry`
+pieces instead: :func:`gaze_frame_matrix` maps a whole :attr:`lightamp.AmplifierLights.geometry`
 block to the gaze frame in one product, :func:`screen_term_from_frame` and
 :func:`beam_distance_rows` finish from rows. Each result is finite and in its stated range
 for any finite input: degenerate cases (light at the eye, behind the viewer, on the gaze
@@ -61,7 +61,7 @@ def _basis(gaze: ArrayLike) -> tuple[tuple[float, float, float], ...]:
 def gaze_frame_matrix(eye: ArrayLike, gaze: ArrayLike, c_scale: float = 1.0,
                       a_scale: float = 1.0) -> Array:
     """``(4, 7)`` matrix taking a light's geometry column ``(d, p, w)`` (see
-    :attr:`lightamp.LightSet.geometry`) to ``(x, y, c_scale·c, −a_scale·d·g)``.
+    :attr:`lightamp.AmplifierLights.geometry`) to ``(x, y, c_scale·c, −a_scale·d·g)``.
 
     ``x, y`` are the light's offset from the eye across the gaze, ``c`` its distance along
     it (``w = 0``, a directional light, gives ``x = y = c = 0``); the last row is the

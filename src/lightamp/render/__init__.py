@@ -4,8 +4,8 @@ stereo, headless through EGL or in a window.
 
 from .context import RenderError, create_headless_context
 from .image import save_png, to_uint8
-from .lightpack import LightPack, pack_lights
+from .lightpack import FrameLights, pack_lights
 from .renderer import Renderer
 
-__all__ = ["LightPack", "RenderError", "Renderer", "create_headless_context", "pack_lights",
+__all__ = ["FrameLights", "RenderError", "Renderer", "create_headless_context", "pack_lights",
            "save_png", "to_uint8"]

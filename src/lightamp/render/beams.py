@@ -14,7 +14,7 @@ from ..core.lights import SpotLight
 from ..core.transforms import gl_bytes, look_rotation
 from ..scene.geometry import Mesh, cone
 from .context import build_program
-from .lightpack import LightPack
+from .lightpack import FrameLights
 
 
 def unit_beam_mesh() -> Mesh:
@@ -46,7 +46,7 @@ class BeamPass:
         self._glow_vao = keep(ctx.vertex_array(self._glow_prog, [(glow_vbo, "2f",
                                                                   "in_corner")]))
 
-    def draw(self, fbo: moderngl.Framebuffer, pack: LightPack, view: NDArray[np.float64],
+    def draw(self, fbo: moderngl.Framebuffer, pack: FrameLights, view: NDArray[np.float64],
              proj: bytes, *, beams: bool, glow: bool, beam_strength: float,
              glow_size: float, glow_strength: float) -> int:
         """Add the beams and/or glows of ``pack.beams`` to ``fbo`` (depth-tested, no depth

@@ -34,10 +34,20 @@ def create_headless_context(*, libegl: str | None = None,
                           f"({exc}). {INSTALL_HINT}") from exc
 
 
-def shader_source(name: str, defines: dict[str, object] | None = None) -> str:
+def shader_source(name: str, defines: dict[str, object] | None = None,
+                  includes: dict[str, str] | None = None) -> str:
     """The text of ``shaders/<name>``; files without a ``#version`` line get one, then
-    ``#define`` lines for ``defines``."""
+    ``#define`` lines for ``defines``; each line ``#include "key"`` is replaced by
+    ``includes[key]`` (generated code, e.g. the light record's struct)."""
     text = resources.files("lightamp.render").joinpath("shaders", name).read_text("utf-8")
+
+    def include(m: re.Match[str]) -> str:
+        key = m.group(1)
+        if includes is None or key not in includes:
+            raise RenderError(f"shader {name}: nothing to include as {key!r}")
+        return includes[key]
+
+    text = re.sub(r'^#include "([^"]+)"[ \t]*\n', include, text, flags=re.MULTILINE)
     head: list[str] = []
     m = re.match(r"\s*(#version[^\n]*)\n", text)
     if m:
@@ -50,10 +60,13 @@ def shader_source(name: str, defines: dict[str, object] | None = None) -> str:
 
 
 def build_program(ctx: moderngl.Context, vertex: str, fragment: str,
-                  defines: dict[str, object] | None = None) -> moderngl.Program:
-    """Compile and link a program from two shader files (``RenderError`` on failure)."""
+                  defines: dict[str, object] | None = None,
+                  includes: dict[str, str] | None = None) -> moderngl.Program:
+    """Compile and link a program from two shader files (``RenderError`` on failure);
+    ``defines`` and ``includes`` as for :func:`shader_source`."""
+    vertex_source = shader_source(vertex, defines, includes)
+    fragment_source = shader_source(fragment, defines, includes)
     try:
-        return ctx.program(vertex_shader=shader_source(vertex, defines),
-                           fragment_shader=shader_source(fragment, defines))
+        return ctx.program(vertex_shader=vertex_source, fragment_shader=fragment_source)
     except Exception as exc:
         raise RenderError(f"shader {vertex} + {fragment} failed to build: {exc}") from exc

@@ -1,49 +1,130 @@
 """GPU packing of lights: world-space arrays once per frame, eye-space std140 once per eye.
 
-The std140 layout of one light (5 × vec4, 80 bytes) matches ``struct Light`` in
-``shaders/lit.frag``. In the block the directional lights come first (the shader
-evaluates them at every pixel), then the positional ones (reached through the tile
-lists of :mod:`.tiling`), each group in scene order.
+The GPU record of one light, :data:`LIGHT_RECORD`, is generated from the light kinds'
+field lists (:mod:`lightamp.core.lights`: each field's :class:`~lightamp.core.lights.Spec`
+says whether it is sent, under which name, and how it is derived): the fields sent, then
+a 0/1 flag per field that marks kinds (``positional``, ``spot``). From that one list come
+the std140 layout (:data:`LIGHT_DTYPE`, a numpy structured type with GL's offsets), the
+GLSL ``struct Light`` that ``shaders/lit.frag`` includes (:data:`LIGHT_GLSL`), the
+world-space arrays of :class:`FrameLights` and the per-eye block of
+:func:`eye_space_block`. A field a kind lacks is 0 in the record. In the block the
+directional lights come first (the shader evaluates them at every pixel), then the
+positional ones (reached through the tile lists of :mod:`.tiling`), each group in scene
+order.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from operator import attrgetter
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.lights import DIRECTIONAL, SPOT
+from ..core.lights import all_specs
 from ..scene.nodes import LightNode, Scene
 
-#: Floats per light in the uniform block (5 vec4).
-LIGHT_FLOATS = 20
-LIGHT_BYTES = LIGHT_FLOATS * 4
-_NO_SPOT = -2.0
-_EFFECTIVE, _VISIBLE = attrgetter("effective"), attrgetter("world_visible")
+
+@dataclass(frozen=True)
+class RecordField:
+    """One member of the GPU record: ``name`` and ``glsl`` type (``vec3`` or ``float``) at
+    byte ``offset`` (std140), taken from the light field ``source``; ``role`` is ``"value"``
+    (the field, through ``to_gpu`` and times the effective intensity where
+    ``times_effective``), ``"point"``/``"vector"`` (world geometry, moved into view space
+    per eye), or ``"flag"`` (1 for the kinds that have ``source``)."""
+
+    name: str
+    glsl: str
+    offset: int
+    source: str
+    role: str
+    doc: str
+    to_gpu: Callable[[Any], Any] | None = None
+    times_effective: bool = False
+
+    @property
+    def size(self) -> int:
+        return 3 if self.glsl == "vec3" else 1
 
 
-@dataclass
-class LightPack:
-    """One frame's enabled lights in world coordinates (rows in scene order).
+def _record() -> tuple[tuple[RecordField, ...], int]:
+    """The record's members in std140 order and its size in bytes: each vec3 (16-byte
+    aligned) followed by a float where one is left, so the record has no holes."""
+    vectors: list[dict[str, Any]] = []
+    scalars: list[dict[str, Any]] = []
+    for name, spec in all_specs().items():
+        if spec.gpu:
+            (vectors if spec.size == 3 else scalars).append(dict(
+                name=spec.gpu, glsl="vec3" if spec.size == 3 else "float", source=name,
+                role=spec.place or "value", doc=spec.gpu_doc, to_gpu=spec.to_gpu,
+                times_effective=spec.times_effective))
+        if spec.flag:
+            scalars.append(dict(name=spec.flag, glsl="float", source=name, role="flag",
+                                doc=spec.flag_doc))
+    order: list[dict[str, Any]] = []
+    for v in vectors:
+        order.append(v)
+        if scalars:
+            order.append(scalars.pop(0))
+    order += scalars
+    fields, at = [], 0
+    for f in order:
+        if f["glsl"] == "vec3":
+            at = -(-at // 16) * 16
+        fields.append(RecordField(offset=at, **f))
+        at += 12 if f["glsl"] == "vec3" else 4
+    return tuple(fields), -(-at // 16) * 16
 
-    ``positional`` ``(N,) bool``; ``position``/``direction`` ``(N, 3)`` world (for a
-    directional light ``direction`` is the way its light travels); ``diffuse`` ``(N, 3)``
-    = colour × effective; ``ambient`` ``(N, 3)``; ``cos_cutoff`` ``(N,)`` (−2: not a spot);
-    ``attenuation`` ``(N, 3)``; ``exponent`` ``(N,)``. ``beams`` lists the beam lamps as
-    ``(node, ratio)`` with ``ratio = effective / base``.
+
+#: The members of one light's GPU record, in block order.
+LIGHT_RECORD, LIGHT_BYTES = _record()
+#: Floats per light in the uniform block.
+LIGHT_FLOATS = LIGHT_BYTES // 4
+#: One record as numpy sees it: float32 members at their std140 offsets.
+LIGHT_DTYPE = np.dtype({"names": [f.name for f in LIGHT_RECORD],
+                        "formats": [("<f4", (3,)) if f.size == 3 else "<f4"
+                                    for f in LIGHT_RECORD],
+                        "offsets": [f.offset for f in LIGHT_RECORD],
+                        "itemsize": LIGHT_BYTES})
+#: ``struct Light`` for GLSL, generated (``#include "light_struct"`` in ``lit.frag``).
+LIGHT_GLSL = "struct Light {\n" + "".join(
+    f"    {f'{f.glsl} {f.name};':<23}// {f.doc}\n" for f in LIGHT_RECORD) + "};\n"
+#: What the renderer's shaders may include.
+SHADER_INCLUDES = {"light_struct": LIGHT_GLSL}
+
+_VISIBLE = attrgetter("world_visible")
+
+
+class FrameLights:
+    """One frame's enabled, visible lights in world coordinates, the renderer's input
+    (rows in scene order): one array per member of :data:`LIGHT_RECORD`, as attributes —
+    ``(N, 3)`` for vectors, ``(N,)`` for scalars, ``(N,) bool`` for the flags. So
+    ``position``/``direction`` are world geometry (``direction`` is the way a directional
+    light travels, a spot's axis), ``diffuse`` = colour × effective, ``cos_cutoff`` and
+    ``exponent`` apply where ``spot``, ``attenuation`` where ``positional``; each is 0
+    where the kind lacks the field. ``beams`` lists the beam lamps as ``(node, ratio)``
+    with ``ratio = effective / base``.
     """
 
-    positional: NDArray[np.bool_]
-    position: NDArray[np.float64]
-    direction: NDArray[np.float64]
-    diffuse: NDArray[np.float64]
-    ambient: NDArray[np.float64]
-    cos_cutoff: NDArray[np.float64]
-    attenuation: NDArray[np.float64]
-    exponent: NDArray[np.float64]
-    beams: list[tuple[LightNode, float]]
+    def __init__(self, arrays: dict[str, NDArray[Any]],
+                 beams: list[tuple[LightNode, float]]) -> None:
+        self.arrays = arrays
+        self.beams = beams
+
+    @classmethod
+    def empty(cls) -> FrameLights:
+        """No lights."""
+        return cls({f.name: np.zeros((0, 3) if f.size == 3 else 0,
+                                     bool if f.role == "flag" else np.float64)
+                    for f in LIGHT_RECORD}, [])
+
+    def __getattr__(self, name: str) -> NDArray[Any]:
+        try:
+            return self.__dict__["arrays"][name]
+        except KeyError:
+            raise AttributeError(name) from None
 
     def __len__(self) -> int:
         return int(self.positional.shape[0])
@@ -54,53 +135,65 @@ class LightPack:
         return int(np.count_nonzero(~self.positional))
 
     def block_order(self) -> NDArray[np.intp]:
-        """Pack rows in block order: directional lights first, then positional ones."""
+        """Rows in block order: directional lights first, then positional ones."""
         return np.concatenate([np.flatnonzero(~self.positional),
                                np.flatnonzero(self.positional)])
 
 
-def pack_lights(scene: Scene) -> LightPack:
+def pack_lights(scene: Scene) -> FrameLights:
     """Pack the scene's enabled, visible lights (call after ``Scene.update`` and the
-    amplifier), from the scene's light table: array gathers, no per-light fields read
-    except each node's ``effective`` and ``world_visible``."""
+    amplifier) from the scene's light table: its columns and its ``effective`` array
+    (what the frame loop wrote there from the amplifier), in array gathers; nothing is
+    read from the light objects, so a field reaches the GPU only through the table (a
+    light's stamp)."""
     table = scene.light_table()
     nodes = scene.light_nodes()
-    n = len(nodes)
-    eff = np.fromiter(map(_EFFECTIVE, nodes), np.float64, n)
-    keep = np.fromiter(map(_VISIBLE, nodes), bool, n)
+    keep = np.fromiter(map(_VISIBLE, nodes), bool, len(nodes))
     keep &= table.enabled
     idx = np.flatnonzero(keep)
-    e = eff[idx]
+    e = table.effective[idx]
     if not (np.isfinite(e).all() and e.min(initial=0.0) >= 0.0):
         i = int(idx[np.flatnonzero(~(np.isfinite(e) & (e >= 0)))[0]])
         raise ValueError(f"{nodes[i]._label()}: effective intensity must be finite, ≥ 0")
-    ls = table.light_set()
-    kind = table.kind[idx]
-    spot = kind == SPOT
-    cutoff = table.cutoff[idx]
-    beams = [(nodes[i], nodes[i].ratio) for i in np.flatnonzero(keep & table.beam).tolist()]
-    return LightPack(kind != DIRECTIONAL, ls.position[idx], ls.direction[idx],
-                     table.color[idx] * e[:, None], table.ambient[idx],
-                     np.where(spot, np.cos(np.radians(cutoff)), _NO_SPOT),
-                     table.attenuation[idx], table.exponent[idx], beams)
+    ls = table.amplifier_lights()
+    arrays: dict[str, NDArray[Any]] = {}
+    for f in LIGHT_RECORD:
+        has = table.has(f.source)[idx]
+        if f.role == "flag":
+            arrays[f.name] = has
+            continue
+        v = getattr(ls if f.role in ("point", "vector") else table, f.source)[idx]
+        if f.to_gpu is not None:
+            v = f.to_gpu(v)
+            if not has.all():
+                v[~has] = 0.0
+        if f.times_effective:
+            v = v * (e[:, None] if f.size == 3 else e)
+        arrays[f.name] = v
+    base = table.intensity
+    beams = [(nodes[i], float(table.effective[i] / base[i]) if base[i] > 0 else 0.0)
+             for i in np.flatnonzero(keep & table.beam).tolist()]
+    return FrameLights(arrays, beams)
 
 
-def eye_space_block(pack: LightPack, view: NDArray[np.float64], capacity: int) -> bytes:
-    """The ``Lights`` uniform block for one eye: ``capacity`` slots, the first ``len(pack)``
-    filled in :meth:`LightPack.block_order`, as float32 std140 bytes."""
-    n = len(pack)
+def eye_space_block(lights: FrameLights, view: NDArray[np.float64], capacity: int) -> bytes:
+    """The ``Lights`` uniform block for one eye: ``capacity`` records of
+    :data:`LIGHT_DTYPE`, the first ``len(lights)`` filled in
+    :meth:`FrameLights.block_order`, the geometry moved into eye space."""
+    n = len(lights)
     if n > capacity:
         raise ValueError(f"{n} lights do not fit a block of {capacity}")
     rot, trans = view[:3, :3], view[:3, 3]
-    block = np.zeros((capacity, 5, 4), np.float32)
-    o = pack.block_order()
-    pos = pack.position[o] @ rot.T + trans
-    axis = pack.direction[o] @ rot.T
-    block[:n, 0, :3] = np.where(pack.positional[o, None], pos, -axis)  # directional: toward
-    block[:n, 1, :3] = pack.diffuse[o]
-    block[:n, 2, :3] = pack.ambient[o]
-    block[:n, 3, :3] = axis
-    block[:n, 3, 3] = pack.cos_cutoff[o]
-    block[:n, 4, :3] = pack.attenuation[o]
-    block[:n, 4, 3] = pack.exponent[o]
+    block = np.zeros(capacity, LIGHT_DTYPE)
+    o = lights.block_order()
+    n_dir = lights.num_directional
+    arrays = lights.arrays
+    for f in LIGHT_RECORD:
+        v = arrays[f.name][o]
+        if f.role == "vector":
+            v = v @ rot.T
+        elif f.role == "point":      # positional lights only: a directional one's is 0
+            block[f.name][n_dir:n] = v[n_dir:] @ rot.T + trans
+            continue
+        block[f.name][:n] = v
     return block.tobytes()

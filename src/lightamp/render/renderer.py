@@ -29,7 +29,7 @@ from .context import RenderError, build_program, create_headless_context
 from .deferred import DeferredPass, pixel_rays
 from .depth import TileDepthPass, coarser_depth, depth_prepass
 from .gpu_cache import GpuCache
-from .lightpack import LIGHT_BYTES, LightPack, eye_space_block, pack_lights
+from .lightpack import LIGHT_BYTES, SHADER_INCLUDES, FrameLights, eye_space_block, pack_lights
 from .tiling import (
     TileLists,
     TileSurfaces,
@@ -69,7 +69,7 @@ class _Frame:
     estimate of lights per tile that chooses deferred lighting or a pre-pass (taken
     from the first eye drawn, so both eyes of a stereo frame are drawn the same way)."""
 
-    def __init__(self, renderer: Renderer, scene: Scene, pack: LightPack) -> None:
+    def __init__(self, renderer: Renderer, scene: Scene, pack: FrameLights) -> None:
         self.renderer, self.scene, self.pack = renderer, scene, pack
         self.meshes = [n for n in scene.mesh_nodes()
                        if n.world_visible and n.mesh.triangle_count > 0]
@@ -338,7 +338,7 @@ class Renderer:
                 "TEXTURED": int(textured), "DEFERRED": int(deferred),
                 "MAX_MATERIALS": self.max_materials, "POSITIONAL": int(positional)}
             prog = build_program(self.ctx, "tiles.vert" if deferred else "lit.vert",
-                                 "lit.frag", defines)
+                                 "lit.frag", defines, SHADER_INCLUDES)
             for name, attr, value in (("Lights", "binding", 0), ("Tiles", "binding", 1),
                                       ("Materials", "binding", 2), ("u_texture", "value", 0),
                                       ("u_g_surface", "value", 2), ("u_g_texel", "value", 3),
@@ -360,7 +360,7 @@ class Renderer:
         self._ubo = self.ctx.buffer(reserve=capacity * LIGHT_BYTES, dynamic=True)
         self._ubo_capacity = capacity
 
-    def _prepass_applies(self, pack: LightPack, projection: NDArray[np.float64]) -> bool:
+    def _prepass_applies(self, pack: FrameLights, projection: NDArray[np.float64]) -> bool:
         perspective = np.allclose(projection[3], (0.0, 0.0, -1.0, 0.0))
         return (self.depth_prepass and self.light_culling and self.samples == 0
                 and perspective and bool(pack.positional.any()))
@@ -380,7 +380,7 @@ class Renderer:
             out.append((corners, node.material, normal))
         return out
 
-    def _light_lists(self, pack: LightPack, view: NDArray[np.float64],
+    def _light_lists(self, pack: FrameLights, view: NDArray[np.float64],
                      projection: NDArray[np.float64], tile: int,
                      bracket: NDArray[np.float64], depth: NDArray[np.float64] | None,
                      covers: TileSurfaces | None) -> TileLists:
@@ -388,7 +388,7 @@ class Renderer:
                                 error=self.cull_error, bracket=bracket,
                                 cull=self.light_culling, depth=depth, surfaces=covers)
 
-    def _upload_lights(self, pack: LightPack, view: NDArray[np.float64], capacity: int,
+    def _upload_lights(self, pack: FrameLights, view: NDArray[np.float64], capacity: int,
                        tiles: TileLists) -> None:
         """Write this eye's Lights block and tile lists, bind both."""
         assert self._ubo is not None
@@ -400,11 +400,11 @@ class Renderer:
         self.stats["tile_lights"] = float(tiles.counts.mean()) if tiles.counts.size else 0.0
 
     # --- drawing ----------------------------------------------------------------------
-    def pack(self, scene: Scene) -> LightPack:
+    def pack(self, scene: Scene) -> FrameLights:
         """Pack the scene's lights for this frame (share it across eyes)."""
         return pack_lights(scene)
 
-    def _frame(self, scene: Scene, pack: LightPack) -> _Frame:
+    def _frame(self, scene: Scene, pack: FrameLights) -> _Frame:
         if not isinstance(scene, Scene):
             raise ValueError(f"render: scene must be a Scene, got {type(scene).__name__}")
         return _Frame(self, scene, pack)
@@ -587,7 +587,7 @@ class Renderer:
 
     @_in_context
     def render(self, scene: Scene, viewer: Viewer, eye: Eye = "center", *,
-               lights: LightPack | None = None, read: bool = True) -> NDArray[Any]:
+               lights: FrameLights | None = None, read: bool = True) -> NDArray[Any]:
         """One eye's image ``(H, W, 3)``: uint8 (LDR) or float32 in [0, 1] (HDR).
 
         ``lights`` is this frame's :meth:`pack` (packed here if ``None``). Call after
@@ -617,7 +617,7 @@ class Renderer:
 
     @_in_context
     def render_linear(self, scene: Scene, viewer: Viewer, eye: Eye = "center", *,
-                      lights: LightPack | None = None) -> NDArray[np.float32]:
+                      lights: FrameLights | None = None) -> NDArray[np.float32]:
         """The colour before display mapping, float32 ``(H, W, 3)``: unclamped linear in
         HDR mode; in LDR mode the clamped colour (what the framebuffer holds) / 255."""
         pack = self.pack(scene) if lights is None else lights
@@ -651,7 +651,7 @@ class Renderer:
                     color: tuple[float, float, float] = (1.0, 1.0, 1.0),
                     read: bool = True) -> NDArray[Any] | None:
         """The same geometry in one flat colour, no lighting: the rasteriser's floor."""
-        self._draw(self._frame(scene, LightPack(*([np.zeros(0)] * 8), beams=[])), viewer, eye,
+        self._draw(self._frame(scene, FrameLights.empty()), viewer, eye,
                    flat=tuple(float(c) for c in color))
         self._resolve()
         if not read:

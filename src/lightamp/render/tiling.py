@@ -46,7 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..scene.material import Material
-from .lightpack import LightPack
+from .lightpack import FrameLights
 
 Array = NDArray[np.float64]
 
@@ -216,7 +216,7 @@ def tile_surfaces(nodes: Sequence[tuple[Array, Material, Array | None]], view: A
                         covered)
 
 
-def every_light_lists(pack: LightPack, materials: Iterable[Material], width: int,
+def every_light_lists(pack: FrameLights, materials: Iterable[Material], width: int,
                       height: int, tile: int, error: float
                       ) -> tuple[TileSurfaces, TileLists]:
     """Without culling: one tile (``tile`` ≥ both image sides) whose list is every
@@ -237,7 +237,7 @@ def every_light_lists(pack: LightPack, materials: Iterable[Material], width: int
     return surfaces, lists
 
 
-def bracket_bounds(pack: LightPack, materials: Iterable[Material]) -> Array:
+def bracket_bounds(pack: FrameLights, materials: Iterable[Material]) -> Array:
     """``(N,)`` per light of ``pack``: the largest ``a_m·a_i + d_m·d_i + s_m·s_i`` over the
     three channels and the ``materials`` (an upper bound of the lighting bracket, since
     ``(n·l)⁺ ≤ 1`` and ``(n·h)⁺^s ≤ 1``). 0 for every light when there are no materials.
@@ -543,7 +543,7 @@ class _Cones:
         return off[:, :wx], off[:, wx:]
 
 
-def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int,
+def tile_light_lists(pack: FrameLights, view: Array, projection: Array, width: int,
                      height: int, *, tile: int, error: float, bracket: Array,
                      cull: bool = True, depth: Array | None = None,
                      surfaces: TileSurfaces | None = None) -> TileLists:
@@ -697,7 +697,7 @@ def tile_light_lists(pack: LightPack, view: Array, projection: Array, width: int
 
     full = np.zeros((tiles_y, tiles_x, n))                   # tile by tile
     window = full[r0:r1, c0:c1]
-    spot = pack.cos_cutoff[rows] > -1.5
+    spot = pack.spot[rows]
     cos_wide = np.clip(pack.cos_cutoff[rows] - _COS_SLACK, -1.0, 1.0)
     sp = np.flatnonzero(spot & (cos_wide > 1e-3))  # wider cones: no useful test
     dense = np.arange(n)

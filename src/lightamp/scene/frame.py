@@ -6,8 +6,9 @@ One :meth:`FrameLoop.step` is one frame, in this order:
    :class:`~lightamp.scene.ViewerNode`: hand it to the node, as a pose in its frame);
 2. run the scene's update hooks and recompute world transforms (lights get world values;
    a viewer node writes ``node world matrix · tracked pose`` into its viewer);
-3. run the amplifier once for the head (cyclopean) pose: every light node's
-   ``effective`` is set (without an amplifier: its base, 0 when disabled). An
+3. run the amplifier once for the head (cyclopean) pose: its output array becomes the
+   light table's ``effective`` in one step, which every light node's ``effective`` reads
+   (without an amplifier: the base, 0 when disabled). An
    :class:`~lightamp.core.Amplifier` reads the scene's light table
    (:meth:`~lightamp.scene.Scene.light_table`: arrays kept in step with the lights, so
    a frame packs nothing unless a light changed); any other object with
@@ -142,10 +143,10 @@ class FrameLoop:
         :meth:`~lightamp.scene.Scene.light_nodes` order). ``dt`` (seconds) is for
         adaptation and custom update functions."""
         nodes = self.scene.light_nodes()
+        table = self.scene.light_table()
         amp = self.amplifier
         if isinstance(amp, Amplifier):
-            lights = self.scene.light_table().light_set(amp.gain_d, amp.gain_a)
-            eff = amp.update(lights, self.viewer, dt)
+            eff = amp.update(table.amplifier_lights(amp.gain_d, amp.gain_a), self.viewer, dt)
         elif amp is not None:
             eff = np.asarray(amp.update([n.light for n in nodes], self.viewer, dt),
                              dtype=np.float64)
@@ -153,13 +154,13 @@ class FrameLoop:
                 raise ValueError(f"FrameLoop: amplifier returned shape {eff.shape} for "
                                  f"{len(nodes)} lights")
         else:
-            table = self.scene.light_table()
             eff = np.where(table.enabled, table.intensity, 0.0)
-        if not (eff.min(initial=0.0) >= 0.0 and eff.max(initial=0.0) < math.inf):  # NaN too
-            for node, value in zip(nodes, eff.tolist(), strict=True):
-                node.set_effective(value)  # raises naming the node: no NaN reaches a light
-        for node, value in zip(nodes, eff.tolist(), strict=True):
-            node.effective = value
+        try:
+            table.set_effective(eff)      # one step: no NaN reaches a light
+        except ValueError as exc:         # name the node, not only its light
+            node = nodes[exc.index]       # type: ignore[attr-defined]
+            raise ValueError(f"{node._label()}: effective intensity must be finite and ≥ 0, "
+                             f"got {eff[exc.index]!r}") from None  # type: ignore[attr-defined]
         return eff
 
     def run(self, frames: int, dt: float, *, t0: float = 0.0) -> Iterator[FrameState]:

@@ -15,7 +15,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..core.checks import finite_vector
-from ..core.lights import DirectionalLight, Light, LightTable, PointLight, SpotLight
+from ..core.light_table import LightTable
+from ..core.lights import Light
 from ..core.pose import Pose
 from ..core.transforms import compose, look_rotation, normalize, quat_from_matrix, quat_to_matrix
 from ..core.viewer import Viewer
@@ -223,6 +224,8 @@ class LightNode(Node):
     After each :meth:`Scene.update` the light's ``position``/``direction`` hold world
     values. :attr:`effective` is this frame's effective intensity: the base intensity
     (0 when disabled) until an amplifier sets it (see :class:`~lightamp.scene.FrameLoop`).
+    In a scene it is the node's slot of the scene's light table's ``effective`` array
+    (the frame loop writes that array in one step; the renderer reads it).
 
     If neither ``translation`` nor ``rotation`` is given, they are taken from the light's
     own position and direction, so a light written in world coordinates and added at the
@@ -236,13 +239,30 @@ class LightNode(Node):
         light.validate()                          # before its fields place the node
         node_kwargs.setdefault("name", light.name)
         if "translation" not in node_kwargs and "rotation" not in node_kwargs:
-            if isinstance(light, PointLight):
+            if hasattr(light, "position"):
                 node_kwargs["translation"] = light.position
-            if isinstance(light, (SpotLight, DirectionalLight)):
+            if hasattr(light, "direction"):
                 node_kwargs["rotation"] = quat_from_matrix(look_rotation(light.direction))
         super().__init__(**node_kwargs)
         self.light = light
-        self.effective: float = self.base if light.enabled else 0.0
+        #: Where :attr:`effective` lives: a light table's array and this node's index
+        #: there (set by the scene that lists the node), or ``None`` and :attr:`_own`.
+        self._slot: tuple[LightTable, int] | None = None
+        self._own = self.base if light.enabled else 0.0
+
+    @property
+    def effective(self) -> float:
+        """This frame's effective intensity."""
+        slot = self._slot
+        return self._own if slot is None else float(slot[0].effective[slot[1]])
+
+    @effective.setter
+    def effective(self, value: float) -> None:
+        slot = self._slot
+        if slot is None:
+            self._own = value
+        else:
+            slot[0].effective[slot[1]] = value
 
     @property
     def light(self) -> Light:
@@ -275,20 +295,6 @@ class LightNode(Node):
             raise ValueError(f"{self._label()}: effective intensity must be finite and ≥ 0, "
                              f"got {value!r}")
         self.effective = x
-
-    def sync_light(self) -> None:
-        """Write this node's world position and −Z axis into the light (``Scene.update``
-        does this for all light nodes at once, see :meth:`Scene.light_table`)."""
-        m = self.world_matrix
-        if isinstance(self.light, PointLight):
-            x, y, z = m[:3, 3].tolist()
-            self.light.position = (x, y, z)
-        if isinstance(self.light, (SpotLight, DirectionalLight)):
-            x, y, z = m[:3, 2].tolist()
-            n = math.sqrt(x * x + y * y + z * z)
-            if not n > 1e-12:
-                raise ValueError(f"{self._label()}: world −Z axis is degenerate")
-            self.light.direction = (-x / n, -y / n, -z / n)
 
 
 class ViewerNode(Node):
@@ -382,6 +388,8 @@ class Scene:
         self.root = Node("root")
         self._table = LightTable()
         self._nodes_at = -1
+        self._slotted_at = -1
+        self._slotted: list[LightNode] = []      # the nodes whose slots are in the table
         self._nodes: list[LightNode] = []
         self._lights: tuple[Light, ...] = ()
 
@@ -449,8 +457,19 @@ class Scene:
         lights whose fields were assigned are validated and repacked; adding, removing or
         replacing light nodes rebuilds it. Positions and directions are the world values
         of the last :meth:`update` (or what was assigned to a light since)."""
-        self._light_nodes()
-        self._table.sync(self._lights)
+        nodes = self._light_nodes()
+        if self._slotted_at == self._nodes_at:
+            self._table.sync(self._lights)
+        else:                                     # the nodes' effective values move along
+            values = [n.effective for n in nodes]
+            for node in self._slotted:
+                if node._slot is not None and node._slot[0] is self._table:
+                    node._own, node._slot = node.effective, None
+            self._table.sync(self._lights)
+            self._table.effective[:] = values
+            for i, node in enumerate(nodes):
+                node._slot = (self._table, i)
+            self._slotted, self._slotted_at = nodes, self._nodes_at
         self._lights = self._table.lights         # the same objects: later syncs skip the
         return self._table                        # per-light identity check
 

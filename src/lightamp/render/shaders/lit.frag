@@ -26,14 +26,10 @@
 // could add between 0 and twice its offset there, so adding the offset keeps every pixel
 // within the renderer's cull_error of evaluating them all. A uniform block, not a
 // texture: on llvmpipe a per-lane block load is much cheaper than a texelFetch.
-struct Light {
-    vec4 position;  // xyz: eye-space position; directional: unit vector toward the light
-    vec4 color;     // rgb = colour * effective intensity (diffuse and specular)
-    vec4 ambient;   // rgb = the light's ambient (not amplified)
-    vec4 spot;      // xyz = spot axis (eye space, unit), w = cos(cutoff); -2: not a spot
-    vec4 atten;     // x, y, z = constant, linear, quadratic attenuation; w = spot exponent
-};
-
+// struct Light, generated from the light kinds' field lists (render/lightpack.py): eye-space
+// position and direction, diffuse = colour * effective, ambient, attenuation, cos_cutoff,
+// exponent, and the flags positional and spot; a field a kind lacks is 0.
+#include "light_struct"
 layout(std140) uniform Lights {
     Light u_lights[MAX_LIGHTS];
 };
@@ -93,9 +89,9 @@ vec3 bracket(Light L, vec3 l) {
     // f * (n.h)+^s with 0^0 = 1 (GLSL's pow leaves it undefined)
     float spec = ndl > 0.0 ? (u_mat_shininess == 0.0 ? 1.0
                               : (ndh > 0.0 ? pow(ndh, u_mat_shininess) : 0.0)) : 0.0;
-    return (max(ndl, 0.0) * u_mat_diffuse + spec * u_mat_specular) * L.color.rgb;
+    return (max(ndl, 0.0) * u_mat_diffuse + spec * u_mat_specular) * L.diffuse;
 #else
-    return max(ndl, 0.0) * u_mat_diffuse * L.color.rgb;
+    return max(ndl, 0.0) * u_mat_diffuse * L.diffuse;
 #endif
 }
 
@@ -123,8 +119,8 @@ void main() {
     vec3 c = u_base_color;
 #if NUM_DIRECTIONAL > 0
     for (int i = 0; i < NUM_DIRECTIONAL; ++i)  // a constant count: unrolled
-        c += u_mat_ambient * u_lights[i].ambient.rgb
-             + bracket(u_lights[i], u_lights[i].position.xyz);
+        c += u_mat_ambient * u_lights[i].ambient
+             + bracket(u_lights[i], -u_lights[i].direction);
 #endif
     ivec2 tile = ivec2(gl_FragCoord.xy) / TILE_SIZE;
     c += uintBitsToFloat(tile_word(NUM_TILES + tile.y * TILES_X + tile.x));
@@ -137,18 +133,20 @@ void main() {
     if (count > 0) do {
         int h = first + k;
         Light L = u_lights[int((tile_word(h >> 1) >> ((h & 1) << 4)) & 0xffffu)];
-        vec3 d = L.position.xyz - v_position;
+        vec3 d = L.position - v_position;
         float r2 = dot(d, d);
         float inv = inversesqrt(r2);
         float r = r2 * inv;
         vec3 l = r2 > 0.0 ? d * inv : n;
-        float att = 1.0 / (L.atten.x + r * (L.atten.y + r * L.atten.z));
+        float att = 1.0 / (L.attenuation.x + r * (L.attenuation.y + r * L.attenuation.z));
         // spot: max(-l.axis, 0)^exponent inside the cutoff, 0 outside; other lights: 1
-        float cs = -dot(l, L.spot.xyz);
-        float e = L.atten.w;
-        att *= cs >= L.spot.w ? (e == 0.0 ? 1.0 : (cs > 0.0 ? pow(cs, e) : 0.0)) : 0.0;
+        if (L.spot != 0.0) {
+            float cs = -dot(l, L.direction);
+            float e = L.exponent;
+            att *= cs >= L.cos_cutoff ? (e == 0.0 ? 1.0 : (cs > 0.0 ? pow(cs, e) : 0.0)) : 0.0;
+        }
 #if LIGHT_AMBIENT
-        c += att * (u_mat_ambient * L.ambient.rgb + bracket(L, l));
+        c += att * (u_mat_ambient * L.ambient + bracket(L, l));
 #else
         c += att * bracket(L, l);
 #endif
