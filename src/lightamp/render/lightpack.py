@@ -95,6 +95,10 @@ LIGHT_GLSL = "struct Light {\n" + "".join(
 SHADER_INCLUDES = {"light_struct": LIGHT_GLSL}
 
 _VISIBLE = attrgetter("world_visible")
+#: The flag member that marks the kinds having a field, by field name; the point members.
+_FLAG_OF = {f.source: f.name for f in LIGHT_RECORD if f.role == "flag"}
+_COLUMNS = {f.name: slice(f.offset // 4, f.offset // 4 + f.size) for f in LIGHT_RECORD}
+_POINT_COLUMNS = frozenset(_COLUMNS[f.name].start for f in LIGHT_RECORD if f.role == "point")
 
 
 class FrameLights:
@@ -112,6 +116,7 @@ class FrameLights:
                  beams: list[tuple[LightNode, float]]) -> None:
         self.arrays = arrays
         self.beams = beams
+        self._records: tuple[NDArray[Any], list[tuple[str, Any]]] | None = None
 
     @classmethod
     def empty(cls) -> FrameLights:
@@ -139,6 +144,38 @@ class FrameLights:
         return np.concatenate([np.flatnonzero(~self.positional),
                                np.flatnonzero(self.positional)])
 
+    def world_records(self) -> tuple[NDArray[np.float32], list[tuple[slice, Any, Any]]]:
+        """The records in block order as float32 rows of :data:`LIGHT_FLOATS` (a
+        :data:`LIGHT_DTYPE` each), with every member that does not depend on the view, and
+        per geometry member its columns, the rows of the kinds that have it and their
+        world values (``(k, 3)``). Made once per frame, on the first eye's block."""
+        if self._records is None:
+            o = self.block_order()
+            records = np.zeros((len(o), LIGHT_FLOATS), np.float32)
+            geometry = []
+            for f in LIGHT_RECORD:
+                v = self.arrays[f.name][o]
+                cols = _COLUMNS[f.name]
+                if f.role in ("point", "vector"):
+                    flag = _FLAG_OF.get(f.source)
+                    rows = (slice(None) if flag is None else
+                            _rows(np.flatnonzero(self.arrays[flag][o]), len(o)))
+                    geometry.append((cols, rows, v[rows]))
+                else:
+                    records[:, cols] = v.reshape(len(o), -1)
+            self._records = records, geometry
+        return self._records
+
+
+def _rows(rows: NDArray[np.intp], n: int) -> slice | NDArray[np.intp]:
+    """``rows`` as a slice where they are contiguous (positional lights are, in block
+    order)."""
+    if rows.size == n:
+        return slice(None)
+    if rows.size == 0 or rows[-1] - rows[0] + 1 == rows.size:
+        return slice(int(rows[0]) if rows.size else 0, int(rows[-1]) + 1 if rows.size else 0)
+    return rows
+
 
 def pack_lights(scene: Scene) -> FrameLights:
     """Pack the scene's enabled, visible lights (call after ``Scene.update`` and the
@@ -158,15 +195,13 @@ def pack_lights(scene: Scene) -> FrameLights:
     ls = table.amplifier_lights()
     arrays: dict[str, NDArray[Any]] = {}
     for f in LIGHT_RECORD:
-        has = table.has(f.source)[idx]
         if f.role == "flag":
-            arrays[f.name] = has
+            arrays[f.name] = table.has(f.source)[idx]
             continue
         v = getattr(ls if f.role in ("point", "vector") else table, f.source)[idx]
         if f.to_gpu is not None:
             v = f.to_gpu(v)
-            if not has.all():
-                v[~has] = 0.0
+            v[~table.has(f.source)[idx]] = 0.0
         if f.times_effective:
             v = v * (e[:, None] if f.size == 3 else e)
         arrays[f.name] = v
@@ -179,21 +214,18 @@ def pack_lights(scene: Scene) -> FrameLights:
 def eye_space_block(lights: FrameLights, view: NDArray[np.float64], capacity: int) -> bytes:
     """The ``Lights`` uniform block for one eye: ``capacity`` records of
     :data:`LIGHT_DTYPE`, the first ``len(lights)`` filled in
-    :meth:`FrameLights.block_order`, the geometry moved into eye space."""
-    n = len(lights)
+    :meth:`FrameLights.block_order`, the geometry moved into eye space (a positional
+    light's position, every direction; a member a kind lacks stays 0)."""
+    records, geometry = lights.world_records()
+    n = len(records)
     if n > capacity:
         raise ValueError(f"{n} lights do not fit a block of {capacity}")
     rot, trans = view[:3, :3], view[:3, 3]
-    block = np.zeros(capacity, LIGHT_DTYPE)
-    o = lights.block_order()
-    n_dir = lights.num_directional
-    arrays = lights.arrays
-    for f in LIGHT_RECORD:
-        v = arrays[f.name][o]
-        if f.role == "vector":
-            v = v @ rot.T
-        elif f.role == "point":      # positional lights only: a directional one's is 0
-            block[f.name][n_dir:n] = v[n_dir:] @ rot.T + trans
-            continue
-        block[f.name][:n] = v
+    block = np.zeros((capacity, LIGHT_FLOATS), np.float32)
+    block[:n] = records
+    for cols, rows, world in geometry:
+        v = world @ rot.T
+        if cols.start in _POINT_COLUMNS:
+            v += trans
+        block[:n][rows, cols] = v
     return block.tobytes()
