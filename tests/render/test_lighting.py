@@ -13,7 +13,7 @@ import pytest
 import lightamp.render.renderer as renderer_module
 from lightamp.core import DirectionalLight, PointLight, SpotLight, Viewer
 from lightamp.core.transforms import quat_from_axis_angle
-from lightamp.render.reference import intersect, pixel_rays, shade
+from lightamp.render.reference import intersect, shade, world_pixel_rays
 from lightamp.scene import LightNode, Material, MeshNode, Scene, box, plane, sphere
 
 W, H = 64, 48
@@ -28,7 +28,7 @@ def _reference(scene, viewer, eye="center", stride=3, clamp=True):
     """(pixels (N, 2), expected colours (N, 3), surface points, normals) of sample hits."""
     rows, cols = np.mgrid[1:H:stride, 1:W:stride]
     pix = np.stack([rows.ravel(), cols.ravel()], 1)
-    o, d = pixel_rays(viewer.view_matrix(eye), viewer.projection_matrix(eye), W, H, pix)
+    o, d = world_pixel_rays(viewer.view_matrix(eye), viewer.projection_matrix(eye), W, H, pix)
     best_t = np.full(len(pix), np.inf)
     colour = np.zeros((len(pix), 3))
     pts_all = np.zeros((len(pix), 3))

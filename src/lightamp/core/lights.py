@@ -166,7 +166,6 @@ def _scalar(value: Any, label: str, fieldname: str, *, lo: float = 0.0,
 
 
 _SCALAR = Spec()
-_POSITIVE = Spec(lo_open=True)
 _GAIN = Spec(optional=True)
 
 

@@ -26,7 +26,7 @@ from .gpu_cache import GpuCache
 from .tiling import TileLists, TileSurfaces
 
 
-def pixel_rays(projection: NDArray[np.float64], width: int, height: int
+def frag_ray_coefficients(projection: NDArray[np.float64], width: int, height: int
                ) -> tuple[float, float, float, float] | None:
     """``(sx, ox, sy, oy)``: a pixel's eye-space ray for the deferred pass, ``x/−z = sx ·
     x_window + ox`` and ``y/−z = sy · y_window + oy`` (window coordinates of the full
@@ -163,7 +163,7 @@ class DeferredPass:
         every = np.concatenate(quads).astype("f4")
         if len(every):
             self._quads.write(every.tobytes())
-        rays = pixel_rays(projection, w, h)
+        rays = frag_ray_coefficients(projection, w, h)
         for unit, target in enumerate(self._targets[:1 + texels], start=2):
             target.use(unit)
         self._materials.bind_to_uniform_block(2)

@@ -162,7 +162,7 @@ class FrameLights:
                             _rows(np.flatnonzero(self.arrays[flag][o]), len(o)))
                     geometry.append((cols, rows, v[rows]))
                 else:
-                    records[:, cols] = v.reshape(len(o), -1)
+                    records[:, cols] = v.reshape(len(o), f.size)
             self._records = records, geometry
         return self._records
 

@@ -118,7 +118,7 @@ def tonemap(x: ArrayLike, operator: str = "aces", exposure: float = 1.0) -> Arra
 
 
 # --- ray casting (what the rasteriser covers at pixel centres) ------------------------------
-def pixel_rays(view: ArrayLike, projection: ArrayLike, width: int, height: int,
+def world_pixel_rays(view: ArrayLike, projection: ArrayLike, width: int, height: int,
                pixels: ArrayLike) -> tuple[Array, Array]:
     """World rays ``(origins (N, 3), unit directions (N, 3))`` through pixel centres.
 

@@ -26,7 +26,7 @@ from ..core.viewer import Eye, Viewer
 from ..scene.nodes import MeshNode, Scene
 from .beams import BeamPass
 from .context import RenderError, build_program, create_headless_context
-from .deferred import DeferredPass, pixel_rays
+from .deferred import DeferredPass, frag_ray_coefficients
 from .depth import TileDepthPass, coarser_depth, depth_prepass
 from .gpu_cache import GpuCache
 from .lightpack import LIGHT_BYTES, SHADER_INCLUDES, FrameLights, eye_space_block, pack_lights
@@ -482,7 +482,7 @@ class Renderer:
             return work.estimate >= threshold
 
         deferred = (self.deferred and self.samples == 0 and bool(meshes)
-                    and pixel_rays(projection, self.width, self.height) is not None
+                    and frag_ray_coefficients(projection, self.width, self.height) is not None
                     and busy(DEFERRED_FROM_LIGHTS))
         every_slot = work.slots() if deferred else None
         slots = None if every_slot is None else [every_slot[i] for i in shown]

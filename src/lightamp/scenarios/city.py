@@ -96,12 +96,6 @@ class Layout:
         return np.array([0.0, self.floor_y(self.viewer.storey) + self.viewer.eye_height,
                          self.inner_face_z - self.viewer.distance_from_window])
 
-    @property
-    def window_centre(self) -> Array:
-        """Centre of the viewer's window opening, on the façade's outer face."""
-        y = self.floor_y(self.viewer.storey) + (SILL + WINDOW_TOP) / 2
-        return np.array([0.0, y, self.building.depth / 2])
-
 
 class _Batch:
     """Meshes collected per material name, merged into one node each."""

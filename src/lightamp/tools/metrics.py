@@ -74,7 +74,7 @@ def relative_luminance(image: ArrayLike, *, encoding: Encoding = "srgb") -> Arra
     return rgb @ REC709
 
 
-def pixel_rays(height: int, width: int, projection: ArrayLike) -> Array:
+def eye_pixel_directions(height: int, width: int, projection: ArrayLike) -> Array:
     """Unit eye-space directions through the pixel centres, ``(H, W, 3)``, row 0 at the top.
 
     ``projection`` is the eye's 4×4 OpenGL projection (symmetric or off-axis); the image
@@ -121,7 +121,7 @@ def foveal_mask(height: int, width: int, viewer: Viewer | HMDProfile | str | Non
     else:
         prof = get_profile(viewer)
         proj = Viewer(hmd=prof).projection_matrix("center")
-    rays = pixel_rays(height, width, proj)
+    rays = eye_pixel_directions(height, width, proj)
     return rays @ gaze >= math.cos(math.radians(fovea_deg) / 2)
 
 
