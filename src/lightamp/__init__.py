@@ -10,18 +10,20 @@ from .core import (
     AmplifierLights,
     Beam,
     DirectionalLight,
+    Fov,
+    Head,
     HMDProfile,
     Light,
     PointLight,
     Pose,
     SpotLight,
-    Viewer,
+    View,
     presets,
 )
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "PROFILES", "Amplifier", "AmplifierLights", "Beam", "DirectionalLight", "HMDProfile",
-    "Light", "PointLight", "Pose", "SpotLight", "Viewer", "presets", "__version__",
+    "PROFILES", "Amplifier", "Beam", "DirectionalLight", "Fov", "HMDProfile", "Head", "Light",
+    "AmplifierLights", "PointLight", "Pose", "SpotLight", "View", "presets", "__version__",
 ]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
-from lightamp.core import DirectionalLight, PointLight, SpotLight, Viewer, presets
+from lightamp.core import DirectionalLight, Head, PointLight, SpotLight, get_profile, presets
 from lightamp.render.context import build_program
 from lightamp.render.lightpack import (
     LIGHT_BYTES,
@@ -101,11 +101,11 @@ def test_a_shader_reads_back_every_member_as_packed(gl_ctx):
     """A shader with the generated struct writes ``u_lights[i].<member>`` to pixel
     ``(member, i)``: each is the packed value, exactly."""
     scene = _scene()
-    viewer = Viewer(position=(0, 1.7, 0), forward=(0.1, -0.1, -1))
-    FrameLoop(scene, viewer, presets.helicopter()).step(0.0, DT)
+    head = Head.looking((0, 1.7, 0), (0.1, -0.1, -1))
+    FrameLoop(scene, head, presets.helicopter()).step(0.0, DT)
     lights = pack_lights(scene)
     capacity = 8
-    block = eye_space_block(lights, viewer.view_matrix(), capacity)
+    block = eye_space_block(lights, get_profile("v8").view(head).view_matrix(), capacity)
     records = np.frombuffer(block, LIGHT_DTYPE)
     m, n = len(LIGHT_RECORD), len(lights)
     cases = "".join(
@@ -150,18 +150,18 @@ def test_build_program_includes_only_what_it_is_given(gl_ctx):
     assert SHADER_INCLUDES["light_struct"] == LIGHT_GLSL
 
 
-def _block(scene, viewer, capacity=8):
-    return np.frombuffer(eye_space_block(pack_lights(scene), viewer.view_matrix(), capacity),
-                         LIGHT_DTYPE)
+def _block(scene, head, capacity=8):
+    view = get_profile("v8").view(head).view_matrix()
+    return np.frombuffer(eye_space_block(pack_lights(scene), view, capacity), LIGHT_DTYPE)
 
 
 def test_a_light_field_reaches_the_block_only_through_its_stamp():
     scene = _scene()
-    viewer = Viewer(position=(0, 1.7, 0), forward=(0.1, -0.1, -1))
-    loop = FrameLoop(scene, viewer, None)
+    head = Head.looking((0, 1.7, 0), (0.1, -0.1, -1))
+    loop = FrameLoop(scene, head, None)
     loop.step(0.0, DT)
     bulb = scene.find("bulb").light
-    before = _block(scene, viewer).copy()
+    before = _block(scene, head).copy()
     slot = 2                                            # moon, lamp, bulb, spot
     assert_array_equal(before["diffuse"][slot], np.float32([1, 0.6, 0.2]))
     # Writes that bypass the stamp are not seen: the block is made from the table.
@@ -169,18 +169,18 @@ def test_a_light_field_reaches_the_block_only_through_its_stamp():
     bulb.__dict__["color"] = (0.0, 1.0, 0.0)
     object.__setattr__(bulb, "attenuation", (3.0, 0.0, 0.0))
     assert bulb.stamp == stamp
-    assert_array_equal(_block(scene, viewer), before)
+    assert_array_equal(_block(scene, head), before)
     table = scene.light_table()
     with pytest.raises(ValueError, match="read-only"):
         table.color[2] = (0.0, 0.0, 1.0)
     with pytest.raises(ValueError, match="read-only"):
         table.fields[2, 1] = 0.0
-    assert_array_equal(_block(scene, viewer), before)
+    assert_array_equal(_block(scene, head), before)
     # An assignment stamps the light and reaches the next block (no frame step needed);
     # only that light's record changes.
     bulb.color = (0.0, 0.5, 1.0)
     assert bulb.stamp > stamp
-    after = _block(scene, viewer)
+    after = _block(scene, head)
     assert_array_equal(after["diffuse"][slot], np.float32([0.0, 0.5, 1.0]))
     assert_array_equal(after["attenuation"][slot], np.float32([3.0, 0.0, 0.0]))  # read now
     others = np.arange(len(after)) != slot
@@ -189,20 +189,20 @@ def test_a_light_field_reaches_the_block_only_through_its_stamp():
 
 def test_the_amplifiers_array_is_what_reaches_the_block():
     scene = _scene()
-    viewer = Viewer(position=(0, 1.7, 0), forward=(0.0, 0.6, -1))
+    head = Head.looking((0, 1.7, 0), (0.0, 0.6, -1))
     amp = presets.helicopter()
 
     class Scaled:                                       # any amplifier: its array is used
-        def update(self, lights, viewer, dt):
+        def update(self, lights, head, dt):
             return np.array([7.5, 0.25, 3.0, 1.5])
 
     for amplifier in (amp, Scaled()):
-        loop = FrameLoop(scene, viewer, amplifier)
+        loop = FrameLoop(scene, head, amplifier)
         state = loop.step(0.0, DT)
         table = scene.light_table()
         assert_array_equal(table.effective, state.effective)
         assert [n.effective for n in scene.light_nodes()] == state.effective.tolist()
-        records = _block(scene, viewer)
+        records = _block(scene, head)
         order = [1, 2, 0, 3]                            # block slots of lamp, bulb, moon, spot
         want = (table.color * state.effective[:, None]).astype(np.float32)
         assert_array_equal(records["diffuse"][order], want)
@@ -210,7 +210,7 @@ def test_the_amplifiers_array_is_what_reaches_the_block():
     eff = state.effective.copy()
     eff[1] = 9.0
     scene.light_table().set_effective(eff)
-    assert_array_equal(_block(scene, viewer)["diffuse"][2],
+    assert_array_equal(_block(scene, head)["diffuse"][2],
                        np.float32(np.array([1, 0.6, 0.2]) * 9.0))
     with pytest.raises(ValueError, match=r"light 1 \('bulb'\): effective"):
         scene.light_table().set_effective([1.0, np.nan, 1.0, 1.0])

@@ -30,13 +30,13 @@ from numpy.typing import NDArray
 from .checks import finite_vector
 
 if TYPE_CHECKING:
-    from .viewer import Viewer
+    from .head import Head
 
 #: Kind codes (a light's ``kind_code``; the index of its class in :data:`KINDS`).
 DIRECTIONAL, POINT, SPOT = 0, 1, 2
 
-#: ``(light, viewer, dt) -> effective intensity``: a light's own update (paper §4).
-UpdateFn = Callable[[Any, "Viewer", float], float]
+#: ``(light, head, dt) -> effective intensity``: a light's own update (paper §4).
+UpdateFn = Callable[[Any, "Head", float], float]
 
 
 @dataclass(frozen=True)
@@ -203,7 +203,7 @@ class Light(_Stamped):
     ambient : RGB ambient colour of the light (GL_AMBIENT); not amplified.
     intensity : base intensity, ≥ 0, may exceed 1.
     gain_d, gain_a : per-light gains of the gain rule; ``None`` takes the amplifier's.
-    update : optional ``(light, viewer, dt) -> effective`` replacing the rule for this light.
+    update : optional ``(light, head, dt) -> effective`` replacing the rule for this light.
     enabled : a disabled light gets effective intensity 0.
     name : used in error messages and by the scene graph.
 
