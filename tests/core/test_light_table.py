@@ -185,3 +185,28 @@ def test_a_change_elsewhere_repacks_nothing_here():
     other.intensity = 2.0                               # the clock moves, not these lights
     lights[2].validate()                                # normalising is not a change
     assert table.sync(lights) is False and table.fields is fields
+
+
+def test_columns_come_from_the_field_lists_and_absent_fields_are_zero():
+    """Every checked field of every kind has its columns (geometry aside); a field a kind
+    lacks is 0 and kinds are told by flags, never by special values."""
+    from lightamp.core.lights import KINDS, all_specs, kind_has, specs
+    for name, spec in all_specs().items():
+        if not spec.place:
+            at = TABLE_COLUMNS[name]
+            assert (1 if isinstance(at, int) else at.stop - at.start) == spec.size, name
+            assert (f"has_{name}" in TABLE_COLUMNS) == spec.optional, name
+    assert kind_has("cutoff").tolist() == [False, False, True]
+    assert kind_has("position").tolist() == [False, True, True]
+    assert [sorted(specs(k)) for k in KINDS][0] == sorted(
+        ["color", "ambient", "intensity", "gain_d", "gain_a", "enabled", "direction"])
+    lights = _lights()
+    table = LightTable(lights)
+    row = {k: table.fields[:, v] for k, v in TABLE_COLUMNS.items()}
+    moon, bulb, street = 2, 1, 3
+    assert row["cutoff"][moon] == row["cutoff"][bulb] == row["exponent"][bulb] == 0
+    assert not row["attenuation"][moon].any()
+    assert row["beam"][street] == row["d_min"][street] == row["d_max"][street] == 0
+    assert row["has_gain_d"].tolist() == [0, 1, 0, 0, 0] and row["gain_d"][0] == 0
+    assert table.has("cutoff").tolist() == [True, False, False, True, False]
+    assert np.isfinite(table.fields).all()

@@ -32,8 +32,9 @@ def _geometry_rows() -> tuple[dict[str, slice], int]:
 #: Rows of :attr:`AmplifierLights.geometry` per placed field, and the ``w`` row.
 GEOMETRY_ROWS, W_ROW = _geometry_rows()
 DIRECTION_ROWS, POSITION_ROWS = GEOMETRY_ROWS["direction"], GEOMETRY_ROWS["position"]
-#: The amplifier's gaze-frame matrix is written for rows ``dx, dy, dz, x, y, z, w``.
-assert (DIRECTION_ROWS, POSITION_ROWS, W_ROW) == (slice(0, 3), slice(3, 6), 6)
+if (DIRECTION_ROWS, POSITION_ROWS, W_ROW) != (slice(0, 3), slice(3, 6), 6):
+    raise TypeError("the amplifier's gaze-frame product is written for the geometry rows "
+                    "dx, dy, dz, x, y, z, w")
 #: By kind code: which kinds have a position (``w``), a direction, a beam.
 POSITIONAL, ORIENTED, BEAMED = kind_has("position"), kind_has("direction"), kind_has("beam")
 

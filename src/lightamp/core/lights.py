@@ -317,7 +317,8 @@ class SpotLight(PointLight):
 #: what the arrays and the GPU record need.
 KINDS: tuple[type[Light], ...] = (DirectionalLight, PointLight, SpotLight)
 KIND_NAMES: tuple[str, ...] = ("directional", "point", "spot")
-assert all(k.kind_code == i for i, k in enumerate(KINDS))
+if any(k.kind_code != i for i, k in enumerate(KINDS)):
+    raise TypeError("a light kind's kind_code must be its index in KINDS")
 
 
 @functools.cache
