@@ -13,11 +13,14 @@ amplifier and the floor are timed interleaved, so both see the same machine nois
 
 ``--frame`` times instead what a frame loop pays per frame around the amplifier, in the
 renderer benchmark's night park (``bench_render.build_scene``) at 64 and 1,000 lights, the
-way it was (*objects*: each light node written into its light, the lights packed into a
-AmplifierLights and validated, ``effective`` set node by node, the GPU pack read light by light)
-against the scene's light table (*table*: world geometry placed in one vectorised step,
-the amplifier on the kept AmplifierLights, the GPU pack gathered from the table's arrays).
-Both are timed interleaved on two copies of the same scene.
+way it was (*objects*: each light node written into its light, the lights packed into
+AmplifierLights and validated, ``effective`` set node by node, the GPU pack read light by
+light, each eye's block written member by member into a hand-laid 5 × vec4 record) against
+the scene's light table (*table*: world geometry placed in one vectorised step, the
+amplifier on the kept AmplifierLights, its output array written into the table in one
+step, the GPU pack gathered from the table's arrays, the generated record's
+view-independent members packed once per frame and only the geometry per eye). Both are
+timed interleaved on two copies of the same scene; *eyes* is a stereo frame's two blocks.
 """
 
 from __future__ import annotations
@@ -157,14 +160,38 @@ def _pack_objects(scene):
             exponent[i] = light.exponent
             if light.beam is not None:
                 beams.append((node, node.ratio))
-    return positional, position, direction, diffuse, ambient, cos_cutoff, attenuation, beams
+    return (positional, position, direction, diffuse, ambient, cos_cutoff, attenuation, exponent,
+            beams)
+
+
+def _blocks_by_hand(pack, views, capacity: int) -> list[bytes]:
+    """Each eye's block as it was written before the record was generated: 5 vec4 per
+    light laid out by hand, every member moved and written per eye."""
+    positional, position, direction, diffuse, ambient, cos_cutoff, attenuation, exponent, _ = pack
+    out = []
+    for view in views:
+        n = len(positional)
+        rot, trans = view[:3, :3], view[:3, 3]
+        block = np.zeros((capacity, 5, 4), np.float32)
+        o = np.concatenate([np.flatnonzero(~positional), np.flatnonzero(positional)])
+        pos = position[o] @ rot.T + trans
+        axis = direction[o] @ rot.T
+        block[:n, 0, :3] = np.where(positional[o, None], pos, -axis)
+        block[:n, 1, :3] = diffuse[o]
+        block[:n, 2, :3] = ambient[o]
+        block[:n, 3, :3] = axis
+        block[:n, 3, 3] = cos_cutoff[o]
+        block[:n, 4, :3] = attenuation[o]
+        block[:n, 4, 3] = exponent[o]
+        out.append(block.tobytes())
+    return out
 
 
 def _frame_contenders(n: int) -> tuple[dict, list, list]:
     """The per-frame stages, objects vs table, on two copies of the park with ``n`` lights."""
     from bench_render import build_scene
 
-    from lightamp.render.lightpack import pack_lights
+    from lightamp.render.lightpack import FrameLights, eye_space_block, pack_lights
     from lightamp.scene import FrameLoop
 
     head = la.Head.looking((0, 1.7, 5), (0, -0.1, -1))
@@ -174,6 +201,14 @@ def _frame_contenders(n: int) -> tuple[dict, list, list]:
     for scene in (old, new):
         scene.update(0.0, 1 / 60)
     old_nodes = old.light_nodes()
+    views = [v.view_matrix() for v in la.PROFILES["v8"].views(head)]
+    old_pack, new_pack = _pack_objects(old), pack_lights(new)
+    capacity = max(8, 1 << max(0, n - 1).bit_length())
+
+    def eyes_new() -> list[bytes]:
+        lights = FrameLights(new_pack.arrays, new_pack.beams)  # a frame's: nothing cached
+        return [eye_space_block(lights, view, capacity) for view in views]
+
     fns = {
         "sync old": lambda: _sync_objects(old_nodes),
         "sync new": new._place_lights,
@@ -181,6 +216,8 @@ def _frame_contenders(n: int) -> tuple[dict, list, list]:
         "amplifier new": lambda: loop.update_lights(1 / 60),
         "pack old": lambda: _pack_objects(old),
         "pack new": lambda: pack_lights(new),
+        "eyes old": lambda: _blocks_by_hand(old_pack, views, capacity),
+        "eyes new": eyes_new,
     }
     return fns, old_nodes, new.light_nodes()
 
@@ -194,12 +231,18 @@ def frame_costs(sizes: list[int], min_time: float) -> None:
         t = timed(fns, min_time=min_time)
         np.testing.assert_allclose([x.effective for x in new_nodes],
                                    [x.effective for x in old_nodes], rtol=1e-12)
-        for stage in ("sync", "amplifier", "pack"):
+        from lightamp.render.lightpack import LIGHT_DTYPE
+        by_hand = np.frombuffer(fns["eyes old"]()[0], np.float32).reshape(-1, 5, 4)
+        generated = np.frombuffer(fns["eyes new"]()[0], LIGHT_DTYPE)
+        np.testing.assert_array_equal(generated["diffuse"], by_hand[:, 1, :3])  # same lights
+        np.testing.assert_array_equal(generated["position"][generated["positional"] == 1],
+                                      by_hand[:, 0, :3][generated["positional"] == 1])
+        for stage in ("sync", "amplifier", "pack", "eyes"):
             a, b = t[f"{stage} old"], t[f"{stage} new"]
             print(f"{n:>7,} {stage:>10} {a * 1e6:11.1f} {b * 1e6:9.1f} {a / b:6.1f}×")
         a = sum(v for k, v in t.items() if k.endswith("old"))
         b = sum(v for k, v in t.items() if k.endswith("new"))
-        print(f"{n:>7,} {'all three':>10} {a * 1e6:11.1f} {b * 1e6:9.1f} {a / b:6.1f}×")
+        print(f"{n:>7,} {'all four':>10} {a * 1e6:11.1f} {b * 1e6:9.1f} {a / b:6.1f}×")
 
 
 def main() -> None:
