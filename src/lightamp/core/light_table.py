@@ -113,8 +113,11 @@ def _records(lights: Sequence[Light]) -> NDArray[np.float64]:
 
 
 class _Column:
+    """A read-only view of one field's columns of :attr:`LightTable.fields`."""
+
     def __init__(self, name: str) -> None:
         self.at = TABLE_COLUMNS[name]
+        self.__doc__ = f"``{name}`` of every light, a view of its columns of ``fields``."
 
     def __get__(self, table: LightTable, owner: type) -> NDArray[np.float64]:
         return table.fields[:, self.at]
@@ -135,14 +138,17 @@ class LightTable:
 
     Attributes
     ----------
-    lights : the objects, in table order.
-    fields : ``(N, W)`` read-only float64, columns named by :data:`TABLE_COLUMNS`; the
+    lights
+        the objects, in table order.
+    fields
+        ``(N, W)`` read-only float64, columns named by :data:`TABLE_COLUMNS`; the
         properties named after the columns are views of it (``table.color``). A field a
         light's kind lacks is 0; ``has_gain_d``/``has_gain_a`` say which lights set their
         own gains.
-    effective : ``(N,)`` this frame's effective intensities (see :meth:`set_effective`):
-        the base intensity, 0 when disabled, until a frame loop writes the amplifier's.
-        Not a light field: it is computed every frame and carries no stamp.
+    effective
+        ``(N,)`` this frame's effective intensities (see :meth:`set_effective`): the base
+        intensity, 0 when disabled, until a frame loop writes the amplifier's. Not a light
+        field: it is computed every frame and carries no stamp.
     """
 
     def __init__(self, lights: Sequence[Light] = ()) -> None:

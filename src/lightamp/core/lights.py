@@ -45,21 +45,33 @@ class Spec:
 
     Attributes
     ----------
-    size : floats per light: 1 (scalar) or 3 (vector).
-    lo, hi, lo_open : a scalar's range (``lo < x`` with ``lo_open``), or every component's
-        lower bound for a vector (``lo=None``: any sign).
-    unit : a vector normalised to unit length (and not zero).
-    optional : the field may be ``None``; arrays then keep a flag ``has_<name>``.
-    boolean : a truth value (stored as 0/1).
-    place : ``"point"`` or ``"vector"``: world geometry that a scene graph writes every
-        frame (``LightTable.place``); it goes to the homogeneous geometry, not the table's
+    size
+        floats per light: 1 (scalar) or 3 (vector).
+    lo, hi, lo_open
+        a scalar's range (``lo < x`` with ``lo_open``), or every component's lower bound
+        for a vector (``lo=None``: any sign).
+    unit
+        a vector normalised to unit length (and not zero).
+    optional
+        the field may be ``None``; arrays then keep a flag ``has_<name>``.
+    boolean
+        a truth value (stored as 0/1).
+    place
+        ``"point"`` or ``"vector"``: world geometry that a scene graph writes every frame
+        (``LightTable.place``); it goes to the homogeneous geometry, not the table's
         fields, and into view space once per view on the GPU.
-    gpu : its name in the GPU record (``""``: not sent).
-    gpu_doc : what the GPU value is (the comment in the generated GLSL struct).
-    to_gpu : ``(N,)``/``(N, 3)`` field values → GPU values (e.g. degrees to a cosine).
-    times_effective : the GPU value is the field times this frame's effective intensity.
-    flag : the name of a GPU 0/1 flag that is 1 for the kinds that have this field.
-    flag_doc : what that flag says.
+    gpu
+        its name in the GPU record (``""``: not sent).
+    gpu_doc
+        what the GPU value is (the comment in the generated GLSL struct).
+    to_gpu
+        ``(N,)``/``(N, 3)`` field values → GPU values (e.g. degrees to a cosine).
+    times_effective
+        the GPU value is the field times this frame's effective intensity.
+    flag
+        the name of a GPU 0/1 flag that is 1 for the kinds that have this field.
+    flag_doc
+        what that flag says.
     """
 
     size: int = 1
@@ -171,7 +183,7 @@ _GAIN = Spec(optional=True)
 
 @dataclass
 class Beam(_Stamped):
-    """A visible beam on a spot: the amplifier then uses the beam-line term (SPEC §3).
+    """A visible beam on a spot: the amplifier then uses the beam-line term (docs/method.md).
 
     ``d_min``/``d_max`` (metres): at or nearer than ``d_min`` from the beam ray the term is 1,
     at or beyond ``d_max`` it is 0, linear between. ``length`` and ``radius`` (metres, at the
@@ -195,22 +207,29 @@ class Beam(_Stamped):
 
 @dataclass(kw_only=True)
 class Light(_Stamped):
-    """Fields common to all lights (OpenGL fixed-function style, SPEC §2).
-
-    Attributes
-    ----------
-    color : RGB, linear, multiplies diffuse and specular (GL_DIFFUSE/GL_SPECULAR).
-    ambient : RGB ambient colour of the light (GL_AMBIENT); not amplified.
-    intensity : base intensity, ≥ 0, may exceed 1.
-    gain_d, gain_a : per-light gains of the gain rule; ``None`` takes the amplifier's.
-    update : optional ``(light, head, dt) -> effective`` replacing the rule for this light.
-    enabled : a disabled light gets effective intensity 0.
-    name : used in error messages and by the scene graph.
+    """Fields common to all lights (OpenGL fixed-function style, docs/method.md).
 
     Fields are checked by :meth:`validate` (at construction, and whenever a set of lights
     is packed again after a field was assigned), so a bad assignment is reported naming
     the light and the field at the next frame. Every assignment is also recorded (see
     :attr:`stamp`), which lets a light table repack only the lights that changed.
+
+    Attributes
+    ----------
+    color
+        RGB, linear, multiplies diffuse and specular (GL_DIFFUSE/GL_SPECULAR).
+    ambient
+        RGB ambient colour of the light (GL_AMBIENT); not amplified.
+    intensity
+        base intensity, ≥ 0, may exceed 1.
+    gain_d, gain_a
+        per-light gains of the gain rule; ``None`` takes the amplifier's.
+    update
+        optional ``(light, head, dt) -> effective`` replacing the rule for this light.
+    enabled
+        a disabled light gets effective intensity 0.
+    name
+        used in error messages and by the scene graph.
     """
 
     kind_code: ClassVar[int] = -1
@@ -243,6 +262,7 @@ class Light(_Stamped):
         return self._stamp if b is None else max(self._stamp, b._stamp)
 
     def label(self, index: int | None = None) -> str:
+        """How errors name this light: ``light 3 ('lamp')``, or its class without an index."""
         who = f"light {index}" if index is not None else type(self).__name__
         return f"{who} ({self.name!r})" if self.name else who
 

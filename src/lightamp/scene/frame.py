@@ -1,4 +1,4 @@
-"""The frame loop of SPEC §5, outside any window class.
+"""The frame loop (docs/method.md), outside any window class.
 
 One :meth:`FrameLoop.step` is one frame, in this order:
 
@@ -41,12 +41,17 @@ class FrameState:
 
     Attributes
     ----------
-    index : frame number, from 0.
-    t, dt : the frame's time and step, seconds.
-    pose : the pose applied this frame, or ``None`` if the source gave none (the head
+    index
+        frame number, from 0.
+    t, dt
+        the frame's time and step, seconds.
+    pose
+        the pose applied this frame, or ``None`` if the source gave none (the head
         kept its last pose). With a head node it is relative to the node's frame.
-    head : this frame's (world) :class:`~lightamp.core.Head`.
-    effective : ``(N,)`` effective intensities, in :meth:`Scene.light_nodes` order.
+    head
+        this frame's (world) :class:`~lightamp.core.Head`.
+    effective
+        ``(N,)`` effective intensities, in :meth:`Scene.light_nodes` order.
     """
 
     index: int
@@ -58,26 +63,33 @@ class FrameState:
 
 
 class FrameLoop:
-    """Runs frames in SPEC §5's order (see the module docstring).
+    """Runs frames in the frame loop's order (see the module docstring).
 
     Parameters
     ----------
-    scene : the scene graph.
-    head : a :class:`~lightamp.core.Head` (world), replaced by the pose source's sample
+    scene
+        the scene graph.
+    head
+        a :class:`~lightamp.core.Head` (world), replaced by the pose source's sample
         each frame; or a :class:`~lightamp.scene.HeadNode` in the scene (a head that rides
         on the graph: the pose source gives the head pose in the node's frame); or
         ``None`` for the scene's only head node.
-    amplifier : computes effective intensities; ``None`` leaves every light at its base.
-    pose_source : gives a :class:`~lightamp.core.Pose` per frame; ``None`` keeps the
+    amplifier
+        computes effective intensities; ``None`` leaves every light at its base.
+    pose_source
+        gives a :class:`~lightamp.core.Pose` per frame; ``None`` keeps the
         head where it is (set :attr:`head` yourself between steps; with a head node, move
         the node or call its ``track``).
-    on_frame : ``callback(state)`` called last in each frame (render the views there).
+    on_frame
+        ``callback(state)`` called last in each frame (render the views there).
 
     Attributes
     ----------
-    head_node : the :class:`~lightamp.scene.HeadNode` driving the head, or ``None``.
-    dropped_poses : samples rejected because a field was non-finite (the last good
-        pose is held, SPEC §9).
+    head_node
+        the :class:`~lightamp.scene.HeadNode` driving the head, or ``None``.
+    dropped_poses
+        samples rejected because a field was non-finite (the last good
+        pose is held).
     """
 
     def __init__(self, scene: Scene, head: Head | HeadNode | None = None,
