@@ -31,7 +31,7 @@ MODULES = ("lightamp", "lightamp.core", "lightamp.scene", "lightamp.render",
 FULLY_DOCUMENTED = ("lightamp.core",)
 #: What must be documented at ``lightamp.core`` (the names an engine developer needs).
 CORE_NAMES = ("Head", "View", "Fov", "HMDProfile", "Amplifier", "Light", "DirectionalLight",
-              "PointLight", "SpotLight", "Beam", "LightSet", "presets")
+              "PointLight", "SpotLight", "Beam", "AmplifierLights", "LightTable", "presets")
 DOCFORMAT = "numpy"
 
 ENTRY_SECTIONS = ("Parameters", "Other Parameters", "Attributes", "Returns", "Yields",
