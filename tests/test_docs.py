@@ -89,7 +89,7 @@ def test_every_docstring_in_the_package_renders_well():
 def test_what_an_engine_developer_looks_up_is_documented_at_lightamp_core():
     import lightamp.core
 
-    needed = {"Head", "View", "Fov", "Amplifier", "LightSet", "presets", "SpotLight"}
+    needed = {"Head", "View", "Fov", "Amplifier", "AmplifierLights", "presets", "SpotLight"}
     assert needed <= set(build_docs.CORE_NAMES)
     for name in build_docs.CORE_NAMES:
         assert name in lightamp.core.__all__, name

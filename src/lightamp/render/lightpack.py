@@ -99,6 +99,8 @@ _VISIBLE = attrgetter("world_visible")
 _FLAG_OF = {f.source: f.name for f in LIGHT_RECORD if f.role == "flag"}
 _COLUMNS = {f.name: slice(f.offset // 4, f.offset // 4 + f.size) for f in LIGHT_RECORD}
 _POINT_COLUMNS = frozenset(_COLUMNS[f.name].start for f in LIGHT_RECORD if f.role == "point")
+#: A geometry member of the records: its columns, the rows that have it, world values.
+_Geometry = tuple[slice, "slice | NDArray[np.intp]", NDArray[np.float64]]
 
 
 class FrameLights:
@@ -116,7 +118,7 @@ class FrameLights:
                  beams: list[tuple[LightNode, float]]) -> None:
         self.arrays = arrays
         self.beams = beams
-        self._records: tuple[NDArray[Any], list[tuple[str, Any]]] | None = None
+        self._records: tuple[NDArray[np.float32], list[_Geometry]] | None = None
 
     @classmethod
     def empty(cls) -> FrameLights:
@@ -144,7 +146,7 @@ class FrameLights:
         return np.concatenate([np.flatnonzero(~self.positional),
                                np.flatnonzero(self.positional)])
 
-    def world_records(self) -> tuple[NDArray[np.float32], list[tuple[slice, Any, Any]]]:
+    def world_records(self) -> tuple[NDArray[np.float32], list[_Geometry]]:
         """The records in block order as float32 rows of :data:`LIGHT_FLOATS` (a
         :data:`LIGHT_DTYPE` each), with every member that does not depend on the view, and
         per geometry member its columns, the rows of the kinds that have it and their
