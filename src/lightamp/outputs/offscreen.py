@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.view import View, side_by_side
-from ..render.lightpack import LightPack
+from ..render.lightpack import FrameLights
 from ..render.renderer import Renderer, make_current
 from ..scene.nodes import Scene
 
@@ -93,7 +93,7 @@ class OffscreenTarget:
 
 
 def render_image(renderer: Renderer, scene: Scene, views: View | Sequence[View], *,
-                 lights: LightPack | None = None) -> NDArray[Any]:
+                 lights: FrameLights | None = None) -> NDArray[Any]:
     """Render ``views`` side by side into a fresh offscreen target and read it back:
     ``(H, n·W, 3)``, uint8 (LDR) or float32 display values (HDR). For stills and tests;
     a loop keeps one :class:`OffscreenTarget` instead."""

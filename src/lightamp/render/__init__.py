@@ -5,10 +5,10 @@ into targets it is handed (:mod:`.target`; concrete ones in :mod:`lightamp.outpu
 
 from .context import RenderError, create_headless_context
 from .image import save_png, to_uint8
-from .lightpack import LightPack, pack_lights
+from .lightpack import FrameLights, pack_lights
 from .options import RenderOptions
 from .renderer import Renderer, make_current
 from .target import Target
 
-__all__ = ["LightPack", "RenderError", "RenderOptions", "Renderer", "Target",
+__all__ = ["FrameLights", "RenderError", "RenderOptions", "Renderer", "Target",
            "create_headless_context", "make_current", "pack_lights", "save_png", "to_uint8"]

@@ -105,9 +105,21 @@ def _runtime_detail(exc: Exception) -> str:
     return f"{name}, XR_RUNTIME_JSON={where}" if where else name
 
 
+def _failed(exc: Exception, doing: str) -> XrError:
+    """One line for an OpenXR call that failed."""
+    xr = _xr()
+    if isinstance(exc, xr.SessionLostError | xr.InstanceLostError):
+        return XrError(f"OpenXR: the session was lost while {doing} ({type(exc).__name__}): "
+                       f"was the headset disconnected or the runtime stopped?")
+    return XrError(f"OpenXR: the runtime refused a call while {doing} "
+                   f"({type(exc).__name__}: {' '.join(str(exc).split()) or 'no detail'})")
+
+
 @dataclass
 class EyeTarget:
-    """One eye's acquired swapchain image: draw into ``framebuffer`` (and ``depth``)."""
+    """One eye's acquired swapchain image: draw into ``framebuffer`` (and ``depth``; set
+    ``depth_written`` when you did: depth is submitted only for frames whose every eye
+    wrote it)."""
 
     eye: int
     view: View
@@ -115,6 +127,7 @@ class EyeTarget:
     depth: Any | None
     size: tuple[int, int]
     decode_srgb: bool
+    depth_written: bool = False
 
 
 @dataclass
@@ -149,7 +162,8 @@ class XrFrame:
     views: list[View]
     _session: XrSession = field(repr=False)
     _xr_views: Any = field(repr=False, default=None)
-    _acquired: dict[int, int] = field(repr=False, default_factory=dict)
+    _acquired: dict[int, dict[str, int]] = field(repr=False, default_factory=dict)
+    _targets: dict[int, EyeTarget] = field(repr=False, default_factory=dict)
 
     def eye_target(self, eye: int) -> EyeTarget:
         """Acquire and wait for ``eye``'s swapchain image; it is released and submitted
@@ -192,7 +206,8 @@ class XrSession:
     gaze_supported
         whether eye gaze is tracked.
     frames_submitted
-        frames ended with a projection layer; ``frames_ended`` all ended.
+        frames ended with a projection layer; ``frames_ended`` all ended;
+        ``frames_with_depth`` those submitted with depth.
     """
 
     def __init__(self, *, anchor: Anchor | None = None, near: float = 0.05,
@@ -210,7 +225,7 @@ class XrSession:
         self.state = SessionStateMachine()
         self.instance = self.system = self.session = None
         self.ctx = None
-        self.frames_submitted = self.frames_ended = 0
+        self.frames_submitted = self.frames_ended = self.frames_with_depth = 0
         self.gaze_supported = False
         self.depth_format: int | None = None
         self.color_format: int | None = None
@@ -242,6 +257,13 @@ class XrSession:
     def open(self) -> None:
         """Create the instance, system, GL context, session, spaces and swapchains."""
         xr = _xr()
+        try:
+            self._open()
+        except xr.ErrorResult as exc:
+            raise _failed(exc, "opening the session") from exc
+
+    def _open(self) -> None:
+        xr = _xr()
         offered = runtime_extensions()
         backend = self._backend(offered)
         wanted = [EXT_OPENGL] + ([EXT_EGL] if backend == "egl" else [])
@@ -254,7 +276,7 @@ class XrSession:
                 application_info=xr.ApplicationInfo(application_name=self.app_name,
                                                     engine_name="lightamp"),
                 enabled_extension_names=wanted))
-        except xr.ErrorResult as exc:
+        except xr.RuntimeUnavailableError as exc:
             raise XrError(NO_RUNTIME.format(detail=_runtime_detail(exc))) from exc
         self.extensions = wanted
         props = xr.get_instance_properties(self.instance)
@@ -460,7 +482,15 @@ class XrSession:
 
         The loop body draws each eye through :meth:`XrFrame.eye_target`; the frame is
         ended when the body returns. ``idle_timeout_s``: how long to wait for the
-        runtime to start the session before giving up (``XrError``)."""
+        runtime to start the session before giving up (``XrError``). An OpenXR call that
+        fails raises :class:`XrError` naming it."""
+        xr = _xr()
+        try:
+            yield from self._frames(max_frames, idle_timeout_s)
+        except xr.ErrorResult as exc:
+            raise _failed(exc, "running frames") from exc
+
+    def _frames(self, max_frames: int | None, idle_timeout_s: float) -> Iterator[XrFrame]:
         import time
 
         xr = _xr()
@@ -576,10 +606,12 @@ class XrSession:
         frame._acquired[eye] = indices
         depth = chain["depth_images"].framebuffers[indices["depth"]] if "depth" in chain \
             else None
-        return EyeTarget(eye=eye, view=frame.views[eye],
-                         framebuffer=chain["color_images"].framebuffers[indices["color"]],
-                         depth=depth, size=chain["size"],
-                         decode_srgb=self.encoding == "linear")
+        target = EyeTarget(eye=eye, view=frame.views[eye],
+                           framebuffer=chain["color_images"].framebuffers[indices["color"]],
+                           depth=depth, size=chain["size"],
+                           decode_srgb=self.encoding == "linear")
+        frame._targets[eye] = target
+        return target
 
     def _end_dangling(self) -> None:
         """End a frame that was waited for (or begun) but never ended, e.g. when Ctrl-C
@@ -598,7 +630,8 @@ class XrSession:
     def _end_frame(self, frame: XrFrame) -> None:
         self._pending = None                    # ended below, whatever happens
         xr = _xr()
-        layers = []
+        layers: list[Any] = []
+        depth_infos: list[Any] = []
         rendered = bool(frame._acquired) and len(frame._acquired) == len(self._swapchains)
         if frame._acquired:
             self.ctx.finish()
@@ -608,13 +641,13 @@ class XrSession:
                 xr.release_swapchain_image(chain[kind], xr.SwapchainImageReleaseInfo())
         if rendered and frame.should_render:
             proj_views = []
-            depth_infos = []
+            with_depth = all(t.depth_written for t in frame._targets.values())
             for eye, located in enumerate(frame._xr_views):
                 chain = self._swapchains[eye]
                 w, h = chain["size"]
                 rect = xr.Rect2Di(offset=xr.Offset2Di(0, 0), extent=xr.Extent2Di(w, h))
                 nxt = None
-                if "depth" in chain:
+                if "depth" in chain and with_depth:
                     info = xr.CompositionLayerDepthInfoKHR(
                         sub_image=xr.SwapchainSubImage(swapchain=chain["depth"],
                                                        image_rect=rect),
@@ -634,6 +667,7 @@ class XrSession:
         self.frames_ended += 1
         if layers:
             self.frames_submitted += 1
+            self.frames_with_depth += bool(depth_infos)
 
     # --- closing ----------------------------------------------------------------------
     def close(self) -> None:
