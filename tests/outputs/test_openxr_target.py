@@ -102,13 +102,18 @@ def test_eyes_go_into_the_runtimes_images_as_targets(gl_ctx, dtype, decode):
     xrs = SimpleNamespace(ctx=gl_ctx, present=present)
     renderers = {}
     try:
-        _draw_eyes(xrs, frame, scene, load_config(), renderers)
+        kept = []
+        stats = _draw_eyes(xrs, frame, scene, load_config(), renderers, measure=True,
+                           keep=kept)
         (r,) = renderers.values()
+        assert len(stats) == len(kept) == 2 and all(e["std"] > 1 for e in stats)
+        assert all(e["as_drawn"] for e in stats) if not decode else "as_drawn" not in stats[0]
         assert r.stats["direct"]        # into the runtime's image, or into ours to decode
         for k, view in enumerate(views):
             want = render_image(r, scene, view)
             got = np.frombuffer(owned[k].read(), np.uint8 if dtype == "f1" else np.float16)
             got = got.reshape(H, W, 4)[::-1, :, :3].astype(np.float64)
+            np.testing.assert_array_equal(kept[k], want)      # what went to the runtime
             if decode:
                 np.testing.assert_allclose(got, srgb_to_linear(want / 255.0), atol=2e-3)
             else:
