@@ -175,6 +175,14 @@ def test_a_light_field_reaches_the_block_only_through_its_stamp():
         table.color[2] = (0.0, 0.0, 1.0)
     with pytest.raises(ValueError, match="read-only"):
         table.fields[2, 1] = 0.0
+    arrays = table.amplifier_lights()               # the amplifier's view of the same lights
+    for write in (lambda: arrays.position.__setitem__(2, (9.0, 9.0, 9.0)),
+                  lambda: arrays.geometry.__setitem__((3, 2), 9.0),
+                  lambda: arrays.kind.__setitem__(2, 2)):
+        with pytest.raises(ValueError, match="read-only"):
+            write()
+    with pytest.raises(AttributeError, match="through the table"):
+        arrays.intensity = np.zeros(len(arrays))
     assert_array_equal(_block(scene, head), before)
     # An assignment stamps the light and reaches the next block (no frame step needed);
     # only that light's record changes.

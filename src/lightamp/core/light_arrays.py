@@ -8,8 +8,9 @@ homogeneous light position).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -104,15 +105,48 @@ class AmplifierLights:
     def __len__(self) -> int:
         return int(self.kind.shape[0])
 
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in _ARRAYS and self.__dict__.get("_frozen") and not self.__dict__["_unlocked"]:
+            raise AttributeError(f"AmplifierLights: {name} of a light table's set is written "
+                                 f"through the table: assign the light's field")
+        object.__setattr__(self, name, value)
+
+    def freeze(self) -> None:
+        """Make the arrays read-only and not reassignable: for a set that a
+        :class:`~lightamp.core.light_table.LightTable` keeps in step with light objects,
+        so that no write reaches the amplifier without a light's stamp."""
+        self.__dict__["_unlocked"] = 0
+        self.__dict__["_frozen"] = True
+        self._lock()
+
+    def _lock(self) -> None:
+        for a in (self._geometry, self.position, self.direction, self.kind):
+            a.flags.writeable = False
+
+    @contextmanager
+    def _writing(self) -> Iterator[None]:
+        """Writes by the set itself or its owner, also when frozen."""
+        if not self.__dict__.get("_frozen"):
+            yield
+            return
+        self.__dict__["_unlocked"] += 1
+        self._geometry.flags.writeable = True
+        try:
+            yield
+        finally:
+            self.__dict__["_unlocked"] -= 1
+            self._lock()
+
     def _pack(self, position: NDArray[np.float64], direction: NDArray[np.float64]) -> None:
         g = self._geometry
-        g[POSITION_ROWS], g[DIRECTION_ROWS] = position.T, direction.T
-        g[W_ROW] = POSITIONAL[self.kind]
-        self.position, self.direction = g[POSITION_ROWS].T, g[DIRECTION_ROWS].T
+        with self._writing():
+            g[POSITION_ROWS], g[DIRECTION_ROWS] = position.T, direction.T
+            g[W_ROW] = POSITIONAL[self.kind]
+            self.position, self.direction = g[POSITION_ROWS].T, g[DIRECTION_ROWS].T
 
     @property
     def geometry(self) -> NDArray[np.float64]:
-        """The ``(7, N)`` rows ``dx, dy, dz, x, y, z, w`` that ``direction`` and
+        """The ``(7, N)`` rows ``dx, dy, dz, x, y, z, w`` that ``position`` and
         ``direction`` view (repacked first if either was replaced by a new array)."""
         g = self._geometry
         if self.position.base is not g or self.direction.base is not g:
@@ -147,13 +181,14 @@ class AmplifierLights:
         g = self.geometry
         # Derived from kind and beam (hence: validate again after changing those).
         positional, oriented = POSITIONAL[kind], ORIENTED[kind]
-        g[W_ROW] = positional
         beam = self.beam
         self.beam_indices = (np.flatnonzero(beam & BEAMED[kind]) if beam is not None
                              else np.empty(0, np.intp))
-        # Fields a kind does not use are zeroed, so no stale value can reach a result.
-        g[POSITION_ROWS, ~positional] = 0.0
-        g[DIRECTION_ROWS, ~oriented] = 0.0
+        with self._writing():
+            g[W_ROW] = positional
+            # Fields a kind does not use are zeroed, so no stale value can reach a result.
+            g[POSITION_ROWS, ~positional] = 0.0
+            g[DIRECTION_ROWS, ~oriented] = 0.0
         src, on = self.lights, self.enabled
         #: Indices of the enabled lights with their own ``update`` function.
         self.custom = (np.empty(0, np.intp) if src is None else np.array(
@@ -233,3 +268,7 @@ class AmplifierLights:
             for i, light in enumerate(lights):
                 light.validate(i)                 # raises, naming light and field
             raise ValueError(f"lights: {exc}") from exc
+
+
+#: The arrays of :class:`AmplifierLights` (what :meth:`AmplifierLights.freeze` guards).
+_ARRAYS = frozenset(f.name for f in fields(AmplifierLights))

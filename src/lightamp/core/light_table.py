@@ -227,7 +227,8 @@ class LightTable:
         np.copyto(q[POSITION_ROWS], 0.0, where=~self._positional)
         g = self._set.geometry
         moved = np.flatnonzero((q != g[:6]).any(axis=0))
-        g[:6] = q
+        with self._set._writing():
+            g[:6] = q
         if moved.size:                            # the objects follow their table rows
             rows = q[:, moved].T.tolist()
             for i, r in zip(moved.tolist(), rows, strict=True):
@@ -265,7 +266,8 @@ class LightTable:
                      if own.any() else None)
                 if v is not None:
                     v.flags.writeable = False
-                setattr(ls, name, v)
+                with ls._writing():
+                    setattr(ls, name, v)
             self._gains_key = key
         return ls
 
@@ -284,6 +286,7 @@ class LightTable:
         self._set_fields(rec[:, :_WIDTH].copy())
         self._set = AmplifierLights(kind, geometry[POSITION_ROWS].T, geometry[DIRECTION_ROWS].T,
                                     **self._arrays(), lights=lights)
+        self._set.freeze()
         self._positional, self._oriented = POSITIONAL[kind], ORIENTED[kind]
         self.effective = np.where(self.enabled, self.fields[:, TABLE_COLUMNS["intensity"]],
                                   0.0)
@@ -300,9 +303,10 @@ class LightTable:
         fields[changed] = rec[:, :_WIDTH]
         self._set_fields(fields)
         ls = self._set
-        for name, v in self._arrays().items():
-            setattr(ls, name, v)
-        ls.geometry[:_RECORD - _WIDTH, changed] = rec[:, _GEOMETRY].T
+        with ls._writing():
+            for name, v in self._arrays().items():
+                setattr(ls, name, v)
+            ls.geometry[:_RECORD - _WIDTH, changed] = rec[:, _GEOMETRY].T
         ls.validate()
 
     def _set_fields(self, fields: NDArray[np.float64]) -> None:
