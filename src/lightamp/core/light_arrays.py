@@ -8,8 +8,7 @@ homogeneous light position).
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -106,7 +105,7 @@ class AmplifierLights:
         return int(self.kind.shape[0])
 
     def __setattr__(self, name: str, value: Any) -> None:
-        if name in _ARRAYS and self.__dict__.get("_frozen") and not self.__dict__["_unlocked"]:
+        if name in _ARRAYS and self.__dict__.get("_frozen") is not None:
             raise AttributeError(f"AmplifierLights: {name} of a light table's set is written "
                                  f"through the table: assign the light's field")
         object.__setattr__(self, name, value)
@@ -114,40 +113,35 @@ class AmplifierLights:
     def freeze(self) -> None:
         """Make the arrays read-only and not reassignable: for a set that a
         :class:`~lightamp.core.light_table.LightTable` keeps in step with light objects,
-        so that no write reaches the amplifier without a light's stamp."""
-        self.__dict__["_unlocked"] = 0
-        self.__dict__["_frozen"] = True
-        self._lock()
+        so that no write reaches the amplifier without a light's stamp (the table writes
+        through :meth:`_assign` and the private ``_geometry``)."""
+        self.kind.flags.writeable = False
+        view = self._geometry.view()
+        view.flags.writeable = False
+        self.__dict__["_frozen"] = view
+        self._pack(self.position, self.direction)
 
-    def _lock(self) -> None:
-        for a in (self._geometry, self.position, self.direction, self.kind):
-            a.flags.writeable = False
-
-    @contextmanager
-    def _writing(self) -> Iterator[None]:
-        """Writes by the set itself or its owner, also when frozen."""
-        if not self.__dict__.get("_frozen"):
-            yield
-            return
-        self.__dict__["_unlocked"] += 1
-        self._geometry.flags.writeable = True
-        try:
-            yield
-        finally:
-            self.__dict__["_unlocked"] -= 1
-            self._lock()
+    def _assign(self, name: str, value: Any) -> None:
+        """Replace an array, also when frozen (for the owner)."""
+        object.__setattr__(self, name, value)
 
     def _pack(self, position: NDArray[np.float64], direction: NDArray[np.float64]) -> None:
         g = self._geometry
-        with self._writing():
-            g[POSITION_ROWS], g[DIRECTION_ROWS] = position.T, direction.T
-            g[W_ROW] = POSITIONAL[self.kind]
-            self.position, self.direction = g[POSITION_ROWS].T, g[DIRECTION_ROWS].T
+        g[POSITION_ROWS], g[DIRECTION_ROWS] = position.T, direction.T
+        g[W_ROW] = POSITIONAL[self.kind]
+        shown = self.__dict__.get("_frozen", g)  # a frozen set shows a read-only view
+        self._assign("position", shown[POSITION_ROWS].T)
+        self._assign("direction", shown[DIRECTION_ROWS].T)
 
     @property
     def geometry(self) -> NDArray[np.float64]:
         """The ``(7, N)`` rows ``dx, dy, dz, x, y, z, w`` that ``position`` and
         ``direction`` view (repacked first if either was replaced by a new array)."""
+        return self.__dict__.get("_frozen", self._repacked())
+
+    def _repacked(self) -> NDArray[np.float64]:
+        """The (writable) geometry array, repacked first if ``position`` or ``direction``
+        was replaced by a new array."""
         g = self._geometry
         if self.position.base is not g or self.direction.base is not g:
             n = len(self)
@@ -178,17 +172,16 @@ class AmplifierLights:
         if kind.size and not (0 <= int(kind.min()) and int(kind.max()) <= last):
             i = int(np.flatnonzero((kind < 0) | (kind > last))[0])
             raise ValueError(f"light {i}: kind must be a kind code, 0 to {last}")
-        g = self.geometry
+        g = self._repacked()
         # Derived from kind and beam (hence: validate again after changing those).
         positional, oriented = POSITIONAL[kind], ORIENTED[kind]
+        g[W_ROW] = positional
         beam = self.beam
         self.beam_indices = (np.flatnonzero(beam & BEAMED[kind]) if beam is not None
                              else np.empty(0, np.intp))
-        with self._writing():
-            g[W_ROW] = positional
-            # Fields a kind does not use are zeroed, so no stale value can reach a result.
-            g[POSITION_ROWS, ~positional] = 0.0
-            g[DIRECTION_ROWS, ~oriented] = 0.0
+        # Fields a kind does not use are zeroed, so no stale value can reach a result.
+        g[POSITION_ROWS, ~positional] = 0.0
+        g[DIRECTION_ROWS, ~oriented] = 0.0
         src, on = self.lights, self.enabled
         #: Indices of the enabled lights with their own ``update`` function.
         self.custom = (np.empty(0, np.intp) if src is None else np.array(

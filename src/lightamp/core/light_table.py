@@ -168,6 +168,16 @@ class LightTable:
         """``(N,) bool``: spots with a :class:`Beam`, read-only."""
         return self._set.beam  # type: ignore[return-value]
 
+    @property
+    def position(self) -> NDArray[np.float64]:
+        """``(N, 3)`` world positions, read-only (0 for the kinds without one)."""
+        return self._set.position
+
+    @property
+    def direction(self) -> NDArray[np.float64]:
+        """``(N, 3)`` unit world directions, read-only (0 for the kinds without one)."""
+        return self._set.direction
+
     def has(self, name: str) -> NDArray[np.bool_]:
         """``(N,) bool``: which lights' kinds have the field ``name`` (read-only)."""
         has = self._has.get(name)
@@ -225,10 +235,9 @@ class LightTable:
         q[POSITION_ROWS] = p.T
         np.copyto(q[DIRECTION_ROWS], 0.0, where=~self._oriented)
         np.copyto(q[POSITION_ROWS], 0.0, where=~self._positional)
-        g = self._set.geometry
+        g = self._set._geometry                   # the table writes the frozen set
         moved = np.flatnonzero((q != g[:6]).any(axis=0))
-        with self._set._writing():
-            g[:6] = q
+        g[:6] = q
         if moved.size:                            # the objects follow their table rows
             rows = q[:, moved].T.tolist()
             for i, r in zip(moved.tolist(), rows, strict=True):
@@ -266,8 +275,7 @@ class LightTable:
                      if own.any() else None)
                 if v is not None:
                     v.flags.writeable = False
-                with ls._writing():
-                    setattr(ls, name, v)
+                ls._assign(name, v)
             self._gains_key = key
         return ls
 
@@ -303,10 +311,9 @@ class LightTable:
         fields[changed] = rec[:, :_WIDTH]
         self._set_fields(fields)
         ls = self._set
-        with ls._writing():
-            for name, v in self._arrays().items():
-                setattr(ls, name, v)
-            ls.geometry[:_RECORD - _WIDTH, changed] = rec[:, _GEOMETRY].T
+        for name, v in self._arrays().items():
+            ls._assign(name, v)
+        ls._geometry[:_RECORD - _WIDTH, changed] = rec[:, _GEOMETRY].T
         ls.validate()
 
     def _set_fields(self, fields: NDArray[np.float64]) -> None:

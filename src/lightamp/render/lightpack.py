@@ -194,13 +194,12 @@ def pack_lights(scene: Scene) -> FrameLights:
     if not (np.isfinite(e).all() and e.min(initial=0.0) >= 0.0):
         i = int(idx[np.flatnonzero(~(np.isfinite(e) & (e >= 0)))[0]])
         raise ValueError(f"{nodes[i]._label()}: effective intensity must be finite, ≥ 0")
-    ls = table.amplifier_lights()
     arrays: dict[str, NDArray[Any]] = {}
     for f in LIGHT_RECORD:
         if f.role == "flag":
             arrays[f.name] = table.has(f.source)[idx]
             continue
-        v = getattr(ls if f.role in ("point", "vector") else table, f.source)[idx]
+        v = getattr(table, f.source)[idx]
         if f.to_gpu is not None:
             v = f.to_gpu(v)
             v[~table.has(f.source)[idx]] = 0.0
