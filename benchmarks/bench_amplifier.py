@@ -278,7 +278,8 @@ def main() -> None:
             # Alone: its allocations would evict the others' working set if interleaved.
             t_naive = timed({"naive": lambda ls=ls: naive(ls, eye, gaze)},
                             min_time=min_time, max_reps=20)["naive"]
-            naive_ms, ratio = f"{t_naive * 1e3:10.3f}", f"{t_naive / t_amp:9.0f}×"
+            speedup = t_naive / t_amp
+            naive_ms, ratio = f"{t_naive * 1e3:10.3f}", f"{speedup:9.{0 if speedup >= 10 else 1}f}×"
         else:
             naive_ms, ratio = f"{'—':>10}", f"{'—':>10}"
         print(f"{n:>10,} {naive_ms} {t_amp * 1e3:13.3f} {t_floor * 1e3:9.3f} "

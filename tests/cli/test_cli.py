@@ -70,3 +70,23 @@ def test_record_from_opentrack_over_loopback(tmp_path, opentrack_sender):
     poses = read_trace(trace)
     assert len(poses) >= 2
     assert abs(poses[-1].orientation[3]) < np.cos(np.radians(10) / 2)   # turned ~30°
+
+
+@pytest.mark.parametrize(("args", "named"), [(["--mode", "foo"], "--mode"),
+                                             (["--size", "160"], "--size"),
+                                             (["--size", "axb"], "--size")])
+def test_render_scene_bad_argument_is_one_line(tmp_path, args, named):
+    result = run("render-scene", str(tmp_path / "s.png"), *args)
+    assert result.exit_code == 1
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("Error: lightamp render-scene")
+    assert named in lines[0]
+    assert not (tmp_path / "s.png").exists()
+
+
+def test_render_scene_names_every_light_it_reports(tmp_path, gl_ctx):
+    result = run("render-scene", str(tmp_path / "s.png"), "--size", "32x24", "--samples", "0")
+    assert result.exit_code == 0 and (tmp_path / "s.png").is_file()
+    effective = result.output.partition("effective: ")[2].strip().split(", ")
+    names = [item.partition("=")[0] for item in effective]
+    assert len(names) == 6 and all(names) and len(set(names)) == 6, result.output

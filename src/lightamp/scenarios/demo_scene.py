@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
@@ -45,7 +46,8 @@ def build_demo_scene() -> Scene:
                                       attenuation=(1, 0.05, 0.02), intensity=1.2,
                                       name=f"street{k}")))
         scene.add(LightNode(PointLight(position=(x, 3.9, -14), color=(1.0, 0.8, 0.5),
-                                       attenuation=(1, 0.5, 2.0), intensity=0.3)))
+                                       attenuation=(1, 0.5, 2.0), intensity=0.3,
+                                       name=f"bulb{k}")))
     scene.add(LightNode(DirectionalLight(direction=(0.3, -1.0, -0.6), color=(0.25, 0.28, 0.4),
                                          name="moon")))
     heli = scene.add(Node("helicopter", translation=(-3, 9, -22)))
@@ -65,21 +67,36 @@ def build_demo_scene() -> Scene:
     return scene
 
 
-def main(argv: list[str] | None = None) -> Path:
-    ap = argparse.ArgumentParser(prog="python -m lightamp.scenarios.demo_scene",
-                                 description=__doc__.splitlines()[0])
+class _Arguments(argparse.ArgumentParser):
+    """Bad arguments raise :class:`ValueError` (the CLI prints it as one line)."""
+
+    def error(self, message: str) -> NoReturn:
+        raise ValueError(f"{self.prog}: {message} (--help lists the options)")
+
+
+def _size(text: str) -> tuple[int, int]:
+    """``"WxH"`` → ``(W, H)``."""
+    w, x, h = text.lower().partition("x")
+    if not (x and w.isdigit() and h.isdigit()):
+        raise argparse.ArgumentTypeError(f"must be WxH in pixels, e.g. 640x480, got {text!r}")
+    return int(w), int(h)
+
+
+def main(argv: list[str] | None = None, *, prog: str = "lightamp render-scene") -> Path:
+    ap = _Arguments(prog=prog, description=__doc__.splitlines()[0])
     ap.add_argument("out", type=Path, help="PNG to write")
     ap.add_argument("--mode", choices=["ldr", "hdr"], default="ldr")
     ap.add_argument("--tonemap", choices=["aces", "reinhard"], default="aces")
     ap.add_argument("--exposure", type=float, default=1.0)
-    ap.add_argument("--size", default="640x480", help="per-eye WxH (default 640x480)")
+    ap.add_argument("--size", type=_size, default="640x480",
+                    help="per-eye WxH (default 640x480)")
     ap.add_argument("--stereo", action="store_true", help="side-by-side left | right")
     ap.add_argument("--gaze", choices=["lamp", "away"], default="lamp",
                     help="look toward the helicopter (amplified) or away from it")
     ap.add_argument("--no-amplifier", action="store_true", help="base intensities only")
     ap.add_argument("--samples", type=int, default=4, help="MSAA samples")
     args = ap.parse_args(argv)
-    w, h = (int(x) for x in args.size.lower().split("x"))
+    w, h = args.size
     scene = build_demo_scene()
     target = (-2.5, 4.5, -22) if args.gaze == "lamp" else (12, 1.0, -12)
     head = Head.looking((0, 1.7, 0), np.subtract(target, (0, 1.7, 0)))
@@ -98,4 +115,7 @@ def main(argv: list[str] | None = None) -> Path:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main(prog="python -m lightamp.scenarios.demo_scene")
+    except ValueError as exc:
+        raise SystemExit(f"error: {exc}") from None
