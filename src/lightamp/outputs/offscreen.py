@@ -13,11 +13,12 @@ from ..core.view import View, side_by_side
 from ..render.lightpack import FrameLights
 from ..render.renderer import Renderer, make_current
 from ..scene.nodes import Scene
+from .framebuffer import TextureFramebuffer
 
 Dtype = Literal["f1", "f4"]
 
 
-class OffscreenTarget:
+class OffscreenTarget(TextureFramebuffer):
     """A colour texture and its framebuffer in ``ctx``, ``width × height`` pixels, for a
     renderer to draw views into; :meth:`read` gives the image.
 
@@ -40,10 +41,8 @@ class OffscreenTarget:
         if dtype not in ("f1", "f4"):
             raise ValueError(f"OffscreenTarget: dtype must be 'f1' or 'f4', got {dtype!r}")
         self.dtype: Dtype = dtype
-        self.ctx = ctx
         make_current(ctx)
-        self.texture = ctx.texture((int(width), int(height)), 4, dtype=dtype)
-        self._fbo = ctx.framebuffer([self.texture])
+        super().__init__(ctx, ctx.texture((int(width), int(height)), 4, dtype=dtype))
 
     @classmethod
     def for_renderer(cls, renderer: Renderer, views: int = 1) -> OffscreenTarget:
@@ -51,14 +50,6 @@ class OffscreenTarget:
         mode and float in HDR mode (its display values as they are)."""
         return cls(renderer.ctx, views * renderer.width, renderer.height,
                    dtype="f1" if renderer.mode == "ldr" else "f4")
-
-    @property
-    def framebuffer(self) -> moderngl.Framebuffer:
-        return self._fbo
-
-    @property
-    def size(self) -> tuple[int, int]:
-        return self._fbo.size
 
     def clear(self, color: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         """Fill the whole image with ``color`` (parts no view covers keep what was there)."""
@@ -75,21 +66,6 @@ class OffscreenTarget:
                               alignment=1)
         img = np.frombuffer(data, np.uint8 if self.dtype == "f1" else np.float32)
         return np.ascontiguousarray(img.reshape(vh, vw, 3)[::-1])
-
-    def release(self) -> None:
-        """Free the framebuffer and texture (idempotent)."""
-        if isinstance(self.ctx.mglo, moderngl.InvalidObject):    # released with its context
-            return
-        make_current(self.ctx)
-        for obj in (self._fbo, self.texture):
-            if not isinstance(obj.mglo, moderngl.InvalidObject):
-                obj.release()
-
-    def __enter__(self) -> OffscreenTarget:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.release()
 
 
 def render_image(renderer: Renderer, scene: Scene, views: View | Sequence[View], *,

@@ -9,9 +9,10 @@ from typing import Literal
 import moderngl
 
 from ..render.renderer import make_current
+from .framebuffer import TextureFramebuffer
 
 
-class TextureTarget:
+class TextureTarget(TextureFramebuffer):
     """Draw into the existing 2D texture ``glo`` (its GL name) of ``size`` pixels.
 
     :meth:`release` frees only our framebuffer and wrapper; the texture stays its owner's.
@@ -39,30 +40,6 @@ class TextureTarget:
         w, h = (int(v) for v in size)
         if w < 1 or h < 1:
             raise ValueError(f"TextureTarget: size must be ≥ 1×1, got {size!r}")
-        self.ctx = ctx
         make_current(ctx)
-        self.texture = ctx.external_texture(int(glo), (w, h), components, samples, dtype)
-        self._fbo = ctx.framebuffer([self.texture])
-
-    @property
-    def framebuffer(self) -> moderngl.Framebuffer:
-        return self._fbo
-
-    @property
-    def size(self) -> tuple[int, int]:
-        return self._fbo.size
-
-    def release(self) -> None:
-        """Free our framebuffer and the wrapper (not the texture itself; idempotent)."""
-        if isinstance(self.ctx.mglo, moderngl.InvalidObject):    # released with its context
-            return
-        make_current(self.ctx)
-        for obj in (self._fbo, self.texture):
-            if not isinstance(obj.mglo, moderngl.InvalidObject):
-                obj.release()
-
-    def __enter__(self) -> TextureTarget:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.release()
+        super().__init__(ctx, ctx.external_texture(int(glo), (w, h), components, samples,
+                                                   dtype))
