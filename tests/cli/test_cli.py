@@ -90,3 +90,25 @@ def test_render_scene_names_every_light_it_reports(tmp_path, gl_ctx):
     effective = result.output.partition("effective: ")[2].strip().split(", ")
     names = [item.partition("=")[0] for item in effective]
     assert len(names) == 6 and all(names) and len(set(names)) == 6, result.output
+
+
+@pytest.mark.parametrize("source", ["still", "xr"])
+def test_record_into_a_missing_folder_is_refused_before_recording(tmp_path, source):
+    out = tmp_path / "missing" / "head.csv"
+    result = run("record", str(out), "--source", source, "--duration", "1")
+    assert result.exit_code == 1
+    assert f"cannot write into {out.parent}" in result.output
+    assert "nothing was recorded" in result.output and not out.parent.exists()
+
+
+def test_record_refuses_a_duration_that_is_not_finite(tmp_path):
+    from lightamp.scenarios import load_config
+    from lightamp.scenarios.xr_app import record_xr
+    from lightamp.tracking import open_source, record_session
+
+    for duration in (float("nan"), float("inf"), 0.0):
+        with pytest.raises(ValueError, match="record: duration_s must be finite and > 0"):
+            record_session(open_source("still"), tmp_path / "h.csv", duration_s=duration)
+        with pytest.raises(ValueError, match="record: duration_s must be finite and > 0"):
+            record_xr(tmp_path / "h.csv", load_config(None, {}), duration_s=duration)
+    assert not (tmp_path / "h.csv").exists()

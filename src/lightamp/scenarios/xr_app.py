@@ -26,6 +26,7 @@ from lightamp.outputs.openxr.source import XrHeadSource
 from lightamp.outputs.openxr.views import Anchor
 from lightamp.render import Renderer
 from lightamp.tracking import FilteredSource, TraceRecorder
+from lightamp.tracking.factory import check_recording
 
 from .config import ScenarioConfig
 from .demo import GLOW_SIZE_M
@@ -226,12 +227,7 @@ def record_xr(out: str | os.PathLike[str], config: ScenarioConfig, *, duration_s
     """Record the headset's head (and gaze) to a trace CSV for ``duration_s`` seconds of
     predicted display time, in the scenario's world (replay it with ``demo --trace``).
     Frames are ended without layers. Returns the rows written."""
-    if not (np.isfinite(duration_s) and duration_s > 0):
-        raise ValueError(f"record: duration_s must be finite and > 0, got {duration_s!r}")
-    folder = Path(out).parent
-    if not (folder.is_dir() and os.access(folder, os.W_OK)):
-        raise OSError(f"record: cannot write into {folder} (missing or read-only); "
-                      f"nothing was recorded")
+    check_recording(out, duration_s)
     head = XrHeadSource()
     recorder = TraceRecorder(FilteredSource(head) if use_filter else head)
     with _session(build_scenario(config), render=False, graphics=graphics) as xrs:

@@ -94,6 +94,17 @@ def record_frames(duration_s: float, rate_hz: float) -> int:
     return int(np.floor(duration_s * rate_hz + 1e-9)) + 1
 
 
+def check_recording(path: str | os.PathLike[str], duration_s: float) -> None:
+    """Refuse a recording before it starts (so no session is recorded in vain):
+    ``duration_s`` (seconds) must be finite and > 0, and ``path``'s folder writable."""
+    if not (np.isfinite(duration_s) and duration_s > 0):
+        raise ValueError(f"record: duration_s must be finite and > 0, got {duration_s!r}")
+    folder = Path(path).parent
+    if not (folder.is_dir() and os.access(folder, os.W_OK)):
+        raise OSError(f"record: cannot write into {folder} (missing or read-only); "
+                      f"nothing was recorded")
+
+
 def record_session(source: PoseSource, path: str | os.PathLike[str], *, duration_s: float,
                    rate_hz: float = 60.0, realtime: bool = True,
                    clock: Callable[[], float] = time.monotonic,
@@ -109,14 +120,9 @@ def record_session(source: PoseSource, path: str | os.PathLike[str], *, duration
 
     ``on_frame(t, frame)`` is called after each frame (progress display).
     """
-    if not (np.isfinite(duration_s) and duration_s > 0):
-        raise ValueError(f"record: duration_s must be finite and > 0, got {duration_s!r}")
+    check_recording(path, duration_s)
     if not (np.isfinite(rate_hz) and rate_hz > 0):
         raise ValueError(f"record: rate_hz must be finite and > 0, got {rate_hz!r}")
-    folder = Path(path).parent
-    if not (folder.is_dir() and os.access(folder, os.W_OK)):
-        raise OSError(f"record: cannot write into {folder} (missing or read-only); "
-                      f"nothing was recorded")
     recorder = TraceRecorder(source)
     frames = record_frames(duration_s, rate_hz)
     start = clock()
