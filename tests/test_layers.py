@@ -14,7 +14,8 @@ ALLOWED = {
     "render": ({"core", "scene", "render"}, {"numpy", "moderngl", "glfw", "PIL"}),
     "tracking": ({"core", "tracking"}, {"numpy"}),
     "tools": ({"core", "tools"}, {"numpy", "matplotlib", "PIL"}),
-    "scenarios": ({"core", "scene", "render", "tracking", "tools", "scenarios"},
+    "safety": ({"core", "tools", "safety"}, {"numpy", "matplotlib", "imageio", "PIL"}),
+    "scenarios": ({"core", "scene", "render", "tracking", "tools", "safety", "scenarios"},
                   {"numpy", "pydantic", "annotated_types", "tqdm", "imageio", "glfw"}),
 }
 
