@@ -1,4 +1,4 @@
-"""The ``lightamp`` command: demo, view, record, render-scene, profiles.
+"""The ``lightamp`` command: demo, view, record, render-scene, profiles, check-flashes.
 
 The top of the layer cake: it parses arguments, opens sources and hands over to the
 scenario, tracking and render packages, which it imports only when a command needs them.
@@ -172,6 +172,68 @@ def profiles() -> None:
     for p in PROFILES.values():
         click.echo(f"{p.name:10} {p.width:>5}×{p.height:<5} {p.h_fov_deg:6.1f}° "
                    f"{p.v_fov_deg:6.1f}° {p.diag_fov_deg:6.1f}°  {p.notes}")
+
+
+@main.command("check-flashes")
+@click.argument("video", type=click.Path(path_type=Path))
+@click.option("--fps", type=float, default=None,
+              help="Frame rate: needed for a folder of PNG frames; overrides a video's own.")
+@click.option("--fov-deg", "fov_deg", type=float, nargs=2, default=None, metavar="H V",
+              help="HMD convention: the view's horizontal and vertical field of view, degrees.")
+@click.option("--hmd", default=None, metavar="NAME",
+              help="HMD convention from a profile's field of view (see `lightamp profiles`).")
+@click.option("--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write a row per frame to this CSV.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write the summary to this JSON file.")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write a plot of flashes per second to this PNG.")
+@click.option("--full-resolution", is_flag=True,
+              help="Sample every pixel (default: a grid of 48+ samples across a 10° field).")
+def check_flashes(video: Path, fps: float | None, fov_deg: tuple[float, float] | None,
+                  hmd: str | None, csv_path: Path | None, json_path: Path | None,
+                  plot_path: Path | None, full_resolution: bool) -> None:
+    """Check a video (or a folder of PNG frames) for flashes (WCAG 2.x SC 2.3.1).
+
+    Exit status 0: pass; 1: fail (more than 3 general or 3 red flashes in some second);
+    2: bad input. Without --fov-deg or --hmd the flat-screen convention is used.
+    """
+    from tqdm import tqdm
+
+    from .safety.report import (
+        failing_lines,
+        plot_flashes,
+        summary_line,
+        write_csv,
+        write_json,
+    )
+    from .safety.video import analyse_video
+
+    bar = tqdm(unit="frame", desc="checking flashes", disable=None, leave=False)
+
+    def opened(source) -> None:  # noqa: ANN001
+        bar.reset(total=source.count)
+
+    try:
+        report = analyse_video(video, fps=fps, fov_deg=fov_deg, hmd=hmd,
+                               stride=1 if full_resolution else None,
+                               on_open=opened, on_frame=lambda _: bar.update(1))
+        bar.close()
+        for line in failing_lines(report):
+            click.echo(line)
+        click.echo(summary_line(report, str(video)))
+        if csv_path:
+            write_csv(report, csv_path)
+        if json_path:
+            write_json(report, json_path, video=str(video))
+        if plot_path:
+            plot_flashes({video.name: report}, plot_path)
+    except (ValueError, OSError) as exc:
+        bar.close()
+        click.echo(f"Error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
+                   err=True)
+        raise SystemExit(2) from None
+    raise SystemExit(0 if report.verdict == "pass" else 1)
 
 
 if __name__ == "__main__":
