@@ -73,6 +73,9 @@ class LampConfig(_Section):
     """GL spot exponent."""
     beam_length: Annotated[float, Field(gt=0.0, le=500.0)] = 45.0
     """Length of the visible beam cone, metres."""
+    beam: bool = True
+    """A visible beam (and glow), amplified by the beam-line term D_beam; ``false``: a
+    plain spot, amplified by the screen-centre term D_screen (sharp about the gaze)."""
     sweep: Annotated[float, Field(ge=0.0, le=50.0)] = 8.0
     """Half-width (m) of the searchlight's sweep across the façade it faces."""
     sweep_period: Annotated[float, Field(gt=0.0, le=600.0)] = 5.0
@@ -113,12 +116,16 @@ class BuildingConfig(_Section):
 class HeadMotionConfig(_Section):
     """The scripted head motion of the video."""
 
-    kind: Literal["look_around", "fixed", "follow"] = "look_around"
+    kind: Literal["look_around", "fixed", "follow", "sweep"] = "look_around"
     """``look_around``: scans the room and the street, turns to the helicopter as it passes
     and is caught by the beam; ``fixed``: looks straight out of the window; ``follow``:
-    keeps the head on the helicopter."""
+    keeps the head on the helicopter; ``sweep``: turns back and forth across the lamp
+    (the flash test)."""
     amplitude: Annotated[float, Field(ge=0.0, le=90.0)] = 40.0
-    """Largest yaw away from the window's normal while looking around, degrees."""
+    """Largest yaw away from the window's normal while looking around (``sweep``: away
+    from the lamp), degrees."""
+    sweep_hz: Annotated[float, Field(gt=0.0, le=30.0)] = 5.0
+    """``sweep``: back-and-forth cycles per second (the gaze crosses the lamp twice each)."""
 
 
 class DisplayConfig(_Section):

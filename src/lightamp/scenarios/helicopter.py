@@ -117,7 +117,8 @@ def searchlight(lamp: LampConfig) -> SpotLight:
     return SpotLight(
         name="searchlight", intensity=lamp.c0, color=(1.0, 0.97, 0.88),
         cutoff=lamp.cutoff, exponent=lamp.exponent, attenuation=(1.0, 0.0, 0.008),
-        beam=Beam(d_min=lamp.d_min, d_max=lamp.d_max, length=lamp.beam_length),
+        beam=(Beam(d_min=lamp.d_min, d_max=lamp.d_max, length=lamp.beam_length)
+              if lamp.beam else None),
     )
 
 

@@ -59,7 +59,8 @@ class CatchTheBeam:
     street, up); within ``HOLD_S`` of ``front_time`` it looks straight at the lamp (the
     beam in the eyes); between, it slerps smoothly from one to the other. ``kind`` =
     ``"follow"`` always looks at the lamp, ``"fixed"`` stares out of the window at the
-    helicopter's height.
+    helicopter's height, ``"sweep"`` turns the head back and forth across the lamp
+    (yaw ``amplitude · sin(2π · sweep_hz · t)`` about the direction to it; the flash test).
 
     Parameters
     ----------
@@ -69,6 +70,7 @@ class CatchTheBeam:
     def __init__(self, cfg: HeadMotionConfig, eye: ArrayLike, lamp_position: Callable[[float],
                  Array], *, front_time: float, duration: float) -> None:
         self.kind = cfg.kind
+        self.amplitude, self.sweep_hz = cfg.amplitude, cfg.sweep_hz
         self.eye = np.asarray(eye, np.float64).copy()
         self.lamp_position = lamp_position
         self.front_time = float(front_time)
@@ -86,7 +88,7 @@ class CatchTheBeam:
 
     def weight(self, t: float) -> float:
         """How much the head looks at the lamp (1) rather than the script (0) at ``t``."""
-        if self.kind == "follow":
+        if self.kind in ("follow", "sweep"):
             return 1.0
         if self.kind == "fixed":
             return 0.0
@@ -101,6 +103,11 @@ class CatchTheBeam:
         t = float(t)
         if self.kind == "fixed":
             return Pose.make(t, self.eye, self.fixed_q)
+        if self.kind == "sweep":
+            yaw = self.amplitude * math.sin(2 * math.pi * self.sweep_hz * t)
+            q = quat_multiply(look_quat(self.eye, self.lamp_position(t)),
+                              quat_from_ypr_deg(yaw, 0.0, 0.0))
+            return Pose.make(t, self.eye, q)
         w = self.weight(t)
         base = self.scan.sample(t).orientation
         if w > 0:
