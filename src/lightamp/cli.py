@@ -45,6 +45,8 @@ def main() -> None:
 @main.command()
 @click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path),
               help="Scenario TOML file over the defaults (listed in the packaged helicopter.toml).")
+@click.option("--scenario", "scenario", default=None, metavar="NAME",
+              help="A packaged scenario instead of --config: helicopter, flash-test.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("out"), show_default=True, help="Output folder.")
 @click.option("--trace", type=click.Path(dir_okay=False, path_type=Path),
@@ -53,13 +55,19 @@ def main() -> None:
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
               help="Override a scenario key, e.g. --set video.fps=10 (repeatable).")
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
-def demo(config_path: Path | None, out_dir: Path, trace: Path | None, stereo: bool | None,
-         sets: tuple[str, ...], no_progress: bool) -> None:
-    """Render the helicopter scenario: figure3.png, helicopter.mp4, metrics.csv/png."""
+def demo(config_path: Path | None, scenario: str | None, out_dir: Path, trace: Path | None,
+         stereo: bool | None, sets: tuple[str, ...], no_progress: bool) -> None:
+    """Render the helicopter scenario: figure3.png, helicopter.mp4, metrics.csv/png
+    (--scenario flash-test: also the flash report with and without the governor)."""
     from .scenarios import load_config, run_demo
+    from .scenarios.config import scenario_path
     from .tracking import open_source
 
+    if scenario and config_path:
+        raise click.UsageError("give --config or --scenario, not both")
     try:
+        if scenario:
+            config_path = scenario_path(scenario)
         config = load_config(config_path, _parse_sets(sets))
         source = open_source(f"trace:{trace}") if trace else None
         paths = run_demo(config, out_dir, progress=not no_progress, stereo=stereo,

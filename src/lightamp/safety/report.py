@@ -75,7 +75,7 @@ def plot_flashes(reports: Mapping[str, FlashReport], path: str | Path, *,
         raise ValueError("plot_flashes: no reports")
     fig = Figure(figsize=(8.0, 3.6), dpi=100, layout="constrained")
     ax = fig.subplots()
-    colours = ("tab:red", "tab:green", "tab:blue", "tab:purple")
+    colours = ("tab:green", "tab:red", "tab:blue", "tab:purple")
     for (label, rep), colour in zip(reports.items(), colours * 4, strict=False):
         t = [f.t for f in rep.frames]
         ax.plot(t, [f.flashes for f in rep.frames], color=colour,

@@ -152,6 +152,18 @@ class VideoConfig(_Section):
     """Frames per second."""
 
 
+class SafetyConfig(_Section):
+    """Photosensitive safety (SPEC §8): the live flash governor and the flash report."""
+
+    governor: bool = True
+    """The flash governor on the amplifier (``false`` turns it off)."""
+    flash_limit: Annotated[int, Field(ge=1, le=10)] = 3
+    """Flashes per second the governor keeps the view at or under (WCAG: 3)."""
+    report: bool = False
+    """The demo also renders the pass without the governor and writes the flash report
+    and plot for both (the ``flash-test`` scenario sets it)."""
+
+
 class ScenarioConfig(_Section):
     """The whole helicopter scenario; every section has defaults."""
 
@@ -162,6 +174,7 @@ class ScenarioConfig(_Section):
     head_motion: HeadMotionConfig = HeadMotionConfig()
     display: DisplayConfig = DisplayConfig()
     video: VideoConfig = VideoConfig()
+    safety: SafetyConfig = SafetyConfig()
     source: str = Field(default="<defaults>", exclude=True)
     """Where the values came from (for messages); not a TOML key."""
 
@@ -182,6 +195,11 @@ class ScenarioConfig(_Section):
         return int(w), int(h)
 
     @property
+    def flash_limit(self) -> int | None:
+        """The governor's flash limit, or ``None`` with the governor off."""
+        return self.safety.flash_limit if self.safety.governor else None
+
+    @property
     def frame_count(self) -> int:
         """Frames in the video: ``round(duration · fps)``, at least 1."""
         return max(1, round(self.video.duration * self.video.fps))
@@ -192,6 +210,20 @@ class ScenarioConfig(_Section):
 def default_path() -> Path:
     """The packaged default scenario file."""
     return Path(str(resources.files("lightamp.scenarios").joinpath(DEFAULT_FILE)))
+
+
+def scenario_names() -> list[str]:
+    """The packaged scenarios (``NAME.toml`` files), e.g. ``helicopter``, ``flash-test``."""
+    folder = resources.files("lightamp.scenarios")
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def scenario_path(name: str) -> Path:
+    """The packaged scenario file ``name`` (see :func:`scenario_names`)."""
+    if name not in scenario_names():
+        raise ScenarioError(f"--scenario: unknown scenario {name!r}; known: "
+                            f"{', '.join(scenario_names())}", key="scenario")
+    return Path(str(resources.files("lightamp.scenarios").joinpath(f"{name}.toml")))
 
 
 def load_config(path: Path | str | None = None, overrides: dict | None = None) -> ScenarioConfig:

@@ -10,6 +10,12 @@
 - ``metrics.csv``: one row per video frame (see :data:`CSV_COLUMNS`);
 - ``metrics.png``: the metrics over time.
 
+The video's amplifier runs through the flash governor (``safety.governor``, on by
+default; :mod:`lightamp.safety.governor`). With ``safety.report`` (the ``flash-test``
+scenario) the pass is also rendered without it (``helicopter-ungoverned.mp4``) and the
+flash analyser's report on both is written: ``flashes.json``, ``flashes.txt`` and
+``flashes.png`` (flashes per second with and without the governor).
+
 Files are rendered into a hidden staging folder inside ``out_dir`` and moved into place
 only when all of them are complete, so a failed run leaves no half-written output.
 """
@@ -32,6 +38,10 @@ from numpy.typing import NDArray
 from lightamp.core.terms import beam_line_term, orientation_term
 from lightamp.core.transforms import ypr_deg_from_quat
 from lightamp.render import Renderer, to_uint8
+from lightamp.safety.analyser import FlashAnalyser, FlashReport
+from lightamp.safety.fields import hmd_fields, tan_extents_from_fov
+from lightamp.safety.governor import GovernedAmplifier, governed
+from lightamp.safety.report import failing_lines, plot_flashes, summary_line
 from lightamp.scene.frame import FrameState
 from lightamp.tools.figure import compose_panels, save_image
 from lightamp.tools.metrics import foveal_mask, image_metrics
@@ -48,6 +58,8 @@ FIGURE = "figure3.png"
 VIDEO = "helicopter.mp4"
 CSV_FILE = "metrics.csv"
 PLOT = "metrics.png"
+UNGOVERNED_VIDEO = "helicopter-ungoverned.mp4"
+FLASH_JSON, FLASH_TEXT, FLASH_PLOT = "flashes.json", "flashes.txt", "flashes.png"
 
 #: Columns of ``metrics.csv``. Head pose: position (m, world), orientation quaternion
 #: ``(x, y, z, w)`` and yaw/pitch/roll (degrees, core convention); gaze: the world
@@ -59,7 +71,7 @@ CSV_COLUMNS = (
     "head_x", "head_y", "head_z", "head_qx", "head_qy", "head_qz", "head_qw",
     "head_yaw", "head_pitch", "head_roll", "gaze_x", "gaze_y", "gaze_z",
     "lamp_x", "lamp_y", "lamp_z", "lamp_dx", "lamp_dy", "lamp_dz",
-    "lum_fovea", "lum_periphery", "saturated",
+    "lum_fovea", "lum_periphery", "saturated", "governor_limiting",
 )
 
 
@@ -144,8 +156,8 @@ def _row(state: FrameState, scenario: HelicopterScenario, metrics: dict[str, flo
     return {
         "frame": state.index, "t": state.t, "lamp_base": scenario.lamp.base,
         "lamp_effective": scenario.lamp.effective,
-        "D_beam": float(beam_line_term(p[None], d[None], v.position, beam.d_min,
-                                       beam.d_max)[0]),
+        "D_beam": 0.0 if beam is None else float(beam_line_term(
+            p[None], d[None], v.position, beam.d_min, beam.d_max)[0]),
         "A": float(orientation_term(d[None], g)[0]),
         "head_x": v.position[0], "head_y": v.position[1], "head_z": v.position[2],
         "head_qx": q[0], "head_qy": q[1], "head_qz": q[2], "head_qw": q[3],
@@ -162,7 +174,8 @@ def _write_csv(rows: list[dict[str, float]], path: Path) -> None:
         w = csv.writer(f)
         w.writerow(CSV_COLUMNS)
         for r in rows:
-            w.writerow([r["frame"] if k == "frame" else repr(float(r[k])) for k in CSV_COLUMNS])
+            w.writerow([r[k] if k in ("frame", "governor_limiting") else repr(float(r[k]))
+                        for k in CSV_COLUMNS])
 
 
 def _even(img: NDArray[np.uint8]) -> NDArray[np.uint8]:
@@ -173,10 +186,25 @@ def _even(img: NDArray[np.uint8]) -> NDArray[np.uint8]:
     return np.pad(img, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
 
 
+def flash_report(scenario: HelicopterScenario) -> tuple[FlashAnalyser, FlashReport]:
+    """An analyser (HMD convention, the scenario's headset, one eye's image) and the
+    report it fills, for the frames of a video."""
+    cfg = scenario.config
+    p = scenario.viewer.profile
+    geometry = hmd_fields(*cfg.resolution, tan_extents_from_fov(p.h_fov_deg, p.v_fov_deg),
+                          name=p.name)
+    return FlashAnalyser(geometry), FlashReport(float(cfg.video.fps), geometry)
+
+
 def render_video(scenario: HelicopterScenario, renderer: Renderer, path: Path, *,
-                 stereo: bool, pose_source=None, progress: bool = True
-                 ) -> list[dict[str, float]]:
-    """Render the pass into an H.264 file at ``path``; returns the per-frame metric rows."""
+                 stereo: bool, pose_source=None, progress: bool = True,
+                 governor: bool = True, report: FlashReport | None = None,
+                 analyser: FlashAnalyser | None = None) -> list[dict[str, float]]:
+    """Render the pass into an H.264 file at ``path``; returns the per-frame metric rows.
+
+    ``governor``: run the amplifier through the flash governor when the scenario has it
+    on (``safety.governor``); ``analyser``/``report`` (see :func:`flash_report`): analyse
+    each frame's first eye for flashes into ``report``."""
     import imageio.v2 as imageio
     from tqdm import tqdm
 
@@ -184,6 +212,9 @@ def render_video(scenario: HelicopterScenario, renderer: Renderer, path: Path, *
     fps, n = cfg.video.fps, cfg.frame_count
     source = scenario.head_motion() if pose_source is None else pose_source
     loop = scenario.frame_loop(amplified=True, pose_source=source)
+    loop.amplifier = governed(loop.amplifier, cfg.flash_limit if governor else None,
+                              view=scenario.viewer.profile)
+    watch = loop.amplifier if isinstance(loop.amplifier, GovernedAmplifier) else None
     w, h = cfg.resolution
     eyes = ("left", "right") if stereo else ("center",)
     fixed = {e: foveal_mask(h, w, scenario.viewer, cfg.viewer.fovea, eye=e) for e in eyes}
@@ -199,17 +230,42 @@ def render_video(scenario: HelicopterScenario, renderer: Renderer, path: Path, *
                 pack = renderer.pack(scenario.scene)
                 views = [_display(renderer.render(scenario.scene, scenario.viewer, e,
                                                   lights=pack)) for e in eyes]
+                if watch is not None:
+                    watch.observe(views[0])
+                if analyser is not None and report is not None:
+                    report.frames.append(analyser.push(views[0], state.t))
                 # With a tracked gaze the fovea moves on the screen: its mask follows it.
                 masks = fixed if scenario.viewer.gaze is None else {
                     e: foveal_mask(h, w, scenario.viewer, cfg.viewer.fovea, eye=e) for e in eyes}
                 m = [image_metrics(img, masks[e]) for img, e in zip(views, eyes, strict=True)]
                 metrics = {key: float(np.mean([x[key] for x in m])) for key in m[0]}
-                rows.append(_row(state, scenario, metrics))
+                rows.append({**_row(state, scenario, metrics), "governor_limiting":
+                             int(watch is not None and watch.governor.limiting)})
                 writer.append_data(_even(np.concatenate(views, axis=1)))
                 bar.update(1)
     finally:
         writer.close()
+    if analyser is not None and report is not None:
+        report.general_flashes = int(analyser.total_transitions.max(initial=0)) // 2
+        report.red_flashes = int(analyser.total_red_transitions.max(initial=0)) // 2
     return rows
+
+
+def write_flash_report(reports: dict[str, FlashReport], stage: Path) -> list[str]:
+    """``flashes.json``, ``flashes.txt`` and ``flashes.png`` for the labelled reports
+    (keys ``governed``, ``ungoverned``); returns the file names."""
+    import json
+
+    lines = []
+    for label, rep in reports.items():
+        lines += [f"[{label}]", *failing_lines(rep), summary_line(rep, label), ""]
+    (stage / FLASH_TEXT).write_text("\n".join(lines), encoding="utf-8")
+    data = {label: rep.to_dict() for label, rep in reports.items()}
+    (stage / FLASH_JSON).write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    names = {"governed": "with the governor", "ungoverned": "without the governor"}
+    plot_flashes({names.get(k, k): v for k, v in reports.items()}, stage / FLASH_PLOT,
+                 title="Flash test: flashes per second in any 10° field of the view")
+    return [FLASH_JSON, FLASH_TEXT, FLASH_PLOT]
 
 
 def run_demo(config: ScenarioConfig, out_dir: Path, *, progress: bool = True,
@@ -228,7 +284,9 @@ def run_demo(config: ScenarioConfig, out_dir: Path, *, progress: bool = True,
 
     Returns
     -------
-    The paths written: figure3.png, helicopter.mp4, metrics.csv, metrics.png.
+    The paths written: figure3.png, helicopter.mp4, metrics.csv, metrics.png; with
+    ``safety.report`` also helicopter-ungoverned.mp4, flashes.json, flashes.txt and
+    flashes.png.
     """
     out_dir = Path(out_dir)
     stereo = config.display.stereo if stereo is None else bool(stereo)
@@ -238,12 +296,32 @@ def run_demo(config: ScenarioConfig, out_dir: Path, *, progress: bool = True,
             fig = render_figure3(scenario, renderer)
             image, _ = fig.compose()
             save_image(image, stage / FIGURE)
-            rows = render_video(scenario, renderer, stage / VIDEO, stereo=stereo,
-                                pose_source=pose_source, progress=progress)
+            names = [FIGURE, VIDEO, CSV_FILE, PLOT]
+            reports: dict[str, FlashReport] = {}
+            runs = [("governed" if config.flash_limit else "ungoverned", VIDEO, True)]
+            if config.safety.report and config.flash_limit:
+                runs.append(("ungoverned", UNGOVERNED_VIDEO, False))
+            for label, name, gov in runs:
+                analyser, report = flash_report(scenario) if config.safety.report else (None,
+                                                                                       None)
+                if gov:
+                    rows = render_video(scenario, renderer, stage / name, stereo=stereo,
+                                        pose_source=pose_source, progress=progress,
+                                        analyser=analyser, report=report)
+                else:
+                    scenario = build_scenario(config)      # a fresh scene, same script
+                    render_video(scenario, renderer, stage / name, stereo=stereo,
+                                 pose_source=pose_source, progress=progress,
+                                 governor=False, analyser=analyser, report=report)
+                    names.append(name)
+                if report is not None:
+                    reports[label] = report
         _write_csv(rows, stage / CSV_FILE)
         plot_metrics(rows, stage / PLOT, fovea_deg=config.viewer.fovea)
+        if reports:
+            names += write_flash_report(reports, stage)
         written = []
-        for name in (FIGURE, VIDEO, CSV_FILE, PLOT):
+        for name in names:
             os.replace(stage / name, out_dir / name)
             written.append(out_dir / name)
     return written
