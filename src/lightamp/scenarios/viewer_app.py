@@ -31,6 +31,7 @@ from lightamp.core.transforms import (
     ypr_deg_from_quat,
 )
 from lightamp.render import Renderer, to_uint8
+from lightamp.safety.governor import GovernedAmplifier, governed
 
 from .config import ScenarioConfig
 from .demo import GLOW_SIZE_M
@@ -222,6 +223,9 @@ class ViewerSession:
         self._clock = None if pose_source is None else _Clocked(pose_source, 0.0)
         self.loop = self.scenario.frame_loop(
             amplified=True, pose_source=self.head if self._clock is None else self._clock)
+        # The flash governor (``safety.governor``, on by default) sees every frame shown.
+        self.amplifier = governed(self.scenario.amplifier, config.flash_limit,
+                                  view=self.scenario.viewer.profile)
 
     def toggle(self, what: str) -> None:
         """``"amplified"``, ``"stereo"``, ``"paused"`` flip; ``"mode"`` swaps LDR/HDR."""
@@ -253,7 +257,7 @@ class ViewerSession:
         if self._clock is not None:
             self._clock.t = wall_t
         sc = self.scenario
-        self.loop.amplifier = sc.amplifier if self.amplified else None
+        self.loop.amplifier = self.amplifier if self.amplified else None
         self.loop.step(self.t, dt)
         r = self._renderer()
         w, h = self.config.resolution
@@ -263,7 +267,11 @@ class ViewerSession:
             mono = r.render(sc.scene, sc.viewer)
             img = np.zeros((h, 2 * w, 3), mono.dtype)
             img[:, w // 2:w // 2 + w] = mono
-        return img if img.dtype == np.uint8 else to_uint8(img)
+        img = img if img.dtype == np.uint8 else to_uint8(img)
+        if self.amplified and isinstance(self.amplifier, GovernedAmplifier):
+            x0 = 0 if self.stereo else w // 2
+            self.amplifier.observe(img[:, x0:x0 + w])
+        return img
 
     def title(self) -> str:
         return (f"lightamp  |  amplification {'ON' if self.amplified else 'off'} (Space)  |  "
