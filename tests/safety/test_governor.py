@@ -1,0 +1,130 @@
+"""The flash governor: the arithmetic alone, then in the rendered flash test (real GL)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from lightamp.core import presets
+from lightamp.core.amplifier import Amplifier
+from lightamp.core.pose import Pose
+from lightamp.safety.governor import FlashGovernor, GovernedAmplifier, governed
+from lightamp.scenarios import build_scenario, load_config
+from lightamp.scenarios.config import scenario_path
+from lightamp.scenarios.demo import make_renderer
+from lightamp.scenarios.motion import look_quat
+
+from .conftest import H, W, uniform
+
+FLASH_TEST = {"display.width": W, "display.height": H, "video.duration": 1.5}
+
+
+def test_free_governor_passes_targets_unchanged():
+    g = FlashGovernor(3)
+    base = np.array([5.0, 1.0, 0.0, 2.0])
+    for target in ([16.0, 1.0, 0.0, 0.0], [5.0, 3.0, 0.0, 2.0], [9.0, 1.5, 0.0, 4.0]):
+        np.testing.assert_array_equal(g.govern(np.array(target), base, 1 / 30), target)
+        assert not g.limiting
+
+
+def test_limiting_moves_toward_base_at_the_rate_limit():
+    g = FlashGovernor(3, slow_rate=2.0)
+    base = np.array([5.0, 1.0])
+    g.govern(np.array([50.0, 1.0]), base, 1 / 30)
+    for k in range(6):                   # six full-field transitions in the last second
+        g.observe(uniform(255 if k % 2 else 0))
+        g.govern(np.array([50.0, 1.0]), base, 1 / 30)
+    assert g.transitions >= g.budget
+    before = g._gain.copy()
+    out = g.govern(np.array([50.0, 4.0]), base, 1 / 30)
+    assert g.limiting
+    # The bright one falls by exp(-slow_rate·dt); the one at its base stays there, though
+    # its target rose.
+    np.testing.assert_allclose(out / base, [before[0] * np.exp(-2.0 / 30), 1.0])
+    assert np.all(np.isfinite(out)) and np.all(out >= 0)
+
+
+def test_limit_clears_after_a_second():
+    g = FlashGovernor(3)
+    base = np.array([5.0])
+    g.govern(np.array([5.0]), base, 1 / 30)
+    for k in range(6):
+        g.observe(uniform(255 if k % 2 else 0))
+        g.govern(np.array([16.0]), base, 1 / 30)
+    assert g.limiting
+    for _ in range(35):                  # steady image: the transitions leave the window
+        g.observe(uniform(0))
+        out = g.govern(np.array([16.0]), base, 1 / 30)
+    assert not g.limiting and out[0] == 16.0
+
+
+@pytest.mark.parametrize(("kwargs", "field"), [({"flash_limit": 0}, "flash_limit"),
+                                               ({"flash_limit": 2.5}, "flash_limit"),
+                                               ({"slow_rate": math.nan}, "slow_rate"),
+                                               ({"slow_rate": 0.0}, "slow_rate"),
+                                               ({"margin": 9}, "margin")])
+def test_bad_settings_are_named(kwargs, field):
+    args = {"flash_limit": 3, **kwargs}
+    with pytest.raises(ValueError, match=field):
+        FlashGovernor(**args)
+
+
+def test_governed_amplifier_is_the_same_amplifier():
+    amp = presets.helicopter()
+    gov = governed(amp, 3)
+    assert isinstance(gov, GovernedAmplifier) and isinstance(gov, Amplifier)
+    assert (gov.rule, gov.gain_d, gov.gain_a, gov.fovea_deg) == (amp.rule, amp.gain_d,
+                                                                amp.gain_a, amp.fovea_deg)
+    assert governed(amp, None) is amp                  # off only when asked
+
+
+def _flash_test(**over):
+    return load_config(scenario_path("flash-test"), {**FLASH_TEST, **over})
+
+
+class _SweepThenLook:
+    """Sweeps across the lamp for ``until`` seconds, then looks straight at it."""
+
+    def __init__(self, scenario, until):
+        self.sweep, self.scenario, self.until = scenario.head_motion(), scenario, until
+
+    def sample(self, t):
+        if t < self.until:
+            return self.sweep.sample(t)
+        sc = self.scenario
+        return Pose.make(t, sc.eye, look_quat(sc.eye, sc.lamp_position(t)))
+
+
+@pytest.mark.gl
+def test_a_steady_look_gets_its_full_amplification_later(gl_ctx):
+    cfg = _flash_test()
+    fps, frames = 30, 75
+    lamp = {}
+    limited = {}
+    with make_renderer(cfg, ctx=gl_ctx) as renderer:
+        for gov in (False, True):
+            sc = build_scenario(cfg)
+            amp = governed(sc.amplifier, 3 if gov else None, view=sc.viewer.profile)
+            loop = sc.frame_loop(pose_source=_SweepThenLook(sc, 1.0))
+            loop.amplifier = amp
+            values = []
+            for k in range(frames):
+                loop.step(k / fps, 1 / fps)
+                if gov:                                   # the governor sees each frame
+                    amp.observe(renderer.render(sc.scene, sc.viewer))
+                values.append(sc.lamp.effective)
+            lamp[gov] = np.array(values)
+            limited[gov] = amp.governor.limited_frames if gov else 0
+    free, held = lamp[False], lamp[True]
+    assert np.all(np.isfinite(held)) and held.min() >= 0
+    stop = 30                                             # the head stops at 1 s
+    assert free[stop:] == pytest.approx(51.0, rel=1e-3)   # the lamp in the gaze: 5 + 40 + 6
+    assert limited[True] > 0 and held[stop] < free[stop] - 1   # held back at first ...
+    full = np.flatnonzero(held == free)
+    first_full = int(full[full >= stop][0])
+    assert first_full < frames - 10
+    np.testing.assert_array_equal(held[first_full:], free[first_full:])   # ... then the same
+    # No oscillation of the governor: from the stop until then, down and then up, at most.
+    d = np.sign(np.diff(held[stop:first_full + 1]))
+    d = d[d != 0]
+    assert np.count_nonzero(np.diff(d)) <= 1
