@@ -27,21 +27,45 @@ def test_free_governor_passes_targets_unchanged():
         assert not g.limiting
 
 
-def test_limiting_moves_toward_base_at_the_rate_limit():
+def _full_window(g, base, target):
+    """Frames flickering until the governor limits (the last second at its budget)."""
+    g.govern(np.array(target), base, 1 / 30)
+    k = 0
+    while not g.limiting:
+        last = uniform(255 if k % 2 else 0)
+        g.observe(last)
+        g.govern(np.array(target), base, 1 / 30)
+        k += 1
+    assert g.transitions >= g.budget and k <= g.budget + 1
+    return last
+
+
+def test_limited_lights_are_held_or_fall_slowly_to_a_lower_target():
     g = FlashGovernor(3, slow_rate=2.0)
-    base = np.array([5.0, 1.0])
-    g.govern(np.array([50.0, 1.0]), base, 1 / 30)
-    for k in range(6):                   # six full-field transitions in the last second
-        g.observe(uniform(255 if k % 2 else 0))
-        g.govern(np.array([50.0, 1.0]), base, 1 / 30)
-    assert g.transitions >= g.budget
+    base = np.array([5.0, 5.0, 1.0])
+    last = _full_window(g, base, [50.0, 50.0, 1.0])
+    g.observe(last)                              # the image is steady now
     before = g._gain.copy()
-    out = g.govern(np.array([50.0, 4.0]), base, 1 / 30)
-    assert g.limiting
-    # The bright one falls by exp(-slow_rate·dt); the one at its base stays there, though
-    # its target rose.
-    np.testing.assert_allclose(out / base, [before[0] * np.exp(-2.0 / 30), 1.0])
-    assert np.all(np.isfinite(out)) and np.all(out >= 0)
+    out = g.govern(np.array([80.0, 10.0, 4.0]), base, 1 / 30)
+    assert g.limiting and not g.descending
+    # Held though its target rose; falling toward its lower target by exp(-2/30); held.
+    np.testing.assert_allclose(out / base, [before[0], before[1] * np.exp(-2.0 / 30), 1.0])
+
+
+def test_flashing_while_held_steers_to_the_base_at_the_descent_rate():
+    g = FlashGovernor(3, slow_rate=2.0, descent_rate=8.0)
+    base = np.array([5.0, 1.0])
+    last = _full_window(g, base, [50.0, 1.0])
+    gains = []
+    for _ in range(4):                           # it still flashes while held
+        last = uniform(255 - int(last[0, 0, 0]))
+        g.observe(last)
+        gains.append(g.govern(np.array([50.0, 4.0]), base, 1 / 30) / base)
+    assert g.descending
+    ratio = np.array(gains)[1:, 0] / np.array(gains)[:-1, 0]
+    np.testing.assert_allclose(ratio, np.exp(-8.0 / 30))
+    assert all(gain[1] == 1.0 for gain in gains)       # at its base: stays there
+    assert np.all(np.isfinite(gains)) and np.min(gains) >= 0
 
 
 def test_limit_clears_after_a_second():

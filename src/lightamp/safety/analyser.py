@@ -37,42 +37,42 @@ Array = NDArray[np.float64]
 FRAME_RESULTS = ("pass", "warning", "extended", "fail")
 
 
-class _Channel:
-    """Accumulation and counting for one quantity (luminance or red) over every field."""
+class _Channels:
+    """Accumulation and counting over every field, for both quantities at once: row 0
+    luminance (step 0.1, darker state below 0.8), row 1 red (step 20, no dark limit)."""
 
-    def __init__(self, n: int, step: float, dark_limit: float | None) -> None:
-        self.step, self.dark_limit = step, dark_limit
-        self.mean = np.zeros(n)
-        self.acc = np.zeros(n)
-        self.counted = np.zeros(n, bool)
-        self.run_start = np.full(n, -math.inf)
-        self.count = np.zeros(n, np.int32)
+    def __init__(self, n: int) -> None:
+        self.step = np.array([[rules.LUMINANCE_STEP], [rules.RED_STEP]]) - 1e-12
+        self.dark = np.array([[rules.DARK_LIMIT], [math.inf]])
+        self.mean = np.zeros((2, n))
+        self.acc = np.zeros((2, n))
+        self.counted = np.zeros((2, n), bool)
+        self.run_start = np.full((2, n), -math.inf)
+        self.count = np.zeros((2, n), np.int32)
         self.changes: deque[tuple[float, Array]] = deque()       # (t, dM) per frame
         self.transitions: deque[tuple[float, NDArray[np.bool_]]] = deque()
 
-    def update(self, t: float, mean: Array, share: Array, first: bool
-               ) -> tuple[NDArray[np.bool_], Array, Array]:
-        """Advance to the frame at ``t``; returns this frame's transitions, the change of
-        each field's mean that counted and the accumulation after it."""
-        if first:
-            self.mean = mean
-            none = np.zeros(mean.shape, bool)
-            return none, np.zeros_like(mean), self.acc
-        d = np.where(share > rules.AREA_SHARE, mean - self.mean, 0.0)
+    def update(self, t: float, mean: Array, share: Array) -> NDArray[np.bool_]:
+        """Advance to the frame at ``t`` (``mean``, ``share``: ``(2, n)``); returns this
+        frame's transitions ``(2, n)``."""
+        d = mean - self.mean
+        d[share <= rules.AREA_SHARE] = 0.0
         self.mean = mean
         # Changes older than the accumulation window drop out of the running sums.
         horizon = t - rules.ACCUMULATION_S + 1e-9
         while self.changes and self.changes[0][0] <= horizon:
             t_old, d_old = self.changes.popleft()
             self.acc -= np.where(self.run_start <= t_old, d_old, 0.0)
-        new_run = (d != 0.0) & (np.sign(d) != np.sign(self.acc))
+        # A change of the other sign than the accumulation (or onto none) starts a new one.
+        new_run = (np.signbit(d) != np.signbit(self.acc)) | (self.acc == 0.0)
+        new_run &= d != 0.0
         self.acc = np.where(new_run, d, self.acc + d)
         self.counted &= ~new_run
-        self.run_start = np.where(new_run, t, self.run_start)
+        self.run_start[new_run] = t
         self.changes.append((t, d))
-        hit = (np.abs(self.acc) >= self.step - 1e-12) & ~self.counted
-        if self.dark_limit is not None:
-            hit &= np.minimum(mean, mean - self.acc) < self.dark_limit
+        hit = np.abs(self.acc) >= self.step
+        hit &= ~self.counted
+        hit &= np.minimum(mean, mean - self.acc) < self.dark
         self.counted |= hit
         # Transitions of the last second, per field.
         window = t - rules.WINDOW_S + 1e-9
@@ -81,7 +81,7 @@ class _Channel:
         if hit.any():
             self.transitions.append((t, hit))
             self.count += hit
-        return hit, d, self.acc
+        return hit
 
 
 @dataclass(frozen=True)
@@ -128,16 +128,25 @@ class FlashAnalyser:
     def __init__(self, geometry: FieldGeometry) -> None:
         self.geometry = geometry
         n = geometry.n_fields
-        self.general = _Channel(n, rules.LUMINANCE_STEP, rules.DARK_LIMIT)
-        self.red = _Channel(n, rules.RED_STEP, None)
-        self._prev: tuple[Array, Array] | None = None
+        self.channels = _Channels(n)
+        self._prev: Array | None = None
         self._w = geometry.weights
+        self._epsilon = np.array([rules.LUMINANCE_EPSILON, rules.RED_EPSILON])[:, None, None]
         self._planes = np.empty((4, *geometry.grid_shape))
         self._extended: deque[tuple[float, float, bool, bool]] = deque()
+        self._extended_span = [0.0, 0.0]
         self._last_t: float | None = None
         self.index = 0
-        self.total_transitions = np.zeros(n, np.int64)
-        self.total_red_transitions = np.zeros(n, np.int64)
+        self.totals = np.zeros((2, n), np.int64)
+
+    @property
+    def total_transitions(self) -> NDArray[np.int64]:
+        """General transitions so far, per field."""
+        return self.totals[0]
+
+    @property
+    def total_red_transitions(self) -> NDArray[np.int64]:
+        return self.totals[1]
 
     def push(self, frame: NDArray, t: float) -> FrameFlash:
         """Analyse the next frame, shown at ``t`` seconds (increasing)."""
@@ -149,32 +158,34 @@ class FlashAnalyser:
         t = float(t)
         if self._last_t is not None and not t > self._last_t:
             raise ValueError(f"frame {self.index}: time {t} is not after {self._last_t}")
-        y, red = rules.luminance_and_red(g.sample(a)[..., :3])
+        values = rules.luminance_and_red(g.sample(a)[..., :3])    # (2, gh, gw)
         first = self._prev is None
         p = self._planes
-        w = self._w
-        np.multiply(y, w, out=p[0])
-        np.multiply(red, w, out=p[1])
+        np.multiply(values, self._w, out=p[:2])
         if first:
             p[2:] = 0.0
         else:
-            np.multiply(np.abs(y - self._prev[0]) > rules.LUMINANCE_EPSILON, w, out=p[2])
-            np.multiply(np.abs(red - self._prev[1]) > rules.RED_EPSILON, w, out=p[3])
-        self._prev = (y, red)
-        sums = g.box_sums(p) / g.field_weight
-        hit_g, _, acc_g = self.general.update(t, sums[0], sums[2], first)
-        hit_r, _, acc_r = self.red.update(t, sums[1], sums[3], first)
-        self.total_transitions += hit_g
-        self.total_red_transitions += hit_r
-        result = self._result(t, int(self.general.count.max()), int(self.red.count.max()))
+            np.multiply(np.abs(values - self._prev) > self._epsilon, self._w, out=p[2:])
+        self._prev = values
+        sums = g.box_sums(p)
+        sums /= g.field_weight
+        ch = self.channels
+        if first:
+            ch.mean = sums[:2].copy()
+            hit = np.zeros((2, g.n_fields), bool)
+        else:
+            hit = ch.update(t, sums[:2], sums[2:])
+        self.totals += hit
+        top = ch.count.max(axis=1)
+        general, red = int(top[0]), int(top[1])
+        acc = _worst(ch.count, ch.acc, top)
+        new = hit.sum(axis=1)
+        area = sums[2:].max(axis=1)
         out = FrameFlash(
-            index=self.index, t=t, area=float(sums[2].max()),
-            luminance_acc=_worst(self.general.count, acc_g),
-            transitions=int(self.general.count.max()), red_area=float(sums[3].max()),
-            red_acc=_worst(self.red.count, acc_r),
-            red_transitions=int(self.red.count.max()),
-            new_transitions=int(hit_g.sum()), new_red_transitions=int(hit_r.sum()),
-            result=result)
+            index=self.index, t=t, area=float(area[0]), luminance_acc=acc[0],
+            transitions=general, red_area=float(area[1]), red_acc=acc[1],
+            red_transitions=red, new_transitions=int(new[0]),
+            new_red_transitions=int(new[1]), result=self._result(t, general, red))
         self._last_t = t
         self.index += 1
         return out
@@ -184,26 +195,31 @@ class FlashAnalyser:
         frames with 4–6 transitions, weighted by their duration)."""
         dt = 0.0 if self._last_t is None else t - self._last_t
         lo, hi = rules.EXTENDED_MIN_TRANSITIONS, rules.MAX_TRANSITIONS
-        self._extended.append((t, dt, lo <= general <= hi, lo <= red <= hi))
+        entry = (t, dt, lo <= general <= hi, lo <= red <= hi)
+        self._extended.append(entry)
+        span = self._extended_span
+        span[0] += dt * entry[2]
+        span[1] += dt * entry[3]
         while self._extended[0][0] <= t - rules.EXTENDED_WINDOW_S + 1e-9:
-            self._extended.popleft()
+            _, old_dt, g, r = self._extended.popleft()
+            span[0] -= old_dt * g
+            span[1] -= old_dt * r
         if max(general, red) > hi:
             return "fail"
         if max(general, red) < lo:
             return "pass"
-        span_g = sum(d for _, d, g, _ in self._extended if g)
-        span_r = sum(d for _, d, _, r in self._extended if r)
         need = rules.EXTENDED_SECONDS - 1e-9
-        if (general >= lo and span_g >= need) or (red >= lo and span_r >= need):
+        if (general >= lo and span[0] >= need) or (red >= lo and span[1] >= need):
             return "extended"
         return "warning"
 
 
-def _worst(count: NDArray[np.int32], acc: Array) -> float:
-    """The accumulation of the field with the most transitions (largest |acc| on a tie)."""
-    top = count == count.max()
-    i = int(np.argmax(np.where(top, np.abs(acc), -1.0)))
-    return float(acc[i])
+def _worst(count: NDArray[np.int32], acc: Array, top: NDArray) -> list[float]:
+    """Per row, the accumulation of the field with the most transitions (the largest
+    magnitude on a tie)."""
+    score = np.where(count == top[:, None], np.abs(acc), -1.0)
+    i = score.argmax(axis=1)
+    return [float(acc[0, i[0]]), float(acc[1, i[1]])]
 
 
 @dataclass

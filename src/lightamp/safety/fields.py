@@ -167,10 +167,11 @@ def tan_extents_from_projection(projection: ArrayLike) -> tuple[float, ...]:
 
 
 def hmd_fields(width: int, height: int, tan_extents: tuple[float, float, float, float], *,
-               stride: int | None = None,
-               samples_per_field: int = SAMPLES_PER_FIELD, name: str = "") -> FieldGeometry:
+               stride: int | None = None, samples_per_field: int = SAMPLES_PER_FIELD,
+               centre_step: float = CENTRE_STEP, name: str = "") -> FieldGeometry:
     """The HMD convention: fields 10° × 10° in angle, from the view's tangent extents
-    ``(left, right, down, up)`` (``tan`` of the four half-angles, left/down negative)."""
+    ``(left, right, down, up)`` (``tan`` of the four half-angles, left/down negative),
+    their centres ``centre_step`` fields apart."""
     width, height = _size(width, height)
     left, right, down, up = (float(v) for v in tan_extents)
     h_deg = math.degrees(math.atan(right) - math.atan(left))
@@ -194,7 +195,7 @@ def hmd_fields(width: int, height: int, tan_extents: tuple[float, float, float, 
         """Field boxes along one axis: centres every quarter field in angle."""
         lo_ang, hi_ang = math.atan(lo_tan) + half, math.atan(hi_tan) - half
         span = hi_ang - lo_ang
-        n = max(1, int(math.floor(span / (2 * half * CENTRE_STEP))) + 1)
+        n = max(1, int(math.floor(span / (2 * half * centre_step))) + 1)
         centre = np.linspace(lo_ang, hi_ang, n) if n > 1 else np.array([(lo_ang + hi_ang) / 2])
         t0, t1 = np.tan(centre - half), np.tan(centre + half)
         if flip:                                             # rows grow downward

@@ -3,17 +3,18 @@ the lights the amplifier makes brighter.
 
 Each displayed frame is handed to :meth:`FlashGovernor.observe`, which runs the flash
 analyser (:class:`~lightamp.safety.analyser.FlashAnalyser`, HMD convention from the
-view's field of view) on a low-resolution grid of the image: about 12 samples across a
-10° field. Before the next frame, :meth:`FlashGovernor.govern` takes the amplifier's
-targets. While the last second holds fewer than ``2·limit − margin`` transitions (in
-any 10° field, general or red) the targets pass unchanged. Once it holds that many, a
-new transition could exceed the limit: until old transitions leave the window,
-``effective / base`` of every amplified light moves toward the base (never above its
-target) by at most a factor of ``exp(slow_rate)`` per second. Toward the base, not just
-held, because a light held bright still flashes when the head sweeps it across the
-view; the base is the author's scene, which the governor does not judge. A steady look
-is never held back for long: nothing new flashes while the gain moves slowly, so the
-window clears within about a second and the full amplification arrives.
+view's field of view) on a low-resolution grid of the image: about 6 samples across a
+10° field, fields every 5°. Before the next frame, :meth:`FlashGovernor.govern` takes
+the amplifier's targets. While the last second holds fewer than ``2·limit − margin``
+transitions (in any 10° field, general or red) the targets pass unchanged. Once it holds
+that many, a new transition could exceed the limit, and until old transitions leave the
+window ``effective / base`` of every amplified light is rate-limited, by a factor of at
+most ``exp(slow_rate)`` per second: it is held (or falls toward a lower target), never
+rises; and if the image still flashes while it is held (a light held bright flashes when
+the head sweeps it across the view), it falls toward the base at ``descent_rate`` (the
+base is the author's scene, which the governor does not judge). A steady look is never
+held back for long: nothing new flashes while it is held, so the window clears within
+about a second and the full amplification arrives, with no dip after it.
 
 Why the image and not a prediction of each light's screen contribution: docs/safety.md.
 The governor counts every transition it sees, including ones the amplifier did not make
@@ -44,11 +45,15 @@ FLASH_LIMIT = rules.MAX_FLASHES
 #: Rate limit on ``effective / base`` while the window is full: at most a factor of
 #: ``exp(SLOW_RATE)`` per second (log units per second).
 SLOW_RATE = 2.0
-#: Transitions kept in reserve: one for the frame between seeing and acting, one for a
-#: transition that the rate-limited change itself may still complete.
-MARGIN = 2
-#: Samples across a 10° field in the governor's low-resolution grid.
-GOVERNOR_SAMPLES = 12
+#: The same toward the base, once the image flashes while held: a halving in ~90 ms.
+DESCENT_RATE = 8.0
+#: Transitions kept in reserve: one for the frame between seeing and acting, one that the
+#: rate-limited change itself may still complete, one for the descent toward the base.
+MARGIN = 3
+#: Samples across a 10° field in the governor's low-resolution grid, and field centres
+#: half a field (5°) apart: a few hundred samples and fields whatever the display's size.
+GOVERNOR_SAMPLES = 6
+GOVERNOR_CENTRE_STEP = 0.5
 
 
 class FlashGovernor:
@@ -61,33 +66,36 @@ class FlashGovernor:
         view's tangent extents ``(left, right, down, up)``, for the 10° fields.
     slow_rate : how fast ``effective / base`` may change while limiting, log units per
         second (> 0).
+    descent_rate : the same while steering toward the base.
     margin : transitions held in reserve (see :data:`MARGIN`).
     samples_per_field : grid samples across a 10° field.
 
     Attributes
     ----------
     limiting : whether the last :meth:`govern` rate-limited.
+    descending : whether it is steering toward the base (the image flashed while held).
     limited_frames : frames in which it did.
     last : the last observed frame's :class:`~lightamp.safety.analyser.FrameFlash`.
     """
 
     def __init__(self, flash_limit: int = FLASH_LIMIT, *,
                  view: HMDProfile | str | Sequence[float] = "v8",
-                 slow_rate: float = SLOW_RATE, margin: int = MARGIN,
+                 slow_rate: float = SLOW_RATE, descent_rate: float = DESCENT_RATE,
+                 margin: int = MARGIN,
                  samples_per_field: int = GOVERNOR_SAMPLES) -> None:
         if isinstance(flash_limit, bool) or int(flash_limit) != flash_limit or flash_limit < 1:
             raise ValueError(f"FlashGovernor: flash_limit must be an integer ≥ 1, "
                              f"got {flash_limit!r}")
-        if not (isinstance(slow_rate, int | float) and math.isfinite(slow_rate)
-                and slow_rate > 0):
-            raise ValueError(f"FlashGovernor: slow_rate must be a finite number > 0, "
-                             f"got {slow_rate!r}")
+        for name, rate in (("slow_rate", slow_rate), ("descent_rate", descent_rate)):
+            if not (isinstance(rate, int | float) and math.isfinite(rate) and rate > 0):
+                raise ValueError(f"FlashGovernor: {name} must be a finite number > 0, "
+                                 f"got {rate!r}")
         if int(margin) != margin or not 0 <= margin < 2 * flash_limit:
             raise ValueError(f"FlashGovernor: margin must be an integer in "
                              f"[0, {2 * flash_limit}), got {margin!r}")
         self.flash_limit = int(flash_limit)
         self.budget = 2 * self.flash_limit - int(margin)
-        self.slow_rate = float(slow_rate)
+        self.slow_rate, self.descent_rate = float(slow_rate), float(descent_rate)
         if isinstance(view, HMDProfile | str):
             p = get_profile(view)
             self.tan_extents = tan_extents_from_fov(p.h_fov_deg, p.v_fov_deg)
@@ -101,6 +109,7 @@ class FlashGovernor:
         self._clock = 0.0
         self._observed_at = -math.inf
         self.limiting = False
+        self.descending = False
         self.limited_frames = 0
         self.last: FrameFlash | None = None
 
@@ -108,7 +117,7 @@ class FlashGovernor:
         """Forget what was seen and the last gains."""
         self._analyser, self._gain, self.last = None, None, None
         self._observed_at = -math.inf
-        self.limiting = False
+        self.limiting = self.descending = False
 
     @property
     def transitions(self) -> int:
@@ -128,7 +137,7 @@ class FlashGovernor:
         if g is None or g.frame_size != (a.shape[1], a.shape[0]):
             geometry = hmd_fields(a.shape[1], a.shape[0], self.tan_extents,
                                   samples_per_field=self.samples_per_field,
-                                  name=self.view_name)
+                                  centre_step=GOVERNOR_CENTRE_STEP, name=self.view_name)
             self._analyser = FlashAnalyser(geometry)
         self.last = self._analyser.push(a, self._clock)
         self._observed_at = self._clock
@@ -148,14 +157,21 @@ class FlashGovernor:
         live = (base > 0) & (target > 0)
         gain = np.divide(target, base, out=np.zeros_like(target), where=live)
         prev = self._gain
+        was_limiting = self.limiting
         self.limiting = (prev is not None and prev.shape == gain.shape
                          and self.transitions >= self.budget)
+        if not self.limiting:
+            self.descending = False
+        elif was_limiting and self.last is not None and (
+                self.last.new_transitions or self.last.new_red_transitions):
+            self.descending = True      # held where it is, the image still flashes
         if self.limiting:
-            # Toward the base (never above the target), by a factor of at most
-            # exp(slow_rate · dt): a rate limit on effective/base in log terms, so each
-            # frame changes the light's linear contribution by the same small fraction.
-            factor = math.exp(self.slow_rate * dt)
-            goal = np.minimum(gain, 1.0)
+            # Held, or falling toward the target if it is lower; once the image flashes
+            # while held, toward the base. By a factor of at most exp(slow_rate · dt): a
+            # rate limit on effective/base in log terms, so each frame changes the light's
+            # linear contribution by the same small fraction.
+            factor = math.exp((self.descent_rate if self.descending else self.slow_rate) * dt)
+            goal = np.minimum(gain, 1.0 if self.descending else prev)
             held = np.clip(goal, prev / factor, prev * factor)
             gain = np.where(live & (prev > 0), held, gain)
             self.limited_frames += 1

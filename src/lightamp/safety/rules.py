@@ -51,14 +51,18 @@ def linear_rgb(samples: NDArray) -> NDArray[np.float64]:
     return srgb_to_linear(np.clip(samples, 0.0, 1.0))
 
 
-def luminance_and_red(samples: NDArray) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``(Y, red)`` per sample: relative luminance in ``[0, 1]`` and the red value
-    ``max(0, R − G − B)·320`` where ``R/(R+G+B) ≥ 0.8`` (else 0), on linear values."""
+def luminance_and_red(samples: NDArray) -> NDArray[np.float64]:
+    """``(2, …)``: relative luminance ``Y`` in ``[0, 1]`` and the red value
+    ``max(0, R − G − B)·320`` where ``R/(R+G+B) ≥ 0.8`` (else 0) of display samples
+    ``(…, 3)``, both on linear values."""
     rgb = linear_rgb(samples)
-    y = rgb @ REC709
+    out = np.empty((2, *rgb.shape[:-1]))
+    np.matmul(rgb, REC709, out=out[0])
     r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
-    total = r + g + b
-    red = np.maximum(r - g - b, 0.0) * RED_SCALE
-    red[r < RED_SATURATION * total] = 0.0
-    red[total <= 0.0] = 0.0
-    return y, red
+    gb = g + b
+    red = np.subtract(r, gb, out=out[1])
+    # Saturated red, R/(R+G+B) ≥ 0.8, is R ≥ 4·(G+B); elsewhere (and for R ≤ G+B) 0.
+    red[r < 4.0 * gb] = 0.0
+    red *= RED_SCALE
+    np.maximum(red, 0.0, out=red)
+    return out
