@@ -107,7 +107,7 @@ def governor_cost(repeats: int, reps: int) -> None:
     print("\ngovernor per frame at 64 lights (ms): the rate limit (governed update minus "
           "update), observing one eye's frame, total")
     lights = make_lights(64)
-    viewer = la.Viewer(position=(0, 1.7, 0), forward=(0, 0, -1), hmd="v8")
+    viewer = la.Head.looking((0, 1.7, 0), (0, 0, -1))
     for hmd in ("v8", "quest3"):
         p = get_profile(hmd)
         plain = la.presets.helicopter()

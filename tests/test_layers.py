@@ -14,8 +14,11 @@ ALLOWED = {
     "render": ({"core", "scene", "render"}, {"numpy", "moderngl", "glfw", "PIL"}),
     "tracking": ({"core", "tracking"}, {"numpy"}),
     "tools": ({"core", "tools"}, {"numpy", "matplotlib", "PIL"}),
+    "outputs": ({"core", "scene", "render", "tracking", "outputs"},
+                {"numpy", "moderngl", "glfw", "xr", "OpenGL"}),
     "safety": ({"core", "tools", "safety"}, {"numpy", "matplotlib", "imageio", "PIL"}),
-    "scenarios": ({"core", "scene", "render", "tracking", "tools", "safety", "scenarios"},
+    "scenarios": ({"core", "scene", "render", "tracking", "tools", "outputs", "safety",
+                   "scenarios"},
                   {"numpy", "pydantic", "annotated_types", "tqdm", "imageio", "glfw"}),
 }
 

@@ -5,13 +5,14 @@ import math
 import numpy as np
 import pytest
 
-from lightamp.core import Viewer, get_profile
+from lightamp.core import Fov, Head, get_profile
 from lightamp.safety.fields import (
     FieldError,
     flat_fields,
     hmd_fields,
     tan_extents_from_fov,
     tan_extents_from_projection,
+    tan_extents_of,
 )
 
 
@@ -47,16 +48,22 @@ def test_hmd_field_spans_10_degrees_and_grows_toward_the_edges():
     assert wts[240, 320] == pytest.approx(1.0, abs=1e-3) and wts[0, 0] < 0.75
 
 
-def test_extents_from_a_viewers_projection_match_its_fov():
-    v = Viewer(hmd="5dt800")
-    ext = tan_extents_from_projection(v.projection_matrix("center"))
-    p = v.profile
+def test_extents_from_a_views_projection_match_its_fov():
+    head = Head.looking((0, 1.7, 0), (0, 0, -1))
+    p = get_profile("5dt800")
+    ext = tan_extents_from_projection(p.view(head).projection())
     np.testing.assert_allclose(ext, tan_extents_from_fov(p.h_fov_deg, p.v_fov_deg))
+    np.testing.assert_allclose(ext, tan_extents_of(p.fov))
     # Off-axis (converging) eyes: asymmetric extents, same width.
-    off = Viewer(hmd="v8", convergence_m=2.0)
-    left = tan_extents_from_projection(off.projection_matrix("left"))
+    left_eye = get_profile("v8").views(head, convergence_m=2.0)[0]
+    left = tan_extents_from_projection(left_eye.projection())
     assert left[1] - left[0] == pytest.approx(2 * get_profile("v8").tan_half_fov[0])
     assert left[0] != -left[1]
+    # An OpenXR-style asymmetric field of view, as four angles.
+    fov = Fov(-0.9, 0.75, 0.8, -0.85)
+    np.testing.assert_allclose(tan_extents_of(fov), np.tan([-0.9, 0.75, -0.85, 0.8]))
+    with pytest.raises(FieldError, match="too small"):
+        tan_extents_of(Fov(-0.05, 0.05, 0.5, -0.5))
 
 
 @pytest.mark.parametrize("fov", [(0.0, 30.0), (9.0, 30.0), (60.0, 180.0), (math.nan, 40.0),

@@ -128,14 +128,14 @@ def test_a_steady_look_gets_its_full_amplification_later(gl_ctx):
     with make_renderer(cfg, ctx=gl_ctx) as renderer:
         for gov in (False, True):
             sc = build_scenario(cfg)
-            amp = governed(sc.amplifier, 3 if gov else None, view=sc.viewer.profile)
+            amp = governed(sc.amplifier, 3 if gov else None, view=sc.profile)
             loop = sc.frame_loop(pose_source=_SweepThenLook(sc, 1.0))
             loop.amplifier = amp
             values = []
             for k in range(frames):
                 loop.step(k / fps, 1 / fps)
                 if gov:                                   # the governor sees each frame
-                    amp.observe(renderer.render(sc.scene, sc.viewer))
+                    amp.observe(renderer.render(sc.scene, sc.views()[0]))
                 values.append(sc.lamp.effective)
             lamp[gov] = np.array(values)
             limited[gov] = amp.governor.limited_frames if gov else 0

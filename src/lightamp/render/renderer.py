@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.transforms import boxes_in_frustum, gl_bytes, gl_bytes_each
-from ..core.viewer import Eye, Viewer
+from ..core.view import View
 from ..scene.nodes import MeshNode, Scene
 from .beams import BeamPass
 from .context import RenderError, build_program, create_headless_context
@@ -141,43 +141,59 @@ def _in_context(method: _Method) -> _Method:
 
 
 class Renderer:
-    """Draws a :class:`~lightamp.scene.Scene` for a :class:`~lightamp.core.Viewer`.
+    """Draws a :class:`~lightamp.scene.Scene` as seen from each :class:`~lightamp.core.View`.
 
     Parameters
     ----------
-    width, height : per-eye image size in pixels.
-    mode : ``"ldr"`` clamps every channel to [0, 1] as fixed-function GL does (the HMD of
+    width, height
+        per-eye image size in pixels.
+    mode
+        ``"ldr"`` clamps every channel to [0, 1] as fixed-function GL does (the HMD of
         the paper); ``"hdr"`` renders linear float and tone-maps with ``exposure``.
-    exposure : multiplies the linear colour before tone mapping (HDR only).
-    tonemap : ``"aces"`` (Hill's ACES fit) or ``"reinhard"`` (``x / (1 + x)``).
-    beams : draw the visible beams of spots that have a ``Beam``.
-    glow : draw a glow sprite at each beam lamp.
-    samples : MSAA samples (0 = off).
-    ctx : an existing moderngl context (a window's); ``None`` creates a headless EGL one,
+    exposure
+        multiplies the linear colour before tone mapping (HDR only).
+    tonemap
+        ``"aces"`` (Hill's ACES fit) or ``"reinhard"`` (``x / (1 + x)``).
+    beams
+        draw the visible beams of spots that have a ``Beam``.
+    glow
+        draw a glow sprite at each beam lamp.
+    samples
+        MSAA samples (0 = off).
+    ctx
+        an existing moderngl context (a window's); ``None`` creates a headless EGL one,
         owned (and released) by the renderer. Each renderer call makes the renderer's
         context current and leaves it so: code drawing in another context with moderngl
         makes that one current again (``with ctx:``).
-    beam_strength : beam brightness per unit of ``effective / base`` (linear units).
-    glow_size : half-width of the glow sprite, metres.
-    glow_strength : glow brightness per unit of ``effective / base``.
-    light_culling : evaluate positional lights only in the screen tiles where they can
+    beam_strength
+        beam brightness per unit of ``effective / base`` (linear units).
+    glow_size
+        half-width of the glow sprite, metres.
+    glow_strength
+        glow brightness per unit of ``effective / base``.
+    light_culling
+        evaluate positional lights only in the screen tiles where they can
         matter (``False``: every light at every pixel, the reference path; one tile
         covers the image, so there is no per-tile work on the CPU — on a GPU with tens
         of lights this may well be the faster path).
-    cull_error : the most that culling may move any pixel's colour, linear, per channel,
+    cull_error
+        the most that culling may move any pixel's colour, linear, per channel,
         ≥ 0: the lights left out of a tile may add up to twice this, and the tile's
         offset (half their bounds' sum, added to its pixels) centres them. Default: half
         an 8-bit level (0.5/255) in LDR, so the image moves by at most one level;
         ``1e-4 · min(1, 1/exposure)`` in HDR. ``0`` leaves out only lights that
         contribute exactly nothing (spots off their cone).
-    tile_size : tile edge in pixels for the light lists (≥ 4).
-    depth_prepass : allow per-tile depth ranges for the lists (with culling, without
+    tile_size
+        tile edge in pixels for the light lists (≥ 4).
+    depth_prepass
+        allow per-tile depth ranges for the lists (with culling, without
         MSAA, perspective only): each tile's depth range, reduced on the GPU from the
         depth buffer (tighter lists). Deferred: the G-buffer's depth, every frame.
         Forward: a depth pre-pass, when the lists average ≥ ``PREPASS_FROM_LIGHTS``
         lights per tile; the lit pass then shades each pixel once (depth test ``<=``,
         no depth writes).
-    deferred : without MSAA, with a perspective projection and when the lists average
+    deferred
+        without MSAA, with a perspective projection and when the lists average
         ≥ ``DEFERRED_FROM_LIGHTS`` lights per tile, draw the meshes once into a G-buffer
         (linear eye depth, octahedral normal, material slot of the nearest surface, its
         texture colour where one is textured; the position is rebuilt along the pixel's
@@ -185,7 +201,8 @@ class Renderer:
         pixel once in a full-screen pass, with the same shader code and the same result
         as drawing them lit; the pre-pass's depth ranges then come from the G-buffer's
         depth at no extra pass. ``False``: forward shading (each mesh drawn lit).
-    frustum_culling : draw only the mesh nodes whose bounding boxes may reach the eye's
+    frustum_culling
+        draw only the mesh nodes whose bounding boxes may reach the eye's
         view volume (a box beyond one of its six planes is left out; the image is the
         same). ``False``: draw every mesh node.
 
@@ -409,9 +426,12 @@ class Renderer:
             raise ValueError(f"render: scene must be a Scene, got {type(scene).__name__}")
         return _Frame(self, scene, pack)
 
-    def _draw(self, work: _Frame, viewer: Viewer, eye: Eye,
+    def _draw(self, work: _Frame, view: View,
               flat: tuple[float, float, float] | None = None) -> None:
-        """Draw one eye of ``work`` (lit, or in the flat colour ``flat``)."""
+        """Draw one view of ``work`` (lit, or in the flat colour ``flat``)."""
+        if not isinstance(view, View):
+            raise ValueError(f"render: view must be a lightamp View, got "
+                             f"{type(view).__name__}")
         scene, pack = work.scene, work.pack
         ctx = self.ctx
         frame = self._cache.next_frame()
@@ -423,8 +443,8 @@ class Renderer:
         fbo.clear(*bg, 1.0, depth=1.0)
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         ctx.enable(moderngl.DEPTH_TEST)
-        view = viewer.view_matrix(eye)
-        projection = viewer.projection_matrix(eye)
+        projection = view.projection()
+        view = view.view_matrix()
         proj = gl_bytes(projection)
         shown = (np.flatnonzero(boxes_in_frustum(work.boxes, projection @ view))
                  if self.frustum_culling else np.arange(len(work.meshes)))
@@ -586,9 +606,9 @@ class Renderer:
         return np.ascontiguousarray(img.reshape(self.height, self.width, 3)[::-1])
 
     @_in_context
-    def render(self, scene: Scene, viewer: Viewer, eye: Eye = "center", *,
+    def render(self, scene: Scene, view: View, *,
                lights: LightPack | None = None, read: bool = True) -> NDArray[Any]:
-        """One eye's image ``(H, W, 3)``: uint8 (LDR) or float32 in [0, 1] (HDR).
+        """One view's image ``(H, W, 3)``: uint8 (LDR) or float32 in [0, 1] (HDR).
 
         ``lights`` is this frame's :meth:`pack` (packed here if ``None``). Call after
         ``Scene.update`` and the amplifier (i.e. in ``FrameLoop``'s ``on_frame``).
@@ -596,10 +616,10 @@ class Renderer:
         empty array): for a window or a benchmark.
         """
         pack = self.pack(scene) if lights is None else lights
-        return self._render_eye(self._frame(scene, pack), viewer, eye, read)
+        return self._render_eye(self._frame(scene, pack), view, read)
 
-    def _render_eye(self, work: _Frame, viewer: Viewer, eye: Eye, read: bool) -> NDArray[Any]:
-        self._draw(work, viewer, eye)
+    def _render_eye(self, work: _Frame, view: View, read: bool) -> NDArray[Any]:
+        self._draw(work, view)
         self._resolve()
         if self.mode == "hdr":
             self._tonemap_pass()
@@ -616,19 +636,19 @@ class Renderer:
         return self._fbo if self.mode == "ldr" else self._display_fbo
 
     @_in_context
-    def render_linear(self, scene: Scene, viewer: Viewer, eye: Eye = "center", *,
+    def render_linear(self, scene: Scene, view: View, *,
                       lights: LightPack | None = None) -> NDArray[np.float32]:
         """The colour before display mapping, float32 ``(H, W, 3)``: unclamped linear in
         HDR mode; in LDR mode the clamped colour (what the framebuffer holds) / 255."""
         pack = self.pack(scene) if lights is None else lights
-        self._draw(self._frame(scene, pack), viewer, eye)
+        self._draw(self._frame(scene, pack), view)
         self._resolve()
         if self.mode == "ldr":
             return self._read(self._fbo, "f1").astype(np.float32) / 255.0
         return self._read(self._fbo, "f4")
 
     @_in_context
-    def render_stereo(self, scene: Scene, viewer: Viewer, *,
+    def render_stereo(self, scene: Scene, views: tuple[View, View], *,
                       layout: Literal["side-by-side", "separate"] = "side-by-side",
                       read: bool = True
                       ) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]:
@@ -640,18 +660,18 @@ class Renderer:
             raise ValueError(f"render_stereo: layout must be 'side-by-side' or 'separate', "
                              f"got {layout!r}")
         work = self._frame(scene, self.pack(scene))
-        left = self._render_eye(work, viewer, "left", read)
-        right = self._render_eye(work, viewer, "right", read)
+        left = self._render_eye(work, views[0], read)
+        right = self._render_eye(work, views[1], read)
         if layout == "separate":
             return left, right
         return np.concatenate([left, right], axis=1)
 
     @_in_context
-    def render_flat(self, scene: Scene, viewer: Viewer, eye: Eye = "center", *,
+    def render_flat(self, scene: Scene, view: View, *,
                     color: tuple[float, float, float] = (1.0, 1.0, 1.0),
                     read: bool = True) -> NDArray[Any] | None:
         """The same geometry in one flat colour, no lighting: the rasteriser's floor."""
-        self._draw(self._frame(scene, LightPack(*([np.zeros(0)] * 8), beams=[])), viewer, eye,
+        self._draw(self._frame(scene, LightPack(*([np.zeros(0)] * 8), beams=[])), view,
                    flat=tuple(float(c) for c in color))
         self._resolve()
         if not read:

@@ -26,6 +26,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lightamp.core.view import Fov
+
 Convention = Literal["hmd", "flat"]
 
 #: WCAG's flat-screen stand-in for a 10° field: 341×256 px of a 1024×768 frame.
@@ -152,6 +154,18 @@ def tan_extents_from_fov(h_fov_deg: float, v_fov_deg: float) -> tuple[float, ...
                              f"(a 10° field must fit), got {f!r}")
     th, tv = math.tan(math.radians(h_fov_deg) / 2), math.tan(math.radians(v_fov_deg) / 2)
     return -th, th, -tv, tv
+
+
+def tan_extents_of(fov: Fov) -> tuple[float, ...]:
+    """``(left, right, down, up)`` tangents of a :class:`~lightamp.core.Fov` (an eye's
+    four angles, as OpenXR gives them), refused if a 10° field does not fit."""
+    left, right, up, down = fov.tangents
+    h = math.degrees(fov.horizontal)
+    v = math.degrees(fov.vertical)
+    if min(h, v) < FIELD_DEG:
+        raise FieldError(f"field of view {h:.3g}°×{v:.3g}° is too small for a "
+                         f"{FIELD_DEG:g}° field")
+    return left, right, down, up
 
 
 def tan_extents_from_projection(projection: ArrayLike) -> tuple[float, ...]:

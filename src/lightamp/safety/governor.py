@@ -31,12 +31,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lightamp.core.amplifier import Amplifier
+from lightamp.core.head import Head
 from lightamp.core.hmd import HMDProfile, get_profile
 from lightamp.core.lights import Light, LightSet
+from lightamp.core.view import Fov
 
 from . import rules
 from .analyser import FlashAnalyser, FrameFlash
-from .fields import hmd_fields, tan_extents_from_fov
+from .fields import hmd_fields, tan_extents_of
 
 Array = NDArray[np.float64]
 
@@ -62,8 +64,9 @@ class FlashGovernor:
     Parameters
     ----------
     flash_limit : flashes per second to stay at or under (≥ 1; WCAG: 3).
-    view : the headset (an :class:`~lightamp.core.HMDProfile` or its name) or the
-        view's tangent extents ``(left, right, down, up)``, for the 10° fields.
+    view : the headset (an :class:`~lightamp.core.HMDProfile` or its name), an eye's
+        :class:`~lightamp.core.Fov`, or the view's tangent extents ``(left, right, down,
+        up)``, for the 10° fields.
     slow_rate : how fast ``effective / base`` may change while limiting, log units per
         second (> 0).
     descent_rate : the same while steering toward the base.
@@ -79,7 +82,7 @@ class FlashGovernor:
     """
 
     def __init__(self, flash_limit: int = FLASH_LIMIT, *,
-                 view: HMDProfile | str | Sequence[float] = "v8",
+                 view: HMDProfile | str | Fov | Sequence[float] = "v8",
                  slow_rate: float = SLOW_RATE, descent_rate: float = DESCENT_RATE,
                  margin: int = MARGIN,
                  samples_per_field: int = GOVERNOR_SAMPLES) -> None:
@@ -98,8 +101,10 @@ class FlashGovernor:
         self.slow_rate, self.descent_rate = float(slow_rate), float(descent_rate)
         if isinstance(view, HMDProfile | str):
             p = get_profile(view)
-            self.tan_extents = tan_extents_from_fov(p.h_fov_deg, p.v_fov_deg)
+            self.tan_extents = tan_extents_of(p.fov)
             self.view_name = p.name
+        elif isinstance(view, Fov):
+            self.tan_extents, self.view_name = tan_extents_of(view), ""
         else:
             self.tan_extents = tuple(float(v) for v in view)
             self.view_name = ""
@@ -204,10 +209,10 @@ class GovernedAmplifier(Amplifier):
         return (f"GovernedAmplifier({super().__repr__()}, "
                 f"flash_limit={self.governor.flash_limit})")
 
-    def update(self, lights: Sequence[Light] | LightSet, viewer, dt: float = 1 / 60  # noqa: ANN001
+    def update(self, lights: Sequence[Light] | LightSet, head: Head, dt: float = 1 / 60
                ) -> Array:
         """The amplifier's effective intensities for this frame, governed."""
-        target = super().update(lights, viewer, dt)
+        target = super().update(lights, head, dt)
         base = (lights.intensity if isinstance(lights, LightSet)
                 else np.array([light.intensity for light in lights], dtype=np.float64))
         return self.governor.govern(target, base, dt)
@@ -218,7 +223,7 @@ class GovernedAmplifier(Amplifier):
 
 
 def governed(amplifier: Amplifier | None, flash_limit: int | None = FLASH_LIMIT, *,
-             view: HMDProfile | str | Sequence[float] = "v8", **options: float
+             view: HMDProfile | str | Fov | Sequence[float] = "v8", **options: float
              ) -> Amplifier | None:
     """``amplifier`` with a :class:`FlashGovernor` of ``flash_limit`` flashes per second
     for ``view``; ``flash_limit=None`` (or no amplifier) returns it unchanged."""

@@ -26,6 +26,7 @@ from .fields import (
     flat_fields,
     hmd_fields,
     tan_extents_from_fov,
+    tan_extents_of,
 )
 
 
@@ -175,8 +176,8 @@ def field_geometry(width: int, height: int, *, fov_deg: tuple[float, float] | No
                 p = get_profile(hmd)
             except ValueError as exc:
                 raise FlashInputError(f"--hmd: {exc}") from None
-            return hmd_fields(width, height, tan_extents_from_fov(p.h_fov_deg, p.v_fov_deg),
-                              stride=stride, name=p.name)
+            return hmd_fields(width, height, tan_extents_of(p.fov), stride=stride,
+                              name=p.name)
         if fov_deg is not None:
             h, v = fov_deg
             return hmd_fields(width, height, tan_extents_from_fov(h, v), stride=stride)

@@ -39,7 +39,7 @@ from lightamp.core.terms import beam_line_term, orientation_term
 from lightamp.core.transforms import ypr_deg_from_quat
 from lightamp.render import Renderer, to_uint8
 from lightamp.safety.analyser import FlashAnalyser, FlashReport
-from lightamp.safety.fields import hmd_fields, tan_extents_from_fov
+from lightamp.safety.fields import hmd_fields, tan_extents_of
 from lightamp.safety.governor import GovernedAmplifier, governed
 from lightamp.safety.report import failing_lines, plot_flashes, summary_line
 from lightamp.scene.frame import FrameState
@@ -124,7 +124,7 @@ def render_figure3(scenario: HelicopterScenario, renderer: Renderer,
         for amp_name, amplified in (("standard", False), ("amplified", True)):
             scenario.still(t, pose=pose, amplified=amplified, target=target)
             key = f"{aim_name}_{amp_name}"
-            images[key] = _display(renderer.render(scenario.scene, scenario.viewer))
+            images[key] = _display(renderer.render(scenario.scene, scenario.views()[0]))
             intensity[key] = scenario.lamp.effective
     return Figure3(images, intensity)
 
@@ -146,7 +146,7 @@ def _staging(out_dir: Path) -> Iterator[Path]:
 
 def _row(state: FrameState, scenario: HelicopterScenario, metrics: dict[str, float]
          ) -> dict[str, float]:
-    v = state.viewer
+    v = state.head
     light = scenario.lamp.light
     p, d = np.asarray(light.position), np.asarray(light.direction)
     g = np.asarray(v.gaze_direction)
@@ -190,9 +190,8 @@ def flash_report(scenario: HelicopterScenario) -> tuple[FlashAnalyser, FlashRepo
     """An analyser (HMD convention, the scenario's headset, one eye's image) and the
     report it fills, for the frames of a video."""
     cfg = scenario.config
-    p = scenario.viewer.profile
-    geometry = hmd_fields(*cfg.resolution, tan_extents_from_fov(p.h_fov_deg, p.v_fov_deg),
-                          name=p.name)
+    p = scenario.profile
+    geometry = hmd_fields(*cfg.resolution, tan_extents_of(p.fov), name=p.name)
     return FlashAnalyser(geometry), FlashReport(float(cfg.video.fps), geometry)
 
 
@@ -213,11 +212,10 @@ def render_video(scenario: HelicopterScenario, renderer: Renderer, path: Path, *
     source = scenario.head_motion() if pose_source is None else pose_source
     loop = scenario.frame_loop(amplified=True, pose_source=source)
     loop.amplifier = governed(loop.amplifier, cfg.flash_limit if governor else None,
-                              view=scenario.viewer.profile)
+                              view=scenario.profile)
     watch = loop.amplifier if isinstance(loop.amplifier, GovernedAmplifier) else None
     w, h = cfg.resolution
-    eyes = ("left", "right") if stereo else ("center",)
-    fixed = {e: foveal_mask(h, w, scenario.viewer, cfg.viewer.fovea, eye=e) for e in eyes}
+    fixed = [foveal_mask(h, w, v, cfg.viewer.fovea) for v in scenario.views(stereo=stereo)]
     rows: list[dict[str, float]] = []
     writer = imageio.get_writer(path, format="FFMPEG", mode="I", fps=fps, codec="libx264",
                                 quality=8, pixelformat="yuv420p", macro_block_size=1,
@@ -228,16 +226,16 @@ def render_video(scenario: HelicopterScenario, renderer: Renderer, path: Path, *
             for k in range(n):
                 state = loop.step(k / fps, 1.0 / fps)
                 pack = renderer.pack(scenario.scene)
-                views = [_display(renderer.render(scenario.scene, scenario.viewer, e,
-                                                  lights=pack)) for e in eyes]
+                eyes = scenario.views(state.head, stereo=stereo)
+                views = [_display(renderer.render(scenario.scene, v, lights=pack)) for v in eyes]
                 if watch is not None:
                     watch.observe(views[0])
                 if analyser is not None and report is not None:
                     report.frames.append(analyser.push(views[0], state.t))
                 # With a tracked gaze the fovea moves on the screen: its mask follows it.
-                masks = fixed if scenario.viewer.gaze is None else {
-                    e: foveal_mask(h, w, scenario.viewer, cfg.viewer.fovea, eye=e) for e in eyes}
-                m = [image_metrics(img, masks[e]) for img, e in zip(views, eyes, strict=True)]
+                masks = fixed if state.head.gaze is None else [
+                    foveal_mask(h, w, v, cfg.viewer.fovea, gaze=state.head.gaze) for v in eyes]
+                m = [image_metrics(img, mask) for img, mask in zip(views, masks, strict=True)]
                 metrics = {key: float(np.mean([x[key] for x in m])) for key in m[0]}
                 rows.append({**_row(state, scenario, metrics), "governor_limiting":
                              int(watch is not None and watch.governor.limiting)})
@@ -274,19 +272,25 @@ def run_demo(config: ScenarioConfig, out_dir: Path, *, progress: bool = True,
 
     Parameters
     ----------
-    config : the scenario (see :func:`~lightamp.scenarios.load_config`).
-    out_dir : created if missing; an unwritable folder raises :class:`ScenarioError`
+    config
+        the scenario (see :func:`~lightamp.scenarios.load_config`).
+    out_dir
+        created if missing; an unwritable folder raises :class:`ScenarioError`
         before anything is rendered.
-    progress : show a tqdm progress bar while rendering the video.
-    stereo : side-by-side stereo video; ``None`` takes ``config.display.stereo``.
-    pose_source : any ``sample(t) -> Pose | None`` object to drive the head instead of
+    progress
+        show a tqdm progress bar while rendering the video.
+    stereo
+        side-by-side stereo video; ``None`` takes ``config.display.stereo``.
+    pose_source
+        any ``sample(t) -> Pose | None`` object to drive the head instead of
         the scripted motion (e.g. a recorded trace).
 
     Returns
     -------
-    The paths written: figure3.png, helicopter.mp4, metrics.csv, metrics.png; with
-    ``safety.report`` also helicopter-ungoverned.mp4, flashes.json, flashes.txt and
-    flashes.png.
+    list of Path
+        the files written: figure3.png, helicopter.mp4, metrics.csv, metrics.png; with
+        ``safety.report`` also helicopter-ungoverned.mp4, flashes.json, flashes.txt and
+        flashes.png.
     """
     out_dir = Path(out_dir)
     stereo = config.display.stereo if stereo is None else bool(stereo)
