@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 DOCS_STAMP := $(VENV)/.docs-stamp
 OUT    ?= out
 
-.PHONY: demo test lint docs bench bench-render sysdeps clean
+.PHONY: demo test lint docs bench bench-render bench-flashes sysdeps clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -42,6 +42,9 @@ bench: $(STAMP)
 
 bench-render: sysdeps $(STAMP)
 	$(PY) benchmarks/bench_render.py
+
+bench-flashes: $(STAMP)
+	$(PY) benchmarks/bench_flashes.py
 
 clean:
 	rm -rf $(VENV) $(OUT) site .pytest_cache .hypothesis

@@ -26,7 +26,8 @@ from pathlib import Path
 
 #: The pages: the package, each subpackage (its ``__all__`` is its API) and the command.
 MODULES = ("lightamp", "lightamp.core", "lightamp.scene", "lightamp.render",
-           "lightamp.tracking", "lightamp.tools", "lightamp.scenarios", "lightamp.cli")
+           "lightamp.tracking", "lightamp.tools", "lightamp.safety", "lightamp.scenarios",
+           "lightamp.cli")
 #: Where every public name must have a docstring.
 FULLY_DOCUMENTED = ("lightamp.core",)
 #: What must be documented at ``lightamp.core`` (the names an engine developer needs).

@@ -51,16 +51,25 @@ class FieldGeometry:
 
     Attributes
     ----------
-    convention : ``"hmd"`` or ``"flat"``.
-    frame_size : ``(width, height)`` of the frames, pixels.
-    stride : pixels between grid samples (1: every pixel).
-    offset : pixel index of the first sample in each axis (the centre of its block).
-    weights : ``(gh, gw)`` solid-angle weight of each sample (all 1 for ``flat``).
-    corners : ``(4, n_fields)`` flat indices into a ``(gh + 1, gw + 1)`` summed-area
+    convention
+        ``"hmd"`` or ``"flat"``.
+    frame_size
+        ``(width, height)`` of the frames, pixels.
+    stride
+        pixels between grid samples (1: every pixel).
+    offset
+        pixel index of the first sample in each axis (the centre of its block).
+    weights
+        ``(gh, gw)`` solid-angle weight of each sample (all 1 for ``flat``).
+    corners
+        ``(4, n_fields)`` flat indices into a ``(gh + 1, gw + 1)`` summed-area
         table: ``y1·(gw+1)+x1``, ``y0·(gw+1)+x1``, ``y1·(gw+1)+x0``, ``y0·(gw+1)+x0``.
-    field_weight : ``(n_fields,)`` total weight of each field.
-    field_px : typical field size in pixels ``(w, h)`` (the centre field's, for hmd).
-    description : one line naming the convention, for reports.
+    field_weight
+        ``(n_fields,)`` total weight of each field.
+    field_px
+        typical field size in pixels ``(w, h)`` (the centre field's, for hmd).
+    description
+        one line naming the convention, for reports.
     """
 
     convention: Convention

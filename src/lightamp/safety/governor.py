@@ -63,22 +63,32 @@ class FlashGovernor:
 
     Parameters
     ----------
-    flash_limit : flashes per second to stay at or under (≥ 1; WCAG: 3).
-    view : the headset (an :class:`~lightamp.core.HMDProfile` or its name), an eye's
+    flash_limit
+        flashes per second to stay at or under (≥ 1; WCAG: 3).
+    view
+        the headset (an :class:`~lightamp.core.HMDProfile` or its name), an eye's
         :class:`~lightamp.core.Fov`, or the view's tangent extents ``(left, right, down,
         up)``, for the 10° fields.
-    slow_rate : how fast ``effective / base`` may change while limiting, log units per
+    slow_rate
+        how fast ``effective / base`` may change while limiting, log units per
         second (> 0).
-    descent_rate : the same while steering toward the base.
-    margin : transitions held in reserve (see :data:`MARGIN`).
-    samples_per_field : grid samples across a 10° field.
+    descent_rate
+        the same while steering toward the base.
+    margin
+        transitions held in reserve (see :data:`MARGIN`).
+    samples_per_field
+        grid samples across a 10° field.
 
     Attributes
     ----------
-    limiting : whether the last :meth:`govern` rate-limited.
-    descending : whether it is steering toward the base (the image flashed while held).
-    limited_frames : frames in which it did.
-    last : the last observed frame's :class:`~lightamp.safety.analyser.FrameFlash`.
+    limiting
+        whether the last :meth:`govern` rate-limited.
+    descending
+        whether it is steering toward the base (the image flashed while held).
+    limited_frames
+        frames in which it did.
+    last
+        the last observed frame's :class:`~lightamp.safety.analyser.FrameFlash`.
     """
 
     def __init__(self, flash_limit: int = FLASH_LIMIT, *,
