@@ -259,7 +259,7 @@ def profiles() -> None:
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path),
               help="Write a plot of flashes per second to this PNG.")
 @click.option("--full-resolution", is_flag=True,
-              help="Sample every pixel (default: a grid of 48+ samples across a 10° field).")
+              help="Sample every pixel (default: a grid of 32+ samples across a 10° field).")
 def check_flashes(video: Path, fps: float | None, fov_deg: tuple[float, float] | None,
                   hmd: str | None, csv_path: Path | None, json_path: Path | None,
                   plot_path: Path | None, full_resolution: bool) -> None:

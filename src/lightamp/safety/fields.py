@@ -36,7 +36,7 @@ FLAT_FRAME_PX = (1024, 768)
 #: Angular size of the field (degrees, width and height) on an HMD.
 FIELD_DEG = 10.0
 #: Default number of grid samples along the field's shorter side.
-SAMPLES_PER_FIELD = 48
+SAMPLES_PER_FIELD = 32
 #: Field centres are this fraction of a field apart.
 CENTRE_STEP = 0.25
 
