@@ -17,10 +17,8 @@ from lightamp.safety.fields import (
 
 
 def box_sizes(g):
-    """``(w, h)`` in grid cells of every field."""
-    gw = g.grid_shape[1] + 1
-    y1, x1 = np.divmod(g.corners[0], gw)
-    y0, x0 = np.divmod(g.corners[3], gw)
+    """``(w, h, x0, y0)`` in grid cells of every field."""
+    (y0, y1), (x0, x1) = g.spans()
     return x1 - x0, y1 - y0, x0, y0
 
 

@@ -14,7 +14,8 @@ The analysis runs on a grid that samples every ``stride``-th pixel (one sample p
 ``stride × stride`` block, at its centre): the field's shorter side spans at least
 ``samples_per_field`` samples, so area shares move by at most a few per cent at the
 field's edges (see docs/safety.md). Field centres are placed every quarter field; each
-field lies inside the image. Box sums over all fields come from one summed-area table.
+field lies inside the image. The fields form a lattice of row spans × column spans, so
+the sums over all of them are two small matrix products per frame.
 """
 
 from __future__ import annotations
@@ -61,9 +62,10 @@ class FieldGeometry:
         pixel index of the first sample in each axis (the centre of its block).
     weights
         ``(gh, gw)`` solid-angle weight of each sample (all 1 for ``flat``).
-    corners
-        ``(4, n_fields)`` flat indices into a ``(gh + 1, gw + 1)`` summed-area
-        table: ``y1·(gw+1)+x1``, ``y0·(gw+1)+x1``, ``y1·(gw+1)+x0``, ``y0·(gw+1)+x0``.
+    rows, cols
+        ``(ny, gh)`` and ``(nx, gw)``: which grid rows (columns) each row (column) of
+        fields covers, as 0/1; field ``iy·nx + ix`` is row span ``iy`` × column span
+        ``ix``.
     field_weight
         ``(n_fields,)`` total weight of each field.
     field_px
@@ -77,7 +79,8 @@ class FieldGeometry:
     stride: int
     offset: tuple[int, int]
     weights: NDArray[np.float64]
-    corners: NDArray[np.intp]
+    rows: NDArray[np.float64]
+    cols: NDArray[np.float64]
     field_weight: NDArray[np.float64]
     field_px: tuple[int, int]
     description: str
@@ -98,14 +101,23 @@ class FieldGeometry:
         return frame[oy:oy + s * gh:s, ox:ox + s * gw:s]
 
     def box_sums(self, planes: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Sums of ``planes`` ``(k, gh, gw)`` over every field: ``(k, n_fields)``."""
-        k, gh, gw = planes.shape
-        sat = np.zeros((k, gh + 1, gw + 1))
-        np.cumsum(planes, axis=1, out=sat[:, 1:, 1:])
-        np.cumsum(sat[:, 1:, 1:], axis=2, out=sat[:, 1:, 1:])
-        flat = sat.reshape(k, -1)
-        c = self.corners
-        return flat[:, c[0]] - flat[:, c[1]] - flat[:, c[2]] + flat[:, c[3]]
+        """Sums of ``planes`` ``(k, gh, gw)`` over every field: ``(k, n_fields)``.
+
+        The fields form a lattice of row spans × column spans, so the sums are two matrix
+        products, ``rows @ plane @ colsᵀ``: 3–7× faster here than a summed-area table with
+        four look-ups per field (docs/safety.md)."""
+        return np.matmul(np.matmul(self.rows, planes), self.cols.T).reshape(planes.shape[0], -1)
+
+    def spans(self) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """Each field's box in grid cells, half-open: ``((y0, y1), (x0, x1))``, each a
+        ``(2, n_fields)`` array."""
+        def ends(m: NDArray) -> NDArray[np.intp]:
+            on = m > 0
+            return np.stack([on.argmax(axis=1), m.shape[1] - on[:, ::-1].argmax(axis=1)])
+        (y0, y1), (x0, x1) = ends(self.rows), ends(self.cols)
+        yy0, xx0 = (v.ravel() for v in np.meshgrid(y0, x0, indexing="ij"))
+        yy1, xx1 = (v.ravel() for v in np.meshgrid(y1, x1, indexing="ij"))
+        return np.stack([yy0, yy1]), np.stack([xx0, xx1])
 
 
 def _grid(width: int, height: int, field_short_px: float, samples: int,
@@ -132,9 +144,10 @@ def _centres(n_cells: int, field_cells: int) -> NDArray[np.intp]:
     return starts
 
 
-def _corners(y0: NDArray, x0: NDArray, y1: NDArray, x1: NDArray, gw: int) -> NDArray[np.intp]:
-    row = gw + 1
-    return np.stack([y1 * row + x1, y0 * row + x1, y1 * row + x0, y0 * row + x0]).astype(np.intp)
+def _indicator(starts: NDArray, ends: NDArray, count: int) -> NDArray[np.float64]:
+    """``(len(starts), count)``: 1 where ``start ≤ i < end``, per span."""
+    i = np.arange(count)
+    return ((i >= starts[:, None]) & (i < ends[:, None])).astype(np.float64)
 
 
 def flat_fields(width: int, height: int, *, stride: int | None = None,
@@ -146,13 +159,12 @@ def flat_fields(width: int, height: int, *, stride: int | None = None,
     s, offset, (gw, gh) = _grid(width, height, min(fw, fh), samples_per_field, stride)
     cw, ch = max(1, min(gw, round(fw / s))), max(1, min(gh, round(fh / s)))
     ys, xs = _centres(gh, ch), _centres(gw, cw)
-    y0, x0 = (a.ravel() for a in np.meshgrid(ys, xs, indexing="ij"))
-    corners = _corners(y0, x0, y0 + ch, x0 + cw, gw)
+    rows, cols = _indicator(ys, ys + ch, gh), _indicator(xs, xs + cw, gw)
     weights = np.ones((gh, gw))
     desc = (f"flat: 10° field = {FLAT_FIELD_PX[0]}×{FLAT_FIELD_PX[1]} px of "
             f"{FLAT_FRAME_PX[0]}×{FLAT_FRAME_PX[1]}, scaled: {fw}×{fh} px of {width}×{height}")
-    return FieldGeometry("flat", (width, height), s, offset, weights, corners,
-                         np.full(corners.shape[1], float(cw * ch)), (fw, fh), desc)
+    return FieldGeometry("flat", (width, height), s, offset, weights, rows, cols,
+                         np.full(ys.size * xs.size, float(cw * ch)), (fw, fh), desc)
 
 
 def tan_extents_from_fov(h_fov_deg: float, v_fov_deg: float) -> tuple[float, ...]:
@@ -232,19 +244,17 @@ def hmd_fields(width: int, height: int, tan_extents: tuple[float, float, float, 
 
     x0, x1, _ = cells(left, right, a, gw, left, px_x, False)
     y0, y1, _ = cells(down, up, b, gh, up, px_y, True)
-    yy0, xx0 = (v.ravel() for v in np.meshgrid(y0, x0, indexing="ij"))
-    yy1, xx1 = (v.ravel() for v in np.meshgrid(y1, x1, indexing="ij"))
-    corners = _corners(yy0, xx0, yy1, xx1, gw)
-    geom = FieldGeometry("hmd", (width, height), s, (oy, ox), weights, corners,
-                         np.ones(corners.shape[1]), (round(centre_px[0]), round(centre_px[1])),
-                         "")
+    rows, cols = _indicator(y0, y1, gh), _indicator(x0, x1, gw)
+    geom = FieldGeometry("hmd", (width, height), s, (oy, ox), weights, rows, cols,
+                         np.ones(y0.size * x0.size),
+                         (round(centre_px[0]), round(centre_px[1])), "")
     field_weight = geom.box_sums(weights[None])[0]
     label = f" ({name})" if name else ""
     desc = (f"hmd{label}: 10° field in angle from a {h_deg:.1f}°×{v_deg:.1f}° view; "
             f"{round(centre_px[0])}×{round(centre_px[1])} px at the centre of "
             f"{width}×{height}, more toward the edges")
-    return FieldGeometry("hmd", (width, height), s, (oy, ox), weights, corners, field_weight,
-                         geom.field_px, desc)
+    return FieldGeometry("hmd", (width, height), s, (oy, ox), weights, rows, cols,
+                         field_weight, geom.field_px, desc)
 
 
 def _size(width: int, height: int) -> tuple[int, int]:
