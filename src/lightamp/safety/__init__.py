@@ -1,4 +1,4 @@
-"""Photosensitive safety (SPEC §8): a flash analyser that knows the headset, and a live
+"""Photosensitive safety: a flash analyser that knows the headset, and a live
 flash governor for the amplifier.
 
 - :func:`analyse_frames` / :class:`FlashAnalyser`: WCAG 2.x / IRIS general and red flashes

@@ -153,7 +153,7 @@ class VideoConfig(_Section):
 
 
 class SafetyConfig(_Section):
-    """Photosensitive safety (SPEC §8): the live flash governor and the flash report."""
+    """Photosensitive safety (docs/safety.md): the live flash governor and the flash report."""
 
     governor: bool = True
     """The flash governor on the amplifier (``false`` turns it off)."""
