@@ -29,23 +29,23 @@ def test_free_governor_passes_targets_unchanged():
 
 def _full_window(g, base, target):
     """Frames flickering until the governor limits (the last second at its budget)."""
-    g.govern(np.array(target), base, 1 / 30)
+    out = g.govern(np.array(target), base, 1 / 30)
     k = 0
     while not g.limiting:
         last = uniform(255 if k % 2 else 0)
         g.observe(last)
-        g.govern(np.array(target), base, 1 / 30)
+        out = g.govern(np.array(target), base, 1 / 30)
         k += 1
     assert g.transitions >= g.budget and k <= g.budget + 1
-    return last
+    return last, out
 
 
 def test_limited_lights_are_held_or_fall_slowly_to_a_lower_target():
     g = FlashGovernor(3, slow_rate=2.0)
     base = np.array([5.0, 5.0, 1.0])
-    last = _full_window(g, base, [50.0, 50.0, 1.0])
+    last, out = _full_window(g, base, [50.0, 50.0, 1.0])
     g.observe(last)                              # the image is steady now
-    before = g._gain.copy()
+    before = out / base
     out = g.govern(np.array([80.0, 10.0, 4.0]), base, 1 / 30)
     assert g.limiting and not g.descending
     # Held though its target rose; falling toward its lower target by exp(-2/30); held.
@@ -55,7 +55,7 @@ def test_limited_lights_are_held_or_fall_slowly_to_a_lower_target():
 def test_flashing_while_held_steers_to_the_base_at_the_descent_rate():
     g = FlashGovernor(3, slow_rate=2.0, descent_rate=8.0)
     base = np.array([5.0, 1.0])
-    last = _full_window(g, base, [50.0, 1.0])
+    last, _ = _full_window(g, base, [50.0, 1.0])
     gains = []
     for _ in range(4):                           # it still flashes while held
         last = uniform(255 - int(last[0, 0, 0]))

@@ -148,8 +148,11 @@ class FlashAnalyser:
     def total_red_transitions(self) -> NDArray[np.int64]:
         return self.totals[1]
 
-    def push(self, frame: NDArray, t: float) -> FrameFlash:
-        """Analyse the next frame, shown at ``t`` seconds (increasing)."""
+    def push(self, frame: NDArray, t: float, *, detail: bool = True) -> FrameFlash:
+        """Analyse the next frame, shown at ``t`` seconds (increasing).
+
+        ``detail=False`` (the governor) counts transitions only: ``area``, ``red_area``,
+        the accumulations and the result are left at 0, 0 and ``""``."""
         g = self.geometry
         a = np.asarray(frame)
         if a.ndim != 3 or a.shape[2] not in (3, 4) or (a.shape[1], a.shape[0]) != g.frame_size:
@@ -178,14 +181,18 @@ class FlashAnalyser:
         self.totals += hit
         top = ch.count.max(axis=1)
         general, red = int(top[0]), int(top[1])
-        acc = _worst(ch.count, ch.acc, top)
         new = hit.sum(axis=1)
-        area = sums[2:].max(axis=1)
-        out = FrameFlash(
-            index=self.index, t=t, area=float(area[0]), luminance_acc=acc[0],
-            transitions=general, red_area=float(area[1]), red_acc=acc[1],
-            red_transitions=red, new_transitions=int(new[0]),
-            new_red_transitions=int(new[1]), result=self._result(t, general, red))
+        if detail:
+            acc = _worst(ch.count, ch.acc, top)
+            area = sums[2:].max(axis=1)
+            out = FrameFlash(
+                index=self.index, t=t, area=float(area[0]), luminance_acc=acc[0],
+                transitions=general, red_area=float(area[1]), red_acc=acc[1],
+                red_transitions=red, new_transitions=int(new[0]),
+                new_red_transitions=int(new[1]), result=self._result(t, general, red))
+        else:
+            out = FrameFlash(self.index, t, 0.0, 0.0, general, 0.0, 0.0, red, int(new[0]),
+                             int(new[1]), "")
         self._last_t = t
         self.index += 1
         return out

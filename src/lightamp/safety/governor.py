@@ -120,7 +120,7 @@ class FlashGovernor:
             self.view_name = ""
         self.samples_per_field = int(samples_per_field)
         self._analyser: FlashAnalyser | None = None
-        self._gain: Array | None = None
+        self._last: tuple[Array, Array] | None = None     # (effective, base) last frame
         self._clock = 0.0
         self._observed_at = -math.inf
         self.limiting = False
@@ -130,7 +130,7 @@ class FlashGovernor:
 
     def reset(self) -> None:
         """Forget what was seen and the last gains."""
-        self._analyser, self._gain, self.last = None, None, None
+        self._analyser, self._last, self.last = None, None, None
         self._observed_at = -math.inf
         self.limiting = self.descending = False
 
@@ -154,7 +154,7 @@ class FlashGovernor:
                                   samples_per_field=self.samples_per_field,
                                   centre_step=GOVERNOR_CENTRE_STEP, name=self.view_name)
             self._analyser = FlashAnalyser(geometry)
-        self.last = self._analyser.push(a, self._clock)
+        self.last = self._analyser.push(a, self._clock, detail=False)
         self._observed_at = self._clock
         return self.last
 
@@ -169,29 +169,32 @@ class FlashGovernor:
         if not (math.isfinite(dt) and dt >= 0):
             raise ValueError(f"FlashGovernor.govern: dt must be finite and ≥ 0, got {dt!r}")
         self._clock += dt
-        live = (base > 0) & (target > 0)
-        gain = np.divide(target, base, out=np.zeros_like(target), where=live)
-        prev = self._gain
+        last = self._last
         was_limiting = self.limiting
-        self.limiting = (prev is not None and prev.shape == gain.shape
+        self.limiting = (last is not None and last[0].shape == target.shape
                          and self.transitions >= self.budget)
-        if not self.limiting:
+        if not self.limiting:                    # the common case: a few cheap checks
             self.descending = False
-        elif was_limiting and self.last is not None and (
+            self._last = (target, base)
+            return target
+        if was_limiting and self.last is not None and (
                 self.last.new_transitions or self.last.new_red_transitions):
             self.descending = True      # held where it is, the image still flashes
-        if self.limiting:
-            # Held, or falling toward the target if it is lower; once the image flashes
-            # while held, toward the base. By a factor of at most exp(slow_rate · dt): a
-            # rate limit on effective/base in log terms, so each frame changes the light's
-            # linear contribution by the same small fraction.
-            factor = math.exp((self.descent_rate if self.descending else self.slow_rate) * dt)
-            goal = np.minimum(gain, 1.0 if self.descending else prev)
-            held = np.clip(goal, prev / factor, prev * factor)
-            gain = np.where(live & (prev > 0), held, gain)
-            self.limited_frames += 1
-        self._gain = gain
-        return np.where(live, gain * base, target)
+        # Held, or falling toward the target if it is lower; once the image flashes while
+        # held, toward the base. By a factor of at most exp(rate · dt): a rate limit on
+        # effective/base in log terms, so each frame changes the light's linear
+        # contribution by the same small fraction.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            prev = np.where(last[1] > 0, last[0] / last[1], 0.0)
+            gain = np.where(base > 0, target / base, 0.0)
+        live = (base > 0) & (target > 0) & (prev > 0)
+        factor = math.exp((self.descent_rate if self.descending else self.slow_rate) * dt)
+        goal = np.minimum(gain, 1.0 if self.descending else prev)
+        held = np.clip(goal, prev / factor, prev * factor)
+        out = np.where(live, held * base, target)
+        self.limited_frames += 1
+        self._last = (out, base)
+        return out
 
 
 class GovernedAmplifier(Amplifier):
