@@ -42,6 +42,17 @@ def test_without_pyopenxr_it_says_which_extra_to_install(monkeypatch):
         runtime.runtime_extensions()
 
 
+def test_failed_calls_are_one_line_naming_what_was_going_on():
+    import xr
+
+    lost = runtime._failed(xr.SessionLostError(), "running frames")
+    assert "session was lost while running frames" in str(lost) and "headset" in str(lost)
+    other = runtime._failed(xr.ValidationFailureError(), "opening the session")
+    assert str(other).startswith("OpenXR: the runtime refused a call while opening the "
+                                 "session (ValidationFailureError")
+    assert "\n" not in str(lost) + str(other)
+
+
 def test_bad_option_mixes_are_refused():
     done = _run(["view", "--xr", "--opentrack"], dict(os.environ), timeout=60)
     assert done.returncode == 2 and "--xr takes the head from the headset" in done.stderr
@@ -61,10 +72,17 @@ def test_view_and_record_in_a_real_runtime(tmp_path):
     env = dict(os.environ)
     frames = 12
     report = tmp_path / "xr.json"
-    done = _run(["view", "--xr", "--frames", str(frames), "--report", str(report)], env)
+    shot = tmp_path / "eyes.png"
+    done = _run(["view", "--xr", "--frames", str(frames), "--report", str(report),
+                 "--screenshot", str(shot)], env)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "session ended cleanly" in done.stdout
     r = json.loads(report.read_text())
+    from PIL import Image
+
+    eyes = np.asarray(Image.open(shot).convert("RGB"))
+    (w, h), _ = r["info"]["eye_sizes"]
+    assert eyes.shape == (h, 2 * w, 3) and eyes.std() > 5.0
     # frames were submitted: every frame the runtime said to render went in with a layer
     assert r["frames"] == frames == len(r["rows"])
     rendered = sum(row["rendered"] for row in r["rows"])
@@ -80,9 +98,20 @@ def test_view_and_record_in_a_real_runtime(tmp_path):
         assert np.allclose(row["amplifier"]["position"], row["head"]["position"], atol=1e-9)
         assert _same_rotation(row["amplifier"]["orientation"], row["head"]["orientation"])
         assert np.isfinite(row["lamp"]) and row["lamp"] >= 5.0   # the lamp's base is 5
+    # what went into the runtime's images is the scene (a night, not a blank image), and
+    # in an sRGB swapchain exactly the renderer's image
+    srgb = r["info"]["encoding"] == "srgb"
+    for row in r["rows"]:
+        if row["rendered"]:
+            assert len(row["images"]) == 2
+            for img in row["images"]:
+                assert img["std"] > 5.0 and img["max"] > 100 and img["mean"] < 128, img
+                assert img.get("as_drawn") is (True if srgb else None)
     ts = [row["t"] for row in r["rows"]]
     assert ts[0] == 0.0 and all(b > a for a, b in zip(ts, ts[1:], strict=False))
     assert r["info"]["color_format"] is not None and r["info"]["dropped_poses"] == 0
+    if r["info"]["depth_format"] is not None:      # XR_KHR_composition_layer_depth
+        assert r["info"]["frames_with_depth"] == r["submitted"]
     # recording: the same head, as a trace the demo can replay
     trace = tmp_path / "head.csv"
     done = _run(["record", str(trace), "--source", "xr", "--duration", "0.5"], env)

@@ -33,7 +33,8 @@ from numpy.typing import NDArray
 from lightamp.core.amplifier import Amplifier
 from lightamp.core.head import Head
 from lightamp.core.hmd import HMDProfile, get_profile
-from lightamp.core.lights import Light, LightSet
+from lightamp.core.light_arrays import AmplifierLights
+from lightamp.core.lights import Light
 from lightamp.core.view import Fov
 
 from . import rules
@@ -222,11 +223,11 @@ class GovernedAmplifier(Amplifier):
         return (f"GovernedAmplifier({super().__repr__()}, "
                 f"flash_limit={self.governor.flash_limit})")
 
-    def update(self, lights: Sequence[Light] | LightSet, head: Head, dt: float = 1 / 60
+    def update(self, lights: Sequence[Light] | AmplifierLights, head: Head, dt: float = 1 / 60
                ) -> Array:
         """The amplifier's effective intensities for this frame, governed."""
         target = super().update(lights, head, dt)
-        base = (lights.intensity if isinstance(lights, LightSet)
+        base = (lights.intensity if isinstance(lights, AmplifierLights)
                 else np.array([light.intensity for light in lights], dtype=np.float64))
         return self.governor.govern(target, base, dt)
 
