@@ -16,7 +16,9 @@ ALLOWED = {
     "tools": ({"core", "tools"}, {"numpy", "matplotlib", "PIL"}),
     "outputs": ({"core", "scene", "render", "tracking", "outputs"},
                 {"numpy", "moderngl", "glfw", "imageio", "xr", "OpenGL"}),
-    "scenarios": ({"core", "scene", "render", "tracking", "tools", "outputs", "scenarios"},
+    "safety": ({"core", "tools", "safety"}, {"numpy", "matplotlib", "imageio", "PIL"}),
+    "scenarios": ({"core", "scene", "render", "tracking", "tools", "outputs", "safety",
+                   "scenarios"},
                   {"numpy", "pydantic", "annotated_types", "tqdm", "imageio", "glfw"}),
 }
 
