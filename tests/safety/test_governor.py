@@ -8,6 +8,7 @@ import pytest
 from lightamp.core import presets
 from lightamp.core.amplifier import Amplifier
 from lightamp.core.pose import Pose
+from lightamp.outputs import render_image
 from lightamp.safety.governor import FlashGovernor, GovernedAmplifier, governed
 from lightamp.scenarios import build_scenario, load_config
 from lightamp.scenarios.config import scenario_path
@@ -135,7 +136,7 @@ def test_a_steady_look_gets_its_full_amplification_later(gl_ctx):
             for k in range(frames):
                 loop.step(k / fps, 1 / fps)
                 if gov:                                   # the governor sees each frame
-                    amp.observe(renderer.render(sc.scene, sc.views()[0]))
+                    amp.observe(render_image(renderer, sc.scene, sc.views()[0]))
                 values.append(sc.lamp.effective)
             lamp[gov] = np.array(values)
             limited[gov] = amp.governor.limited_frames if gov else 0
