@@ -33,6 +33,7 @@ from lightamp.core.transforms import (
 from lightamp.core.view import side_by_side
 from lightamp.outputs import OffscreenTarget
 from lightamp.render import Renderer
+from lightamp.safety.governor import GovernedAmplifier, governed
 
 from .config import ScenarioConfig
 from .demo import GLOW_SIZE_M
@@ -243,6 +244,9 @@ class ViewerSession:
         self._clock = None if pose_source is None else _Clocked(pose_source, 0.0)
         self.loop = self.scenario.frame_loop(
             amplified=True, pose_source=self.head if self._clock is None else self._clock)
+        # The flash governor (``safety.governor``, on by default) sees every frame shown.
+        self.amplifier = governed(self.scenario.amplifier, config.flash_limit,
+                                  view=self.scenario.profile)
 
     def toggle(self, what: str) -> None:
         """``"amplified"``, ``"stereo"``, ``"paused"`` flip; ``"mode"`` swaps LDR/HDR."""
@@ -274,7 +278,7 @@ class ViewerSession:
         if self._clock is not None:
             self._clock.t = wall_t
         sc = self.scenario
-        self.loop.amplifier = sc.amplifier if self.amplified else None
+        self.loop.amplifier = self.amplifier if self.amplified else None
         self.loop.step(self.t, dt)
         r = self._renderer()
         w, h = self.config.resolution
@@ -284,6 +288,9 @@ class ViewerSession:
             self.target.clear()
             views = (sc.views()[0].with_viewport((w // 2, 0, w, h)),)
         r.render(sc.scene, views, self.target)
+        if self.amplified and isinstance(self.amplifier, GovernedAmplifier):
+            x0 = 0 if self.stereo else w // 2
+            self.amplifier.observe(self.target.read()[:, x0:x0 + w])
 
     def image(self) -> np.ndarray:
         """The last frame, ``(H, 2W, 3)`` uint8, row 0 at the top."""
