@@ -112,3 +112,17 @@ def test_record_refuses_a_duration_that_is_not_finite(tmp_path):
         with pytest.raises(ValueError, match="record: duration_s must be finite and > 0"):
             record_xr(tmp_path / "h.csv", load_config(None, {}), duration_s=duration)
     assert not (tmp_path / "h.csv").exists()
+
+
+def test_record_from_a_silent_tracker_says_no_pose_came(tmp_path):
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:   # a free loopback port
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    out = tmp_path / "head.csv"
+    result = run("record", str(out), "--source", f"opentrack:127.0.0.1:{port}",
+                 "--duration", "0.2")
+    assert result.exit_code == 1
+    assert "no pose in 0.2 s" in result.output and "nothing was recorded" in result.output
+    assert not out.exists()

@@ -141,6 +141,10 @@ def record_session(source: PoseSource, path: str | os.PathLike[str], *, duration
     stats = recorder.stats
     if isinstance(stats, SourceStats):
         stats.log_summary()
+    if not recorder.poses:
+        raise ValueError(f"record: the source gave no pose in {duration_s:g} s (a live "
+                         f"tracker: is it running and sending to this address?); nothing "
+                         f"was recorded")
     return recorder.save(path)
 
 
