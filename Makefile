@@ -12,10 +12,11 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e '.[test]'
 	touch $(STAMP)
 
-# Mesa's EGL and software rasteriser (llvmpipe) for headless rendering, and Xvfb for the
-# window tests; each installed only if missing.
+# Mesa's EGL and software rasteriser (llvmpipe) for headless rendering, its Vulkan driver
+# (lavapipe) for pygfx, and Xvfb for the window tests; each installed only if missing.
 sysdeps:
 	@bash scripts/ensure-egl.sh
+	@bash scripts/ensure-vulkan.sh
 	@bash scripts/ensure-xvfb.sh
 
 demo: sysdeps $(STAMP)

@@ -14,6 +14,7 @@ ALLOWED = {
     "render": ({"core", "scene", "render"}, {"numpy", "moderngl", "glfw", "PIL"}),
     "tracking": ({"core", "tracking"}, {"numpy"}),
     "tools": ({"core", "tools"}, {"numpy", "matplotlib", "PIL"}),
+    "integrations": ({"core", "integrations"}, {"numpy", "panda3d", "pygfx", "pylinalg"}),
     "scenarios": ({"core", "scene", "render", "tracking", "tools", "scenarios"},
                   {"numpy", "pydantic", "annotated_types", "tqdm", "imageio", "glfw"}),
 }

@@ -1,0 +1,144 @@
+"""An engine's lights as one lightamp :class:`~lightamp.core.LightSet`, updated in place.
+
+Both integrations keep the lights they found in one of these: fixed per-light fields
+(kind, gains, beam) are packed when the engine's light list changes; every frame the
+world positions and directions go into the set's geometry in one vectorised write, the
+amplifier runs once for the head, and :meth:`EngineLights.update` returns one factor per
+light (``effective / base``) that the integration multiplies into the engine's base colour
+or intensity. Every light's lightamp base intensity is 1, so the factor *is* the effective
+intensity, and the engine's own base value (colour, intensity) stays the engine's.
+
+A light whose world geometry is unusable this frame (a zero or non-finite direction, e.g.
+a zero scale; a non-finite position) keeps factor 1 (its base) and is reported once by
+name until it is usable again: one bad light never stops the frame.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..core.amplifier import Amplifier
+from ..core.lights import DIRECTIONAL, POINT, SPOT, LightSet
+
+Array = NDArray[np.float64]
+log = logging.getLogger("lightamp.integrations")
+
+KINDS = {"directional": DIRECTIONAL, "point": POINT, "spot": SPOT}
+
+
+@dataclass(frozen=True)
+class LightGains:
+    """Per-light settings an app may give by light name: the gain rule's ``gain_d`` and
+    ``gain_a`` (``None``: the amplifier's), and a visible beam's ``d_min``/``d_max``
+    (metres; a spot with them uses the beam-line term, SPEC §3)."""
+
+    gain_d: float | None = None
+    gain_a: float | None = None
+    d_min: float | None = None
+    d_max: float | None = None
+
+
+class EngineLights:
+    """The lights one integration found, as a :class:`LightSet` (see module docstring).
+
+    Parameters
+    ----------
+    names : one name per light (for reports), in the engine's order.
+    kinds : ``"point"``, ``"spot"`` or ``"directional"`` per light.
+    gains : optional :class:`LightGains` by light name.
+    amplifier : used for its default gains.
+    """
+
+    def __init__(self, names: Sequence[str], kinds: Sequence[str],
+                 gains: Mapping[str, LightGains], amplifier: Amplifier) -> None:
+        n = len(names)
+        self.names = list(names)
+        kind = np.array([KINDS[k] for k in kinds], np.int8).reshape(n)
+        per = [gains.get(name, LightGains()) for name in self.names]
+
+        def column(field: str, default: float) -> Array | None:
+            values = [getattr(g, field) for g in per]
+            if all(v is None for v in values):
+                return None
+            return np.array([default if v is None else float(v) for v in values])
+
+        beam = np.array([k == SPOT and g.d_min is not None and g.d_max is not None
+                         for k, g in zip(kind.tolist(), per, strict=True)], bool).reshape(n)
+        direction = np.zeros((n, 3))
+        direction[:, 2] = -1.0
+        self.set = LightSet(
+            kind, np.zeros((n, 3)), direction, np.ones(n),
+            gain_d=column("gain_d", amplifier.gain_d), gain_a=column("gain_a", amplifier.gain_a),
+            beam=beam if beam.any() else None,
+            d_min=column("d_min", 1.0), d_max=column("d_max", 10.0))
+        self._positional = kind != DIRECTIONAL
+        self._oriented = kind != POINT
+        self._bad = np.zeros(n, bool)
+        self.problems: dict[str, str] = {}
+        self.factor = np.ones(n)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def place(self, position: Array, direction: Array) -> None:
+        """Write this frame's world ``position`` and ``direction`` (``(N, 3)``, lightamp's
+        frame; rows a kind lacks are ignored) into the set in place. Unusable rows are
+        marked (their light keeps its base this frame) and reported once."""
+        g = self.set.geometry
+        norm2 = np.einsum("ij,ij->i", direction, direction)
+        with np.errstate(invalid="ignore", over="ignore"):
+            bad = ((~np.isfinite(position).all(axis=1) & self._positional)
+                   | (~(np.isfinite(norm2) & (norm2 > 1e-18)) & self._oriented))
+        if bad.any():
+            position = np.where(bad[:, None], 0.0, position)
+            direction = np.where(bad[:, None], (0.0, 0.0, -1.0), direction)
+            norm2 = np.where(bad, 1.0, norm2)
+        g[3:6] = np.where(self._positional, position.T, 0.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            g[0:3] = np.where(self._oriented, direction.T / np.sqrt(norm2), 0.0)
+        if bad.any() or self._bad.any():
+            self._report(bad, position, direction)
+        self._bad = bad
+
+    def _report(self, bad: NDArray[np.bool_], position: Array, direction: Array) -> None:
+        for i in np.flatnonzero(bad & ~self._bad).tolist():
+            name = self.names[i]
+            what = ("position is not finite" if self._positional[i] and not
+                    np.isfinite(position[i]).all() else
+                    "direction is zero or not finite (a zero scale in its parents?)")
+            self.problems[name] = what
+            log.warning("lightamp: light %r: %s; left at its base until it is usable",
+                        name, what)
+        for i in np.flatnonzero(self._bad & ~bad).tolist():
+            self.problems.pop(self.names[i], None)
+
+    def update(self, amplifier: Amplifier, head: object, dt: float) -> Array:
+        """This frame's factor per light (effective / base, 1 for unusable lights)."""
+        factor = amplifier.update(self.set, head, dt)  # type: ignore[arg-type]
+        if self._bad.any():
+            factor = np.where(self._bad, 1.0, factor)
+        self.factor = factor
+        return factor
+
+
+
+class CameraHead:
+    """The head the amplifier reads for one frame, taken from an engine camera: the
+    cyclopean position and forward axis (lightamp's world frame, metres, unit forward)
+    and an optional unit world ``gaze``. It carries what the amplifier reads of a
+    :class:`~lightamp.core.Head` (``position``, ``gaze_direction``) without building a
+    rotation each frame (a ``Head`` costs tens of microseconds, a tenth of the budget)."""
+
+    __slots__ = ("position", "forward", "gaze")
+
+    def __init__(self, position: Array, forward: Array, gaze: Array | None = None) -> None:
+        self.position, self.forward, self.gaze = position, forward, gaze
+
+    @property
+    def gaze_direction(self) -> Array:
+        return self.forward if self.gaze is None else self.gaze

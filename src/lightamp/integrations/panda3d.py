@@ -1,0 +1,345 @@
+"""Light amplification inside a Panda3D app (Ursina runs on Panda3D: pass its ``app``).
+
+```python
+from lightamp.integrations.panda3d import attach
+amp = attach(base)                     # base: your ShowBase; its camera is the head
+amp = attach(base, amplifier=lightamp.core.presets.helicopter(),
+             gains={"searchlight": LightGains(d_min=1, d_max=10)})
+amp.detach()                           # every light back to its own colour, exactly
+```
+
+**When it runs.** One task, ``"lightamp-amplify"``, at ``sort=49``: after the app's tasks
+(default sort 0), intervals (20) and collisions (30), before ``igLoop`` renders (50), so the
+colours drawn in frame k come from frame k's camera pose and light transforms (SPEC §5).
+One amplification per frame, for the camera node (the cyclopean eye: a stereo lens or two
+stereo display regions on it share it).
+
+**What it finds.** The ``PointLight``, ``Spotlight`` and ``DirectionalLight`` nodes under
+``root`` (default ``base.render``), found again every ``rescan_frames`` frames (and at
+once by :meth:`PandaAmplification.refresh`, or when a light node was removed), so lights
+added or removed later are picked up. Each light's *base* colour is its ``get_color()`` when
+found; each frame the integration writes ``base × effective`` with ``set_color`` (lightamp's
+base intensity is 1, so ``effective`` is the factor of SPEC §4). A colour the app sets
+itself while attached becomes the new base at the next rescan. :meth:`detach` writes every
+base colour back (the same float32 values).
+
+**Refused, by name** (logged once, listed in :attr:`PandaAmplification.problems`, left as
+they are): ``AmbientLight`` (ambient light is not amplified), area lights
+(``RectangleLight``, ``SphereLight``), any other light type, and a light with a negative or
+non-finite colour. A light whose world direction is zero this frame (a zero scale above it)
+keeps its base colour until it is usable again.
+
+**Coordinates**, written once in :func:`to_lightamp`: Panda3D is right-handed and Z-up
+with +Y forward; lightamp is right-handed and Y-up with −Z forward, so a Panda3D point or
+vector ``(x, y, z)`` is lightamp's ``(x, z, −y)`` (a proper rotation, −90° about X). A
+spotlight shines along its lens's +Y; a ``DirectionalLight`` along its ``get_direction()``;
+a camera looks along its +Y with +Z up. Each is carried to the world through the node's
+net transform (rotated, scaled, nested parents), rows of Panda3D's row-vector matrices.
+
+**Rendering.** Panda3D's fixed-function lighting evaluates the OpenGL equation per vertex,
+so lit surfaces need vertices where the light varies. Its automatic shader generator
+(``setShaderAuto``) needs Cg on some drivers (not on Mesa llvmpipe headless); the lights
+this module writes are the same either way.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from panda3d.core import (
+    ClockObject,
+    ColorBlendAttrib,
+    DirectionalLight,
+    Geom,
+    GeomNode,
+    GeomTriangles,
+    GeomVertexData,
+    GeomVertexFormat,
+    GeomVertexWriter,
+    NodePath,
+    PointLight,
+    PTA_LMatrix4f,
+    Spotlight,
+)
+
+from ..core.amplifier import Amplifier
+from .engine_lights import CameraHead, EngineLights, LightGains
+
+__all__ = ["LightGains", "PandaAmplification", "attach", "to_lightamp", "from_lightamp"]
+
+log = logging.getLogger("lightamp.integrations.panda3d")
+Array = NDArray[np.float64]
+
+#: Panda3D world → lightamp world: ``(x, y, z) → (x, z, −y)`` (see the module docstring).
+PANDA_TO_LIGHTAMP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+
+_KINDS = {PointLight: "point", Spotlight: "spot", DirectionalLight: "directional"}
+_UNSUPPORTED = {"AmbientLight": "ambient light is not amplified",
+                "RectangleLight": "area lights are not supported",
+                "SphereLight": "area lights are not supported"}
+
+
+def to_lightamp(v: ArrayLike) -> Array:
+    """Panda3D points or vectors ``(..., 3)`` in lightamp's frame: ``(x, z, −y)``."""
+    a = np.asarray(v, np.float64)
+    return np.stack([a[..., 0], a[..., 2], -a[..., 1]], axis=-1)
+
+
+def from_lightamp(v: ArrayLike) -> Array:
+    """lightamp points or vectors ``(..., 3)`` in Panda3D's frame: ``(x, −z, y)``."""
+    a = np.asarray(v, np.float64)
+    return np.stack([a[..., 0], -a[..., 2], a[..., 1]], axis=-1)
+
+
+def _net_matrices(paths: list[NodePath]) -> NDArray[np.float32]:
+    """``(N, 4, 4)`` float32 net (world) matrices, row-vector convention, in one array."""
+    return np.asarray(PTA_LMatrix4f([p.getNetTransform().getMat() for p in paths]))
+
+
+class PandaAmplification:
+    """The amplifier attached to a Panda3D app (see the module docstring); made by
+    :func:`attach`.
+
+    Attributes
+    ----------
+    amplifier : the :class:`~lightamp.core.Amplifier` run each frame (rules, gains,
+        ``max_gain``, ``rise_s``/``fall_s``, presets).
+    gaze : ``None`` (the camera's forward axis), a unit direction in Panda3D world
+        coordinates, or a callable returning one each frame (an eye tracker).
+    paths : the light NodePaths amplified, in the light set's order.
+    factor : this frame's effective/base per light (same order).
+    problems : light name → why it is refused or left at its base.
+    frames : amplifications run (one per rendered frame).
+    """
+
+    def __init__(self, base: Any, camera: NodePath | None, amplifier: Amplifier | None,
+                 gains: Mapping[str, LightGains] | None, root: NodePath | None, sort: int,
+                 rescan_frames: int, gaze: ArrayLike | Callable[[], ArrayLike] | None) -> None:
+        self.base = base
+        self.camera: NodePath = camera if camera is not None else base.cam
+        self.root: NodePath = root if root is not None else base.render
+        self.amplifier = amplifier if amplifier is not None else Amplifier()
+        self.gains = dict(gains or {})
+        self.gaze = gaze
+        self.rescan_frames = max(1, int(rescan_frames))
+        self.frames = 0
+        self.problems: dict[str, str] = {}
+        self.paths: list[NodePath] = []
+        self._lights: list[Any] = []                 # the light nodes (set_color)
+        self._base = np.zeros((0, 4), np.float32)    # base RGBA per light
+        self._written = np.zeros((0, 4), np.float32)
+        #: every light node seen (by its C++ pointer) → (node, base colour)
+        self._known: dict[int, tuple[Any, tuple[float, ...]]] = {}
+        self._beams: list[tuple[NodePath, NodePath]] = []
+        self._since_scan = 0
+        self.refresh()
+        self._task = base.taskMgr.add(self._step_task, "lightamp-amplify", sort=sort)
+        self.attached = True
+
+    # --- finding lights --------------------------------------------------------------
+    def refresh(self) -> None:
+        """Find the root's lights again (added, removed, recoloured by the app)."""
+        found = (list(self.root.findAllMatches("**/+LightLensNode"))
+                 + list(self.root.findAllMatches("**/+LightNode")))
+        if not self.root.isEmpty() and _is_light(self.root.node()):
+            found.insert(0, self.root)
+        paths, kinds, names, bases, local = [], [], [], [], []
+        last = {node.this: w for node, w in zip(self._lights, self._written.tolist(),
+                                               strict=True)}
+        seen = set()
+        for path in found:
+            node = path.node()
+            key = node.this                          # the C++ node (wrappers are new)
+            if key in seen:
+                continue
+            seen.add(key)
+            name = node.getName() or type(node).__name__
+            kind = _KINDS.get(type(node))
+            if kind is None:
+                self._refuse(name, _UNSUPPORTED.get(type(node).__name__,
+                                                    f"{type(node).__name__} is not supported"))
+                continue
+            colour = tuple(node.getColor())
+            if key in last and colour != tuple(last[key]):
+                self._known.pop(key, None)          # the app set a colour: the new base
+            base_colour = self._known.get(key, (node, colour))[1]
+            if not all(math.isfinite(c) and c >= 0 for c in base_colour[:3]):
+                self._refuse(name, f"colour must be finite and ≥ 0, got {base_colour[:3]}")
+                continue
+            self._known[key] = (node, base_colour)
+            self.problems.pop(name, None)
+            paths.append(path)
+            kinds.append(kind)
+            names.append(name)
+            bases.append(base_colour)
+            local.append(tuple(node.getDirection()) if kind == "directional" else (0, 1, 0))
+        self.paths, self._lights = paths, [p.node() for p in paths]
+        self._index = {node.this: i for i, node in enumerate(self._lights)}
+        self._base = np.array(bases, np.float32).reshape(-1, 4)
+        self._written = self._base.copy()
+        self._local_dir = np.array(local, np.float64).reshape(-1, 3)
+        self._is_point = np.array([k == "point" for k in kinds], bool)
+        self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
+        self.factor = np.ones(len(paths))
+        self._since_scan = 0
+
+    def _refuse(self, name: str, why: str) -> None:
+        if self.problems.get(name) != why:
+            log.warning("lightamp: light %r refused: %s", name, why)
+        self.problems[name] = why
+
+    # --- each frame ------------------------------------------------------------------
+    def _step_task(self, task: Any) -> int:
+        self.step(float(ClockObject.getGlobalClock().getDt()))
+        return task.cont
+
+    def head(self) -> CameraHead:
+        """This frame's head: the camera's net position and +Y axis, in lightamp's frame,
+        and the gaze (if any)."""
+        m = np.asarray(PTA_LMatrix4f([self.camera.getNetTransform().getMat()]),
+                       np.float64)[0]
+        eye = to_lightamp(m[3, :3])
+        forward = to_lightamp(m[1, :3])
+        n = math.sqrt(float(forward @ forward))
+        if not (math.isfinite(n) and n > 1e-12):
+            raise ValueError("lightamp: camera has a zero or non-finite forward axis")
+        gaze = self.gaze() if callable(self.gaze) else self.gaze
+        if gaze is not None:
+            g = to_lightamp(gaze)
+            gn = math.sqrt(float(g @ g))
+            if not (math.isfinite(gn) and gn > 1e-12):
+                raise ValueError(f"lightamp: gaze must be a finite non-zero vector, got {gaze}")
+            gaze = g / gn
+        return CameraHead(eye, forward / n, gaze)
+
+    def step(self, dt: float = 1 / 60) -> NDArray[np.float64]:
+        """Read the lights and camera, amplify once, write the colours; the task calls it
+        each frame (call it yourself only for a frame you render without ``taskMgr``)."""
+        self._since_scan += 1
+        if self._since_scan >= self.rescan_frames:
+            self.refresh()
+        try:
+            m = _net_matrices(self.paths) if self.paths else np.zeros((0, 4, 4), np.float32)
+        except AssertionError:                   # a light's node was removed: find again
+            self.refresh()
+            m = _net_matrices(self.paths) if self.paths else np.zeros((0, 4, 4), np.float32)
+        position = to_lightamp(m[:, 3, :3])
+        direction = to_lightamp(np.einsum("ni,nij->nj", self._local_dir, m[:, :3, :3]))
+        self.lights.place(position, direction)
+        try:
+            head = self.head()
+        except ValueError as exc:
+            self.problems["camera"] = str(exc)
+            return self.factor
+        factor = self.lights.update(self.amplifier, head, dt)
+        self.problems.update(self.lights.problems)
+        self._write(factor)
+        self.factor = factor
+        self.frames += 1
+        for beam, light in self._beams:
+            i = self._index.get(light.node().this)
+            f = 1.0 if i is None else float(factor[i])
+            beam.setColorScale(f, f, f, 1.0)
+        return factor
+
+    def _write(self, factor: NDArray[np.float64]) -> None:
+        colour = self._base.copy()
+        colour[:, :3] *= factor[:, None].astype(np.float32)
+        changed = np.flatnonzero((colour != self._written).any(axis=1))
+        if changed.size:
+            rows = colour[changed].tolist()
+            nodes = self._lights
+            for i, rgba in zip(changed.tolist(), rows, strict=True):
+                nodes[i].setColor(tuple(rgba))
+            self._written[changed] = colour[changed]
+
+    # --- beams and detaching -----------------------------------------------------------
+    def add_beam(self, light: NodePath, *, length: float = 30.0, radius: float | None = None,
+                 alpha: float = 0.25, segments: int = 24, rings: int = 8) -> NodePath:
+        """A visible beam on a spotlight: an additive cone from the lamp along its lens +Y,
+        depth-tested without depth writes, fading from ``alpha`` at the lamp to 0 at
+        ``length`` (metres); ``radius`` at the far end defaults to ``length · tan(cutoff)``.
+        Its brightness follows the light's effective/base each frame."""
+        node = light.node()
+        if not isinstance(node, Spotlight):
+            raise ValueError(f"lightamp: add_beam needs a Spotlight, got {type(node).__name__} "
+                             f"{node.getName()!r}")
+        if not (length > 0 and math.isfinite(length)):
+            raise ValueError(f"lightamp: beam length must be > 0, got {length}")
+        if radius is None:
+            radius = length * math.tan(math.radians(node.getLens().getFov()[0] / 2))
+        colour = tuple(node.getColor())[:3]
+        peak = max(max(colour), 1e-9)
+        beam = light.attachNewNode(_cone(length, radius, [c / peak for c in colour], alpha,
+                                         segments, rings))
+        beam.setAttrib(ColorBlendAttrib.make(ColorBlendAttrib.MAdd,
+                                             ColorBlendAttrib.OIncomingAlpha,
+                                             ColorBlendAttrib.OOne))
+        beam.setDepthWrite(False)
+        beam.setDepthTest(True)
+        beam.setLightOff(1)
+        beam.setTwoSided(True)
+        beam.setBin("fixed", 100)
+        beam.setColorScale(1, 1, 1, 1)
+        self._beams.append((beam, light))
+        return beam
+
+    def detach(self) -> None:
+        """Stop amplifying and write every light's base colour back exactly."""
+        if not self.attached:
+            return
+        self.base.taskMgr.remove(self._task)
+        for node, colour in self._known.values():
+            node.setColor(colour)
+        for beam, _light in self._beams:
+            if not beam.isEmpty():
+                beam.setColorScale(1, 1, 1, 1)
+        self.attached = False
+
+
+def _is_light(node: Any) -> bool:
+    return hasattr(node, "getColor") and type(node).__name__.endswith("Light")
+
+
+def _cone(length: float, radius: float, rgb: list[float], alpha: float, segments: int,
+          rings: int) -> GeomNode:
+    """A cone along +Y from the origin (apex) to ``length``, open at the far end, with
+    vertex colours ``rgb`` and alpha falling linearly from ``alpha`` to 0."""
+    vdata = GeomVertexData("beam", GeomVertexFormat.getV3c4(), Geom.UHStatic)
+    vertex, color = GeomVertexWriter(vdata, "vertex"), GeomVertexWriter(vdata, "color")
+    for r in range(rings + 1):
+        t = r / rings
+        for s in range(segments):
+            a = 2 * math.pi * s / segments
+            vertex.addData3(radius * t * math.cos(a), length * t, radius * t * math.sin(a))
+            color.addData4(*rgb, alpha * (1 - t))
+    tris = GeomTriangles(Geom.UHStatic)
+    for r in range(rings):
+        for s in range(segments):
+            a, b = r * segments + s, r * segments + (s + 1) % segments
+            tris.addVertices(a, b, a + segments)
+            tris.addVertices(b, b + segments, a + segments)
+    geom = Geom(vdata)
+    geom.addPrimitive(tris)
+    node = GeomNode("lightamp-beam")
+    node.addGeom(geom)
+    return node
+
+
+def attach(base: Any, camera: NodePath | None = None, *, amplifier: Amplifier | None = None,
+           gains: Mapping[str, LightGains] | None = None, root: NodePath | None = None,
+           sort: int = 49, rescan_frames: int = 30,
+           gaze: ArrayLike | Callable[[], ArrayLike] | None = None) -> PandaAmplification:
+    """Attach light amplification to a running ``ShowBase`` (see the module docstring).
+
+    ``camera`` is the head (default ``base.cam``); ``gains`` per light name; ``sort`` the
+    task's place in the frame (after the app's tasks, before ``igLoop`` at 50)."""
+    if not 0 < sort < 50:
+        raise ValueError(f"lightamp: sort must be between the app's tasks and igLoop "
+                         f"(0 < sort < 50), got {sort}")
+    return PandaAmplification(base, camera, amplifier, gains, root, sort, rescan_frames, gaze)

@@ -1,0 +1,47 @@
+"""Real engines, headless: one Panda3D ShowBase (offscreen buffer on Mesa llvmpipe through
+EGL, fixed-function lighting) and pygfx's offscreen canvas (wgpu on Mesa lavapipe)."""
+
+import numpy as np
+import pytest
+
+PANDA_SIZE = (96, 64)
+
+
+@pytest.fixture(scope="session")
+def showbase():
+    """One ShowBase for the session (Panda3D allows one per process), rendering into an
+    offscreen buffer whose colour is copied to RAM each frame (``base.shot()``)."""
+    from panda3d.core import GraphicsOutput, Texture, loadPrcFileData
+
+    loadPrcFileData("lightamp-tests", "\n".join([
+        "window-type offscreen", f"win-size {PANDA_SIZE[0]} {PANDA_SIZE[1]}",
+        "load-display p3headlessgl", "audio-library-name null", "framebuffer-multisample 0",
+        "sync-video false", "notify-level warning", "notify-level-device fatal",
+        "default-directnotify-level warning"]))
+    from direct.showbase.ShowBase import ShowBase
+
+    base = ShowBase()
+    tex = Texture("shot")
+    base.win.addRenderTexture(tex, GraphicsOutput.RTM_copy_ram)
+
+    def shot() -> np.ndarray:
+        """The last rendered frame as ``(H, W, 3)`` uint8 RGB, top row first."""
+        img = np.frombuffer(tex.getRamImageAs("RGB"), np.uint8)
+        return img.reshape(tex.getYSize(), tex.getXSize(), 3)[::-1].copy()
+
+    base.shot = shot
+    base.setBackgroundColor(0, 0, 0, 1)
+    yield base
+    base.destroy()
+
+
+@pytest.fixture
+def panda_root(showbase):
+    """A fresh subgraph under ``render`` for one test (lights cleared afterwards)."""
+    root = showbase.render.attachNewNode("test-root")
+    yield root
+    showbase.render.clearLight()
+    root.removeNode()
+    showbase.cam.reparentTo(showbase.camera)
+    showbase.cam.clearTransform()
+    showbase.camera.clearTransform()

@@ -1,0 +1,393 @@
+"""lightamp inside Panda3D: real ShowBase, offscreen llvmpipe renders, fixed-function light.
+
+The scene (Panda3D coordinates, metres, Z up, +Y forward): the camera at the origin; a
+spotlight LAMP 5 m ahead shining right onto a finely tessellated wall (x = 6.13, facing the
+camera; fixed-function lighting is per vertex); WALL_SPOT is where the beam lands. Looking at
+the lamp puts it at the screen centre (D = 1); turning 95° right puts it behind the view
+(D = 0) with the beam crossing the view (A = 0), so it is back at its base, while the wall
+stays in view in both poses.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from panda3d.core import (
+    AmbientLight,
+    DirectionalLight,
+    Geom,
+    GeomNode,
+    GeomTriangles,
+    GeomVertexData,
+    GeomVertexFormat,
+    GeomVertexWriter,
+    Lens,
+    PointLight,
+    Spotlight,
+)
+
+from lightamp.core import Amplifier, presets
+from lightamp.integrations.panda3d import LightGains, attach, from_lightamp, to_lightamp
+
+LAMP = np.array([0.0, 5.0, 0.0])
+WALL_SPOT = np.array([6.13, 5.14, 0.0])
+S_F = math.tan(math.radians(7.5))
+
+
+def wall(parent, *, x=6.13, size=14.0, n=70):
+    """A square grid of ``n × n`` quads in the plane ``x``, its lit face toward −X."""
+    vdata = GeomVertexData("wall", GeomVertexFormat.getV3n3(), Geom.UHStatic)
+    v, nrm = GeomVertexWriter(vdata, "vertex"), GeomVertexWriter(vdata, "normal")
+    for i in range(n + 1):
+        for j in range(n + 1):
+            v.addData3(x, (i / n - 0.5) * size + 5, (j / n - 0.5) * size)
+            nrm.addData3(-1, 0, 0)
+    tris = GeomTriangles(Geom.UHStatic)
+    for i in range(n):
+        for j in range(n):
+            a, b = i * (n + 1) + j, (i + 1) * (n + 1) + j
+            tris.addVertices(a, a + 1, b)
+            tris.addVertices(b, a + 1, b + 1)
+    geom = Geom(vdata)
+    geom.addPrimitive(tris)
+    node = GeomNode("wall")
+    node.addGeom(geom)
+    return parent.attachNewNode(node)
+
+
+def spot_lamp(base, root, *, colour=0.25, name="lamp"):
+    light = Spotlight(name)
+    light.setColor((colour, colour, colour, 1))
+    light.getLens().setFov(40)
+    light.setExponent(1.0)
+    path = root.attachNewNode(light)
+    path.setPos(*LAMP)
+    path.lookAt(*WALL_SPOT)
+    base.render.setLight(path)
+    return path
+
+
+def scene(base, root):
+    wall(root)
+    base.camLens.setFov(120)
+    base.camLens.setNearFar(0.1, 100)
+    return spot_lamp(base, root)
+
+
+def look_at_lamp(base):
+    base.camera.setPos(0, 0, 0)
+    base.camera.lookAt(*LAMP)
+
+
+def look_away(base):
+    base.camera.setPos(0, 0, 0)
+    base.camera.setHpr(-95, 0, 0)
+
+
+def render(base, frames=1):
+    for _ in range(frames):
+        base.taskMgr.step()
+    return base.shot().astype(np.int32)
+
+
+def predicted(eye, gaze, lamp, lamp_dir, gain_d=1.0, gain_a=1.0):
+    """SPEC §3-4 by hand, in Panda3D's frame (angles and dot products do not care)."""
+    gaze = gaze / np.linalg.norm(gaze)
+    v = lamp - eye
+    cos_t = float(v @ gaze / np.linalg.norm(v))
+    if cos_t <= 0:
+        d = 0.0
+    else:
+        s = math.tan(math.acos(min(cos_t, 1.0)))
+        d = 1.0 if s == 0 else min(1.0, S_F / s)
+    a = max(0.0, float(-(lamp_dir / np.linalg.norm(lamp_dir)) @ gaze))
+    return 1 + gain_d * d + gain_a * a
+
+
+def camera_gaze(base):
+    return np.array(base.render.getRelativeVector(base.cam, (0, 1, 0)))
+
+
+def assert_scaled(amplified, base_img, factor, *, lo=24):
+    """Pixels of the base image that are lit (and stay unclamped) are ``factor`` times
+    brighter, within 8-bit rounding of both images: |a − f·b| ≤ (1 + f)/2."""
+    lit = (base_img >= lo) & (factor * (base_img + 0.5) < 254.5)
+    assert lit.sum() > 50, "too few lit pixels to compare"
+    err = np.abs(amplified[lit] - factor * base_img[lit])
+    assert err.max() <= 0.5 * (1 + factor) + 1e-6, (err.max(), factor)
+
+
+def test_conversion_is_the_documented_rotation():
+    assert np.allclose(to_lightamp((0, 1, 0)), (0, 0, -1))    # Panda forward → −Z
+    assert np.allclose(to_lightamp((0, 0, 1)), (0, 1, 0))     # Panda up → +Y
+    assert np.allclose(to_lightamp((1, 0, 0)), (1, 0, 0))
+    v = np.random.default_rng(1).normal(size=(20, 3))
+    assert np.allclose(from_lightamp(to_lightamp(v)), v)
+    m = to_lightamp(np.eye(3))
+    assert np.isclose(np.linalg.det(m), 1.0)                  # proper: handedness kept
+
+
+def test_spot_brightens_by_the_predicted_factor_and_returns_to_base(showbase, panda_root):
+    base = showbase
+    lamp = scene(base, panda_root)
+    look_at_lamp(base)
+    before_toward = render(base, 2)
+    look_away(base)
+    before_away = render(base, 2)
+    amp = attach(base, amplifier=Amplifier(gain_d=1.5, gain_a=1.0))
+    try:
+        look_at_lamp(base)
+        toward = render(base)
+        f = predicted(np.zeros(3), camera_gaze(base), LAMP, WALL_SPOT - LAMP, 1.5)
+        assert f == pytest.approx(2.5, abs=1e-6)
+        assert amp.factor[amp.paths.index(lamp)] == pytest.approx(f, abs=1e-5)
+        assert_scaled(toward, before_toward, f)
+        look_away(base)
+        away = render(base)
+        assert np.array_equal(away, before_away)          # back at its base, exactly
+    finally:
+        amp.detach()
+    look_at_lamp(base)
+    assert np.array_equal(render(base), before_toward)    # detached: the image as before
+
+
+def test_point_light_outside_the_fovea(showbase, panda_root):
+    """A point light 40° off the gaze gets only its small screen term (1 + s_f/tan 40°);
+    one behind the view (≥ 90°) is unchanged, to the bit."""
+    base = showbase
+    wall(panda_root)
+    base.camLens.setFov(120)
+    bulb = PointLight("bulb")
+    bulb.setColor((0.3, 0.3, 0.3, 1))
+    path = panda_root.attachNewNode(bulb)
+    path.setPos(3, 4, 0)
+    base.render.setLight(path)
+    base.camera.setPos(0, 0, 0)
+    base.camera.lookAt(path)
+    base.camera.setH(base.camera.getH() + 40)        # bulb 40° to the right of the gaze
+    before = render(base, 2)
+    amp = attach(base)
+    try:
+        img = render(base)
+        gaze = camera_gaze(base)
+        f = predicted(np.zeros(3), gaze, np.array([3.0, 4.0, 0.0]), np.array([0, 0, -1.0]),
+                      gain_a=0.0)
+        assert f == pytest.approx(1 + S_F / math.tan(math.radians(40)), abs=1e-4)
+        assert amp.factor[0] == pytest.approx(f, abs=1e-5)
+        assert_scaled(img, before, f)
+        amp.detach()
+        path.setPos(-3, -1, 0)                       # behind the view (159° off the gaze)
+        base.camera.lookAt(6.13, 5, 0)
+        unamplified = render(base, 2)
+        amp = attach(base)
+        assert np.array_equal(render(base), unamplified)
+        assert amp.factor[0] == 1.0
+    finally:
+        amp.detach()
+
+
+def test_frame_k_uses_frame_k_camera_pose(showbase, panda_root):
+    """An app task (sort 0) turns the camera every frame; every frame's image has the
+    factor of that frame's pose (a frame of lag would swap them)."""
+    base = showbase
+    scene(base, panda_root)
+    look_at_lamp(base)
+    ref_toward = render(base, 2)
+    look_away(base)
+    ref_away = render(base, 2)
+    poses = [look_at_lamp, look_away]
+    counter = {"k": 0}
+
+    def turn(task):
+        poses[counter["k"] % 2](base)
+        counter["k"] += 1
+        return task.cont
+
+    base.taskMgr.add(turn, "app-turns-camera", sort=0)
+    amp = attach(base, amplifier=Amplifier(gain_d=1.5))
+    try:
+        for k in range(6):
+            img = render(base)
+            if k % 2 == 0:
+                assert_scaled(img, ref_toward, 2.5)
+            else:
+                assert np.array_equal(img, ref_away)
+        assert amp.frames == 6
+    finally:
+        base.taskMgr.remove("app-turns-camera")
+        amp.detach()
+
+
+def test_task_sits_between_the_app_and_the_render(showbase, panda_root):
+    amp = attach(showbase)
+    try:
+        sorts = {t.name: t.sort for t in showbase.taskMgr.getAllTasks()}
+        assert 30 < sorts["lightamp-amplify"] < sorts["igLoop"] == 50
+        with pytest.raises(ValueError, match="sort"):
+            attach(showbase, sort=55)
+    finally:
+        amp.detach()
+
+
+def test_nested_rotated_scaled_parents(showbase, panda_root):
+    """World position and direction of lights (and the camera) under rotated, scaled,
+    nested parents equal Panda3D's own world queries, converted once."""
+    base = showbase
+    outer = panda_root.attachNewNode("outer")
+    outer.setPosHprScale(1, -2, 3, 30, 20, 10, 2, 3, 0.5)
+    inner = outer.attachNewNode("inner")
+    inner.setPosHprScale(-0.5, 1, 2, -70, 45, 5, 1.5, 0.7, 1.2)
+    spot = inner.attachNewNode(Spotlight("nested-spot"))
+    spot.setPosHpr(0.3, 0.2, -1, 15, -30, 60)
+    sun_light = DirectionalLight("nested-sun")
+    sun_light.setDirection((0.2, 1, -0.4))
+    sun = inner.attachNewNode(sun_light)
+    bulb = inner.attachNewNode(PointLight("nested-bulb"))
+    bulb.setPos(2, 0, 1)
+    base.cam.reparentTo(inner)
+    base.cam.setPosHpr(0.5, -3, 0.2, 10, 5, -20)
+    amp = attach(base, root=panda_root)
+    try:
+        amp.step()
+        ls = amp.lights.set
+        for path, local_dir in ((spot, (0, 1, 0)), (sun, (0.2, 1, -0.4)), (bulb, None)):
+            i = amp.paths.index(path)
+            if local_dir is None:
+                want = to_lightamp(path.getPos(base.render))
+                assert np.allclose(ls.position[i], want, atol=1e-4)
+            else:
+                d = np.array(base.render.getRelativeVector(path, local_dir))
+                assert np.allclose(ls.direction[i], to_lightamp(d / np.linalg.norm(d)),
+                                   atol=1e-5)
+            if path is spot:
+                assert np.allclose(ls.position[i], to_lightamp(path.getPos(base.render)),
+                                   atol=1e-4)
+        head = amp.head()
+        assert np.allclose(head.position, to_lightamp(base.cam.getPos(base.render)), atol=1e-4)
+        fwd = np.array(base.render.getRelativeVector(base.cam, (0, 1, 0)))
+        assert np.allclose(head.forward, to_lightamp(fwd / np.linalg.norm(fwd)), atol=1e-5)
+    finally:
+        amp.detach()
+
+
+def test_bad_lights_reported_by_name_and_skipped(showbase, panda_root, caplog):
+    base = showbase
+    lamp = scene(base, panda_root)
+    ambient = panda_root.attachNewNode(AmbientLight("fill"))
+    ambient.node().setColor((0.05, 0.05, 0.05, 1))
+    negative = panda_root.attachNewNode(PointLight("negative"))
+    negative.node().setColor((-1, 0.5, 0.5, 1))
+    flat = panda_root.attachNewNode("flattened")
+    flat.setScale(1, 0, 1)                       # the spot's lens axis (+Y) collapses
+    squashed = flat.attachNewNode(Spotlight("squashed"))
+    squashed.node().setColor((0.1, 0.1, 0.1, 1))
+    look_at_lamp(base)
+    amp = attach(base, amplifier=Amplifier(gain_d=1.5))
+    try:
+        for _ in range(3):
+            render(base)
+        assert "ambient" in amp.problems["fill"]
+        assert "colour" in amp.problems["negative"]
+        assert "direction" in amp.problems["squashed"]
+        assert any("squashed" in r.getMessage() for r in caplog.records)
+        assert tuple(ambient.node().getColor()) == pytest.approx((0.05, 0.05, 0.05, 1))
+        assert tuple(negative.node().getColor())[0] == -1
+        assert tuple(squashed.node().getColor()) == pytest.approx((0.1, 0.1, 0.1, 1))
+        assert amp.factor[amp.paths.index(lamp)] == pytest.approx(2.5, abs=1e-5)
+        assert np.isfinite(amp.factor).all()
+    finally:
+        amp.detach()
+
+
+def test_lights_added_and_removed_later(showbase, panda_root):
+    base = showbase
+    scene(base, panda_root)
+    look_at_lamp(base)
+    amp = attach(base, rescan_frames=2)
+    try:
+        render(base)
+        late = panda_root.attachNewNode(PointLight("late"))
+        late.node().setColor((0.2, 0.1, 0.1, 1))
+        render(base, 2)
+        assert "late" in [p.getName() for p in amp.paths]
+        late.removeNode()
+        render(base, 3)
+        assert "late" not in [p.getName() for p in amp.paths]
+    finally:
+        amp.detach()
+
+
+def test_app_colour_change_becomes_the_base(showbase, panda_root):
+    base = showbase
+    lamp = scene(base, panda_root)
+    look_at_lamp(base)
+    amp = attach(base, rescan_frames=1000)
+    try:
+        render(base)
+        lamp.node().setColor((0.1, 0.2, 0.3, 1))
+        amp.refresh()
+        render(base)
+        got = np.array(lamp.node().getColor())[:3]
+        assert np.allclose(got, np.array([0.1, 0.2, 0.3]) * 2.0, atol=1e-6)
+    finally:
+        amp.detach()
+    assert np.allclose(np.array(lamp.node().getColor()), (0.1, 0.2, 0.3, 1))
+
+
+def test_helicopter_preset_gains_and_beam(showbase, panda_root):
+    """The helicopter preset on a lamp of base colour 5×: 5 + 5·D + 6·A (SPEC §4) with the
+    beam-line term from per-light gains; the beam's colour scale follows effective/base."""
+    base = showbase
+    lamp = spot_lamp(base, panda_root, colour=0.05, name="searchlight")
+    lamp.setPos(0, 20, 0)
+    lamp.lookAt(0, 0, 0)                        # straight into the eyes
+    base.camera.setPos(0, 0, 0)
+    base.camera.lookAt(0, 20, 0)
+    amp = attach(base, amplifier=presets.helicopter(),
+                 gains={"searchlight": LightGains(d_min=1.0, d_max=10.0)})
+    beam = amp.add_beam(lamp, length=15)
+    try:
+        img = render(base)
+        assert amp.factor[amp.paths.index(lamp)] == pytest.approx(16 / 5, abs=1e-5)
+        assert beam.getColorScale()[0] == pytest.approx(16 / 5, abs=1e-3)  # stored quantised
+        assert np.array(lamp.node().getColor())[0] == pytest.approx(0.05 * 16 / 5, abs=1e-6)
+        assert img.max() > 0                     # the beam is drawn (additive, no depth write)
+    finally:
+        amp.detach()
+    assert beam.getColorScale()[0] == 1.0
+    with pytest.raises(ValueError, match="Spotlight"):
+        amp.add_beam(panda_root.attachNewNode(PointLight("not-a-spot")))
+
+
+def test_stereo_display_regions_share_one_amplification(showbase, panda_root):
+    base = showbase
+    scene(base, panda_root)
+    look_at_lamp(base)
+    main = base.camNode.getDisplayRegion(0)
+    main.setActive(False)
+    regions = []
+    for (x0, x1), channel in (((0, 0.5), Lens.SCLeft), ((0.5, 1), Lens.SCRight)):
+        dr = base.win.makeDisplayRegion(x0, x1, 0, 1)
+        dr.setCamera(base.cam)
+        dr.setStereoChannel(channel)
+        regions.append(dr)
+    base.camLens.setInterocularDistance(0.064)
+    base.camLens.setConvergenceDistance(1e4)
+    base.camLens.setAspectRatio(0.75)
+    try:
+        before = render(base, 2)
+        amp = attach(base, amplifier=Amplifier(gain_d=1.5))
+        try:
+            img = render(base, 3)
+            assert amp.frames == 3                   # one amplification per frame
+            w = img.shape[1] // 2
+            assert_scaled(img[:, :w], before[:, :w], 2.5)
+            assert_scaled(img[:, w:], before[:, w:], 2.5)
+        finally:
+            amp.detach()
+    finally:
+        for dr in regions:
+            base.win.removeDisplayRegion(dr)
+        main.setActive(True)
+        base.camLens.setInterocularDistance(0)
+        base.camLens.setAspectRatio(96 / 64)
