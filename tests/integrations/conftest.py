@@ -45,3 +45,20 @@ def panda_root(showbase):
     showbase.cam.reparentTo(showbase.camera)
     showbase.cam.clearTransform()
     showbase.camera.clearTransform()
+
+
+@pytest.fixture(scope="session")
+def gfx_canvas():
+    """pygfx's offscreen canvas and renderer (wgpu on Mesa lavapipe); ``shot(scene,
+    camera)`` renders one frame and returns ``(H, W, 3)`` uint8 sRGB."""
+    import pygfx as gfx
+    from rendercanvas.offscreen import RenderCanvas
+
+    canvas = RenderCanvas(size=PANDA_SIZE, pixel_ratio=1)
+    renderer = gfx.WgpuRenderer(canvas, pixel_scale=1, ppaa="none")   # pixels as lit
+
+    def shot(draw):
+        canvas.request_draw(draw)
+        return np.asarray(canvas.draw())[:, :, :3].astype(np.int32)
+
+    return canvas, renderer, shot

@@ -128,7 +128,8 @@ class PandaAmplification:
         self.gaze = gaze
         self.rescan_frames = max(1, int(rescan_frames))
         self.frames = 0
-        self.problems: dict[str, str] = {}
+        self.refused: dict[str, str] = {}
+        self._camera_problem: str | None = None
         self.paths: list[NodePath] = []
         self._lights: list[Any] = []                 # the light nodes (set_color)
         self._base = np.zeros((0, 4), np.float32)    # base RGBA per light
@@ -172,7 +173,7 @@ class PandaAmplification:
                 self._refuse(name, f"colour must be finite and ≥ 0, got {base_colour[:3]}")
                 continue
             self._known[key] = (node, base_colour)
-            self.problems.pop(name, None)
+            self.refused.pop(name, None)
             paths.append(path)
             kinds.append(kind)
             names.append(name)
@@ -189,9 +190,17 @@ class PandaAmplification:
         self._since_scan = 0
 
     def _refuse(self, name: str, why: str) -> None:
-        if self.problems.get(name) != why:
+        if self.refused.get(name) != why:
             log.warning("lightamp: light %r refused: %s", name, why)
-        self.problems[name] = why
+        self.refused[name] = why
+
+    @property
+    def problems(self) -> dict[str, str]:
+        """Light name (or ``"camera"``) → why it is refused or left at its base now."""
+        out = {**self.refused, **self.lights.problems}
+        if self._camera_problem:
+            out["camera"] = self._camera_problem
+        return out
 
     # --- each frame ------------------------------------------------------------------
     def _step_task(self, task: Any) -> int:
@@ -234,10 +243,10 @@ class PandaAmplification:
         try:
             head = self.head()
         except ValueError as exc:
-            self.problems["camera"] = str(exc)
+            self._camera_problem = str(exc)
             return self.factor
+        self._camera_problem = None
         factor = self.lights.update(self.amplifier, head, dt)
-        self.problems.update(self.lights.problems)
         self._write(factor)
         self.factor = factor
         self.frames += 1

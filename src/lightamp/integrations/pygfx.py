@@ -1,0 +1,328 @@
+"""Light amplification inside a pygfx app.
+
+```python
+from lightamp.integrations.pygfx import attach
+amp = attach(scene, camera, renderer=renderer)   # runs before each renderer.render frame
+amp = attach(scene, camera)                      # or call amp.update() before rendering
+amp.detach()                                     # every light back to its own intensity
+```
+
+**When it runs.** With ``renderer=``, on the renderer's ``before_render`` event, which
+pygfx dispatches once per frame (the first ``render`` after a flush) before it reads the
+lights, after the app has moved things: frame k's intensities come from frame k's camera
+pose (SPEC §5). Several ``render`` calls into one frame (two eye cameras, side by side) share
+that one amplification. Without a renderer, call :meth:`PygfxAmplification.update` yourself
+before ``renderer.render``.
+
+**The head** is ``camera``'s world pose: any ``WorldObject`` looking down its −Z with +Y
+up (a camera, or for stereo the group that carries both eye cameras; note that pygfx's
+``look_at`` turns a camera's −Z but a plain group's +Z toward the target). pygfx's world is
+lightamp's (right-handed, +Y up, metres, −Z forward), so no conversion is needed.
+
+**What it finds.** The ``PointLight``, ``SpotLight`` and ``DirectionalLight`` objects in
+``scene``, found again every ``rescan_frames`` updates and by :meth:`refresh`. A spot or
+directional light shines from its world position toward its ``target``'s world position
+(pygfx's convention; a light whose parent is a camera shines along the camera's −Z, as
+pygfx does). The *base* is each light's ``intensity`` when found (a value the app sets
+itself while attached becomes the new base at the next rescan); each frame the integration
+writes ``base × effective`` (lightamp's base is 1, so ``effective`` is the factor) into the
+light's uniform record, as the ``intensity`` setter does, for the lights whose value
+changed. World matrices are read only for lights whose transform (or target) changed
+(pygfx's ``world.last_modified``). :meth:`detach` sets every base back exactly.
+
+**Refused, by name** (logged once, listed in ``problems``, left as they are):
+``AmbientLight`` (not amplified), other light types, negative or non-finite intensity or
+colour. A light whose direction is zero this frame (its target at its own position) keeps
+its base until it is usable again.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+import pygfx as gfx
+from numpy.typing import ArrayLike, NDArray
+
+from ..core.amplifier import Amplifier
+from .engine_lights import CameraHead, EngineLights, LightGains
+
+__all__ = ["LightGains", "PygfxAmplification", "attach", "beam"]
+
+log = logging.getLogger("lightamp.integrations.pygfx")
+Array = NDArray[np.float64]
+
+_KINDS = {gfx.PointLight: "point", gfx.SpotLight: "spot", gfx.DirectionalLight: "directional"}
+
+
+class PygfxAmplification:
+    """The amplifier attached to a pygfx scene (see the module docstring); made by
+    :func:`attach`.
+
+    Attributes
+    ----------
+    amplifier : the :class:`~lightamp.core.Amplifier` run each frame.
+    gaze : ``None`` (the camera's −Z), a unit world direction, or a callable giving one.
+    lights_found : the pygfx lights amplified, in the light set's order.
+    factor : this frame's effective/base per light.
+    problems : light name → why it is refused or left at its base.
+    frames : amplifications run.
+    """
+
+    def __init__(self, scene: gfx.WorldObject, camera: gfx.WorldObject,
+                 amplifier: Amplifier | None, gains: Mapping[str, LightGains] | None,
+                 renderer: Any, rescan_frames: int,
+                 gaze: ArrayLike | Callable[[], ArrayLike] | None) -> None:
+        self.scene, self.camera = scene, camera
+        self.amplifier = amplifier if amplifier is not None else Amplifier()
+        self.gains = dict(gains or {})
+        self.gaze = gaze
+        self.rescan_frames = max(1, int(rescan_frames))
+        self.frames = 0
+        self.refused: dict[str, str] = {}
+        self._camera_problem: str | None = None
+        self.lights_found: list[gfx.Light] = []
+        self._known: dict[int, tuple[gfx.Light, float]] = {}   # id → (light, base)
+        self._written = np.zeros(0)
+        self._beams: list[tuple[gfx.Mesh, gfx.Light, NDArray[np.float32]]] = []
+        self._last_time: float | None = None
+        self.refresh()
+        self.renderer = renderer
+        if renderer is not None:
+            renderer.add_event_handler(self._before_render, "before_render")
+        self.attached = True
+
+    # --- finding lights --------------------------------------------------------------
+    def refresh(self) -> None:
+        """Find the scene's lights again (added, removed, changed by the app)."""
+        last = {id(light): w for light, w in zip(self.lights_found, self._written.tolist(),
+                                                 strict=True)}
+        found, kinds, names, bases = [], [], [], []
+        for obj in self.scene.iter():
+            if not isinstance(obj, gfx.Light):
+                continue
+            name = obj.name or f"{type(obj).__name__}#{obj.id}"
+            kind = _KINDS.get(type(obj))
+            if kind is None:
+                self._refuse(name, "ambient light is not amplified"
+                             if isinstance(obj, gfx.AmbientLight)
+                             else f"{type(obj).__name__} is not supported")
+                continue
+            intensity = obj.intensity
+            if id(obj) in last and intensity != last[id(obj)]:
+                self._known.pop(id(obj), None)      # the app set it: the new base
+            base = self._known.get(id(obj), (obj, intensity))[1]
+            rgb = obj.color.rgb
+            if not (math.isfinite(base) and base >= 0):
+                self._refuse(name, f"intensity must be finite and ≥ 0, got {base}")
+                continue
+            if not all(math.isfinite(c) and c >= 0 for c in rgb):
+                self._refuse(name, f"colour must be finite and ≥ 0, got {rgb}")
+                continue
+            self._known[id(obj)] = (obj, base)
+            self.refused.pop(name, None)
+            found.append(obj)
+            kinds.append(kind)
+            names.append(name)
+            bases.append(base)
+        self.lights_found = found
+        self._base = np.array(bases, np.float64)
+        self._written = self._base.copy()
+        self._views = [light.uniform_buffer.data["intensity"] for light in found]
+        self._buffers = [light.uniform_buffer for light in found]
+        self._oriented = [i for i, k in enumerate(kinds) if k != "point"]
+        self._targets = [found[i].target for i in self._oriented]
+        self._on_camera = [j for j, i in enumerate(self._oriented)
+                           if isinstance(found[i].parent, gfx.Camera)]
+        n = len(found)
+        self._position = np.zeros((n, 3))
+        self._direction = np.zeros((n, 3))
+        self._stamp = np.full(n, -1, np.int64)
+        self._target_stamp = np.full(len(self._oriented), -1, np.int64)
+        self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
+        self.factor = np.ones(n)
+        self._since_scan = 0
+
+    def _refuse(self, name: str, why: str) -> None:
+        if self.refused.get(name) != why:
+            log.warning("lightamp: light %r refused: %s", name, why)
+        self.refused[name] = why
+
+    @property
+    def problems(self) -> dict[str, str]:
+        """Light name (or ``"camera"``) → why it is refused or left at its base now."""
+        out = {**self.refused, **self.lights.problems}
+        if self._camera_problem:
+            out["camera"] = self._camera_problem
+        return out
+
+    # --- each frame ------------------------------------------------------------------
+    def _before_render(self, event: Any) -> None:
+        self.update()
+
+    def head(self) -> CameraHead:
+        """This frame's head: the camera's world position and −Z axis, and the gaze."""
+        m = self.camera.world.matrix
+        forward = -np.asarray(m[:3, 2], np.float64)
+        n = math.sqrt(float(forward @ forward))
+        if not (math.isfinite(n) and n > 1e-12):
+            raise ValueError("lightamp: camera has a zero or non-finite forward axis")
+        gaze = self.gaze() if callable(self.gaze) else self.gaze
+        if gaze is not None:
+            g = np.asarray(gaze, np.float64).reshape(3)
+            gn = math.sqrt(float(g @ g))
+            if not (math.isfinite(gn) and gn > 1e-12):
+                raise ValueError(f"lightamp: gaze must be a finite non-zero vector, got {gaze}")
+            gaze = g / gn
+        return CameraHead(np.array(m[:3, 3], np.float64), forward / n, gaze)
+
+    def _read_geometry(self) -> None:
+        """World positions and directions, reading matrices only where they changed."""
+        lights = self.lights_found
+        stamp = np.fromiter((light.world.last_modified for light in lights), np.int64,
+                            len(lights))
+        moved = stamp != self._stamp
+        self._stamp = stamp
+        for i in np.flatnonzero(moved).tolist():
+            self._position[i] = lights[i].world.matrix[:3, 3]
+        if not self._oriented:
+            return
+        t_stamp = np.fromiter((t.world.last_modified for t in self._targets), np.int64,
+                              len(self._targets))
+        again = (t_stamp != self._target_stamp) | moved[self._oriented]
+        again[self._on_camera] = True
+        self._target_stamp = t_stamp
+        for j in np.flatnonzero(again).tolist():
+            i = self._oriented[j]
+            self._direction[i] = self._aim_point(j) - self._position[i]
+
+    def _aim_point(self, j: int) -> Array:
+        light = self.lights_found[self._oriented[j]]
+        if isinstance(light.parent, gfx.Camera):    # pygfx: follows the camera's view
+            m = light.parent.world.matrix
+            return self._position[self._oriented[j]] - m[:3, 2]
+        return self._targets[j].world.matrix[:3, 3]
+
+    def update(self, dt: float | None = None) -> NDArray[np.float64]:
+        """Read the lights and camera, amplify once, write the intensities (the
+        ``before_render`` hook calls this; call it yourself without a renderer).
+        ``dt`` defaults to the wall time since the last update (for adaptation)."""
+        import time
+
+        now = time.perf_counter()
+        if dt is None:
+            dt = 0.0 if self._last_time is None else now - self._last_time
+        self._last_time = now
+        self._since_scan += 1
+        if self._since_scan >= self.rescan_frames:
+            self.refresh()
+        self._read_geometry()
+        self.lights.place(self._position, self._direction)
+        try:
+            head = self.head()
+        except ValueError as exc:
+            self._camera_problem = str(exc)
+            return self.factor
+        self._camera_problem = None
+        factor = self.lights.update(self.amplifier, head, dt)
+        value = self._base * factor
+        changed = np.flatnonzero(value != self._written)
+        if changed.size:
+            views, buffers = self._views, self._buffers
+            for i, v in zip(changed.tolist(), value[changed].tolist(), strict=True):
+                views[i][...] = v
+                buffers[i].update_full()
+            self._written[changed] = value[changed]
+        self.factor = factor
+        self.frames += 1
+        if self._beams:
+            index = {id(light): i for i, light in enumerate(self.lights_found)}
+            for mesh, light, rgba in self._beams:
+                i = index.get(id(light))
+                self._scale_beam(mesh, rgba, 1.0 if i is None else float(factor[i]))
+        return factor
+
+    # --- beams and detaching -----------------------------------------------------------
+    def add_beam(self, light: gfx.SpotLight, *, length: float = 30.0,
+                 radius: float | None = None, alpha: float = 0.25,
+                 segments: int = 24, rings: int = 8) -> gfx.Mesh:
+        """A visible beam on a spot (see :func:`beam`) whose brightness follows the
+        light's effective/base each frame; added to the scene."""
+        mesh = beam(light, length=length, radius=radius, alpha=alpha, segments=segments,
+                    rings=rings)
+        self.scene.add(mesh)
+        rgba = mesh.geometry.colors.data.copy()
+        self._beams.append((mesh, light, rgba))
+        return mesh
+
+    @staticmethod
+    def _scale_beam(mesh: gfx.Mesh, rgba: NDArray[np.float32], f: float) -> None:
+        colours = mesh.geometry.colors
+        colours.data[:, :3] = rgba[:, :3] * np.float32(f)
+        colours.update_full()
+
+    def detach(self) -> None:
+        """Stop amplifying and set every light's base intensity back exactly."""
+        if not self.attached:
+            return
+        if self.renderer is not None:
+            self.renderer.remove_event_handler(self._before_render, "before_render")
+        for light, base in self._known.values():
+            light.intensity = base
+        for mesh, _light, rgba in self._beams:
+            self._scale_beam(mesh, rgba, 1.0)
+        self.attached = False
+
+
+def beam(light: gfx.SpotLight, *, length: float = 30.0, radius: float | None = None,
+         alpha: float = 0.25, segments: int = 24, rings: int = 8) -> gfx.Mesh:
+    """An additive cone from a spot's position toward its target: depth-tested without
+    depth writes, fading from ``alpha`` at the lamp to 0 at ``length`` (metres); ``radius``
+    at the far end defaults to ``length · tan(angle)``. The mesh is placed in world
+    coordinates for the light's pose now; parent it with the light if it moves."""
+    if not isinstance(light, gfx.SpotLight):
+        raise ValueError(f"lightamp: beam needs a SpotLight, got {type(light).__name__} "
+                         f"{light.name!r}")
+    if not (length > 0 and math.isfinite(length)):
+        raise ValueError(f"lightamp: beam length must be > 0, got {length}")
+    if radius is None:
+        radius = length * math.tan(light.angle)
+    t = np.repeat(np.linspace(0, 1, rings + 1), segments)
+    a = np.tile(np.linspace(0, 2 * np.pi, segments, endpoint=False), rings + 1)
+    local = np.stack([radius * t * np.cos(a), radius * t * np.sin(a), -length * t], axis=1)
+    origin = np.asarray(light.world.position, np.float64)
+    aim = np.asarray(light.target.world.position, np.float64) - origin
+    norm = float(np.linalg.norm(aim))
+    forward = aim / norm if norm > 1e-12 else np.array([0.0, 0.0, -1.0])
+    helper = np.array([0.0, 1.0, 0.0]) if abs(forward[1]) < 0.9 else np.array([1.0, 0, 0])
+    right = np.cross(forward, helper)
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    world = origin + local @ np.stack([right, up, -forward])
+    faces = []
+    for r in range(rings):
+        for s in range(segments):
+            i, j = r * segments + s, r * segments + (s + 1) % segments
+            faces += [(i, j, i + segments), (j, j + segments, i + segments)]
+    rgb = np.asarray(light.color.rgba[:3], np.float32)
+    rgb = rgb / max(float(rgb.max()), 1e-9)
+    colours = np.empty((len(world), 4), np.float32)
+    colours[:, :3] = rgb
+    colours[:, 3] = alpha * (1 - t)
+    geometry = gfx.Geometry(positions=world.astype(np.float32),
+                            indices=np.array(faces, np.int32), colors=colours)
+    material = gfx.MeshBasicMaterial(color_mode="vertex", alpha_mode="add",
+                                     depth_write=False, depth_test=True, side="both")
+    return gfx.Mesh(geometry, material)
+
+
+def attach(scene: gfx.WorldObject, camera: gfx.WorldObject, *, renderer: Any = None,
+           amplifier: Amplifier | None = None, gains: Mapping[str, LightGains] | None = None,
+           rescan_frames: int = 30,
+           gaze: ArrayLike | Callable[[], ArrayLike] | None = None) -> PygfxAmplification:
+    """Attach light amplification to a pygfx scene viewed by ``camera`` (the head); with
+    ``renderer`` it runs on each frame's ``before_render`` (see the module docstring)."""
+    return PygfxAmplification(scene, camera, amplifier, gains, renderer, rescan_frames, gaze)

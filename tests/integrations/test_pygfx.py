@@ -1,0 +1,330 @@
+"""lightamp inside pygfx: real scenes rendered offscreen by wgpu on Mesa lavapipe.
+
+The scene is Panda3D's test scene in lightamp's (and pygfx's) frame: the camera at the
+origin, a spot LAMP 5 m ahead shining right onto a wall at x = 6.13 that faces the camera.
+Looking at the lamp gives D = 1, A = 0; turning 95° right puts it behind the view (D = 0)
+with the beam across the view (A = 0): back at the base, the wall still in view.
+pygfx writes sRGB: pixels are compared in linear light, each within its 8-bit interval.
+"""
+
+import math
+
+import numpy as np
+import pygfx as gfx
+import pytest
+
+from lightamp.core import Amplifier, presets
+from lightamp.integrations.pygfx import LightGains, attach, beam
+
+LAMP = np.array([0.0, 0.0, -5.0])
+WALL_SPOT = np.array([6.13, 0.0, -5.14])
+S_F = math.tan(math.radians(7.5))
+
+
+def linear(c):
+    c = np.asarray(c, np.float64) / 255.0
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def make_scene(intensity=0.3):
+    scene = gfx.Scene()
+    wall = gfx.Mesh(gfx.plane_geometry(14, 14, 8, 8),
+                    gfx.MeshPhongMaterial(color=(1, 1, 1), specular=(0, 0, 0), shininess=1))
+    wall.local.position = (6.13, 0, -5)
+    wall.local.rotation = (0, -math.sqrt(0.5), 0, math.sqrt(0.5))   # faces −X
+    scene.add(wall)
+    lamp = gfx.SpotLight(color=(1, 1, 1), intensity=intensity, angle=math.radians(20),
+                         penumbra=0.0, decay=0.0)
+    lamp.name = "lamp"
+    lamp.local.position = LAMP
+    lamp.target.local.position = WALL_SPOT
+    scene.add(lamp)
+    camera = gfx.PerspectiveCamera(120, 96 / 64, depth_range=(0.1, 100))
+    scene.add(camera)
+    return scene, camera, lamp
+
+
+def look_at_lamp(camera):
+    camera.local.position = (0, 0, 0)
+    camera.look_at(LAMP)
+
+
+def look_away(camera):
+    camera.local.position = (0, 0, 0)
+    a = math.radians(95)
+    camera.look_at((math.sin(a), 0, -math.cos(a)))
+
+
+def predicted(eye, gaze, lamp, lamp_dir, gain_d=1.0, gain_a=1.0):
+    gaze = np.asarray(gaze, float) / np.linalg.norm(gaze)
+    v = lamp - eye
+    cos_t = float(v @ gaze / np.linalg.norm(v))
+    if cos_t <= 0:
+        d = 0.0
+    else:
+        s = math.tan(math.acos(min(cos_t, 1.0)))
+        d = 1.0 if s < 1e-12 else min(1.0, S_F / s)
+    a = max(0.0, float(-(lamp_dir / np.linalg.norm(lamp_dir)) @ gaze))
+    return 1 + gain_d * d + gain_a * a
+
+
+def gaze_of(camera):
+    return -np.asarray(camera.world.matrix[:3, 2])
+
+
+def assert_scaled(amplified, base_img, factor, *, lo=40):
+    """Lit pixels are ``factor`` times brighter in linear light: the scaled interval of
+    the base pixel's 8-bit level meets the amplified pixel's interval."""
+    lit = (base_img >= lo) & (linear(amplified) < linear(254))
+    assert lit.sum() > 50, "too few lit pixels to compare"
+    b, a = base_img[lit], amplified[lit]
+    lo_ok = factor * linear(b - 0.5) <= linear(a + 0.5) + 1e-9
+    hi_ok = factor * linear(b + 0.5) >= linear(a - 0.5) - 1e-9
+    assert (lo_ok & hi_ok).all(), (factor, (a / np.maximum(b, 1))[~(lo_ok & hi_ok)][:5])
+
+
+def test_spot_brightens_by_the_predicted_factor_and_returns_to_base(gfx_canvas):
+    canvas, renderer, shot = gfx_canvas
+    scene, camera, lamp = make_scene()
+    draw = lambda: renderer.render(scene, camera)  # noqa: E731
+    look_at_lamp(camera)
+    before_toward = shot(draw)
+    look_away(camera)
+    before_away = shot(draw)
+    amp = attach(scene, camera, renderer=renderer, amplifier=Amplifier(gain_d=1.5))
+    try:
+        look_at_lamp(camera)
+        toward = shot(draw)
+        f = predicted(np.zeros(3), gaze_of(camera), LAMP, WALL_SPOT - LAMP, 1.5)
+        assert f == pytest.approx(2.5, abs=1e-6)
+        assert amp.factor[0] == pytest.approx(f, abs=1e-6)
+        assert lamp.intensity == pytest.approx(0.3 * f, rel=1e-6)
+        assert_scaled(toward, before_toward, f)
+        look_away(camera)
+        assert np.array_equal(shot(draw), before_away)
+    finally:
+        amp.detach()
+    assert lamp.intensity == np.float32(0.3)
+    look_at_lamp(camera)
+    assert np.array_equal(shot(draw), before_toward)
+    assert amp.frames == 2                      # the detached hook no longer runs
+
+
+def test_point_light_outside_the_fovea(gfx_canvas):
+    canvas, renderer, shot = gfx_canvas
+    scene, camera, lamp = make_scene()
+    scene.remove(lamp)
+    bulb = gfx.PointLight(color=(1, 1, 1), intensity=0.3, decay=0.0)
+    bulb.local.position = (3, 0, -4)
+    scene.add(bulb)
+    draw = lambda: renderer.render(scene, camera)  # noqa: E731
+    camera.look_at((3, 0, -4))
+    d = math.radians(40)                       # turn left: the bulb 40° right of the gaze
+    g = gaze_of(camera)
+    camera.look_at((g[0] * math.cos(d) + g[2] * math.sin(d), 0,
+                    -g[0] * math.sin(d) + g[2] * math.cos(d)))
+    before = shot(draw)
+    amp = attach(scene, camera, renderer=renderer)
+    try:
+        img = shot(draw)
+        f = predicted(np.zeros(3), gaze_of(camera), np.array([3.0, 0, -4]), np.zeros(3) + 1,
+                      gain_a=0.0)
+        assert f == pytest.approx(1 + S_F / math.tan(d), abs=1e-4)
+        assert amp.factor[0] == pytest.approx(f, abs=1e-6)
+        assert_scaled(img, before, f)
+        amp.detach()
+        bulb.local.position = (-3, 0, 1)       # behind the view
+        camera.look_at((6.13, 0, -5))
+        unamplified = shot(draw)
+        amp = attach(scene, camera, renderer=renderer)
+        assert np.array_equal(shot(draw), unamplified)
+        assert amp.factor[0] == 1.0
+    finally:
+        amp.detach()
+
+
+def test_frame_k_uses_frame_k_camera_pose(gfx_canvas):
+    """The app turns the camera before every frame; each frame's image has that frame's
+    factor (the hook runs inside renderer.render, after the app moved the camera)."""
+    canvas, renderer, shot = gfx_canvas
+    scene, camera, lamp = make_scene()
+    draw = lambda: renderer.render(scene, camera)  # noqa: E731
+    look_at_lamp(camera)
+    ref_toward = shot(draw)
+    look_away(camera)
+    ref_away = shot(draw)
+    amp = attach(scene, camera, renderer=renderer, amplifier=Amplifier(gain_d=1.5))
+    try:
+        for k in range(6):
+            (look_at_lamp if k % 2 == 0 else look_away)(camera)
+            img = shot(draw)
+            if k % 2 == 0:
+                assert_scaled(img, ref_toward, 2.5)
+            else:
+                assert np.array_equal(img, ref_away)
+        assert amp.frames == 6
+    finally:
+        amp.detach()
+
+
+def test_nested_rotated_scaled_parents():
+    scene = gfx.Scene()
+    outer = gfx.Group()
+    outer.local.position = (1, -2, 3)
+    outer.local.rotation = (0.2, 0.3, -0.1, 0.93)
+    outer.local.scale = (2, 3, 0.5)
+    inner = gfx.Group()
+    inner.local.position = (-0.5, 1, 2)
+    inner.local.rotation = (-0.4, 0.1, 0.5, 0.76)
+    inner.local.scale = (1.5, 0.7, 1.2)
+    scene.add(outer)
+    outer.add(inner)
+    spot = gfx.SpotLight()
+    spot.name = "nested-spot"
+    spot.local.position = (0.3, 0.2, -1)
+    target_parent = gfx.Group()
+    target_parent.local.position = (4, 0, 1)
+    target_parent.local.rotation = (0, 0.7071, 0, 0.7071)
+    scene.add(target_parent)
+    spot.target = gfx.WorldObject()
+    spot.target.local.position = (1, 2, 3)
+    target_parent.add(spot.target)
+    sun = gfx.DirectionalLight()
+    sun.name = "nested-sun"
+    sun.local.position = (2, 0, 1)
+    sun.target.local.position = (-3, 1, 2)
+    bulb = gfx.PointLight()
+    bulb.name = "nested-bulb"
+    bulb.local.position = (2, 0, 1)
+    camera = gfx.PerspectiveCamera(60)
+    camera.local.position = (0.5, -3, 0.2)
+    camera.local.rotation = (0.1, 0.2, 0.3, 0.927)
+    headlamp = gfx.SpotLight()
+    headlamp.name = "headlamp"
+    camera.add(headlamp)
+    for obj in (spot, sun, bulb, camera):
+        inner.add(obj)
+    amp = attach(scene, camera)
+    amp.update(1 / 60)
+    ls = amp.lights.set
+    names = amp.lights.names
+    for light in (spot, sun, bulb, headlamp):
+        i = names.index(light.name)
+        if light is not sun:
+            assert np.allclose(ls.position[i], light.world.position, atol=1e-9)
+        if light is bulb:
+            continue
+        if light is headlamp:
+            want = -camera.world.matrix[:3, 2]
+        else:
+            want = light.target.world.position - light.world.position
+        assert np.allclose(ls.direction[i], want / np.linalg.norm(want), atol=1e-9)
+    head = amp.head()
+    assert np.allclose(head.position, camera.world.position)
+    fwd = -camera.world.matrix[:3, 2]
+    assert np.allclose(head.forward, fwd / np.linalg.norm(fwd))
+    inner.local.position = (0, 0, 0)              # moved: read again
+    amp.update(1 / 60)
+    assert np.allclose(ls.position[names.index("nested-bulb")], bulb.world.position)
+
+
+def test_bad_lights_reported_by_name_and_skipped(gfx_canvas, caplog):
+    canvas, renderer, shot = gfx_canvas
+    scene, camera, lamp = make_scene()
+    fill = gfx.AmbientLight(intensity=0.05)
+    fill.name = "fill"
+    negative = gfx.PointLight(intensity=-1.0)
+    negative.name = "negative"
+    pinned = gfx.SpotLight(intensity=0.1)
+    pinned.name = "pinned"
+    pinned.local.position = (1, 1, 1)
+    pinned.target.local.position = (1, 1, 1)      # aimed at itself: no direction
+    for obj in (fill, negative, pinned):
+        scene.add(obj)
+    look_at_lamp(camera)
+    amp = attach(scene, camera, renderer=renderer, amplifier=Amplifier(gain_d=1.5))
+    try:
+        img = shot(lambda: renderer.render(scene, camera))
+        assert img.max() > 0
+        assert "ambient" in amp.problems["fill"]
+        assert "intensity" in amp.problems["negative"]
+        assert "direction" in amp.problems["pinned"]
+        assert any("pinned" in r.getMessage() for r in caplog.records)
+        assert pinned.intensity == pytest.approx(0.1) and negative.intensity == -1.0
+        assert fill.intensity == pytest.approx(0.05)
+        assert amp.factor[amp.lights.names.index("lamp")] == pytest.approx(2.5, abs=1e-6)
+        pinned.target.local.position = (1, 1, 0)  # usable again: amplified, no longer listed
+        amp.update(1 / 60)
+        assert "pinned" not in amp.problems
+    finally:
+        amp.detach()
+
+
+def test_lights_added_and_removed_later():
+    scene, camera, lamp = make_scene()
+    look_at_lamp(camera)
+    amp = attach(scene, camera, rescan_frames=2)
+    amp.update()
+    late = gfx.PointLight()
+    late.name = "late"
+    scene.add(late)
+    amp.update()
+    amp.update()
+    assert "late" in amp.lights.names
+    scene.remove(late)
+    amp.update()
+    amp.update()
+    assert "late" not in amp.lights.names
+    amp.detach()
+
+
+def test_stereo_two_cameras_one_amplification(gfx_canvas):
+    canvas, renderer, shot = gfx_canvas
+    scene, camera, lamp = make_scene()
+    scene.remove(camera)
+    head = gfx.Group()
+    scene.add(head)
+    eyes = []
+    for x in (-0.032, 0.032):
+        eye = gfx.PerspectiveCamera(150, 48 / 64, depth_range=(0.1, 100))
+        eye.local.position = (x, 0, 0)
+        head.add(eye)
+        eyes.append(eye)
+    # the head looks down its −Z, at the lamp (a Group's look_at would turn its +Z)
+
+    def draw():
+        renderer.render(scene, eyes[0], rect=(0, 0, 48, 64), flush=False)
+        renderer.render(scene, eyes[1], rect=(48, 0, 48, 64))
+
+    before = shot(draw)
+    amp = attach(scene, head, renderer=renderer, amplifier=Amplifier(gain_d=1.5))
+    try:
+        img = shot(draw)
+        img = shot(draw)
+        assert amp.frames == 2                    # one amplification per stereo frame
+        assert_scaled(img[:, :48], before[:, :48], 2.5)
+        assert_scaled(img[:, 48:], before[:, 48:], 2.5)
+    finally:
+        amp.detach()
+
+
+def test_helicopter_preset_and_beam(gfx_canvas):
+    canvas, renderer, shot = gfx_canvas
+    scene, camera, lamp = make_scene()
+    lamp.name = "searchlight"
+    lamp.local.position = (0, 0, -20)
+    lamp.target.local.position = (0, 0, 0)        # straight into the eyes
+    camera.look_at((0, 0, -20))
+    amp = attach(scene, camera, renderer=renderer, amplifier=presets.helicopter(),
+                 gains={"searchlight": LightGains(d_min=1.0, d_max=10.0)})
+    cone = amp.add_beam(lamp, length=15)
+    try:
+        shot(lambda: renderer.render(scene, camera))
+        assert amp.factor[0] == pytest.approx(16 / 5, abs=1e-9)
+        assert cone.geometry.colors.data[0, 0] == pytest.approx(16 / 5, rel=1e-6)
+        assert cone.material.depth_write is False
+    finally:
+        amp.detach()
+    assert cone.geometry.colors.data[0, 0] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="SpotLight"):
+        beam(gfx.PointLight())
