@@ -266,6 +266,13 @@ def test_nested_rotated_scaled_parents(showbase, panda_root):
         assert np.allclose(head.position, to_lightamp(base.cam.getPos(base.render)), atol=1e-4)
         fwd = np.array(base.render.getRelativeVector(base.cam, (0, 1, 0)))
         assert np.allclose(head.forward, to_lightamp(fwd / np.linalg.norm(fwd)), atol=1e-5)
+        outer.setH(outer.getH() + 33)               # the parents move: read again
+        amp.step()
+        i = amp.paths.index(bulb)
+        assert np.allclose(ls.position[i], to_lightamp(bulb.getPos(base.render)), atol=1e-4)
+        i = amp.paths.index(spot)
+        d = np.array(base.render.getRelativeVector(spot, (0, 1, 0)))
+        assert np.allclose(ls.direction[i], to_lightamp(d / np.linalg.norm(d)), atol=1e-5)
     finally:
         amp.detach()
 

@@ -16,6 +16,7 @@ name until it is usable again: one bad light never stops the frame.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -78,7 +79,9 @@ class EngineLights:
             d_min=column("d_min", 1.0), d_max=column("d_max", 10.0))
         self._positional = kind != DIRECTIONAL
         self._oriented = kind != POINT
-        self._bad = np.zeros(n, bool)
+        self._unoriented = (~self._oriented).astype(np.float64)
+        self._no_light = np.zeros(n, bool)            # "no light is unusable"
+        self._bad = self._no_light
         self.problems: dict[str, str] = {}
         self.factor = np.ones(n)
 
@@ -91,21 +94,29 @@ class EngineLights:
         marked (their light keeps its base this frame) and reported once."""
         g = self.set.geometry
         norm2 = np.einsum("ij,ij->i", direction, direction)
-        with np.errstate(invalid="ignore", over="ignore"):
-            bad = ((~np.isfinite(position).all(axis=1) & self._positional)
-                   | (~(np.isfinite(norm2) & (norm2 > 1e-18)) & self._oriented))
-        if bad.any():
-            position = np.where(bad[:, None], 0.0, position)
+        norm2 += self._unoriented                     # rows that are not used: never zero
+        fine = (math.isfinite(float(np.add.reduce(position, axis=None))
+                              + float(np.add.reduce(norm2)))
+                and float(norm2.min(initial=1.0)) > 1e-18)
+        bad = self._no_light if fine else self._unusable(position, norm2)
+        raw = position
+        if not fine:
+            position = np.where(bad[:, None] | ~self._positional[:, None], 0.0, position)
             direction = np.where(bad[:, None], (0.0, 0.0, -1.0), direction)
             norm2 = np.where(bad, 1.0, norm2)
-        g[3:6] = np.where(self._positional, position.T, 0.0)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            g[0:3] = np.where(self._oriented, direction.T / np.sqrt(norm2), 0.0)
-        if bad.any() or self._bad.any():
-            self._report(bad, position, direction)
-        self._bad = bad
+        np.multiply(position.T, self._positional, out=g[3:6])
+        np.divide(direction.T, np.sqrt(norm2), out=g[0:3])
+        g[0:3] *= self._oriented
+        if not fine or self._bad is not self._no_light:
+            self._report(bad, raw)
+        self._bad = bad if bad.any() else self._no_light
 
-    def _report(self, bad: NDArray[np.bool_], position: Array, direction: Array) -> None:
+    def _unusable(self, position: Array, norm2: Array) -> NDArray[np.bool_]:
+        with np.errstate(invalid="ignore", over="ignore"):
+            return ((~np.isfinite(position).all(axis=1) & self._positional)
+                    | (~(np.isfinite(norm2) & (norm2 > 1e-18)) & self._oriented))
+
+    def _report(self, bad: NDArray[np.bool_], position: Array) -> None:
         for i in np.flatnonzero(bad & ~self._bad).tolist():
             name = self.names[i]
             what = ("position is not finite" if self._positional[i] and not
@@ -120,11 +131,10 @@ class EngineLights:
     def update(self, amplifier: Amplifier, head: object, dt: float) -> Array:
         """This frame's factor per light (effective / base, 1 for unusable lights)."""
         factor = amplifier.update(self.set, head, dt)  # type: ignore[arg-type]
-        if self._bad.any():
+        if self._bad is not self._no_light:
             factor = np.where(self._bad, 1.0, factor)
         self.factor = factor
         return factor
-
 
 
 class CameraHead:

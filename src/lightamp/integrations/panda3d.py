@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import logging
 import math
+import operator
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -84,20 +85,33 @@ _UNSUPPORTED = {"AmbientLight": "ambient light is not amplified",
                 "SphereLight": "area lights are not supported"}
 
 
+#: The same map as an index and a sign per column: ``v[..., AXES] * SIGNS``.
+AXES, SIGNS = [0, 2, 1], np.array([1.0, 1.0, -1.0])     # back: v[..., AXES] * SIGNS[AXES]
+
+
 def to_lightamp(v: ArrayLike) -> Array:
     """Panda3D points or vectors ``(..., 3)`` in lightamp's frame: ``(x, z, −y)``."""
-    a = np.asarray(v, np.float64)
-    return np.stack([a[..., 0], a[..., 2], -a[..., 1]], axis=-1)
+    return np.asarray(v, np.float64)[..., AXES] * SIGNS
 
 
 def from_lightamp(v: ArrayLike) -> Array:
     """lightamp points or vectors ``(..., 3)`` in Panda3D's frame: ``(x, −z, y)``."""
-    a = np.asarray(v, np.float64)
-    return np.stack([a[..., 0], -a[..., 2], a[..., 1]], axis=-1)
+    return np.asarray(v, np.float64)[..., AXES] * SIGNS[AXES]
+
+
+#: Flat indices of row 3 (origin) and row 1 (lens +Y) of a 4×4, in lightamp's axis order,
+#: and the signs that finish the conversion.
+_ROW3_ROW1 = np.array([12 + a for a in AXES] + [4 + a for a in AXES])
+_SIGNS6 = np.tile(SIGNS, 2)
+
+
+_THIS = operator.attrgetter("this")
 
 
 def _net_matrices(paths: list[NodePath]) -> NDArray[np.float32]:
     """``(N, 4, 4)`` float32 net (world) matrices, row-vector convention, in one array."""
+    if not paths:
+        return np.zeros((0, 4, 4), np.float32)
     return np.asarray(PTA_LMatrix4f([p.getNetTransform().getMat() for p in paths]))
 
 
@@ -132,8 +146,10 @@ class PandaAmplification:
         self._camera_problem: str | None = None
         self.paths: list[NodePath] = []
         self._lights: list[Any] = []                 # the light nodes (set_color)
-        self._base = np.zeros((0, 4), np.float32)    # base RGBA per light
-        self._written = np.zeros((0, 4), np.float32)
+        self._keys: list[int] = []                   # their C++ pointers
+        self._found_keys: list[int] | None = None    # every light node found, refused too
+        self._base = np.zeros((0, 4))                # base RGBA per light
+        self._written = np.zeros((0, 3))             # RGB last written
         #: every light node seen (by its C++ pointer) → (node, base colour)
         self._known: dict[int, tuple[Any, tuple[float, ...]]] = {}
         self._beams: list[tuple[NodePath, NodePath]] = []
@@ -143,22 +159,26 @@ class PandaAmplification:
         self.attached = True
 
     # --- finding lights --------------------------------------------------------------
-    def refresh(self) -> None:
-        """Find the root's lights again (added, removed, recoloured by the app)."""
+    def refresh(self, *, force: bool = True) -> None:
+        """Find the root's lights again (added, removed, recoloured by the app). The
+        periodic rescan (``force=False``) keeps everything when the same light nodes are
+        found with the colours last written; ``force`` re-reads all (refused ones too)."""
         found = (list(self.root.findAllMatches("**/+LightLensNode"))
                  + list(self.root.findAllMatches("**/+LightNode")))
         if not self.root.isEmpty() and _is_light(self.root.node()):
             found.insert(0, self.root)
+        keys = [p.node().this for p in found]      # the C++ nodes (wrappers are new)
+        if not force and keys == self._found_keys and self._colours_kept():
+            self._since_scan = 0                    # the same lights, as they were
+            return
         paths, kinds, names, bases, local = [], [], [], [], []
-        last = {node.this: w for node, w in zip(self._lights, self._written.tolist(),
-                                               strict=True)}
+        last = dict(zip(self._keys, self._written_f32().tolist(), strict=True))
         seen = set()
-        for path in found:
-            node = path.node()
-            key = node.this                          # the C++ node (wrappers are new)
+        for path, key in zip(found, keys, strict=True):
             if key in seen:
                 continue
             seen.add(key)
+            node = path.node()
             name = node.getName() or type(node).__name__
             kind = _KINDS.get(type(node))
             if kind is None:
@@ -179,15 +199,32 @@ class PandaAmplification:
             names.append(name)
             bases.append(base_colour)
             local.append(tuple(node.getDirection()) if kind == "directional" else (0, 1, 0))
+        self._found_keys = keys
+        self._states, self._state_keys = [], []     # see _world_matrices
+        self._matrices = np.zeros((0, 4, 4), np.float32)
         self.paths, self._lights = paths, [p.node() for p in paths]
-        self._index = {node.this: i for i, node in enumerate(self._lights)}
-        self._base = np.array(bases, np.float32).reshape(-1, 4)
-        self._written = self._base.copy()
-        self._local_dir = np.array(local, np.float64).reshape(-1, 3)
-        self._is_point = np.array([k == "point" for k in kinds], bool)
+        self._keys = [node.this for node in self._lights]
+        self._index = {key: i for i, key in enumerate(self._keys)}
+        self._base = np.array(bases, np.float64).reshape(-1, 4)
+        self._alpha = self._base[:, 3].tolist()
+        self._written = self._base[:, :3].copy()
+        self._directional = np.flatnonzero([k == "directional" for k in kinds])
+        self._sun_dir = np.array(local, np.float64).reshape(-1, 3)[self._directional]
         self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
         self.factor = np.ones(len(paths))
         self._since_scan = 0
+
+    def _written_f32(self) -> NDArray[np.float64]:
+        """The RGBA last written per light, as Panda3D keeps it (float32)."""
+        out = np.empty((len(self._keys), 4))
+        out[:, :3] = self._written.astype(np.float32)
+        out[:, 3] = np.float32(self._base[:, 3])
+        return out
+
+    def _colours_kept(self) -> bool:
+        """Whether every light still has the colour last written (no app change)."""
+        now = [tuple(node.getColor()) for node in self._lights]
+        return now == [tuple(r) for r in self._written_f32().tolist()]
 
     def _refuse(self, name: str, why: str) -> None:
         if self.refused.get(name) != why:
@@ -210,13 +247,12 @@ class PandaAmplification:
     def head(self) -> CameraHead:
         """This frame's head: the camera's net position and +Y axis, in lightamp's frame,
         and the gaze (if any)."""
-        m = np.asarray(PTA_LMatrix4f([self.camera.getNetTransform().getMat()]),
-                       np.float64)[0]
-        eye = to_lightamp(m[3, :3])
-        forward = to_lightamp(m[1, :3])
-        n = math.sqrt(float(forward @ forward))
-        if not (math.isfinite(n) and n > 1e-12):
-            raise ValueError("lightamp: camera has a zero or non-finite forward axis")
+        mat = self.camera.getNetTransform().getMat()
+        px, py, pz = mat.getRow3(3)
+        fx, fy, fz = mat.getRow3(1)
+        n = math.sqrt(fx * fx + fy * fy + fz * fz)
+        if not (math.isfinite(n + px + py + pz) and n > 1e-12):
+            raise ValueError("lightamp: camera has a zero or non-finite pose")
         gaze = self.gaze() if callable(self.gaze) else self.gaze
         if gaze is not None:
             g = to_lightamp(gaze)
@@ -224,22 +260,27 @@ class PandaAmplification:
             if not (math.isfinite(gn) and gn > 1e-12):
                 raise ValueError(f"lightamp: gaze must be a finite non-zero vector, got {gaze}")
             gaze = g / gn
-        return CameraHead(eye, forward / n, gaze)
+        return CameraHead(np.array((px, pz, -py)), np.array((fx / n, fz / n, -fy / n)), gaze)
 
     def step(self, dt: float = 1 / 60) -> NDArray[np.float64]:
         """Read the lights and camera, amplify once, write the colours; the task calls it
         each frame (call it yourself only for a frame you render without ``taskMgr``)."""
         self._since_scan += 1
         if self._since_scan >= self.rescan_frames:
-            self.refresh()
+            self.refresh(force=False)
         try:
-            m = _net_matrices(self.paths) if self.paths else np.zeros((0, 4, 4), np.float32)
+            m = self._world_matrices()
         except AssertionError:                   # a light's node was removed: find again
+            self._found_keys = None
             self.refresh()
-            m = _net_matrices(self.paths) if self.paths else np.zeros((0, 4, 4), np.float32)
-        position = to_lightamp(m[:, 3, :3])
-        direction = to_lightamp(np.einsum("ni,nij->nj", self._local_dir, m[:, :3, :3]))
-        self.lights.place(position, direction)
+            m = self._world_matrices()
+        # world origin (row 3) and lens axis (row 1) of each light, converted in one take
+        world = np.take(m.reshape(-1, 16), _ROW3_ROW1, axis=1)
+        world *= _SIGNS6
+        if self._directional.size:               # a DirectionalLight's own direction
+            d = np.einsum("ni,nij->nj", self._sun_dir, m[self._directional, :3, :3])
+            world[self._directional, 3:] = d[:, AXES] * SIGNS
+        self.lights.place(world[:, :3], world[:, 3:])
         try:
             head = self.head()
         except ValueError as exc:
@@ -256,15 +297,32 @@ class PandaAmplification:
             beam.setColorScale(f, f, f, 1.0)
         return factor
 
+    def _world_matrices(self) -> NDArray[np.float32]:
+        """``(N, 4, 4)`` net matrices of the lights, re-read only where the net
+        TransformState changed (Panda3D's states are immutable and shared, so the same
+        state object means the same transform; the states are held, so no pointer is
+        reused)."""
+        states = list(map(NodePath.getNetTransform, self.paths))
+        keys = list(map(_THIS, states))
+        if keys != self._state_keys:
+            if len(keys) != len(self._state_keys):
+                self._matrices = _net_matrices(self.paths)
+            else:
+                moved = [i for i, (a, b) in enumerate(zip(keys, self._state_keys, strict=True))
+                         if a != b]
+                self._matrices[moved] = np.asarray(PTA_LMatrix4f(
+                    [states[i].getMat() for i in moved]))
+            self._states, self._state_keys = states, keys
+        return self._matrices
+
     def _write(self, factor: NDArray[np.float64]) -> None:
-        colour = self._base.copy()
-        colour[:, :3] *= factor[:, None].astype(np.float32)
+        """``set_color(base × factor)`` for the lights whose colour changed."""
+        colour = self._base[:, :3] * factor[:, None]
         changed = np.flatnonzero((colour != self._written).any(axis=1))
         if changed.size:
-            rows = colour[changed].tolist()
-            nodes = self._lights
-            for i, rgba in zip(changed.tolist(), rows, strict=True):
-                nodes[i].setColor(tuple(rgba))
+            nodes, alpha = self._lights, self._alpha
+            for i, (r, g, b) in zip(changed.tolist(), colour[changed].tolist(), strict=True):
+                nodes[i].setColor((r, g, b, alpha[i]))
             self._written[changed] = colour[changed]
 
     # --- beams and detaching -----------------------------------------------------------

@@ -1,0 +1,311 @@
+"""Benchmark: the engine integrations' per-frame update against the naive per-light task.
+
+Run: ``python benchmarks/bench_integrations.py [--engine panda3d|pygfx|both] [--quick]``.
+
+For 8, 64 and 1,000 engine lights (point, spot and directional in turn, a quarter of them
+on a parent that moves every frame, the camera turning every frame) it times, per frame:
+
+- *integration*: ``PandaAmplification.step`` / ``PygfxAmplification.update``: read the
+  lights' world transforms, run the amplifier once, write the changed colours/intensities;
+- *naive*: what an app would write without lightamp, the paper's loop as a per-frame Python
+  task: for each light read its world position and direction from the engine, compute its
+  factor with plain floats, write ``set_color`` (Panda3D) or ``intensity`` (pygfx);
+- *engine frame*: the engine rendering the same scene (a lit plane) offscreen at 64×64,
+  without either (Panda3D's fixed-function lighting uses at most 8 of the lights, as GL
+  does; pygfx's forward shader all of them).
+
+"Cold, as a frame sees it": every frame is timed once, after the scene moved (nothing is
+repeated on an unchanged state); the table gives medians over the frames. Integration and
+naive run on two identical copies of the scene, interleaved frame by frame, so both see the
+same machine noise; their factors are checked equal (1e-5) at the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+import time
+
+import numpy as np
+from tqdm import tqdm
+
+from lightamp.core import Amplifier
+from lightamp.core.terms import fovea_radius
+
+S_F = fovea_radius()
+KINDS = ("point", "spot", "directional")
+
+
+def factor_of(kind: str, p, d, eye, gaze) -> float:
+    """The gain rule (gains 1) for one light, plain floats (the naive task's maths)."""
+    gx, gy, gz = gaze
+    f = 1.0
+    if kind != "directional":
+        vx, vy, vz = p[0] - eye[0], p[1] - eye[1], p[2] - eye[2]
+        dist = math.sqrt(vx * vx + vy * vy + vz * vz)
+        c = (vx * gx + vy * gy + vz * gz) / dist if dist > 0 else 0.0
+        if c > 0:
+            s = math.sqrt(max(1 - c * c, 0.0)) / c
+            f += 1.0 if s <= S_F else S_F / s
+    if kind != "point":
+        f += min(max(-(d[0] * gx + d[1] * gy + d[2] * gz), 0.0), 1.0)
+    return f
+
+
+# --- Panda3D ------------------------------------------------------------------------------
+_PANDA = []
+
+
+def panda_setup():
+    """One ShowBase for the whole run (Panda3D allows one per process)."""
+    if _PANDA:
+        return _PANDA[0]
+    from panda3d.core import loadPrcFileData
+
+    loadPrcFileData("bench", "window-type offscreen\nwin-size 64 64\nload-display p3headlessgl\n"
+                    "audio-library-name null\nsync-video false\nnotify-level error\n"
+                    "default-directnotify-level error\n")
+    from direct.showbase.ShowBase import ShowBase
+
+    base = ShowBase()
+    from panda3d.core import CardMaker
+
+    cm = CardMaker("ground")
+    cm.setFrame(-50, 50, -50, 50)
+    ground = base.render.attachNewNode(cm.generate())
+    ground.setP(-90)
+    _PANDA.append(base)
+    return base
+
+
+def timed_core(amp, log: list[float]) -> None:
+    """Wrap the integration's amplifier call so its share of the update is recorded."""
+    inner = amp.lights.update
+
+    def update(*args):
+        t0 = time.perf_counter()
+        out = inner(*args)
+        log.append(time.perf_counter() - t0)
+        return out
+
+    amp.lights.update = update
+
+
+def panda_scene(base, n: int, seed: int):
+    from panda3d.core import DirectionalLight, PointLight, Spotlight
+
+    rng = np.random.default_rng(seed)
+    root = base.render.attachNewNode(f"bench-{seed}")
+    mover = root.attachNewNode("mover")
+    lights = []
+    for i in range(n):
+        kind = KINDS[i % 3]
+        node = {"point": PointLight, "spot": Spotlight, "directional": DirectionalLight}[kind](
+            f"{kind}{i}")
+        node.setColor((*rng.random(3) * 0.5, 1))
+        path = (mover if i % 4 == 0 else root).attachNewNode(node)
+        path.setPos(*(rng.normal(size=3) * 20))
+        path.setHpr(*(rng.random(3) * 360))
+        base.render.setLight(path)
+        lights.append((path, node, kind, tuple(node.getColor())))
+    return root, mover, lights
+
+
+def panda_naive(base, lights, camera):
+    """The per-light Python task: Panda3D's own world queries, then set_color."""
+    from panda3d.core import LColor
+
+    render = base.render
+    eye = camera.getPos(render)
+    gaze = render.getRelativeVector(camera, (0, 1, 0))
+    gaze.normalize()
+    factors = []
+    for path, node, kind, colour in lights:
+        p = path.getPos(render)
+        if kind == "spot":
+            d = render.getRelativeVector(path, (0, 1, 0))
+        elif kind == "directional":
+            d = render.getRelativeVector(path, node.getDirection())
+        else:
+            d = None
+        if d is not None:
+            d.normalize()
+        f = factor_of(kind, p, d, eye, gaze)
+        node.setColor(LColor(colour[0] * f, colour[1] * f, colour[2] * f, colour[3]))
+        factors.append(f)
+    return factors
+
+
+def bench_panda(sizes, frames, moving: bool) -> list[tuple]:
+    from lightamp.integrations.panda3d import attach
+
+    base = panda_setup()
+    rows = []
+    for n in tqdm(sizes, desc="panda3d", file=sys.stderr):
+        root_a, mover_a, _ = panda_scene(base, n, 1)
+        root_b, mover_b, lights_b = panda_scene(base, n, 1)
+        amp = attach(base, root=root_a, amplifier=Amplifier())
+        ours, naive, frame, core = [], [], [], []
+        amp.refresh()
+        timed_core(amp, core)
+        for k in range(frames[n]):
+            t = k / 60
+            base.camera.setHpr(40 * math.sin(t * 3), 10 * math.cos(t * 2), 0)
+            for mover in (mover_a, mover_b) if moving else ():
+                mover.setPos(math.sin(t) * 5, t, 0)
+            order = (0, 1) if k % 2 == 0 else (1, 0)
+            for which in order:
+                t0 = time.perf_counter()
+                if which == 0:
+                    amp.step(1 / 60)
+                else:
+                    factors = panda_naive(base, lights_b, base.cam)
+                (ours if which == 0 else naive).append(time.perf_counter() - t0)
+            if k % 4 == 0:
+                t0 = time.perf_counter()
+                base.graphicsEngine.renderFrame()
+                frame.append(time.perf_counter() - t0)
+        names = [p.getName() for p in amp.paths]
+        by_name = dict(zip((p.getName() for p, *_ in lights_b), factors, strict=True))
+        assert np.allclose(amp.factor, [by_name[m] for m in names], atol=1e-5), "mismatch"
+        amp.detach()
+        root_a.removeNode()
+        root_b.removeNode()
+        base.render.clearLight()
+        rows.append(("panda3d", n, moving, statistics.median(ours), statistics.median(core),
+                     statistics.median(naive), statistics.median(frame)))
+    return rows
+
+
+# --- pygfx ----------------------------------------------------------------------------
+def gfx_scene(n: int, seed: int):
+    import pygfx as gfx
+
+    rng = np.random.default_rng(seed)
+    scene = gfx.Scene()
+    ground = gfx.Mesh(gfx.plane_geometry(100, 100), gfx.MeshPhongMaterial())
+    ground.local.rotation = (-math.sqrt(0.5), 0, 0, math.sqrt(0.5))
+    scene.add(ground)
+    mover = gfx.Group()
+    scene.add(mover)
+    lights = []
+    for i in range(n):
+        kind = KINDS[i % 3]
+        light = {"point": gfx.PointLight, "spot": gfx.SpotLight,
+                 "directional": gfx.DirectionalLight}[kind](intensity=float(rng.random() + 0.5))
+        light.name = f"{kind}{i}"
+        light.local.position = rng.normal(size=3) * 20
+        if kind != "point":
+            light.target.local.position = rng.normal(size=3) * 20
+        (mover if i % 4 == 0 else scene).add(light)
+        lights.append((light, kind, light.intensity))
+    camera = gfx.PerspectiveCamera(60, 1)
+    scene.add(camera)
+    return scene, mover, camera, lights
+
+
+def gfx_naive(lights, camera):
+    """The per-light Python task: pygfx's world positions/targets, then ``intensity``."""
+    m = camera.world.matrix
+    eye = m[:3, 3].tolist()
+    g = (-m[:3, 2]).tolist()
+    norm = math.sqrt(g[0] ** 2 + g[1] ** 2 + g[2] ** 2)
+    gaze = (g[0] / norm, g[1] / norm, g[2] / norm)
+    factors = []
+    for light, kind, base in lights:
+        p = light.world.position.tolist()
+        d = None
+        if kind != "point":
+            q = light.target.world.position.tolist()
+            d = [q[0] - p[0], q[1] - p[1], q[2] - p[2]]
+            dn = math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
+            d = [c / dn for c in d]
+        f = factor_of(kind, p, d, eye, gaze)
+        light.intensity = base * f
+        factors.append(f)
+    return factors
+
+
+def bench_pygfx(sizes, frames, moving: bool) -> list[tuple]:
+    import pygfx as gfx
+    from rendercanvas.offscreen import RenderCanvas
+
+    from lightamp.integrations.pygfx import attach
+
+    canvas = RenderCanvas(size=(64, 64), pixel_ratio=1)
+    renderer = gfx.WgpuRenderer(canvas, pixel_scale=1, ppaa="none")
+    rows = []
+    for n in tqdm(sizes, desc="pygfx", file=sys.stderr):
+        scene_a, mover_a, cam_a, _ = gfx_scene(n, 1)
+        scene_b, mover_b, cam_b, lights_b = gfx_scene(n, 1)
+        amp = attach(scene_a, cam_a, amplifier=Amplifier())
+        ours, naive, frame, core = [], [], [], []
+        timed_core(amp, core)
+        render_ok = True
+        for k in range(frames[n]):
+            t = k / 60
+            for cam, mover in ((cam_a, mover_a), (cam_b, mover_b)):
+                cam.local.rotation = (0.1 * math.sin(3 * t), 0.3 * math.sin(t), 0, 1)
+                if moving:
+                    mover.local.position = (math.sin(t) * 5, 0, t)
+            order = (0, 1) if k % 2 == 0 else (1, 0)
+            for which in order:
+                t0 = time.perf_counter()
+                if which == 0:
+                    amp.update(1 / 60)
+                else:
+                    factors = gfx_naive(lights_b, cam_b)
+                (ours if which == 0 else naive).append(time.perf_counter() - t0)
+            if render_ok and k % 4 == 0 and k > 0:
+                try:
+                    canvas.request_draw(lambda s=scene_b, c=cam_b: renderer.render(s, c))
+                    t0 = time.perf_counter()
+                    canvas.draw()
+                    frame.append(time.perf_counter() - t0)
+                except Exception as exc:  # a driver's limits on lights: say so, carry on
+                    print(f"pygfx could not render {n} lights: {str(exc).splitlines()[0]}",
+                          file=sys.stderr)
+                    render_ok = False
+            elif k == 0 and render_ok:
+                try:                                 # the first frame compiles shaders
+                    canvas.request_draw(lambda s=scene_b, c=cam_b: renderer.render(s, c))
+                    canvas.draw()
+                except Exception as exc:
+                    print(f"pygfx could not render {n} lights: {str(exc).splitlines()[0]}",
+                          file=sys.stderr)
+                    render_ok = False
+        names = amp.lights.names
+        by_name = dict(zip((light.name for light, *_ in lights_b), factors, strict=True))
+        assert np.allclose(amp.factor, [by_name[m] for m in names], atol=1e-5), "mismatch"
+        amp.detach()
+        rows.append(("pygfx", n, moving, statistics.median(ours), statistics.median(core),
+                     statistics.median(naive), statistics.median(frame) if frame else math.nan))
+    return rows
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--engine", choices=("panda3d", "pygfx", "both"), default="both")
+    ap.add_argument("--quick", action="store_true", help="fewer frames")
+    args = ap.parse_args(argv)
+    sizes = (8, 64, 1000)
+    frames = {8: 300, 64: 300, 1000: 40} if not args.quick else {8: 40, 64: 40, 1000: 8}
+    rows = []
+    for moving in (False, True):
+        if args.engine in ("panda3d", "both"):
+            rows += bench_panda(sizes, frames, moving)
+        if args.engine in ("pygfx", "both"):
+            rows += bench_pygfx(sizes, frames, moving)
+    print("| engine | lights | lights move | integration ms | of which amplifier ms "
+          "| naive task ms | naive / integration | engine frame ms |")
+    print("| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: |")
+    for engine, n, moving, ours, core, naive, frame in sorted(rows, key=lambda r: r[:3]):
+        fr = f"{frame * 1e3:.2f}" if math.isfinite(frame) else "—"
+        print(f"| {engine} | {n:,} | {'a quarter' if moving else 'no'} | {ours * 1e3:.3f} "
+              f"| {core * 1e3:.3f} | {naive * 1e3:.3f} | {naive / ours:.1f}× | {fr} |")
+
+
+if __name__ == "__main__":
+    main()
