@@ -9,19 +9,21 @@ from .core import (
     Amplifier,
     Beam,
     DirectionalLight,
+    Fov,
+    Head,
     HMDProfile,
     Light,
     LightSet,
     PointLight,
     Pose,
     SpotLight,
-    Viewer,
+    View,
     presets,
 )
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "PROFILES", "Amplifier", "Beam", "DirectionalLight", "HMDProfile", "Light", "LightSet",
-    "PointLight", "Pose", "SpotLight", "Viewer", "presets", "__version__",
+    "PROFILES", "Amplifier", "Beam", "DirectionalLight", "Fov", "HMDProfile", "Head", "Light",
+    "LightSet", "PointLight", "Pose", "SpotLight", "View", "presets", "__version__",
 ]
