@@ -63,6 +63,7 @@ from panda3d.core import (
     GeomVertexFormat,
     GeomVertexWriter,
     NodePath,
+    PandaNode,
     PointLight,
     PTA_LMatrix4f,
     Spotlight,
@@ -108,11 +109,11 @@ _SIGNS6 = np.tile(SIGNS, 2)
 _THIS = operator.attrgetter("this")
 
 
-def _net_matrices(paths: list[NodePath]) -> NDArray[np.float32]:
-    """``(N, 4, 4)`` float32 net (world) matrices, row-vector convention, in one array."""
-    if not paths:
-        return np.zeros((0, 4, 4), np.float32)
-    return np.asarray(PTA_LMatrix4f([p.getNetTransform().getMat() for p in paths]))
+def _matrices(mats: list[Any]) -> NDArray[np.float64]:
+    """Panda3D ``LMatrix4f`` objects as one ``(N, 4, 4)`` array (through one PTA)."""
+    if not mats:
+        return np.zeros((0, 4, 4))
+    return np.asarray(PTA_LMatrix4f(mats), np.float64)
 
 
 class PandaAmplification:
@@ -200,9 +201,20 @@ class PandaAmplification:
             bases.append(base_colour)
             local.append(tuple(node.getDirection()) if kind == "directional" else (0, 1, 0))
         self._found_keys = keys
-        self._states, self._state_keys = [], []     # see _world_matrices
-        self._matrices = np.zeros((0, 4, 4), np.float32)
         self.paths, self._lights = paths, [p.node() for p in paths]
+        # see _world_matrices: each light's parent, read once per distinct parent
+        parent_paths = [p.getParent() for p in paths]
+        where: dict[int, int] = {}
+        self._parents: list[NodePath] = []
+        for pp in parent_paths:
+            if pp.node().this not in where:
+                where[pp.node().this] = len(self._parents)
+                self._parents.append(pp)
+        self._parent_of = np.array([where[pp.node().this] for pp in parent_paths],
+                                   np.intp).reshape(-1)
+        self._local_keys: list[int] = []
+        self._parent_keys: list[int] = []
+        self._matrices = np.zeros((len(paths), 4, 4))
         self._keys = [node.this for node in self._lights]
         self._index = {key: i for i, key in enumerate(self._keys)}
         self._base = np.array(bases, np.float64).reshape(-1, 4)
@@ -297,22 +309,41 @@ class PandaAmplification:
             beam.setColorScale(f, f, f, 1.0)
         return factor
 
-    def _world_matrices(self) -> NDArray[np.float32]:
-        """``(N, 4, 4)`` net matrices of the lights, re-read only where the net
-        TransformState changed (Panda3D's states are immutable and shared, so the same
-        state object means the same transform; the states are held, so no pointer is
-        reused)."""
-        states = list(map(NodePath.getNetTransform, self.paths))
-        keys = list(map(_THIS, states))
-        if keys != self._state_keys:
-            if len(keys) != len(self._state_keys):
-                self._matrices = _net_matrices(self.paths)
-            else:
-                moved = [i for i, (a, b) in enumerate(zip(keys, self._state_keys, strict=True))
-                         if a != b]
-                self._matrices[moved] = np.asarray(PTA_LMatrix4f(
-                    [states[i].getMat() for i in moved]))
-            self._states, self._state_keys = states, keys
+    def _world_matrices(self) -> NDArray[np.float64]:
+        """``(N, 4, 4)`` world matrices of the lights (row-vector convention).
+
+        Panda3D recomputes a net transform per query once anything in the graph moved
+        (about 10 µs a light), so each light's *local* transform (``PandaNode`` keeps it:
+        no path walk) is composed with its parent's net transform, read once per distinct
+        parent. TransformStates are immutable and shared: the same state object means
+        the same transform, so only lights whose local or parent state changed are
+        composed again (the states are held, so no pointer is reused). A light moved to
+        another parent is seen at the next rescan."""
+        local = list(map(PandaNode.getTransform, self._lights))
+        local_keys = list(map(_THIS, local))
+        parents = [p.getNetTransform() for p in self._parents]
+        parent_keys = list(map(_THIS, parents))
+        if local_keys == self._local_keys and parent_keys == self._parent_keys:
+            return self._matrices
+        if len(local_keys) != len(self._local_keys):
+            self._local_m = _matrices([s.getMat() for s in local])
+            self._parent_m = _matrices([s.getMat() for s in parents])
+            moved = np.arange(len(local))
+        else:
+            moved_l = [i for i, (a, b) in enumerate(zip(local_keys, self._local_keys,
+                                                        strict=True)) if a != b]
+            moved_p = [i for i, (a, b) in enumerate(zip(parent_keys, self._parent_keys,
+                                                        strict=True)) if a != b]
+            if moved_l:
+                self._local_m[moved_l] = _matrices([local[i].getMat() for i in moved_l])
+            if moved_p:
+                self._parent_m[moved_p] = _matrices([parents[i].getMat() for i in moved_p])
+            moved = np.flatnonzero(np.isin(self._parent_of, moved_p))
+            moved = np.union1d(moved, np.asarray(moved_l, np.intp)).astype(np.intp)
+        self._matrices[moved] = np.matmul(self._local_m[moved],
+                                          self._parent_m[self._parent_of[moved]])
+        self._held = (local, parents)
+        self._local_keys, self._parent_keys = local_keys, parent_keys
         return self._matrices
 
     def _write(self, factor: NDArray[np.float64]) -> None:

@@ -45,12 +45,13 @@ from typing import Any
 
 import numpy as np
 import pygfx as gfx
+import pylinalg as la
 from numpy.typing import ArrayLike, NDArray
 
 from ..core.amplifier import Amplifier
 from .engine_lights import CameraHead, EngineLights, LightGains
 
-__all__ = ["LightGains", "PygfxAmplification", "attach", "beam"]
+__all__ = ["LightGains", "PygfxAmplification", "attach", "beam", "place_beam"]
 
 log = logging.getLogger("lightamp.integrations.pygfx")
 Array = NDArray[np.float64]
@@ -243,6 +244,8 @@ class PygfxAmplification:
             for mesh, light, rgba in self._beams:
                 i = index.get(id(light))
                 self._scale_beam(mesh, rgba, 1.0 if i is None else float(factor[i]))
+                if i is not None:
+                    place_beam(mesh, self._position[i], self._direction[i])
         return factor
 
     # --- beams and detaching -----------------------------------------------------------
@@ -281,8 +284,9 @@ def beam(light: gfx.SpotLight, *, length: float = 30.0, radius: float | None = N
          alpha: float = 0.25, segments: int = 24, rings: int = 8) -> gfx.Mesh:
     """An additive cone from a spot's position toward its target: depth-tested without
     depth writes, fading from ``alpha`` at the lamp to 0 at ``length`` (metres); ``radius``
-    at the far end defaults to ``length · tan(angle)``. The mesh is placed in world
-    coordinates for the light's pose now; parent it with the light if it moves."""
+    at the far end defaults to ``length · tan(angle)``. Its geometry runs along its local
+    −Z; it is placed on the light now (:func:`place_beam`), and every frame by
+    :meth:`PygfxAmplification.add_beam`."""
     if not isinstance(light, gfx.SpotLight):
         raise ValueError(f"lightamp: beam needs a SpotLight, got {type(light).__name__} "
                          f"{light.name!r}")
@@ -293,15 +297,6 @@ def beam(light: gfx.SpotLight, *, length: float = 30.0, radius: float | None = N
     t = np.repeat(np.linspace(0, 1, rings + 1), segments)
     a = np.tile(np.linspace(0, 2 * np.pi, segments, endpoint=False), rings + 1)
     local = np.stack([radius * t * np.cos(a), radius * t * np.sin(a), -length * t], axis=1)
-    origin = np.asarray(light.world.position, np.float64)
-    aim = np.asarray(light.target.world.position, np.float64) - origin
-    norm = float(np.linalg.norm(aim))
-    forward = aim / norm if norm > 1e-12 else np.array([0.0, 0.0, -1.0])
-    helper = np.array([0.0, 1.0, 0.0]) if abs(forward[1]) < 0.9 else np.array([1.0, 0, 0])
-    right = np.cross(forward, helper)
-    right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
-    world = origin + local @ np.stack([right, up, -forward])
     faces = []
     for r in range(rings):
         for s in range(segments):
@@ -309,14 +304,27 @@ def beam(light: gfx.SpotLight, *, length: float = 30.0, radius: float | None = N
             faces += [(i, j, i + segments), (j, j + segments, i + segments)]
     rgb = np.asarray(light.color.rgba[:3], np.float32)
     rgb = rgb / max(float(rgb.max()), 1e-9)
-    colours = np.empty((len(world), 4), np.float32)
+    colours = np.empty((len(local), 4), np.float32)
     colours[:, :3] = rgb
     colours[:, 3] = alpha * (1 - t)
-    geometry = gfx.Geometry(positions=world.astype(np.float32),
+    geometry = gfx.Geometry(positions=local.astype(np.float32),
                             indices=np.array(faces, np.int32), colors=colours)
     material = gfx.MeshBasicMaterial(color_mode="vertex", alpha_mode="add",
                                      depth_write=False, depth_test=True, side="both")
-    return gfx.Mesh(geometry, material)
+    mesh = gfx.Mesh(geometry, material)
+    place_beam(mesh, light.world.position,
+               light.target.world.position - light.world.position)
+    return mesh
+
+
+def place_beam(mesh: gfx.Mesh, position: ArrayLike, direction: ArrayLike) -> None:
+    """Put a beam's apex at ``position`` (world) with its axis along ``direction``."""
+    d = np.asarray(direction, np.float64)
+    n = float(np.linalg.norm(d))
+    if not (math.isfinite(n) and n > 1e-12):
+        return                                     # no direction this frame: leave it
+    mesh.local.position = position
+    mesh.local.rotation = la.quat_from_vecs((0.0, 0.0, -1.0), d / n)
 
 
 def attach(scene: gfx.WorldObject, camera: gfx.WorldObject, *, renderer: Any = None,
