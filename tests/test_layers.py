@@ -10,7 +10,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "lightamp"
 #: Allowed lightamp subpackages per layer, and the third-party packages it may use.
 ALLOWED = {
     "core": ({"core"}, {"numpy"}),
-    "scene": ({"core", "scene"}, {"numpy", "trimesh"}),
+    "scene": ({"core", "scene"}, {"numpy", "trimesh", "pygltflib"}),
     "render": ({"core", "scene", "render"}, {"numpy", "moderngl", "glfw", "PIL"}),
     "tracking": ({"core", "tracking"}, {"numpy"}),
     "tools": ({"core", "tools"}, {"numpy", "matplotlib", "PIL"}),
