@@ -87,10 +87,17 @@ def demo(config_path: Path | None, out_dir: Path, trace: Path | None, stereo: bo
               help="Stop after N frames (default: run until Esc or the window is closed).")
 @click.option("--screenshot", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the last frame shown, read back from the window, to this PNG.")
+@click.option("--light-scale", type=click.FloatRange(min=0, min_open=True), default=1.0,
+              show_default=True, help="Multiply a glTF scene's light intensities (candela, lux).")
+@click.argument("scene_path", metavar="[SCENE.glb]", required=False,
+                type=click.Path(dir_okay=False, path_type=Path))
 def view(config_path: Path | None, opentrack: str | None, source_spec: str | None,
          use_filter: bool, sets: tuple[str, ...], max_frames: int | None,
-         screenshot: Path | None) -> None:
-    """Interactive window: mouse-look, WASD; keys toggle amplification, stereo, HDR."""
+         screenshot: Path | None, light_scale: float, scene_path: Path | None) -> None:
+    """Interactive window: mouse-look, WASD; keys toggle amplification, stereo, HDR.
+
+    With SCENE.glb (glTF 2.0 with KHR_lights_punctual lights, as Blender exports it) it
+    shows that scene, its lights amplified, instead of the helicopter."""
     from .scenarios import load_config, run_viewer
     from .tracking import close_source, open_source
 
@@ -102,7 +109,8 @@ def view(config_path: Path | None, opentrack: str | None, source_spec: str | Non
         source = open_source(spec, filter=use_filter) if spec else None
         try:
             result = run_viewer(config, pose_source=source, max_frames=max_frames,
-                                screenshot=screenshot)
+                                screenshot=screenshot, scene_path=scene_path,
+                                light_scale=light_scale)
         finally:
             if source is not None:
                 close_source(source)

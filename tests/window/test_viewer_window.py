@@ -189,3 +189,25 @@ def test_the_cli_view_command_follows_opentrack(display, tmp_path, opentrack_sen
     # same yaw differ by ≈ 0.04 levels, from the helicopter's wall-clock time; these ≈ 7).
     assert np.abs(ahead - turned).mean() > 2.0
 
+
+
+def test_the_cli_views_a_users_gltf_scene(display, tmp_path):
+    """``lightamp view room.glb``: the user's scene in a real window, lit by its own
+    KHR_lights_punctual lights, with amplification on."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "user_scene_file", Path(__file__).resolve().parents[1] / "scenarios" / "test_user_scene.py")
+    helper = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(helper)
+    scene = helper.write_scene(tmp_path / "room.glb")
+    shot = tmp_path / "room.png"
+    proc = subprocess.run(
+        [sys.executable, "-m", "lightamp.cli", "view", str(scene), "--frames", "3",
+         "--screenshot", str(shot), "--set", "display.width=160", "--set",
+         "display.height=120"], capture_output=True, text=True, timeout=120,
+        env={**os.environ, "DISPLAY": display})
+    assert proc.returncode == 0, proc.stderr[-1500:]
+    img = np.asarray(Image.open(shot).convert("RGB"))
+    assert img.shape == (H, 2 * W, 3) and img.max() > 0

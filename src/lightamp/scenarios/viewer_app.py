@@ -36,6 +36,7 @@ from .config import ScenarioConfig
 from .demo import GLOW_SIZE_M
 from .motion import WINDOW_FACING, look_quat
 from .scenario import build_scenario
+from .user_scene import build_user_scenario
 
 #: Scripted input for :func:`run_viewer`: a glfw key code (a tap) or ``(code, action)``.
 KeyInput = int | tuple[int, int]
@@ -123,7 +124,8 @@ class ViewerResult:
 def run_viewer(config: ScenarioConfig, *, pose_source=None,  # noqa: ANN001 - any pose source
                max_frames: int | None = None, screenshot: str | os.PathLike[str] | None = None,
                time_step: float | None = None, keys: Mapping[int, Sequence[KeyInput]] | None = None,
-               vsync: bool = True) -> ViewerResult:
+               vsync: bool = True, scene_path: str | os.PathLike[str] | None = None,
+               light_scale: float = 1.0) -> ViewerResult:
     """Open a window on the scenario and run until it is closed (or ``Esc``).
 
     Parameters
@@ -142,6 +144,9 @@ def run_viewer(config: ScenarioConfig, *, pose_source=None,  # noqa: ANN001 - an
         release), a ``(code, glfw.PRESS | glfw.RELEASE)`` pair one event (hold ``W`` from
         one frame to another).
     vsync : swap at the display's refresh rate.
+    scene_path : a glTF 2.0 file to view instead of the helicopter scenario (its
+        ``KHR_lights_punctual`` lights amplified; see :mod:`lightamp.scene.gltf`), with
+        ``light_scale`` multiplying its light intensities.
 
     Raises
     ------
@@ -153,6 +158,8 @@ def run_viewer(config: ScenarioConfig, *, pose_source=None,  # noqa: ANN001 - an
     if time_step is not None and not (math.isfinite(time_step) and time_step > 0):
         raise ValueError(f"run_viewer: time_step must be a finite number > 0, got {time_step}")
     script = _check_keys(keys)
+    scenario = (None if scene_path is None else
+                build_user_scenario(config, scene_path, scale=light_scale))
     if not has_display():
         raise _no_display("DISPLAY and WAYLAND_DISPLAY are not set")
 
@@ -161,13 +168,15 @@ def run_viewer(config: ScenarioConfig, *, pose_source=None,  # noqa: ANN001 - an
 
     w, h = config.resolution
     try:
-        win = Window(2 * w, h, "lightamp: helicopter searchlight", vsync=vsync)
+        title = "lightamp: " + ("helicopter searchlight" if scene_path is None
+                                else Path(scene_path).name)
+        win = Window(2 * w, h, title, vsync=vsync)
     except RenderError as exc:
         raise _no_display(str(exc)) from None
     with win:
         return _loop(config, win, pose_source, max_frames=max_frames,
                      screenshot=None if screenshot is None else Path(screenshot),
-                     time_step=time_step, script=script)
+                     time_step=time_step, script=script, scenario=scenario)
 
 
 def _check_keys(keys: Mapping[int, Sequence[KeyInput]] | None
@@ -206,11 +215,14 @@ class ViewerSession:
     config : the scenario.
     ctx : the moderngl context to render with (the window's, or a headless one).
     pose_source : drives the head instead of mouse and keys, if given.
+    scenario : what to view (default: the helicopter scenario built from ``config``;
+        :func:`~lightamp.scenarios.user_scene.build_user_scenario` makes one from a file).
     """
 
-    def __init__(self, config: ScenarioConfig, ctx, pose_source=None) -> None:  # noqa: ANN001
+    def __init__(self, config: ScenarioConfig, ctx, pose_source=None,  # noqa: ANN001
+                 scenario=None) -> None:  # noqa: ANN001 - HelicopterScenario | UserScenario
         self.config, self.ctx, self.pose_source = config, ctx, pose_source
-        self.scenario = build_scenario(config)
+        self.scenario = build_scenario(config) if scenario is None else scenario
         self.head = _Head(self.scenario.eye, *_yaw_pitch_towards(
             self.scenario.eye, self.scenario.lamp_position(config.helicopter.front_time)))
         self.amplified, self.stereo = True, config.display.stereo
@@ -281,11 +293,11 @@ _KEYS = {"KEY_SPACE": "amplified", "KEY_T": "stereo", "KEY_H": "mode", "KEY_P": 
 
 def _loop(config: ScenarioConfig, win, pose_source, *, max_frames: int | None,  # noqa: ANN001
           screenshot: Path | None, time_step: float | None,
-          script: dict[int, list[tuple[int, int]]]) -> ViewerResult:
+          script: dict[int, list[tuple[int, int]]], scenario=None) -> ViewerResult:  # noqa: ANN001
     import glfw
 
     toggles = {getattr(glfw, name): what for name, what in _KEYS.items()}
-    session = ViewerSession(config, win.ctx, pose_source)
+    session = ViewerSession(config, win.ctx, pose_source, scenario)
     if pose_source is None:
         win.capture_cursor()
 

@@ -1,0 +1,79 @@
+"""`lightamp view my_scene.glb`: a user's glTF scene in the viewer, its lights amplified."""
+
+import math
+
+import numpy as np
+import pygltflib
+import pytest
+import trimesh
+
+from lightamp.scenarios.user_scene import build_user_scenario
+
+
+def write_scene(path):
+    """A floor (trimesh's exporter) and two lights (pygltflib): a spot hanging 3 m above
+    it, pointing down, the brightest; a dim point light at the side."""
+    floor = trimesh.creation.box((8.0, 0.1, 8.0))
+    trimesh.Scene(floor).export(str(path))
+    doc = pygltflib.GLTF2().load(str(path))
+    doc.extensionsUsed = [*(doc.extensionsUsed or []), "KHR_lights_punctual"]
+    doc.extensions = {"KHR_lights_punctual": {"lights": [
+        {"type": "spot", "name": "lamp", "intensity": 6.0,
+         "spot": {"outerConeAngle": 0.6, "innerConeAngle": 0.3}, "extras": {"gain_d": 2.0}},
+        {"type": "point", "name": "side", "intensity": 0.5},
+    ]}}
+    s = math.sqrt(0.5)
+    first = len(doc.nodes)
+    doc.nodes += [
+        pygltflib.Node(name="lamp", translation=[0, 3, 0], rotation=[-s, 0, 0, s],
+                       extensions={"KHR_lights_punctual": {"light": 0}}),
+        pygltflib.Node(name="side", translation=[3, 1, 0],
+                       extensions={"KHR_lights_punctual": {"light": 1}}),
+    ]
+    doc.scenes[doc.scene or 0].nodes += [first, first + 1]
+    doc.save(str(path))
+    return path
+
+
+def test_session_views_a_gltf_scene_with_its_lights_amplified(gl, small_config, tmp_path):
+    from lightamp.render import create_headless_context
+    from lightamp.scenarios.viewer_app import ViewerSession
+
+    scenario = build_user_scenario(small_config, write_scene(tmp_path / "room.glb"))
+    assert scenario.lamp.name == "lamp"
+    ctx = create_headless_context()
+    session = ViewerSession(small_config, ctx, scenario=scenario)
+    try:
+        amplified = session.frame(1 / 30)
+        assert amplified.max() > 0
+        lamp = scenario.lamp
+        gaze = np.array([0.0, 3.0, 0.0]) - scenario.eye
+        a = max(0.0, float(np.array([0.0, 1.0, 0.0]) @ gaze / np.linalg.norm(gaze)))
+        assert a > 0                                   # it shines down; we look up at it
+        assert lamp.effective == pytest.approx(6.0 * (1 + 2.0 * 1.0 + a), rel=1e-6)  # D = 1
+        session.toggle("amplified")
+        plain = session.frame(1 / 30)
+        assert lamp.effective == 6.0
+        assert amplified.astype(float).mean() > plain.astype(float).mean()
+    finally:
+        session.close()
+        ctx.release()
+
+
+def test_a_scene_without_lights_is_a_clear_error(small_config, tmp_path):
+    path = tmp_path / "dark.glb"
+    trimesh.Scene(trimesh.creation.box()).export(str(path))
+    with pytest.raises(ValueError, match="no KHR_lights_punctual lights"):
+        build_user_scenario(small_config, path)
+
+
+def test_cli_view_names_a_bad_scene_file(tmp_path):
+    from click.testing import CliRunner
+
+    from lightamp.cli import main
+
+    bad = tmp_path / "broken.glb"
+    bad.write_bytes(b"nope")
+    result = CliRunner().invoke(main, ["view", str(bad)])
+    assert result.exit_code != 0
+    assert "broken.glb" in result.output and "Traceback" not in result.output
