@@ -15,7 +15,9 @@ ALLOWED = {
     "tracking": ({"core", "tracking"}, {"numpy"}),
     "tools": ({"core", "tools"}, {"numpy", "matplotlib", "PIL"}),
     "integrations": ({"core", "integrations"}, {"numpy", "panda3d", "pygfx", "pylinalg"}),
-    "scenarios": ({"core", "scene", "render", "tracking", "tools", "scenarios"},
+    "outputs": ({"core", "scene", "render", "tracking", "outputs"},
+                {"numpy", "moderngl", "glfw", "xr", "OpenGL"}),
+    "scenarios": ({"core", "scene", "render", "tracking", "tools", "outputs", "scenarios"},
                   {"numpy", "pydantic", "annotated_types", "tqdm", "imageio", "glfw"}),
 }
 

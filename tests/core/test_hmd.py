@@ -1,4 +1,4 @@
-"""Head pose, HMD profiles (SPEC §7) and per-eye matrices."""
+"""Head pose, HMD profiles and per-eye matrices."""
 
 import math
 

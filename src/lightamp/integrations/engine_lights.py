@@ -49,10 +49,14 @@ class EngineLights:
 
     Parameters
     ----------
-    names : one name per light (for reports), in the engine's order.
-    kinds : ``"point"``, ``"spot"`` or ``"directional"`` per light.
-    gains : optional :class:`LightGains` by light name.
-    amplifier : used for its default gains.
+    names
+        one name per light (for reports), in the engine's order.
+    kinds
+        ``"point"``, ``"spot"`` or ``"directional"`` per light.
+    gains
+        optional :class:`LightGains` by light name.
+    amplifier
+        used for its default gains.
     """
 
     def __init__(self, names: Sequence[str], kinds: Sequence[str],

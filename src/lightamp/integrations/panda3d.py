@@ -122,14 +122,20 @@ class PandaAmplification:
 
     Attributes
     ----------
-    amplifier : the :class:`~lightamp.core.Amplifier` run each frame (rules, gains,
+    amplifier
+        the :class:`~lightamp.core.Amplifier` run each frame (rules, gains,
         ``max_gain``, ``rise_s``/``fall_s``, presets).
-    gaze : ``None`` (the camera's forward axis), a unit direction in Panda3D world
+    gaze
+        ``None`` (the camera's forward axis), a unit direction in Panda3D world
         coordinates, or a callable returning one each frame (an eye tracker).
-    paths : the light NodePaths amplified, in the light set's order.
-    factor : this frame's effective/base per light (same order).
-    problems : light name → why it is refused or left at its base.
-    frames : amplifications run (one per rendered frame).
+    paths
+        the light NodePaths amplified, in the light set's order.
+    factor
+        this frame's effective/base per light (same order).
+    problems
+        light name → why it is refused or left at its base.
+    frames
+        amplifications run (one per rendered frame).
     """
 
     def __init__(self, base: Any, camera: NodePath | None, amplifier: Amplifier | None,

@@ -65,12 +65,18 @@ class PygfxAmplification:
 
     Attributes
     ----------
-    amplifier : the :class:`~lightamp.core.Amplifier` run each frame.
-    gaze : ``None`` (the camera's −Z), a unit world direction, or a callable giving one.
-    lights_found : the pygfx lights amplified, in the light set's order.
-    factor : this frame's effective/base per light.
-    problems : light name → why it is refused or left at its base.
-    frames : amplifications run.
+    amplifier
+        the :class:`~lightamp.core.Amplifier` run each frame.
+    gaze
+        ``None`` (the camera's −Z), a unit world direction, or a callable giving one.
+    lights_found
+        the pygfx lights amplified, in the light set's order.
+    factor
+        this frame's effective/base per light.
+    problems
+        light name → why it is refused or left at its base.
+    frames
+        amplifications run.
     """
 
     def __init__(self, scene: gfx.WorldObject, camera: gfx.WorldObject,
