@@ -91,7 +91,8 @@ def render(base, frames=1):
 
 
 def predicted(eye, gaze, lamp, lamp_dir, gain_d=1.0, gain_a=1.0):
-    """SPEC §3-4 by hand, in Panda3D's frame (angles and dot products do not care)."""
+    """The terms and the gain rule by hand, in Panda3D's frame (angles and dot products do
+    not care)."""
     gaze = gaze / np.linalg.norm(gaze)
     v = lamp - eye
     cos_t = float(v @ gaze / np.linalg.norm(v))
@@ -342,7 +343,7 @@ def test_app_colour_change_becomes_the_base(showbase, panda_root):
 
 
 def test_helicopter_preset_gains_and_beam(showbase, panda_root):
-    """The helicopter preset on a lamp of base colour 5×: 5 + 5·D + 6·A (SPEC §4) with the
+    """The helicopter preset on a lamp of base colour 5×: 5 + 5·D + 6·A (paper Figure 2) with the
     beam-line term from per-light gains; the beam's colour scale follows effective/base."""
     base = showbase
     lamp = spot_lamp(base, panda_root, colour=0.05, name="searchlight")

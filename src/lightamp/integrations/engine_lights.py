@@ -36,7 +36,7 @@ KINDS = {"directional": DIRECTIONAL, "point": POINT, "spot": SPOT}
 class LightGains:
     """Per-light settings an app may give by light name: the gain rule's ``gain_d`` and
     ``gain_a`` (``None``: the amplifier's), and a visible beam's ``d_min``/``d_max``
-    (metres; a spot with them uses the beam-line term, SPEC §3)."""
+    (metres; a spot with them uses the beam-line term)."""
 
     gain_d: float | None = None
     gain_a: float | None = None

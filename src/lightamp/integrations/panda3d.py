@@ -10,7 +10,8 @@ amp.detach()                           # every light back to its own colour, exa
 
 **When it runs.** One task, ``"lightamp-amplify"``, at ``sort=49``: after the app's tasks
 (default sort 0), intervals (20) and collisions (30), before ``igLoop`` renders (50), so the
-colours drawn in frame k come from frame k's camera pose and light transforms (SPEC §5).
+colours drawn in frame k come from frame k's camera pose and light transforms (the
+method's frame order).
 One amplification per frame, for the camera node (the cyclopean eye: a stereo lens or two
 stereo display regions on it share it).
 
@@ -19,7 +20,7 @@ stereo display regions on it share it).
 once by :meth:`PandaAmplification.refresh`, or when a light node was removed), so lights
 added or removed later are picked up. Each light's *base* colour is its ``get_color()`` when
 found; each frame the integration writes ``base × effective`` with ``set_color`` (lightamp's
-base intensity is 1, so ``effective`` is the factor of SPEC §4). A colour the app sets
+base intensity is 1, so ``effective`` is the gain rule's factor). A colour the app sets
 itself while attached becomes the new base at the next rescan. :meth:`detach` writes every
 base colour back (the same float32 values).
 

@@ -10,9 +10,9 @@ amp.detach()                                     # every light back to its own i
 **When it runs.** With ``renderer=``, on the renderer's ``before_render`` event, which
 pygfx dispatches once per frame (the first ``render`` after a flush) before it reads the
 lights, after the app has moved things: frame k's intensities come from frame k's camera
-pose (SPEC §5). Several ``render`` calls into one frame (two eye cameras, side by side) share
-that one amplification. Without a renderer, call :meth:`PygfxAmplification.update` yourself
-before ``renderer.render``.
+pose (the method's frame order). Several ``render`` calls into one frame (two eye
+cameras, side by side) share that one amplification. Without a renderer, call
+:meth:`PygfxAmplification.update` yourself before ``renderer.render``.
 
 **The head** is ``camera``'s world pose: any ``WorldObject`` looking down its −Z with +Y
 up (a camera, or for stereo the group that carries both eye cameras; note that pygfx's

@@ -7,7 +7,7 @@ their local −Z), so node transforms carry over unchanged. Meshes come through 
 ``baseColorFactor`` as diffuse and ambient colour); lights through pygltflib, each at its
 node's world position and −Z axis.
 
-Light parameters (glTF → lightamp, SPEC §2):
+Light parameters (glTF → lightamp):
 
 - ``color`` (linear RGB) → ``color``; ``intensity`` → ``intensity × scale``:
   point and spot lights are in candela, so at ``scale = 1`` a 1 cd light lights a white
