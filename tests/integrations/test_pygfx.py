@@ -328,3 +328,40 @@ def test_helicopter_preset_and_beam(gfx_canvas):
     assert cone.geometry.colors.data[0, 0] == pytest.approx(1.0)
     with pytest.raises(ValueError, match="SpotLight"):
         beam(gfx.PointLight())
+
+
+def test_adaptation_paper_rule_and_app_gaze():
+    """rise_s/fall_s, the paper-literal rule and an eye tracker's gaze reach the lights."""
+    scene, camera, lamp = make_scene()
+    look_at_lamp(camera)
+    amp = attach(scene, camera, amplifier=Amplifier(gain_d=1.5, rise_s=0.5))
+    first = amp.update(0.0)[0]                     # the first frame starts at its target
+    assert first == pytest.approx(2.5)
+    look_away(camera)
+    amp.update(0.1)
+    assert amp.factor[0] == pytest.approx(1.0)     # no fall_s: dims at once
+    look_at_lamp(camera)
+    rising = amp.update(0.1)[0]
+    assert rising == pytest.approx(1 + 1.5 * (1 - math.exp(-0.1 / 0.5)), rel=1e-9)
+    assert lamp.intensity == pytest.approx(0.3 * rising, rel=1e-6)
+    amp.detach()
+
+    look_away(camera)
+    amp = attach(scene, camera, amplifier=Amplifier(gain_d=1.5), gaze=LAMP / 5.0)
+    assert amp.update(0.0)[0] == pytest.approx(2.5)  # the tracked gaze, not the head
+    amp.gaze = lambda: (1.0, 0.0, 0.0)
+    assert amp.update(0.0)[0] < 2.5
+    amp.detach()
+
+    bulb = gfx.PointLight(intensity=1.0)
+    bulb.local.position = (0, 0, -10)
+    scene.add(bulb)
+    look_away(camera)
+    amp = attach(scene, camera, amplifier=presets.paper_literal())
+    f = amp.update(0.0)
+    assert f[amp.lights_found.index(bulb)] == 0.0    # behind the view: the paper dims it
+    look_at_lamp(camera)
+    f = amp.update(0.0)
+    assert f[amp.lights_found.index(bulb)] == pytest.approx(1 / S_F)   # 1 / max(s, s_f)
+    amp.detach()
+    assert bulb.intensity == 1.0 and lamp.intensity == np.float32(0.3)
