@@ -399,3 +399,26 @@ def test_stereo_display_regions_share_one_amplification(showbase, panda_root):
         main.setActive(True)
         base.camLens.setInterocularDistance(0)
         base.camLens.setAspectRatio(96 / 64)
+
+
+def test_a_lens_view_vector_sets_the_spot_axis_and_the_gaze(showbase, panda_root):
+    """A lens may look along another axis than +Y (Ursina's cameras look along +Z): the
+    spot shines, and the camera looks, along their lenses' view vectors."""
+    base = showbase
+    spot = panda_root.attachNewNode(Spotlight("sideways"))
+    spot.node().getLens().setViewVector((1, 0, 0), (0, 0, 1))
+    spot.setPosHpr(1, 2, 3, 30, 10, 0)
+    lens = base.camLens
+    lens.setViewVector((0, 0, 1), (0, 1, 0))
+    try:
+        amp = attach(base, root=panda_root)
+        amp.step()
+        d = np.array(base.render.getRelativeVector(spot, (1, 0, 0)))
+        i = amp.paths.index(spot)
+        assert np.allclose(amp.lights.set.direction[i], to_lightamp(d / np.linalg.norm(d)),
+                           atol=1e-5)
+        g = np.array(base.render.getRelativeVector(base.cam, (0, 0, 1)))
+        assert np.allclose(amp.head().forward, to_lightamp(g / np.linalg.norm(g)), atol=1e-5)
+        amp.detach()
+    finally:
+        lens.setViewVector((0, 1, 0), (0, 0, 1))

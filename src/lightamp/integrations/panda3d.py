@@ -33,9 +33,11 @@ keeps its base colour until it is usable again.
 **Coordinates**, written once in :func:`to_lightamp`: Panda3D is right-handed and Z-up
 with +Y forward; lightamp is right-handed and Y-up with −Z forward, so a Panda3D point or
 vector ``(x, y, z)`` is lightamp's ``(x, z, −y)`` (a proper rotation, −90° about X). A
-spotlight shines along its lens's +Y; a ``DirectionalLight`` along its ``get_direction()``;
-a camera looks along its +Y with +Z up. Each is carried to the world through the node's
-net transform (rotated, scaled, nested parents), rows of Panda3D's row-vector matrices.
+spotlight shines along its lens's view vector (+Y unless set otherwise); a
+``DirectionalLight`` along its ``get_direction()``; a camera looks along its lens's view
+vector (+Y by default; Ursina sets +Z, with +Y up). Each is carried to the world through
+the node's net transform (rotated, scaled, nested parents), rows of Panda3D's row-vector
+matrices.
 
 **Rendering.** Panda3D's fixed-function lighting evaluates the OpenGL equation per vertex,
 so lit surfaces need vertices where the light varies. Its automatic shader generator
@@ -99,6 +101,16 @@ def to_lightamp(v: ArrayLike) -> Array:
 def from_lightamp(v: ArrayLike) -> Array:
     """lightamp points or vectors ``(..., 3)`` in Panda3D's frame: ``(x, −z, y)``."""
     return np.asarray(v, np.float64)[..., AXES] * SIGNS[AXES]
+
+
+def _local_axis(node: Any, kind: str) -> tuple[float, float, float]:
+    """The axis a light shines along in its own frame: a ``DirectionalLight``'s direction,
+    a spotlight's lens view vector (+Y unless the app set another, as Ursina does)."""
+    if kind == "directional":
+        return tuple(node.getDirection())
+    if kind == "spot":
+        return tuple(node.getLens().getViewVector())
+    return (0.0, 1.0, 0.0)
 
 
 #: Flat indices of row 3 (origin) and row 1 (lens +Y) of a 4×4, in lightamp's axis order,
@@ -206,7 +218,7 @@ class PandaAmplification:
             kinds.append(kind)
             names.append(name)
             bases.append(base_colour)
-            local.append(tuple(node.getDirection()) if kind == "directional" else (0, 1, 0))
+            local.append(_local_axis(node, kind))
         self._found_keys = keys
         self.paths, self._lights = paths, [p.node() for p in paths]
         # see _world_matrices: each light's parent, read once per distinct parent
@@ -227,8 +239,10 @@ class PandaAmplification:
         self._base = np.array(bases, np.float64).reshape(-1, 4)
         self._alpha = self._base[:, 3].tolist()
         self._written = self._base[:, :3].copy()
-        self._directional = np.flatnonzero([k == "directional" for k in kinds])
-        self._sun_dir = np.array(local, np.float64).reshape(-1, 3)[self._directional]
+        self._local_dir = np.array(local, np.float64).reshape(-1, 3)
+        # lights whose axis is not the lens's default +Y (directional lights, a lens with
+        # its own view vector as Ursina sets): carried through their matrix separately
+        self._own_axis = np.flatnonzero(np.any(self._local_dir != (0.0, 1.0, 0.0), axis=1))
         self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
         self.factor = np.ones(len(paths))
         self._since_scan = 0
@@ -268,7 +282,9 @@ class PandaAmplification:
         and the gaze (if any)."""
         mat = self.camera.getNetTransform().getMat()
         px, py, pz = mat.getRow3(3)
-        fx, fy, fz = mat.getRow3(1)
+        node = self.camera.node()
+        view = node.getLens().getViewVector() if hasattr(node, "getLens") else (0, 1, 0)
+        fx, fy, fz = mat.xformVec(view)
         n = math.sqrt(fx * fx + fy * fy + fz * fz)
         if not (math.isfinite(n + px + py + pz) and n > 1e-12):
             raise ValueError("lightamp: camera has a zero or non-finite pose")
@@ -296,9 +312,10 @@ class PandaAmplification:
         # world origin (row 3) and lens axis (row 1) of each light, converted in one take
         world = np.take(m.reshape(-1, 16), _ROW3_ROW1, axis=1)
         world *= _SIGNS6
-        if self._directional.size:               # a DirectionalLight's own direction
-            d = np.einsum("ni,nij->nj", self._sun_dir, m[self._directional, :3, :3])
-            world[self._directional, 3:] = d[:, AXES] * SIGNS
+        if self._own_axis.size:
+            k = self._own_axis
+            d = np.einsum("ni,nij->nj", self._local_dir[k], m[k, :3, :3])
+            world[k, 3:] = d[:, AXES] * SIGNS
         self.lights.place(world[:, :3], world[:, 3:])
         try:
             head = self.head()
