@@ -35,6 +35,16 @@ def showbase():
     base.destroy()
 
 
+@pytest.fixture(autouse=True)
+def session_gl_context_current_again(gl_ctx):
+    """Panda3D draws with an OpenGL context of its own, and wgpu makes an EGL context
+    while it looks for adapters: either leaves its context current on this thread. After
+    each test here the session's moderngl context is made current again, as the GL tests
+    that use it directly expect (without this, their float and depth textures fail)."""
+    yield
+    gl_ctx.__enter__()
+
+
 @pytest.fixture
 def panda_root(showbase):
     """A fresh subgraph under ``render`` for one test (lights cleared afterwards)."""

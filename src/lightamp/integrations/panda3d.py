@@ -80,8 +80,6 @@ __all__ = ["LightGains", "PandaAmplification", "attach", "to_lightamp", "from_li
 log = logging.getLogger("lightamp.integrations.panda3d")
 Array = NDArray[np.float64]
 
-#: Panda3D world → lightamp world: ``(x, y, z) → (x, z, −y)`` (see the module docstring).
-PANDA_TO_LIGHTAMP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
 _KINDS = {PointLight: "point", Spotlight: "spot", DirectionalLight: "directional"}
 _UNSUPPORTED = {"AmbientLight": "ambient light is not amplified",
@@ -89,7 +87,8 @@ _UNSUPPORTED = {"AmbientLight": "ambient light is not amplified",
                 "SphereLight": "area lights are not supported"}
 
 
-#: The same map as an index and a sign per column: ``v[..., AXES] * SIGNS``.
+#: Panda3D world → lightamp world, ``(x, y, z) → (x, z, −y)`` (see the module docstring),
+#: as an index and a sign per column: ``v[..., AXES] * SIGNS``.
 AXES, SIGNS = [0, 2, 1], np.array([1.0, 1.0, -1.0])     # back: v[..., AXES] * SIGNS[AXES]
 
 
