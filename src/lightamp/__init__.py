@@ -7,13 +7,13 @@ in subpackages and are imported only when used.
 from .core import (
     PROFILES,
     Amplifier,
+    AmplifierLights,
     Beam,
     DirectionalLight,
     Fov,
     Head,
     HMDProfile,
     Light,
-    LightSet,
     PointLight,
     Pose,
     SpotLight,
@@ -25,5 +25,5 @@ __version__ = "0.1.0"
 
 __all__ = [
     "PROFILES", "Amplifier", "Beam", "DirectionalLight", "Fov", "HMDProfile", "Head", "Light",
-    "LightSet", "PointLight", "Pose", "SpotLight", "View", "presets", "__version__",
+    "AmplifierLights", "PointLight", "Pose", "SpotLight", "View", "presets", "__version__",
 ]

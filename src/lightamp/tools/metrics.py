@@ -75,7 +75,7 @@ def relative_luminance(image: ArrayLike, *, encoding: Encoding = "srgb") -> Arra
     return rgb @ REC709
 
 
-def pixel_rays(height: int, width: int, projection: ArrayLike) -> Array:
+def eye_pixel_directions(height: int, width: int, projection: ArrayLike) -> Array:
     """Unit eye-space directions through the pixel centres, ``(H, W, 3)``, row 0 at the top.
 
     ``projection`` is the eye's 4×4 OpenGL projection (symmetric or off-axis); the image
@@ -130,7 +130,7 @@ def foveal_mask(height: int, width: int, view: View | HMDProfile | str | None = 
         if not (math.isfinite(n) and n > 0):
             raise ValueError(f"foveal_mask: gaze must be a finite non-zero direction, got {g}")
         eye_gaze = view.rotation.T @ (g / n)
-    rays = pixel_rays(height, width, view.projection())
+    rays = eye_pixel_directions(height, width, view.projection())
     return rays @ eye_gaze >= math.cos(math.radians(fovea_deg) / 2)
 
 
