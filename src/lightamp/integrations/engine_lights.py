@@ -1,4 +1,4 @@
-"""An engine's lights as one set of the amplifier's light arrays, updated in place.
+"""An engine's lights as one :class:`~lightamp.core.AmplifierLights`, updated in place.
 
 Both integrations keep the lights they found in one of these: fixed per-light fields
 (kind, gains, beam) are packed when the engine's light list changes; every frame the
@@ -24,12 +24,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.amplifier import Amplifier
+from ..core.light_arrays import AmplifierLights
 from ..core.lights import DIRECTIONAL, POINT, SPOT
-
-try:                         # the amplifier's light arrays (``LightSet`` before the rename)
-    from ..core.light_arrays import AmplifierLights as LightArrays
-except ImportError:          # pragma: no cover - whichever the core has
-    from ..core.lights import LightSet as LightArrays
 
 Array = NDArray[np.float64]
 log = logging.getLogger("lightamp.integrations")
@@ -50,8 +46,8 @@ class LightGains:
 
 
 class EngineLights:
-    """The lights one integration found, as the amplifier's light arrays (see the module
-    docstring).
+    """The lights one integration found, as one :class:`~lightamp.core.AmplifierLights`
+    (see the module docstring).
 
     Parameters
     ----------
@@ -82,7 +78,7 @@ class EngineLights:
                          for k, g in zip(kind.tolist(), per, strict=True)], bool).reshape(n)
         direction = np.zeros((n, 3))
         direction[:, 2] = -1.0
-        self.set = LightArrays(
+        self.set = AmplifierLights(
             kind, np.zeros((n, 3)), direction, np.ones(n),
             gain_d=column("gain_d", amplifier.gain_d), gain_a=column("gain_a", amplifier.gain_a),
             beam=beam if beam.any() else None,
