@@ -77,3 +77,29 @@ def test_cli_view_names_a_bad_scene_file(tmp_path):
     result = CliRunner().invoke(main, ["view", str(bad)])
     assert result.exit_code != 0
     assert "broken.glb" in result.output and "Traceback" not in result.output
+
+
+def test_render_scene_renders_a_gltf_scene_headless(gl, tmp_path):
+    """``lightamp render-scene out.png --scene room.glb``: the file's lamp amplified when
+    looked at, at its base when looked away from."""
+    import re
+
+    from click.testing import CliRunner
+    from PIL import Image
+
+    from lightamp.cli import main
+
+    scene = write_scene(tmp_path / "room.glb")
+    effective = {}
+    for gaze in ("lamp", "away"):
+        out = tmp_path / f"{gaze}.png"
+        result = CliRunner().invoke(main, ["render-scene", str(out), "--scene", str(scene),
+                                           "--size", "64x48", "--samples", "0",
+                                           "--gaze", gaze])
+        assert result.exit_code == 0, result.output
+        assert Image.open(out).size == (64, 48)
+        effective[gaze] = float(re.search(r"lamp=([0-9.]+)", result.output).group(1))
+    assert effective["lamp"] > 3 * 6.0 and effective["away"] == 6.0
+    bad = CliRunner().invoke(main, ["render-scene", str(tmp_path / "x.png"), "--scene",
+                                    str(tmp_path / "missing.glb")])
+    assert bad.exit_code != 0 and "missing.glb" in bad.output and "Traceback" not in bad.output

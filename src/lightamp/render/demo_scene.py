@@ -2,10 +2,14 @@
 
     python -m lightamp.render.demo_scene out.png
     python -m lightamp.render.demo_scene out.png --mode hdr --stereo --gaze away
+    python -m lightamp.render.demo_scene out.png --scene my_scene.glb   # your glTF scene
 
 A night street: ground, buildings, two street lamps, a moon, a ball, and a hovering
 helicopter whose searchlight (the paper's Figure 2 lamp, amplified with its constants)
-sweeps the ground in front of the viewer.
+sweeps the ground in front of the viewer. With ``--scene`` a glTF 2.0 file instead (its
+``KHR_lights_punctual`` lights, see :mod:`lightamp.scene.gltf`), seen from outside its
+bounds, looking at its brightest light (``--gaze away``: the opposite way), amplified by
+the gain rule with the file's per-light gains.
 """
 
 from __future__ import annotations
@@ -15,9 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import PROFILES, DirectionalLight, Head, PointLight, SpotLight, presets
+from ..core import PROFILES, Amplifier, DirectionalLight, Head, PointLight, SpotLight, presets
 from ..scene import FrameLoop, LightNode, Material, MeshNode, Node, Scene, box, cylinder, plane
 from ..scene import sphere as sphere_mesh
+from ..scene.gltf import load_gltf, viewpoint
 from .image import save_png
 from .renderer import Renderer
 
@@ -78,12 +83,22 @@ def main(argv: list[str] | None = None) -> Path:
                     help="look toward the helicopter (amplified) or away from it")
     ap.add_argument("--no-amplifier", action="store_true", help="base intensities only")
     ap.add_argument("--samples", type=int, default=4, help="MSAA samples")
+    ap.add_argument("--scene", type=Path, help="a glTF 2.0 file to render instead")
+    ap.add_argument("--light-scale", type=float, default=1.0,
+                    help="multiply the glTF scene's light intensities")
     args = ap.parse_args(argv)
     w, h = (int(x) for x in args.size.lower().split("x"))
-    scene = build_demo_scene()
-    target = (-2.5, 4.5, -22) if args.gaze == "lamp" else (12, 1.0, -12)
-    head = Head.looking((0, 1.7, 0), np.subtract(target, (0, 1.7, 0)))
-    amp = None if args.no_amplifier else presets.helicopter()
+    if args.scene is not None:
+        scene = load_gltf(args.scene, scale=args.light_scale)
+        _, eye, target = viewpoint(scene)
+        look = np.subtract(target, eye) * (1.0 if args.gaze == "lamp" else -1.0)
+        head = Head.looking(eye, look)
+        amp = None if args.no_amplifier else Amplifier()
+    else:
+        scene = build_demo_scene()
+        target = (-2.5, 4.5, -22) if args.gaze == "lamp" else (12, 1.0, -12)
+        head = Head.looking((0, 1.7, 0), np.subtract(target, (0, 1.7, 0)))
+        amp = None if args.no_amplifier else presets.helicopter()
     loop = FrameLoop(scene, head, amp)
     state = loop.step(0.0, 1 / 60)
     v8 = PROFILES["v8"]

@@ -20,7 +20,7 @@ from lightamp.core.hmd import HMDProfile, get_profile
 from lightamp.core.pose import Pose
 from lightamp.core.view import View
 from lightamp.scene.frame import FrameLoop
-from lightamp.scene.gltf import load_gltf
+from lightamp.scene.gltf import load_gltf, viewpoint
 from lightamp.scene.nodes import HeadNode, LightNode, Scene
 
 from .config import ScenarioConfig
@@ -64,21 +64,12 @@ def build_user_scenario(config: ScenarioConfig, path: str | PathLike[str], *,
                         scale: float = 1.0) -> UserScenario:
     """Load ``path`` (glTF 2.0) and place a head to look at its brightest light."""
     scene = load_gltf(path, scale=scale)
-    lights = scene.light_nodes()
-    if not lights:
-        raise ValueError(f"{path}: the scene has no KHR_lights_punctual lights to amplify")
-    scene.update_transforms()
-    lamp = max(lights, key=lambda n: n.light.intensity * max(n.light.color))
-    meshes = scene.mesh_nodes()
-    points = [n.mesh.transformed(n.world_matrix).bounds() for n in meshes]
-    points += [np.array([n.world_matrix[:3, 3]] * 2) for n in lights]
-    box = np.concatenate(points).reshape(-1, 3)
-    lo, hi = box.min(axis=0), box.max(axis=0)
-    centre, size = (lo + hi) / 2, float(np.linalg.norm(hi - lo)) or 1.0
-    eye = centre + np.array([0.0, 0.0, 0.75 * size + 1.0])
+    try:
+        lamp, eye, target = viewpoint(scene)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
     head_node = scene.add(HeadNode(name="head"))
-    target = getattr(lamp.light, "position", centre)
-    head_node.track(Pose.make(0.0, eye, look_quat(eye, np.asarray(target, float))))
+    head_node.track(Pose.make(0.0, eye, look_quat(eye, target)))
     scene.update_transforms()
     amplifier = Amplifier(fovea_deg=config.viewer.fovea)
     return UserScenario(config, scene, head_node, get_profile(config.viewer.hmd), lamp,

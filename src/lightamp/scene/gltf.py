@@ -45,7 +45,7 @@ from .geometry import from_trimesh
 from .material import Material
 from .nodes import LightNode, MeshNode, Scene
 
-__all__ = ["GltfError", "gltf_light", "load_gltf", "spot_exponent"]
+__all__ = ["GltfError", "gltf_light", "load_gltf", "spot_exponent", "viewpoint"]
 
 Array = NDArray[np.float64]
 EXTENSION = "KHR_lights_punctual"
@@ -218,3 +218,23 @@ def _material(geometry: Any) -> Material:
         c = np.asarray(base, np.float64).reshape(-1)[:3]
         colour = tuple(float(v) / (255.0 if c.max() > 1.0 else 1.0) for v in c)
     return Material(diffuse=colour, ambient=colour)
+
+
+def viewpoint(scene: Scene) -> tuple[LightNode, Array, Array]:
+    """Where to look at a loaded scene from: its brightest light (intensity × the largest
+    colour channel), an eye outside the bounds of its meshes and lights (in front, along
+    +Z, at eye level with the bounds' centre) and the point to look at (the light's
+    position; the centre for a directional light). ``ValueError`` if it has no light."""
+    lights = scene.light_nodes()
+    if not lights:
+        raise GltfError("the scene has no KHR_lights_punctual lights to amplify")
+    scene.update_transforms()
+    lamp = max(lights, key=lambda n: n.light.intensity * max(n.light.color))
+    boxes = [n.mesh.transformed(n.world_matrix).bounds() for n in scene.mesh_nodes()]
+    boxes += [np.array([n.world_matrix[:3, 3]] * 2) for n in lights]
+    corners = np.concatenate(boxes).reshape(-1, 3)
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    centre, size = (lo + hi) / 2, float(np.linalg.norm(hi - lo)) or 1.0
+    eye = centre + np.array([0.0, 0.0, 0.75 * size + 1.0])
+    target = np.asarray(getattr(lamp.light, "position", centre), np.float64)
+    return lamp, eye, target
