@@ -6,9 +6,13 @@ from anywhere is reported as a failure, but for the OpenXR runtime test's ``no O
 runtime`` on a machine without one.
 """
 
+import dataclasses
+
 import pytest
 
-from lightamp.render import RenderError, create_headless_context
+from lightamp.render import Renderer, RenderError, RenderOptions, create_headless_context
+
+_OPTIONS = {f.name for f in dataclasses.fields(RenderOptions)}
 
 
 @pytest.fixture(scope="session")
@@ -20,6 +24,25 @@ def gl_ctx():
         pytest.fail(f"no OpenGL context (run scripts/ensure-egl.sh): {exc}")
     yield ctx
     ctx.release()
+
+
+@pytest.fixture
+def make_renderer(gl_ctx):
+    """``make_renderer(w, h, **kwargs)``: renderers on the shared context, closed after.
+    Keywords that are :class:`RenderOptions` fields (``light_culling=False``, …) go into
+    its ``options``."""
+    made = []
+
+    def make(width, height, **kwargs):
+        kwargs.setdefault("ctx", gl_ctx)
+        options = {k: kwargs.pop(k) for k in list(kwargs) if k in _OPTIONS}
+        r = Renderer(width, height, options=RenderOptions(**options), **kwargs)
+        made.append(r)
+        return r
+
+    yield make
+    for r in made:
+        r.close()
 
 
 #: The one reason a test may be skipped for (the OpenXR runtime test, on a machine without).
