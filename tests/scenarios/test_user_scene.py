@@ -44,7 +44,8 @@ def test_session_views_a_gltf_scene_with_its_lights_amplified(gl, small_config, 
     ctx = create_headless_context()
     session = ViewerSession(small_config, ctx, scenario=scenario)
     try:
-        amplified = session.frame(1 / 30)
+        session.frame(1 / 30)
+        amplified = session.image()
         assert amplified.max() > 0
         lamp = scenario.lamp
         gaze = np.array([0.0, 3.0, 0.0]) - scenario.eye
@@ -52,7 +53,8 @@ def test_session_views_a_gltf_scene_with_its_lights_amplified(gl, small_config, 
         assert a > 0                                   # it shines down; we look up at it
         assert lamp.effective == pytest.approx(6.0 * (1 + 2.0 * 1.0 + a), rel=1e-6)  # D = 1
         session.toggle("amplified")
-        plain = session.frame(1 / 30)
+        session.frame(1 / 30)
+        plain = session.image()
         assert lamp.effective == 6.0
         assert amplified.astype(float).mean() > plain.astype(float).mean()
     finally:
