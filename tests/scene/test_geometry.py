@@ -88,3 +88,21 @@ def test_bad_input_names_the_field(tmp_path):
     bad.write_text("this is not an obj file\n")
     with pytest.raises(ValueError, match="bad.obj"):
         load_mesh(bad)
+
+
+def test_a_trimesh_mesh_without_normals_converts_without_a_traceback(caplog):
+    """Its normals are computed (by trimesh's loop without scipy): unit, outward on a box,
+    and no warning with a traceback reaches the user."""
+    import logging
+
+    import trimesh
+
+    from lightamp.scene.geometry import from_trimesh
+
+    box = trimesh.creation.box((2.0, 2.0, 2.0))
+    bare = trimesh.Trimesh(np.asarray(box.vertices), np.asarray(box.faces), process=False)
+    with caplog.at_level(logging.WARNING):
+        mesh = from_trimesh(bare)
+    assert not [r for r in caplog.records if r.name.startswith("trimesh")], caplog.text
+    assert np.allclose(np.linalg.norm(mesh.normals, axis=1), 1.0, atol=1e-6)
+    assert np.all(np.einsum("ij,ij->i", mesh.normals, mesh.positions) > 0)   # outward

@@ -7,6 +7,7 @@ side their normals point to (OpenGL front faces). Arrays are float32 positions a
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -264,8 +265,26 @@ def merge(meshes: Sequence[Mesh]) -> Mesh:
                 np.vstack([m.normals for m in meshes]), idx, uvs)
 
 
+class _SparseFallbackFilter(logging.Filter):
+    """Drops trimesh's "unable to use sparse matrix, falling back!" warning: for a file
+    without normals it computes them with scipy if it can, and otherwise (scipy is not a
+    dependency here) logs that warning with a full traceback before computing the same
+    normals in a loop. The user would see a traceback on a load that worked."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.msg).startswith("unable to use sparse matrix")
+
+
+_SPARSE_FALLBACK = _SparseFallbackFilter()
+
+
 def from_trimesh(tm) -> Mesh:  # noqa: ANN001 - trimesh.Trimesh
     """Convert a ``trimesh.Trimesh`` (its vertex normals, and UVs when it has them)."""
+    import trimesh.geometry
+
+    emitter = getattr(trimesh.geometry, "log", None)     # the logger that warns
+    if isinstance(emitter, logging.Logger):
+        emitter.addFilter(_SPARSE_FALLBACK)               # idempotent
     uvs = None
     visual = getattr(tm, "visual", None)
     uv = getattr(visual, "uv", None)
