@@ -159,10 +159,10 @@ def test_garbage_is_dropped_counted_and_last_good_held(link):
 def test_burst_leaves_the_newest_sample(link):
     rx, tx, clock = link
     addr = rx.address
-    # 2000 datagrams in 10 bursts of 200 between frames. 200 fits the smallest common
-    # kernel receive buffer (Linux default ~416 KiB ≈ 500 small datagrams), so the kernel
-    # drops none of them: the receiver must still keep only the newest of each burst.
-    bursts, size, k = 10, 200, 0
+    # 1000 datagrams in 10 bursts of 100 between frames. 100 fits the receiver's bounded
+    # receive buffer (about 150 small datagrams), so the kernel drops none of them: the
+    # receiver must still keep only the newest of each burst.
+    bursts, size, k = 10, 100, 0
     for _burst in range(bursts):
         for _ in range(size):
             send_opentrack(tx, addr, 0.001 * k, 0, 0, 0.001 * k, 0, 0)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 import math
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -99,15 +100,22 @@ class SourceStats:
     def dropped_total(self) -> int:
         return sum(self.dropped.values())
 
-    def drop(self, reason: str, detail: str = "") -> None:
-        """Count a dropped sample; the first of each reason is logged as a warning."""
-        self.dropped[reason] += 1
-        n = self.dropped[reason]
-        level = logging.WARNING if n == 1 else logging.DEBUG
+    def drop(self, reason: str, detail: str | Callable[[], str] = "", *,
+             count: int = 1) -> None:
+        """Count ``count`` dropped samples; the first of each reason is logged as a warning.
+
+        ``detail`` may be a function returning the text: it is called only when the
+        message is logged, so a flood of drops costs no string formatting.
+        """
+        before = self.dropped[reason]
+        self.dropped[reason] = before + count
+        level = logging.WARNING if before == 0 else logging.DEBUG
         if log.isEnabledFor(level):
-            more = " (further drops of this kind are logged at DEBUG)" if n == 1 else ""
-            log.log(level, "%s: dropped sample #%d for %s: %s%s", self.name, n, reason,
-                    detail, more)
+            text = detail() if callable(detail) else detail
+            more = " (further drops of this kind are logged at DEBUG)" if before == 0 else ""
+            many = f" (and {count - 1} more like it)" if count > 1 else ""
+            log.log(level, "%s: dropped sample #%d for %s: %s%s%s", self.name, before + 1,
+                    reason, text, many, more)
 
     def as_dict(self) -> dict[str, object]:
         """Plain-data copy: ``received``, ``accepted``, ``superseded``, ``resyncs``,

@@ -34,16 +34,16 @@ relative to the table.
 
 from __future__ import annotations
 
-import math
+import logging
 import socket
 import struct
 from collections.abc import Iterable
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from ..core import Pose
-from ..core.transforms import quat_from_ypr_deg, quat_multiply, quat_to_matrix
+from ..core.transforms import quat_multiply, quat_to_matrix
 from .base import PoseGuard, SourceStats, fmt_vec, safe_unit
 
 DATAGRAM = struct.Struct("<6d")
@@ -53,7 +53,11 @@ DEFAULT_PORT = 4242
 AXES = ("x", "y", "z", "yaw", "pitch", "roll")
 #: Signs taking OpenTrack's (x, y, z, yaw, pitch, roll) to lightamp's (see the table above).
 DEFAULT_SIGNS = (-1.0, 1.0, 1.0, -1.0, 1.0, 1.0)
-_MAX_DATAGRAM = 65536
+#: Bytes per receive slot: a datagram of OpenTrack's size fits; longer ones are cut
+#: there by the kernel, which still reports their true size (MSG_TRUNC).
+_SLOT = 64
+_TRUNC = getattr(socket, "MSG_TRUNC", 0)
+log = logging.getLogger("lightamp.tracking")
 
 
 def opentrack_signs(invert: Iterable[str] = ()) -> tuple[float, ...]:
@@ -82,14 +86,32 @@ def pose_from_opentrack(values: ArrayLike, t: float, *,
 
     The values must be finite (:class:`OpenTrackReceiver` checks before calling).
     """
-    v = np.asarray(values, dtype=np.float64).reshape(6) * np.asarray(tuple(signs), float)
     base = safe_unit(origin_orientation)
     if base is None:
         raise ValueError("OpenTrack: origin_orientation must be a non-zero quaternion")
-    local = quat_from_ypr_deg(v[3], v[4], v[5])
-    offset = quat_to_matrix(base) @ (v[:3] / 100.0)
-    position = np.asarray(origin, dtype=np.float64).reshape(3) + offset
-    return Pose(float(t), position, quat_multiply(base, local), None)
+    v = np.asarray(values, dtype=np.float64).reshape(1, 6)
+    position, orientation = map_opentrack(v, np.asarray(tuple(signs), float),
+                                          np.asarray(origin, dtype=np.float64).reshape(3),
+                                          base)
+    return Pose(float(t), position[0], orientation[0], None)
+
+
+def map_opentrack(values: NDArray[np.float64], signs: NDArray[np.float64],
+                  origin: NDArray[np.float64], base: NDArray[np.float64]
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`pose_from_opentrack` for a batch: ``values`` ``(n, 6)`` (cm, degrees) →
+    world positions ``(n, 3)`` and unit quaternions ``(n, 4)``; ``base`` is the unit
+    ``origin_orientation``. One numpy pass, so a whole drain costs about one datagram."""
+    v = values * signs
+    half = np.radians(v[:, 3:]) * 0.5
+    c, s = np.cos(half), np.sin(half)
+    cy, cp, cr = c.T
+    sy, sp, sr = s.T
+    # Ry(yaw) · Rx(pitch) · Rz(roll) as quaternions, multiplied out.
+    local = np.stack([cy * sp * cr + sy * cp * sr, sy * cp * cr - cy * sp * sr,
+                      cy * cp * sr - sy * sp * cr, cy * cp * cr + sy * sp * sr], axis=-1)
+    position = origin + (v[:, :3] / 100.0) @ quat_to_matrix(base).T
+    return position, quat_multiply(base, local)
 
 
 def send_opentrack(sock: socket.socket, addr: tuple[str, int], x: float, y: float, z: float,
@@ -126,32 +148,84 @@ def parse_address(spec: str | None, *, default_host: str = DEFAULT_HOST,
     return host, port
 
 
+def _why(reason: str, size: int, values: NDArray[np.float64]) -> str:
+    """The log detail of a dropped datagram (built only when the drop is logged)."""
+    if reason == "size":
+        got = f"{size}" if size <= _SLOT or not _TRUNC else f"more than {_SLOT}"
+        return f"datagram of {got} bytes (expected {DATAGRAM_SIZE})"
+    if reason == "nonfinite":
+        return f"values {fmt_vec(values)}"
+    return f"values {fmt_vec(values)} beyond ±1000 cm / ±360°"
+
+
+def _is_wildcard(host: str) -> bool:
+    return host in ("0.0.0.0", "::", "")
+
+
+def _fmt_addr(address: tuple[str, int]) -> str:
+    host, port = address[0], address[1]
+    return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
+
+
+def _bind_udp(host: str, port: int, recv_buffer_bytes: int) -> socket.socket:
+    """A non-blocking UDP socket bound to ``host:port`` (IPv4 or IPv6, as ``host`` is)."""
+    where = _fmt_addr((host, port))
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise OSError(f"OpenTrackReceiver: cannot listen on {where}: unknown host "
+                      f"({exc})") from None
+    family, _type, _proto, _name, addr = infos[0]
+    sock = socket.socket(family, socket.SOCK_DGRAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, recv_buffer_bytes)
+    except OSError:
+        pass  # keep the OS default
+    try:
+        sock.bind(addr)
+    except OSError as exc:
+        sock.close()
+        raise OSError(f"OpenTrackReceiver: cannot listen on {where}: "
+                      f"{exc.strerror or exc}") from None
+    sock.setblocking(False)
+    return sock
+
+
 class OpenTrackReceiver:
     """A :class:`~lightamp.tracking.base.PoseSource` fed by OpenTrack's UDP output.
 
     Parameters
     ----------
     host, port : where to listen (default ``127.0.0.1:4242``; port 0 lets the OS pick,
-        see :attr:`address`). Listening beyond loopback needs an explicit host.
+        see :attr:`address`). IPv6 hosts (``::1``) work too. Listening beyond loopback
+        needs an explicit host and logs a warning (``0.0.0.0`` / ``::`` take datagrams
+        from any machine on the network).
     origin : world position (metres) of the tracker's zero; default standing eye height.
     origin_orientation : world orientation of the tracker's zero (quaternion).
     invert : axis names to flip relative to the default mapping (module docstring).
     max_speed_mps, max_angular_speed_dps, resync_after : jump limits of the
         :class:`~lightamp.tracking.base.PoseGuard`.
     max_datagrams_per_sample : most datagrams one ``sample`` call reads (bounds the time a
-        flood can take from a frame; the rest wait for the next frame).
-    recv_buffer_bytes : requested socket receive buffer, so bursts between frames are not
-        dropped by the kernel (the OS may grant less; see :attr:`recv_buffer_granted`).
+        sustained flood can take from a frame; the rest wait for the next frame).
+    recv_buffer_bytes : requested socket receive buffer. It bounds the backlog the kernel
+        keeps between frames, hence the work of one ``sample``: the default (64 KiB;
+        Linux doubles it) holds about 150 datagrams, 0.6 s of a 250 Hz tracker.
+        When it is full the kernel drops newer datagrams; the tracker's next datagram
+        after a drain is taken (see :attr:`recv_buffer_granted` for what the OS gave).
+    guard_checks_per_sample : how many of the newest well-formed datagrams of one drain
+        are turned into poses and offered to the guard (newest first, stopping at the
+        first that passes); older ones count as ``superseded``.
 
     Notes
     -----
-    ``sample(t)`` drains the socket without blocking and returns the newest good datagram
-    as a pose stamped ``t`` (the frame time), or ``None`` if nothing good arrived. Wrong
-    sizes (``"size"``), non-finite values (``"nonfinite"``), values beyond any tracker's
-    range (``"range"``: ``|angle| > 360°`` or ``|x|,|y|,|z| > 1000 cm``) and jumps
-    (``"jump"``) are dropped and counted in :attr:`stats`; good datagrams older than the
-    newest good one in the same drain count as ``superseded``. The last good pose is held
-    in :attr:`last`.
+    ``sample(t)`` drains the socket without blocking into a preallocated buffer, one
+    64-byte slot per datagram, and classifies the whole drain at once with numpy: wrong
+    sizes (``"size"``), non-finite values (``"nonfinite"``) and values beyond any
+    tracker's range (``"range"``: ``|angle| > 360°`` or ``|x|,|y|,|z| > 1000 cm``) are
+    dropped and counted in :attr:`stats`. Only the newest few well-formed datagrams become
+    poses; the first of them the guard accepts (no ``"jump"``) is returned, stamped with
+    the frame time ``t``; newer ones the guard refused are drops, older ones superseded.
+    ``None`` if nothing good arrived; the last good pose is held in :attr:`last`.
     """
 
     def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, *,
@@ -159,89 +233,155 @@ class OpenTrackReceiver:
                  origin_orientation: ArrayLike = (0.0, 0.0, 0.0, 1.0),
                  invert: Iterable[str] = (), max_speed_mps: float = 5.0,
                  max_angular_speed_dps: float = 1000.0, resync_after: int | None = 10,
-                 max_datagrams_per_sample: int = 10_000,
-                 recv_buffer_bytes: int = 4 << 20) -> None:
+                 max_datagrams_per_sample: int = 1024,
+                 recv_buffer_bytes: int = 64 << 10,
+                 guard_checks_per_sample: int = 4) -> None:
         o = np.asarray(origin, dtype=np.float64).reshape(3)
         if not np.all(np.isfinite(o)):
             raise ValueError(f"OpenTrackReceiver: origin must be finite, got {tuple(o)}")
         if safe_unit(origin_orientation) is None:
             raise ValueError("OpenTrackReceiver: origin_orientation must be a finite "
                              "non-zero quaternion")
-        if int(max_datagrams_per_sample) < 1:
-            raise ValueError("OpenTrackReceiver: max_datagrams_per_sample must be ≥ 1")
+        for name, value in (("max_datagrams_per_sample", max_datagrams_per_sample),
+                            ("guard_checks_per_sample", guard_checks_per_sample)):
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"OpenTrackReceiver: {name} must be an integer ≥ 1, "
+                                 f"got {value!r}")
         self.origin = o
         self.origin_orientation = np.asarray(origin_orientation, dtype=np.float64)
         self.signs = opentrack_signs(invert)
-        self.max_datagrams_per_sample = int(max_datagrams_per_sample)
+        self._signs = np.asarray(self.signs, dtype=np.float64)
+        self._base = safe_unit(origin_orientation)
+        self.max_datagrams_per_sample = max_datagrams_per_sample
+        self.guard_checks_per_sample = guard_checks_per_sample
         self.stats = SourceStats(name=f"opentrack {host}:{port}")
         self.guard = PoseGuard(self.stats, max_speed_mps=max_speed_mps,
                                max_angular_speed_dps=max_angular_speed_dps,
                                resync_after=resync_after)
-        self._buf = bytearray(_MAX_DATAGRAM)
-        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, int(recv_buffer_bytes))
-        except OSError:
-            pass  # keep the OS default
-        try:
-            self._sock.bind((host, int(port)))
-        except OSError as exc:
-            self._sock.close()
-            raise OSError(f"OpenTrackReceiver: cannot listen on {host}:{port}: {exc}") from exc
-        self._sock.setblocking(False)
+        # One slot per datagram: the drain writes, numpy reads the whole batch.
+        self._slots = bytearray(_SLOT * max_datagrams_per_sample)
+        self._views = [memoryview(self._slots)[k * _SLOT:(k + 1) * _SLOT]
+                       for k in range(max_datagrams_per_sample)]
+        self._sizes = np.zeros(max_datagrams_per_sample, dtype=np.int64)
+        self._sock = _bind_udp(host, int(port), int(recv_buffer_bytes))
         self.address: tuple[str, int] = self._sock.getsockname()[:2]
-        self.stats.name = f"opentrack {self.address[0]}:{self.address[1]}"
+        self.stats.name = f"opentrack {_fmt_addr(self.address)}"
         self.recv_buffer_granted = self._sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+        if _is_wildcard(self.address[0]):
+            log.warning("OpenTrack: listening on all interfaces (%s): any machine on the "
+                        "network can move the head", _fmt_addr(self.address))
 
     @property
     def last(self) -> Pose | None:
         """The last good pose (``None`` until the first good datagram)."""
         return self.guard.last
 
-    def _values(self, n: int) -> tuple[float, ...] | None:
-        """Decode one received datagram of ``n`` bytes, or count why it is dropped."""
-        if n != DATAGRAM_SIZE:
-            self.stats.drop("size", f"datagram of {n} bytes (expected {DATAGRAM_SIZE})")
-            return None
-        values = DATAGRAM.unpack_from(self._buf, 0)
-        if not all(math.isfinite(v) for v in values):
-            self.stats.drop("nonfinite", f"values {fmt_vec(values)}")
-            return None
-        if any(abs(v) > 1000.0 for v in values[:3]) or any(abs(v) > 360.0 for v in values[3:]):
-            self.stats.drop("range", f"values {fmt_vec(values)} beyond ±1000 cm / ±360°")
-            return None
-        return values
-
-    def sample(self, t: float) -> Pose | None:
-        """Drain the socket; the newest good datagram as a pose stamped ``t``, or ``None``."""
-        good: list[tuple[float, ...]] = []
-        for _ in range(self.max_datagrams_per_sample):
+    def _drain(self) -> int:
+        """Read pending datagrams into the slots (their true sizes in ``_sizes``);
+        returns how many were read."""
+        recv_into, views, sizes = self._sock.recv_into, self._views, self._sizes
+        n = 0
+        for view in views:
             try:
-                n = self._sock.recv_into(self._buf)
+                sizes[n] = recv_into(view, _SLOT, _TRUNC)
             except (BlockingIOError, InterruptedError):
                 break
             except OSError as exc:  # e.g. ICMP errors surfacing on some platforms
                 self.stats.received += 1
-                self.stats.drop("parse", f"socket error {exc}")
+                self.stats.drop("parse", lambda exc=exc: f"socket error {exc}")
                 continue
-            self.stats.received += 1
-            values = self._values(n)
-            if values is not None:
-                good.append(values)
-        if not good:
+            n += 1
+        return n
+
+    def _classify(self, n: int) -> NDArray[np.intp]:
+        """Count the drain's bad datagrams by reason; indices of the well-formed ones."""
+        sizes = self._sizes[:n]
+        values = np.frombuffer(self._slots, dtype="<f8", count=n * _SLOT // 8
+                               ).reshape(n, _SLOT // 8)[:, :6]
+        sized = sizes == DATAGRAM_SIZE
+        with np.errstate(invalid="ignore"):
+            finite = sized & np.isfinite(values).all(axis=1)
+            absv = np.abs(values)
+            inside = finite & (absv[:, :3] <= 1000.0).all(axis=1) \
+                & (absv[:, 3:] <= 360.0).all(axis=1)
+        stats = self.stats
+        for reason, bad in (("size", ~sized), ("nonfinite", sized & ~finite),
+                            ("range", finite & ~inside)):
+            count = int(np.count_nonzero(bad))
+            if count:
+                i = int(np.flatnonzero(bad)[0])
+                stats.drop(reason, lambda i=i, reason=reason: _why(reason, sizes[i],
+                                                                   values[i]), count=count)
+        return np.flatnonzero(inside)
+
+    def sample(self, t: float) -> Pose | None:
+        """Drain the socket; the newest good datagram as a pose stamped ``t``, or ``None``."""
+        n = self._drain()
+        if n == 0:
             return None
-        # Newest first: the first that passes the guard wins; newer ones that fail are
-        # drops, older ones are superseded.
-        for k in range(len(good) - 1, -1, -1):
-            pose = pose_from_opentrack(good[k], t, origin=self.origin,
-                                       origin_orientation=self.origin_orientation,
-                                       signs=self.signs)
-            accepted = self.guard.decide(*self.guard.check(pose),
-                                         may_resync=k == len(good) - 1)
+        self.stats.received += n
+        good = self._classify(n)
+        if good.size == 0:
+            return None
+        values = np.frombuffer(self._slots, dtype="<f8", count=n * _SLOT // 8
+                               ).reshape(n, _SLOT // 8)[good, :6]
+        position, orientation = map_opentrack(values, self._signs, self.origin, self._base)
+        # Newest first. A vectorised pre-check finds those the guard would take; the
+        # guard confirms the newest few of them. Newer ones it refuses are drops ("jump",
+        # counted at once), older ones superseded.
+        m = good.size
+        last = self.guard.last
+        if last is not None and not float(t) > last.t:   # order/duplicate: all alike
+            clean, reason, detail = self.guard.check(Pose(float(t), position[-1],
+                                                          orientation[-1], None))
+            self.stats.drop(reason or "order", detail, count=m)
+            return None
+        fits = self._fits(t, position, orientation)
+        order = np.arange(m)[::-1] if fits is None else np.flatnonzero(fits)[::-1]
+        if order.size == 0:                        # none fits: the newest may resync
+            pose = Pose(float(t), position[-1], orientation[-1], None)
+            accepted = self.guard.decide(*self.guard.check(pose), may_resync=True)
             if accepted is not None:
+                self.stats.superseded += m - 1
+                return accepted
+            self._count_refused(m - 1)
+            return None
+        checked = order[:self.guard_checks_per_sample].tolist()
+        for rank, k in enumerate(checked):
+            pose = Pose(float(t), position[k], orientation[k], None)
+            accepted = self.guard.decide(*self.guard.check(pose), may_resync=k == m - 1)
+            if accepted is not None:
+                # newer ones: `rank` refused by the guard (counted), the rest by the
+                # pre-check; older ones are superseded
+                self._count_refused(m - 1 - k - rank)
                 self.stats.superseded += k
                 return accepted
+        self._count_refused(m - order.size)
+        self.stats.superseded += order.size - len(checked)
         return None
+
+    def _fits(self, t: float, position: NDArray[np.float64], orientation: NDArray[np.float64]
+              ) -> NDArray[np.bool_] | None:
+        """Which candidates pass the guard's jump test against the held pose (the same
+        formula, vectorised); ``None`` when there is nothing to compare with."""
+        last = self.guard.last
+        if last is None:
+            return None
+        dt = float(t) - last.t
+        if not dt > 0:
+            return np.zeros(len(position), dtype=bool)     # order/duplicate: all alike
+        dist = np.sqrt(((position - last.position) ** 2).sum(axis=1))
+        q = orientation * np.where(orientation @ last.orientation < 0, -1.0, 1.0)[:, None]
+        angle = 4.0 * np.arctan2(np.sqrt(((q - last.orientation) ** 2).sum(axis=1)),
+                                 np.sqrt(((q + last.orientation) ** 2).sum(axis=1)))
+        guard = self.guard
+        return (dist <= guard.max_speed_mps * dt) & (angle <= guard.max_angular_speed * dt)
+
+    def _count_refused(self, count: int) -> None:
+        """Count ``count`` candidates the pre-check refused and the guard never saw."""
+        if count > 0:
+            self.stats.drop("jump", "farther from the held pose than a head moves",
+                            count=count)
 
     def close(self) -> None:
         """Close the socket (idempotent)."""
