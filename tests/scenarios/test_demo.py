@@ -7,7 +7,6 @@ from PIL import Image
 
 from lightamp.core.terms import beam_line_term, orientation_term
 from lightamp.core.transforms import quat_to_matrix
-from lightamp.scenarios import ScenarioError
 from lightamp.scenarios.demo import (
     CSV_COLUMNS,
     Figure3,
@@ -16,6 +15,7 @@ from lightamp.scenarios.demo import (
     render_figure3,
     run_demo,
 )
+from lightamp.scenarios.outputs import OutputError, container_of
 from lightamp.scenarios.scenario import build_scenario
 from lightamp.tools.figure import label_height_for, panel_boxes
 from lightamp.tools.metrics import foveal_mask, region_luminance, saturated_share
@@ -124,7 +124,7 @@ def test_stereo_video_is_side_by_side(gl, small_config, tmp_path):
 def test_unwritable_output_folder_is_reported_first(small_config, tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("not a folder")
-    with pytest.raises(ScenarioError, match="output folder .*a_file/out.* not writable"):
+    with pytest.raises(OutputError, match="output folder .*a_file/out.* not writable"):
         run_demo(small_config, blocker / "out", progress=False)
 
 
@@ -141,4 +141,5 @@ def test_a_failed_run_leaves_nothing_half_written(gl, small_config, tmp_path):
     out = tmp_path / "out"
     with pytest.raises(RuntimeError, match="tracker lost"):
         run_demo(small_config, out, progress=False, pose_source=_FailingSource())
-    assert list(out.iterdir()) == []
+    assert not out.exists()
+    assert [p.name for p in container_of(out).iterdir()] == []

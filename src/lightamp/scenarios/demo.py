@@ -10,18 +10,15 @@
 - ``metrics.csv``: one row per video frame (see :data:`CSV_COLUMNS`);
 - ``metrics.png``: the metrics over time.
 
-Files are rendered into a hidden staging folder inside ``out_dir`` and moved into place
-only when all of them are complete, so a failed run leaves no half-written output.
+The four files are written into a staging folder and published as one set
+(:mod:`.outputs`: ``out_dir`` is a link swapped in one atomic rename), so a reader sees
+all old or all new files; a failed or interrupted run (Ctrl-C, SIGTERM, SIGHUP) leaves
+the old set, and a killed run's staging folder is swept by the next run.
 """
 
 from __future__ import annotations
 
 import csv
-import os
-import shutil
-import tempfile
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -37,7 +34,8 @@ from lightamp.tools.figure import compose_panels, save_image
 from lightamp.tools.metrics import foveal_mask, image_metrics
 from lightamp.tools.plots import plot_metrics
 
-from .config import ScenarioConfig, ScenarioError
+from .config import ScenarioConfig
+from .outputs import output_set, signals_as_interrupt
 from .scenario import HelicopterScenario, build_scenario
 
 #: Half-width (m) of the glow sprite the renderer draws at the searchlight: large enough
@@ -115,21 +113,6 @@ def render_figure3(scenario: HelicopterScenario, renderer: Renderer,
             images[key] = _display(renderer.render(scenario.scene, scenario.viewer))
             intensity[key] = scenario.lamp.effective
     return Figure3(images, intensity)
-
-
-@contextmanager
-def _staging(out_dir: Path) -> Iterator[Path]:
-    """A hidden folder inside ``out_dir`` for the files being written (removed after)."""
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(prefix=".lightamp-demo-", dir=out_dir))
-    except OSError as exc:
-        raise ScenarioError(f"output folder {out_dir} is not writable: "
-                            f"{exc.strerror or exc}", key="out_dir") from None
-    try:
-        yield stage
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
 
 
 def _row(state: FrameState, scenario: HelicopterScenario, metrics: dict[str, float]
@@ -232,7 +215,8 @@ def run_demo(config: ScenarioConfig, out_dir: Path, *, progress: bool = True,
     """
     out_dir = Path(out_dir)
     stereo = config.display.stereo if stereo is None else bool(stereo)
-    with _staging(out_dir) as stage:
+    names = (FIGURE, VIDEO, CSV_FILE, PLOT)
+    with signals_as_interrupt(), output_set(out_dir, names) as stage:
         scenario = build_scenario(config)
         with make_renderer(config) as renderer:
             fig = render_figure3(scenario, renderer)
@@ -242,11 +226,7 @@ def run_demo(config: ScenarioConfig, out_dir: Path, *, progress: bool = True,
                                 pose_source=pose_source, progress=progress)
         _write_csv(rows, stage / CSV_FILE)
         plot_metrics(rows, stage / PLOT, fovea_deg=config.viewer.fovea)
-        written = []
-        for name in (FIGURE, VIDEO, CSV_FILE, PLOT):
-            os.replace(stage / name, out_dir / name)
-            written.append(out_dir / name)
-    return written
+    return [out_dir / name for name in names]
 
 
 def read_metrics(path: Path) -> list[dict[str, float]]:
