@@ -7,7 +7,17 @@ Bad input ends in one ``Error: ...`` line and exit status 1, never a traceback.
 
 from __future__ import annotations
 
+import contextlib
+import logging
+import math
+import os
+import signal
+import sys
+import tempfile
+import threading
 import tomllib
+import traceback
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -32,14 +42,132 @@ def _parse_sets(pairs: tuple[str, ...]) -> dict[str, Any]:
     return out
 
 
+def one_line(exc: BaseException) -> str:
+    """An exception as one line: an OSError names its file, newlines become "; "."""
+    if isinstance(exc, OSError) and exc.filename and exc.strerror:
+        text = f"{exc.filename}: {exc.strerror}"
+    else:
+        text = str(exc) or type(exc).__name__
+    return "; ".join(part.strip() for part in text.splitlines() if part.strip())
+
+
 def _fail(exc: Exception) -> click.ClickException:
-    return click.ClickException(str(exc))
+    return click.ClickException(one_line(exc))
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+#: Errors a user can cause (bad input, files, the machine): one line, no traceback.
+FORESEEN: tuple[type[BaseException], ...] = (ValueError, OSError, RuntimeError)
+
+
+class FiniteFloat(click.ParamType):
+    """A finite number in ``(lo, hi]`` (``lo`` excluded); inf and nan are refused."""
+
+    name = "number"
+
+    def __init__(self, lo: float, hi: float) -> None:
+        self.lo, self.hi = lo, hi
+
+    def convert(self, value: Any, param: click.Parameter | None,
+                ctx: click.Context | None) -> float:
+        try:
+            x = float(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not a number", param, ctx)
+        if not (math.isfinite(x) and self.lo < x <= self.hi):
+            self.fail(f"{value!r} is outside the allowed range: a finite number > {self.lo:g} "
+                      f"and ≤ {self.hi:g}", param, ctx)
+        return x
+
+
+class LightampGroup(click.Group):
+    """The command group with one error path for every command (and those added later):
+    click's usage errors as click prints them (exit 2); foreseeable errors
+    (:data:`FORESEEN`) as one ``Error:`` line (exit 1); Ctrl-C/SIGTERM as ``Error:
+    interrupted`` (exit 130); anything else as one line saying where the full traceback
+    was written (exit 1). ``--debug`` (or ``LIGHTAMP_DEBUG=1``) also prints tracebacks.
+    Log warnings go above any progress bar, one line each."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        from tqdm.contrib.logging import logging_redirect_tqdm
+
+        _setup_logging()
+        try:
+            with signals_as_interrupt(), \
+                    logging_redirect_tqdm(loggers=[logging.getLogger("lightamp")]):
+                return super().invoke(ctx)
+        except (click.exceptions.ClickException, click.exceptions.Exit,
+                click.exceptions.Abort):
+            raise
+        except KeyboardInterrupt:
+            _debug_traceback(ctx)
+            click.echo("Error: interrupted", err=True)
+            ctx.exit(130)
+        except FORESEEN as exc:
+            _debug_traceback(ctx)
+            raise click.ClickException(one_line(exc)) from None
+        except Exception as exc:  # noqa: BLE001 - the one place that catches everything
+            where = _save_traceback()
+            _debug_traceback(ctx)
+            raise click.ClickException(
+                f"unexpected {type(exc).__name__}: {one_line(exc)} (a bug: the full "
+                f"traceback is in {where}; --debug prints it)") from None
+
+
+def _raise_interrupt(signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+@contextlib.contextmanager
+def signals_as_interrupt() -> Iterator[None]:
+    """Within the block, SIGTERM and SIGHUP raise ``KeyboardInterrupt`` as Ctrl-C does, so
+    ``finally`` blocks clean up (main thread only; elsewhere a no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {s: signal.signal(s, _raise_interrupt) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+def _debug_on(ctx: click.Context) -> bool:
+    return bool(ctx.meta.get("lightamp.debug")) or os.environ.get("LIGHTAMP_DEBUG") == "1"
+
+
+def _debug_traceback(ctx: click.Context) -> None:
+    if _debug_on(ctx):
+        traceback.print_exc()
+
+
+def _save_traceback() -> str:
+    """Write the current exception's traceback to a new file; returns its path."""
+    fd, path = tempfile.mkstemp(prefix="lightamp-error-", suffix=".log")
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(f"lightamp {' '.join(sys.argv[1:])}\n")
+        traceback.print_exc(file=f)
+    return path
+
+
+def _setup_logging() -> None:
+    """Warnings of the ``lightamp`` loggers as ``warning: ...`` lines on stderr."""
+    logger = logging.getLogger("lightamp")
+    if not any(getattr(h, "_lightamp", False) for h in logger.handlers):
+        handler = logging.StreamHandler()
+        handler.setFormatter(logging.Formatter("%(levelname)s: %(message)s"))
+        handler._lightamp = True  # type: ignore[attr-defined]
+        logger.addHandler(handler)
+        logger.setLevel(logging.INFO)
+
+
+@click.group(cls=LightampGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="lightamp")
-def main() -> None:
+@click.option("--debug", is_flag=True, help="On an error, also print the full traceback.")
+@click.pass_context
+def main(ctx: click.Context, debug: bool) -> None:
     """View-dependent light amplification for head-mounted displays (VRST 2009)."""
+    ctx.meta["lightamp.debug"] = debug
 
 
 @main.command()
@@ -117,33 +245,38 @@ def view(config_path: Path | None, opentrack: str | None, source_spec: str | Non
 @click.option("--source", "source_spec", default=f"opentrack:{DEFAULT_OPENTRACK}",
               show_default=True, metavar="SPEC",
               help="What to record: opentrack[:HOST:PORT], trace:FILE, look-around, still.")
-@click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=10.0,
-              show_default=True, help="Seconds to record.")
-@click.option("--rate", type=click.FloatRange(min=0, min_open=True), default=60.0,
-              show_default=True, help="Samples per second.")
+@click.option("--duration", type=FiniteFloat(0.0, 86_400.0), default=10.0,
+              show_default=True, help="Seconds to record (at most a day).")
+@click.option("--rate", type=FiniteFloat(0.0, 1000.0), default=60.0,
+              show_default=True, help="Samples per second (at most 1000).")
 @click.option("--filter/--no-filter", "use_filter", default=False,
               help="Record the One Euro filtered pose.")
 def record(out: Path, source_spec: str, duration: float, rate: float, use_filter: bool) -> None:
-    """Record a head-pose session to a trace CSV (replay it with demo --trace)."""
+    """Record a head-pose session to a trace CSV (replay it with demo --trace).
+
+    Every source is sampled in real time (a scripted one too), so memory grows at the
+    rate's pace and Ctrl-C saves what was recorded at once."""
     from tqdm import tqdm
 
     from .tracking import close_source, open_source, record_session
     from .tracking.factory import record_frames
 
+    frames = record_frames(duration, rate)          # ValueError beyond MAX_RECORD_FRAMES
     try:
         source = open_source(source_spec, filter=use_filter)
     except (ValueError, OSError) as exc:
         raise _fail(exc) from exc
-    live = source_spec.startswith("opentrack")
-    frames = record_frames(duration, rate)
     try:
         with tqdm(total=frames, unit="pose", desc="recording") as bar:
             rows = record_session(source, out, duration_s=duration, rate_hz=rate,
-                                  realtime=live, on_frame=lambda t, k: bar.update(1))
+                                  realtime=True, on_frame=lambda t, k: bar.update(1))
     except (ValueError, OSError) as exc:
         raise _fail(exc) from exc
     finally:
         close_source(source)
+    stats = getattr(source, "stats", None)
+    if stats is not None and hasattr(stats, "summary"):
+        click.echo(stats.summary())
     click.echo(f"wrote {rows} poses to {out}")
 
 

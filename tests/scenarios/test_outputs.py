@@ -9,13 +9,8 @@ import sys
 
 import pytest
 
-from lightamp.scenarios.outputs import (
-    OutputError,
-    container_of,
-    output_set,
-    signals_as_interrupt,
-    sweep,
-)
+from lightamp.cli import signals_as_interrupt
+from lightamp.scenarios.outputs import OutputError, container_of, output_set, sweep
 
 NAMES = ("a.txt", "b.txt")
 

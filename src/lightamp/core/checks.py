@@ -18,3 +18,13 @@ def finite_vector(value: ArrayLike, n: int, item: str, field: str) -> NDArray[np
     if not np.all(np.isfinite(v)):
         raise ValueError(f"{item}: {field} must be finite, got {tuple(v.tolist())}")
     return v
+
+
+def naming_path(exc: OSError, path: object) -> OSError:
+    """``exc`` with ``path`` as its file name if it has none (a full disk fails a
+    ``write`` that names no file): the error then says which file could not be written."""
+    if exc.filename:
+        return exc
+    named = OSError(exc.errno, exc.strerror or str(exc), str(path))
+    named.__cause__ = exc
+    return named

@@ -65,6 +65,19 @@ def build_demo_scene() -> Scene:
     return scene
 
 
+def parse_size(text: str) -> tuple[int, int]:
+    """``"640x480"`` → ``(640, 480)``; ``ValueError`` naming ``--size`` otherwise."""
+    parts = text.lower().replace("×", "x").split("x")
+    try:
+        w, h = (int(p) for p in parts)
+    except ValueError:
+        raise ValueError(f"--size: expected WIDTHxHEIGHT in pixels, e.g. 640x480, got "
+                         f"{text!r}") from None
+    if w < 1 or h < 1:
+        raise ValueError(f"--size: width and height must be ≥ 1, got {text!r}")
+    return w, h
+
+
 def main(argv: list[str] | None = None) -> Path:
     ap = argparse.ArgumentParser(prog="python -m lightamp.render.demo_scene",
                                  description=__doc__.splitlines()[0])
@@ -79,7 +92,7 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--no-amplifier", action="store_true", help="base intensities only")
     ap.add_argument("--samples", type=int, default=4, help="MSAA samples")
     args = ap.parse_args(argv)
-    w, h = (int(x) for x in args.size.lower().split("x"))
+    w, h = parse_size(args.size)
     scene = build_demo_scene()
     target = (-2.5, 4.5, -22) if args.gaze == "lamp" else (12, 1.0, -12)
     viewer = Viewer(position=(0, 1.7, 0), forward=np.subtract(target, (0, 1.7, 0)))

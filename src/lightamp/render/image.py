@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..core.checks import naming_path
+
 
 def to_uint8(image: ArrayLike) -> NDArray[np.uint8]:
     """``(H, W, 3|4)`` uint8 from uint8 (unchanged) or float in [0, 1] (clamped, rounded)."""
@@ -44,6 +46,9 @@ def save_png(image: ArrayLike, path: str | PathLike[str]) -> Path:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, out)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise naming_path(exc, out) from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -259,6 +259,11 @@ class Renderer:
         try:
             _make_current(self.ctx)
             self._setup()
+        except moderngl.Error as exc:             # e.g. out of GPU memory
+            self.close()
+            raise RenderError(f"Renderer: cannot set up {self.width}×{self.height} images "
+                              f"({self.mode}, {self.samples} samples): "
+                              f"{str(exc).splitlines()[0] if str(exc) else exc!r}") from exc
         except Exception:
             self.close()
             raise
@@ -269,11 +274,27 @@ class Renderer:
         self._objects.append(obj)
         return obj
 
+    def _check_limits(self, ctx: moderngl.Context) -> None:
+        """``ValueError`` naming the field if the image size or MSAA samples exceed what
+        this GL implementation can allocate (asked before allocating anything)."""
+        info = ctx.info
+        vw, vh = info.get("GL_MAX_VIEWPORT_DIMS", (1 << 30, 1 << 30))
+        most = min(int(info.get("GL_MAX_TEXTURE_SIZE", 1 << 30)),
+                   int(info.get("GL_MAX_RENDERBUFFER_SIZE", 1 << 30)), int(vw), int(vh))
+        if self.width > most or self.height > most:
+            raise ValueError(f"Renderer: width × height {self.width}×{self.height} exceeds "
+                             f"this OpenGL's largest image; allowed: each side ≤ {most}")
+        max_samples = int(info.get("GL_MAX_SAMPLES", 0))
+        if self.samples > max_samples:
+            raise ValueError(f"Renderer: samples {self.samples} exceeds this OpenGL's "
+                             f"largest MSAA; allowed: 0…{max_samples}")
+
     def _setup(self) -> None:
         ctx = self.ctx
         if ctx.version_code < 330:
             raise RenderError(f"OpenGL 3.3 is needed, this context has {ctx.version_code}")
         self.max_lights = min(1024, int(ctx.info["GL_MAX_UNIFORM_BLOCK_SIZE"]) // LIGHT_BYTES)
+        self._check_limits(ctx)
         size = (self.width, self.height)
         dtype = "f1" if self.mode == "ldr" else "f4"
         self._color = self._keep(ctx.texture(size, 4, dtype=dtype))

@@ -35,7 +35,7 @@ from lightamp.tools.metrics import foveal_mask, image_metrics
 from lightamp.tools.plots import plot_metrics
 
 from .config import ScenarioConfig
-from .outputs import output_set, signals_as_interrupt
+from .outputs import output_set, writing
 from .scenario import HelicopterScenario, build_scenario
 
 #: Half-width (m) of the glow sprite the renderer draws at the searchlight: large enough
@@ -216,16 +216,20 @@ def run_demo(config: ScenarioConfig, out_dir: Path, *, progress: bool = True,
     out_dir = Path(out_dir)
     stereo = config.display.stereo if stereo is None else bool(stereo)
     names = (FIGURE, VIDEO, CSV_FILE, PLOT)
-    with signals_as_interrupt(), output_set(out_dir, names) as stage:
+    with output_set(out_dir, names) as stage:
         scenario = build_scenario(config)
         with make_renderer(config) as renderer:
             fig = render_figure3(scenario, renderer)
             image, _ = fig.compose()
-            save_image(image, stage / FIGURE)
-            rows = render_video(scenario, renderer, stage / VIDEO, stereo=stereo,
-                                pose_source=pose_source, progress=progress)
-        _write_csv(rows, stage / CSV_FILE)
-        plot_metrics(rows, stage / PLOT, fovea_deg=config.viewer.fovea)
+            with writing(out_dir / FIGURE):
+                save_image(image, stage / FIGURE)
+            with writing(out_dir / VIDEO):
+                rows = render_video(scenario, renderer, stage / VIDEO, stereo=stereo,
+                                    pose_source=pose_source, progress=progress)
+        with writing(out_dir / CSV_FILE):
+            _write_csv(rows, stage / CSV_FILE)
+        with writing(out_dir / PLOT):
+            plot_metrics(rows, stage / PLOT, fovea_deg=config.viewer.fovea)
     return [out_dir / name for name in names]
 
 

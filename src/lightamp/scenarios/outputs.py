@@ -20,10 +20,11 @@ import fcntl
 import os
 import secrets
 import shutil
-import signal
 import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
+
+from lightamp.core.checks import naming_path
 
 LOCK_SUFFIX = ".lock"
 #: A folder in the container older than this with no lock file at all is debris.
@@ -132,9 +133,9 @@ def _link(out_dir: Path, box: Path, name: str) -> None:
 @contextlib.contextmanager
 def output_set(out_dir: Path, names: Iterable[str]) -> Iterator[Path]:
     """``with output_set(out, names) as stage:`` write the files ``names`` into ``stage``;
-    on a normal exit they replace ``out``'s set in one step, on an error (or Ctrl-C,
-    SIGTERM, SIGHUP: see :func:`signals_as_interrupt`) ``out`` is left as it was and the
-    stage is removed.
+    on a normal exit they replace ``out``'s set in one step, on an error or Ctrl-C (the
+    ``lightamp`` command turns SIGTERM and SIGHUP into Ctrl-C) ``out`` is left as it was
+    and the stage is removed.
 
     Raises :class:`OutputError` (one line, naming the folder) if ``out`` cannot be used.
     """
@@ -180,6 +181,18 @@ def output_set(out_dir: Path, names: Iterable[str]) -> Iterator[Path]:
                 sweep(out_dir)                      # the set it replaced
 
 
+@contextlib.contextmanager
+def writing(shown: Path) -> Iterator[None]:
+    """An ``OSError`` inside the block (a full disk) names ``shown``: the file as the user
+    will see it, not its staging copy."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename:
+            raise
+        raise naming_path(exc, shown) from None
+
+
 def _carry_over(out_dir: Path, stage: Path, names: list[str]) -> None:
     """Hard-link the current set's other files (not ``names``) into the new stage."""
     if not out_dir.is_symlink():
@@ -197,24 +210,3 @@ def _carry_over(out_dir: Path, stage: Path, names: list[str]) -> None:
                 shutil.copytree(entry, stage / entry.name, dirs_exist_ok=True)
             else:
                 shutil.copy2(entry, stage / entry.name)
-
-
-def _raise_interrupt(signum: int, _frame: object) -> None:
-    raise KeyboardInterrupt(signal.Signals(signum).name)
-
-
-@contextlib.contextmanager
-def signals_as_interrupt() -> Iterator[None]:
-    """Within the block, SIGTERM and SIGHUP raise ``KeyboardInterrupt`` as Ctrl-C does, so
-    ``finally`` blocks clean up (main thread only; elsewhere a no-op)."""
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = {s: signal.signal(s, _raise_interrupt) for s in (signal.SIGTERM, signal.SIGHUP)}
-    try:
-        yield
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)

@@ -16,12 +16,12 @@ Specs accepted by :func:`open_source`:
 from __future__ import annotations
 
 import logging
+import math
 import os
 import time
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
 from numpy.typing import ArrayLike
 
 from .base import PoseSource, SourceStats
@@ -86,9 +86,24 @@ def open_source(spec: str, *, filter: bool = False, min_cutoff: float = MIN_CUTO
     return source
 
 
+#: Most poses one recording may hold (a day at 60 Hz is 5.2 million; the rows are kept
+#: in memory until saved, about 0.5 KiB each).
+MAX_RECORD_FRAMES = 10_000_000
+
+
 def record_frames(duration_s: float, rate_hz: float) -> int:
-    """How many frames :func:`record_session` samples: ``0, 1/rate, …`` up to ``duration``."""
-    return int(np.floor(duration_s * rate_hz + 1e-9)) + 1
+    """How many frames :func:`record_session` samples: ``0, 1/rate, …`` up to ``duration``.
+
+    ``ValueError`` naming the field for a non-finite or non-positive value, or for more
+    than :data:`MAX_RECORD_FRAMES` frames."""
+    for name, value in (("duration_s", duration_s), ("rate_hz", rate_hz)):
+        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            raise ValueError(f"record: {name} must be a finite number > 0, got {value!r}")
+    frames = math.floor(duration_s * rate_hz + 1e-9) + 1
+    if frames > MAX_RECORD_FRAMES:
+        raise ValueError(f"record: duration × rate is {frames:,} poses; allowed: at most "
+                         f"{MAX_RECORD_FRAMES:,} per recording")
+    return frames
 
 
 def record_session(source: PoseSource, path: str | os.PathLike[str], *, duration_s: float,
@@ -106,16 +121,12 @@ def record_session(source: PoseSource, path: str | os.PathLike[str], *, duration
 
     ``on_frame(t, frame)`` is called after each frame (progress display).
     """
-    if not (np.isfinite(duration_s) and duration_s > 0):
-        raise ValueError(f"record: duration_s must be finite and > 0, got {duration_s!r}")
-    if not (np.isfinite(rate_hz) and rate_hz > 0):
-        raise ValueError(f"record: rate_hz must be finite and > 0, got {rate_hz!r}")
+    frames = record_frames(duration_s, rate_hz)
     folder = Path(path).parent
     if not (folder.is_dir() and os.access(folder, os.W_OK)):
         raise OSError(f"record: cannot write into {folder} (missing or read-only); "
                       f"nothing was recorded")
     recorder = TraceRecorder(source)
-    frames = record_frames(duration_s, rate_hz)
     start = clock()
     try:
         for k in range(frames):

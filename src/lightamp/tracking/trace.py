@@ -35,6 +35,7 @@ from typing import Literal
 import numpy as np
 
 from ..core import Pose
+from ..core.checks import naming_path
 from ..core.transforms import quat_from_ypr_deg, ypr_deg_from_quat
 from .base import (
     PoseSource,
@@ -277,6 +278,9 @@ def write_trace(path: str | os.PathLike[str], poses: Iterable[Pose], *,
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, target)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise naming_path(exc, target) from None
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
