@@ -116,6 +116,17 @@ def quat_from_ypr_deg(yaw: float, pitch: float, roll: float) -> Array:
     return quat_multiply(qy, quat_multiply(qp, qr))
 
 
+def quats_from_ypr_deg(ypr: ArrayLike) -> Array:
+    """:func:`quat_from_ypr_deg` for a batch: ``(n, 3)`` degrees → ``(n, 4)`` quaternions,
+    the product ``Ry · Rx · Rz`` multiplied out (one numpy pass)."""
+    half = np.radians(np.asarray(ypr, dtype=np.float64).reshape(-1, 3)) * 0.5
+    c, s = np.cos(half), np.sin(half)
+    cy, cp, cr = c.T
+    sy, sp, sr = s.T
+    return np.stack([cy * sp * cr + sy * cp * sr, sy * cp * cr - cy * sp * sr,
+                     cy * cp * sr - sy * sp * cr, cy * cp * cr + sy * sp * sr], axis=-1)
+
+
 def ypr_deg_from_quat(q: ArrayLike) -> Array:
     """Inverse of :func:`quat_from_ypr_deg`: ``(yaw, pitch, roll)`` in degrees."""
     m = quat_to_matrix(q)

@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..core import Pose
-from ..core.transforms import quat_multiply, quat_to_matrix
+from ..core.transforms import quat_multiply, quat_to_matrix, quats_from_ypr_deg
 from .base import PoseGuard, SourceStats, fmt_vec, safe_unit
 
 DATAGRAM = struct.Struct("<6d")
@@ -103,13 +103,7 @@ def map_opentrack(values: NDArray[np.float64], signs: NDArray[np.float64],
     world positions ``(n, 3)`` and unit quaternions ``(n, 4)``; ``base`` is the unit
     ``origin_orientation``. One numpy pass, so a whole drain costs about one datagram."""
     v = values * signs
-    half = np.radians(v[:, 3:]) * 0.5
-    c, s = np.cos(half), np.sin(half)
-    cy, cp, cr = c.T
-    sy, sp, sr = s.T
-    # Ry(yaw) · Rx(pitch) · Rz(roll) as quaternions, multiplied out.
-    local = np.stack([cy * sp * cr + sy * cp * sr, sy * cp * cr - cy * sp * sr,
-                      cy * cp * sr - sy * sp * cr, cy * cp * cr + sy * sp * sr], axis=-1)
+    local = quats_from_ypr_deg(v[:, 3:])
     position = origin + (v[:, :3] / 100.0) @ quat_to_matrix(base).T
     return position, quat_multiply(base, local)
 

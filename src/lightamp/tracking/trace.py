@@ -29,14 +29,16 @@ import math
 import os
 import tempfile
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..core import Pose
 from ..core.checks import naming_path
-from ..core.transforms import quat_from_ypr_deg, ypr_deg_from_quat
+from ..core.transforms import quat_from_ypr_deg, quats_from_ypr_deg, ypr_deg_from_quat
 from .base import (
     PoseSource,
     SampledTimes,
@@ -108,7 +110,10 @@ def _parse_header(path: Path, line: int, names: list[str]) -> tuple[dict[str, in
 
 
 def _number(path: Path, line: int, name: str, text: str) -> float:
+    # float() also takes "1_7" (17), which a CSV writer never means: refuse it.
     try:
+        if "_" in text:
+            raise ValueError(text)
         v = float(text)
     except ValueError:
         raise TraceError(path, line, name, f"not a number: {text!r}") from None
@@ -147,13 +152,191 @@ def _parse_row(path: Path, line: int, row: list[str], index: dict[str, int],
     return Pose(t, np.array(p), qn, g)
 
 
+@dataclass
+class TraceArrays:
+    """A trace as arrays (what :class:`TraceSource` keeps: about 90 bytes a sample).
+
+    ``times`` ``(n,)`` s, strictly increasing; ``position`` ``(n, 3)`` m; ``orientation``
+    ``(n, 4)`` unit quaternions; ``gaze`` ``(n, 3)`` unit head-frame directions, NaN on
+    rows without gaze; ``has_gaze`` ``(n,)``.
+    """
+
+    times: NDArray[np.float64]
+    position: NDArray[np.float64]
+    orientation: NDArray[np.float64]
+    gaze: NDArray[np.float64]
+    has_gaze: NDArray[np.bool_]
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+    def pose(self, i: int) -> Pose:
+        """Sample ``i`` as a :class:`Pose` (fresh arrays)."""
+        g = self.gaze[i].copy() if self.has_gaze[i] else None
+        return Pose(float(self.times[i]), self.position[i].copy(), self.orientation[i].copy(), g)
+
+    def poses(self) -> list[Pose]:
+        return [self.pose(i) for i in range(len(self))]
+
+    @classmethod
+    def from_poses(cls, poses: Sequence[Pose]) -> TraceArrays:
+        n = len(poses)
+        gaze = np.full((n, 3), np.nan)
+        has = np.zeros(n, dtype=bool)
+        for i, p in enumerate(poses):
+            if p.gaze is not None:
+                gaze[i], has[i] = p.gaze, True
+        return cls(np.array([p.t for p in poses], dtype=np.float64),
+                   np.array([p.position for p in poses], dtype=np.float64).reshape(n, 3),
+                   np.array([p.orientation for p in poses], dtype=np.float64).reshape(n, 4),
+                   gaze, has)
+
+
+#: Bytes the fast reader parses at a time (bounds its temporary memory).
+_CHUNK = 4 << 20
+_BOM = b"\xef\xbb\xbf"
+
+
+def _find_header(path: Path) -> tuple[int, list[str], int] | None:
+    """``(line number, column names, byte offset after it)`` of the header, or ``None``."""
+    with path.open("rb") as f:
+        lineno = 0
+        while raw := f.readline():
+            lineno += 1
+            if lineno == 1 and raw.startswith(_BOM):
+                raw = raw[len(_BOM):]
+            try:
+                text = raw.decode("utf-8").strip()
+            except UnicodeDecodeError as exc:
+                raise TraceError(path, lineno, None, f"not UTF-8 text: {exc}") from None
+            if not text or text.startswith("#"):
+                continue
+            try:
+                names = next(csv.reader([text]))
+            except csv.Error as exc:
+                raise TraceError(path, lineno, None, f"unreadable line: {exc}") from None
+            return lineno, names, f.tell()
+    return None
+
+
+def _fast_arrays(path: Path, offset: int, index: dict[str, int], encoding: Encoding,
+                 has_gaze_cols: bool) -> TraceArrays | None:
+    """All data rows parsed by numpy chunk by chunk, each chunk checked and converted
+    into the final arrays at once (memory: the arrays plus one chunk); ``None`` when
+    anything needs the careful reader (text that is not a plain decimal number, a row of
+    the wrong length, a bad value), which then names the line and field."""
+    columns = len(index)
+    with path.open("rb") as f:
+        f.seek(offset)
+        lines = sum(chunk.count(b"\n") for chunk in iter(lambda: f.read(_CHUNK), b"")) + 1
+        out = TraceArrays(np.empty(lines), np.empty((lines, 3)), np.empty((lines, 4)),
+                          np.full((lines, 3), np.nan), np.zeros(lines, dtype=bool))
+        f.seek(offset)
+        n = 0
+        while chunk := f.read(_CHUNK):
+            chunk += f.readline()                  # whole lines only
+            # nan/inf/hex/underscores/quotes: the careful reader decides (and names why)
+            if any(c in chunk for c in (b"n", b"N", b"_", b"x", b"X", b'"')):
+                return None
+            if b",," in chunk or b",\n" in chunk or b",\r" in chunk or b"\n," in chunk:
+                chunk = (b"\n" + chunk).replace(b",,", b",nan,").replace(b",,", b",nan,")
+                chunk = chunk.replace(b",\n", b",nan\n").replace(b",\r", b",nan\r")
+                chunk = chunk.replace(b"\n,", b"\nnan,")[1:]
+                if chunk.endswith(b","):
+                    chunk += b"nan"
+            try:
+                rows = np.loadtxt(io.StringIO(chunk.decode("utf-8")), delimiter=",",
+                                  comments="#", ndmin=2, dtype=np.float64)
+            except (ValueError, UnicodeDecodeError):
+                return None
+            del chunk
+            if rows.size == 0:
+                continue
+            if rows.shape[1] != columns or n + len(rows) > lines:
+                return None
+            if not _convert(rows, index, encoding, has_gaze_cols, out, n):
+                return None
+            n += len(rows)
+    if n == 0:
+        return None
+    t = out.times[:n]
+    if n > 1 and not (t[1:] > t[:-1]).all():
+        return None
+    return TraceArrays(t, out.position[:n], out.orientation[:n], out.gaze[:n],
+                       out.has_gaze[:n])
+
+
+def _unit_rows(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rows scaled to unit length without overflow (zero rows become NaN)."""
+    m = np.max(np.abs(v), axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w = v / m
+        return w / np.sqrt((w * w).sum(axis=1, keepdims=True))
+
+
+def _convert(rows: NDArray[np.float64], index: dict[str, int], encoding: Encoding,
+             has_gaze_cols: bool, out: TraceArrays, at: int) -> bool:
+    """Check one chunk's rows and write them into ``out`` from row ``at``; ``False`` if
+    any row is bad."""
+    k = slice(at, at + len(rows))
+    cols = ["t", *POSITION, *(QUAT if encoding == "quat" else YPR)]
+    main = rows[:, [index[c] for c in cols]]
+    if not np.isfinite(main).all():
+        return False
+    out.times[k] = main[:, 0]
+    out.position[k] = main[:, 1:4]
+    if encoding == "quat":
+        q = _unit_rows(main[:, 4:8])
+        if not np.isfinite(q).all():
+            return False
+        out.orientation[k] = q
+    else:
+        out.orientation[k] = quats_from_ypr_deg(main[:, 4:7])
+    if has_gaze_cols:
+        g = rows[:, [index[c] for c in GAZE]]
+        missing = np.isnan(g).sum(axis=1)
+        if ((missing != 0) & (missing != 3)).any() or np.isinf(g).any():
+            return False
+        has = missing == 0
+        unit = _unit_rows(g[has])
+        if not np.isfinite(unit).all():
+            return False
+        out.has_gaze[k] = has
+        out.gaze[k][has] = unit
+    return True
+
+
+def read_trace_arrays(path: str | os.PathLike[str], *, strict: bool = True,
+                      stats: SourceStats | None = None) -> TraceArrays:
+    """:func:`read_trace` into arrays: numpy parses a well-formed file in chunks (a
+    million rows in about a second, under 200 MiB); a file with anything wrong in it is
+    read row by row, so the error names the file, line and field (or, lenient, the bad
+    rows are dropped and counted)."""
+    p = Path(path)
+    stats = stats if stats is not None else SourceStats(name=str(p))
+    try:
+        found = _find_header(p)
+    except OSError as exc:
+        raise naming_path(exc, p) from None
+    if found is None:
+        raise TraceError(p, None, None, "no header line (e.g. t,x,y,z,qx,qy,qz,qw)")
+    lineno, names, offset = found
+    index, encoding, has_gaze = _parse_header(p, lineno, names)
+    arrays = _fast_arrays(p, offset, index, encoding, has_gaze)
+    if arrays is None:
+        return TraceArrays.from_poses(_read_rows(p, strict=strict, stats=stats))
+    stats.received += len(arrays)
+    stats.accepted += len(arrays)
+    return arrays
+
+
 def read_trace(path: str | os.PathLike[str], *, strict: bool = True,
                stats: SourceStats | None = None) -> list[Pose]:
     """Read a trace file into poses (unit quaternions, unit gaze or ``None``).
 
     Parameters
     ----------
-    path : the CSV file.
+    path : the CSV file (UTF-8, with or without a byte-order mark).
     strict : ``True`` (default): the first bad row raises :class:`TraceError`, naming file,
         line and field. ``False``: bad rows (unparsable, non-finite, out-of-order or
         duplicate times) are dropped, logged with file and line, and counted in ``stats``.
@@ -165,10 +348,13 @@ def read_trace(path: str | os.PathLike[str], *, strict: bool = True,
     TraceError
         Malformed content; also a trace with no samples.
     """
-    p = Path(path)
-    stats = stats if stats is not None else SourceStats(name=str(p))
+    return read_trace_arrays(path, strict=strict, stats=stats).poses()
+
+
+def _read_rows(p: Path, *, strict: bool, stats: SourceStats) -> list[Pose]:
+    """The careful reader: row by row, naming the line and field of anything wrong."""
     try:
-        text = p.read_text(encoding="utf-8")
+        text = p.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as exc:
         raise TraceError(p, None, None, f"not UTF-8 text: {exc}") from None
     header: tuple[dict[str, int], Encoding, bool] | None = None
@@ -213,6 +399,7 @@ def read_trace(path: str | os.PathLike[str], *, strict: bool = True,
     if stats.dropped_total:
         stats.log_summary(logging.WARNING)
     return poses
+
 
 
 def _fmt(v: float) -> str:
@@ -309,9 +496,9 @@ class TraceSource(SampledTimes):
         self.stats = SourceStats(name=str(trace) if isinstance(trace, str | os.PathLike)
                                  else "trace")
         if isinstance(trace, str | os.PathLike):
-            poses = read_trace(trace, strict=strict, stats=self.stats)
+            arrays = read_trace_arrays(trace, strict=strict, stats=self.stats)
         else:
-            poses = []
+            poses: list[Pose] = []
             for i, pose in enumerate(trace):
                 clean, _reason, detail = clean_pose(pose)
                 if clean is None:
@@ -322,16 +509,22 @@ class TraceSource(SampledTimes):
                 poses.append(clean)
             if not poses:
                 raise ValueError("TraceSource: need at least one pose")
+            arrays = TraceArrays.from_poses(poses)
         if not math.isfinite(time_offset):
             raise ValueError(f"TraceSource: time_offset must be finite, got {time_offset!r}")
         self.time_offset = float(time_offset)
-        self.poses: list[Pose] = poses
-        self.times = np.array([p.t for p in poses])
-        self._pos = np.stack([p.position for p in poses])
-        self._quat = np.stack([p.orientation for p in poses])
+        self.arrays = arrays
+        self.times = arrays.times
+        self._pos = arrays.position
+        self._quat = arrays.orientation
+
+    @property
+    def poses(self) -> list[Pose]:
+        """The samples as poses (built on each call: the source keeps arrays)."""
+        return self.arrays.poses()
 
     def __len__(self) -> int:
-        return len(self.poses)
+        return len(self.times)
 
     def sample(self, t: float) -> Pose:
         """The replayed pose for frame time ``t``, stamped ``t``."""
@@ -339,17 +532,17 @@ class TraceSource(SampledTimes):
         if not math.isfinite(t):
             raise ValueError(f"TraceSource.sample: t must be finite, got {t}")
         i, u = bracket(self.times, t + self.time_offset)
-        if len(self.poses) == 1 or u == 0.0:
-            a = self.poses[i]
-            return Pose(t, a.position.copy(), a.orientation.copy(),
-                        None if a.gaze is None else a.gaze.copy())
-        if u == 1.0:
-            b = self.poses[i + 1]
-            return Pose(t, b.position.copy(), b.orientation.copy(),
-                        None if b.gaze is None else b.gaze.copy())
-        p = self._pos[i] + u * (self._pos[i + 1] - self._pos[i])
+        a = self.arrays
+        if len(self.times) == 1 or u == 0.0 or u == 1.0:
+            k = i + 1 if u == 1.0 and len(self.times) > 1 else i
+            return Pose(t, a.position[k].copy(), a.orientation[k].copy(),
+                        a.gaze[k].copy() if a.has_gaze[k] else None)
+        p0, p1 = self._pos[i], self._pos[i + 1]
+        # (1-u)·a + u·b: no overflow between ±1e308 (a + u·(b − a) overflows there)
+        p = (1.0 - u) * p0 + u * p1
         q = slerp_quat(self._quat[i], self._quat[i + 1], u)
-        ga, gb = self.poses[i].gaze, self.poses[i + 1].gaze
+        ga = a.gaze[i] if a.has_gaze[i] else None
+        gb = a.gaze[i + 1] if a.has_gaze[i + 1] else None
         if ga is not None and gb is not None:
             g = slerp_direction(ga, gb, u)
         else:
