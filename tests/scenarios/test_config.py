@@ -80,3 +80,27 @@ def test_missing_file(tmp_path):
 def test_bad_override_is_named_as_an_override():
     with pytest.raises(ScenarioError, match=r"overrides: video\.fps: .*\[1, 120\]"):
         load_config(None, {"video.fps": 0})
+
+
+def test_a_byte_order_mark_is_accepted(tmp_path):
+    p = tmp_path / "notepad.toml"
+    p.write_bytes(b"\xef\xbb\xbf[video]\r\nfps = 12\r\n")
+    assert load_config(p).video.fps == 12
+
+
+def test_deep_nesting_names_the_file(tmp_path):
+    p = tmp_path / "deep.toml"
+    p.write_text("x = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    with pytest.raises(ScenarioError, match=r"deep.toml: malformed TOML: nested too deeply"):
+        load_config(p)
+
+
+def test_several_bad_keys_are_counted_on_one_line(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text("[lamp]\nc9 = 1\ncutoff = 120.0\n[video]\nfps = 'x'\n")
+    with pytest.raises(ScenarioError) as err:
+        load_config(p)
+    msg = str(err.value)
+    assert "\n" not in msg
+    assert msg.startswith(f"{p}: 3 problems: ")
+    assert "lamp.c9: unknown key" in msg and "lamp.cutoff" in msg and "video.fps" in msg

@@ -244,11 +244,16 @@ def _read_toml(path: Path) -> dict[str, Any]:
         raise ScenarioError(f"{path}: cannot read scenario file: {exc.strerror or exc}",
                             source=str(path)) from None
     try:
-        return tomllib.loads(text.decode("utf-8"))
+        # utf-8-sig: editors (Notepad, Excel) may start the file with a byte-order mark
+        return tomllib.loads(text.decode("utf-8-sig"))
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{path}: not UTF-8 text: {exc}", source=str(path)) from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: malformed TOML: {exc}", source=str(path)) from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: malformed TOML: nested too deeply (arrays or tables "
+                            f"inside each other); a scenario needs two levels",
+                            source=str(path)) from None
 
 
 def _expand_dotted(overrides: dict, source: str) -> dict[str, Any]:
@@ -299,8 +304,8 @@ def _scenario_error(exc: ValidationError, source: str) -> ScenarioError:
         lines.append(line)
         if not first_key:
             first_key, first_allowed = key, allowed
-    head = f"{source}: " if len(lines) == 1 else f"{source}: {len(lines)} problems:\n  "
-    return ScenarioError(head + "\n  ".join(lines), source=source, key=first_key,
+    head = f"{source}: " if len(lines) == 1 else f"{source}: {len(lines)} problems: "
+    return ScenarioError(head + "; ".join(lines), source=source, key=first_key,
                          allowed=first_allowed)
 
 
