@@ -100,7 +100,7 @@ CHANGES = [
     ("attenuation", lambda s: _edit_light(s, "bulb", "attenuation", (1, 0.5, 0))),
     ("enabled", lambda s: _edit_light(s, "searchlight", "enabled", False)),
     ("gain", lambda s: _edit_light(s, "bulb", "gain_d", None)),
-    ("beam", lambda s: setattr(s.find("searchlight").light.beam, "d_max", 4.0)),
+    ("beam", lambda s: setattr(s.find("searchlight").light.beam, "d_max", 40.0)),
     ("beam removed", lambda s: _edit_light(s, "searchlight", "beam", None)),
     ("beam added", lambda s: _edit_light(s, "spot", "beam", Beam(0.5, 30.0))),
     ("custom update", lambda s: _edit_light(s, "lantern", "update", lambda li, v, dt: 9.0)),

@@ -175,3 +175,26 @@ def test_forward_axis_of_filtered_pose_is_world_forward():
     out = [FilteredSource(TraceSource(still)).sample(p.t) for p in still][-1]
     assert_allclose(quat_to_matrix(out.orientation), quat_to_matrix(still[0].orientation),
                     atol=1e-12)
+
+
+def test_filter_starts_over_when_the_source_clock_restarts(caplog):
+    """A replayed trace that loops (or a tracker that restarts) goes back in time: the
+    filter must follow it from there, not return None forever."""
+    import logging
+
+    from lightamp.core import Pose
+    from lightamp.tracking import FilteredSource
+
+    class Restarting:
+        def __init__(self):
+            self.t = [0.0, 0.1, 0.2, 0.2, 0.0, 0.1, 0.2]
+
+        def sample(self, t):
+            return Pose.make(self.t.pop(0), (0, 1.7, 0), (0, 0, 0, 1))
+
+    src = FilteredSource(Restarting())
+    with caplog.at_level(logging.WARNING, logger="lightamp.tracking"):
+        out = [src.sample(k / 10) for k in range(7)]
+    assert [p is None for p in out] == [False, False, False, True, False, False, False]
+    assert src.restarts == 1 and src.repeats == 1
+    assert "clock went back" in caplog.text

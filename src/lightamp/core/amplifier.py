@@ -15,6 +15,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from .checks import number
 from .head import Head
 from .lights import Light, LightSet
 from .terms import (
@@ -210,8 +211,13 @@ class Amplifier:
         Lights with their own ``update`` function get its value (checked finite, ≥ 0); for
         a :class:`LightSet`, those of the lights it was packed from (``LightSet.lights``).
         """
-        ls = (lights if isinstance(lights, LightSet) else
-              LightSet.from_lights(list(lights), gain_d=self.gain_d, gain_a=self.gain_a))
+        if isinstance(lights, LightSet):
+            ls = lights
+        elif isinstance(lights, list | tuple):
+            ls = LightSet.from_lights(list(lights), gain_d=self.gain_d, gain_a=self.gain_a)
+        else:
+            raise ValueError(f"Amplifier: lights must be a LightSet or a list of lights, "
+                             f"got {type(lights).__name__}")
         eff = np.empty(len(ls))
         self._evaluate(ls, head, eff)
         if ls.enabled is not None:
@@ -228,7 +234,7 @@ class Amplifier:
         ``dt`` (seconds since the last frame, ≥ 0) matters only for adaptation and for
         custom update functions.
         """
-        dt = float(dt)
+        dt = number(dt, "Amplifier.update", "dt")
         if not (math.isfinite(dt) and dt >= 0):
             raise ValueError(f"Amplifier.update: dt must be finite and ≥ 0, got {dt!r}")
         target = self.targets(lights, head, dt)
@@ -270,6 +276,9 @@ def _slice(gain: float | Array, lo: int, hi: int) -> float | Array:
 
 
 def _head_arrays(head: Head) -> tuple[Array, Array]:
+    if not (hasattr(head, "position") and hasattr(head, "gaze_direction")):
+        raise ValueError(f"Amplifier: head must be a lightamp Head (or Viewer), got "
+                         f"{type(head).__name__}")
     eye = np.asarray(head.position, dtype=np.float64)
     gaze = np.asarray(head.gaze_direction, dtype=np.float64)
     if eye.shape != (3,) or gaze.shape != (3,):
@@ -278,7 +287,9 @@ def _head_arrays(head: Head) -> tuple[Array, Array]:
     gx, gy, gz = gaze.tolist()
     g2 = gx * gx + gy * gy + gz * gz
     if not math.isfinite(ex * ex + ey * ey + ez * ez):
-        raise ValueError(f"head: position must be finite, got {eye}")
+        what = ("finite" if not np.isfinite(eye).all()
+                else "within 1e150 m of the origin (distances would overflow)")
+        raise ValueError(f"head: position must be {what}, got {eye}")
     if not (math.isfinite(g2) and g2 > 1e-24):
         raise ValueError(f"head: gaze direction must be a finite non-zero vector, got {gaze}")
     return eye, gaze

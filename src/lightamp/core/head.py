@@ -7,13 +7,12 @@ an HMD profile or a stereo rig (:mod:`lightamp.core.view`).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .checks import finite_vector
+from .checks import finite_vector, unit_vector
 from .transforms import look_rotation, quat_from_matrix, quat_to_matrix
 
 Array = NDArray[np.float64]
@@ -21,23 +20,15 @@ Array = NDArray[np.float64]
 
 def unit_quaternion(value: ArrayLike, item: str, name: str) -> Array:
     """``value`` as a unit quaternion ``(x, y, z, w)``; ``ValueError`` naming ``name``
-    for anything that is not four finite numbers of non-zero length."""
-    q = finite_vector(value, 4, item, name)
-    n = math.sqrt(float(q @ q))
-    if n < 1e-9:
-        raise ValueError(f"{item}: {name} must be a non-zero quaternion (x, y, z, w), "
-                         f"got {tuple(q.tolist())}")
-    return q / n
+    for anything that is not four finite numbers of non-zero length (any magnitude
+    normalises: see :func:`~lightamp.core.checks.unit_vector`)."""
+    return unit_vector(value, 4, item, name, what="quaternion (x, y, z, w)", min_norm=1e-9)
 
 
 def unit_direction(value: ArrayLike, item: str, name: str) -> Array:
     """``value`` as a unit 3-vector; ``ValueError`` naming ``name`` if it is not three
     finite numbers of non-zero length."""
-    v = finite_vector(value, 3, item, name)
-    n = math.sqrt(float(v @ v))
-    if n < 1e-12:
-        raise ValueError(f"{item}: {name} must be a non-zero direction, got {tuple(v.tolist())}")
-    return v / n
+    return unit_vector(value, 3, item, name)
 
 
 @dataclass(frozen=True, eq=False)

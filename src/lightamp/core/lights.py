@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .checks import finite_vector
+from .checks import finite_vector, unit_vector
 
 if TYPE_CHECKING:
     from .head import Head
@@ -70,12 +70,8 @@ class _Stamped:
 
 
 def _vec3(value: Any, label: str, fieldname: str, *, unit: bool) -> tuple[float, float, float]:
-    v = finite_vector(value, 3, label, fieldname)
-    if unit:
-        n = float(np.linalg.norm(v))
-        if n < 1e-12:
-            raise ValueError(f"{label}: {fieldname} must be a non-zero vector, got {tuple(v)}")
-        v = v / n
+    v = (unit_vector(value, 3, label, fieldname, what="vector") if unit
+         else finite_vector(value, 3, label, fieldname))
     return (float(v[0]), float(v[1]), float(v[2]))
 
 

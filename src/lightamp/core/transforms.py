@@ -23,10 +23,16 @@ _EPS = 1e-12
 
 
 def normalize(v: ArrayLike, *, axis: int = -1) -> Array:
-    """Unit vectors along ``axis``; zero-length vectors stay zero (never NaN)."""
+    """Unit vectors along ``axis``; zero-length (and non-finite) vectors become zero,
+    never NaN. Scaled by the largest component first, so huge or tiny magnitudes
+    (``(1e300, 0, 1e300)``) normalise instead of overflowing to zero."""
     v = np.asarray(v, dtype=np.float64)
-    n = np.linalg.norm(v, axis=axis, keepdims=True)
-    return np.divide(v, n, out=np.zeros_like(v), where=n > _EPS)
+    m = np.max(np.abs(v), axis=axis, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        w = v / m
+        n = np.linalg.norm(w, axis=axis, keepdims=True)
+        ok = np.isfinite(n) & (m * n > _EPS)
+        return np.divide(w, n, out=np.zeros_like(v), where=ok)
 
 
 def quat_to_matrix(q: ArrayLike) -> Array:
@@ -145,11 +151,18 @@ def look_rotation(forward: ArrayLike, up: ArrayLike = (0.0, 1.0, 0.0)) -> Array:
     # Plain floats: this runs for the viewer and each beam every frame, and numpy's
     # per-call cost on 3-vectors (np.cross above all) is ~10x the arithmetic.
     fx, fy, fz = (float(c) for c in np.asarray(forward, np.float64).reshape(3))
+    given = (fx, fy, fz)
+    m = max(abs(fx), abs(fy), abs(fz))
+    if 0.0 < m < math.inf:                     # scaled first: 1e300 does not overflow
+        fx, fy, fz = fx / m, fy / m, fz / m
     n = math.sqrt(fx * fx + fy * fy + fz * fz)
-    if not (_EPS < n < math.inf):  # also NaN and inf
-        raise ValueError(f"forward must be a finite non-zero vector, got {(fx, fy, fz)}")
+    if not (_EPS < n * m < math.inf):  # also NaN and inf
+        raise ValueError(f"forward must be a finite non-zero vector, got {given}")
     fx, fy, fz = fx / n, fy / n, fz / n
     ux, uy, uz = (float(c) for c in np.asarray(up, np.float64).reshape(3))
+    mu = max(abs(ux), abs(uy), abs(uz))
+    if 0.0 < mu < math.inf:
+        ux, uy, uz = ux / mu, uy / mu, uz / mu
     rx, ry, rz = fy * uz - fz * uy, fz * ux - fx * uz, fx * uy - fy * ux
     r = math.sqrt(rx * rx + ry * ry + rz * rz)
     if r < 1e-9:
@@ -170,8 +183,11 @@ def compose(
     """4×4 matrix ``T · R · S`` from translation, quaternion rotation and per-axis scale."""
     # Scalar arithmetic: for one matrix it is many times faster than array calls.
     x, y, z, w = np.asarray(rotation, dtype=np.float64).reshape(4).tolist()
+    m = max(abs(x), abs(y), abs(z), abs(w))
+    if 0.0 < m < math.inf:                     # scaled first: 1e300 does not overflow
+        x, y, z, w = x / m, y / m, z / m, w / m
     n = math.sqrt(x * x + y * y + z * z + w * w)
-    if n > _EPS:
+    if n * m > _EPS and math.isfinite(n):
         x, y, z, w = x / n, y / n, z / n, w / n
     else:                                      # as normalize(): a zero quaternion stays zero
         x = y = z = w = 0.0

@@ -8,7 +8,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .checks import finite_vector
+from .checks import finite_vector, number, unit_vector
 from .hmd import HMDProfile, get_profile
 from .pose import Pose
 from .transforms import frustum, invert_rigid, look_rotation, quat_from_matrix, quat_to_matrix
@@ -56,12 +56,13 @@ class Viewer:
         self.set_gaze(self.gaze)
         if self.ipd_m is None:
             self.ipd_m = self.profile.ipd_m
+        self.ipd_m = number(self.ipd_m, "viewer", "ipd_m")
         if not (np.isfinite(self.ipd_m) and 0 <= self.ipd_m < 1):
             raise ValueError(f"viewer: ipd_m must be in [0, 1) metres, got {self.ipd_m}")
-        if self.convergence_m is not None and not (
-            np.isfinite(self.convergence_m) and self.convergence_m > 0
-        ):
-            raise ValueError(f"viewer: convergence_m must be > 0, got {self.convergence_m}")
+        if self.convergence_m is not None:
+            self.convergence_m = number(self.convergence_m, "viewer", "convergence_m")
+            if not (np.isfinite(self.convergence_m) and self.convergence_m > 0):
+                raise ValueError(f"viewer: convergence_m must be > 0, got {self.convergence_m}")
 
     # --- pose -----------------------------------------------------------------------
     def set_pose(self, position: ArrayLike, *, forward: ArrayLike | None = None,
@@ -73,19 +74,17 @@ class Viewer:
             if not np.all(np.isfinite(o)):
                 raise ValueError("viewer: orientation must be finite")
             if o.shape == (4,):
-                if np.linalg.norm(o) < 1e-9:
-                    raise ValueError("viewer: orientation quaternion must be non-zero")
-                self.rotation = quat_to_matrix(o)
+                self.rotation = quat_to_matrix(unit_vector(o, 4, "viewer", "orientation",
+                                                           what="quaternion", min_norm=1e-9))
             elif o.shape == (3, 3):
                 self.rotation = look_rotation(-o[:, 2], o[:, 1])
             else:
                 raise ValueError(f"viewer: orientation must be a quaternion (4,) or a 3×3 "
                                  f"matrix, got shape {o.shape}")
         else:
-            f = _finite3((0.0, 0.0, -1.0) if forward is None else forward, "forward")
-            if np.linalg.norm(f) < 1e-12:
-                raise ValueError("viewer: forward must be a non-zero vector")
-            self.rotation = look_rotation(f, _finite3(up, "up"))
+            f = unit_vector((0.0, 0.0, -1.0) if forward is None else forward, 3, "viewer",
+                            "forward", what="vector")
+            self.rotation = look_rotation(f, unit_vector(up, 3, "viewer", "up", what="vector"))
         self.forward = -self.rotation[:, 2]
         self.up = self.rotation[:, 1]
         self.orientation = quat_from_matrix(self.rotation)
@@ -95,11 +94,7 @@ class Viewer:
         if gaze is None:
             self.gaze = None
             return
-        g = _finite3(gaze, "gaze")
-        n = np.linalg.norm(g)
-        if n < 1e-12:
-            raise ValueError("viewer: gaze must be a non-zero direction")
-        self.gaze = g / n
+        self.gaze = unit_vector(gaze, 3, "viewer", "gaze")
 
     def apply(self, pose: Pose) -> None:
         """Take a tracker sample: head pose, and gaze (head coordinates) turned into world."""

@@ -20,6 +20,7 @@ fixed ``dt`` is deterministic frame for frame.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -31,6 +32,8 @@ from ..core.amplifier import Amplifier
 from ..core.pose import Pose, PoseSource
 from ..core.viewer import Viewer
 from .nodes import Scene, ViewerNode
+
+log = logging.getLogger("lightamp.scene")
 
 
 @dataclass
@@ -113,8 +116,16 @@ class FrameLoop:
         pose = None
         if self.pose_source is not None:
             pose = self.pose_source.sample(t)
-            if pose is not None and pose.problem() is not None:
+            problem = None
+            if pose is not None:
+                problem = (pose.problem() if isinstance(pose, Pose)
+                           else f"not a Pose: {type(pose).__name__}")
+            if problem is not None:
                 self.dropped_poses += 1
+                level = logging.WARNING if self.dropped_poses == 1 else logging.DEBUG
+                log.log(level, "FrameLoop: frame %d: dropped a pose from %s: %s (the last "
+                        "good pose is held; drops are counted in dropped_poses)",
+                        self.index, type(self.pose_source).__name__, problem)
                 pose = None
             if pose is not None:
                 if self.viewer_node is not None:

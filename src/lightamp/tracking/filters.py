@@ -29,6 +29,7 @@ Parameters (the paper's names):
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -42,6 +43,7 @@ from .interp import slerp_direction, slerp_quat
 Array = NDArray[np.float64]
 
 #: Defaults tuned for head tracking at 30–120 Hz (see docs/tracking.md).
+log = logging.getLogger("lightamp.tracking")
 MIN_CUTOFF_HZ = 0.5
 BETA = 2.0
 D_CUTOFF_HZ = 1.0
@@ -175,8 +177,11 @@ class FilteredSource(SourceWrapper):
     position : also filter the position; ``None`` (default) passes it through, or give
         ``(min_cutoff, beta)`` with ``beta`` per m/s.
 
-    When the source has nothing new (``None``) this returns ``None`` too; when the gaze
-    disappears (``None``) its filter restarts with the next gaze sample.
+    When the source has nothing new (``None``, or a sample at the last sample's time)
+    this returns ``None`` too (``repeats`` counts the latter); when the gaze disappears
+    (``None``) its filter restarts with the next gaze sample. When the source's clock
+    goes back (a tracker or a replay restarted), the filter starts over from that sample
+    (counted in ``restarts``, logged once per restart).
     """
 
     def __init__(self, source: PoseSource, *, min_cutoff: float = MIN_CUTOFF_HZ,
@@ -188,6 +193,9 @@ class FilteredSource(SourceWrapper):
         self.position_filter = (None if position is None
                                 else OneEuroFilter(position[0], position[1], d_cutoff))
         self._last_t: float | None = None
+        #: Samples whose time went back (the filter restarted) / repeated the last one.
+        self.restarts = 0
+        self.repeats = 0
 
     @property
     def stats(self) -> object:
@@ -206,7 +214,15 @@ class FilteredSource(SourceWrapper):
         if pose is None:
             return None
         if self._last_t is not None and not pose.t > self._last_t:
-            return None
+            if pose.t == self._last_t:
+                self.repeats += 1                 # the same sample again: nothing new
+                return None
+            # The source's clock went back (a tracker or replay restarted): the filter's
+            # history is from another timeline. Start over from this sample.
+            self.restarts += 1
+            log.warning("One Euro filter: the source's clock went back from t=%.6g to "
+                        "t=%.6g (restarted?): filtering starts over", self._last_t, pose.t)
+            self.reset()
         self._last_t = pose.t
         q = self.orientation_filter.filter(pose.t, pose.orientation)
         if pose.gaze is None:
