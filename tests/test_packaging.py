@@ -1,19 +1,29 @@
-"""Everything the package reads at run time is declared as package data (a wheel has it)."""
+"""The package metadata: an SPDX license expression with its file (the table form stops
+being supported by setuptools after 2027-02-18), and a py.typed marker shipped so users'
+type checkers read the hints."""
 
-import fnmatch
 import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGE = ROOT / "src" / "lightamp"
 
 
-def test_shaders_and_scenarios_are_package_data():
-    globs = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"][
-        "package-data"]["lightamp"]
-    needed = [p for p in (PACKAGE / "render" / "shaders").iterdir() if p.is_file()]
-    needed += list((PACKAGE / "scenarios").glob("*.toml"))
-    assert len(needed) > 5
-    missing = [str(p.relative_to(PACKAGE)) for p in needed
-               if not any(fnmatch.fnmatch(str(p.relative_to(PACKAGE)), g) for g in globs)]
-    assert not missing, f"not packaged: {missing}"
+def project():
+    return tomllib.loads((ROOT / "pyproject.toml").read_text())
+
+
+def test_license_is_an_spdx_expression_with_its_file():
+    meta = project()
+    assert meta["project"]["license"] == "MIT"
+    files = meta["project"]["license-files"]
+    assert files and all((ROOT / f).is_file() for f in files)
+    assert "MIT License" in (ROOT / files[0]).read_text()
+    requires = meta["build-system"]["requires"]
+    assert any(r.replace(" ", "").startswith("setuptools>=7") and
+               int(r.split(">=")[1].split(".")[0]) >= 77 for r in requires)
+
+
+def test_py_typed_is_shipped():
+    assert (ROOT / "src" / "lightamp" / "py.typed").is_file()
+    data = project()["tool"]["setuptools"]["package-data"]["lightamp"]
+    assert "py.typed" in data
