@@ -70,7 +70,11 @@ class Viewer:
         """Set the head pose (validated: a non-finite value raises, naming the field)."""
         self.position = _finite3(position, "position")
         if orientation is not None:
-            o = np.asarray(orientation, dtype=np.float64)
+            try:
+                o = np.array(orientation, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(f"viewer: orientation must be a quaternion (4,) or a 3×3 "
+                                 f"matrix of numbers, got {orientation!r}") from None
             if not np.all(np.isfinite(o)):
                 raise ValueError("viewer: orientation must be finite")
             if o.shape == (4,):
