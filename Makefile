@@ -4,7 +4,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 OUT    ?= out
 
-.PHONY: demo test lint bench bench-render sysdeps clean
+.PHONY: demo test lint bench bench-render bench-opentrack bench-trace soak fuzz sysdeps clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -32,6 +32,22 @@ bench: $(STAMP)
 
 bench-render: sysdeps $(STAMP)
 	$(PY) benchmarks/bench_render.py
+
+bench-opentrack: $(STAMP)
+	$(PY) benchmarks/bench_opentrack.py
+
+bench-trace: $(STAMP)
+	$(PY) benchmarks/bench_trace.py
+
+# The reliability suite at full size (make test runs it reduced): soak = 100,000 frames of
+# the frame loop and renderer; fuzz = hypothesis over the core, the UDP flood, the demo
+# killed and restarted.
+soak: sysdeps $(STAMP)
+	LIGHTAMP_RELIABILITY=full $(PY) -m pytest -q tests/reliability/test_soak.py
+
+fuzz: sysdeps $(STAMP)
+	LIGHTAMP_RELIABILITY=full $(PY) -m pytest -q tests/reliability --deselect \
+		tests/reliability/test_soak.py::test_soak_frame_loop_and_renderer
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache .hypothesis
