@@ -7,18 +7,22 @@ import numpy as np
 import pytest
 
 import lightamp as la
-from lightamp.core import Head, Pose, Viewer, presets
+from lightamp.core import PROFILES, Fov, Head, Pose, View, presets
 from lightamp.core.transforms import compose, look_rotation, normalize, quat_to_matrix
+from lightamp.core.view import stereo_views
 from lightamp.scene import FrameLoop, LightNode, Scene
 
 R2 = 2 ** -0.5
 
 
 @pytest.mark.parametrize("scale", [1e300, 1e170, 1e-3])
-def test_viewer_orientation_of_any_magnitude_is_the_same_rotation(scale):
-    v = Viewer(orientation=(scale, 0, 0, scale))        # 90° about +X: looks up
-    np.testing.assert_allclose(v.forward, (0, 1, 0), atol=1e-12)
+def test_head_and_view_orientation_of_any_magnitude_is_the_same_rotation(scale):
+    h = Head(orientation=(scale, 0, 0, scale))         # 90° about +X: looks up
+    np.testing.assert_allclose(h.forward, (0, 1, 0), atol=1e-12)
+    v = View((0, 0, 0), (scale, 0, 0, scale), Fov.symmetric(1.0, 0.8))
     np.testing.assert_allclose(v.orientation, (R2, 0, 0, R2), rtol=1e-12)
+    h = Head.looking((0, 0, 0), (0, scale, 0), up=(0, 0, scale))
+    np.testing.assert_allclose(h.forward, (0, 1, 0), atol=1e-12)
 
 
 @pytest.mark.parametrize("scale", [1e300, 1e200, 1e-5])
@@ -32,7 +36,7 @@ def test_head_and_pose_normalise_huge_quaternions(scale):
 
 @pytest.mark.parametrize("make", [
     lambda: Head(orientation=(1e-300, 0, 0, 1e-300)),
-    lambda: Viewer(orientation=(1e-300, 0, 0, 1e-300)),
+    lambda: View((0, 0, 0), (1e-300, 0, 0, 1e-300), Fov.symmetric(1.0, 0.8)),
     lambda: Pose.make(0.0, (0, 0, 0), (1e-300, 0, 0, 1e-300)),
 ])
 def test_vanishing_quaternions_are_refused_naming_the_field(make):
@@ -65,10 +69,18 @@ def test_directional_light_with_a_huge_direction_keeps_it():
 
 
 @pytest.mark.parametrize("field, value", [("ipd_m", "x"), ("convergence_m", "x"),
-                                          ("ipd_m", [1, 2]), ("convergence_m", None or "")])
-def test_viewer_numbers_of_the_wrong_type_name_the_field(field, value):
-    with pytest.raises(ValueError, match=f"viewer: {field} must be a number"):
-        Viewer(**{field: value})
+                                          ("ipd_m", [1, 2]), ("convergence_m", "")])
+def test_stereo_numbers_of_the_wrong_type_name_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        stereo_views(Head(), Fov.symmetric(1.0, 0.8), **{field: value})
+    with pytest.raises(ValueError, match=field):
+        PROFILES["v8"].views(Head(), **{field: value})
+
+
+@pytest.mark.parametrize("field, value", [("near", "x"), ("far", None), ("near", [1])])
+def test_view_numbers_of_the_wrong_type_name_the_field(field, value):
+    with pytest.raises(ValueError, match=f"view: {field} must be a number"):
+        View((0, 0, 0), (0, 0, 0, 1), Fov.symmetric(1.0, 0.8), **{field: value})
 
 
 @pytest.mark.parametrize("lights", [None, 5, "lights", {"a": 1}])
@@ -109,13 +121,13 @@ class _Fixed:
 def test_a_bad_pose_from_an_unguarded_source_never_passes_the_frame_loop(pose, caplog):
     scene = Scene()
     scene.add(LightNode(la.PointLight(position=(0, 1.7, -3))))
-    viewer = Viewer(position=(0, 1.7, 0))
-    loop = FrameLoop(scene, viewer, presets.helicopter(), pose_source=_Fixed(pose))
+    loop = FrameLoop(scene, Head(position=(0, 1.7, 0)), presets.helicopter(),
+                     pose_source=_Fixed(pose))
     with caplog.at_level(logging.WARNING, logger="lightamp.scene"):
         state = loop.step(0.0, 1 / 60)
         loop.step(1 / 60, 1 / 60)
     assert state.pose is None and loop.dropped_poses == 2
-    np.testing.assert_array_equal(viewer.position, (0, 1.7, 0))
+    np.testing.assert_array_equal(loop.head.position, (0, 1.7, 0))
     assert np.isfinite(state.effective).all()
     warnings = [r for r in caplog.records if r.levelno == logging.WARNING]
     assert len(warnings) == 1 and "dropped a pose" in warnings[0].getMessage()

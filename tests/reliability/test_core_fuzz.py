@@ -10,7 +10,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import lightamp as la
-from lightamp.core import Amplifier, Head, Pose, Viewer, presets
+from lightamp.core import PROFILES, Amplifier, Fov, Head, Pose, View, presets
+from lightamp.core.view import stereo_views
 
 from .conftest import size
 
@@ -56,20 +57,41 @@ def test_head(position, orientation, gaze):
 
 
 @SETTINGS
-@given(position=vec3, forward=vec3, up=vec3, orientation=st.one_of(st.none(), vec4),
-       gaze=st.one_of(st.none(), vec3), ipd=st.one_of(st.none(), number),
-       conv=st.one_of(st.none(), number))
-def test_viewer(position, forward, up, orientation, gaze, ipd, conv):
+@given(position=vec3, forward=vec3, up=vec3, gaze=st.one_of(st.none(), vec3))
+def test_head_looking(position, forward, up, gaze):
     try:
-        v = Viewer(position=position, forward=forward, up=up, orientation=orientation,
-                   gaze=gaze, ipd_m=ipd, convergence_m=conv)
+        h = Head.looking(position, forward, up=up, gaze=gaze)
     except ValueError as exc:
-        assert names_a_field(exc, "position", "forward", "up", "orientation", "gaze",
-                             "ipd_m", "convergence_m"), exc
+        assert names_a_field(exc, "position", "forward", "up", "gaze"), exc
         return
-    assert unit(v.forward) and unit(v.up) and unit(v.orientation)
-    assert np.isfinite(v.view_matrix("left")).all()
-    assert np.isfinite(v.projection_matrix("right")).all()
+    assert unit(h.forward) and unit(h.up) and unit(h.orientation)
+
+
+angle = st.one_of(st.floats(-1.6, 1.6), any_float, wrong)
+
+
+@SETTINGS
+@given(position=vec3, orientation=vec4, fov=st.tuples(angle, angle, angle, angle),
+       near=number, far=number, ipd=st.one_of(st.none(), number),
+       conv=st.one_of(st.none(), number))
+def test_views(position, orientation, fov, near, far, ipd, conv):
+    try:
+        f = Fov(*fov)
+        v = View(position, orientation, f, near=near, far=far)
+    except ValueError as exc:
+        assert names_a_field(exc, "position", "orientation", "fov", "left", "right", "up",
+                             "down", "near", "far"), exc
+        return
+    assert np.isfinite(v.view_matrix()).all() and np.isfinite(v.projection()).all()
+    try:
+        left, right = stereo_views(Head(position=(0, 1.7, 0)), f,
+                                   ipd_m=0.064 if ipd is None else ipd, convergence_m=conv)
+    except ValueError as exc:
+        assert names_a_field(exc, "ipd_m", "convergence_m"), exc
+        return
+    for eye in (left, right):
+        assert np.isfinite(eye.view_matrix()).all() and np.isfinite(eye.projection()).all()
+    assert PROFILES["v8"].views(Head())[0].fov == PROFILES["v8"].fov
 
 
 @SETTINGS

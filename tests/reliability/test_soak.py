@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lightamp.core import Viewer, presets
+from lightamp.core import PROFILES, Head, presets
 from lightamp.core.pose import Pose
 from lightamp.render import Renderer
 from lightamp.render.demo_scene import build_demo_scene
@@ -50,15 +50,16 @@ class Cycle:
 
 def test_soak_frame_loop_and_renderer(gl_ctx):
     scene = build_demo_scene()
-    viewer = Viewer(position=(0, 1.7, 0), hmd="v8")
-    loop = FrameLoop(scene, viewer, presets.helicopter(), pose_source=Cycle())
+    loop = FrameLoop(scene, Head(position=(0, 1.7, 0)), presets.helicopter(),
+                     pose_source=Cycle())
+    v8 = PROFILES["v8"]
     first: list[str] = []
     with Renderer(16, 12, ctx=gl_ctx) as renderer:
         base = None
         for k in range(FRAMES):
             state = loop.step((k % PERIOD) / 60, 1 / 60)
             assert np.isfinite(state.effective).all()
-            digest = hashlib.blake2b(renderer.render(scene, viewer).tobytes(),
+            digest = hashlib.blake2b(renderer.render(scene, v8.view(state.head)).tobytes(),
                                      digest_size=16).hexdigest()
             if k < PERIOD:
                 first.append(digest)

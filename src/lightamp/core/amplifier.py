@@ -1,7 +1,7 @@
 """The amplifier: each frame, every light's effective intensity from the head's pose.
 
-Effective intensity is always recomputed from the base (SPEC §2): the same pose gives the
-same result on frame 1 and frame 1,000,000. Only temporal adaptation (SPEC §8, off by
+Effective intensity is always recomputed from the base (docs/method.md): the same pose gives the
+same result on frame 1 and frame 1,000,000. Only temporal adaptation (off by
 default) carries state from frame to frame, and that state is the last effective value.
 """
 
@@ -38,7 +38,7 @@ _FEW_BEAMS = 8
 
 @dataclass(frozen=True)
 class Terms:
-    """Per-light terms of one frame (SPEC §3): ``A``, ``D`` (screen-centre or beam-line,
+    """Per-light terms of one frame (docs/method.md): ``A``, ``D`` (screen-centre or beam-line,
     whichever the light uses; 0 where the light kind has none), the rule's ``factor`` and
     ``effective = base · factor``."""
 
@@ -59,17 +59,22 @@ def _check_nonneg(value: float, name: str) -> float:
 
 
 class Amplifier:
-    """Computes effective light intensities for one frame (SPEC §4, §8).
+    """Computes effective light intensities for one frame (docs/method.md, amplification rules).
 
     Parameters
     ----------
-    rule : ``"gain"`` (default): ``base · (1 + gain_d·D + gain_a·A)``; ``"paper"``: the
+    rule
+        ``"gain"`` (default): ``base · (1 + gain_d·D + gain_a·A)``; ``"paper"``: the
         paper's Figure 1 as printed, ``base · factor`` with factor ``A`` (directional),
         ``1/max(s, s_f)`` (point), ``1/max(s, s_f) + A`` (spot); it dims lights off-gaze.
-    gain_d, gain_a : default gains (dimensionless, ≥ 0); a light's own gains override.
-    fovea_deg : angular size of the high-acuity area, degrees (default 15).
-    max_gain : optional cap on ``effective / base``.
-    rise_s, fall_s : time constants (seconds) of temporal adaptation toward the target
+    gain_d, gain_a
+        default gains (dimensionless, ≥ 0); a light's own gains override.
+    fovea_deg
+        angular size of the high-acuity area, degrees (default 15).
+    max_gain
+        optional cap on ``effective / base``.
+    rise_s, fall_s
+        time constants (seconds) of temporal adaptation toward the target
         when brightening / dimming; ``None`` is instantaneous. Frame-rate independent.
     """
 
@@ -250,7 +255,7 @@ class Amplifier:
             out = target
         else:
             tau = np.where(target > prev, self.rise_s or 0.0, self.fall_s or 0.0)
-            with np.errstate(divide="ignore"):
+            with np.errstate(divide="ignore", over="ignore"):   # a huge dt: alpha = 1
                 alpha = np.where(tau > 0, -np.expm1(-dt / np.where(tau > 0, tau, 1.0)), 1.0)
             out = prev + (target - prev) * alpha
         self._prev, self._prev_key = out.copy(), key
@@ -277,7 +282,7 @@ def _slice(gain: float | Array, lo: int, hi: int) -> float | Array:
 
 def _head_arrays(head: Head) -> tuple[Array, Array]:
     if not (hasattr(head, "position") and hasattr(head, "gaze_direction")):
-        raise ValueError(f"Amplifier: head must be a lightamp Head (or Viewer), got "
+        raise ValueError(f"Amplifier: head must be a lightamp Head, got "
                          f"{type(head).__name__}")
     eye = np.asarray(head.position, dtype=np.float64)
     gaze = np.asarray(head.gaze_direction, dtype=np.float64)

@@ -1,4 +1,4 @@
-"""The head: what the amplifier reads each frame (SPEC §2, §5).
+"""The head: what the amplifier reads each frame (docs/method.md: the frame loop).
 
 A :class:`Head` is the cyclopean head pose in world coordinates and, with an eye tracker,
 the gaze. It says nothing about a display: views (eyes, fields of view) are made from it by
@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .checks import finite_vector, unit_vector
+from .pose import Pose
 from .transforms import look_rotation, quat_from_matrix, quat_to_matrix
 
 Array = NDArray[np.float64]
@@ -35,16 +36,19 @@ def unit_direction(value: ArrayLike, item: str, name: str) -> Array:
 class Head:
     """The head (cyclopean eye) pose in world coordinates, and an optional tracked gaze.
 
-    Parameters
-    ----------
-    position : head position, world, metres, ``(3,)``.
-    orientation : head-to-world rotation, a quaternion ``(x, y, z, w)`` (normalised here);
-        the head looks down its local −Z with +Y up.
-    gaze : eye-tracker gaze, a unit direction in *world* coordinates, or ``None`` for the
-        head's forward axis (the screen centre), as the paper does.
-
     A head is a value (its arrays are read-only): build a new one for a new pose. Bad
     input raises ``ValueError`` naming the field.
+
+    Parameters
+    ----------
+    position
+        head position, world, metres, ``(3,)``.
+    orientation
+        head-to-world rotation, a quaternion ``(x, y, z, w)`` (normalised here);
+        the head looks down its local −Z with +Y up.
+    gaze
+        eye-tracker gaze, a unit direction in *world* coordinates, or ``None`` for the
+        head's forward axis (the screen centre), as the paper does.
     """
 
     position: Array = field(default_factory=lambda: np.zeros(3))
@@ -71,6 +75,14 @@ class Head:
         f = unit_direction(forward, "head", "forward")
         u = finite_vector(up, 3, "head", "up")
         return cls(position, quat_from_matrix(look_rotation(f, u)), gaze)
+
+    @classmethod
+    def from_pose(cls, pose: Pose) -> Head:
+        """The head of a tracker sample: its pose, and its gaze (head coordinates) turned
+        into world."""
+        rotation = quat_to_matrix(pose.orientation)
+        gaze = None if pose.gaze is None else rotation @ np.asarray(pose.gaze, np.float64)
+        return cls(pose.position, pose.orientation, gaze)
 
     @classmethod
     def from_matrix(cls, matrix: ArrayLike, gaze: ArrayLike | None = None) -> Head:

@@ -169,19 +169,22 @@ class FilteredSource(SourceWrapper):
     """Wraps any source and One-Euro-filters its orientation and gaze (and, optionally,
     its position), using the poses' own time stamps.
 
-    Parameters
-    ----------
-    source : the source to filter.
-    min_cutoff, beta, d_cutoff : filter parameters for orientation and gaze (module
-        docstring; ``beta`` per rad/s).
-    position : also filter the position; ``None`` (default) passes it through, or give
-        ``(min_cutoff, beta)`` with ``beta`` per m/s.
-
     When the source has nothing new (``None``, or a sample at the last sample's time)
     this returns ``None`` too (``repeats`` counts the latter); when the gaze disappears
     (``None``) its filter restarts with the next gaze sample. When the source's clock
     goes back (a tracker or a replay restarted), the filter starts over from that sample
     (counted in ``restarts``, logged once per restart).
+
+    Parameters
+    ----------
+    source
+        the source to filter.
+    min_cutoff, beta, d_cutoff
+        filter parameters for orientation and gaze (module
+        docstring; ``beta`` per rad/s).
+    position
+        also filter the position; ``None`` (default) passes it through, or give
+        ``(min_cutoff, beta)`` with ``beta`` per m/s.
     """
 
     def __init__(self, source: PoseSource, *, min_cutoff: float = MIN_CUTOFF_HZ,

@@ -75,16 +75,21 @@ def pose_from_opentrack(values: ArrayLike, t: float, *,
                         signs: Iterable[float] = DEFAULT_SIGNS) -> Pose:
     """Map one OpenTrack sample ``(x, y, z cm, yaw, pitch, roll deg)`` to a lightamp pose.
 
+    The values must be finite (:class:`OpenTrackReceiver` checks before calling).
+
     Parameters
     ----------
-    values : the six numbers of a datagram.
-    t : the pose's time stamp, seconds.
-    origin : world position (metres) of the tracker's zero, e.g. standing eye height.
-    origin_orientation : world orientation (quaternion) of the tracker's zero: the
+    values
+        the six numbers of a datagram.
+    t
+        the pose's time stamp, seconds.
+    origin
+        world position (metres) of the tracker's zero, e.g. standing eye height.
+    origin_orientation
+        world orientation (quaternion) of the tracker's zero: the
         tracker's frame is rotated by it, so its "forward" can face any way in the world.
-    signs : per-axis signs (see :func:`opentrack_signs`).
-
-    The values must be finite (:class:`OpenTrackReceiver` checks before calling).
+    signs
+        per-axis signs (see :func:`opentrack_signs`).
     """
     base = safe_unit(origin_orientation)
     if base is None:
@@ -190,23 +195,31 @@ class OpenTrackReceiver:
 
     Parameters
     ----------
-    host, port : where to listen (default ``127.0.0.1:4242``; port 0 lets the OS pick,
+    host, port
+        where to listen (default ``127.0.0.1:4242``; port 0 lets the OS pick,
         see :attr:`address`). IPv6 hosts (``::1``) work too. Listening beyond loopback
         needs an explicit host and logs a warning (``0.0.0.0`` / ``::`` take datagrams
         from any machine on the network).
-    origin : world position (metres) of the tracker's zero; default standing eye height.
-    origin_orientation : world orientation of the tracker's zero (quaternion).
-    invert : axis names to flip relative to the default mapping (module docstring).
-    max_speed_mps, max_angular_speed_dps, resync_after : jump limits of the
+    origin
+        world position (metres) of the tracker's zero; default standing eye height.
+    origin_orientation
+        world orientation of the tracker's zero (quaternion).
+    invert
+        axis names to flip relative to the default mapping (module docstring).
+    max_speed_mps, max_angular_speed_dps, resync_after
+        jump limits of the
         :class:`~lightamp.tracking.base.PoseGuard`.
-    max_datagrams_per_sample : most datagrams one ``sample`` call reads (bounds the time a
+    max_datagrams_per_sample
+        most datagrams one ``sample`` call reads (bounds the time a
         sustained flood can take from a frame; the rest wait for the next frame).
-    recv_buffer_bytes : requested socket receive buffer. It bounds the backlog the kernel
+    recv_buffer_bytes
+        requested socket receive buffer. It bounds the backlog the kernel
         keeps between frames, hence the work of one ``sample``: the default (64 KiB;
         Linux doubles it) holds about 150 datagrams, 0.6 s of a 250 Hz tracker.
         When it is full the kernel drops newer datagrams; the tracker's next datagram
         after a drain is taken (see :attr:`recv_buffer_granted` for what the OS gave).
-    guard_checks_per_sample : how many of the newest well-formed datagrams of one drain
+    guard_checks_per_sample
+        how many of the newest well-formed datagrams of one drain
         are turned into poses and offered to the guard (newest first, stopping at the
         first that passes); older ones count as ``superseded``.
 
