@@ -59,20 +59,22 @@ def measure(path: Path, mode: str) -> tuple[int, float, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rows", type=int, default=1_000_000)
+    ap.add_argument("--careful-rows", type=int, default=None,
+                    help="rows for the careful reader (default: --rows; it takes minutes)")
     args = ap.parse_args()
+    print(f"{'reader':>8} {'rows':>10} {'MB':>5} {'seconds':>8} {'µs/row':>7} {'MiB':>6}")
+    per_row = {}
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "big.csv"
-        write_big(path, args.rows)
-        print(f"{args.rows:,} rows, {path.stat().st_size / 1e6:.0f} MB")
-        print(f"{'reader':>8} {'seconds':>8} {'MiB':>8}")
-        res = {}
-        for mode in ("careful", "now"):
+        for mode, rows in (("now", args.rows), ("careful", args.careful_rows or args.rows)):
+            path = Path(tmp) / f"{rows}.csv"
+            if not path.exists():
+                write_big(path, rows)
             n, dt, mib = measure(path, mode)
-            assert n == args.rows
-            res[mode] = (dt, mib)
-            print(f"{mode:>8} {dt:8.2f} {mib:8.0f}")
-        print(f"careful / now: {res['careful'][0] / res['now'][0]:.1f}x time, "
-              f"{res['careful'][1] / max(res['now'][1], 1):.1f}x memory")
+            assert n == rows
+            per_row[mode] = dt / rows
+            print(f"{mode:>8} {rows:10,} {path.stat().st_size / 1e6:5.0f} {dt:8.2f} "
+                  f"{dt / rows * 1e6:7.2f} {mib:6.0f}")
+    print(f"careful / now per row: {per_row['careful'] / per_row['now']:.1f}x")
 
 
 if __name__ == "__main__":
