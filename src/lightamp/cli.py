@@ -55,8 +55,16 @@ def _fail(exc: Exception) -> click.ClickException:
     return click.ClickException(one_line(exc))
 
 
-#: Errors a user can cause (bad input, files, the machine): one line, no traceback.
-FORESEEN: tuple[type[BaseException], ...] = (ValueError, OSError, RuntimeError)
+#: Errors a user can cause (bad input, files, the machine): one line, no traceback. Of
+#: the RuntimeErrors only lightamp's own (RenderError, NoDisplayError, XrError) count:
+#: a bare RuntimeError from elsewhere is a bug.
+FORESEEN: tuple[type[BaseException], ...] = (ValueError, OSError)
+
+
+def foreseen(exc: BaseException) -> bool:
+    """Whether ``exc`` is an error a user can cause (see :data:`FORESEEN`)."""
+    return isinstance(exc, FORESEEN) or (
+        isinstance(exc, RuntimeError) and type(exc).__module__.startswith("lightamp."))
 
 
 class FiniteFloat(click.ParamType):
@@ -102,10 +110,10 @@ class LightampGroup(click.Group):
             _debug_traceback(ctx)
             click.echo("Error: interrupted", err=True)
             ctx.exit(130)
-        except FORESEEN as exc:
-            _debug_traceback(ctx)
-            raise click.ClickException(one_line(exc)) from None
         except Exception as exc:  # noqa: BLE001 - the one place that catches everything
+            if foreseen(exc):
+                _debug_traceback(ctx)
+                raise click.ClickException(one_line(exc)) from None
             where = _save_traceback()
             _debug_traceback(ctx)
             raise click.ClickException(

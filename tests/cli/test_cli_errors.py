@@ -47,7 +47,7 @@ def test_record_refuses_non_finite_and_unbounded_values(tmp_path, option, value)
 def test_record_refuses_more_poses_than_a_recording_may_hold(tmp_path):
     result = run("record", str(tmp_path / "x.csv"), "--source", "still",
                  "--duration", "86400", "--rate", "1000")
-    assert_one_error_line(result, "86,400,001 poses", "at most 10,000,000")
+    assert_one_error_line(result, "86,400,001 poses", "at most 1,000,000")
 
 
 def test_record_prints_the_drop_counts(tmp_path, opentrack_sender):

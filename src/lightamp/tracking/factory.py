@@ -89,9 +89,9 @@ def open_source(spec: str, *, filter: bool = False, min_cutoff: float = MIN_CUTO
     return source
 
 
-#: Most poses one recording may hold (a day at 60 Hz is 5.2 million; the rows are kept
-#: in memory until saved, about 0.5 KiB each).
-MAX_RECORD_FRAMES = 10_000_000
+#: Most poses one recording may hold: they are kept in memory until saved, about 0.5 KiB
+#: each (a million is 4.6 hours at 60 Hz, about 0.5 GiB).
+MAX_RECORD_FRAMES = 1_000_000
 
 
 def record_frames(duration_s: float, rate_hz: float) -> int:
