@@ -137,3 +137,17 @@ def test_a_file_in_the_way_is_named(tmp_path):
     (tmp_path / "out").write_text("x")
     with pytest.raises(OutputError, match="out is a file"):
         publish(tmp_path / "out", "x")
+
+
+@pytest.mark.parametrize("hidden", [True, False])
+def test_a_full_disk_names_the_file_as_the_user_sees_it(tmp_path, hidden):
+    import errno
+
+    from lightamp.scenarios.outputs import writing
+
+    out = tmp_path / "out"
+    staged = container_of(out) / "set-x" / "metrics.csv"
+    with pytest.raises(OSError) as err, writing(out / "metrics.csv"):
+        raise OSError(errno.ENOSPC, "No space left on device", *([str(staged)] if hidden else []))
+    assert err.value.filename == str(out / "metrics.csv")
+    assert err.value.errno == errno.ENOSPC

@@ -24,8 +24,6 @@ import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
-from lightamp.core.checks import naming_path
-
 LOCK_SUFFIX = ".lock"
 #: A folder in the container older than this with no lock file at all is debris.
 _ORPHAN_AGE_S = 600.0
@@ -184,13 +182,13 @@ def output_set(out_dir: Path, names: Iterable[str]) -> Iterator[Path]:
 @contextlib.contextmanager
 def writing(shown: Path) -> Iterator[None]:
     """An ``OSError`` inside the block (a full disk) names ``shown``: the file as the user
-    will see it, not its staging copy."""
+    will see it, not its staging copy (whose folder is an implementation detail)."""
     try:
         yield
     except OSError as exc:
-        if exc.filename:
+        if exc.filename and container_of(Path(shown).parent).name not in str(exc.filename):
             raise
-        raise naming_path(exc, shown) from None
+        raise OSError(exc.errno, exc.strerror or str(exc), str(shown)) from None
 
 
 def _carry_over(out_dir: Path, stage: Path, names: list[str]) -> None:
