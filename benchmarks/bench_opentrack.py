@@ -12,10 +12,11 @@ Run: ``make bench-opentrack`` (or ``python benchmarks/bench_opentrack.py [--quic
   the newest-valid latency;
 - *quiet*: the tracker alone, for the latency floor.
 
-Each case runs the receiver as it is (*now*) and, side by side in the same run, the one
-it replaced (*before*: a 4 MiB buffer drained up to 10,000 datagrams per call, every
-well-formed one turned into a pose and offered to the guard, every drop message
-formatted).
+Times are wall clock and the calling thread's CPU time (on a shared machine the wall time
+also holds waits for a core). Each case runs the receiver as it is (*now*) and, side by
+side in the same run, the one it replaced (*before*: a 4 MiB buffer drained up to 10,000
+datagrams per call, every well-formed one turned into a pose and offered to the guard,
+every drop message formatted).
 """
 
 from __future__ import annotations
@@ -80,9 +81,10 @@ def make(kind: str) -> OpenTrackReceiver:
     return cls("127.0.0.1", 0, origin=(0.0, 0.0, 0.0), resync_after=None)
 
 
-def backlog(kind: str, n: int, reps: int) -> tuple[float, int]:
-    """Median ms of one sample() after ``n`` jumping datagrams; datagrams it read."""
-    times, read = [], []
+def backlog(kind: str, n: int, reps: int) -> tuple[float, float, int]:
+    """Median wall and CPU ms of one sample() after ``n`` jumping datagrams; datagrams
+    it read."""
+    times, cpus, read = [], [], []
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
         for _ in range(reps):
             with make(kind) as rx:
@@ -93,11 +95,13 @@ def backlog(kind: str, n: int, reps: int) -> tuple[float, int]:
                     tx.sendto(DATAGRAM.pack(500, 0, 0, 90 + 1e-4 * k, 0, 0), rx.address)
                 time.sleep(0.02)
                 before = rx.stats.received
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.thread_time()
                 rx.sample(FRAME_S)
+                cpus.append(time.thread_time() - c0)
                 times.append(time.perf_counter() - t0)
                 read.append(rx.stats.received - before)
-    return statistics.median(times) * 1e3, int(statistics.median(read))
+    return (statistics.median(times) * 1e3, statistics.median(cpus) * 1e3,
+            int(statistics.median(read)))
 
 
 def _flooder(port: int, mode: str, seconds: float, ready) -> None:  # noqa: ANN001
@@ -154,7 +158,7 @@ def flood(kind: str, mode: str | None, seconds: float) -> dict[str, float]:
             procs.append(ctx.Process(target=_flooder, args=(port, mode, seconds + 0.5, ready)))
             procs[-1].start()
             ready.wait(10)
-        call_ms, used = [], []     # per frame: sample() time; (frame wall time, seq)
+        call_ms, cpu_ms, used = [], [], []   # per frame: sample() wall, CPU; (wall, seq)
         start = time.monotonic()
         seq = None
         frame = 1
@@ -163,9 +167,10 @@ def flood(kind: str, mode: str | None, seconds: float) -> dict[str, float]:
             wait = due - time.monotonic()
             if wait > 0:
                 time.sleep(wait)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             pose = rx.sample(frame * FRAME_S)
             call_ms.append((time.perf_counter() - t0) * 1e3)
+            cpu_ms.append((time.thread_time() - c0) * 1e3)
             if pose is not None:
                 yaw = -ypr_deg_from_quat(pose.orientation)[0]
                 seq = round((yaw + 180.0) / 0.1) % 3600
@@ -183,7 +188,9 @@ def flood(kind: str, mode: str | None, seconds: float) -> dict[str, float]:
         if candidates:
             ages.append((wall - max(candidates)) / FRAME_S)
     arr = np.array(call_ms[15:] or call_ms)
+    cpu = np.array(cpu_ms[15:] or cpu_ms)
     return {"median_ms": float(np.median(arr)), "p99_ms": float(np.percentile(arr, 99)),
+            "cpu_median_ms": float(np.median(cpu)), "cpu_p99_ms": float(np.percentile(cpu, 99)),
             "max_ms": float(arr.max()), "frames": len(arr),
             "age_median": float(np.median(ages)) if ages else float("nan"),
             "age_p95": float(np.percentile(ages, 95)) if ages else float("nan"),
@@ -196,22 +203,24 @@ def main() -> None:
     args = ap.parse_args()
     reps, seconds = (3, 2.0) if args.quick else (7, 5.0)
     print("backlog: 10,000 jumping datagrams queued, then one sample()")
-    print(f"{'receiver':>9} {'ms':>8} {'datagrams read':>15}")
+    print(f"{'receiver':>9} {'wall ms':>9} {'cpu ms':>9} {'datagrams read':>15}")
     res = {}
     for kind in ("before", "now"):
         res[kind] = backlog(kind, 10_000, reps)
-        print(f"{kind:>9} {res[kind][0]:8.3f} {res[kind][1]:15d}")
-    print(f"before / now: {res['before'][0] / res['now'][0]:.0f}x")
+        print(f"{kind:>9} {res[kind][0]:9.3f} {res[kind][1]:9.3f} {res[kind][2]:15d}")
+    print(f"before / now (CPU): {res['before'][1] / res['now'][1]:.0f}x")
     print()
     print(f"60 Hz frame loop, tracker at {TRACKER_HZ} Hz, {seconds:g} s each; "
           "age = frame time - when the tracker sent the pose in use, in frames")
     print(f"{'flood':>8} {'receiver':>9} {'median ms':>10} {'p99 ms':>8} {'max ms':>8} "
-          f"{'frames':>7} {'age med':>8} {'age p95':>8} {'datagrams':>10}")
+          f"{'cpu med':>8} {'cpu p99':>8} {'frames':>7} {'age med':>8} {'age p95':>8} "
+          f"{'datagrams':>10}")
     for mode in (None, "garbage", "jumping"):
         for kind in ("before", "now"):
             r = flood(kind, mode, seconds)
             print(f"{mode or 'none':>8} {kind:>9} {r['median_ms']:10.3f} {r['p99_ms']:8.3f} "
-                  f"{r['max_ms']:8.3f} {r['frames']:7d} {r['age_median']:8.2f} "
+                  f"{r['max_ms']:8.3f} {r['cpu_median_ms']:8.3f} {r['cpu_p99_ms']:8.3f} "
+                  f"{r['frames']:7d} {r['age_median']:8.2f} "
                   f"{r['age_p95']:8.2f} {r['received']:10d}")
 
 

@@ -6,8 +6,10 @@ Run: ``make bench-trace`` (or ``python benchmarks/bench_trace.py [--rows N]``).
 *now*: ``TraceSource(path)`` (numpy parses the file in 4 MiB chunks into arrays);
 *careful*: the row-by-row reader that also names the line and field of a bad row (what
 every file went through before; now only files with something wrong in them). Each runs
-in a fresh process, one after the other in the same run; memory is the process's peak
-resident size above what it held after the imports.
+in a fresh process, one after the other in the same run. *cpu s* is the process's CPU
+time for the load (on a shared machine the wall time also holds the waits for a core);
+*peak MiB* is the whole process's peak resident size (Python and numpy included), *kept
+MiB* what the loaded source holds.
 """
 
 from __future__ import annotations
@@ -24,15 +26,21 @@ CHILD = r"""
 import resource, sys, time
 from pathlib import Path
 import lightamp.tracking.trace as tr
+
+def status(key):
+    for line in open("/proc/self/status"):
+        if line.startswith(key + ":"):
+            return int(line.split()[1]) / 1024
+
 path, mode = Path(sys.argv[1]), sys.argv[2]
 if mode == "careful":
     tr._fast_arrays = lambda *a: None
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-t0 = time.perf_counter()
+cpu = lambda: sum(resource.getrusage(resource.RUSAGE_SELF)[:2])
+before = status("VmRSS")
+t0, c0 = time.perf_counter(), cpu()
 src = tr.TraceSource(path)
-dt = time.perf_counter() - t0
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(len(src), dt, (peak - base) / 1024)
+wall, used = time.perf_counter() - t0, cpu() - c0
+print(len(src), wall, used, status("VmHWM"), status("VmRSS") - before)
 """
 
 
@@ -50,10 +58,10 @@ def write_big(path: Path, n: int) -> None:
             f.write("\n".join(rows) + "\n")
 
 
-def measure(path: Path, mode: str) -> tuple[int, float, float]:
+def measure(path: Path, mode: str) -> tuple[int, float, float, float, float]:
     out = subprocess.run([sys.executable, "-c", CHILD, str(path), mode], check=True,
                          capture_output=True, text=True).stdout.split()
-    return int(out[0]), float(out[1]), float(out[2])
+    return int(out[0]), *(float(x) for x in out[1:])
 
 
 def main() -> None:
@@ -62,19 +70,20 @@ def main() -> None:
     ap.add_argument("--careful-rows", type=int, default=None,
                     help="rows for the careful reader (default: --rows; it takes minutes)")
     args = ap.parse_args()
-    print(f"{'reader':>8} {'rows':>10} {'MB':>5} {'seconds':>8} {'µs/row':>7} {'MiB':>6}")
+    print(f"{'reader':>8} {'rows':>10} {'MB':>5} {'wall s':>7} {'cpu s':>7} {'cpu µs/row':>10} "
+          f"{'peak MiB':>8} {'kept MiB':>8}")
     per_row = {}
     with tempfile.TemporaryDirectory() as tmp:
         for mode, rows in (("now", args.rows), ("careful", args.careful_rows or args.rows)):
             path = Path(tmp) / f"{rows}.csv"
             if not path.exists():
                 write_big(path, rows)
-            n, dt, mib = measure(path, mode)
+            n, wall, cpu, peak, kept = measure(path, mode)
             assert n == rows
-            per_row[mode] = dt / rows
-            print(f"{mode:>8} {rows:10,} {path.stat().st_size / 1e6:5.0f} {dt:8.2f} "
-                  f"{dt / rows * 1e6:7.2f} {mib:6.0f}")
-    print(f"careful / now per row: {per_row['careful'] / per_row['now']:.1f}x")
+            per_row[mode] = cpu / rows
+            print(f"{mode:>8} {rows:10,} {path.stat().st_size / 1e6:5.0f} {wall:7.2f} "
+                  f"{cpu:7.2f} {cpu / rows * 1e6:10.2f} {peak:8.0f} {kept:8.0f}")
+    print(f"careful / now, CPU per row: {per_row['careful'] / per_row['now']:.1f}x")
 
 
 if __name__ == "__main__":
