@@ -238,6 +238,8 @@ def _fast_arrays(path: Path, offset: int, index: dict[str, int], encoding: Encod
             # nan/inf/hex/underscores/quotes: the careful reader decides (and names why)
             if any(c in chunk for c in (b"n", b"N", b"_", b"x", b"X", b'"')):
                 return None
+            # the usual empty cells: a row without gaze ends in ",,," (one pass for it)
+            chunk = chunk.replace(b",,,\n", b",nan,nan,nan\n")
             if b",," in chunk or b",\n" in chunk or b",\r" in chunk or b"\n," in chunk:
                 chunk = (b"\n" + chunk).replace(b",,", b",nan,").replace(b",,", b",nan,")
                 chunk = chunk.replace(b",\n", b",nan\n").replace(b",\r", b",nan\r")
