@@ -175,7 +175,7 @@ def test_amplifier_never_emits_a_non_finite_intensity(lights, position, orientat
     amp = Amplifier(rule=rule, rise_s=0.1 if adapt else None, fall_s=0.3 if adapt else None,
                     max_gain=None if rule == "paper" else 50.0)
     for packed in (False, True):
-        arg = la.LightSet.from_lights(lights) if packed else lights
+        arg = la.AmplifierLights.from_lights(lights) if packed else lights
         try:
             eff = amp.update(arg, head, dt)
         except ValueError as exc:
