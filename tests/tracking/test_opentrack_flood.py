@@ -193,3 +193,13 @@ def test_unknown_host_is_one_line_naming_it():
 def test_bad_limits_name_the_field(field, bad):
     with pytest.raises(ValueError, match=field):
         OpenTrackReceiver("127.0.0.1", 0, **{field: bad})
+
+
+def test_open_source_takes_an_ipv6_loopback_address():
+    from lightamp.tracking import close_source, open_source
+
+    source = open_source("opentrack:[::1]:0")
+    try:
+        assert source.address[0] == "::1"
+    finally:
+        close_source(source)
