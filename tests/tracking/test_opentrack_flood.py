@@ -203,3 +203,19 @@ def test_open_source_takes_an_ipv6_loopback_address():
         assert source.address[0] == "::1"
     finally:
         close_source(source)
+
+
+def test_the_tracker_frame_matrix_is_the_quaternion_product():
+    import numpy as np
+
+    from lightamp.core.transforms import quat_multiply, quat_to_matrix
+    from lightamp.tracking.opentrack import tracker_frame
+
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        base = rng.normal(size=4)
+        base /= np.linalg.norm(base)
+        q = rng.normal(size=(5, 4))
+        rotation, left = tracker_frame(base)
+        np.testing.assert_allclose(q @ left.T, quat_multiply(base, q), atol=1e-15)
+        np.testing.assert_allclose(rotation, quat_to_matrix(base), atol=0)

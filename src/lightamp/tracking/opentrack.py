@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..core import Pose
-from ..core.transforms import quat_multiply, quat_to_matrix, quats_from_ypr_deg
+from ..core.transforms import quat_to_matrix, quats_from_ypr_deg
 from .base import PoseGuard, SourceStats, fmt_vec, safe_unit
 
 DATAGRAM = struct.Struct("<6d")
@@ -97,20 +97,32 @@ def pose_from_opentrack(values: ArrayLike, t: float, *,
     v = np.asarray(values, dtype=np.float64).reshape(1, 6)
     position, orientation = map_opentrack(v, np.asarray(tuple(signs), float),
                                           np.asarray(origin, dtype=np.float64).reshape(3),
-                                          base)
+                                          *tracker_frame(base))
     return Pose(float(t), position[0], orientation[0], None)
 
 
+def tracker_frame(base: NDArray[np.float64]) -> tuple[NDArray[np.float64],
+                                                       NDArray[np.float64]]:
+    """The tracker's frame in the world from its unit orientation ``base``: the rotation
+    ``(3, 3)`` for offsets and the ``(4, 4)`` matrix ``M`` with ``base ⊗ q = M @ q``
+    (computed once per receiver, not per frame)."""
+    x, y, z, w = (float(c) for c in base)
+    left = np.array([[w, -z, y, x], [z, w, -x, y], [-y, x, w, z], [-x, -y, -z, w]])
+    return quat_to_matrix(base), left
+
+
 def map_opentrack(values: NDArray[np.float64], signs: NDArray[np.float64],
-                  origin: NDArray[np.float64], base: NDArray[np.float64]
+                  origin: NDArray[np.float64], rotation: NDArray[np.float64],
+                  left: NDArray[np.float64]
                   ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """:func:`pose_from_opentrack` for a batch: ``values`` ``(n, 6)`` (cm, degrees) →
-    world positions ``(n, 3)`` and unit quaternions ``(n, 4)``; ``base`` is the unit
-    ``origin_orientation``. One numpy pass, so a whole drain costs about one datagram."""
+    world positions ``(n, 3)`` and unit quaternions ``(n, 4)``; ``rotation``, ``left``
+    from :func:`tracker_frame`. One numpy pass, so a whole drain costs about one
+    datagram."""
     v = values * signs
     local = quats_from_ypr_deg(v[:, 3:])
-    position = origin + (v[:, :3] / 100.0) @ quat_to_matrix(base).T
-    return position, quat_multiply(base, local)
+    position = origin + (v[:, :3] / 100.0) @ rotation.T
+    return position, local @ left.T
 
 
 def send_opentrack(sock: socket.socket, addr: tuple[str, int], x: float, y: float, z: float,
@@ -258,7 +270,7 @@ class OpenTrackReceiver:
         self.origin_orientation = np.asarray(origin_orientation, dtype=np.float64)
         self.signs = opentrack_signs(invert)
         self._signs = np.asarray(self.signs, dtype=np.float64)
-        self._base = safe_unit(origin_orientation)
+        self._frame = tracker_frame(safe_unit(origin_orientation))
         self.max_datagrams_per_sample = max_datagrams_per_sample
         self.guard_checks_per_sample = guard_checks_per_sample
         self.stats = SourceStats(name=f"opentrack {host}:{port}")
@@ -332,7 +344,7 @@ class OpenTrackReceiver:
             return None
         values = np.frombuffer(self._slots, dtype="<f8", count=n * _SLOT // 8
                                ).reshape(n, _SLOT // 8)[good, :6]
-        position, orientation = map_opentrack(values, self._signs, self.origin, self._base)
+        position, orientation = map_opentrack(values, self._signs, self.origin, *self._frame)
         # Newest first. A vectorised pre-check finds those the guard would take; the
         # guard confirms the newest few of them. Newer ones it refuses are drops ("jump",
         # counted at once), older ones superseded.
