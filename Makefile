@@ -6,8 +6,8 @@ STAMP  := $(VENV)/.installed-stamp
 DOCS_STAMP := $(VENV)/.docs-stamp
 OUT    ?= out
 
-.PHONY: demo test lint docs bench bench-render bench-opentrack bench-trace soak fuzz sysdeps \
-	clean
+.PHONY: demo test lint docs bench bench-render bench-flashes bench-opentrack bench-trace soak \
+	fuzz sysdeps clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -59,6 +59,9 @@ soak: sysdeps $(STAMP)
 fuzz: sysdeps $(STAMP)
 	LIGHTAMP_RELIABILITY=full $(PY) -m pytest -q tests/reliability --deselect \
 		tests/reliability/test_soak.py::test_soak_frame_loop_and_renderer
+
+bench-flashes: $(STAMP)
+	$(PY) benchmarks/bench_flashes.py
 
 clean:
 	rm -rf $(VENV) $(OUT) site .pytest_cache .hypothesis

@@ -10,8 +10,9 @@ import numpy as np
 
 from lightamp.core import PROFILES, Head, presets
 from lightamp.core.pose import Pose
+from lightamp.outputs import OffscreenTarget
 from lightamp.render import Renderer
-from lightamp.render.demo_scene import build_demo_scene
+from lightamp.scenarios.demo_scene import build_demo_scene
 from lightamp.scene import FrameLoop
 
 from .conftest import size
@@ -54,13 +55,14 @@ def test_soak_frame_loop_and_renderer(gl_ctx):
                      pose_source=Cycle())
     v8 = PROFILES["v8"]
     first: list[str] = []
-    with Renderer(16, 12, ctx=gl_ctx) as renderer:
+    with Renderer(16, 12, ctx=gl_ctx) as renderer, \
+            OffscreenTarget.for_renderer(renderer) as target:
         base = None
         for k in range(FRAMES):
             state = loop.step((k % PERIOD) / 60, 1 / 60)
             assert np.isfinite(state.effective).all()
-            digest = hashlib.blake2b(renderer.render(scene, v8.view(state.head)).tobytes(),
-                                     digest_size=16).hexdigest()
+            renderer.render(scene, v8.view(state.head), target)
+            digest = hashlib.blake2b(target.read().tobytes(), digest_size=16).hexdigest()
             if k < PERIOD:
                 first.append(digest)
             else:

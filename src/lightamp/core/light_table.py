@@ -168,6 +168,16 @@ class LightTable:
         """``(N,) bool``: spots with a :class:`Beam`, read-only."""
         return self._set.beam  # type: ignore[return-value]
 
+    @property
+    def position(self) -> NDArray[np.float64]:
+        """``(N, 3)`` world positions, read-only (0 for the kinds without one)."""
+        return self._set.position
+
+    @property
+    def direction(self) -> NDArray[np.float64]:
+        """``(N, 3)`` unit world directions, read-only (0 for the kinds without one)."""
+        return self._set.direction
+
     def has(self, name: str) -> NDArray[np.bool_]:
         """``(N,) bool``: which lights' kinds have the field ``name`` (read-only)."""
         has = self._has.get(name)
@@ -225,7 +235,7 @@ class LightTable:
         q[POSITION_ROWS] = p.T
         np.copyto(q[DIRECTION_ROWS], 0.0, where=~self._oriented)
         np.copyto(q[POSITION_ROWS], 0.0, where=~self._positional)
-        g = self._set.geometry
+        g = self._set._geometry                   # the table writes the frozen set
         moved = np.flatnonzero((q != g[:6]).any(axis=0))
         g[:6] = q
         if moved.size:                            # the objects follow their table rows
@@ -265,7 +275,7 @@ class LightTable:
                      if own.any() else None)
                 if v is not None:
                     v.flags.writeable = False
-                setattr(ls, name, v)
+                ls._assign(name, v)
             self._gains_key = key
         return ls
 
@@ -284,6 +294,7 @@ class LightTable:
         self._set_fields(rec[:, :_WIDTH].copy())
         self._set = AmplifierLights(kind, geometry[POSITION_ROWS].T, geometry[DIRECTION_ROWS].T,
                                     **self._arrays(), lights=lights)
+        self._set.freeze()
         self._positional, self._oriented = POSITIONAL[kind], ORIENTED[kind]
         self.effective = np.where(self.enabled, self.fields[:, TABLE_COLUMNS["intensity"]],
                                   0.0)
@@ -301,8 +312,8 @@ class LightTable:
         self._set_fields(fields)
         ls = self._set
         for name, v in self._arrays().items():
-            setattr(ls, name, v)
-        ls.geometry[:_RECORD - _WIDTH, changed] = rec[:, _GEOMETRY].T
+            ls._assign(name, v)
+        ls._geometry[:_RECORD - _WIDTH, changed] = rec[:, _GEOMETRY].T
         ls.validate()
 
     def _set_fields(self, fields: NDArray[np.float64]) -> None:

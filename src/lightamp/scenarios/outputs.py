@@ -129,16 +129,18 @@ def _link(out_dir: Path, box: Path, name: str) -> None:
 
 
 @contextlib.contextmanager
-def output_set(out_dir: Path, names: Iterable[str]) -> Iterator[Path]:
-    """``with output_set(out, names) as stage:`` write the files ``names`` into ``stage``;
-    on a normal exit they replace ``out``'s set in one step, on an error or Ctrl-C (the
-    ``lightamp`` command turns SIGTERM and SIGHUP into Ctrl-C) ``out`` is left as it was
-    and the stage is removed.
+def output_set(out_dir: Path, names: Iterable[str],
+               owned: Iterable[str] = ()) -> Iterator[Path]:
+    """``with output_set(out, names) as stage:`` write the files ``names`` into ``stage``
+    (a list the block may extend); on a normal exit they replace ``out``'s set in one
+    step, on an error or Ctrl-C (the ``lightamp`` command turns SIGTERM and SIGHUP into
+    Ctrl-C) ``out`` is left as it was and the stage is removed.
 
-    Raises :class:`OutputError` (one line, naming the folder) if ``out`` cannot be used.
+    Files of the old set that are neither ``names`` nor ``owned`` (files some runs of the
+    same producer write) are carried over. Raises :class:`OutputError` (one line, naming
+    the folder) if ``out`` cannot be used.
     """
     out_dir = Path(out_dir)
-    names = list(names)
     box = container_of(out_dir)
     try:
         out_dir.parent.mkdir(parents=True, exist_ok=True)
@@ -163,10 +165,11 @@ def output_set(out_dir: Path, names: Iterable[str]) -> Iterator[Path]:
     published = False
     try:
         yield stage
-        missing = [n for n in names if not (stage / n).is_file()]
+        required = list(names)                # read now: the block may have added some
+        missing = [n for n in required if not (stage / n).is_file()]
         if missing:
             raise OutputError(f"{out_dir}: {missing[0]} was not written")
-        _carry_over(out_dir, stage, names)
+        _carry_over(out_dir, stage, {*required, *owned})
         _link(out_dir, box, name)
         published = True
     finally:
@@ -191,8 +194,9 @@ def writing(shown: Path) -> Iterator[None]:
         raise OSError(exc.errno, exc.strerror or str(exc), str(shown)) from None
 
 
-def _carry_over(out_dir: Path, stage: Path, names: list[str]) -> None:
-    """Hard-link the current set's other files (not ``names``) into the new stage."""
+def _carry_over(out_dir: Path, stage: Path, names: set[str]) -> None:
+    """Hard-link the current set's other files (not ``names``, the set's own) into the
+    new stage."""
     if not out_dir.is_symlink():
         return
     for entry in out_dir.iterdir():
