@@ -10,10 +10,11 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "lightamp"
 #: Allowed lightamp subpackages per layer, and the third-party packages it may use.
 ALLOWED = {
     "core": ({"core"}, {"numpy"}),
-    "scene": ({"core", "scene"}, {"numpy", "trimesh"}),
+    "scene": ({"core", "scene"}, {"numpy", "trimesh", "pygltflib"}),
     "render": ({"core", "scene", "render"}, {"numpy", "moderngl", "PIL"}),
     "tracking": ({"core", "tracking"}, {"numpy"}),
     "tools": ({"core", "tools"}, {"numpy", "matplotlib", "PIL"}),
+    "integrations": ({"core", "integrations"}, {"numpy", "panda3d", "pygfx", "pylinalg"}),
     "outputs": ({"core", "scene", "render", "tracking", "outputs"},
                 {"numpy", "moderngl", "glfw", "imageio", "xr", "OpenGL"}),
     "safety": ({"core", "tools", "safety"}, {"numpy", "matplotlib", "imageio", "PIL"}),

@@ -39,6 +39,7 @@ from .config import ScenarioConfig
 from .demo import GLOW_SIZE_M
 from .motion import WINDOW_FACING, look_quat
 from .scenario import build_scenario
+from .user_scene import build_user_scenario
 
 #: Scripted input for :func:`run_viewer`: a glfw key code (a tap) or ``(code, action)``.
 KeyInput = int | tuple[int, int]
@@ -126,7 +127,8 @@ class ViewerResult:
 def run_viewer(config: ScenarioConfig, *, pose_source=None,  # noqa: ANN001 - any pose source
                max_frames: int | None = None, screenshot: str | os.PathLike[str] | None = None,
                time_step: float | None = None, keys: Mapping[int, Sequence[KeyInput]] | None = None,
-               vsync: bool = True) -> ViewerResult:
+               vsync: bool = True, scene_path: str | os.PathLike[str] | None = None,
+               light_scale: float = 1.0) -> ViewerResult:
     """Open a window on the scenario and run until it is closed (or ``Esc``).
 
     Parameters
@@ -152,6 +154,10 @@ def run_viewer(config: ScenarioConfig, *, pose_source=None,  # noqa: ANN001 - an
         one frame to another).
     vsync
         swap at the display's refresh rate.
+    scene_path
+        a glTF 2.0 file to view instead of the helicopter scenario (its
+        ``KHR_lights_punctual`` lights amplified; see :mod:`lightamp.scene.gltf`), with
+        ``light_scale`` multiplying its light intensities.
 
     Raises
     ------
@@ -165,6 +171,8 @@ def run_viewer(config: ScenarioConfig, *, pose_source=None,  # noqa: ANN001 - an
     if time_step is not None and not (math.isfinite(time_step) and time_step > 0):
         raise ValueError(f"run_viewer: time_step must be a finite number > 0, got {time_step}")
     script = _check_keys(keys)
+    scenario = (None if scene_path is None else
+                build_user_scenario(config, scene_path, scale=light_scale))
     if not has_display():
         raise _no_display("DISPLAY and WAYLAND_DISPLAY are not set")
 
@@ -173,13 +181,15 @@ def run_viewer(config: ScenarioConfig, *, pose_source=None,  # noqa: ANN001 - an
 
     w, h = config.resolution
     try:
-        win = Window(2 * w, h, "lightamp: helicopter searchlight", vsync=vsync)
+        title = "lightamp: " + ("helicopter searchlight" if scene_path is None
+                                else Path(scene_path).name)
+        win = Window(2 * w, h, title, vsync=vsync)
     except RenderError as exc:
         raise _no_display(str(exc)) from None
     with win:
         return _loop(config, win, pose_source, max_frames=max_frames,
                      screenshot=None if screenshot is None else Path(screenshot),
-                     time_step=time_step, script=script)
+                     time_step=time_step, script=script, scenario=scenario)
 
 
 def _check_keys(keys: Mapping[int, Sequence[KeyInput]] | None
@@ -224,15 +234,19 @@ class ViewerSession:
     target
         where frames go (``2W × H``; a window's :class:`~lightamp.outputs.WindowTarget`);
         ``None``: an offscreen image of the session's own, read with :meth:`image`.
+    scenario
+        what to view (default: the helicopter scenario built from ``config``;
+        :func:`~lightamp.scenarios.user_scene.build_user_scenario` makes one from a file).
     """
 
     def __init__(self, config: ScenarioConfig, ctx, pose_source=None,  # noqa: ANN001
-                 target: OffscreenTarget | None = None) -> None:
+                 target: OffscreenTarget | None = None,
+                 scenario=None) -> None:  # noqa: ANN001 - HelicopterScenario | UserScenario
         self.config, self.ctx, self.pose_source = config, ctx, pose_source
         w, h = config.resolution
         self._owns_target = target is None
         self.target = OffscreenTarget(ctx, 2 * w, h) if target is None else target
-        self.scenario = build_scenario(config)
+        self.scenario = build_scenario(config) if scenario is None else scenario
         self.head = _Head(self.scenario.eye, *_yaw_pitch_towards(
             self.scenario.eye, self.scenario.lamp_position(config.helicopter.front_time)))
         self.amplified, self.stereo = True, config.display.stereo
@@ -314,7 +328,7 @@ _KEYS = {"KEY_SPACE": "amplified", "KEY_T": "stereo", "KEY_H": "mode", "KEY_P": 
 
 def _loop(config: ScenarioConfig, win, pose_source, *, max_frames: int | None,  # noqa: ANN001
           screenshot: Path | None, time_step: float | None,
-          script: dict[int, list[tuple[int, int]]]) -> ViewerResult:
+          script: dict[int, list[tuple[int, int]]], scenario=None) -> ViewerResult:  # noqa: ANN001
     import glfw
 
     toggles = {getattr(glfw, name): what for name, what in _KEYS.items()}
@@ -322,7 +336,7 @@ def _loop(config: ScenarioConfig, win, pose_source, *, max_frames: int | None,  
 
     w, h = config.resolution
     target = WindowTarget(win, 2 * w, h)
-    session = ViewerSession(config, win.ctx, pose_source, target)
+    session = ViewerSession(config, win.ctx, pose_source, target, scenario)
     if pose_source is None:
         win.capture_cursor()
 
