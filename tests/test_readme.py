@@ -144,3 +144,23 @@ def test_the_outside_reference_check_matches():
     assert OUTSIDE_REFERENCE.search("the terms of SPEC §3")
     assert not OUTSIDE_REFERENCE.search("#if SPECULAR")
     assert not OUTSIDE_REFERENCE.search('metavar="SPEC"')
+
+
+def test_every_dependency_is_justified_in_the_readme():
+    """Each package pyproject.toml installs (dependencies and extras) is named in the
+    README's Dependencies section, which says why it is there."""
+    import tomllib
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    specs = list(project["dependencies"])
+    for extra in project.get("optional-dependencies", {}).values():
+        specs += extra
+    names = {re.split(r"[<>=!~\[; ]", spec, maxsplit=1)[0].strip().lower() for spec in specs}
+    names.discard("lightamp")
+    text = README.read_text()
+    section = text[text.index("## Dependencies"):]
+    section = section[:section.index("\n## ", 3)].lower()
+    assert len(names) > 10
+    missing = sorted(n for n in names if not re.search(rf"(?<![\w-]){re.escape(n)}(?![\w-])",
+                                                       section))
+    assert not missing, f"in pyproject.toml but not in the README's Dependencies: {missing}"
