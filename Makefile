@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 DOCS_STAMP := $(VENV)/.docs-stamp
 OUT    ?= out
 
-.PHONY: demo test lint docs bench bench-render sysdeps clean
+.PHONY: demo test lint docs bench bench-render bench-flashes sysdeps clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -18,10 +18,11 @@ $(DOCS_STAMP): $(STAMP)
 	$(PY) -m pip install -q -e '.[docs]'
 	touch $(DOCS_STAMP)
 
-# Mesa's EGL and software rasteriser (llvmpipe) for headless rendering, and Xvfb for the
-# window tests; each installed only if missing.
+# Mesa's EGL and software rasteriser (llvmpipe) for headless rendering, its Vulkan driver
+# (lavapipe) for pygfx, and Xvfb for the window tests; each installed only if missing.
 sysdeps:
 	@bash scripts/ensure-egl.sh
+	@bash scripts/ensure-vulkan.sh
 	@bash scripts/ensure-xvfb.sh
 
 demo: sysdeps $(STAMP)
@@ -42,6 +43,9 @@ bench: $(STAMP)
 
 bench-render: sysdeps $(STAMP)
 	$(PY) benchmarks/bench_render.py
+
+bench-flashes: $(STAMP)
+	$(PY) benchmarks/bench_flashes.py
 
 clean:
 	rm -rf $(VENV) $(OUT) site .pytest_cache .hypothesis

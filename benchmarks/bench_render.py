@@ -14,7 +14,8 @@ charged to both sides.
 and reports fps, the amplifier on/off frame-time ratio, the amplifier's own time per
 frame (``FrameLoop.update_lights``, as the step runs it: the amplifier on the scene's
 light table, the effective intensities written back to the nodes), and lit / flat.
-Images are not read back (``read=False`` waits for the GPU).
+Each eye goes into an 8-bit offscreen target of its own (as an OpenXR swapchain image per
+eye), drawn straight in; images are not read back (``ctx.finish()`` waits for the GPU).
 ``tile lts`` is the mean positional lights per tile list, ``prepass`` the share of
 frames whose lists used per-tile depth ranges (deferred: the G-buffer's depth; forward:
 a depth pre-pass), ``deferred`` the share lit with deferred lighting. The flat pass
@@ -44,8 +45,16 @@ from typing import Any
 
 import numpy as np
 
-from lightamp.core import DirectionalLight, Head, PointLight, SpotLight, get_profile, presets
-from lightamp.render import Renderer
+from lightamp.core import (
+    DirectionalLight,
+    Head,
+    PointLight,
+    SpotLight,
+    get_profile,
+    presets,
+)
+from lightamp.outputs import OffscreenTarget
+from lightamp.render import Renderer, RenderOptions
 from lightamp.scene import (
     FrameLoop,
     FrameState,
@@ -119,12 +128,15 @@ def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
     profile = get_profile(hmd)
     head = Head.looking((0, 1.7, 5), (0, -0.1, -1))
     amp = presets.helicopter()
+    eyes = [OffscreenTarget.for_renderer(renderer) for _ in range(2)]  # one image per eye
+
     def draw(state: FrameState) -> None:
-        renderer.render_stereo(scene, profile.views(state.head), read=False)
+        renderer.render(scene, profile.views(state.head), eyes)
+        renderer.ctx.finish()
 
     def draw_flat(state: FrameState) -> None:
-        for view in profile.views(state.head):
-            renderer.render_flat(scene, view, read=False)
+        renderer.render_flat(scene, profile.views(state.head), eyes)
+        renderer.ctx.finish()
 
     on = FrameLoop(scene, head, amp, on_frame=draw)
     off = FrameLoop(scene, head, None, on_frame=draw)
@@ -181,6 +193,7 @@ _STAGES = [
     ("lightamp.render.deferred", "DeferredPass.lighting_pass", "lighting pass"),
     ("lightamp.render.renderer", "Renderer._draw_forward", "forward lit pass"),
     ("lightamp.render.beams", "BeamPass.draw", "beams + glow"),
+    ("lightamp.render.renderer", "Renderer._present", "into the target (copy / tone map)"),
 ]
 
 
@@ -226,17 +239,20 @@ def stages(n_lights: int, frames: int, renderer: Renderer, hmd: str = "v8",
     scene = build_scene(n_lights, spread=spread)
     scene.update(0.0, 1 / 60)
     views = get_profile(hmd).views(Head.looking((0, 1.7, 5), (0, -0.1, -1)))
+    target = [OffscreenTarget.for_renderer(renderer) for _ in views]   # one image per eye
     for _ in range(3):
-        renderer.render_stereo(scene, views, read=False)
+        renderer.render(scene, views, target)
+        renderer.ctx.finish()
     with _stage_timers(renderer) as acc:
         t0 = time.perf_counter()
         for _ in range(frames):
-            renderer.render_stereo(scene, views, read=False)
+            renderer.render(scene, views, target)
+            renderer.ctx.finish()
         total = (time.perf_counter() - t0) / frames
     t0 = time.perf_counter()
     for _ in range(frames):
-        for view in views:
-            renderer.render_flat(scene, view, read=False)
+        renderer.render_flat(scene, views, target)
+        renderer.ctx.finish()
     flat = (time.perf_counter() - t0) / frames
     print(f"{n_lights} lights: lit stereo frame {1e3 * total:.1f} ms with the stages "
           f"serialised (deferred: {renderer.stats['deferred']}, "
@@ -266,8 +282,8 @@ def main() -> None:
     args = ap.parse_args()
     frames, warmup = (5, 2) if args.quick else (args.frames, 5)
     profile = get_profile(args.hmd)
-    options = {"light_culling": not args.no_culling, "deferred": not args.forward}
-    with Renderer(profile.width, profile.height, mode="ldr", **options) as r:
+    options = RenderOptions(light_culling=not args.no_culling, deferred=not args.forward)
+    with Renderer(profile.width, profile.height, mode="ldr", options=options) as r:
         gl = r.ctx.info["GL_RENDERER"]
         if args.stages:
             print(f"renderer: {gl}; {profile.name} stereo 2×{profile.width}×{profile.height}; "

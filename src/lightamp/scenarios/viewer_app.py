@@ -30,12 +30,16 @@ from lightamp.core.transforms import (
     quat_to_matrix,
     ypr_deg_from_quat,
 )
-from lightamp.render import Renderer, to_uint8
+from lightamp.core.view import side_by_side
+from lightamp.outputs import OffscreenTarget
+from lightamp.render import Renderer
+from lightamp.safety.governor import GovernedAmplifier, governed
 
 from .config import ScenarioConfig
 from .demo import GLOW_SIZE_M
 from .motion import WINDOW_FACING, look_quat
 from .scenario import build_scenario
+from .user_scene import build_user_scenario
 
 #: Scripted input for :func:`run_viewer`: a glfw key code (a tap) or ``(code, action)``.
 KeyInput = int | tuple[int, int]
@@ -123,7 +127,8 @@ class ViewerResult:
 def run_viewer(config: ScenarioConfig, *, pose_source=None,  # noqa: ANN001 - any pose source
                max_frames: int | None = None, screenshot: str | os.PathLike[str] | None = None,
                time_step: float | None = None, keys: Mapping[int, Sequence[KeyInput]] | None = None,
-               vsync: bool = True) -> ViewerResult:
+               vsync: bool = True, scene_path: str | os.PathLike[str] | None = None,
+               light_scale: float = 1.0) -> ViewerResult:
     """Open a window on the scenario and run until it is closed (or ``Esc``).
 
     Parameters
@@ -149,6 +154,10 @@ def run_viewer(config: ScenarioConfig, *, pose_source=None,  # noqa: ANN001 - an
         one frame to another).
     vsync
         swap at the display's refresh rate.
+    scene_path
+        a glTF 2.0 file to view instead of the helicopter scenario (its
+        ``KHR_lights_punctual`` lights amplified; see :mod:`lightamp.scene.gltf`), with
+        ``light_scale`` multiplying its light intensities.
 
     Raises
     ------
@@ -162,21 +171,25 @@ def run_viewer(config: ScenarioConfig, *, pose_source=None,  # noqa: ANN001 - an
     if time_step is not None and not (math.isfinite(time_step) and time_step > 0):
         raise ValueError(f"run_viewer: time_step must be a finite number > 0, got {time_step}")
     script = _check_keys(keys)
+    scenario = (None if scene_path is None else
+                build_user_scenario(config, scene_path, scale=light_scale))
     if not has_display():
         raise _no_display("DISPLAY and WAYLAND_DISPLAY are not set")
 
+    from lightamp.outputs import Window
     from lightamp.render import RenderError
-    from lightamp.render.window import Window
 
     w, h = config.resolution
     try:
-        win = Window(2 * w, h, "lightamp: helicopter searchlight", vsync=vsync)
+        title = "lightamp: " + ("helicopter searchlight" if scene_path is None
+                                else Path(scene_path).name)
+        win = Window(2 * w, h, title, vsync=vsync)
     except RenderError as exc:
         raise _no_display(str(exc)) from None
     with win:
         return _loop(config, win, pose_source, max_frames=max_frames,
                      screenshot=None if screenshot is None else Path(screenshot),
-                     time_step=time_step, script=script)
+                     time_step=time_step, script=script, scenario=scenario)
 
 
 def _check_keys(keys: Mapping[int, Sequence[KeyInput]] | None
@@ -218,11 +231,22 @@ class ViewerSession:
         the moderngl context to render with (the window's, or a headless one).
     pose_source
         drives the head instead of mouse and keys, if given.
+    target
+        where frames go (``2W × H``; a window's :class:`~lightamp.outputs.WindowTarget`);
+        ``None``: an offscreen image of the session's own, read with :meth:`image`.
+    scenario
+        what to view (default: the helicopter scenario built from ``config``;
+        :func:`~lightamp.scenarios.user_scene.build_user_scenario` makes one from a file).
     """
 
-    def __init__(self, config: ScenarioConfig, ctx, pose_source=None) -> None:  # noqa: ANN001
+    def __init__(self, config: ScenarioConfig, ctx, pose_source=None,  # noqa: ANN001
+                 target: OffscreenTarget | None = None,
+                 scenario=None) -> None:  # noqa: ANN001 - HelicopterScenario | UserScenario
         self.config, self.ctx, self.pose_source = config, ctx, pose_source
-        self.scenario = build_scenario(config)
+        w, h = config.resolution
+        self._owns_target = target is None
+        self.target = OffscreenTarget(ctx, 2 * w, h) if target is None else target
+        self.scenario = build_scenario(config) if scenario is None else scenario
         self.head = _Head(self.scenario.eye, *_yaw_pitch_towards(
             self.scenario.eye, self.scenario.lamp_position(config.helicopter.front_time)))
         self.amplified, self.stereo = True, config.display.stereo
@@ -234,6 +258,9 @@ class ViewerSession:
         self._clock = None if pose_source is None else _Clocked(pose_source, 0.0)
         self.loop = self.scenario.frame_loop(
             amplified=True, pose_source=self.head if self._clock is None else self._clock)
+        # The flash governor (``safety.governor``, on by default) sees every frame shown.
+        self.amplifier = governed(self.scenario.amplifier, config.flash_limit,
+                                  view=self.scenario.profile)
 
     def toggle(self, what: str) -> None:
         """``"amplified"``, ``"stereo"``, ``"paused"`` flip; ``"mode"`` swaps LDR/HDR."""
@@ -253,10 +280,10 @@ class ViewerSession:
         return self._renderers[self.mode]
 
     def frame(self, dt: float, *, wall_t: float = 0.0, look: tuple[float, float] = (0, 0),
-              move: tuple[float, float, float] = (0, 0, 0)) -> np.ndarray:
-        """Advance ``dt`` seconds and render: ``(H, 2W, 3)`` uint8, stereo side by side or
-        mono centred. ``look`` is the mouse motion in pixels, ``move`` (forward, right,
-        up) in [-1, 1]; ``wall_t`` is the time a pose source is read at."""
+              move: tuple[float, float, float] = (0, 0, 0)) -> None:
+        """Advance ``dt`` seconds and render into :attr:`target` (``2W × H``): stereo side
+        by side, or mono centred on black. ``look`` is the mouse motion in pixels, ``move``
+        (forward, right, up) in [-1, 1]; ``wall_t`` is the time a pose source is read at."""
         if not self.paused:
             self.t += dt
         self.head.yaw -= look[0] * MOUSE_DEG
@@ -265,17 +292,23 @@ class ViewerSession:
         if self._clock is not None:
             self._clock.t = wall_t
         sc = self.scenario
-        self.loop.amplifier = sc.amplifier if self.amplified else None
+        self.loop.amplifier = self.amplifier if self.amplified else None
         self.loop.step(self.t, dt)
         r = self._renderer()
         w, h = self.config.resolution
         if self.stereo:
-            img = r.render_stereo(sc.scene, sc.views(stereo=True))
+            views = side_by_side(sc.views(stereo=True), w, h)
         else:
-            mono = r.render(sc.scene, sc.views()[0])
-            img = np.zeros((h, 2 * w, 3), mono.dtype)
-            img[:, w // 2:w // 2 + w] = mono
-        return img if img.dtype == np.uint8 else to_uint8(img)
+            self.target.clear()
+            views = (sc.views()[0].with_viewport((w // 2, 0, w, h)),)
+        r.render(sc.scene, views, self.target)
+        if self.amplified and isinstance(self.amplifier, GovernedAmplifier):
+            x0 = 0 if self.stereo else w // 2
+            self.amplifier.observe(self.target.read()[:, x0:x0 + w])
+
+    def image(self) -> np.ndarray:
+        """The last frame, ``(H, 2W, 3)`` uint8, row 0 at the top."""
+        return self.target.read()
 
     def title(self) -> str:
         return (f"lightamp  |  amplification {'ON' if self.amplified else 'off'} (Space)  |  "
@@ -286,6 +319,8 @@ class ViewerSession:
         for r in self._renderers.values():
             r.close()
         self._renderers.clear()
+        if self._owns_target:
+            self.target.release()
 
 
 _KEYS = {"KEY_SPACE": "amplified", "KEY_T": "stereo", "KEY_H": "mode", "KEY_P": "paused"}
@@ -293,11 +328,15 @@ _KEYS = {"KEY_SPACE": "amplified", "KEY_T": "stereo", "KEY_H": "mode", "KEY_P": 
 
 def _loop(config: ScenarioConfig, win, pose_source, *, max_frames: int | None,  # noqa: ANN001
           screenshot: Path | None, time_step: float | None,
-          script: dict[int, list[tuple[int, int]]]) -> ViewerResult:
+          script: dict[int, list[tuple[int, int]]], scenario=None) -> ViewerResult:  # noqa: ANN001
     import glfw
 
     toggles = {getattr(glfw, name): what for name, what in _KEYS.items()}
-    session = ViewerSession(config, win.ctx, pose_source)
+    from lightamp.outputs import WindowTarget
+
+    w, h = config.resolution
+    target = WindowTarget(win, 2 * w, h)
+    session = ViewerSession(config, win.ctx, pose_source, target, scenario)
     if pose_source is None:
         win.capture_cursor()
 
@@ -307,7 +346,7 @@ def _loop(config: ScenarioConfig, win, pose_source, *, max_frames: int | None,  
     win.poll()
     cursor = win.cursor_pos()
     start = last = time.perf_counter()
-    frames, img = 0, None
+    frames = 0
     try:
         while max_frames is None or frames < max_frames:
             for key, action in script.get(frames, ()):
@@ -329,17 +368,16 @@ def _loop(config: ScenarioConfig, win, pose_source, *, max_frames: int | None,  
             cx, cy = win.cursor_pos()
             move = (held(glfw.KEY_W) - held(glfw.KEY_S), held(glfw.KEY_D) - held(glfw.KEY_A),
                     held(glfw.KEY_R) - held(glfw.KEY_F))
-            img = session.frame(dt, wall_t=wall_t, look=(cx - cursor[0], cy - cursor[1]),
-                                move=move)
+            session.frame(dt, wall_t=wall_t, look=(cx - cursor[0], cy - cursor[1]), move=move)
             cursor, last = (cx, cy), now
             win.set_title(session.title())
-            win.show(img)        # draw scaled, swap, poll events
+            target.present()     # draw scaled, swap, poll events
             frames += 1
         shot = None
-        if screenshot is not None and img is not None:
+        if screenshot is not None and frames:
             from lightamp.render import save_png
 
-            win.draw(img)        # the last frame again, into the back buffer, read back
+            win.draw(target.texture)  # the last frame again, into the back buffer, read back
             shot = save_png(win.read(), screenshot)
         return ViewerResult(frames=frames, closed=win.should_close,
                             amplified=session.amplified, stereo=session.stereo,
@@ -349,3 +387,4 @@ def _loop(config: ScenarioConfig, win, pose_source, *, max_frames: int | None,  
                             screenshot=shot)
     finally:
         session.close()
+        target.release()

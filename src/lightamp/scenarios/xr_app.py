@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from lightamp.outputs import OffscreenTarget
 from lightamp.outputs.openxr.runtime import XrSession
 from lightamp.outputs.openxr.source import XrHeadSource
 from lightamp.outputs.openxr.views import Anchor
@@ -139,6 +141,11 @@ def run_xr_viewer(config: ScenarioConfig, *, max_frames: int | None = None,
     return result
 
 
+#: Per renderer, the image an eye is drawn into when the swapchain wants linear values
+#: (decoded from it into the swapchain image by ``XrSession.present``).
+_STAGING: weakref.WeakKeyDictionary[Renderer, OffscreenTarget] = weakref.WeakKeyDictionary()
+
+
 def _draw_eyes(xrs: XrSession, frame: Any, scene: Any, config: ScenarioConfig,
                renderers: dict[tuple[int, int], Renderer], *, measure: bool = False,
                keep: list[np.ndarray] | None = None) -> list[dict[str, float]] | None:
@@ -158,30 +165,45 @@ def _draw_eyes(xrs: XrSession, frame: Any, scene: Any, config: ScenarioConfig,
                 *target.size, mode=config.display.mode, exposure=config.display.exposure,
                 glow_size=GLOW_SIZE_M, ctx=xrs.ctx)
         pack = r.pack(scene) if pack is None else pack
-        r.render(scene, view, lights=pack, read=False)
-        fbo = r.framebuffer
-        xrs.present.color(fbo.color_attachments[0], target.framebuffer,
-                          decode_srgb=target.decode_srgb)
-        if target.depth is not None and fbo.depth_attachment is not None:
-            xrs.present.depth(fbo.depth_attachment, target.depth)
-            target.depth_written = True           # HDR's display image has no depth
+        if target.decode_srgb:     # a linear format: the display values decoded on the way
+            staging = _staging(r)
+            r.render(scene, view.with_viewport(None), staging, lights=pack)
+            xrs.present.color(staging.texture, target.framebuffer, decode_srgb=True)
+        else:                      # an sRGB format takes them as they are: drawn straight in
+            r.render(scene, view, target, lights=pack)
+        if target.depth is not None:
+            xrs.present.depth(r.depth_texture, target.depth)
+            target.depth_written = True
         if stats is not None:
             raw = np.frombuffer(target.framebuffer.read(components=3), np.uint8)
             entry = {"mean": float(raw.mean()), "std": float(raw.std()),
                      "max": float(raw.max())}
             if r.mode == "ldr" and not target.decode_srgb:   # stored as drawn, byte for byte
-                drawn = np.frombuffer(fbo.read(components=3), np.uint8)
+                mine = _staging(r)
+                r.render(scene, view.with_viewport(None), mine, lights=pack)
+                drawn = np.frombuffer(mine.framebuffer.read(components=3), np.uint8)
                 entry["as_drawn"] = bool(np.array_equal(raw, drawn))
             stats.append(entry)
         if keep is not None:
             # the runtime's image where it holds display values (sRGB), else the drawn one
-            src = fbo if target.decode_srgb or r.mode != "ldr" else target.framebuffer
-            w, h = target.size
-            raw = np.frombuffer(src.read(components=3, dtype="f1"), np.uint8)
-            shots.append(raw.reshape(h, w, 3)[::-1])
+            if target.decode_srgb:
+                shots.append(_staging(r).read())
+            else:
+                w, h = target.size
+                raw = np.frombuffer(target.framebuffer.read(components=3, dtype="f1"),
+                                    np.uint8)
+                shots.append(raw.reshape(h, w, 3)[::-1])
     if keep is not None and len(shots) == len(frame.views):
         keep[:] = shots
     return stats
+
+
+def _staging(renderer: Renderer) -> OffscreenTarget:
+    """The renderer's image of ours (8-bit, its size), made on first use."""
+    staging = _STAGING.get(renderer)
+    if staging is None:
+        staging = _STAGING[renderer] = OffscreenTarget.for_renderer(renderer)
+    return staging
 
 
 def _row(frame: Any, amplified: Any, lamp: float,
