@@ -72,15 +72,14 @@ def test_record_from_opentrack_over_loopback(tmp_path, opentrack_sender):
     assert abs(poses[-1].orientation[3]) < np.cos(np.radians(10) / 2)   # turned ~30°
 
 
-@pytest.mark.parametrize(("args", "named"), [(["--mode", "foo"], "--mode"),
-                                             (["--size", "160"], "--size"),
-                                             (["--size", "axb"], "--size")])
-def test_render_scene_bad_argument_is_one_line(tmp_path, args, named):
+@pytest.mark.parametrize("args", [["--mode", "foo"], ["--gaze", "up"], ["--samples", "x"],
+                                  ["--no-such-option"]])
+def test_render_scene_bad_argument_is_one_line(tmp_path, args):
     result = run("render-scene", str(tmp_path / "s.png"), *args)
     assert result.exit_code == 1
     lines = result.output.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("Error: lightamp render-scene")
-    assert named in lines[0]
+    assert len(lines) == 1 and lines[0].startswith("Error: lightamp render-scene: ")
+    assert args[0] in lines[0]
     assert not (tmp_path / "s.png").exists()
 
 
@@ -107,9 +106,9 @@ def test_record_refuses_a_duration_that_is_not_finite(tmp_path):
     from lightamp.tracking import open_source, record_session
 
     for duration in (float("nan"), float("inf"), 0.0):
-        with pytest.raises(ValueError, match="record: duration_s must be finite and > 0"):
+        with pytest.raises(ValueError, match="record: duration_s must be a finite number > 0"):
             record_session(open_source("still"), tmp_path / "h.csv", duration_s=duration)
-        with pytest.raises(ValueError, match="record: duration_s must be finite and > 0"):
+        with pytest.raises(ValueError, match="record: duration_s must be a finite number > 0"):
             record_xr(tmp_path / "h.csv", load_config(None, {}), duration_s=duration)
     assert not (tmp_path / "h.csv").exists()
 

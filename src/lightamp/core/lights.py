@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from .checks import finite_vector
+from .checks import finite_vector, unit_vector
 
 if TYPE_CHECKING:
     from .head import Head
@@ -151,12 +151,8 @@ def _checked(value: Any, spec: Spec, label: str, name: str) -> Any:
             raise ValueError(f"{label}: {name} must be true or false, got {value!r}")
         return bool(value)
     if spec.size == 3:
-        v = finite_vector(value, 3, label, name)
-        if spec.unit:
-            n = float(np.linalg.norm(v))
-            if n < 1e-12:
-                raise ValueError(f"{label}: {name} must be a non-zero vector, got {tuple(v)}")
-            v = v / n
+        v = (unit_vector(value, 3, label, name, what="vector") if spec.unit
+             else finite_vector(value, 3, label, name))
         if spec.lo is not None and float(v.min()) < spec.lo:
             raise ValueError(f"{label}: {name} must be ≥ {spec.lo}, got {tuple(v.tolist())}")
         return (float(v[0]), float(v[1]), float(v[2]))

@@ -79,12 +79,17 @@ class _Arguments(argparse.ArgumentParser):
         raise ValueError(f"{self.prog}: {message} (--help lists the options)")
 
 
-def _size(text: str) -> tuple[int, int]:
-    """``"WxH"`` → ``(W, H)``."""
-    w, x, h = text.lower().partition("x")
-    if not (x and w.isdigit() and h.isdigit()):
-        raise argparse.ArgumentTypeError(f"must be WxH in pixels, e.g. 640x480, got {text!r}")
-    return int(w), int(h)
+def parse_size(text: str) -> tuple[int, int]:
+    """``"640x480"`` → ``(640, 480)``; ``ValueError`` naming ``--size`` otherwise."""
+    parts = text.lower().replace("×", "x").split("x")
+    try:
+        w, h = (int(p) for p in parts)
+    except ValueError:
+        raise ValueError(f"--size: expected WIDTHxHEIGHT in pixels, e.g. 640x480, got "
+                         f"{text!r}") from None
+    if w < 1 or h < 1:
+        raise ValueError(f"--size: width and height must be ≥ 1, got {text!r}")
+    return w, h
 
 
 def main(argv: list[str] | None = None, *, prog: str = "lightamp render-scene") -> Path:
@@ -93,8 +98,7 @@ def main(argv: list[str] | None = None, *, prog: str = "lightamp render-scene") 
     ap.add_argument("--mode", choices=["ldr", "hdr"], default="ldr")
     ap.add_argument("--tonemap", choices=["aces", "reinhard"], default="aces")
     ap.add_argument("--exposure", type=float, default=1.0)
-    ap.add_argument("--size", type=_size, default="640x480",
-                    help="per-eye WxH (default 640x480)")
+    ap.add_argument("--size", default="640x480", help="per-eye WxH (default 640x480)")
     ap.add_argument("--stereo", action="store_true", help="side-by-side left | right")
     ap.add_argument("--gaze", choices=["lamp", "away"], default="lamp",
                     help="look toward the helicopter (amplified) or away from it")
@@ -104,7 +108,7 @@ def main(argv: list[str] | None = None, *, prog: str = "lightamp render-scene") 
     ap.add_argument("--light-scale", type=float, default=1.0,
                     help="multiply the glTF scene's light intensities")
     args = ap.parse_args(argv)
-    w, h = args.size
+    w, h = parse_size(args.size)
     if args.scene is not None:
         scene = load_gltf(args.scene, scale=args.light_scale)
         _, eye, target = viewpoint(scene)

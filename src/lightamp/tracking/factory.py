@@ -16,12 +16,12 @@ Specs accepted by :func:`open_source`:
 from __future__ import annotations
 
 import logging
+import math
 import os
 import time
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
 from numpy.typing import ArrayLike
 
 from .base import PoseSource, SourceStats
@@ -89,16 +89,34 @@ def open_source(spec: str, *, filter: bool = False, min_cutoff: float = MIN_CUTO
     return source
 
 
+#: Most poses one recording may hold: they are kept in memory until saved, about 0.5 KiB
+#: each (a million is 4.6 hours at 60 Hz, about 0.5 GiB).
+MAX_RECORD_FRAMES = 1_000_000
+
+
+def _check_positive(name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        raise ValueError(f"record: {name} must be a finite number > 0, got {value!r}")
+
+
 def record_frames(duration_s: float, rate_hz: float) -> int:
-    """How many frames :func:`record_session` samples: ``0, 1/rate, …`` up to ``duration``."""
-    return int(np.floor(duration_s * rate_hz + 1e-9)) + 1
+    """How many frames :func:`record_session` samples: ``0, 1/rate, …`` up to ``duration``.
+
+    ``ValueError`` naming the field for a non-finite or non-positive value, or for more
+    than :data:`MAX_RECORD_FRAMES` frames."""
+    _check_positive("duration_s", duration_s)
+    _check_positive("rate_hz", rate_hz)
+    frames = math.floor(duration_s * rate_hz + 1e-9) + 1
+    if frames > MAX_RECORD_FRAMES:
+        raise ValueError(f"record: duration × rate is {frames:,} poses; allowed: at most "
+                         f"{MAX_RECORD_FRAMES:,} per recording")
+    return frames
 
 
 def check_recording(path: str | os.PathLike[str], duration_s: float) -> None:
     """Refuse a recording before it starts (so no session is recorded in vain):
     ``duration_s`` (seconds) must be finite and > 0, and ``path``'s folder writable."""
-    if not (np.isfinite(duration_s) and duration_s > 0):
-        raise ValueError(f"record: duration_s must be finite and > 0, got {duration_s!r}")
+    _check_positive("duration_s", duration_s)
     folder = Path(path).parent
     if not (folder.is_dir() and os.access(folder, os.W_OK)):
         raise OSError(f"record: cannot write into {folder} (missing or read-only); "
@@ -120,11 +138,9 @@ def record_session(source: PoseSource, path: str | os.PathLike[str], *, duration
 
     ``on_frame(t, frame)`` is called after each frame (progress display).
     """
-    check_recording(path, duration_s)
-    if not (np.isfinite(rate_hz) and rate_hz > 0):
-        raise ValueError(f"record: rate_hz must be finite and > 0, got {rate_hz!r}")
-    recorder = TraceRecorder(source)
     frames = record_frames(duration_s, rate_hz)
+    check_recording(path, duration_s)
+    recorder = TraceRecorder(source)
     start = clock()
     try:
         for k in range(frames):
