@@ -244,12 +244,175 @@ def stages(n_lights: int, frames: int, renderer: Renderer, hmd: str = "v8",
           f"{1e3 * (total - sum(acc.values()) / frames):7.2f}")
 
 
+def _timed_attr(obj: Any, name: str, out: list[float]) -> None:
+    """Wrap ``obj.name`` (a bound method) so that each call's seconds go to ``out``."""
+    f = getattr(obj, name)
+
+    def g(*a: Any, **k: Any) -> Any:
+        t = time.perf_counter()
+        try:
+            return f(*a, **k)
+        finally:
+            out.append(time.perf_counter() - t)
+    setattr(obj, name, g)
+
+
+def frame_cost(n_lights: int, frames: int, renderers: dict[str, Renderer],
+               hmd: str = "quest3", spread: float = 70.0) -> dict[str, dict[str, float]]:
+    """The CPU a frame costs where rasterisation is negligible (the renderers' size,
+    e.g. 64×64 px per eye) at ``hmd``'s field of view: per renderer (interleaved frame by
+    frame) the FrameLoop step with the amplifier and both eyes drawn and read back.
+
+    Returns per renderer: ``python`` (ms of a frame outside moderngl's GL calls, median;
+    ``python_best`` the least disturbed frame), ``wall`` (ms of the whole frame, median,
+    from frames without the GL timer), ``gl_calls`` per frame and ``amp`` (ms of the
+    frame's ``FrameLoop.update_lights``, median: cold, as the frame sees it)."""
+    from gl_time import gl_timer
+
+    scene = build_scene(n_lights, spread=spread)
+    viewer = Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1), hmd=hmd)
+    loops = {}
+    amp_times: dict[str, list[float]] = {}
+    for name, r in renderers.items():
+        def draw(state: object, r: Renderer = r) -> None:
+            r.render_stereo(scene, viewer, read=True)
+        loops[name] = FrameLoop(scene, viewer, presets.helicopter(), on_frame=draw)
+        amp_times[name] = []
+        _timed_attr(loops[name], "update_lights", amp_times[name])
+    wall: dict[str, list[float]] = {n: [] for n in renderers}
+    py: dict[str, list[float]] = {n: [] for n in renderers}
+    calls: dict[str, list[int]] = {n: [] for n in renderers}
+    warmup = 5
+    for k in range(warmup + frames):
+        t = k / 60
+        viewer.set_pose((np.sin(t), 1.7, 5), forward=(np.sin(2 * t) * 0.3, -0.1, -1))
+        for name, loop in loops.items():
+            t0 = time.perf_counter()
+            loop.step(t, 1 / 60)
+            t1 = time.perf_counter()
+            with gl_timer() as gl:
+                t2 = time.perf_counter()
+                loop.step(t, 1 / 60)
+                t3 = time.perf_counter()
+            if k >= warmup:
+                wall[name].append(t1 - t0)
+                py[name].append(t3 - t2 - gl.seconds)
+                calls[name].append(gl.calls)
+    return {name: {"python": 1e3 * statistics.median(py[name]),
+                   "python_best": 1e3 * min(py[name]),
+                   "wall": 1e3 * statistics.median(wall[name]),
+                   "gl_calls": statistics.median(calls[name]),
+                   "amp": 1e3 * statistics.median(amp_times[name][2 * warmup:])}
+            for name in renderers}
+
+
+def versus_every_light(step: Callable[[Renderer], None], frames: int,
+                       default: Renderer, every: Renderer) -> tuple[float, float, float]:
+    """Median ms of ``step(renderer)`` for the default renderer and one evaluating every
+    light at every pixel, interleaved frame by frame; and their ratio."""
+    times: dict[int, list[float]] = {0: [], 1: []}
+    for k in range(frames + 3):
+        for i, r in enumerate((default, every)):
+            t0 = time.perf_counter()
+            step(r)
+            if k >= 3:
+                times[i].append(time.perf_counter() - t0)
+    a, b = (statistics.median(times[i]) for i in (0, 1))
+    return 1e3 * a, 1e3 * b, a / b
+
+
+def park_step(n_lights: int, hmd: str, spread: float) -> Callable[[Renderer], None]:
+    """One lit stereo frame of the park (fixed pose, the scene updated once)."""
+    scene = build_scene(n_lights, spread=spread)
+    scene.update(0.0, 1 / 60)
+    viewer = Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1), hmd=hmd)
+
+    def step(r: Renderer) -> None:
+        r.render_stereo(scene, viewer, read=False)
+    return step
+
+
+def helicopter_steps() -> tuple[Callable[[Renderer], None], Callable[..., Renderer]]:
+    """A step of the shipped helicopter scenario (its frame loop at successive times,
+    both eyes drawn) and a factory of renderers at its resolution and display mode."""
+    from lightamp.scenarios.config import load_config
+    from lightamp.scenarios.demo import make_renderer
+    from lightamp.scenarios.scenario import build_scenario
+
+    config = load_config()
+    scenario = build_scenario(config)
+    loop = scenario.frame_loop(amplified=True, pose_source=scenario.head_motion())
+    clock = iter(range(10 ** 9))
+    fps = config.video.fps
+    front = config.helicopter.front_time
+
+    def step(r: Renderer) -> None:
+        t = front - 1.0 + (next(clock) // 2) / fps   # both renderers see the same frame
+        loop.step(t, 1 / fps)
+        r.render_stereo(scenario.scene, scenario.viewer, read=False)
+
+    def factory(**kwargs: Any) -> Renderer:
+        return make_renderer(config, **kwargs)
+    return step, factory
+
+
+def after_deferred(size: tuple[int, int], hmd: str, spread: float, frames: int = 20,
+                   heavy: int = 100) -> dict[str, float]:
+    """The same 1-light lit and flat stereo frames (ms, medians of ``frames``) in a
+    renderer before and after it drew ``heavy`` 64-light (deferred) frames, and in a
+    control renderer of the same process that drew none (machine drift)."""
+    light1 = build_scene(1, spread=spread)
+    light64 = build_scene(64, spread=spread)
+    for s in (light1, light64):
+        s.update(0.0, 1 / 60)
+    viewer = Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1), hmd=hmd)
+    out: dict[str, float] = {}
+    with Renderer(*size) as r, Renderer(*size) as control:
+        def measure(label: str) -> None:
+            lit: dict[int, list[float]] = {0: [], 1: []}
+            flat: dict[int, list[float]] = {0: [], 1: []}
+            for _ in range(frames):
+                for i, x in enumerate((r, control)):
+                    t0 = time.perf_counter()
+                    x.render_stereo(light1, viewer, read=False)
+                    t1 = time.perf_counter()
+                    x.render_flat(light1, viewer, "left", read=False)
+                    x.render_flat(light1, viewer, "right", read=False)
+                    t2 = time.perf_counter()
+                    lit[i].append(t1 - t0)
+                    flat[i].append(t2 - t1)
+            for i, who in ((0, ""), (1, "control_")):
+                out[f"{who}lit_{label}"] = 1e3 * statistics.median(lit[i])
+                out[f"{who}flat_{label}"] = 1e3 * statistics.median(flat[i])
+
+        for x in (r, control):
+            x.render_stereo(light1, viewer, read=False)
+        measure("before")
+        for _ in range(heavy):
+            r.render_stereo(light64, viewer, read=False)
+        out["deferred"] = bool(r.stats["deferred"])
+        measure("after")
+    return out
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--size: WxH in pixels, got {text!r}") from None
+    if w < 1 or h < 1:
+        raise argparse.ArgumentTypeError(f"--size: both sides ≥ 1 px, got {text!r}")
+    return w, h
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a few frames only")
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--lights", type=int, nargs="+", default=[1, 8, 64])
     ap.add_argument("--hmd", default="v8", help="HMD profile: per-eye size and FOV (v8)")
+    ap.add_argument("--size", type=_size, default=None, metavar="WxH",
+                    help="per-eye image size of the table (default: the HMD's)")
     ap.add_argument("--spread", type=float, default=70.0,
                     help="side (m) of the square the lights and objects are scattered over "
                          "(35: as dense as the first version of this benchmark)")
@@ -257,38 +420,103 @@ def main() -> None:
                     help="every light at every pixel (the reference path)")
     ap.add_argument("--forward", action="store_true",
                     help="forward shading (each mesh drawn lit) instead of deferred lighting")
+    ap.add_argument("--only", nargs="+", choices=list(_SECTIONS), default=list(_SECTIONS),
+                    help="run only these sections (default: all, in this order)")
     ap.add_argument("--json", help="also write the results to this file")
     ap.add_argument("--stages", action="store_true",
                     help="time each stage of the lit frame (serialised) instead")
     args = ap.parse_args()
     frames, warmup = (5, 2) if args.quick else (args.frames, 5)
     profile = Viewer(hmd=args.hmd).profile
+    size = args.size or (profile.width, profile.height)
     options = {"light_culling": not args.no_culling, "deferred": not args.forward}
-    with Renderer(profile.width, profile.height, mode="ldr", **options) as r:
-        gl = r.ctx.info["GL_RENDERER"]
-        if args.stages:
-            print(f"renderer: {gl}; {profile.name} stereo 2×{profile.width}×{profile.height}; "
-                  f"{frames} frames (mean)")
+    results: dict[str, Any] = {}
+    if args.stages:
+        with Renderer(*size, mode="ldr", **options) as r:
+            print(f"renderer: {r.ctx.info['GL_RENDERER']}; {profile.name} stereo "
+                  f"2×{size[0]}×{size[1]}; {frames} frames (mean)")
             for n in args.lights:
                 stages(n, frames, r, args.hmd, args.spread)
-            return
-        rows = [bench(n, frames, warmup, r, args.hmd, args.spread) for n in args.lights]
-    print(f"renderer: {gl}; {profile.name} stereo 2×{profile.width}×{profile.height}; "
-          f"{frames} frames (median); lights spread over {args.spread:g} m; culling "
-          f"{'off' if args.no_culling else 'on'}; "
-          f"{'forward shading' if args.forward else 'deferred lighting where lists are long'}")
-    print(f"{'lights':>6} {'tris':>6} {'fps lit+amp':>11} {'fps lit':>8} {'fps flat':>8} "
-          f"{'ms amp':>7} {'amp share':>9} {'on/off':>7} {'lit/flat':>8} {'tile lts':>8} "
-          f"{'prepass':>7} {'deferred':>8}")
-    for row in rows:
-        print(f"{row['lights']:>6} {row['triangles']:>6} {row['fps_lit_amp']:>11.1f} "
-              f"{row['fps_lit']:>8.1f} {row['fps_flat']:>8.1f} {row['ms_amp']:>7.3f} "
-              f"{100 * row['amp_share_of_frame']:>8.2f}% {row['amp_on_off_ratio']:>7.3f} "
-              f"{row['lit_over_flat']:>8.2f} {row['tile_lights']:>8.2f} "
-              f"{100 * row['prepass_share']:>6.0f}% {100 * row['deferred_share']:>7.0f}%")
+        return
+    if "after" in args.only:   # first: in a process that has drawn nothing else
+        a = after_deferred(size, args.hmd, args.spread, frames=10 if args.quick else 20,
+                           heavy=10 if args.quick else 100)
+        results["after_deferred"] = a
+        print(f"1-light stereo frame (2×{size[0]}×{size[1]}) before / after 100 64-light "
+              f"frames (deferred: {a['deferred']}), ms, medians:")
+        for who, label in (("", "that renderer"), ("control_", "a control renderer")):
+            print(f"  {label:18s} lit {a[who + 'lit_before']:6.1f} → {a[who + 'lit_after']:6.1f}"
+                  f" ({a[who + 'lit_after'] / a[who + 'lit_before']:.2f}×)   flat "
+                  f"{a[who + 'flat_before']:6.1f} → {a[who + 'flat_after']:6.1f} "
+                  f"({a[who + 'flat_after'] / a[who + 'flat_before']:.2f}×)")
+    if "cost" in args.only:
+        cost_frames = 10 if args.quick else max(30, frames)
+        with Renderer(64, 64) as default, Renderer(64, 64, light_culling=False) as every:
+            rows = {n: frame_cost(n, cost_frames, {"default": default, "every light": every},
+                                  "quest3", args.spread) for n in args.lights}
+        results["frame_cost"] = rows
+        print(f"CPU per stereo frame at 2×64×64 px, quest3 field of view (FrameLoop step "
+              f"with the amplifier, both eyes drawn and read back; {cost_frames} frames, "
+              f"interleaved): python = outside moderngl's GL calls (median, best), wall = "
+              f"the main thread's whole frame (median), ms")
+        print(f"{'lights':>6} {'':12s} {'python':>7} {'best':>6} {'wall':>6} {'GL calls':>8} "
+              f"{'amp':>6}")
+        for n, per in rows.items():
+            for name, c in per.items():
+                print(f"{n:>6} {name:12s} {c['python']:>7.2f} {c['python_best']:>6.2f} "
+                      f"{c['wall']:>6.2f} {c['gl_calls']:>8.0f} {c['amp']:>6.3f}")
+    if "table" in args.only:
+        with Renderer(*size, mode="ldr", **options) as r:
+            gl = r.ctx.info["GL_RENDERER"]
+            table = [bench(n, frames, warmup, r, args.hmd, args.spread) for n in args.lights]
+        results["table"] = table
+        print(f"renderer: {gl}; {profile.name} field of view, stereo 2×{size[0]}×{size[1]}; "
+              f"{frames} frames (median); lights spread over {args.spread:g} m; culling "
+              f"{'off' if args.no_culling else 'on'}; "
+              f"{'forward shading' if args.forward else 'deferred lighting where lists are long'}")
+        print(f"{'lights':>6} {'tris':>6} {'fps lit+amp':>11} {'fps lit':>8} {'fps flat':>8} "
+              f"{'ms amp':>7} {'amp share':>9} {'on/off':>7} {'lit/flat':>8} {'tile lts':>8} "
+              f"{'prepass':>7} {'deferred':>8}")
+        for row in table:
+            print(f"{row['lights']:>6} {row['triangles']:>6} {row['fps_lit_amp']:>11.1f} "
+                  f"{row['fps_lit']:>8.1f} {row['fps_flat']:>8.1f} {row['ms_amp']:>7.3f} "
+                  f"{100 * row['amp_share_of_frame']:>8.2f}% {row['amp_on_off_ratio']:>7.3f} "
+                  f"{row['lit_over_flat']:>8.2f} {row['tile_lights']:>8.2f} "
+                  f"{100 * row['prepass_share']:>6.0f}% {100 * row['deferred_share']:>7.0f}%")
+    if "every" in args.only:
+        every_frames = 6 if args.quick else max(20, frames // 2)
+        ratios: dict[str, Any] = {}
+        with Renderer(*size) as default, Renderer(*size, light_culling=False) as every:
+            for n in args.lights:
+                ratios[f"park {n}"] = versus_every_light(
+                    park_step(n, args.hmd, args.spread), every_frames, default, every)
+        step, factory = helicopter_steps()
+        with factory() as default, factory(light_culling=False) as every:
+            ratios["helicopter"] = versus_every_light(step, every_frames, default, every)
+            heli = f"{default.width}×{default.height}"
+        results["versus_every_light"] = ratios
+        print(f"default / every light at every pixel (lit stereo frames, interleaved, "
+              f"{every_frames} frames, medians; park 2×{size[0]}×{size[1]}, helicopter "
+              f"scenario 2×{heli}):")
+        for label, (a, b, ratio) in ratios.items():
+            print(f"  {label:12s} default / every light: {ratio:.2f}×  ({a:.1f} / {b:.1f} ms)")
+    if "cost" in args.only or "table" in args.only:
+        amp = ([row["ms_amp"] for row in results.get("table", []) if row["lights"] == 64]
+               + [c["amp"] for n, per in results.get("frame_cost", {}).items() if n == 64
+                  for c in per.values()])
+        if amp:
+            print(f"amplifier step in the frame (FrameLoop light update, cold) at 64 lights: "
+                  f"{' / '.join(f'{x:.3f}' for x in amp)} ms (target ≤ 0.1)")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"renderer": gl, "rows": rows}, f, indent=2)
+            json.dump(results, f, indent=2, default=float)
+
+
+#: The report's sections, in the order they run.
+_SECTIONS = {"after": "a 1-light frame before and after 100 64-light frames",
+             "cost": "CPU per frame at 64×64 px per eye, quest3 field of view",
+             "table": "fps, amplifier share and lit / flat at --size",
+             "every": "default / every light at every pixel, park and helicopter"}
 
 
 if __name__ == "__main__":
