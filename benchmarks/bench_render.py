@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import statistics
 import time
 from collections import Counter
@@ -358,32 +359,39 @@ def helicopter_steps() -> tuple[Callable[[Renderer], None], Callable[..., Render
 
 def after_deferred(size: tuple[int, int], hmd: str, spread: float, frames: int = 20,
                    heavy: int = 100) -> dict[str, float]:
-    """The same 1-light lit and flat stereo frames (ms, medians of ``frames``) in a
-    renderer before and after it drew ``heavy`` 64-light (deferred) frames, and in a
-    control renderer of the same process that drew none (machine drift)."""
+    """The same 1-light lit and flat stereo frames in a renderer before and after it drew
+    ``heavy`` 64-light (deferred) frames, and in a control renderer of the same process
+    that drew none, interleaved: per kind of frame the median wall ms, the median CPU ms
+    of the whole process (every thread: steadier than wall on a shared machine) and the
+    minor page faults per frame (memory the process got fresh from the kernel)."""
     light1 = build_scene(1, spread=spread)
     light64 = build_scene(64, spread=spread)
     for s in (light1, light64):
         s.update(0.0, 1 / 60)
     viewer = Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1), hmd=hmd)
     out: dict[str, float] = {}
+
+    def faults() -> int:
+        return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+
     with Renderer(*size) as r, Renderer(*size) as control:
         def measure(label: str) -> None:
-            lit: dict[int, list[float]] = {0: [], 1: []}
-            flat: dict[int, list[float]] = {0: [], 1: []}
+            acc: dict[str, list[float]] = {}
             for _ in range(frames):
-                for i, x in enumerate((r, control)):
-                    t0 = time.perf_counter()
-                    x.render_stereo(light1, viewer, read=False)
-                    t1 = time.perf_counter()
-                    x.render_flat(light1, viewer, "left", read=False)
-                    x.render_flat(light1, viewer, "right", read=False)
-                    t2 = time.perf_counter()
-                    lit[i].append(t1 - t0)
-                    flat[i].append(t2 - t1)
-            for i, who in ((0, ""), (1, "control_")):
-                out[f"{who}lit_{label}"] = 1e3 * statistics.median(lit[i])
-                out[f"{who}flat_{label}"] = 1e3 * statistics.median(flat[i])
+                for who, x in (("", r), ("control_", control)):
+                    for kind in ("lit", "flat"):
+                        t0, c0, f0 = time.perf_counter(), time.process_time(), faults()
+                        if kind == "lit":
+                            x.render_stereo(light1, viewer, read=False)
+                        else:
+                            x.render_flat(light1, viewer, "left", read=False)
+                            x.render_flat(light1, viewer, "right", read=False)
+                        f1, c1, t1 = faults(), time.process_time(), time.perf_counter()
+                        for what, v in (("wall", t1 - t0), ("cpu", c1 - c0),
+                                        ("faults", f1 - f0)):
+                            acc.setdefault(f"{who}{kind}_{what}_{label}", []).append(v)
+            for key, v in acc.items():
+                out[key] = statistics.median(v) * (1 if "faults" in key else 1e3)
 
         for x in (r, control):
             x.render_stereo(light1, viewer, read=False)
@@ -442,13 +450,16 @@ def main() -> None:
         a = after_deferred(size, args.hmd, args.spread, frames=10 if args.quick else 20,
                            heavy=10 if args.quick else 100)
         results["after_deferred"] = a
-        print(f"1-light stereo frame (2×{size[0]}×{size[1]}) before / after 100 64-light "
-              f"frames (deferred: {a['deferred']}), ms, medians:")
+        print(f"1-light stereo frame (2×{size[0]}×{size[1]}) before → after 100 64-light "
+              f"frames (deferred: {a['deferred']}), medians: wall ms, CPU ms (all threads), "
+              f"minor page faults per frame:")
         for who, label in (("", "that renderer"), ("control_", "a control renderer")):
-            print(f"  {label:18s} lit {a[who + 'lit_before']:6.1f} → {a[who + 'lit_after']:6.1f}"
-                  f" ({a[who + 'lit_after'] / a[who + 'lit_before']:.2f}×)   flat "
-                  f"{a[who + 'flat_before']:6.1f} → {a[who + 'flat_after']:6.1f} "
-                  f"({a[who + 'flat_after'] / a[who + 'flat_before']:.2f}×)")
+            for kind in ("lit", "flat"):
+                k = f"{who}{kind}_"
+                print(f"  {label:18s} {kind:4s} wall {a[k + 'wall_before']:6.1f} → "
+                      f"{a[k + 'wall_after']:6.1f}   CPU {a[k + 'cpu_before']:6.1f} → "
+                      f"{a[k + 'cpu_after']:6.1f} ({a[k + 'cpu_after'] / a[k + 'cpu_before']:.2f}×)"
+                      f"   faults {a[k + 'faults_before']:5.0f} → {a[k + 'faults_after']:5.0f}")
     if "cost" in args.only:
         cost_frames = 10 if args.quick else max(30, frames)
         with Renderer(64, 64) as default, Renderer(64, 64, light_culling=False) as every:
