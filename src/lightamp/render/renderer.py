@@ -29,6 +29,7 @@ from .context import RenderError, build_program, create_headless_context
 from .deferred import DeferredPass, pixel_rays
 from .depth import TileDepthPass, coarser_depth, depth_prepass
 from .gpu_cache import GpuCache
+from .heap import keep_freed_heap
 from .lightpack import LIGHT_BYTES, LightPack, eye_space_block, pack_lights
 from .tiling import (
     TileLists,
@@ -238,6 +239,7 @@ class Renderer:
         self.deferred = bool(deferred)
         self.frustum_culling = bool(frustum_culling)
         self._owns_ctx = ctx is None
+        keep_freed_heap()   # else llvmpipe's per-frame blocks fault in anew: see heap.py
         self.ctx = create_headless_context() if ctx is None else ctx
         self._closed = False
         # Framebuffers, fixed programs, buffers and what the passes make: released on close.
