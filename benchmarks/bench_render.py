@@ -45,10 +45,11 @@ from typing import Any
 
 import numpy as np
 
-from lightamp.core import DirectionalLight, PointLight, SpotLight, Viewer, presets
+from lightamp.core import DirectionalLight, Head, PointLight, SpotLight, get_profile, presets
 from lightamp.render import Renderer
 from lightamp.scene import (
     FrameLoop,
+    FrameState,
     LightNode,
     Material,
     MeshNode,
@@ -116,24 +117,26 @@ def triangles(scene: Scene) -> int:
 def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
           hmd: str = "v8", spread: float = 70.0) -> dict[str, float]:
     scene = build_scene(n_lights, spread=spread)
-    viewer = Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1), hmd=hmd)
+    profile = get_profile(hmd)
+    head = Head.looking((0, 1.7, 5), (0, -0.1, -1))
     amp = presets.helicopter()
-    def draw(state: object) -> None:
-        renderer.render_stereo(scene, viewer, read=False)
+    def draw(state: FrameState) -> None:
+        renderer.render_stereo(scene, profile.views(state.head), read=False)
 
-    def draw_flat(state: object) -> None:
-        renderer.render_flat(scene, viewer, "left", read=False)
-        renderer.render_flat(scene, viewer, "right", read=False)
+    def draw_flat(state: FrameState) -> None:
+        for view in profile.views(state.head):
+            renderer.render_flat(scene, view, read=False)
 
-    on = FrameLoop(scene, viewer, amp, on_frame=draw)
-    off = FrameLoop(scene, viewer, None, on_frame=draw)
-    flat = FrameLoop(scene, viewer, None, on_frame=draw_flat)
+    on = FrameLoop(scene, head, amp, on_frame=draw)
+    off = FrameLoop(scene, head, None, on_frame=draw)
+    flat = FrameLoop(scene, head, None, on_frame=draw_flat)
     times: dict[str, list[float]] = {"lit+amp": [], "lit": [], "flat": [], "amp": []}
     tile_lights: list[float] = []
     prepasses = deferred = 0
     for k in range(warmup + frames):
         t = k / 60
-        viewer.set_pose((np.sin(t), 1.7, 5), forward=(np.sin(2 * t) * 0.3, -0.1, -1))
+        head = Head.looking((np.sin(t), 1.7, 5), (np.sin(2 * t) * 0.3, -0.1, -1))
+        on.head = off.head = flat.head = head
         t0 = time.perf_counter()
         on.step(t, 1 / 60)
         t1 = time.perf_counter()
@@ -223,18 +226,18 @@ def stages(n_lights: int, frames: int, renderer: Renderer, hmd: str = "v8",
     pass, for one light count (a fixed pose)."""
     scene = build_scene(n_lights, spread=spread)
     scene.update(0.0, 1 / 60)
-    viewer = Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1), hmd=hmd)
+    views = get_profile(hmd).views(Head.looking((0, 1.7, 5), (0, -0.1, -1)))
     for _ in range(3):
-        renderer.render_stereo(scene, viewer, read=False)
+        renderer.render_stereo(scene, views, read=False)
     with _stage_timers(renderer) as acc:
         t0 = time.perf_counter()
         for _ in range(frames):
-            renderer.render_stereo(scene, viewer, read=False)
+            renderer.render_stereo(scene, views, read=False)
         total = (time.perf_counter() - t0) / frames
     t0 = time.perf_counter()
     for _ in range(frames):
-        renderer.render_flat(scene, viewer, "left", read=False)
-        renderer.render_flat(scene, viewer, "right", read=False)
+        for view in views:
+            renderer.render_flat(scene, view, read=False)
     flat = (time.perf_counter() - t0) / frames
     print(f"{n_lights} lights: lit stereo frame {1e3 * total:.1f} ms with the stages "
           f"serialised (deferred: {renderer.stats['deferred']}, "
@@ -271,13 +274,14 @@ def frame_cost(n_lights: int, frames: int, renderers: dict[str, Renderer],
     from gl_time import gl_timer
 
     scene = build_scene(n_lights, spread=spread)
-    viewer = Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1), hmd=hmd)
+    profile = get_profile(hmd)
     loops = {}
     amp_times: dict[str, list[float]] = {}
     for name, r in renderers.items():
-        def draw(state: object, r: Renderer = r) -> None:
-            r.render_stereo(scene, viewer, read=True)
-        loops[name] = FrameLoop(scene, viewer, presets.helicopter(), on_frame=draw)
+        def draw(state: FrameState, r: Renderer = r) -> None:
+            r.render_stereo(scene, profile.views(state.head), read=True)
+        loops[name] = FrameLoop(scene, Head.looking((0, 1.7, 5), (0, -0.1, -1)),
+                                presets.helicopter(), on_frame=draw)
         amp_times[name] = []
         _timed_attr(loops[name], "update_lights", amp_times[name])
     wall: dict[str, list[float]] = {n: [] for n in renderers}
@@ -286,8 +290,9 @@ def frame_cost(n_lights: int, frames: int, renderers: dict[str, Renderer],
     warmup = 5
     for k in range(warmup + frames):
         t = k / 60
-        viewer.set_pose((np.sin(t), 1.7, 5), forward=(np.sin(2 * t) * 0.3, -0.1, -1))
+        head = Head.looking((np.sin(t), 1.7, 5), (np.sin(2 * t) * 0.3, -0.1, -1))
         for name, loop in loops.items():
+            loop.head = head
             t0 = time.perf_counter()
             loop.step(t, 1 / 60)
             t1 = time.perf_counter()
@@ -326,10 +331,10 @@ def park_step(n_lights: int, hmd: str, spread: float) -> Callable[[Renderer], No
     """One lit stereo frame of the park (fixed pose, the scene updated once)."""
     scene = build_scene(n_lights, spread=spread)
     scene.update(0.0, 1 / 60)
-    viewer = Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1), hmd=hmd)
+    views = get_profile(hmd).views(Head.looking((0, 1.7, 5), (0, -0.1, -1)))
 
     def step(r: Renderer) -> None:
-        r.render_stereo(scene, viewer, read=False)
+        r.render_stereo(scene, views, read=False)
     return step
 
 
@@ -349,8 +354,9 @@ def helicopter_steps() -> tuple[Callable[[Renderer], None], Callable[..., Render
 
     def step(r: Renderer) -> None:
         t = front - 1.0 + (next(clock) // 2) / fps   # both renderers see the same frame
-        loop.step(t, 1 / fps)
-        r.render_stereo(scenario.scene, scenario.viewer, read=False)
+        state = loop.step(t, 1 / fps)
+        r.render_stereo(scenario.scene, scenario.views(state.head, stereo=True),
+                        read=False)
 
     def factory(**kwargs: Any) -> Renderer:
         return make_renderer(config, **kwargs)
@@ -368,7 +374,7 @@ def after_deferred(size: tuple[int, int], hmd: str, spread: float, frames: int =
     light64 = build_scene(64, spread=spread)
     for s in (light1, light64):
         s.update(0.0, 1 / 60)
-    viewer = Viewer(position=(0, 1.7, 5), forward=(0, -0.1, -1), hmd=hmd)
+    views = get_profile(hmd).views(Head.looking((0, 1.7, 5), (0, -0.1, -1)))
     out: dict[str, float] = {}
 
     def faults() -> int:
@@ -382,10 +388,10 @@ def after_deferred(size: tuple[int, int], hmd: str, spread: float, frames: int =
                     for kind in ("lit", "flat"):
                         t0, c0, f0 = time.perf_counter(), time.process_time(), faults()
                         if kind == "lit":
-                            x.render_stereo(light1, viewer, read=False)
+                            x.render_stereo(light1, views, read=False)
                         else:
-                            x.render_flat(light1, viewer, "left", read=False)
-                            x.render_flat(light1, viewer, "right", read=False)
+                            for view in views:
+                                x.render_flat(light1, view, read=False)
                         f1, c1, t1 = faults(), time.process_time(), time.perf_counter()
                         for what, v in (("wall", t1 - t0), ("cpu", c1 - c0),
                                         ("faults", f1 - f0)):
@@ -394,10 +400,10 @@ def after_deferred(size: tuple[int, int], hmd: str, spread: float, frames: int =
                 out[key] = statistics.median(v) * (1 if "faults" in key else 1e3)
 
         for x in (r, control):
-            x.render_stereo(light1, viewer, read=False)
+            x.render_stereo(light1, views, read=False)
         measure("before")
         for _ in range(heavy):
-            r.render_stereo(light64, viewer, read=False)
+            r.render_stereo(light64, views, read=False)
         out["deferred"] = bool(r.stats["deferred"])
         measure("after")
     return out
@@ -435,7 +441,7 @@ def main() -> None:
                     help="time each stage of the lit frame (serialised) instead")
     args = ap.parse_args()
     frames, warmup = (5, 2) if args.quick else (args.frames, 5)
-    profile = Viewer(hmd=args.hmd).profile
+    profile = get_profile(args.hmd)
     size = args.size or (profile.width, profile.height)
     options = {"light_culling": not args.no_culling, "deferred": not args.forward}
     results: dict[str, Any] = {}
