@@ -64,7 +64,8 @@ def always_prepass(monkeypatch):
 def test_culling_changes_no_pixel_by_more_than_the_bound(make_renderer, always_prepass,
                                                          prepass, error):
     scene, view = _park(), V8.view(Head.looking(**VIEW))
-    culled = make_renderer(W, H, mode="hdr", cull_error=error, depth_prepass=prepass)
+    culled = make_renderer(W, H, light_culling=True, mode="hdr", cull_error=error,
+                           depth_prepass=prepass)
     every = make_renderer(W, H, mode="hdr", light_culling=False)
     got = culled.render_linear(scene, view)
     want = every.render_linear(scene, view)
@@ -92,7 +93,7 @@ def test_the_offset_stands_in_for_the_lights_left_out(make_renderer, always_prep
     """Each pixel of the culled render is the full render, less what the lights left
     out of its tile add there (each rendered alone), plus the tile's offset."""
     scene, view = _park(seed=11), V8.view(Head.looking(**VIEW))
-    r = make_renderer(W, H, mode="hdr", cull_error=2e-3, depth_prepass=prepass)
+    r = make_renderer(W, H, light_culling=True, mode="hdr", cull_error=2e-3, depth_prepass=prepass)
     got = r.render_linear(scene, view).astype(np.float64)
     tiles = r.last_tiles
     ty, tx = _tile_of_pixels(tiles, H, W)
@@ -118,7 +119,7 @@ def test_the_offset_stands_in_for_the_lights_left_out(make_renderer, always_prep
 
 def test_ldr_default_bound_moves_pixels_by_at_most_one_level(make_renderer, always_prepass):
     scene, view = _park(seed=7), V8.view(Head.looking(**VIEW))
-    culled = make_renderer(W, H)
+    culled = make_renderer(W, H, light_culling=True)
     assert culled.cull_error == pytest.approx(0.5 / 255)
     got = culled.render(scene, view).astype(int)
     want = make_renderer(W, H, light_culling=False).render(scene, view).astype(int)
@@ -131,7 +132,7 @@ def test_ldr_default_bound_moves_pixels_by_at_most_one_level(make_renderer, alwa
 def test_a_light_left_out_of_a_tile_adds_nothing_above_its_bound_there(
         make_renderer, always_prepass, prepass):
     scene, view = _park(seed=11), V8.view(Head.looking(**VIEW))
-    r = make_renderer(W, H, mode="hdr", cull_error=2e-3, depth_prepass=prepass)
+    r = make_renderer(W, H, light_culling=True, mode="hdr", cull_error=2e-3, depth_prepass=prepass)
     r.render_linear(scene, view)
     tiles = r.last_tiles
     ty, tx = _tile_of_pixels(tiles, H, W)
@@ -164,7 +165,7 @@ def test_spot_off_its_cone_is_left_out_exactly(make_renderer, always_prepass):
                                   exponent=2, intensity=2.0)))
     scene.update(0, 0)
     view = V8.view(Head.looking(**VIEW))
-    r = make_renderer(W, H, mode="hdr", cull_error=0.0)
+    r = make_renderer(W, H, light_culling=True, mode="hdr", cull_error=0.0)
     img = r.render_linear(scene, view)
     tiles = r.last_tiles
     ty, tx = _tile_of_pixels(tiles, H, W)
@@ -184,7 +185,8 @@ def test_lists_too_long_for_the_tiles_block_use_larger_tiles(make_renderer, alwa
     same. Tiles whose heads and offsets alone would fill half the block are not tried."""
     scene, view = _park(seed=13), V8.view(Head.looking(**VIEW))
     want = make_renderer(W, H, mode="hdr", light_culling=False).render_linear(scene, view)
-    small = make_renderer(W, H, mode="hdr", cull_error=0.0, depth_prepass=prepass)
+    small = make_renderer(W, H, light_culling=True, mode="hdr", cull_error=0.0,
+                          depth_prepass=prepass)
     small._list_words = 256
     got = small.render_linear(scene, view)
     assert small.last_tiles.tile == 32 and small.last_tiles.counts.max() > 16
@@ -192,15 +194,16 @@ def test_lists_too_long_for_the_tiles_block_use_larger_tiles(make_renderer, alwa
     every = make_renderer(W, H, mode="hdr", light_culling=False)
     every.render_linear(scene, view)                # one tile, every light in its list
     assert every.last_tiles.counts.shape == (1, 1) and every.last_tiles.counts[0, 0] == 24
-    culled = make_renderer(W, H, mode="hdr", cull_error=2e-3, depth_prepass=prepass)
+    culled = make_renderer(W, H, light_culling=True, mode="hdr", cull_error=2e-3,
+                           depth_prepass=prepass)
     culled._list_words = 64
     got = culled.render_linear(scene, view)
     tiles = culled.last_tiles
     assert tiles.tile > 16 and len(tiles.block_words()) == tiles.block_size() <= 64
     assert culled.stats["prepass"] is prepass
     assert np.abs(got.astype(np.float64) - want).max() <= 2e-3 + FLOAT_TOL
-    fine = make_renderer(W, H, mode="hdr", cull_error=2e-3, depth_prepass=prepass,
-                         tile_size=4)
+    fine = make_renderer(W, H, light_culling=True, mode="hdr", cull_error=2e-3,
+                         depth_prepass=prepass, tile_size=4)
     fine._list_words = 256                  # 4 px: 432 tiles; 8 px: 108; 16 px: 30
     sizes = []
     real = renderer_module.tile_light_lists
@@ -227,7 +230,8 @@ def test_deferred_lighting_draws_what_forward_lighting_draws(make_renderer, alwa
                                   exponent=3, beam=Beam(length=5.0), intensity=2.0)))
     scene.update(0, 0)
     monkeypatch.setattr(renderer_module, "DEFERRED_FROM_LIGHTS", 0.0)
-    got, want = (make_renderer(W, H, mode=mode, deferred=d, depth_prepass=prepass)
+    got, want = (make_renderer(W, H, light_culling=True, mode=mode, deferred=d,
+                               depth_prepass=prepass)
                  for d in (True, False))
     a, b = got.render_linear(scene, view), want.render_linear(scene, view)
     # G-buffer draws + one lighting draw per kind of tile (list or not, specular or not)
@@ -275,13 +279,13 @@ def test_msaa_uses_the_lists_without_a_prepass(make_renderer, always_prepass):
     """Linear colour within the budget; in LDR each sample is rounded to 8 bits (≤ 1 level
     apart) and the resolve rounds their mean once more, so ≤ 2 levels."""
     scene, view = _park(seed=5), V8.view(Head.looking(**VIEW))
-    r = make_renderer(W, H, samples=2, mode="hdr", cull_error=0.5 / 255)
+    r = make_renderer(W, H, light_culling=True, samples=2, mode="hdr", cull_error=0.5 / 255)
     got = r.render_linear(scene, view).astype(np.float64)
     assert r.stats["prepass"] is False and r.last_tiles.counts.mean() < 24
     want = make_renderer(W, H, samples=2, mode="hdr", light_culling=False).render_linear(
         scene, view)
     assert np.abs(got - want).max() <= 0.5 / 255 + FLOAT_TOL
-    r = make_renderer(W, H, samples=2)
+    r = make_renderer(W, H, light_culling=True, samples=2)
     got = r.render(scene, view).astype(int)
     want = make_renderer(W, H, samples=2, light_culling=False).render(scene, view)
     assert np.abs(got - want.astype(int)).max() <= 2
@@ -459,7 +463,7 @@ def _list_calls(make_renderer, monkeypatch, scene, view, **kwargs):
         return real(*args, **kw)
 
     monkeypatch.setattr(renderer_module, "tile_light_lists", record)
-    make_renderer(W, H, mode="hdr", **kwargs).render_linear(scene, view)
+    make_renderer(W, H, light_culling=True, mode="hdr", **kwargs).render_linear(scene, view)
     monkeypatch.setattr(renderer_module, "tile_light_lists", real)
     return calls
 

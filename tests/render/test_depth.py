@@ -43,7 +43,7 @@ def test_gpu_tile_depths_match_the_read_back(make_renderer, monkeypatch, deferre
     w, h = size
     scene = _scene()
     view, _ = V8.views(Head.looking((0, 1.7, 4), (0, 0.1, -1)))
-    r = make_renderer(w, h, deferred=deferred, tile_size=tile)
+    r = make_renderer(w, h, deferred=deferred, tile_size=tile, light_culling=True)
     r.render(scene, view)
     assert r.stats["prepass"] and r.stats["deferred"] is deferred
     projection = view.projection()

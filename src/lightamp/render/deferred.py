@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 
 from ..core.transforms import gl_bytes_each
 from ..scene.nodes import MeshNode
+from .batch import MeshBatch
 from .context import build_program
 from .gpu_cache import GpuCache
 from .tiling import TileLists, TileSurfaces
@@ -58,6 +59,8 @@ class DeferredPass:
         self._g_progs = {(texels, tex): keep(build_program(
             ctx, "gbuffer.vert", "gbuffer.frag", {"TEXELS": int(texels), "TEXTURED": int(tex)}))
             for texels in (False, True) for tex in (False, True) if texels or not tex}
+        self._g_batched = keep(build_program(ctx, "gbuffer.vert", "gbuffer.frag", {
+            "TEXELS": 0, "TEXTURED": 0, "BATCHED": 1}))
         for prog in self._g_progs.values():
             if "u_texture" in prog:
                 prog["u_texture"].value = 0
@@ -103,13 +106,20 @@ class DeferredPass:
 
     def gbuffer_pass(self, meshes: list[MeshNode], slots: list[int],
                      model_views: NDArray[np.float64], normal_matrices: NDArray[np.float64],
-                     proj: bytes) -> moderngl.Framebuffer:
+                     proj: bytes, batch: MeshBatch | None = None,
+                     rows: NDArray[np.intp] | None = None) -> int:
         """Draw the meshes into the G-buffer and the depth buffer (cleared by the caller;
-        the G-buffer's targets are not cleared: see the module notes); returns its
-        framebuffer."""
+        the G-buffer's targets are not cleared: see the module notes); returns the draw
+        calls made. With a ``batch`` and the meshes' ``rows`` in it, meshes without a
+        texture are drawn in one call."""
         texels = any(node.material.texture is not None for node in meshes)
         fbo = self._gbuffer(texels)
         fbo.use()
+        if batch is not None and rows is not None and not texels:
+            prog = self._g_batched
+            prog["u_projection"].write(proj)
+            return batch.draw(prog, rows, model_views, normal_matrices,
+                              np.asarray(slots, np.float64))
         uniforms: dict[int, tuple[Any, Any, Any]] = {}
         for node, mv, nm, slot in zip(meshes, gl_bytes_each(model_views),
                                       gl_bytes_each(normal_matrices), slots, strict=True):
@@ -126,7 +136,7 @@ class DeferredPass:
             u[1].write(nm)
             u[2].value = float(slot)
             self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
-        return fbo
+        return len(meshes)
 
     def lighting_pass(self, fbo: moderngl.Framebuffer, meshes: list[MeshNode],
                       lit_program: Callable[[bool, bool, bool], moderngl.Program],

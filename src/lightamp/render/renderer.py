@@ -24,8 +24,10 @@ from numpy.typing import NDArray
 from ..core.transforms import boxes_in_frustum, gl_bytes, gl_bytes_each
 from ..core.view import View
 from ..scene.nodes import MeshNode, Scene
+from .batch import MeshBatch
 from .beams import BeamPass
 from .context import RenderError, build_program, create_headless_context
+from .culling import LightCulling, strategy
 from .deferred import DeferredPass, pixel_rays
 from .depth import TileDepthPass, coarser_depth, depth_prepass
 from .gpu_cache import GpuCache
@@ -77,10 +79,14 @@ class _Frame:
         self.worlds = (np.stack([n.world_matrix for n in self.meshes]) if self.meshes
                        else np.zeros((0, 4, 4)))
         self.ambient = np.asarray(scene.global_ambient, np.float64)
+        #: Whether this frame builds per-tile light lists (the renderer's strategy).
+        self.per_tile = renderer.culling.per_tile_lists(int(pack.positional.sum()),
+                                                        renderer.width, renderer.height)
         self._boxes: NDArray[np.float64] | None = None
         self._surfaces: list[tuple[Any, Any, Any]] | None = None
         self._bracket: NDArray[np.float64] | None = None
         self._slots: tuple[list[int] | None] | None = None
+        self._rows: tuple[NDArray[np.intp] | None] | None = None
         #: Mean lights per tile of the coarse lists (``None``: not estimated yet).
         self.estimate: float | None = None
 
@@ -105,6 +111,16 @@ class _Frame:
         if self._bracket is None:
             self._bracket = bracket_bounds(self.pack, [m for _, m, _ in self.surfaces])
         return self._bracket
+
+    @property
+    def rows(self) -> NDArray[np.intp] | None:
+        """Each drawn mesh node's row in the renderer's :class:`~.batch.MeshBatch`
+        (``None``: batched draws off or not available)."""
+        if self._rows is None:
+            r = self.renderer
+            self._rows = (r._batch.entries([n.mesh for n in self.meshes])
+                          if r.batched_draws else None,)
+        return self._rows[0]
 
     def slots(self) -> list[int] | None:
         """The meshes' Materials-block slots (the block written once per frame)."""
@@ -161,10 +177,12 @@ class Renderer:
     beam_strength : beam brightness per unit of ``effective / base`` (linear units).
     glow_size : half-width of the glow sprite, metres.
     glow_strength : glow brightness per unit of ``effective / base``.
-    light_culling : evaluate positional lights only in the screen tiles where they can
-        matter (``False``: every light at every pixel, the reference path; one tile
-        covers the image, so there is no per-tile work on the CPU — on a GPU with tens
-        of lights this may well be the faster path).
+    light_culling : how positional lights reach pixels (:mod:`.culling`): ``True``
+        evaluates them only in the screen tiles where they can matter (per-tile lists
+        with the error bound ``cull_error``); ``False`` every light at every pixel, the
+        reference path (one tile covers the image: no per-tile work on the CPU);
+        ``"measured"`` (the default) lists where they measured faster on llvmpipe (many
+        lights × pixels), else every light; or any :class:`.culling.LightCulling`.
     cull_error : the most that culling may move any pixel's colour, linear, per channel,
         ≥ 0: the lights left out of a tile may add up to twice this, and the tile's
         offset (half their bounds' sum, added to its pixels) centres them. Default: half
@@ -189,6 +207,8 @@ class Renderer:
     frustum_culling : draw only the mesh nodes whose bounding boxes may reach the eye's
         view volume (a box beyond one of its six planes is left out; the image is the
         same). ``False``: draw every mesh node.
+    batched_draws : draw the G-buffer and flat passes' meshes with one multi-draw each
+        (:mod:`.batch`, GL 4.3; the same image), not one draw call per mesh.
 
     Notes
     -----
@@ -203,10 +223,10 @@ class Renderer:
                  tonemap: Tonemap = "aces", beams: bool = True, glow: bool = True,
                  samples: int = 0, ctx: moderngl.Context | None = None,
                  beam_strength: float = 0.3, glow_size: float = 0.4,
-                 glow_strength: float = 1.0, light_culling: bool = True,
+                 glow_strength: float = 1.0, light_culling: bool | str | LightCulling = "measured",
                  cull_error: float | None = None, tile_size: int = 16,
                  depth_prepass: bool = True, deferred: bool = True,
-                 frustum_culling: bool = True) -> None:
+                 frustum_culling: bool = True, batched_draws: bool = True) -> None:
         if int(width) != width or int(height) != height or width < 1 or height < 1:
             raise ValueError(f"Renderer: width and height must be integers ≥ 1, got "
                              f"{width}×{height}")
@@ -232,12 +252,13 @@ class Renderer:
         self.beam_strength, self.glow_size = float(beam_strength), float(glow_size)
         self.glow_strength = float(glow_strength)
         self.samples = int(samples)
-        self.light_culling = bool(light_culling)
+        self.culling = strategy(light_culling)
         self._cull_error = None if cull_error is None else float(cull_error)
         self.tile_size = int(tile_size)
         self.depth_prepass = bool(depth_prepass)
         self.deferred = bool(deferred)
         self.frustum_culling = bool(frustum_culling)
+        self.batched_draws = bool(batched_draws)
         self._owns_ctx = ctx is None
         keep_freed_heap()   # else llvmpipe's per-frame blocks fault in anew: see heap.py
         self.ctx = create_headless_context() if ctx is None else ctx
@@ -245,6 +266,7 @@ class Renderer:
         # Framebuffers, fixed programs, buffers and what the passes make: released on close.
         self._objects: list[Any] = []
         self._cache = GpuCache(self.ctx)
+        self._batch = MeshBatch(self.ctx)
         self._lit: dict[tuple[Any, ...], moderngl.Program] = {}
         self._ubo: moderngl.Buffer | None = None
         self._ubo_capacity = 0
@@ -294,6 +316,8 @@ class Renderer:
             self._tonemap_prog = self._keep(build_program(ctx, "screen.vert", "tonemap.frag"))
             self._screen_vao = self._keep(ctx.vertex_array(self._tonemap_prog, []))
         self._flat_prog = self._keep(build_program(ctx, "lit.vert", "flat.frag"))
+        self._flat_batched = self._keep(build_program(ctx, "lit.vert", "flat.frag",
+                                                      {"BATCHED": 1}))
         self._depth_prog = self._keep(build_program(ctx, "lit.vert", "depth.frag"))
         self._beam_pass = BeamPass(ctx, self._keep)
         # The Tiles block (lit.frag): its full declared size, allocated once.
@@ -362,9 +386,10 @@ class Renderer:
         self._ubo = self.ctx.buffer(reserve=capacity * LIGHT_BYTES, dynamic=True)
         self._ubo_capacity = capacity
 
-    def _prepass_applies(self, pack: LightPack, projection: NDArray[np.float64]) -> bool:
+    def _prepass_applies(self, work: _Frame, projection: NDArray[np.float64]) -> bool:
         perspective = np.allclose(projection[3], (0.0, 0.0, -1.0, 0.0))
-        return (self.depth_prepass and self.light_culling and self.samples == 0
+        pack = work.pack
+        return (self.depth_prepass and work.per_tile and self.samples == 0
                 and perspective and bool(pack.positional.any()))
 
     def _surfaces(self, meshes: list[MeshNode], worlds: NDArray[np.float64],
@@ -388,7 +413,7 @@ class Renderer:
                      covers: TileSurfaces | None) -> TileLists:
         return tile_light_lists(pack, view, projection, self.width, self.height, tile=tile,
                                 error=self.cull_error, bracket=bracket,
-                                cull=self.light_culling, depth=depth, surfaces=covers)
+                                cull=True, depth=depth, surfaces=covers)
 
     def _upload_lights(self, pack: LightPack, view: NDArray[np.float64], capacity: int,
                        tiles: TileLists) -> None:
@@ -436,14 +461,18 @@ class Renderer:
         meshes = [work.meshes[i] for i in shown]
         model_views = view @ work.worlds[shown]
         if flat is not None:
-            prog = self._flat_prog
+            rows = work.rows
+            prog = self._flat_prog if rows is None else self._flat_batched
             prog["u_color"].value = flat
             prog["u_projection"].write(proj)
-            u_model_view = prog["u_model_view"]
-            for node, mv in zip(meshes, gl_bytes_each(model_views), strict=True):
-                u_model_view.write(mv)
-                self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
-            draws = len(meshes)
+            if rows is not None:
+                draws = self._batch.draw(prog, rows[shown], model_views)
+            else:
+                u_model_view = prog["u_model_view"]
+                for node, mv in zip(meshes, gl_bytes_each(model_views), strict=True):
+                    u_model_view.write(mv)
+                    self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
+                draws = len(meshes)
         else:
             draws = self._draw_lit(work, meshes, shown, model_views, view, projection)
             if (self.beams or self.glow) and pack.beams:
@@ -470,7 +499,7 @@ class Renderer:
         # at a headset's resolution 16 px tiles would not fit even with empty lists.
         # Without culling one tile covers the image: its list is every positional light.
         while (4 * -(-self.width // tile) * -(-self.height // tile) > self._list_words
-               or not self.light_culling and tile < max(self.width, self.height)):
+               or not work.per_tile and tile < max(self.width, self.height)):
             tile *= 2
         n_positional = int(pack.positional.sum())
 
@@ -478,7 +507,7 @@ class Renderer:
             """Whether the lists hold ≥ ``threshold`` lights per tile: estimated with lists
             4× coarser and without the nodes' rectangles (cheap, never shorter), once per
             frame (the first eye drawn)."""
-            if n_positional < threshold or not self.light_culling:
+            if n_positional < threshold or not work.per_tile:
                 return n_positional >= threshold
             if work.estimate is None:
                 work.estimate = float(self._light_lists(pack, view, projection, 4 * tile,
@@ -493,13 +522,16 @@ class Renderer:
         slots = None if every_slot is None else [every_slot[i] for i in shown]
         # Depth ranges: free with the G-buffer; in forward shading they cost a depth
         # pre-pass, which pays when the lists are long.
-        prepass = self._prepass_applies(pack, projection) and (
+        prepass = self._prepass_applies(work, projection) and (
             slots is not None or busy(PREPASS_FROM_LIGHTS))
         w, h = self.width, self.height
         depth = None
+        g_draws = 0
         if slots is not None:
-            self._deferred_pass.gbuffer_pass(meshes, slots, model_views, normal_matrices,
-                                             proj)
+            rows = work.rows
+            g_draws = self._deferred_pass.gbuffer_pass(meshes, slots, model_views, normal_matrices,
+                                             proj, self._batch,
+                                             None if rows is None else rows[shown])
             if prepass:
                 depth = self._tile_depth.ranges(projection)
         elif prepass:
@@ -508,7 +540,7 @@ class Renderer:
         step = self.tile_size
         while depth is not None and step < tile:    # ranges for the tiles started with
             depth, step = coarser_depth(depth), 2 * step
-        if not self.light_culling:
+        if not work.per_tile:
             covers, tiles = every_light_lists(pack, (n.material for n in meshes), w, h,
                                               tile, self.cull_error)
         else:
@@ -532,7 +564,7 @@ class Renderer:
                             ) -> moderngl.Program:
                 return self._lit_program(*light, specular, textured, True, positional)
 
-            return len(meshes) + self._deferred_pass.lighting_pass(
+            return g_draws + self._deferred_pass.lighting_pass(
                 self._draw_fbo, meshes, lit_program, self.mode == "ldr", tiles, covers, drawn,
                 projection)
         self._draw_forward(meshes, light, model_views, normal_matrices, proj, ambient, prepass)
@@ -679,7 +711,8 @@ class Renderer:
     def gl_objects(self) -> list[tuple[str, int]]:
         """``(type name, GL name)`` of every live GL object this renderer owns (for leak
         checks; the context itself is not listed)."""
-        objs: list[Any] = [*self._objects, *self._cache.objects(), *self._lit.values()]
+        objs: list[Any] = [*self._objects, *self._cache.objects(), *self._lit.values(),
+                           *self._batch.objects()]
         if self._ubo is not None:
             objs.append(self._ubo)
         return [(type(o).__name__, int(o.glo)) for o in objs]
@@ -698,6 +731,7 @@ class Renderer:
             return
         _make_current(self.ctx)
         self._cache.release()
+        self._batch.release()
         for prog in self._lit.values():
             prog.release()
         self._lit.clear()

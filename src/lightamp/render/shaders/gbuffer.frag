@@ -4,8 +4,13 @@
 //   w: slot in lit.frag's Materials block
 // Not cleared: lit.frag reads only pixels drawn this frame (its quads are depth-tested).
 // TEXELS: a second target holds the texture colour; TEXTURED: this material has a
-// texture (else white).
+// texture (else white). BATCHED: the slot comes from gbuffer.vert.
+#if BATCHED
+flat in float v_material;
+#define u_material v_material
+#else
 uniform float u_material;
+#endif
 uniform sampler2D u_texture;
 in float v_depth;
 in vec3 v_normal;

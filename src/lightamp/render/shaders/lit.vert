@@ -1,8 +1,16 @@
 #version 330 core
 // Vertex stage shared by the lit and flat passes: everything out in eye (view) space.
-uniform mat4 u_model_view;
+// BATCHED: the per-draw matrices are instanced attributes (render/batch.py).
 uniform mat4 u_projection;
+#if BATCHED
+in mat4 in_model_view;
+in mat3 in_normal_matrix;
+#define u_model_view in_model_view
+#define u_normal_matrix in_normal_matrix
+#else
+uniform mat4 u_model_view;
 uniform mat3 u_normal_matrix;   // inverse transpose of u_model_view's upper 3x3
+#endif
 
 in vec3 in_position;
 in vec3 in_normal;

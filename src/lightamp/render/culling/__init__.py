@@ -1,0 +1,81 @@
+"""How the positional lights are assigned to the pixels that evaluate them: pluggable.
+
+A strategy answers one question per frame (both eyes of a stereo frame get the same
+answer): build per-tile light lists with an error bound (:mod:`..tiling`: every pixel
+within ``cull_error`` of evaluating every light), or let every pixel evaluate every light
+(one tile covers the image, no per-tile work on the CPU). Anything with
+``per_tile_lists(positional, width, height) -> bool`` is a strategy; pass it as
+``Renderer(light_culling=…)``. A newcomer can ignore all this: the default,
+:class:`Measured`, picks whichever measured faster.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+
+@runtime_checkable
+class LightCulling(Protocol):
+    """Chooses, per frame, between per-tile light lists and every light at every pixel."""
+
+    def per_tile_lists(self, positional: int, width: int, height: int) -> bool:
+        """Whether this frame builds per-tile lists: ``positional`` enabled positional
+        lights, ``width × height`` pixels per eye."""
+        ...
+
+
+@dataclass(frozen=True)
+class EveryLight:
+    """Every light at every pixel: the reference path (exact; no per-tile work)."""
+
+    def per_tile_lists(self, positional: int, width: int, height: int) -> bool:
+        return False
+
+
+@dataclass(frozen=True)
+class TileLists:
+    """Per-tile lists with an error bound, always (built on the CPU with numpy)."""
+
+    def per_tile_lists(self, positional: int, width: int, height: int) -> bool:
+        return True
+
+
+#: Light-pixels per eye (positional lights × pixels) from which per-tile lists paid on
+#: llvmpipe (benchmarks/bench_render.py, default / every light, interleaved): the park at
+#: 640×480 with 1 positional light 1.08–1.17× slower with lists, the helicopter scene (3)
+#: 0.93–1.05×, the park with 7 0.75–0.80× faster and 63 0.26–0.29×; at 64×64 per eye
+#: (63 lights, 0.26 M light-pixels) lists cost 1.3–1.5× the CPU of every light.
+LIST_FROM_LIGHT_PIXELS = 1.5e6
+
+
+@dataclass(frozen=True)
+class Measured:
+    """Per-tile lists where the pixels' light evaluations they can save outweigh their
+    CPU cost: from ``light_pixels`` positional lights × pixels per eye (default
+    :data:`LIST_FROM_LIGHT_PIXELS`, measured on llvmpipe), else every light."""
+
+    light_pixels: float = LIST_FROM_LIGHT_PIXELS
+
+    def per_tile_lists(self, positional: int, width: int, height: int) -> bool:
+        return positional > 0 and positional * width * height >= self.light_pixels
+
+
+def strategy(light_culling: bool | str | LightCulling) -> LightCulling:
+    """The strategy a ``Renderer(light_culling=…)`` value names: ``True`` per-tile lists,
+    ``False`` every light, ``"measured"`` (the default) :class:`Measured`, or a
+    strategy object itself."""
+    if light_culling is True:
+        return TileLists()
+    if light_culling is False:
+        return EveryLight()
+    if light_culling == "measured":
+        return Measured()
+    if isinstance(light_culling, LightCulling) and not isinstance(light_culling, str):
+        return light_culling
+    raise ValueError(f"Renderer: light_culling must be True, False, 'measured' or an object "
+                     f"with per_tile_lists(positional, width, height), got {light_culling!r}")
+
+
+__all__ = ["LIST_FROM_LIGHT_PIXELS", "EveryLight", "LightCulling", "Measured", "TileLists",
+           "strategy"]

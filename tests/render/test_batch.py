@@ -1,0 +1,64 @@
+"""Batched draws (render/batch.py): one multi-draw per pass gives the very same pixels as
+drawing mesh by mesh (real GL, read back), and the batch follows the scene's meshes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lightamp.render.renderer as renderer_module
+from lightamp.core import PROFILES, Head
+from lightamp.scene import Material, MeshNode, box, sphere
+
+from .test_culling import VIEW, H, W, _park
+
+V8 = PROFILES["v8"]
+
+
+@pytest.mark.parametrize("mode", ["ldr", "hdr"])
+@pytest.mark.parametrize("deferred_from", [0.0, 1e9])     # deferred / forward lighting
+def test_batched_draws_give_the_same_pixels(make_renderer, monkeypatch, mode,
+                                            deferred_from):
+    monkeypatch.setattr(renderer_module, "DEFERRED_FROM_LIGHTS", deferred_from)
+    scene = _park(seed=5)
+    scene.update(0, 0)
+    views = V8.views(Head.looking(**VIEW))
+    batched, single = (make_renderer(W, H, mode=mode, light_culling=True, batched_draws=b)
+                       for b in (True, False))
+    for r in (batched, single):
+        assert r._batch.available                          # llvmpipe: GL 4.5
+    got = batched.render_stereo(scene, views, layout="separate")
+    assert batched.stats["deferred"] is (deferred_from == 0.0)
+    want = single.render_stereo(scene, views, layout="separate")
+    for a, b in zip(got, want, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert (got[0] != got[0][0, 0]).any()                   # something drawn
+    if deferred_from == 0.0:   # one G-buffer draw instead of one per mesh
+        assert single.stats["draws"] - batched.stats["draws"] == single.stats["meshes"] - 1
+    flat_a = batched.render_flat(scene, views[1], color=(0.2, 0.5, 0.9))
+    assert batched.stats["draws"] == 1
+    flat_b = single.render_flat(scene, views[1], color=(0.2, 0.5, 0.9))
+    assert single.stats["draws"] == single.stats["meshes"] > 1
+    np.testing.assert_array_equal(flat_a, flat_b)
+
+
+def test_the_batch_follows_the_meshes(make_renderer):
+    scene = _park(seed=7)
+    scene.update(0, 0)
+    view = V8.view(Head.looking(**VIEW))
+    r = make_renderer(W, H, light_culling=False)
+    ref = make_renderer(W, H, light_culling=False, batched_draws=False)
+    r.render_flat(scene, view)
+    r.render(scene, view)
+    assert r._batch.builds == 1                             # built once, then reused
+    scene.add(MeshNode("new ball", sphere(0.4), Material(diffuse=(0.9, 0.2, 0.2)),
+                       translation=(0.3, 0.4, -2.5)))
+    scene.add(MeshNode("new crate", box((0.5, 0.5, 0.5)), Material(),
+                       translation=(-0.6, 0.25, -2.2)))
+    scene.update(0, 0)
+    np.testing.assert_array_equal(r.render_flat(scene, view), ref.render_flat(scene, view))
+    assert r._batch.builds == 2
+    np.testing.assert_array_equal(r.render(scene, view), ref.render(scene, view))
+    before = {glo for _, glo in r.gl_objects()}
+    r.close()
+    assert r._batch.objects() == [] and before
