@@ -432,6 +432,8 @@ def main() -> None:
                          "(35: as dense as the first version of this benchmark)")
     ap.add_argument("--no-culling", action="store_true",
                     help="every light at every pixel (the reference path)")
+    ap.add_argument("--tiles", action="store_true",
+                    help="per-tile light lists always (default: the measured choice)")
     ap.add_argument("--forward", action="store_true",
                     help="forward shading (each mesh drawn lit) instead of deferred lighting")
     ap.add_argument("--only", nargs="+", choices=list(_SECTIONS), default=list(_SECTIONS),
@@ -443,7 +445,8 @@ def main() -> None:
     frames, warmup = (5, 2) if args.quick else (args.frames, 5)
     profile = get_profile(args.hmd)
     size = args.size or (profile.width, profile.height)
-    options = {"light_culling": not args.no_culling, "deferred": not args.forward}
+    culling: bool | str = False if args.no_culling else True if args.tiles else "measured"
+    options = {"light_culling": culling, "deferred": not args.forward}
     results: dict[str, Any] = {}
     if args.stages:
         with Renderer(*size, mode="ldr", **options) as r:
@@ -489,7 +492,7 @@ def main() -> None:
         results["table"] = table
         print(f"renderer: {gl}; {profile.name} field of view, stereo 2×{size[0]}×{size[1]}; "
               f"{frames} frames (median); lights spread over {args.spread:g} m; culling "
-              f"{'off' if args.no_culling else 'on'}; "
+              f"{r.culling}; "
               f"{'forward shading' if args.forward else 'deferred lighting where lists are long'}")
         print(f"{'lights':>6} {'tris':>6} {'fps lit+amp':>11} {'fps lit':>8} {'fps flat':>8} "
               f"{'ms amp':>7} {'amp share':>9} {'on/off':>7} {'lit/flat':>8} {'tile lts':>8} "
