@@ -100,11 +100,15 @@ def foveal_mask(height: int, width: int, view: View | HMDProfile | str | None = 
 
     Parameters
     ----------
-    height, width : image size in pixels (one view's image).
-    view : a :class:`~lightamp.core.View` (its projection), or an HMD profile / profile
+    height, width
+        image size in pixels (one view's image).
+    view
+        a :class:`~lightamp.core.View` (its projection), or an HMD profile / profile
         name (its symmetric frustum). ``None`` is the V8.
-    fovea_deg : full angle of the cone, degrees, in ``(0, 180)``.
-    gaze : a tracked gaze, a world direction (:attr:`lightamp.core.Head.gaze`), with a
+    fovea_deg
+        full angle of the cone, degrees, in ``(0, 180)``.
+    gaze
+        a tracked gaze, a world direction (:attr:`lightamp.core.Head.gaze`), with a
         ``view``; ``None`` is the view's axis, the screen centre.
 
     Notes
