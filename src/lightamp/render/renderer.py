@@ -405,10 +405,10 @@ class Renderer:
         self._ubo_capacity = capacity
 
     def _prepass_applies(self, work: _Frame, projection: NDArray[np.float64]) -> bool:
+        if not (self.depth_prepass and work.per_tile and self.samples == 0):
+            return False   # (the common case without lists: no numpy call)
         perspective = np.allclose(projection[3], (0.0, 0.0, -1.0, 0.0))
-        pack = work.pack
-        return (self.depth_prepass and work.per_tile and self.samples == 0
-                and perspective and bool(pack.positional.any()))
+        return perspective and bool(work.pack.positional.any())
 
     def _surfaces(self, meshes: list[MeshNode], worlds: NDArray[np.float64],
                   boxes: NDArray[np.float64]) -> list[tuple[Any, Any, Any]]:
