@@ -37,6 +37,7 @@ import argparse
 import json
 import resource
 import statistics
+import sys
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator
@@ -269,8 +270,11 @@ def frame_cost(n_lights: int, frames: int, renderers: dict[str, Renderer],
 
     Returns per renderer: ``python`` (ms of a frame outside moderngl's GL calls, median;
     ``python_best`` the least disturbed frame), ``wall`` (ms of the whole frame, median,
-    from frames without the GL timer), ``gl_calls`` per frame and ``amp`` (ms of the
-    frame's ``FrameLoop.update_lights``, median: cold, as the frame sees it)."""
+    from frames without the GL timer; ``wall_best`` the least disturbed), ``thread_cpu``
+    (ms of CPU the main thread used in such a frame, median: Python and the driver's
+    work on that thread, steadier than wall on a shared machine), ``gl_calls`` per frame
+    and ``amp`` (ms of the frame's ``FrameLoop.update_lights``, median: cold, as the frame
+    sees it)."""
     from gl_time import gl_timer
 
     scene = build_scene(n_lights, spread=spread)
@@ -285,6 +289,7 @@ def frame_cost(n_lights: int, frames: int, renderers: dict[str, Renderer],
         amp_times[name] = []
         _timed_attr(loops[name], "update_lights", amp_times[name])
     wall: dict[str, list[float]] = {n: [] for n in renderers}
+    cpu: dict[str, list[float]] = {n: [] for n in renderers}
     py: dict[str, list[float]] = {n: [] for n in renderers}
     calls: dict[str, list[int]] = {n: [] for n in renderers}
     warmup = 5
@@ -293,20 +298,23 @@ def frame_cost(n_lights: int, frames: int, renderers: dict[str, Renderer],
         head = Head.looking((np.sin(t), 1.7, 5), (np.sin(2 * t) * 0.3, -0.1, -1))
         for name, loop in loops.items():
             loop.head = head
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             loop.step(t, 1 / 60)
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.thread_time()
             with gl_timer() as gl:
                 t2 = time.perf_counter()
                 loop.step(t, 1 / 60)
                 t3 = time.perf_counter()
             if k >= warmup:
                 wall[name].append(t1 - t0)
+                cpu[name].append(c1 - c0)
                 py[name].append(t3 - t2 - gl.seconds)
                 calls[name].append(gl.calls)
     return {name: {"python": 1e3 * statistics.median(py[name]),
                    "python_best": 1e3 * min(py[name]),
                    "wall": 1e3 * statistics.median(wall[name]),
+                   "wall_best": 1e3 * min(wall[name]),
+                   "thread_cpu": 1e3 * statistics.median(cpu[name]),
                    "gl_calls": statistics.median(calls[name]),
                    "amp": 1e3 * statistics.median(amp_times[name][2 * warmup:])}
             for name in renderers}
@@ -442,6 +450,7 @@ def main() -> None:
     ap.add_argument("--stages", action="store_true",
                     help="time each stage of the lit frame (serialised) instead")
     args = ap.parse_args()
+    sys.stdout.reconfigure(line_buffering=True)   # each section as it ends, into a file too
     frames, warmup = (5, 2) if args.quick else (args.frames, 5)
     profile = get_profile(args.hmd)
     size = args.size or (profile.width, profile.height)
@@ -477,14 +486,17 @@ def main() -> None:
         results["frame_cost"] = rows
         print(f"CPU per stereo frame at 2×64×64 px, quest3 field of view (FrameLoop step "
               f"with the amplifier, both eyes drawn and read back; {cost_frames} frames, "
-              f"interleaved): python = outside moderngl's GL calls (median, best), wall = "
-              f"the main thread's whole frame (median), ms")
-        print(f"{'lights':>6} {'':12s} {'python':>7} {'best':>6} {'wall':>6} {'GL calls':>8} "
-              f"{'amp':>6}")
+              f"interleaved), ms: python = outside moderngl's GL calls (median, best "
+              f"frame), wall = the main thread's whole frame (median, best), thread CPU = "
+              f"the main thread's CPU time in it (median), amp = FrameLoop light update "
+              f"(median, cold)", flush=True)
+        print(f"{'lights':>6} {'':12s} {'python':>7} {'best':>6} {'wall':>7} {'best':>6} "
+              f"{'thr CPU':>7} {'GL calls':>8} {'amp':>6}")
         for n, per in rows.items():
             for name, c in per.items():
                 print(f"{n:>6} {name:12s} {c['python']:>7.2f} {c['python_best']:>6.2f} "
-                      f"{c['wall']:>6.2f} {c['gl_calls']:>8.0f} {c['amp']:>6.3f}")
+                      f"{c['wall']:>7.2f} {c['wall_best']:>6.2f} {c['thread_cpu']:>7.2f} "
+                      f"{c['gl_calls']:>8.0f} {c['amp']:>6.3f}")
     if "table" in args.only:
         with Renderer(*size, mode="ldr", **options) as r:
             gl = r.ctx.info["GL_RENDERER"]
