@@ -17,10 +17,18 @@ V8 = PROFILES["v8"]
 
 @pytest.mark.parametrize("mode", ["ldr", "hdr"])
 @pytest.mark.parametrize("deferred_from", [0.0, 1e9])     # deferred / forward lighting
+@pytest.mark.parametrize("textured", [False, True])
 def test_batched_draws_give_the_same_pixels(make_renderer, monkeypatch, mode,
-                                            deferred_from):
+                                            deferred_from, textured):
     monkeypatch.setattr(renderer_module, "DEFERRED_FROM_LIGHTS", deferred_from)
     scene = _park(seed=5)
+    if textured:   # drawn on its own, between batched runs (forward) or no batch (deferred)
+        checker = np.kron([[1, 0], [0, 1]], np.ones((8, 8)))[..., None] * [200, 120, 40] + 30
+        scene.add(MeshNode("crate2", box((1, 1, 1)),
+                           Material(diffuse=(0.9, 0.9, 0.9), texture=checker.astype(np.uint8)),
+                           translation=(0.5, 0.5, -2.0)))
+        scene.add(MeshNode("ball2", sphere(0.3), Material(specular=(0.5, 0.5, 0.5)),
+                           translation=(-0.5, 0.3, -2.0)))
     scene.update(0, 0)
     views = V8.views(Head.looking(**VIEW))
     batched, single = (make_renderer(W, H, mode=mode, light_culling=True, batched_draws=b)
@@ -33,8 +41,11 @@ def test_batched_draws_give_the_same_pixels(make_renderer, monkeypatch, mode,
     for a, b in zip(got, want, strict=True):
         np.testing.assert_array_equal(a, b)
     assert (got[0] != got[0][0, 0]).any()                   # something drawn
-    if deferred_from == 0.0:   # one G-buffer draw instead of one per mesh
+    if deferred_from == 0.0 and not textured:   # one G-buffer draw, not one per mesh
         assert single.stats["draws"] - batched.stats["draws"] == single.stats["meshes"] - 1
+    elif deferred_from != 0.0:   # forward: one per run of meshes with the same program
+        assert batched.stats["draws"] <= (single.stats["draws"] - single.stats["meshes"]
+                                          + (5 if textured else 3))
     flat_a = batched.render_flat(scene, views[1], color=(0.2, 0.5, 0.9))
     assert batched.stats["draws"] == 1
     flat_b = single.render_flat(scene, views[1], color=(0.2, 0.5, 0.9))

@@ -93,6 +93,11 @@ class DeferredPass:
         self._materials.write(block.astype(np.float32).tobytes())
         return slots
 
+    def bind_materials(self) -> None:
+        """Bind the Materials block (as :meth:`material_slots` last wrote it) to binding 2,
+        where lit.frag reads it."""
+        self._materials.bind_to_uniform_block(2)
+
     def _gbuffer(self, texels: bool) -> moderngl.Framebuffer:
         """The G-buffer's framebuffer, with the texture-colour target if ``texels``."""
         fbo = self._gbuffers.get(texels)
@@ -176,7 +181,7 @@ class DeferredPass:
         rays = pixel_rays(projection, w, h)
         for unit, target in enumerate(self._targets[:1 + texels], start=2):
             target.use(unit)
-        self._materials.bind_to_uniform_block(2)
+        self.bind_materials()
         fbo.use()
         # Quads at the far plane (window depth 1, the clear value): they pass only where
         # the G-buffer pass drew; no depth writes (the beams test against that depth).

@@ -368,9 +368,10 @@ class Renderer:
 
     def _lit_program(self, capacity: int, n_dir: int, tile: int, light_ambient: bool,
                      specular: bool, textured: bool, deferred: bool = False,
-                     positional: bool = True) -> moderngl.Program:
+                     positional: bool = True, batched: bool = False) -> moderngl.Program:
         """The lit program for these defines (compiled once, then cached)."""
-        key = (capacity, n_dir, tile, light_ambient, specular, textured, deferred, positional)
+        key = (capacity, n_dir, tile, light_ambient, specular, textured, deferred, positional,
+               batched)
         prog = self._lit.get(key)
         if prog is None:
             defines = {
@@ -380,7 +381,8 @@ class Renderer:
                 "LIST_VEC4S": self._list_words // 4,
                 "LIGHT_AMBIENT": int(light_ambient), "SPECULAR": int(specular),
                 "TEXTURED": int(textured), "DEFERRED": int(deferred),
-                "MAX_MATERIALS": self.max_materials, "POSITIONAL": int(positional)}
+                "MAX_MATERIALS": self.max_materials, "POSITIONAL": int(positional),
+                "BATCHED": int(batched)}
             prog = build_program(self.ctx, "tiles.vert" if deferred else "lit.vert",
                                  "lit.frag", defines)
             for name, attr, value in (("Lights", "binding", 0), ("Tiles", "binding", 1),
@@ -585,35 +587,63 @@ class Renderer:
             return g_draws + self._deferred_pass.lighting_pass(
                 self._draw_fbo, meshes, lit_program, self.mode == "ldr", tiles, covers, drawn,
                 projection)
-        self._draw_forward(meshes, light, model_views, normal_matrices, proj, ambient, prepass)
-        return len(meshes)
+        return self._draw_forward(work, meshes, shown, light, model_views, normal_matrices,
+                                  proj, ambient, prepass)
 
-    def _draw_forward(self, meshes: list[MeshNode], light: tuple[int, int, int, bool],
+    def _draw_forward(self, work: _Frame, meshes: list[MeshNode], shown: NDArray[np.intp],
+                      light: tuple[int, int, int, bool],
                       model_views: NDArray[np.float64], normal_matrices: NDArray[np.float64],
-                      proj: bytes, ambient: NDArray[np.float64], prepass: bool) -> None:
+                      proj: bytes, ambient: NDArray[np.float64], prepass: bool) -> int:
         """Draw each mesh lit (``light``: the lit program's light defines); after a depth
-        pre-pass each pixel is shaded once."""
+        pre-pass each pixel is shaded once. Batched where it can be: one multi-draw per
+        run of consecutive untextured meshes that need the same program (the scene's
+        draw order is kept: it decides ties at equal depth), textured ones one by one.
+        Returns the draw calls."""
         ctx, fbo = self.ctx, self._draw_fbo
         if prepass:  # the depth is there: shade each pixel once
             ctx.depth_func = "<="
             fbo.depth_mask = False
+        rows = work.rows
+        every_slot = work.slots() if rows is not None else None
+        n = len(meshes)
+        if every_slot is None:
+            runs = [(0, n, None)]
+        else:
+            kind = np.fromiter((-1 if m.material.texture is not None else
+                                int(any(m.material.specular)) for m in meshes), np.intp, n)
+            cuts = (np.flatnonzero(kind[1:] != kind[:-1]) + 1).tolist()
+            runs = [(lo, hi, None if kind[lo] < 0 else bool(kind[lo]))
+                    for lo, hi in zip([0, *cuts], [*cuts, n], strict=True)]
+            slots = np.asarray(every_slot, np.float64)[shown]
+            self._deferred_pass.bind_materials()
+        draws = 0
         ready: set[int] = set()
-        for node, mv, nm in zip(meshes, gl_bytes_each(model_views),
-                                gl_bytes_each(normal_matrices), strict=True):
-            m = node.material
-            prog = self._lit_program(*light, any(m.specular), m.texture is not None)
-            if id(prog) not in ready:
+        for lo, hi, specular in runs:
+            if specular is not None:    # batched (rows and slots are set)
+                prog = self._lit_program(*light, specular, False, batched=True)
                 prog["u_projection"].write(proj)
                 prog["u_clamp"].value = self.mode == "ldr"
-                ready.add(id(prog))
-            if "u_normal_matrix" in prog.extra["names"]:
-                prog["u_normal_matrix"].write(nm)
-            self._set_material(prog, node, ambient)
-            prog["u_model_view"].write(mv)
-            self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
+                draws += self._batch.draw(prog, rows[shown[lo:hi]], model_views[lo:hi],
+                                          normal_matrices[lo:hi], slots[lo:hi])
+                continue
+            for node, mv, nm in zip(meshes[lo:hi], gl_bytes_each(model_views[lo:hi]),
+                                    gl_bytes_each(normal_matrices[lo:hi]), strict=True):
+                m = node.material
+                prog = self._lit_program(*light, any(m.specular), m.texture is not None)
+                if id(prog) not in ready:
+                    prog["u_projection"].write(proj)
+                    prog["u_clamp"].value = self.mode == "ldr"
+                    ready.add(id(prog))
+                if "u_normal_matrix" in prog.extra["names"]:
+                    prog["u_normal_matrix"].write(nm)
+                self._set_material(prog, node, ambient)
+                prog["u_model_view"].write(mv)
+                self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
+                draws += 1
         if prepass:
             ctx.depth_func = "<"
             fbo.depth_mask = True
+        return draws
 
     def _set_material(self, prog: moderngl.Program, node: MeshNode,
                       scene_ambient: NDArray[np.float64]) -> None:

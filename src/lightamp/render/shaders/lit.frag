@@ -13,7 +13,10 @@
 //   DEFERRED         1: a full-screen pass; depth, normal, material slot and texture
 //                    colour of each pixel's nearest surface come from the G-buffer
 //                    (shaders/gbuffer.frag), materials from the Materials block
-//   MAX_MATERIALS    slots in the Materials block (DEFERRED only)
+//   MAX_MATERIALS    slots in the Materials block (DEFERRED or BATCHED)
+//   BATCHED          1 (forward only): one multi-draw of many meshes (render/batch.py);
+//                    each pixel's material comes from the Materials block, at the
+//                    draw's slot (lit.vert passes it on)
 //   POSITIONAL       0: no positional light reaches these pixels (DEFERRED draws tiles
 //                    with empty lists with this variant, so they skip the list loop)
 //
@@ -42,7 +45,7 @@ layout(std140) uniform Tiles {
 };
 
 uniform bool u_clamp;           // LDR: clamp to [0, 1] before texturing, as GL does
-#if DEFERRED
+#if DEFERRED || BATCHED
 struct Material {
     vec4 base;      // rgb = e_m + a_m * a_scene
     vec4 ambient;
@@ -52,6 +55,8 @@ struct Material {
 layout(std140) uniform Materials {
     Material u_materials[MAX_MATERIALS];
 };
+#endif
+#if DEFERRED
 uniform sampler2D u_g_surface;  // x: eye depth -z, yz: octahedral normal, w: material slot
                                  // (read only where drawn: the quads are depth-tested)
 uniform sampler2D u_g_texel;     // rgb: the material texture's colour (TEXTURED)
@@ -63,11 +68,17 @@ vec3 v_position;
 vec3 u_base_color, u_mat_ambient, u_mat_diffuse, u_mat_specular;
 float u_mat_shininess;
 #else
+#if BATCHED
+flat in float v_material;       // this draw's slot in the Materials block
+vec3 u_base_color, u_mat_ambient, u_mat_diffuse, u_mat_specular;
+float u_mat_shininess;
+#else
 uniform vec3 u_base_color;      // e_m + a_m * a_scene (GL_LIGHT_MODEL_AMBIENT)
 uniform vec3 u_mat_ambient;
 uniform vec3 u_mat_diffuse;
 uniform vec3 u_mat_specular;
 uniform float u_mat_shininess;
+#endif
 uniform sampler2D u_texture;
 
 in vec3 v_position;
@@ -117,6 +128,14 @@ void main() {
     u_mat_specular = M.specular.rgb;
     u_mat_shininess = M.specular.w;
 #else
+#if BATCHED
+    Material M = u_materials[int(v_material)];
+    u_base_color = M.base.rgb;
+    u_mat_ambient = M.ambient.rgb;
+    u_mat_diffuse = M.diffuse.rgb;
+    u_mat_specular = M.specular.rgb;
+    u_mat_shininess = M.specular.w;
+#endif
     n = normalize(v_normal);
 #endif
     to_eye = normalize(-v_position);

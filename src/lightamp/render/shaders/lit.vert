@@ -5,6 +5,8 @@ uniform mat4 u_projection;
 #if BATCHED
 in mat4 in_model_view;
 in mat3 in_normal_matrix;
+in float in_material;
+flat out float v_material;      // the draw's Materials slot, for lit.frag
 #define u_model_view in_model_view
 #define u_normal_matrix in_normal_matrix
 #else
@@ -27,5 +29,8 @@ void main() {
     v_position = p.xyz;
     v_normal = normalize(u_normal_matrix * in_normal);  // as GL_NORMALIZE
     v_uv = in_uv;
+#if BATCHED
+    v_material = in_material;
+#endif
     gl_Position = u_projection * p;
 }
