@@ -73,3 +73,21 @@ def test_the_batch_follows_the_meshes(make_renderer):
     before = {glo for _, glo in r.gl_objects()}
     r.close()
     assert r._batch.objects() == [] and before
+
+
+def test_more_draws_than_the_buffers_held(make_renderer):
+    """The per-draw and command buffers grow (first sized for a few draws): a frame with
+    many more meshes than the last draws them all, as mesh by mesh does."""
+    scene = _park(seed=11)
+    scene.update(0, 0)
+    view = V8.view(Head.looking(**VIEW))
+    r = make_renderer(W, H, light_culling=False)
+    ref = make_renderer(W, H, light_culling=False, batched_draws=False)
+    np.testing.assert_array_equal(r.render(scene, view), ref.render(scene, view))
+    for k in range(120):   # 26 floats a draw: well past the first 4 KiB
+        scene.add(MeshNode(f"pebble{k}", box((0.1, 0.1, 0.1)), Material(diffuse=(0.8, 0.7, 0.2)),
+                           translation=(-1.5 + 0.025 * k, 0.05, -2.0 - 0.01 * k)))
+    scene.update(0, 0)
+    for make in (r.render, r.render_flat):
+        np.testing.assert_array_equal(make(scene, view), make.__func__(ref, scene, view))
+    assert r.stats["meshes"] > 100 and r.stats["draws"] == 1

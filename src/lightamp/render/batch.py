@@ -131,16 +131,15 @@ class MeshBatch:
     def _fit(self, buffer: moderngl.Buffer | None, size: int) -> moderngl.Buffer:
         """``buffer`` if it holds ``size`` bytes, else a larger one (the vertex arrays
         that read the old one are dropped)."""
-        if buffer is not None and buffer.size >= size:
-            return buffer
+        old = 0 if buffer is None else buffer.size
+        if old >= size:
+            return buffer   # type: ignore[return-value]
         if buffer is not None:
             self._drop(buffer)
             for vao in self._vaos.values():
                 self._drop(vao)
             self._vaos.clear()
-        return self._own(self.ctx.buffer(reserve=max(size, 2 * (buffer.size if buffer
-                                                                 else 0), 4096),
-                                         dynamic=True))
+        return self._own(self.ctx.buffer(reserve=max(size, 2 * old, 4096), dynamic=True))
 
     def _drop(self, obj: Any) -> None:
         obj.release()
