@@ -28,11 +28,11 @@ from .batch import MeshBatch
 from .beams import BeamPass
 from .context import RenderError, build_program, create_headless_context
 from .culling import LightCulling, strategy
-from .deferred import DeferredPass, pixel_rays
+from .deferred import DeferredPass, frag_ray_coefficients
 from .depth import TileDepthPass, coarser_depth, depth_prepass
 from .gpu_cache import GpuCache
 from .heap import keep_freed_heap
-from .lightpack import LIGHT_BYTES, LightPack, eye_space_block, pack_lights
+from .lightpack import LIGHT_BYTES, SHADER_INCLUDES, FrameLights, eye_space_block, pack_lights
 from .tiling import (
     TileLists,
     TileSurfaces,
@@ -72,7 +72,7 @@ class _Frame:
     estimate of lights per tile that chooses deferred lighting or a pre-pass (taken
     from the first eye drawn, so both eyes of a stereo frame are drawn the same way)."""
 
-    def __init__(self, renderer: Renderer, scene: Scene, pack: LightPack) -> None:
+    def __init__(self, renderer: Renderer, scene: Scene, pack: FrameLights) -> None:
         self.renderer, self.scene, self.pack = renderer, scene, pack
         self.meshes = [n for n in scene.mesh_nodes()
                        if n.world_visible and n.mesh.triangle_count > 0]
@@ -384,7 +384,7 @@ class Renderer:
                 "MAX_MATERIALS": self.max_materials, "POSITIONAL": int(positional),
                 "BATCHED": int(batched)}
             prog = build_program(self.ctx, "tiles.vert" if deferred else "lit.vert",
-                                 "lit.frag", defines)
+                                 "lit.frag", defines, SHADER_INCLUDES)
             for name, attr, value in (("Lights", "binding", 0), ("Tiles", "binding", 1),
                                       ("Materials", "binding", 2), ("u_texture", "value", 0),
                                       ("u_g_surface", "value", 2), ("u_g_texel", "value", 3),
@@ -427,7 +427,7 @@ class Renderer:
             out.append((corners, node.material, normal))
         return out
 
-    def _light_lists(self, pack: LightPack, view: NDArray[np.float64],
+    def _light_lists(self, pack: FrameLights, view: NDArray[np.float64],
                      projection: NDArray[np.float64], tile: int,
                      bracket: NDArray[np.float64], depth: NDArray[np.float64] | None,
                      covers: TileSurfaces | None) -> TileLists:
@@ -435,7 +435,7 @@ class Renderer:
                                 error=self.cull_error, bracket=bracket,
                                 cull=True, depth=depth, surfaces=covers)
 
-    def _upload_lights(self, pack: LightPack, view: NDArray[np.float64], capacity: int,
+    def _upload_lights(self, pack: FrameLights, view: NDArray[np.float64], capacity: int,
                        tiles: TileLists) -> None:
         """Write this eye's Lights block and tile lists, bind both."""
         assert self._ubo is not None
@@ -447,11 +447,11 @@ class Renderer:
         self.stats["tile_lights"] = float(tiles.counts.mean()) if tiles.counts.size else 0.0
 
     # --- drawing ----------------------------------------------------------------------
-    def pack(self, scene: Scene) -> LightPack:
+    def pack(self, scene: Scene) -> FrameLights:
         """Pack the scene's lights for this frame (share it across eyes)."""
         return pack_lights(scene)
 
-    def _frame(self, scene: Scene, pack: LightPack) -> _Frame:
+    def _frame(self, scene: Scene, pack: FrameLights) -> _Frame:
         if not isinstance(scene, Scene):
             raise ValueError(f"render: scene must be a Scene, got {type(scene).__name__}")
         return _Frame(self, scene, pack)
@@ -536,7 +536,7 @@ class Renderer:
             return work.estimate >= threshold
 
         deferred = (self.deferred and self.samples == 0 and bool(meshes)
-                    and pixel_rays(projection, self.width, self.height) is not None
+                    and frag_ray_coefficients(projection, self.width, self.height) is not None
                     and busy(DEFERRED_FROM_LIGHTS))
         every_slot = work.slots() if deferred else None
         slots = None if every_slot is None else [every_slot[i] for i in shown]
@@ -672,7 +672,7 @@ class Renderer:
 
     @_in_context
     def render(self, scene: Scene, view: View, *,
-               lights: LightPack | None = None, read: bool = True) -> NDArray[Any]:
+               lights: FrameLights | None = None, read: bool = True) -> NDArray[Any]:
         """One view's image ``(H, W, 3)``: uint8 (LDR) or float32 in [0, 1] (HDR).
 
         ``lights`` is this frame's :meth:`pack` (packed here if ``None``). Call after
@@ -702,7 +702,7 @@ class Renderer:
 
     @_in_context
     def render_linear(self, scene: Scene, view: View, *,
-                      lights: LightPack | None = None) -> NDArray[np.float32]:
+                      lights: FrameLights | None = None) -> NDArray[np.float32]:
         """The colour before display mapping, float32 ``(H, W, 3)``: unclamped linear in
         HDR mode; in LDR mode the clamped colour (what the framebuffer holds) / 255."""
         pack = self.pack(scene) if lights is None else lights
@@ -736,7 +736,7 @@ class Renderer:
                     color: tuple[float, float, float] = (1.0, 1.0, 1.0),
                     read: bool = True) -> NDArray[Any] | None:
         """The same geometry in one flat colour, no lighting: the rasteriser's floor."""
-        self._draw(self._frame(scene, LightPack(*([np.zeros(0)] * 8), beams=[])), view,
+        self._draw(self._frame(scene, FrameLights.empty()), view,
                    flat=tuple(float(c) for c in color))
         self._resolve()
         if not read:

@@ -1,10 +1,11 @@
 """``lightamp view --xr`` and ``lightamp record --source xr``: the scenario on a headset.
 
-One OpenXR frame, in the method's order (docs/method.md): ``xrWaitFrame`` and the head and eyes
-located at the predicted display time → the frame loop (pose → scene transforms → the
-amplifier, once, for the head) → both eyes rendered with those intensities into the
-swapchain images → ``xrEndFrame``. The runtime's ``LOCAL`` space is anchored at the
-scenario's eye, facing the window, so a headset user stands where the demo's viewer does.
+One OpenXR frame, in the method's order (docs/method.md, "The frame loop"):
+``xrWaitFrame`` and the head and eyes located at the predicted display time → the frame
+loop (pose → scene transforms → the amplifier, once, for the head) → both eyes rendered
+with those intensities into the swapchain images → ``xrEndFrame``. The runtime's ``LOCAL``
+space is anchored at the scenario's eye, facing the window, so a headset user stands
+where the demo's viewer does.
 """
 
 from __future__ import annotations
@@ -39,7 +40,9 @@ class XrRunResult:
     reached ``EXITING`` without being lost; ``rows``: per frame ``t`` (s), ``head`` (the
     runtime's head, world: position and quaternion), ``amplifier`` (the head the
     amplifier read), ``gaze`` (world, or ``None``), ``lamp`` (the searchlight's effective
-    intensity); ``info``: runtime, system, graphics formats."""
+    intensity), ``images`` (with ``measure``: each eye's image as the runtime holds it,
+    mean, standard deviation and maximum of its 8-bit values); ``info``: runtime, system,
+    graphics formats."""
 
     frames: int = 0
     submitted: int = 0
@@ -47,6 +50,7 @@ class XrRunResult:
     ended_cleanly: bool = False
     rows: list[dict[str, Any]] = field(default_factory=list)
     info: dict[str, Any] = field(default_factory=dict)
+    screenshot: str | None = None
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write this result as JSON (staged, then moved into place)."""
@@ -83,8 +87,12 @@ def _info(xrs: XrSession) -> dict[str, Any]:
 
 def run_xr_viewer(config: ScenarioConfig, *, max_frames: int | None = None,
                   use_filter: bool = False, amplified: bool = True, graphics: str = "auto",
+                  measure: bool = False, screenshot: str | os.PathLike[str] | None = None,
                   on_frame: Callable[[int], None] | None = None) -> XrRunResult:
     """Run the scenario in the active OpenXR runtime until it ends (or ``max_frames``).
+    ``measure`` reads each eye's image back from the runtime's texture into the rows;
+    ``screenshot`` writes the last frame's eyes, side by side, as they went to the
+    runtime, to this PNG.
 
     Raises :class:`~lightamp.outputs.openxr.runtime.XrError` (one line) without pyopenxr,
     a runtime or a headset."""
@@ -96,13 +104,16 @@ def run_xr_viewer(config: ScenarioConfig, *, max_frames: int | None = None,
         source = FilteredSource(head) if use_filter else head
         loop = sc.frame_loop(amplified=amplified, pose_source=source)
         renderers: dict[tuple[int, int], Renderer] = {}
+        last_eyes: list[np.ndarray] | None = [] if screenshot is not None else None
         try:
             for frame in xrs.frames(max_frames):
                 head.push(frame.head)
                 state = loop.step(frame.t, frame.dt)       # pose → transforms → amplifier
+                images = None
                 if frame.should_render:
-                    _draw_eyes(xrs, frame, sc.scene, config, renderers)
-                result.rows.append(_row(frame, state.head, sc.lamp.effective))
+                    images = _draw_eyes(xrs, frame, sc.scene, config, renderers,
+                                        measure=measure, keep=last_eyes)
+                result.rows.append(_row(frame, state.head, sc.lamp.effective, images))
                 result.frames += 1
                 if on_frame is not None:
                     on_frame(result.frames)
@@ -114,16 +125,31 @@ def run_xr_viewer(config: ScenarioConfig, *, max_frames: int | None = None,
             for r in renderers.values():
                 r.close()
         result.submitted = xrs.frames_submitted
+        result.info["frames_with_depth"] = xrs.frames_with_depth
         result.states = [s.name for s in xrs.state.history]
         result.ended_cleanly = xrs.state.ended_cleanly
         result.info["dropped_poses"] = head.stats.dropped_total
+    if last_eyes:
+        from lightamp.render import save_png
+
+        height = max(img.shape[0] for img in last_eyes)
+        result.screenshot = str(save_png(np.concatenate(
+            [np.pad(img, ((0, height - img.shape[0]), (0, 0), (0, 0))) for img in last_eyes],
+            axis=1), screenshot))
     return result
 
 
 def _draw_eyes(xrs: XrSession, frame: Any, scene: Any, config: ScenarioConfig,
-               renderers: dict[tuple[int, int], Renderer]) -> None:
-    """Both eyes from one light packing, each into its swapchain image."""
+               renderers: dict[tuple[int, int], Renderer], *, measure: bool = False,
+               keep: list[np.ndarray] | None = None) -> list[dict[str, float]] | None:
+    """Both eyes from one light packing, each into its swapchain image. With ``measure``,
+    each image is read back from the runtime's texture: its mean and standard deviation
+    (8-bit values as stored), its brightest value and, for an sRGB image of an LDR render,
+    whether it holds the renderer's image byte for byte. ``keep`` receives the eyes'
+    images (row 0 at the top) as they went to the runtime."""
     pack = None
+    stats = [] if measure else None
+    shots: list[np.ndarray] = []
     for eye, view in enumerate(frame.views):
         target = frame.eye_target(eye)
         r = renderers.get(target.size)
@@ -138,9 +164,28 @@ def _draw_eyes(xrs: XrSession, frame: Any, scene: Any, config: ScenarioConfig,
                           decode_srgb=target.decode_srgb)
         if target.depth is not None and fbo.depth_attachment is not None:
             xrs.present.depth(fbo.depth_attachment, target.depth)
+            target.depth_written = True           # HDR's display image has no depth
+        if stats is not None:
+            raw = np.frombuffer(target.framebuffer.read(components=3), np.uint8)
+            entry = {"mean": float(raw.mean()), "std": float(raw.std()),
+                     "max": float(raw.max())}
+            if r.mode == "ldr" and not target.decode_srgb:   # stored as drawn, byte for byte
+                drawn = np.frombuffer(fbo.read(components=3), np.uint8)
+                entry["as_drawn"] = bool(np.array_equal(raw, drawn))
+            stats.append(entry)
+        if keep is not None:
+            # the runtime's image where it holds display values (sRGB), else the drawn one
+            src = fbo if target.decode_srgb or r.mode != "ldr" else target.framebuffer
+            w, h = target.size
+            raw = np.frombuffer(src.read(components=3, dtype="f1"), np.uint8)
+            shots.append(raw.reshape(h, w, 3)[::-1])
+    if keep is not None and len(shots) == len(frame.views):
+        keep[:] = shots
+    return stats
 
 
-def _row(frame: Any, amplified: Any, lamp: float) -> dict[str, Any]:
+def _row(frame: Any, amplified: Any, lamp: float,
+         images: list[dict[str, float]] | None) -> dict[str, Any]:
     def vec(v: Any) -> list[float] | None:
         return None if v is None else [float(x) for x in np.ravel(v)]
 
@@ -150,7 +195,7 @@ def _row(frame: Any, amplified: Any, lamp: float) -> dict[str, Any]:
                                             "orientation": vec(h.orientation)},
             "amplifier": {"position": vec(amplified.position),
                           "orientation": vec(amplified.orientation)},
-            "gaze": vec(amplified.gaze), "lamp": float(lamp)}
+            "gaze": vec(amplified.gaze), "lamp": float(lamp), "images": images}
 
 
 def record_xr(out: str | os.PathLike[str], config: ScenarioConfig, *, duration_s: float,
