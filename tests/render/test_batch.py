@@ -91,3 +91,15 @@ def test_more_draws_than_the_buffers_held(make_renderer):
     for make in (r.render, r.render_flat):
         np.testing.assert_array_equal(make(scene, view), make.__func__(ref, scene, view))
     assert r.stats["meshes"] > 100 and r.stats["draws"] == 1
+
+
+@pytest.mark.parametrize("deferred_from", [0.0, 1e9])
+def test_nothing_in_view(make_renderer, monkeypatch, deferred_from):
+    """Every mesh behind the eye (none drawn): the background, batched or not."""
+    monkeypatch.setattr(renderer_module, "DEFERRED_FROM_LIGHTS", deferred_from)
+    scene = _park(seed=5)
+    scene.update(0, 0)
+    view = V8.view(Head.looking((0.0, 1.7, 4.0), (0.0, 0.0, 1.0)))   # away from the park
+    got = make_renderer(W, H, mode="hdr").render_linear(scene, view)
+    want = make_renderer(W, H, mode="hdr", batched_draws=False).render_linear(scene, view)
+    np.testing.assert_array_equal(got, want)

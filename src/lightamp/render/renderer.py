@@ -606,7 +606,7 @@ class Renderer:
         rows = work.rows
         every_slot = work.slots() if rows is not None else None
         n = len(meshes)
-        if every_slot is None:
+        if every_slot is None or n == 0:
             runs = [(0, n, None)]
         else:
             kind = np.fromiter((-1 if m.material.texture is not None else
