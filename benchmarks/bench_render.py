@@ -14,7 +14,8 @@ charged to both sides.
 and reports fps, the amplifier on/off frame-time ratio, the amplifier's own time per
 frame (``FrameLoop.update_lights``, as the step runs it: the amplifier on the scene's
 light table, the effective intensities written back to the nodes), and lit / flat.
-Images are not read back (``read=False`` waits for the GPU).
+Each eye goes into an 8-bit offscreen target of its own (as an OpenXR swapchain image per
+eye), drawn straight in; images are not read back (``ctx.finish()`` waits for the GPU).
 ``tile lts`` is the mean positional lights per tile list, ``prepass`` the share of
 frames whose lists used per-tile depth ranges (deferred: the G-buffer's depth; forward:
 a depth pre-pass), ``deferred`` the share lit with deferred lighting. The flat pass
@@ -46,8 +47,16 @@ from typing import Any
 
 import numpy as np
 
-from lightamp.core import DirectionalLight, Head, PointLight, SpotLight, get_profile, presets
-from lightamp.render import Renderer
+from lightamp.core import (
+    DirectionalLight,
+    Head,
+    PointLight,
+    SpotLight,
+    get_profile,
+    presets,
+)
+from lightamp.outputs import OffscreenTarget
+from lightamp.render import Renderer, RenderOptions
 from lightamp.scene import (
     FrameLoop,
     FrameState,
@@ -121,12 +130,15 @@ def bench(n_lights: int, frames: int, warmup: int, renderer: Renderer,
     profile = get_profile(hmd)
     head = Head.looking((0, 1.7, 5), (0, -0.1, -1))
     amp = presets.helicopter()
+    eyes = [OffscreenTarget.for_renderer(renderer) for _ in range(2)]  # one image per eye
+
     def draw(state: FrameState) -> None:
-        renderer.render_stereo(scene, profile.views(state.head), read=False)
+        renderer.render(scene, profile.views(state.head), eyes)
+        renderer.ctx.finish()
 
     def draw_flat(state: FrameState) -> None:
-        for view in profile.views(state.head):
-            renderer.render_flat(scene, view, read=False)
+        renderer.render_flat(scene, profile.views(state.head), eyes)
+        renderer.ctx.finish()
 
     on = FrameLoop(scene, head, amp, on_frame=draw)
     off = FrameLoop(scene, head, None, on_frame=draw)
@@ -183,6 +195,7 @@ _STAGES = [
     ("lightamp.render.deferred", "DeferredPass.lighting_pass", "lighting pass"),
     ("lightamp.render.renderer", "Renderer._draw_forward", "forward lit pass"),
     ("lightamp.render.beams", "BeamPass.draw", "beams + glow"),
+    ("lightamp.render.renderer", "Renderer._present", "into the target (copy / tone map)"),
 ]
 
 
@@ -228,17 +241,20 @@ def stages(n_lights: int, frames: int, renderer: Renderer, hmd: str = "v8",
     scene = build_scene(n_lights, spread=spread)
     scene.update(0.0, 1 / 60)
     views = get_profile(hmd).views(Head.looking((0, 1.7, 5), (0, -0.1, -1)))
+    target = [OffscreenTarget.for_renderer(renderer) for _ in views]   # one image per eye
     for _ in range(3):
-        renderer.render_stereo(scene, views, read=False)
+        renderer.render(scene, views, target)
+        renderer.ctx.finish()
     with _stage_timers(renderer) as acc:
         t0 = time.perf_counter()
         for _ in range(frames):
-            renderer.render_stereo(scene, views, read=False)
+            renderer.render(scene, views, target)
+            renderer.ctx.finish()
         total = (time.perf_counter() - t0) / frames
     t0 = time.perf_counter()
     for _ in range(frames):
-        for view in views:
-            renderer.render_flat(scene, view, read=False)
+        renderer.render_flat(scene, views, target)
+        renderer.ctx.finish()
     flat = (time.perf_counter() - t0) / frames
     print(f"{n_lights} lights: lit stereo frame {1e3 * total:.1f} ms with the stages "
           f"serialised (deferred: {renderer.stats['deferred']}, "
@@ -282,8 +298,12 @@ def frame_cost(n_lights: int, frames: int, renderers: dict[str, Renderer],
     loops = {}
     amp_times: dict[str, list[float]] = {}
     for name, r in renderers.items():
-        def draw(state: FrameState, r: Renderer = r) -> None:
-            r.render_stereo(scene, profile.views(state.head), read=True)
+        eyes = [OffscreenTarget.for_renderer(r) for _ in range(2)]
+
+        def draw(state: FrameState, r: Renderer = r, eyes: list[Any] = eyes) -> None:
+            r.render(scene, profile.views(state.head), eyes)
+            for eye in eyes:      # read back (waits for the GPU)
+                eye.read()
         loops[name] = FrameLoop(scene, Head.looking((0, 1.7, 5), (0, -0.1, -1)),
                                 presets.helicopter(), on_frame=draw)
         amp_times[name] = []
@@ -340,9 +360,12 @@ def park_step(n_lights: int, hmd: str, spread: float) -> Callable[[Renderer], No
     scene = build_scene(n_lights, spread=spread)
     scene.update(0.0, 1 / 60)
     views = get_profile(hmd).views(Head.looking((0, 1.7, 5), (0, -0.1, -1)))
+    targets: dict[int, list[Any]] = {}
 
     def step(r: Renderer) -> None:
-        r.render_stereo(scene, views, read=False)
+        eyes = targets.setdefault(id(r), [OffscreenTarget.for_renderer(r) for _ in views])
+        r.render(scene, views, eyes)
+        r.ctx.finish()
     return step
 
 
@@ -359,15 +382,17 @@ def helicopter_steps() -> tuple[Callable[[Renderer], None], Callable[..., Render
     clock = iter(range(10 ** 9))
     fps = config.video.fps
     front = config.helicopter.front_time
+    targets: dict[int, list[Any]] = {}
 
     def step(r: Renderer) -> None:
         t = front - 1.0 + (next(clock) // 2) / fps   # both renderers see the same frame
         state = loop.step(t, 1 / fps)
-        r.render_stereo(scenario.scene, scenario.views(state.head, stereo=True),
-                        read=False)
+        eyes = targets.setdefault(id(r), [OffscreenTarget.for_renderer(r) for _ in range(2)])
+        r.render(scenario.scene, scenario.views(state.head, stereo=True), eyes)
+        r.ctx.finish()
 
     def factory(**kwargs: Any) -> Renderer:
-        return make_renderer(config, **kwargs)
+        return make_renderer(config, options=RenderOptions(**kwargs))
     return step, factory
 
 
@@ -389,17 +414,19 @@ def after_deferred(size: tuple[int, int], hmd: str, spread: float, frames: int =
         return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
 
     with Renderer(*size) as r, Renderer(*size) as control:
+        eyes = {id(x): [OffscreenTarget.for_renderer(x) for _ in views] for x in (r, control)}
+
+        def stereo(x: Renderer, scene: Any, flat: bool = False) -> None:
+            (x.render_flat if flat else x.render)(scene, views, eyes[id(x)])
+            x.ctx.finish()
+
         def measure(label: str) -> None:
             acc: dict[str, list[float]] = {}
             for _ in range(frames):
                 for who, x in (("", r), ("control_", control)):
                     for kind in ("lit", "flat"):
                         t0, c0, f0 = time.perf_counter(), time.process_time(), faults()
-                        if kind == "lit":
-                            x.render_stereo(light1, views, read=False)
-                        else:
-                            for view in views:
-                                x.render_flat(light1, view, read=False)
+                        stereo(x, light1, flat=kind == "flat")
                         f1, c1, t1 = faults(), time.process_time(), time.perf_counter()
                         for what, v in (("wall", t1 - t0), ("cpu", c1 - c0),
                                         ("faults", f1 - f0)):
@@ -408,10 +435,10 @@ def after_deferred(size: tuple[int, int], hmd: str, spread: float, frames: int =
                 out[key] = statistics.median(v) * (1 if "faults" in key else 1e3)
 
         for x in (r, control):
-            x.render_stereo(light1, views, read=False)
+            stereo(x, light1)
         measure("before")
         for _ in range(heavy):
-            r.render_stereo(light64, views, read=False)
+            stereo(r, light64)
         out["deferred"] = bool(r.stats["deferred"])
         measure("after")
     return out
@@ -455,10 +482,10 @@ def main() -> None:
     profile = get_profile(args.hmd)
     size = args.size or (profile.width, profile.height)
     culling: bool | str = False if args.no_culling else True if args.tiles else "measured"
-    options = {"light_culling": culling, "deferred": not args.forward}
+    options = RenderOptions(light_culling=culling, deferred=not args.forward)
     results: dict[str, Any] = {}
     if args.stages:
-        with Renderer(*size, mode="ldr", **options) as r:
+        with Renderer(*size, mode="ldr", options=options) as r:
             print(f"renderer: {r.ctx.info['GL_RENDERER']}; {profile.name} stereo "
                   f"2×{size[0]}×{size[1]}; {frames} frames (mean)")
             for n in args.lights:
@@ -480,7 +507,8 @@ def main() -> None:
                       f"   faults {a[k + 'faults_before']:5.0f} → {a[k + 'faults_after']:5.0f}")
     if "cost" in args.only:
         cost_frames = 10 if args.quick else max(30, frames)
-        with Renderer(64, 64) as default, Renderer(64, 64, light_culling=False) as every:
+        with Renderer(64, 64) as default, \
+                Renderer(64, 64, options=RenderOptions(light_culling=False)) as every:
             rows = {n: frame_cost(n, cost_frames, {"default": default, "every light": every},
                                   "quest3", args.spread) for n in args.lights}
         results["frame_cost"] = rows
@@ -498,7 +526,7 @@ def main() -> None:
                       f"{c['wall']:>7.2f} {c['wall_best']:>6.2f} {c['thread_cpu']:>7.2f} "
                       f"{c['gl_calls']:>8.0f} {c['amp']:>6.3f}")
     if "table" in args.only:
-        with Renderer(*size, mode="ldr", **options) as r:
+        with Renderer(*size, mode="ldr", options=options) as r:
             gl = r.ctx.info["GL_RENDERER"]
             table = [bench(n, frames, warmup, r, args.hmd, args.spread) for n in args.lights]
         results["table"] = table
@@ -518,7 +546,8 @@ def main() -> None:
     if "every" in args.only:
         every_frames = 6 if args.quick else max(20, frames // 2)
         ratios: dict[str, Any] = {}
-        with Renderer(*size) as default, Renderer(*size, light_culling=False) as every:
+        with Renderer(*size) as default, \
+                Renderer(*size, options=RenderOptions(light_culling=False)) as every:
             for n in args.lights:
                 ratios[f"park {n}"] = versus_every_light(
                     park_step(n, args.hmd, args.spread), every_frames, default, every)

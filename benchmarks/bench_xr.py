@@ -9,7 +9,7 @@ simulated HMD, 320×240 per eye). For each frame of one session it times, side b
 - ``step``:    the frame loop step (pose → scene transforms → amplifier);
 - ``xr eyes``: both eyes rendered and presented into the swapchain images (colour and
   depth), images acquired and waited for;
-- ``own eyes``: the same two eyes rendered into the renderer's own framebuffer only
+- ``own eyes``: the same two eyes rendered into offscreen images of our own only
   (what ``lightamp view`` would draw): ``xr eyes / own eyes`` is the cost of handing
   frames to the runtime.
 
@@ -22,6 +22,7 @@ import argparse
 import statistics
 import time
 
+from lightamp.outputs import OffscreenTarget
 from lightamp.outputs.openxr.source import XrHeadSource
 from lightamp.scenarios import load_config
 from lightamp.scenarios.scenario import build_scenario
@@ -49,7 +50,7 @@ def main() -> None:
             return out
 
         xrs._locate = timed_locate  # type: ignore[method-assign]
-        last = None
+        last = own = None
         for frame in xrs.frames(args.frames):
             now = time.perf_counter()
             if last is not None:
@@ -64,9 +65,10 @@ def main() -> None:
                 xrs.ctx.finish()
                 t2 = time.perf_counter()
                 r = next(iter(renderers.values()))
-                pack = r.pack(sc.scene)
-                for view in frame.views:
-                    r.render(sc.scene, view, lights=pack, read=False)
+                if own is None:
+                    own = [OffscreenTarget.for_renderer(r) for _ in frame.views]
+                r.render(sc.scene, [v.with_viewport(None) for v in frame.views], own)
+                xrs.ctx.finish()
                 t3 = time.perf_counter()
                 times["xr eyes"].append(t2 - t1)
                 times["own eyes"].append(t3 - t2)

@@ -11,12 +11,14 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "lightamp"
 ALLOWED = {
     "core": ({"core"}, {"numpy"}),
     "scene": ({"core", "scene"}, {"numpy", "trimesh"}),
-    "render": ({"core", "scene", "render"}, {"numpy", "moderngl", "glfw", "PIL"}),
+    "render": ({"core", "scene", "render"}, {"numpy", "moderngl", "PIL"}),
     "tracking": ({"core", "tracking"}, {"numpy"}),
     "tools": ({"core", "tools"}, {"numpy", "matplotlib", "PIL"}),
     "outputs": ({"core", "scene", "render", "tracking", "outputs"},
-                {"numpy", "moderngl", "glfw", "xr", "OpenGL"}),
-    "scenarios": ({"core", "scene", "render", "tracking", "tools", "outputs", "scenarios"},
+                {"numpy", "moderngl", "glfw", "imageio", "xr", "OpenGL"}),
+    "safety": ({"core", "tools", "safety"}, {"numpy", "matplotlib", "imageio", "PIL"}),
+    "scenarios": ({"core", "scene", "render", "tracking", "tools", "outputs", "safety",
+                   "scenarios"},
                   {"numpy", "pydantic", "annotated_types", "tqdm", "imageio", "glfw"}),
 }
 

@@ -8,11 +8,23 @@ import pytest
 
 import lightamp.render.renderer as renderer_module
 from lightamp.core import PROFILES, Head
+from lightamp.core.view import side_by_side
+from lightamp.outputs import OffscreenTarget, render_image
 from lightamp.scene import Material, MeshNode, box, sphere
 
 from .test_culling import VIEW, H, W, _park
 
 V8 = PROFILES["v8"]
+
+
+def flat_image(r, scene, views, color=(1.0, 1.0, 1.0)):
+    """:func:`render_image` for ``render_flat``: the views side by side, read back."""
+    views = (views,) if not isinstance(views, (tuple, list)) else tuple(views)
+    with OffscreenTarget.for_renderer(r, len(views)) as target:
+        laid = (side_by_side(views, r.width, r.height) if len(views) > 1
+                else tuple(v.with_viewport(None) for v in views))
+        r.render_flat(scene, laid, target, color=color)
+        return target.read()
 
 
 @pytest.mark.parametrize("mode", ["ldr", "hdr"])
@@ -35,20 +47,19 @@ def test_batched_draws_give_the_same_pixels(make_renderer, monkeypatch, mode,
                        for b in (True, False))
     for r in (batched, single):
         assert r._batch.available                          # llvmpipe: GL 4.5
-    got = batched.render_stereo(scene, views, layout="separate")
+    got = render_image(batched, scene, views)
     assert batched.stats["deferred"] is (deferred_from == 0.0)
-    want = single.render_stereo(scene, views, layout="separate")
-    for a, b in zip(got, want, strict=True):
-        np.testing.assert_array_equal(a, b)
-    assert (got[0] != got[0][0, 0]).any()                   # something drawn
+    want = render_image(single, scene, views)
+    np.testing.assert_array_equal(got, want)
+    assert (got != got[0, 0]).any()                         # something drawn
     if deferred_from == 0.0 and not textured:   # one G-buffer draw, not one per mesh
         assert single.stats["draws"] - batched.stats["draws"] == single.stats["meshes"] - 1
     elif deferred_from != 0.0:   # forward: one per run of meshes with the same program
         assert batched.stats["draws"] <= (single.stats["draws"] - single.stats["meshes"]
                                           + (5 if textured else 3))
-    flat_a = batched.render_flat(scene, views[1], color=(0.2, 0.5, 0.9))
+    flat_a = flat_image(batched, scene, views[1], color=(0.2, 0.5, 0.9))
     assert batched.stats["draws"] == 1
-    flat_b = single.render_flat(scene, views[1], color=(0.2, 0.5, 0.9))
+    flat_b = flat_image(single, scene, views[1], color=(0.2, 0.5, 0.9))
     assert single.stats["draws"] == single.stats["meshes"] > 1
     np.testing.assert_array_equal(flat_a, flat_b)
 
@@ -59,17 +70,17 @@ def test_the_batch_follows_the_meshes(make_renderer):
     view = V8.view(Head.looking(**VIEW))
     r = make_renderer(W, H, light_culling=False)
     ref = make_renderer(W, H, light_culling=False, batched_draws=False)
-    r.render_flat(scene, view)
-    r.render(scene, view)
+    flat_image(r, scene, view)
+    render_image(r, scene, view)
     assert r._batch.builds == 1                             # built once, then reused
     scene.add(MeshNode("new ball", sphere(0.4), Material(diffuse=(0.9, 0.2, 0.2)),
                        translation=(0.3, 0.4, -2.5)))
     scene.add(MeshNode("new crate", box((0.5, 0.5, 0.5)), Material(),
                        translation=(-0.6, 0.25, -2.2)))
     scene.update(0, 0)
-    np.testing.assert_array_equal(r.render_flat(scene, view), ref.render_flat(scene, view))
+    np.testing.assert_array_equal(flat_image(r, scene, view), flat_image(ref, scene, view))
     assert r._batch.builds == 2
-    np.testing.assert_array_equal(r.render(scene, view), ref.render(scene, view))
+    np.testing.assert_array_equal(render_image(r, scene, view), render_image(ref, scene, view))
     before = {glo for _, glo in r.gl_objects()}
     r.close()
     assert r._batch.objects() == [] and before
@@ -83,13 +94,13 @@ def test_more_draws_than_the_buffers_held(make_renderer):
     view = V8.view(Head.looking(**VIEW))
     r = make_renderer(W, H, light_culling=False)
     ref = make_renderer(W, H, light_culling=False, batched_draws=False)
-    np.testing.assert_array_equal(r.render(scene, view), ref.render(scene, view))
+    np.testing.assert_array_equal(render_image(r, scene, view), render_image(ref, scene, view))
     for k in range(120):   # 26 floats a draw: well past the first 4 KiB
         scene.add(MeshNode(f"pebble{k}", box((0.1, 0.1, 0.1)), Material(diffuse=(0.8, 0.7, 0.2)),
                            translation=(-1.5 + 0.025 * k, 0.05, -2.0 - 0.01 * k)))
     scene.update(0, 0)
-    for make in (r.render, r.render_flat):
-        np.testing.assert_array_equal(make(scene, view), make.__func__(ref, scene, view))
+    for make in (render_image, flat_image):
+        np.testing.assert_array_equal(make(r, scene, view), make(ref, scene, view))
     assert r.stats["meshes"] > 100 and r.stats["draws"] == 1
 
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from lightamp.core import PROFILES, Head
+from lightamp.outputs import render_image
 from lightamp.render.culling import (
     LIST_FROM_LIGHT_PIXELS,
     EveryLight,
@@ -61,7 +62,7 @@ def test_the_renderer_draws_what_its_strategy_decides(make_renderer, lists):
     views = V8.views(Head.looking(**VIEW))
     own = _Recording(lists)
     r = make_renderer(W, H, mode="hdr", light_culling=own)
-    got = r.render_stereo(scene, views, layout="separate")
+    got = render_image(r, scene, views)
     assert own.asked == [(24, W, H)]               # once for both eyes
     tiles = r.last_tiles.counts
     if lists:
@@ -70,9 +71,8 @@ def test_the_renderer_draws_what_its_strategy_decides(make_renderer, lists):
     else:
         assert tiles.shape == (1, 1) and tiles[0, 0] == 24
         ref = make_renderer(W, H, mode="hdr", light_culling=False)
-    want = ref.render_stereo(scene, views, layout="separate")
-    for a, b in zip(got, want, strict=True):
-        np.testing.assert_array_equal(a, b)        # the same path, the same pixels
+    want = render_image(ref, scene, views)
+    np.testing.assert_array_equal(got, want)       # the same path, the same pixels
 
 
 def test_the_default_is_measured_and_exact_where_it_lists_nothing(make_renderer):

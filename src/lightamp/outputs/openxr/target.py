@@ -6,8 +6,10 @@ copies the renderer's displayed image into one of them with a full-screen pass (
 cannot decode sRGB), in the encoding the format wants (see :mod:`.formats`), and the
 renderer's depth into a depth image for ``XR_KHR_composition_layer_depth``.
 
-Until the renderer draws into a target it is handed, each eye is drawn into the
-renderer's own framebuffer and presented from there: one extra full-screen pass per eye.
+An eye target is a :class:`~lightamp.render.target.Target`: for an sRGB swapchain format
+the renderer draws each eye straight into the runtime's image; a linear format needs the
+display values decoded, so the eye is drawn into an image of ours and copied with
+:meth:`Present.color`.
 """
 
 from __future__ import annotations

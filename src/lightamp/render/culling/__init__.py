@@ -5,7 +5,7 @@ answer): build per-tile light lists with an error bound (:mod:`..tiling`: every 
 within ``cull_error`` of evaluating every light), or let every pixel evaluate every light
 (one tile covers the image, no per-tile work on the CPU). Anything with
 ``per_tile_lists(positional, width, height) -> bool`` is a strategy; pass it as
-``Renderer(light_culling=…)``. A newcomer can ignore all this: the default,
+``RenderOptions(light_culling=…)``. A newcomer can ignore all this: the default,
 :class:`Measured`, picks whichever measured faster.
 """
 
@@ -62,7 +62,7 @@ class Measured:
 
 
 def strategy(light_culling: bool | str | LightCulling) -> LightCulling:
-    """The strategy a ``Renderer(light_culling=…)`` value names: ``True`` per-tile lists,
+    """The strategy a ``RenderOptions(light_culling=…)`` value names: ``True`` per-tile lists,
     ``False`` every light, ``"measured"`` (the default) :class:`Measured`, or a
     strategy object itself."""
     if light_culling is True:
@@ -73,7 +73,7 @@ def strategy(light_culling: bool | str | LightCulling) -> LightCulling:
         return Measured()
     if isinstance(light_culling, LightCulling) and not isinstance(light_culling, str):
         return light_culling
-    raise ValueError(f"Renderer: light_culling must be True, False, 'measured' or an object "
+    raise ValueError(f"RenderOptions: light_culling must be True, False, 'measured' or an object "
                      f"with per_tile_lists(positional, width, height), got {light_culling!r}")
 
 
