@@ -105,11 +105,18 @@ def demo(config_path: Path | None, scenario: str | None, out_dir: Path, trace: P
               show_default=True,
               help="With --xr: OpenGL through EGL (XR_MNDX_egl_enable) or GLX; auto: EGL "
                    "where the runtime offers it.")
+@click.option("--light-scale", type=click.FloatRange(min=0, min_open=True), default=1.0,
+              show_default=True, help="Multiply a glTF scene's light intensities (candela, lux).")
+@click.argument("scene_path", metavar="[SCENE.glb]", required=False,
+                type=click.Path(dir_okay=False, path_type=Path))
 def view(config_path: Path | None, opentrack: str | None, source_spec: str | None,
          use_filter: bool, sets: tuple[str, ...], max_frames: int | None,
          screenshot: Path | None, use_xr: bool, report: Path | None,
-         xr_graphics: str) -> None:
-    """Interactive window: mouse-look, WASD; keys toggle amplification, stereo, HDR."""
+         xr_graphics: str, light_scale: float, scene_path: Path | None) -> None:
+    """Interactive window: mouse-look, WASD; keys toggle amplification, stereo, HDR.
+
+    With SCENE.glb (glTF 2.0 with KHR_lights_punctual lights, as Blender exports it) it
+    shows that scene, its lights amplified, instead of the helicopter."""
     from .scenarios import load_config, run_viewer
     from .tracking import close_source, open_source
 
@@ -119,6 +126,9 @@ def view(config_path: Path | None, opentrack: str | None, source_spec: str | Non
         if opentrack or source_spec:
             raise click.UsageError("--xr takes the head from the headset: no --opentrack "
                                    "or --source with it")
+        if scene_path is not None:
+            raise click.UsageError("--xr shows the helicopter scenario; a SCENE file goes "
+                                   "with the window viewer")
         _view_xr(config_path, sets, max_frames, use_filter, report, xr_graphics, screenshot)
         return
     if report is not None:
@@ -129,7 +139,8 @@ def view(config_path: Path | None, opentrack: str | None, source_spec: str | Non
         source = open_source(spec, filter=use_filter) if spec else None
         try:
             result = run_viewer(config, pose_source=source, max_frames=max_frames,
-                                screenshot=screenshot)
+                                screenshot=screenshot, scene_path=scene_path,
+                                light_scale=light_scale)
         finally:
             if source is not None:
                 close_source(source)
