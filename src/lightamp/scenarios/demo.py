@@ -16,18 +16,16 @@ scenario) the pass is also rendered without it (``helicopter-ungoverned.mp4``) a
 flash analyser's report on both is written: ``flashes.json``, ``flashes.txt`` and
 ``flashes.png`` (flashes per second with and without the governor).
 
-Files are rendered into a hidden staging folder inside ``out_dir`` and moved into place
-only when all of them are complete, so a failed run leaves no half-written output.
+The files are written into a staging folder and published as one set
+(:mod:`.outputs`: ``out_dir`` is a link swapped in one atomic rename), so a reader sees
+all old or all new files; a failed or interrupted run (Ctrl-C; SIGTERM and SIGHUP under
+the ``lightamp`` command) leaves the old set, and a killed run's staging folder is swept
+by the next run.
 """
 
 from __future__ import annotations
 
 import csv
-import os
-import shutil
-import tempfile
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -49,7 +47,8 @@ from lightamp.tools.figure import compose_panels, save_image
 from lightamp.tools.metrics import foveal_mask, image_metrics
 from lightamp.tools.plots import plot_metrics
 
-from .config import ScenarioConfig, ScenarioError
+from .config import ScenarioConfig
+from .outputs import output_set, writing
 from .scenario import HelicopterScenario, build_scenario
 
 #: Half-width (m) of the glow sprite the renderer draws at the searchlight: large enough
@@ -62,6 +61,8 @@ CSV_FILE = "metrics.csv"
 PLOT = "metrics.png"
 UNGOVERNED_VIDEO = "helicopter-ungoverned.mp4"
 FLASH_JSON, FLASH_TEXT, FLASH_PLOT = "flashes.json", "flashes.txt", "flashes.png"
+#: Files only some runs write: part of the demo's set, never carried over from an old one.
+OPTIONAL_FILES = (UNGOVERNED_VIDEO, FLASH_JSON, FLASH_TEXT, FLASH_PLOT)
 
 #: Columns of ``metrics.csv``. Head pose: position (m, world), orientation quaternion
 #: ``(x, y, z, w)`` and yaw/pitch/roll (degrees, core convention); gaze: the world
@@ -129,21 +130,6 @@ def render_figure3(scenario: HelicopterScenario, renderer: Renderer,
             images[key] = _display(render_image(renderer, scenario.scene, scenario.views()))
             intensity[key] = scenario.lamp.effective
     return Figure3(images, intensity)
-
-
-@contextmanager
-def _staging(out_dir: Path) -> Iterator[Path]:
-    """A hidden folder inside ``out_dir`` for the files being written (removed after)."""
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(prefix=".lightamp-demo-", dir=out_dir))
-    except OSError as exc:
-        raise ScenarioError(f"output folder {out_dir} is not writable: "
-                            f"{exc.strerror or exc}", key="out_dir") from None
-    try:
-        yield stage
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
 
 
 def _row(state: FrameState, scenario: HelicopterScenario, metrics: dict[str, float]
@@ -283,13 +269,14 @@ def run_demo(config: ScenarioConfig, out_dir: Path, *, progress: bool = True,
     """
     out_dir = Path(out_dir)
     stereo = config.display.stereo if stereo is None else bool(stereo)
-    with _staging(out_dir) as stage:
+    names = [FIGURE, VIDEO, CSV_FILE, PLOT]           # grows with what this run writes
+    with output_set(out_dir, names, owned=OPTIONAL_FILES) as stage:
         scenario = build_scenario(config)
         with make_renderer(config) as renderer:
             fig = render_figure3(scenario, renderer)
             image, _ = fig.compose()
-            save_image(image, stage / FIGURE)
-            names = [FIGURE, VIDEO, CSV_FILE, PLOT]
+            with writing(out_dir / FIGURE):
+                save_image(image, stage / FIGURE)
             reports: dict[str, FlashReport] = {}
             runs = [("governed" if config.flash_limit else "ungoverned", VIDEO, True)]
             if config.safety.report and config.flash_limit:
@@ -297,27 +284,27 @@ def run_demo(config: ScenarioConfig, out_dir: Path, *, progress: bool = True,
             for label, name, gov in runs:
                 analyser, report = flash_report(scenario) if config.safety.report else (None,
                                                                                        None)
-                if gov:
-                    rows = render_video(scenario, renderer, stage / name, stereo=stereo,
-                                        pose_source=pose_source, progress=progress,
-                                        analyser=analyser, report=report)
-                else:
-                    scenario = build_scenario(config)      # a fresh scene, same script
-                    render_video(scenario, renderer, stage / name, stereo=stereo,
-                                 pose_source=pose_source, progress=progress,
-                                 governor=False, analyser=analyser, report=report)
-                    names.append(name)
+                with writing(out_dir / name):
+                    if gov:
+                        rows = render_video(scenario, renderer, stage / name, stereo=stereo,
+                                            pose_source=pose_source, progress=progress,
+                                            analyser=analyser, report=report)
+                    else:
+                        scenario = build_scenario(config)      # a fresh scene, same script
+                        render_video(scenario, renderer, stage / name, stereo=stereo,
+                                     pose_source=pose_source, progress=progress,
+                                     governor=False, analyser=analyser, report=report)
+                        names.append(name)
                 if report is not None:
                     reports[label] = report
-        _write_csv(rows, stage / CSV_FILE)
-        plot_metrics(rows, stage / PLOT, fovea_deg=config.viewer.fovea)
+        with writing(out_dir / CSV_FILE):
+            _write_csv(rows, stage / CSV_FILE)
+        with writing(out_dir / PLOT):
+            plot_metrics(rows, stage / PLOT, fovea_deg=config.viewer.fovea)
         if reports:
-            names += write_flash_report(reports, stage)
-        written = []
-        for name in names:
-            os.replace(stage / name, out_dir / name)
-            written.append(out_dir / name)
-    return written
+            with writing(out_dir / FLASH_JSON):
+                names += write_flash_report(reports, stage)
+    return [out_dir / name for name in names]
 
 
 def read_metrics(path: Path) -> list[dict[str, float]]:

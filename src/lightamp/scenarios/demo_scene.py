@@ -70,6 +70,19 @@ def build_demo_scene() -> Scene:
     return scene
 
 
+def parse_size(text: str) -> tuple[int, int]:
+    """``"640x480"`` → ``(640, 480)``; ``ValueError`` naming ``--size`` otherwise."""
+    parts = text.lower().replace("×", "x").split("x")
+    try:
+        w, h = (int(p) for p in parts)
+    except ValueError:
+        raise ValueError(f"--size: expected WIDTHxHEIGHT in pixels, e.g. 640x480, got "
+                         f"{text!r}") from None
+    if w < 1 or h < 1:
+        raise ValueError(f"--size: width and height must be ≥ 1, got {text!r}")
+    return w, h
+
+
 def main(argv: list[str] | None = None) -> Path:
     ap = argparse.ArgumentParser(prog="python -m lightamp.scenarios.demo_scene",
                                  description=__doc__.splitlines()[0])
@@ -87,7 +100,7 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--light-scale", type=float, default=1.0,
                     help="multiply the glTF scene's light intensities")
     args = ap.parse_args(argv)
-    w, h = (int(x) for x in args.size.lower().split("x"))
+    w, h = parse_size(args.size)
     if args.scene is not None:
         scene = load_gltf(args.scene, scale=args.light_scale)
         _, eye, target = viewpoint(scene)
