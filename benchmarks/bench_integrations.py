@@ -1,6 +1,8 @@
 """Benchmark: the engine integrations' per-frame update against the naive per-light task.
 
-Run: ``python benchmarks/bench_integrations.py [--engine panda3d|pygfx|both] [--quick]``.
+Run: ``python benchmarks/bench_integrations.py [--engine panda3d|pygfx|both] [--quick]``;
+``--head`` times instead building the frame's :class:`~lightamp.core.Head` (µs), against
+the same validation written with numpy array calls, interleaved.
 
 For 8, 64 and 1,000 engine lights (point, spot and directional in turn, a quarter of them
 on a parent that moves every frame, the camera turning every frame) it times, per frame:
@@ -285,11 +287,53 @@ def bench_pygfx(sizes, frames, moving: bool) -> list[tuple]:
     return rows
 
 
+def numpy_head(position, orientation, gaze=None):
+    """The reference: a head's checks and rotation written with numpy array calls."""
+    from lightamp.core.checks import finite_vector
+    from lightamp.core.transforms import quat_to_matrix
+    p = finite_vector(position, 3, "head", "position")
+    q = finite_vector(orientation, 4, "head", "orientation")
+    q = q / np.linalg.norm(q)
+    g = None if gaze is None else finite_vector(gaze, 3, "head", "gaze")
+    return p, q, None if g is None else g / np.linalg.norm(g), quat_to_matrix(q)
+
+
+def head_costs(rounds: int) -> None:
+    """Head construction against its numpy reference, interleaved (µs, median of rounds)."""
+    from lightamp.core import Head
+    p, q, g = np.array([1.0, 1.7, 5.0]), np.array([0.1, 0.2, 0.3, 0.9]), (0.0, 0.0, -1.0)
+    cases = {
+        "Head(position, orientation)": (lambda: Head(p, q), lambda: numpy_head(p, q)),
+        "Head(..., gaze)": (lambda: Head(p, q, g), lambda: numpy_head(p, q, g)),
+        "Head.looking(position, forward)": (
+            lambda: Head.looking(p, (0.0, -0.1, -1.0)), None),
+    }
+    print("| head | ours µs | numpy reference µs | ratio |")
+    print("| --- | ---: | ---: | ---: |")
+    for label, (ours, ref) in cases.items():
+        t_ours, t_ref = [], []
+        for _ in tqdm(range(rounds), desc=label, leave=False):
+            for fn, log in ((ours, t_ours), (ref, t_ref)):
+                if fn is not None:
+                    t0 = time.perf_counter()
+                    for _ in range(20):
+                        fn()
+                    log.append((time.perf_counter() - t0) / 20)
+        a = statistics.median(t_ours) * 1e6
+        b = statistics.median(t_ref) * 1e6 if t_ref else math.nan
+        rb, ratio = (f"{b:.1f}", f"{b / a:.1f}×") if t_ref else ("—", "—")
+        print(f"| {label} | {a:.1f} | {rb} | {ratio} |")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--engine", choices=("panda3d", "pygfx", "both"), default="both")
     ap.add_argument("--quick", action="store_true", help="fewer frames")
+    ap.add_argument("--head", action="store_true", help="time building a Head instead")
     args = ap.parse_args(argv)
+    if args.head:
+        head_costs(100 if args.quick else 500)
+        return
     sizes = (8, 64, 1000)
     frames = {8: 300, 64: 300, 1000: 40} if not args.quick else {8: 40, 64: 40, 1000: 8}
     rows = []

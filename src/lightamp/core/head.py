@@ -20,25 +20,59 @@ from .transforms import look_rotation, quat_from_matrix, quat_to_matrix
 Array = NDArray[np.float64]
 
 
+def _floats(value: ArrayLike, n: int, item: str, name: str) -> tuple[float, ...]:
+    """``value`` as ``n`` finite Python floats, with :func:`finite_vector`'s errors.
+
+    Plain floats: a head is built every frame, and numpy's per-call cost on a 3-vector
+    (``isfinite``, ``norm``) is many times the arithmetic."""
+    try:
+        if isinstance(value, np.ndarray) and value.shape == (n,):
+            v = tuple(value.astype(np.float64, copy=False).tolist())
+        elif isinstance(value, (tuple, list)) and len(value) == n:
+            v = tuple(float(c) for c in value)
+        else:
+            v = tuple(finite_vector(value, n, item, name).tolist())
+    except (TypeError, ValueError):
+        v = tuple(finite_vector(value, n, item, name).tolist())  # its error, or its reading
+    for c in v:
+        if not math.isfinite(c):
+            raise ValueError(f"{item}: {name} must be finite, got {v}")
+    return v
+
+
+def _unit_quaternion(value: ArrayLike, item: str, name: str) -> tuple[float, ...]:
+    x, y, z, w = _floats(value, 4, item, name)
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if n < 1e-9:
+        raise ValueError(f"{item}: {name} must be a non-zero quaternion (x, y, z, w), "
+                         f"got {(x, y, z, w)}")
+    return x / n, y / n, z / n, w / n
+
+
+def _unit_direction(value: ArrayLike, item: str, name: str) -> tuple[float, ...]:
+    x, y, z = _floats(value, 3, item, name)
+    n = math.sqrt(x * x + y * y + z * z)
+    if n < 1e-12:
+        raise ValueError(f"{item}: {name} must be a non-zero direction, got {(x, y, z)}")
+    return x / n, y / n, z / n
+
+
+def _frozen(values: object) -> Array:
+    a = np.array(values, dtype=np.float64)
+    a.flags.writeable = False
+    return a
+
+
 def unit_quaternion(value: ArrayLike, item: str, name: str) -> Array:
     """``value`` as a unit quaternion ``(x, y, z, w)``; ``ValueError`` naming ``name``
     for anything that is not four finite numbers of non-zero length."""
-    q = finite_vector(value, 4, item, name)
-    n = math.sqrt(float(q @ q))
-    if n < 1e-9:
-        raise ValueError(f"{item}: {name} must be a non-zero quaternion (x, y, z, w), "
-                         f"got {tuple(q.tolist())}")
-    return q / n
+    return np.array(_unit_quaternion(value, item, name))
 
 
 def unit_direction(value: ArrayLike, item: str, name: str) -> Array:
     """``value`` as a unit 3-vector; ``ValueError`` naming ``name`` if it is not three
     finite numbers of non-zero length."""
-    v = finite_vector(value, 3, item, name)
-    n = math.sqrt(float(v @ v))
-    if n < 1e-12:
-        raise ValueError(f"{item}: {name} must be a non-zero direction, got {tuple(v.tolist())}")
-    return v / n
+    return np.array(_unit_direction(value, item, name))
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,22 +101,25 @@ class Head:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "position", finite_vector(self.position, 3, "head", "position"))
-        set_(self, "orientation", unit_quaternion(self.orientation, "head", "orientation"))
+        set_(self, "position", _frozen(_floats(self.position, 3, "head", "position")))
+        x, y, z, w = _unit_quaternion(self.orientation, "head", "orientation")
+        set_(self, "orientation", _frozen((x, y, z, w)))
         if self.gaze is not None:
-            set_(self, "gaze", unit_direction(self.gaze, "head", "gaze"))
-        set_(self, "rotation", quat_to_matrix(self.orientation))
-        for a in (self.position, self.orientation, self.gaze, self.rotation):
-            if a is not None:
-                a.flags.writeable = False
+            set_(self, "gaze", _frozen(_unit_direction(self.gaze, "head", "gaze")))
+        xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
+        wx, wy, wz = w * x, w * y, w * z
+        set_(self, "rotation", _frozen((
+            (1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)),
+            (2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)),
+            (2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)))))
 
     @classmethod
     def looking(cls, position: ArrayLike, forward: ArrayLike,
                 up: ArrayLike = (0.0, 1.0, 0.0), gaze: ArrayLike | None = None) -> Head:
         """A head at ``position`` looking along ``forward`` with ``up`` as near to its +Y
         as it can be (world directions; ``up`` parallel to ``forward`` picks another)."""
-        f = unit_direction(forward, "head", "forward")
-        u = finite_vector(up, 3, "head", "up")
+        f = _unit_direction(forward, "head", "forward")
+        u = _floats(up, 3, "head", "up")
         return cls(position, quat_from_matrix(look_rotation(f, u)), gaze)
 
     @classmethod

@@ -52,21 +52,28 @@ def quat_to_matrix(q: ArrayLike) -> Array:
 
 def quat_from_matrix(m: ArrayLike) -> Array:
     """Quaternion ``(4,)`` in ``(x, y, z, w)``, ``w ≥ 0``, from a 3×3 rotation matrix."""
-    m = np.asarray(m, dtype=np.float64)[:3, :3]
-    tr = np.trace(m)
+    # Plain floats, as look_rotation: heads are built from matrices every frame.
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = (
+        row[:3] for row in np.asarray(m, dtype=np.float64)[:3, :3].tolist())
+    tr = m00 + m11 + m22
     if tr > 0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4]
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = [(m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s, s / 4]
     else:
-        i = int(np.argmax(np.diag(m)))
+        rows = ((m00, m01, m02), (m10, m11, m12), (m20, m21, m22))
+        diag = (m00, m11, m22)
+        i = diag.index(max(diag))
         j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(max(1.0 + m[i, i] - m[j, j] - m[k, k], _EPS))
-        q = [0.0, 0.0, 0.0, (m[k, j] - m[j, k]) / s]
+        s = 2.0 * math.sqrt(max(1.0 + diag[i] - diag[j] - diag[k], _EPS))
+        q = [0.0, 0.0, 0.0, (rows[k][j] - rows[j][k]) / s]
         q[i] = s / 4
-        q[j] = (m[j, i] + m[i, j]) / s
-        q[k] = (m[k, i] + m[i, k]) / s
-    q = normalize(q)
-    return -q if q[3] < 0 else q
+        q[j] = (rows[j][i] + rows[i][j]) / s
+        q[k] = (rows[k][i] + rows[i][k]) / s
+    n = math.sqrt(sum(c * c for c in q))
+    if not n > _EPS:                      # as normalize(): a zero quaternion stays zero
+        return np.zeros(4)
+    sign = -1.0 if q[3] < 0 else 1.0
+    return np.array([sign * c / n for c in q])
 
 
 def quat_from_axis_angle(axis: ArrayLike, angle: float) -> Array:

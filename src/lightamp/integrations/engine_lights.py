@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.amplifier import Amplifier
+from ..core.head import Head
 from ..core.light_arrays import AmplifierLights
 from ..core.lights import DIRECTIONAL, POINT, SPOT
 
@@ -134,27 +135,10 @@ class EngineLights:
         for i in np.flatnonzero(self._bad & ~bad).tolist():
             self.problems.pop(self.names[i], None)
 
-    def update(self, amplifier: Amplifier, head: object, dt: float) -> Array:
+    def update(self, amplifier: Amplifier, head: Head, dt: float) -> Array:
         """This frame's factor per light (effective / base, 1 for unusable lights)."""
-        factor = amplifier.update(self.set, head, dt)  # type: ignore[arg-type]
+        factor = amplifier.update(self.set, head, dt)
         if self._bad is not self._no_light:
             factor = np.where(self._bad, 1.0, factor)
         self.factor = factor
         return factor
-
-
-class CameraHead:
-    """The head the amplifier reads for one frame, taken from an engine camera: the
-    cyclopean position and forward axis (lightamp's world frame, metres, unit forward)
-    and an optional unit world ``gaze``. It carries what the amplifier reads of a
-    :class:`~lightamp.core.Head` (``position``, ``gaze_direction``) without building a
-    rotation each frame (a ``Head`` costs tens of microseconds, a tenth of the budget)."""
-
-    __slots__ = ("position", "forward", "gaze")
-
-    def __init__(self, position: Array, forward: Array, gaze: Array | None = None) -> None:
-        self.position, self.forward, self.gaze = position, forward, gaze
-
-    @property
-    def gaze_direction(self) -> Array:
-        return self.forward if self.gaze is None else self.gaze

@@ -73,7 +73,8 @@ from panda3d.core import (
 )
 
 from ..core.amplifier import Amplifier
-from .engine_lights import CameraHead, EngineLights, LightGains
+from ..core.head import Head
+from .engine_lights import EngineLights, LightGains
 
 __all__ = ["LightGains", "PandaAmplification", "attach", "to_lightamp", "from_lightamp"]
 
@@ -276,25 +277,24 @@ class PandaAmplification:
         self.step(float(ClockObject.getGlobalClock().getDt()))
         return task.cont
 
-    def head(self) -> CameraHead:
-        """This frame's head: the camera's net position and +Y axis, in lightamp's frame,
-        and the gaze (if any)."""
+    def head(self) -> Head:
+        """This frame's head: the camera's net position and lens axes (view along, up), in
+        lightamp's frame, and the gaze (if any)."""
         mat = self.camera.getNetTransform().getMat()
         px, py, pz = mat.getRow3(3)
         node = self.camera.node()
-        view = node.getLens().getViewVector() if hasattr(node, "getLens") else (0, 1, 0)
-        fx, fy, fz = mat.xformVec(view)
+        lens = node.getLens() if hasattr(node, "getLens") else None
+        fx, fy, fz = mat.xformVec(lens.getViewVector() if lens else (0, 1, 0))
+        ux, uy, uz = mat.xformVec(lens.getUpVector() if lens else (0, 0, 1))
         n = math.sqrt(fx * fx + fy * fy + fz * fz)
-        if not (math.isfinite(n + px + py + pz) and n > 1e-12):
+        if not (math.isfinite(n + px + py + pz + ux + uy + uz) and n > 1e-12):
             raise ValueError("lightamp: camera has a zero or non-finite pose")
         gaze = self.gaze() if callable(self.gaze) else self.gaze
-        if gaze is not None:
-            g = to_lightamp(gaze)
-            gn = math.sqrt(float(g @ g))
-            if not (math.isfinite(gn) and gn > 1e-12):
-                raise ValueError(f"lightamp: gaze must be a finite non-zero vector, got {gaze}")
-            gaze = g / gn
-        return CameraHead(np.array((px, pz, -py)), np.array((fx / n, fz / n, -fy / n)), gaze)
+        try:
+            return Head.looking((px, pz, -py), (fx, fz, -fy), (ux, uz, -uy),
+                                None if gaze is None else to_lightamp(gaze))
+        except ValueError as exc:
+            raise ValueError(f"lightamp: camera: {exc}") from None
 
     def step(self, dt: float = 1 / 60) -> NDArray[np.float64]:
         """Read the lights and camera, amplify once, write the colours; the task calls it

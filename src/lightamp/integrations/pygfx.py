@@ -49,7 +49,8 @@ import pylinalg as la
 from numpy.typing import ArrayLike, NDArray
 
 from ..core.amplifier import Amplifier
-from .engine_lights import CameraHead, EngineLights, LightGains
+from ..core.head import Head
+from .engine_lights import EngineLights, LightGains
 
 __all__ = ["LightGains", "PygfxAmplification", "attach", "beam", "place_beam"]
 
@@ -170,21 +171,16 @@ class PygfxAmplification:
     def _before_render(self, event: Any) -> None:
         self.update()
 
-    def head(self) -> CameraHead:
-        """This frame's head: the camera's world position and −Z axis, and the gaze."""
+    def head(self) -> Head:
+        """This frame's head: the camera's world position, −Z and +Y axes, and the gaze."""
         m = self.camera.world.matrix
-        forward = -np.asarray(m[:3, 2], np.float64)
-        n = math.sqrt(float(forward @ forward))
-        if not (math.isfinite(n) and n > 1e-12):
-            raise ValueError("lightamp: camera has a zero or non-finite forward axis")
+        if not np.isfinite(m).all():
+            raise ValueError("lightamp: camera has a zero or non-finite pose")
         gaze = self.gaze() if callable(self.gaze) else self.gaze
-        if gaze is not None:
-            g = np.asarray(gaze, np.float64).reshape(3)
-            gn = math.sqrt(float(g @ g))
-            if not (math.isfinite(gn) and gn > 1e-12):
-                raise ValueError(f"lightamp: gaze must be a finite non-zero vector, got {gaze}")
-            gaze = g / gn
-        return CameraHead(np.array(m[:3, 3], np.float64), forward / n, gaze)
+        try:
+            return Head.looking(m[:3, 3], -m[:3, 2], m[:3, 1], gaze)
+        except ValueError as exc:
+            raise ValueError(f"lightamp: camera: {exc}") from None
 
     def _read_geometry(self) -> None:
         """World positions and directions, reading matrices only where they changed."""
