@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .checks import finite_vector
 from .pose import Pose
-from .transforms import look_rotation, quat_from_matrix, quat_to_matrix
+from .transforms import look_rotation, quat_from_matrix
 
 Array = NDArray[np.float64]
 
@@ -55,6 +55,15 @@ def _unit_direction(value: ArrayLike, item: str, name: str) -> tuple[float, ...]
     if n < 1e-12:
         raise ValueError(f"{item}: {name} must be a non-zero direction, got {(x, y, z)}")
     return x / n, y / n, z / n
+
+
+def _rotation(x: float, y: float, z: float, w: float) -> tuple[tuple[float, ...], ...]:
+    """Rows of the rotation matrix of the unit quaternion ``(x, y, z, w)``."""
+    xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    return ((1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)),
+            (2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)),
+            (2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)))
 
 
 def _frozen(values: object) -> Array:
@@ -106,12 +115,7 @@ class Head:
         set_(self, "orientation", _frozen((x, y, z, w)))
         if self.gaze is not None:
             set_(self, "gaze", _frozen(_unit_direction(self.gaze, "head", "gaze")))
-        xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
-        wx, wy, wz = w * x, w * y, w * z
-        set_(self, "rotation", _frozen((
-            (1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)),
-            (2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)),
-            (2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)))))
+        set_(self, "rotation", _frozen(_rotation(x, y, z, w)))
 
     @classmethod
     def looking(cls, position: ArrayLike, forward: ArrayLike,
@@ -126,9 +130,12 @@ class Head:
     def from_pose(cls, pose: Pose) -> Head:
         """The head of a tracker sample: its pose, and its gaze (head coordinates) turned
         into world."""
-        rotation = quat_to_matrix(pose.orientation)
-        gaze = None if pose.gaze is None else rotation @ np.asarray(pose.gaze, np.float64)
-        return cls(pose.position, pose.orientation, gaze)
+        if pose.gaze is None:
+            return cls(pose.position, pose.orientation)
+        rows = _rotation(*_unit_quaternion(pose.orientation, "head", "orientation"))
+        g = _floats(pose.gaze, 3, "head", "gaze")
+        return cls(pose.position, pose.orientation,
+                   tuple(r[0] * g[0] + r[1] * g[1] + r[2] * g[2] for r in rows))
 
     @classmethod
     def from_matrix(cls, matrix: ArrayLike, gaze: ArrayLike | None = None) -> Head:
