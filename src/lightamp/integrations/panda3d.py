@@ -361,8 +361,11 @@ class PandaAmplification:
                 self._local_m[moved_l] = _matrices([local[i].getMat() for i in moved_l])
             if moved_p:
                 self._parent_m[moved_p] = _matrices([parents[i].getMat() for i in moved_p])
-            moved = np.flatnonzero(np.isin(self._parent_of, moved_p))
-            moved = np.union1d(moved, np.asarray(moved_l, np.intp)).astype(np.intp)
+            parent_moved = np.zeros(len(parent_keys), bool)
+            parent_moved[moved_p] = True
+            light_moved = parent_moved[self._parent_of]
+            light_moved[moved_l] = True
+            moved = np.flatnonzero(light_moved)
         self._matrices[moved] = np.matmul(self._local_m[moved],
                                           self._parent_m[self._parent_of[moved]])
         self._held = (local, parents)
