@@ -50,6 +50,7 @@ from __future__ import annotations
 import logging
 import math
 import operator
+from collections import deque
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -65,6 +66,7 @@ from panda3d.core import (
     GeomVertexData,
     GeomVertexFormat,
     GeomVertexWriter,
+    Light,
     NodePath,
     PandaNode,
     PointLight,
@@ -237,7 +239,6 @@ class PandaAmplification:
         self._keys = [node.this for node in self._lights]
         self._index = {key: i for i, key in enumerate(self._keys)}
         self._base = np.array(bases, np.float64).reshape(-1, 4)
-        self._alpha = self._base[:, 3].tolist()
         self._written = self._base[:, :3].copy()
         self._local_dir = np.array(local, np.float64).reshape(-1, 3)
         # lights whose axis is not the lens's default +Y (directional lights, a lens with
@@ -377,9 +378,13 @@ class PandaAmplification:
         colour = self._base[:, :3] * factor[:, None]
         changed = np.flatnonzero((colour != self._written).any(axis=1))
         if changed.size:
-            nodes, alpha = self._lights, self._alpha
-            for i, (r, g, b) in zip(changed.tolist(), colour[changed].tolist(), strict=True):
-                nodes[i].setColor((r, g, b, alpha[i]))
+            rows = self._base[changed]                 # alpha kept, r, g, b replaced
+            rows[:, :3] = colour[changed]
+            nodes = operator.itemgetter(*changed.tolist())(self._lights)
+            # map over the unbound method: no Python frame per light (a 1,000-light frame
+            # with the camera turning writes ~600)
+            deque(map(Light.setColor, nodes if changed.size > 1 else (nodes,),
+                      map(tuple, rows.tolist())), maxlen=0)
             self._written[changed] = colour[changed]
 
     # --- beams and detaching -----------------------------------------------------------
