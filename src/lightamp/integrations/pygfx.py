@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import logging
 import math
+import operator
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -54,6 +55,7 @@ from .engine_lights import EngineLights, LightGains
 
 __all__ = ["LightGains", "PygfxAmplification", "attach", "beam", "place_beam"]
 
+_LAST_MODIFIED = operator.attrgetter("last_modified")
 log = logging.getLogger("lightamp.integrations.pygfx")
 Array = NDArray[np.float64]
 
@@ -143,6 +145,8 @@ class PygfxAmplification:
         self._buffers = [light.uniform_buffer for light in found]
         self._oriented = [i for i, k in enumerate(kinds) if k != "point"]
         self._targets = [found[i].target for i in self._oriented]
+        self._worlds = [light.world for light in found]       # kept: pygfx never swaps them
+        self._target_worlds = [t.world for t in self._targets]
         self._on_camera = [j for j, i in enumerate(self._oriented)
                            if isinstance(found[i].parent, gfx.Camera)]
         n = len(found)
@@ -183,22 +187,28 @@ class PygfxAmplification:
             raise ValueError(f"lightamp: camera: {exc}") from None
 
     def _read_geometry(self) -> None:
-        """World positions and directions, reading matrices only where they changed."""
-        lights = self.lights_found
-        stamp = np.fromiter((light.world.last_modified for light in lights), np.int64,
-                            len(lights))
+        """World positions and directions, reading matrices only where they changed (each
+        transform's ``last_modified`` moves when it or a parent changed)."""
+        worlds = self._worlds
+        stamp = np.fromiter(map(_LAST_MODIFIED, worlds), np.int64, len(worlds))
         moved = stamp != self._stamp
         self._stamp = stamp
-        for i in np.flatnonzero(moved).tolist():
-            self._position[i] = lights[i].world.matrix[:3, 3]
+        idx = np.flatnonzero(moved).tolist()
+        if idx:
+            self._position[idx] = np.array([worlds[i].matrix for i in idx])[:, :3, 3]
         if not self._oriented:
             return
-        t_stamp = np.fromiter((t.world.last_modified for t in self._targets), np.int64,
-                              len(self._targets))
+        targets = self._target_worlds
+        t_stamp = np.fromiter(map(_LAST_MODIFIED, targets), np.int64, len(targets))
         again = (t_stamp != self._target_stamp) | moved[self._oriented]
-        again[self._on_camera] = True
+        again[self._on_camera] = False
         self._target_stamp = t_stamp
-        for j in np.flatnonzero(again).tolist():
+        js = np.flatnonzero(again).tolist()
+        if js:
+            lights = np.asarray(self._oriented)[js]
+            aim = np.array([targets[j].matrix for j in js])[:, :3, 3]
+            self._direction[lights] = aim - self._position[lights]
+        for j in self._on_camera:                    # pygfx: follows the camera's view
             i = self._oriented[j]
             self._direction[i] = self._aim_point(j) - self._position[i]
 
