@@ -40,21 +40,26 @@ def _floats(value: ArrayLike, n: int, item: str, name: str) -> tuple[float, ...]
     return v
 
 
+def _unit(value: ArrayLike, n: int, item: str, name: str, what: str,
+          min_norm: float) -> tuple[float, ...]:
+    """:func:`~lightamp.core.checks.unit_vector` in plain floats: scaled by the largest
+    component first, so any finite magnitude normalises; its errors."""
+    v = _floats(value, n, item, name)
+    m = max(map(abs, v))
+    if m > 0.0:
+        w = [c / m for c in v]
+        norm_w = math.sqrt(sum(c * c for c in w))
+        if m * norm_w >= min_norm:
+            return tuple(c / norm_w for c in w)
+    raise ValueError(f"{item}: {name} must be a non-zero {what}, got {v}")
+
+
 def _unit_quaternion(value: ArrayLike, item: str, name: str) -> tuple[float, ...]:
-    x, y, z, w = _floats(value, 4, item, name)
-    n = math.sqrt(x * x + y * y + z * z + w * w)
-    if n < 1e-9:
-        raise ValueError(f"{item}: {name} must be a non-zero quaternion (x, y, z, w), "
-                         f"got {(x, y, z, w)}")
-    return x / n, y / n, z / n, w / n
+    return _unit(value, 4, item, name, "quaternion (x, y, z, w)", 1e-9)
 
 
 def _unit_direction(value: ArrayLike, item: str, name: str) -> tuple[float, ...]:
-    x, y, z = _floats(value, 3, item, name)
-    n = math.sqrt(x * x + y * y + z * z)
-    if n < 1e-12:
-        raise ValueError(f"{item}: {name} must be a non-zero direction, got {(x, y, z)}")
-    return x / n, y / n, z / n
+    return _unit(value, 3, item, name, "direction", 1e-12)
 
 
 def _rotation(x: float, y: float, z: float, w: float) -> tuple[tuple[float, ...], ...]:
@@ -74,7 +79,8 @@ def _frozen(values: object) -> Array:
 
 def unit_quaternion(value: ArrayLike, item: str, name: str) -> Array:
     """``value`` as a unit quaternion ``(x, y, z, w)``; ``ValueError`` naming ``name``
-    for anything that is not four finite numbers of non-zero length."""
+    for anything that is not four finite numbers of non-zero length (any magnitude
+    normalises: see :func:`~lightamp.core.checks.unit_vector`)."""
     return np.array(_unit_quaternion(value, item, name))
 
 
