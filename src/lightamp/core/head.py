@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .checks import finite_vector
 from .pose import Pose
-from .transforms import look_rotation, quat_from_matrix
+from .transforms import look_rotation, look_rows, quat_from_matrix, quat_from_rows
 
 Array = NDArray[np.float64]
 
@@ -130,7 +130,7 @@ class Head:
         as it can be (world directions; ``up`` parallel to ``forward`` picks another)."""
         f = _unit_direction(forward, "head", "forward")
         u = _floats(up, 3, "head", "up")
-        return cls(position, quat_from_matrix(look_rotation(f, u)), gaze)
+        return cls(position, quat_from_rows(look_rows(f, u)), gaze)
 
     @classmethod
     def from_pose(cls, pose: Pose) -> Head:

@@ -13,6 +13,7 @@ Conventions (the whole project uses them):
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -58,9 +59,13 @@ def quat_to_matrix(q: ArrayLike) -> Array:
 
 def quat_from_matrix(m: ArrayLike) -> Array:
     """Quaternion ``(4,)`` in ``(x, y, z, w)``, ``w ≥ 0``, from a 3×3 rotation matrix."""
+    return np.array(quat_from_rows(np.asarray(m, dtype=np.float64)[:3, :3].tolist()))
+
+
+def quat_from_rows(rows: Sequence[Sequence[float]]) -> tuple[float, ...]:
+    """:func:`quat_from_matrix` of a rotation's three rows of floats, in plain floats."""
     # Plain floats, as look_rotation: heads are built from matrices every frame.
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = (
-        row[:3] for row in np.asarray(m, dtype=np.float64)[:3, :3].tolist())
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = (row[:3] for row in rows[:3])
     tr = m00 + m11 + m22
     if tr > 0:
         s = 2.0 * math.sqrt(tr + 1.0)
@@ -77,9 +82,9 @@ def quat_from_matrix(m: ArrayLike) -> Array:
         q[k] = (rows[k][i] + rows[i][k]) / s
     n = math.sqrt(sum(c * c for c in q))
     if not n > _EPS:                      # as normalize(): a zero quaternion stays zero
-        return np.zeros(4)
+        return (0.0, 0.0, 0.0, 0.0)
     sign = -1.0 if q[3] < 0 else 1.0
-    return np.array([sign * c / n for c in q])
+    return tuple(sign * c / n for c in q)
 
 
 def quat_from_axis_angle(axis: ArrayLike, angle: float) -> Array:
@@ -155,9 +160,15 @@ def look_rotation(forward: ArrayLike, up: ArrayLike = (0.0, 1.0, 0.0)) -> Array:
     Maps local coordinates (−Z forward) to world. If ``up`` is parallel to ``forward``
     another up is chosen, so the result is always a rotation.
     """
+    return np.array(look_rows(np.asarray(forward, np.float64).reshape(3).tolist(),
+                              np.asarray(up, np.float64).reshape(3).tolist()))
+
+
+def look_rows(forward: Sequence[float], up: Sequence[float]) -> tuple[tuple[float, ...], ...]:
+    """:func:`look_rotation` of three floats each, in plain floats: its rows."""
     # Plain floats: this runs for the viewer and each beam every frame, and numpy's
     # per-call cost on 3-vectors (np.cross above all) is ~10x the arithmetic.
-    fx, fy, fz = (float(c) for c in np.asarray(forward, np.float64).reshape(3))
+    fx, fy, fz = (float(c) for c in forward)
     given = (fx, fy, fz)
     m = max(abs(fx), abs(fy), abs(fz))
     if 0.0 < m < math.inf:                     # scaled first: 1e300 does not overflow
@@ -166,7 +177,7 @@ def look_rotation(forward: ArrayLike, up: ArrayLike = (0.0, 1.0, 0.0)) -> Array:
     if not (_EPS < n * m < math.inf):  # also NaN and inf
         raise ValueError(f"forward must be a finite non-zero vector, got {given}")
     fx, fy, fz = fx / n, fy / n, fz / n
-    ux, uy, uz = (float(c) for c in np.asarray(up, np.float64).reshape(3))
+    ux, uy, uz = (float(c) for c in up)
     mu = max(abs(ux), abs(uy), abs(uz))
     if 0.0 < mu < math.inf:
         ux, uy, uz = ux / mu, uy / mu, uz / mu
@@ -177,9 +188,9 @@ def look_rotation(forward: ArrayLike, up: ArrayLike = (0.0, 1.0, 0.0)) -> Array:
         rx, ry, rz = fy * uz - fz * uy, fz * ux - fx * uz, fx * uy - fy * ux
         r = math.sqrt(rx * rx + ry * ry + rz * rz)
     rx, ry, rz = rx / r, ry / r, rz / r
-    return np.array([[rx, ry * fz - rz * fy, -fx],
-                     [ry, rz * fx - rx * fz, -fy],
-                     [rz, rx * fy - ry * fx, -fz]])
+    return ((rx, ry * fz - rz * fy, -fx),
+            (ry, rz * fx - rx * fz, -fy),
+            (rz, rx * fy - ry * fx, -fz))
 
 
 def compose(
