@@ -6,6 +6,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .culling import LightCulling, strategy
+
 
 @dataclass(frozen=True)
 class RenderOptions:
@@ -14,10 +16,13 @@ class RenderOptions:
     Parameters
     ----------
     light_culling
-        evaluate positional lights only in the screen tiles where they can
-        matter (``False``: every light at every pixel, the reference path; one tile
-        covers the image, so there is no per-tile work on the CPU — on a GPU with tens
-        of lights this may well be the faster path).
+        how positional lights reach pixels (:mod:`lightamp.render.culling`): ``True``
+        evaluates them only in the screen tiles where they can matter (per-tile lists
+        with the error bound ``cull_error``); ``False`` every light at every pixel, the
+        reference path (one tile covers the image: no per-tile work on the CPU);
+        ``"measured"`` (the default) lists where they measured faster on llvmpipe (many
+        lights × pixels), else every light; or any
+        :class:`~lightamp.render.culling.LightCulling`.
     cull_error
         the most that culling may move any pixel's colour, linear, per channel,
         ≥ 0: the lights left out of a tile may add up to twice this, and the tile's
@@ -47,23 +52,29 @@ class RenderOptions:
         draw only the mesh nodes whose bounding boxes may reach the view's
         volume (a box beyond one of its six planes is left out; the image is the same).
         ``False``: draw every mesh node.
+    batched_draws
+        draw the meshes of the G-buffer, forward and flat passes with one multi-draw per
+        pass (:mod:`lightamp.render.batch`, GL 4.3; the same image); ``False``: one draw
+        call per mesh.
     """
 
-    light_culling: bool = True
+    light_culling: bool | str | LightCulling = "measured"
     cull_error: float | None = None
     tile_size: int = 16
     depth_prepass: bool = True
     deferred: bool = True
     frustum_culling: bool = True
+    batched_draws: bool = True
 
     def __post_init__(self) -> None:
+        strategy(self.light_culling)   # raises, naming light_culling
         c = self.cull_error
         if c is not None and not (isinstance(c, (int, float)) and math.isfinite(c) and c >= 0):
             raise ValueError(f"RenderOptions: cull_error must be finite and ≥ 0, got {c!r}")
         t = self.tile_size
         if not isinstance(t, int) or isinstance(t, bool) or t < 4:
             raise ValueError(f"RenderOptions: tile_size must be an integer ≥ 4, got {t!r}")
-        for name in ("light_culling", "depth_prepass", "deferred", "frustum_culling"):
+        for name in ("depth_prepass", "deferred", "frustum_culling", "batched_draws"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"RenderOptions: {name} must be True or False, got "
                                  f"{getattr(self, name)!r}")

@@ -25,11 +25,14 @@ from numpy.typing import NDArray
 from ..core.transforms import boxes_in_frustum, gl_bytes, gl_bytes_each
 from ..core.view import View
 from ..scene.nodes import MeshNode, Scene
+from .batch import MeshBatch
 from .beams import BeamPass
 from .context import RenderError, build_program, create_headless_context
+from .culling import strategy
 from .deferred import DeferredPass, frag_ray_coefficients
 from .depth import TileDepthPass, coarser_depth, depth_prepass
 from .gpu_cache import GpuCache
+from .heap import keep_freed_heap
 from .lightpack import LIGHT_BYTES, SHADER_INCLUDES, FrameLights, eye_space_block, pack_lights
 from .options import RenderOptions
 from .target import Target, view_viewport
@@ -81,10 +84,14 @@ class _Frame:
         self.worlds = (np.stack([n.world_matrix for n in self.meshes]) if self.meshes
                        else np.zeros((0, 4, 4)))
         self.ambient = np.asarray(scene.global_ambient, np.float64)
+        #: Whether this frame builds per-tile light lists (the renderer's strategy).
+        self.per_tile = renderer.culling.per_tile_lists(int(pack.positional.sum()),
+                                                        renderer.width, renderer.height)
         self._boxes: NDArray[np.float64] | None = None
         self._surfaces: list[tuple[Any, Any, Any]] | None = None
         self._bracket: NDArray[np.float64] | None = None
         self._slots: tuple[list[int] | None] | None = None
+        self._rows: tuple[NDArray[np.intp] | None] | None = None
         #: Mean lights per tile of the coarse lists (``None``: not estimated yet).
         self.estimate: float | None = None
 
@@ -109,6 +116,16 @@ class _Frame:
         if self._bracket is None:
             self._bracket = bracket_bounds(self.pack, [m for _, m, _ in self.surfaces])
         return self._bracket
+
+    @property
+    def rows(self) -> NDArray[np.intp] | None:
+        """Each drawn mesh node's row in the renderer's :class:`~.batch.MeshBatch`
+        (``None``: batched draws off or not available)."""
+        if self._rows is None:
+            r = self.renderer
+            self._rows = (r._batch.entries([n.mesh for n in self.meshes])
+                          if r.batched_draws else None,)
+        return self._rows[0]
 
     def slots(self) -> list[int] | None:
         """The meshes' Materials-block slots (the block written once per frame)."""
@@ -226,12 +243,15 @@ class Renderer:
         self.glow_strength = float(glow_strength)
         self.samples = int(samples)
         self.options = options
+        self.culling = strategy(options.light_culling)
         self._owns_ctx = ctx is None
+        keep_freed_heap()   # else llvmpipe's per-frame blocks fault in anew: see heap.py
         self.ctx = create_headless_context() if ctx is None else ctx
         self._closed = False
         # Framebuffers, fixed programs, buffers and what the passes make: released on close.
         self._objects: list[Any] = []
         self._cache = GpuCache(self.ctx)
+        self._batch = MeshBatch(self.ctx)
         self._lit: dict[tuple[Any, ...], moderngl.Program] = {}
         self._ubo: moderngl.Buffer | None = None
         self._ubo_capacity = 0
@@ -301,6 +321,8 @@ class Renderer:
         self._present_prog = self._keep(build_program(ctx, "screen.vert", "tonemap.frag"))
         self._screen_vao = self._keep(ctx.vertex_array(self._present_prog, []))
         self._flat_prog = self._keep(build_program(ctx, "lit.vert", "flat.frag"))
+        self._flat_batched = self._keep(build_program(ctx, "lit.vert", "flat.frag",
+                                                      {"BATCHED": 1}))
         self._depth_prog = self._keep(build_program(ctx, "lit.vert", "depth.frag"))
         self._beam_pass = BeamPass(ctx, self._keep)
         # The Tiles block (lit.frag): its full declared size, allocated once.
@@ -328,6 +350,8 @@ class Renderer:
     deferred = property(lambda self: self.options.deferred, doc="RenderOptions.deferred")
     frustum_culling = property(lambda self: self.options.frustum_culling,
                                doc="RenderOptions.frustum_culling")
+    batched_draws = property(lambda self: self.options.batched_draws,
+                             doc="RenderOptions.batched_draws")
 
     # --- resources --------------------------------------------------------------------
     @property
@@ -349,9 +373,10 @@ class Renderer:
 
     def _lit_program(self, capacity: int, n_dir: int, tile: int, light_ambient: bool,
                      specular: bool, textured: bool, deferred: bool = False,
-                     positional: bool = True) -> moderngl.Program:
+                     positional: bool = True, batched: bool = False) -> moderngl.Program:
         """The lit program for these defines (compiled once, then cached)."""
-        key = (capacity, n_dir, tile, light_ambient, specular, textured, deferred, positional)
+        key = (capacity, n_dir, tile, light_ambient, specular, textured, deferred, positional,
+               batched)
         prog = self._lit.get(key)
         if prog is None:
             defines = {
@@ -361,7 +386,8 @@ class Renderer:
                 "LIST_VEC4S": self._list_words // 4,
                 "LIGHT_AMBIENT": int(light_ambient), "SPECULAR": int(specular),
                 "TEXTURED": int(textured), "DEFERRED": int(deferred),
-                "MAX_MATERIALS": self.max_materials, "POSITIONAL": int(positional)}
+                "MAX_MATERIALS": self.max_materials, "POSITIONAL": int(positional),
+                "BATCHED": int(batched)}
             prog = build_program(self.ctx, "tiles.vert" if deferred else "lit.vert",
                                  "lit.frag", defines, SHADER_INCLUDES)
             for name, attr, value in (("Lights", "binding", 0), ("Tiles", "binding", 1),
@@ -385,10 +411,11 @@ class Renderer:
         self._ubo = self.ctx.buffer(reserve=capacity * LIGHT_BYTES, dynamic=True)
         self._ubo_capacity = capacity
 
-    def _prepass_applies(self, pack: FrameLights, projection: NDArray[np.float64]) -> bool:
+    def _prepass_applies(self, work: _Frame, projection: NDArray[np.float64]) -> bool:
+        if not (self.depth_prepass and work.per_tile and self.samples == 0):
+            return False   # (the common case without lists: no numpy call)
         perspective = np.allclose(projection[3], (0.0, 0.0, -1.0, 0.0))
-        return (self.depth_prepass and self.light_culling and self.samples == 0
-                and perspective and bool(pack.positional.any()))
+        return perspective and bool(work.pack.positional.any())
 
     def _surfaces(self, meshes: list[MeshNode], worlds: NDArray[np.float64],
                   boxes: NDArray[np.float64]) -> list[tuple[Any, Any, Any]]:
@@ -411,7 +438,7 @@ class Renderer:
                      covers: TileSurfaces | None) -> TileLists:
         return tile_light_lists(pack, view, projection, self.width, self.height, tile=tile,
                                 error=self.cull_error, bracket=bracket,
-                                cull=self.light_culling, depth=depth, surfaces=covers)
+                                cull=True, depth=depth, surfaces=covers)
 
     def _upload_lights(self, pack: FrameLights, view: NDArray[np.float64], capacity: int,
                        tiles: TileLists) -> None:
@@ -459,14 +486,18 @@ class Renderer:
         meshes = [work.meshes[i] for i in shown]
         model_views = view @ work.worlds[shown]
         if flat is not None:
-            prog = self._flat_prog
+            rows = work.rows
+            prog = self._flat_prog if rows is None else self._flat_batched
             prog["u_color"].value = flat
             prog["u_projection"].write(proj)
-            u_model_view = prog["u_model_view"]
-            for node, mv in zip(meshes, gl_bytes_each(model_views), strict=True):
-                u_model_view.write(mv)
-                self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
-            draws = len(meshes)
+            if rows is not None:
+                draws = self._batch.draw(prog, rows[shown], model_views)
+            else:
+                u_model_view = prog["u_model_view"]
+                for node, mv in zip(meshes, gl_bytes_each(model_views), strict=True):
+                    u_model_view.write(mv)
+                    self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
+                draws = len(meshes)
         else:
             draws = self._draw_lit(work, meshes, shown, model_views, view, projection)
             if (self.beams or self.glow) and pack.beams:
@@ -493,7 +524,7 @@ class Renderer:
         # at a headset's resolution 16 px tiles would not fit even with empty lists.
         # Without culling one tile covers the image: its list is every positional light.
         while (4 * -(-self.width // tile) * -(-self.height // tile) > self._list_words
-               or not self.light_culling and tile < max(self.width, self.height)):
+               or not work.per_tile and tile < max(self.width, self.height)):
             tile *= 2
         n_positional = int(pack.positional.sum())
 
@@ -501,7 +532,7 @@ class Renderer:
             """Whether the lists hold ≥ ``threshold`` lights per tile: estimated with lists
             4× coarser and without the nodes' rectangles (cheap, never shorter), once per
             frame (the first eye drawn)."""
-            if n_positional < threshold or not self.light_culling:
+            if n_positional < threshold or not work.per_tile:
                 return n_positional >= threshold
             if work.estimate is None:
                 work.estimate = float(self._light_lists(pack, view, projection, 4 * tile,
@@ -516,13 +547,16 @@ class Renderer:
         slots = None if every_slot is None else [every_slot[i] for i in shown]
         # Depth ranges: free with the G-buffer; in forward shading they cost a depth
         # pre-pass, which pays when the lists are long.
-        prepass = self._prepass_applies(pack, projection) and (
+        prepass = self._prepass_applies(work, projection) and (
             slots is not None or busy(PREPASS_FROM_LIGHTS))
         w, h = self.width, self.height
         depth = None
+        g_draws = 0
         if slots is not None:
-            self._deferred_pass.gbuffer_pass(meshes, slots, model_views, normal_matrices,
-                                             proj)
+            rows = work.rows
+            g_draws = self._deferred_pass.gbuffer_pass(meshes, slots, model_views, normal_matrices,
+                                             proj, self._batch,
+                                             None if rows is None else rows[shown])
             if prepass:
                 depth = self._tile_depth.ranges(projection)
         elif prepass:
@@ -531,7 +565,7 @@ class Renderer:
         step = self.tile_size
         while depth is not None and step < tile:    # ranges for the tiles started with
             depth, step = coarser_depth(depth), 2 * step
-        if not self.light_culling:
+        if not work.per_tile:
             covers, tiles = every_light_lists(pack, (n.material for n in meshes), w, h,
                                               tile, self.cull_error)
         else:
@@ -555,38 +589,66 @@ class Renderer:
                             ) -> moderngl.Program:
                 return self._lit_program(*light, specular, textured, True, positional)
 
-            return len(meshes) + self._deferred_pass.lighting_pass(
+            return g_draws + self._deferred_pass.lighting_pass(
                 self._draw_fbo, meshes, lit_program, self.mode == "ldr", tiles, covers, drawn,
                 projection)
-        self._draw_forward(meshes, light, model_views, normal_matrices, proj, ambient, prepass)
-        return len(meshes)
+        return self._draw_forward(work, meshes, shown, light, model_views, normal_matrices,
+                                  proj, ambient, prepass)
 
-    def _draw_forward(self, meshes: list[MeshNode], light: tuple[int, int, int, bool],
+    def _draw_forward(self, work: _Frame, meshes: list[MeshNode], shown: NDArray[np.intp],
+                      light: tuple[int, int, int, bool],
                       model_views: NDArray[np.float64], normal_matrices: NDArray[np.float64],
-                      proj: bytes, ambient: NDArray[np.float64], prepass: bool) -> None:
+                      proj: bytes, ambient: NDArray[np.float64], prepass: bool) -> int:
         """Draw each mesh lit (``light``: the lit program's light defines); after a depth
-        pre-pass each pixel is shaded once."""
+        pre-pass each pixel is shaded once. Batched where it can be: one multi-draw per
+        run of consecutive untextured meshes that need the same program (the scene's
+        draw order is kept: it decides ties at equal depth), textured ones one by one.
+        Returns the draw calls."""
         ctx, fbo = self.ctx, self._draw_fbo
         if prepass:  # the depth is there: shade each pixel once
             ctx.depth_func = "<="
             fbo.depth_mask = False
+        rows = work.rows
+        every_slot = work.slots() if rows is not None else None
+        n = len(meshes)
+        if every_slot is None or n == 0:
+            runs = [(0, n, None)]
+        else:
+            kind = np.fromiter((-1 if m.material.texture is not None else
+                                int(any(m.material.specular)) for m in meshes), np.intp, n)
+            cuts = (np.flatnonzero(kind[1:] != kind[:-1]) + 1).tolist()
+            runs = [(lo, hi, None if kind[lo] < 0 else bool(kind[lo]))
+                    for lo, hi in zip([0, *cuts], [*cuts, n], strict=True)]
+            slots = np.asarray(every_slot, np.float64)[shown]
+            self._deferred_pass.bind_materials()
+        draws = 0
         ready: set[int] = set()
-        for node, mv, nm in zip(meshes, gl_bytes_each(model_views),
-                                gl_bytes_each(normal_matrices), strict=True):
-            m = node.material
-            prog = self._lit_program(*light, any(m.specular), m.texture is not None)
-            if id(prog) not in ready:
+        for lo, hi, specular in runs:
+            if specular is not None:    # batched (rows and slots are set)
+                prog = self._lit_program(*light, specular, False, batched=True)
                 prog["u_projection"].write(proj)
                 prog["u_clamp"].value = self.mode == "ldr"
-                ready.add(id(prog))
-            if "u_normal_matrix" in prog.extra["names"]:
-                prog["u_normal_matrix"].write(nm)
-            self._set_material(prog, node, ambient)
-            prog["u_model_view"].write(mv)
-            self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
+                draws += self._batch.draw(prog, rows[shown[lo:hi]], model_views[lo:hi],
+                                          normal_matrices[lo:hi], slots[lo:hi])
+                continue
+            for node, mv, nm in zip(meshes[lo:hi], gl_bytes_each(model_views[lo:hi]),
+                                    gl_bytes_each(normal_matrices[lo:hi]), strict=True):
+                m = node.material
+                prog = self._lit_program(*light, any(m.specular), m.texture is not None)
+                if id(prog) not in ready:
+                    prog["u_projection"].write(proj)
+                    prog["u_clamp"].value = self.mode == "ldr"
+                    ready.add(id(prog))
+                if "u_normal_matrix" in prog.extra["names"]:
+                    prog["u_normal_matrix"].write(nm)
+                self._set_material(prog, node, ambient)
+                prog["u_model_view"].write(mv)
+                self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
+                draws += 1
         if prepass:
             ctx.depth_func = "<"
             fbo.depth_mask = True
+        return draws
 
     def _set_material(self, prog: moderngl.Program, node: MeshNode,
                       scene_ambient: NDArray[np.float64]) -> None:
@@ -734,7 +796,8 @@ class Renderer:
     def gl_objects(self) -> list[tuple[str, int]]:
         """``(type name, GL name)`` of every live GL object this renderer owns (for leak
         checks; the context itself is not listed)."""
-        objs: list[Any] = [*self._objects, *self._cache.objects(), *self._lit.values()]
+        objs: list[Any] = [*self._objects, *self._cache.objects(), *self._lit.values(),
+                           *self._batch.objects()]
         if self._ubo is not None:
             objs.append(self._ubo)
         return [(type(o).__name__, int(o.glo)) for o in objs]
@@ -753,6 +816,7 @@ class Renderer:
             return
         make_current(self.ctx)
         self._cache.release()
+        self._batch.release()
         for prog in self._lit.values():
             prog.release()
         self._lit.clear()
