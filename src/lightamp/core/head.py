@@ -7,29 +7,87 @@ an HMD profile or a stereo rig (:mod:`lightamp.core.view`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .checks import finite_vector, unit_vector
+from .checks import finite_vector
 from .pose import Pose
-from .transforms import look_rotation, quat_from_matrix, quat_to_matrix
+from .transforms import look_rotation, look_rows, quat_from_matrix, quat_from_rows
 
 Array = NDArray[np.float64]
+
+
+def _floats(value: ArrayLike, n: int, item: str, name: str) -> tuple[float, ...]:
+    """``value`` as ``n`` finite Python floats, with :func:`finite_vector`'s errors.
+
+    Plain floats: a head is built every frame, and numpy's per-call cost on a 3-vector
+    (``isfinite``, ``norm``) is many times the arithmetic."""
+    try:
+        if isinstance(value, np.ndarray) and value.shape == (n,):
+            v = tuple(value.astype(np.float64, copy=False).tolist())
+        elif isinstance(value, (tuple, list)) and len(value) == n:
+            v = tuple(float(c) for c in value)
+        else:
+            v = tuple(finite_vector(value, n, item, name).tolist())
+    except (TypeError, ValueError):
+        v = tuple(finite_vector(value, n, item, name).tolist())  # its error, or its reading
+    for c in v:
+        if not math.isfinite(c):
+            raise ValueError(f"{item}: {name} must be finite, got {v}")
+    return v
+
+
+def _unit(value: ArrayLike, n: int, item: str, name: str, what: str,
+          min_norm: float) -> tuple[float, ...]:
+    """:func:`~lightamp.core.checks.unit_vector` in plain floats: scaled by the largest
+    component first, so any finite magnitude normalises; its errors."""
+    v = _floats(value, n, item, name)
+    m = max(map(abs, v))
+    if m > 0.0:
+        w = [c / m for c in v]
+        norm_w = math.sqrt(sum(c * c for c in w))
+        if m * norm_w >= min_norm:
+            return tuple(c / norm_w for c in w)
+    raise ValueError(f"{item}: {name} must be a non-zero {what}, got {v}")
+
+
+def _unit_quaternion(value: ArrayLike, item: str, name: str) -> tuple[float, ...]:
+    return _unit(value, 4, item, name, "quaternion (x, y, z, w)", 1e-9)
+
+
+def _unit_direction(value: ArrayLike, item: str, name: str) -> tuple[float, ...]:
+    return _unit(value, 3, item, name, "direction", 1e-12)
+
+
+def _rotation(x: float, y: float, z: float, w: float) -> tuple[tuple[float, ...], ...]:
+    """Rows of the rotation matrix of the unit quaternion ``(x, y, z, w)``."""
+    xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    return ((1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)),
+            (2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)),
+            (2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)))
+
+
+def _frozen(values: object) -> Array:
+    a = np.array(values, dtype=np.float64)
+    a.flags.writeable = False
+    return a
 
 
 def unit_quaternion(value: ArrayLike, item: str, name: str) -> Array:
     """``value`` as a unit quaternion ``(x, y, z, w)``; ``ValueError`` naming ``name``
     for anything that is not four finite numbers of non-zero length (any magnitude
     normalises: see :func:`~lightamp.core.checks.unit_vector`)."""
-    return unit_vector(value, 4, item, name, what="quaternion (x, y, z, w)", min_norm=1e-9)
+    return np.array(_unit_quaternion(value, item, name))
 
 
 def unit_direction(value: ArrayLike, item: str, name: str) -> Array:
     """``value`` as a unit 3-vector; ``ValueError`` naming ``name`` if it is not three
     finite numbers of non-zero length."""
-    return unit_vector(value, 3, item, name)
+    return np.array(_unit_direction(value, item, name))
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,31 +116,32 @@ class Head:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "position", finite_vector(self.position, 3, "head", "position"))
-        set_(self, "orientation", unit_quaternion(self.orientation, "head", "orientation"))
+        set_(self, "position", _frozen(_floats(self.position, 3, "head", "position")))
+        x, y, z, w = _unit_quaternion(self.orientation, "head", "orientation")
+        set_(self, "orientation", _frozen((x, y, z, w)))
         if self.gaze is not None:
-            set_(self, "gaze", unit_direction(self.gaze, "head", "gaze"))
-        set_(self, "rotation", quat_to_matrix(self.orientation))
-        for a in (self.position, self.orientation, self.gaze, self.rotation):
-            if a is not None:
-                a.flags.writeable = False
+            set_(self, "gaze", _frozen(_unit_direction(self.gaze, "head", "gaze")))
+        set_(self, "rotation", _frozen(_rotation(x, y, z, w)))
 
     @classmethod
     def looking(cls, position: ArrayLike, forward: ArrayLike,
                 up: ArrayLike = (0.0, 1.0, 0.0), gaze: ArrayLike | None = None) -> Head:
         """A head at ``position`` looking along ``forward`` with ``up`` as near to its +Y
         as it can be (world directions; ``up`` parallel to ``forward`` picks another)."""
-        f = unit_direction(forward, "head", "forward")
-        u = finite_vector(up, 3, "head", "up")
-        return cls(position, quat_from_matrix(look_rotation(f, u)), gaze)
+        f = _unit_direction(forward, "head", "forward")
+        u = _floats(up, 3, "head", "up")
+        return cls(position, quat_from_rows(look_rows(f, u)), gaze)
 
     @classmethod
     def from_pose(cls, pose: Pose) -> Head:
         """The head of a tracker sample: its pose, and its gaze (head coordinates) turned
         into world."""
-        rotation = quat_to_matrix(pose.orientation)
-        gaze = None if pose.gaze is None else rotation @ np.asarray(pose.gaze, np.float64)
-        return cls(pose.position, pose.orientation, gaze)
+        if pose.gaze is None:
+            return cls(pose.position, pose.orientation)
+        rows = _rotation(*_unit_quaternion(pose.orientation, "head", "orientation"))
+        g = _floats(pose.gaze, 3, "head", "gaze")
+        return cls(pose.position, pose.orientation,
+                   tuple(r[0] * g[0] + r[1] * g[1] + r[2] * g[2] for r in rows))
 
     @classmethod
     def from_matrix(cls, matrix: ArrayLike, gaze: ArrayLike | None = None) -> Head:

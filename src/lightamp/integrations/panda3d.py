@@ -50,6 +50,7 @@ from __future__ import annotations
 import logging
 import math
 import operator
+from collections import deque
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -65,6 +66,7 @@ from panda3d.core import (
     GeomVertexData,
     GeomVertexFormat,
     GeomVertexWriter,
+    Light,
     NodePath,
     PandaNode,
     PointLight,
@@ -73,7 +75,8 @@ from panda3d.core import (
 )
 
 from ..core.amplifier import Amplifier
-from .engine_lights import CameraHead, EngineLights, LightGains
+from ..core.head import Head
+from .engine_lights import EngineLights, LightGains
 
 __all__ = ["LightGains", "PandaAmplification", "attach", "to_lightamp", "from_lightamp"]
 
@@ -236,7 +239,6 @@ class PandaAmplification:
         self._keys = [node.this for node in self._lights]
         self._index = {key: i for i, key in enumerate(self._keys)}
         self._base = np.array(bases, np.float64).reshape(-1, 4)
-        self._alpha = self._base[:, 3].tolist()
         self._written = self._base[:, :3].copy()
         self._local_dir = np.array(local, np.float64).reshape(-1, 3)
         # lights whose axis is not the lens's default +Y (directional lights, a lens with
@@ -276,25 +278,24 @@ class PandaAmplification:
         self.step(float(ClockObject.getGlobalClock().getDt()))
         return task.cont
 
-    def head(self) -> CameraHead:
-        """This frame's head: the camera's net position and +Y axis, in lightamp's frame,
-        and the gaze (if any)."""
+    def head(self) -> Head:
+        """This frame's head: the camera's net position and lens axes (view along, up), in
+        lightamp's frame, and the gaze (if any)."""
         mat = self.camera.getNetTransform().getMat()
         px, py, pz = mat.getRow3(3)
         node = self.camera.node()
-        view = node.getLens().getViewVector() if hasattr(node, "getLens") else (0, 1, 0)
-        fx, fy, fz = mat.xformVec(view)
+        lens = node.getLens() if hasattr(node, "getLens") else None
+        fx, fy, fz = mat.xformVec(lens.getViewVector() if lens else (0, 1, 0))
+        ux, uy, uz = mat.xformVec(lens.getUpVector() if lens else (0, 0, 1))
         n = math.sqrt(fx * fx + fy * fy + fz * fz)
-        if not (math.isfinite(n + px + py + pz) and n > 1e-12):
+        if not (math.isfinite(n + px + py + pz + ux + uy + uz) and n > 1e-12):
             raise ValueError("lightamp: camera has a zero or non-finite pose")
         gaze = self.gaze() if callable(self.gaze) else self.gaze
-        if gaze is not None:
-            g = to_lightamp(gaze)
-            gn = math.sqrt(float(g @ g))
-            if not (math.isfinite(gn) and gn > 1e-12):
-                raise ValueError(f"lightamp: gaze must be a finite non-zero vector, got {gaze}")
-            gaze = g / gn
-        return CameraHead(np.array((px, pz, -py)), np.array((fx / n, fz / n, -fy / n)), gaze)
+        try:
+            return Head.looking((px, pz, -py), (fx, fz, -fy), (ux, uz, -uy),
+                                None if gaze is None else to_lightamp(gaze))
+        except ValueError as exc:
+            raise ValueError(f"lightamp: camera: {exc}") from None
 
     def step(self, dt: float = 1 / 60) -> NDArray[np.float64]:
         """Read the lights and camera, amplify once, write the colours; the task calls it
@@ -361,8 +362,11 @@ class PandaAmplification:
                 self._local_m[moved_l] = _matrices([local[i].getMat() for i in moved_l])
             if moved_p:
                 self._parent_m[moved_p] = _matrices([parents[i].getMat() for i in moved_p])
-            moved = np.flatnonzero(np.isin(self._parent_of, moved_p))
-            moved = np.union1d(moved, np.asarray(moved_l, np.intp)).astype(np.intp)
+            parent_moved = np.zeros(len(parent_keys), bool)
+            parent_moved[moved_p] = True
+            light_moved = parent_moved[self._parent_of]
+            light_moved[moved_l] = True
+            moved = np.flatnonzero(light_moved)
         self._matrices[moved] = np.matmul(self._local_m[moved],
                                           self._parent_m[self._parent_of[moved]])
         self._held = (local, parents)
@@ -374,9 +378,13 @@ class PandaAmplification:
         colour = self._base[:, :3] * factor[:, None]
         changed = np.flatnonzero((colour != self._written).any(axis=1))
         if changed.size:
-            nodes, alpha = self._lights, self._alpha
-            for i, (r, g, b) in zip(changed.tolist(), colour[changed].tolist(), strict=True):
-                nodes[i].setColor((r, g, b, alpha[i]))
+            rows = self._base[changed]                 # alpha kept, r, g, b replaced
+            rows[:, :3] = colour[changed]
+            nodes = operator.itemgetter(*changed.tolist())(self._lights)
+            # map over the unbound method: no Python frame per light (a 1,000-light frame
+            # with the camera turning writes ~600)
+            deque(map(Light.setColor, nodes if changed.size > 1 else (nodes,),
+                      map(tuple, rows.tolist())), maxlen=0)
             self._written[changed] = colour[changed]
 
     # --- beams and detaching -----------------------------------------------------------

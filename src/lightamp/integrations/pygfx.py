@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import logging
 import math
+import operator
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -49,10 +50,12 @@ import pylinalg as la
 from numpy.typing import ArrayLike, NDArray
 
 from ..core.amplifier import Amplifier
-from .engine_lights import CameraHead, EngineLights, LightGains
+from ..core.head import Head
+from .engine_lights import EngineLights, LightGains
 
 __all__ = ["LightGains", "PygfxAmplification", "attach", "beam", "place_beam"]
 
+_LAST_MODIFIED = operator.attrgetter("last_modified")
 log = logging.getLogger("lightamp.integrations.pygfx")
 Array = NDArray[np.float64]
 
@@ -142,6 +145,8 @@ class PygfxAmplification:
         self._buffers = [light.uniform_buffer for light in found]
         self._oriented = [i for i, k in enumerate(kinds) if k != "point"]
         self._targets = [found[i].target for i in self._oriented]
+        self._worlds = [light.world for light in found]       # kept: pygfx never swaps them
+        self._target_worlds = [t.world for t in self._targets]
         self._on_camera = [j for j, i in enumerate(self._oriented)
                            if isinstance(found[i].parent, gfx.Camera)]
         n = len(found)
@@ -170,39 +175,40 @@ class PygfxAmplification:
     def _before_render(self, event: Any) -> None:
         self.update()
 
-    def head(self) -> CameraHead:
-        """This frame's head: the camera's world position and −Z axis, and the gaze."""
+    def head(self) -> Head:
+        """This frame's head: the camera's world position, −Z and +Y axes, and the gaze."""
         m = self.camera.world.matrix
-        forward = -np.asarray(m[:3, 2], np.float64)
-        n = math.sqrt(float(forward @ forward))
-        if not (math.isfinite(n) and n > 1e-12):
-            raise ValueError("lightamp: camera has a zero or non-finite forward axis")
+        if not np.isfinite(m).all():
+            raise ValueError("lightamp: camera has a zero or non-finite pose")
         gaze = self.gaze() if callable(self.gaze) else self.gaze
-        if gaze is not None:
-            g = np.asarray(gaze, np.float64).reshape(3)
-            gn = math.sqrt(float(g @ g))
-            if not (math.isfinite(gn) and gn > 1e-12):
-                raise ValueError(f"lightamp: gaze must be a finite non-zero vector, got {gaze}")
-            gaze = g / gn
-        return CameraHead(np.array(m[:3, 3], np.float64), forward / n, gaze)
+        try:
+            return Head.looking(m[:3, 3], -m[:3, 2], m[:3, 1], gaze)
+        except ValueError as exc:
+            raise ValueError(f"lightamp: camera: {exc}") from None
 
     def _read_geometry(self) -> None:
-        """World positions and directions, reading matrices only where they changed."""
-        lights = self.lights_found
-        stamp = np.fromiter((light.world.last_modified for light in lights), np.int64,
-                            len(lights))
+        """World positions and directions, reading matrices only where they changed (each
+        transform's ``last_modified`` moves when it or a parent changed)."""
+        worlds = self._worlds
+        stamp = np.fromiter(map(_LAST_MODIFIED, worlds), np.int64, len(worlds))
         moved = stamp != self._stamp
         self._stamp = stamp
-        for i in np.flatnonzero(moved).tolist():
-            self._position[i] = lights[i].world.matrix[:3, 3]
+        idx = np.flatnonzero(moved).tolist()
+        if idx:
+            self._position[idx] = np.array([worlds[i].matrix for i in idx])[:, :3, 3]
         if not self._oriented:
             return
-        t_stamp = np.fromiter((t.world.last_modified for t in self._targets), np.int64,
-                              len(self._targets))
+        targets = self._target_worlds
+        t_stamp = np.fromiter(map(_LAST_MODIFIED, targets), np.int64, len(targets))
         again = (t_stamp != self._target_stamp) | moved[self._oriented]
-        again[self._on_camera] = True
+        again[self._on_camera] = False
         self._target_stamp = t_stamp
-        for j in np.flatnonzero(again).tolist():
+        js = np.flatnonzero(again).tolist()
+        if js:
+            lights = np.asarray(self._oriented)[js]
+            aim = np.array([targets[j].matrix for j in js])[:, :3, 3]
+            self._direction[lights] = aim - self._position[lights]
+        for j in self._on_camera:                    # pygfx: follows the camera's view
             i = self._oriented[j]
             self._direction[i] = self._aim_point(j) - self._position[i]
 
