@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..core.amplifier import Amplifier
 from ..core.head import Head
@@ -142,3 +142,46 @@ class EngineLights:
             factor = np.where(self._bad, 1.0, factor)
         self.factor = factor
         return factor
+
+
+class EngineAttachment:
+    """What both engine attachments share: the lights they refused, the camera's problem,
+    the app's gaze, and one amplification per frame for the engine camera's head.
+
+    A subclass sets ``lights``, ``amplifier``, ``gaze`` and ``refused`` and defines
+    ``head()`` (the camera's head in lightamp's frame; ``ValueError`` for an unusable pose).
+    """
+
+    lights: EngineLights
+    amplifier: Amplifier
+    gaze: ArrayLike | Callable[[], ArrayLike] | None
+    refused: dict[str, str]
+    _camera_problem: str | None = None
+
+    def _app_gaze(self) -> ArrayLike | None:
+        """The gaze the app gave (a direction, or a function called each frame), or ``None``."""
+        return self.gaze() if callable(self.gaze) else self.gaze
+
+    def _refuse(self, name: str, why: str) -> None:
+        if self.refused.get(name) != why:
+            log.warning("lightamp: light %r refused: %s", name, why)
+        self.refused[name] = why
+
+    @property
+    def problems(self) -> dict[str, str]:
+        """Light name (or ``"camera"``) → why it is refused or left at its base now."""
+        out = {**self.refused, **self.lights.problems}
+        if self._camera_problem:
+            out["camera"] = self._camera_problem
+        return out
+
+    def _amplify(self, dt: float) -> Array | None:
+        """This frame's factors for the camera's head, or ``None`` (the reason kept for
+        :attr:`problems`) when the camera has no usable pose."""
+        try:
+            head = self.head()
+        except ValueError as exc:
+            self._camera_problem = str(exc)
+            return None
+        self._camera_problem = None
+        return self.lights.update(self.amplifier, head, dt)

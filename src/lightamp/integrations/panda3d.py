@@ -76,7 +76,7 @@ from panda3d.core import (
 
 from ..core.amplifier import Amplifier
 from ..core.head import Head
-from .engine_lights import EngineLights, LightGains
+from .engine_lights import EngineAttachment, EngineLights, LightGains
 
 __all__ = ["LightGains", "PandaAmplification", "attach", "to_lightamp", "from_lightamp"]
 
@@ -131,7 +131,7 @@ def _matrices(mats: list[Any]) -> NDArray[np.float64]:
     return np.asarray(PTA_LMatrix4f(mats), np.float64)
 
 
-class PandaAmplification:
+class PandaAmplification(EngineAttachment):
     """The amplifier attached to a Panda3D app (see the module docstring); made by
     :func:`attach`.
 
@@ -165,7 +165,6 @@ class PandaAmplification:
         self.rescan_frames = max(1, int(rescan_frames))
         self.frames = 0
         self.refused: dict[str, str] = {}
-        self._camera_problem: str | None = None
         self.paths: list[NodePath] = []
         self._lights: list[Any] = []                 # the light nodes (set_color)
         self._keys: list[int] = []                   # their C++ pointers
@@ -260,19 +259,6 @@ class PandaAmplification:
         now = [tuple(node.getColor()) for node in self._lights]
         return now == [tuple(r) for r in self._written_f32().tolist()]
 
-    def _refuse(self, name: str, why: str) -> None:
-        if self.refused.get(name) != why:
-            log.warning("lightamp: light %r refused: %s", name, why)
-        self.refused[name] = why
-
-    @property
-    def problems(self) -> dict[str, str]:
-        """Light name (or ``"camera"``) → why it is refused or left at its base now."""
-        out = {**self.refused, **self.lights.problems}
-        if self._camera_problem:
-            out["camera"] = self._camera_problem
-        return out
-
     # --- each frame ------------------------------------------------------------------
     def _step_task(self, task: Any) -> int:
         self.step(float(ClockObject.getGlobalClock().getDt()))
@@ -290,7 +276,7 @@ class PandaAmplification:
         n = math.sqrt(fx * fx + fy * fy + fz * fz)
         if not (math.isfinite(n + px + py + pz + ux + uy + uz) and n > 1e-12):
             raise ValueError("lightamp: camera has a zero or non-finite pose")
-        gaze = self.gaze() if callable(self.gaze) else self.gaze
+        gaze = self._app_gaze()
         try:
             return Head.looking((px, pz, -py), (fx, fz, -fy), (ux, uz, -uy),
                                 None if gaze is None else to_lightamp(gaze))
@@ -317,13 +303,9 @@ class PandaAmplification:
             d = np.einsum("ni,nij->nj", self._local_dir[k], m[k, :3, :3])
             world[k, 3:] = d[:, AXES] * SIGNS
         self.lights.place(world[:, :3], world[:, 3:])
-        try:
-            head = self.head()
-        except ValueError as exc:
-            self._camera_problem = str(exc)
+        factor = self._amplify(dt)
+        if factor is None:
             return self.factor
-        self._camera_problem = None
-        factor = self.lights.update(self.amplifier, head, dt)
         self._write(factor)
         self.factor = factor
         self.frames += 1

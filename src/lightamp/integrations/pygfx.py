@@ -51,7 +51,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..core.amplifier import Amplifier
 from ..core.head import Head
-from .engine_lights import EngineLights, LightGains
+from .engine_lights import EngineAttachment, EngineLights, LightGains
 
 __all__ = ["LightGains", "PygfxAmplification", "attach", "beam", "place_beam"]
 
@@ -62,7 +62,7 @@ Array = NDArray[np.float64]
 _KINDS = {gfx.PointLight: "point", gfx.SpotLight: "spot", gfx.DirectionalLight: "directional"}
 
 
-class PygfxAmplification:
+class PygfxAmplification(EngineAttachment):
     """The amplifier attached to a pygfx scene (see the module docstring); made by
     :func:`attach`.
 
@@ -93,7 +93,6 @@ class PygfxAmplification:
         self.rescan_frames = max(1, int(rescan_frames))
         self.frames = 0
         self.refused: dict[str, str] = {}
-        self._camera_problem: str | None = None
         self.lights_found: list[gfx.Light] = []
         self._known: dict[int, tuple[gfx.Light, float]] = {}   # id → (light, base)
         self._written = np.zeros(0)
@@ -158,19 +157,6 @@ class PygfxAmplification:
         self.factor = np.ones(n)
         self._since_scan = 0
 
-    def _refuse(self, name: str, why: str) -> None:
-        if self.refused.get(name) != why:
-            log.warning("lightamp: light %r refused: %s", name, why)
-        self.refused[name] = why
-
-    @property
-    def problems(self) -> dict[str, str]:
-        """Light name (or ``"camera"``) → why it is refused or left at its base now."""
-        out = {**self.refused, **self.lights.problems}
-        if self._camera_problem:
-            out["camera"] = self._camera_problem
-        return out
-
     # --- each frame ------------------------------------------------------------------
     def _before_render(self, event: Any) -> None:
         self.update()
@@ -180,7 +166,7 @@ class PygfxAmplification:
         m = self.camera.world.matrix
         if not np.isfinite(m).all():
             raise ValueError("lightamp: camera has a zero or non-finite pose")
-        gaze = self.gaze() if callable(self.gaze) else self.gaze
+        gaze = self._app_gaze()
         try:
             return Head.looking(m[:3, 3], -m[:3, 2], m[:3, 1], gaze)
         except ValueError as exc:
@@ -234,13 +220,9 @@ class PygfxAmplification:
             self.refresh()
         self._read_geometry()
         self.lights.place(self._position, self._direction)
-        try:
-            head = self.head()
-        except ValueError as exc:
-            self._camera_problem = str(exc)
+        factor = self._amplify(dt)
+        if factor is None:
             return self.factor
-        self._camera_problem = None
-        factor = self.lights.update(self.amplifier, head, dt)
         value = self._base * factor
         changed = np.flatnonzero(value != self._written)
         if changed.size:
