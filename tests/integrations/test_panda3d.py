@@ -422,3 +422,57 @@ def test_a_lens_view_vector_sets_the_spot_axis_and_the_gaze(showbase, panda_root
         amp.detach()
     finally:
         lens.setViewVector((0, 1, 0), (0, 0, 1))
+
+
+def test_unchanged_frames_are_skipped_but_every_change_is_seen(showbase, panda_root):
+    """A frame with nothing moved reuses the last reads; a light's own transform, its
+    parent's, the camera's lens axes and the camera's pose are each seen the next frame."""
+    base = showbase
+    holder = panda_root.attachNewNode("holder")
+    lamp = holder.attachNewNode(Spotlight("lamp"))
+    lamp.setPos(1, 2, 3)
+    base.render.setLight(lamp)
+    look_at_lamp(base)
+    amp = attach(base, root=panda_root)
+    try:
+        amp.step()
+        head, before = amp.head(), amp.lights.set.geometry.copy()
+        amp.step()
+        assert amp.head() is head                       # nothing moved: reused
+        assert np.array_equal(amp.lights.set.geometry, before)
+
+        lamp.setPos(1, 2, 4)                            # the light's own transform
+        amp.step()
+        assert np.allclose(amp.lights.set.position[0], to_lightamp((1, 2, 4)), atol=1e-6)
+        holder.setPos(0, 0, 1)                          # its parent's
+        amp.step()
+        assert np.allclose(amp.lights.set.position[0], to_lightamp((1, 2, 5)), atol=1e-6)
+        lamp.setHpr(90, 0, 0)                           # turned: +Y becomes −X
+        amp.step()
+        assert np.allclose(amp.lights.set.direction[0], to_lightamp((-1, 0, 0)), atol=1e-6)
+
+        base.camLens.setViewVector((1, 0, 0), (0, 0, 1))  # the lens, camera unmoved
+        amp.step()
+        g = np.array(base.render.getRelativeVector(base.cam, (1, 0, 0)))
+        assert np.allclose(amp.head().forward, to_lightamp(g), atol=1e-6)
+        base.camLens.setViewVector((0, 1, 0), (0, 0, 1))
+        base.camera.setH(30)                            # the camera's pose
+        amp.step()
+        g = camera_gaze(base)
+        assert np.allclose(amp.head().forward, to_lightamp(g / np.linalg.norm(g)), atol=1e-6)
+        base.camera.setScale(1, 2, 0.5)                 # sheared by a non-uniform scale
+        base.camera.setR(20)
+        amp.step()
+        g = camera_gaze(base)
+        assert np.allclose(amp.head().forward, to_lightamp(g / np.linalg.norm(g)), atol=1e-6)
+        base.camera.setScale(0)                         # no pose: said, lights kept
+        amp.step()
+        assert "camera" in amp.problems
+        base.camera.setScale(1)
+        amp.step()
+        assert "camera" not in amp.problems
+    finally:
+        base.camera.setScale(1)
+        base.camera.setHpr(0, 0, 0)
+        base.camLens.setViewVector((0, 1, 0), (0, 0, 1))
+        amp.detach()

@@ -87,6 +87,7 @@ class EngineLights:
         self._positional = kind != DIRECTIONAL
         self._oriented = kind != POINT
         self._unoriented = (~self._oriented).astype(np.float64)
+        self._oriented_f = self._oriented.astype(np.float64)
         self._no_light = np.zeros(n, bool)            # "no light is unusable"
         self._bad = self._no_light
         self.problems: dict[str, str] = {}
@@ -112,8 +113,9 @@ class EngineLights:
             direction = np.where(bad[:, None], (0.0, 0.0, -1.0), direction)
             norm2 = np.where(bad, 1.0, norm2)
         np.multiply(position.T, self._positional, out=g[3:6])
-        np.divide(direction.T, np.sqrt(norm2), out=g[0:3])
-        g[0:3] *= self._oriented
+        inv = np.sqrt(norm2)
+        np.divide(self._oriented_f, inv, out=inv)       # 1/|d|, 0 for rows without one
+        np.multiply(direction.T, inv, out=g[0:3])
         if not fine or self._bad is not self._no_light:
             self._report(bad, raw)
         self._bad = bad if bad.any() else self._no_light

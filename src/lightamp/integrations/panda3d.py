@@ -67,10 +67,12 @@ from panda3d.core import (
     GeomVertexFormat,
     GeomVertexWriter,
     Light,
+    LVector3f,
     NodePath,
     PandaNode,
     PointLight,
     PTA_LMatrix4f,
+    PTA_LVecBase4f,
     Spotlight,
 )
 
@@ -121,7 +123,14 @@ _ROW3_ROW1 = np.array([12 + a for a in AXES] + [4 + a for a in AXES])
 _SIGNS6 = np.tile(SIGNS, 2)
 
 
-_THIS = operator.attrgetter("this")
+_VIEW, _UP = LVector3f(0, 1, 0), LVector3f(0, 0, 1)     # a lens's default axes
+
+
+def _changed(now: list[Any], before: list[Any], same: bool) -> NDArray[np.intp]:
+    """Indices where two equally long lists of TransformStates differ."""
+    if same:
+        return np.zeros(0, np.intp)
+    return np.flatnonzero(np.fromiter(map(operator.ne, now, before), bool, len(now)))
 
 
 def _matrices(mats: list[Any]) -> NDArray[np.float64]:
@@ -175,6 +184,8 @@ class PandaAmplification(EngineAttachment):
         self._known: dict[int, tuple[Any, tuple[float, ...]]] = {}
         self._beams: list[tuple[NodePath, NodePath]] = []
         self._since_scan = 0
+        self._head: Head | None = None
+        self._head_key: tuple[Any, ...] | None = None  # camera state, lens axes of _head
         self.refresh()
         self._task = base.taskMgr.add(self._step_task, "lightamp-amplify", sort=sort)
         self.attached = True
@@ -232,9 +243,13 @@ class PandaAmplification(EngineAttachment):
                 self._parents.append(pp)
         self._parent_of = np.array([where[pp.node().this] for pp in parent_paths],
                                    np.intp).reshape(-1)
-        self._local_keys: list[int] = []
-        self._parent_keys: list[int] = []
+        self._local_states: list[Any] = []            # held: see _world_matrices
+        self._parent_states: list[Any] = []
         self._matrices = np.zeros((len(paths), 4, 4))
+        self._colour = np.zeros((len(paths), 3))
+        #: the colours written, as Panda3D's float32 rows (a numpy view of them)
+        self._rgba_rows = PTA_LVecBase4f.emptyArray(len(paths))
+        self._rgba = np.asarray(self._rgba_rows).reshape(len(paths), 4)
         self._keys = [node.this for node in self._lights]
         self._index = {key: i for i, key in enumerate(self._keys)}
         self._base = np.array(bases, np.float64).reshape(-1, 4)
@@ -266,22 +281,41 @@ class PandaAmplification(EngineAttachment):
 
     def head(self) -> Head:
         """This frame's head: the camera's net position and lens axes (view along, up), in
-        lightamp's frame, and the gaze (if any)."""
-        mat = self.camera.getNetTransform().getMat()
-        px, py, pz = mat.getRow3(3)
+        lightamp's frame, and the gaze (if any). The same camera state, lens axes and no
+        app gaze: last frame's head (a ``Head`` is a value)."""
+        state = self.camera.getNetTransform()
         node = self.camera.node()
         lens = node.getLens() if hasattr(node, "getLens") else None
-        fx, fy, fz = mat.xformVec(lens.getViewVector() if lens else (0, 1, 0))
-        ux, uy, uz = mat.xformVec(lens.getUpVector() if lens else (0, 0, 1))
-        n = math.sqrt(fx * fx + fy * fy + fz * fz)
-        if not (math.isfinite(n + px + py + pz + ux + uy + uz) and n > 1e-12):
-            raise ValueError("lightamp: camera has a zero or non-finite pose")
+        view = lens.getViewVector() if lens else _VIEW
+        up = lens.getUpVector() if lens else _UP
         gaze = self._app_gaze()
+        key = (state, view, up)
+        if gaze is None and self._head_key is not None and key == self._head_key:
+            return self._head
+        g = None if gaze is None else to_lightamp(gaze)
         try:
-            return Head.looking((px, pz, -py), (fx, fz, -fy), (ux, uz, -uy),
-                                None if gaze is None else to_lightamp(gaze))
+            if (view == _VIEW and up == _UP and state.hasUniformScale()
+                    and not state.hasNonzeroShear() and state.getUniformScale() > 0):
+                # a rotation and a positive scale: Panda3D's own quaternion (r, i, j, k)
+                # of the camera's +Y-forward, +Z-up frame is the head's, axes converted
+                px, py, pz = state.getPos()
+                q = state.getQuat()
+                head = Head((px, pz, -py), (q.getI(), q.getK(), -q.getJ(), q.getR()), g)
+            else:                                   # sheared, mirrored or another lens axis
+                mat = state.getMat()
+                px, py, pz = mat.getRow3(3)
+                fx, fy, fz = mat.xformVec(view)
+                ux, uy, uz = mat.xformVec(up)
+                n = math.sqrt(fx * fx + fy * fy + fz * fz)
+                if not (math.isfinite(n + px + py + pz + ux + uy + uz) and n > 1e-12):
+                    raise ValueError("has a zero or non-finite pose")
+                head = Head.looking((px, pz, -py), (fx, fz, -fy), (ux, uz, -uy), g)
         except ValueError as exc:
             raise ValueError(f"lightamp: camera: {exc}") from None
+        # the lens returns views of its own vectors: the key keeps copies
+        self._head = head
+        self._head_key = (state, LVector3f(view), LVector3f(up)) if gaze is None else None
+        return head
 
     def step(self, dt: float = 1 / 60) -> NDArray[np.float64]:
         """Read the lights and camera, amplify once, write the colours; the task calls it
@@ -290,19 +324,20 @@ class PandaAmplification(EngineAttachment):
         if self._since_scan >= self.rescan_frames:
             self.refresh(force=False)
         try:
-            m = self._world_matrices()
+            m, moved = self._world_matrices()
         except AssertionError:                   # a light's node was removed: find again
             self._found_keys = None
             self.refresh()
-            m = self._world_matrices()
-        # world origin (row 3) and lens axis (row 1) of each light, converted in one take
-        world = np.take(m.reshape(-1, 16), _ROW3_ROW1, axis=1)
-        world *= _SIGNS6
-        if self._own_axis.size:
-            k = self._own_axis
-            d = np.einsum("ni,nij->nj", self._local_dir[k], m[k, :3, :3])
-            world[k, 3:] = d[:, AXES] * SIGNS
-        self.lights.place(world[:, :3], world[:, 3:])
+            m, moved = self._world_matrices()
+        if moved:                                # else the set already holds them
+            # world origin (row 3) and lens axis (row 1) of each light, in one take
+            world = np.take(m.reshape(-1, 16), _ROW3_ROW1, axis=1)
+            world *= _SIGNS6
+            if self._own_axis.size:
+                k = self._own_axis
+                d = np.einsum("ni,nij->nj", self._local_dir[k], m[k, :3, :3])
+                world[k, 3:] = d[:, AXES] * SIGNS
+            self.lights.place(world[:, :3], world[:, 3:])
         factor = self._amplify(dt)
         if factor is None:
             return self.factor
@@ -315,59 +350,68 @@ class PandaAmplification(EngineAttachment):
             beam.setColorScale(f, f, f, 1.0)
         return factor
 
-    def _world_matrices(self) -> NDArray[np.float64]:
-        """``(N, 4, 4)`` world matrices of the lights (row-vector convention).
+    def _world_matrices(self) -> tuple[NDArray[np.float64], bool]:
+        """``(N, 4, 4)`` world matrices of the lights (row-vector convention), and whether
+        any changed since the last call.
 
         Panda3D recomputes a net transform per query once anything in the graph moved
         (about 10 µs a light), so each light's *local* transform (``PandaNode`` keeps it:
         no path walk) is composed with its parent's net transform, read once per distinct
-        parent. TransformStates are immutable and shared: the same state object means
-        the same transform, so only lights whose local or parent state changed are
-        composed again (the states are held, so no pointer is reused). A light moved to
-        another parent is seen at the next rescan."""
+        parent. TransformStates are immutable and shared, and compare equal when they are
+        the same state (a pointer test) or the same transform: only lights whose local or
+        parent state changed are composed again (the states are held, so no pointer is
+        reused). A light moved to another parent is seen at the next rescan."""
         local = list(map(PandaNode.getTransform, self._lights))
-        local_keys = list(map(_THIS, local))
-        parents = [p.getNetTransform() for p in self._parents]
-        parent_keys = list(map(_THIS, parents))
-        if local_keys == self._local_keys and parent_keys == self._parent_keys:
-            return self._matrices
-        if len(local_keys) != len(self._local_keys):
+        parents = list(map(NodePath.getNetTransform, self._parents))
+        local_same = local == self._local_states
+        parents_same = parents == self._parent_states
+        if local_same and parents_same:
+            return self._matrices, False
+        if len(local) != len(self._local_states):
             self._local_m = _matrices([s.getMat() for s in local])
             self._parent_m = _matrices([s.getMat() for s in parents])
             moved = np.arange(len(local))
         else:
-            moved_l = [i for i, (a, b) in enumerate(zip(local_keys, self._local_keys,
-                                                        strict=True)) if a != b]
-            moved_p = [i for i, (a, b) in enumerate(zip(parent_keys, self._parent_keys,
-                                                        strict=True)) if a != b]
-            if moved_l:
-                self._local_m[moved_l] = _matrices([local[i].getMat() for i in moved_l])
-            if moved_p:
-                self._parent_m[moved_p] = _matrices([parents[i].getMat() for i in moved_p])
-            parent_moved = np.zeros(len(parent_keys), bool)
-            parent_moved[moved_p] = True
-            light_moved = parent_moved[self._parent_of]
-            light_moved[moved_l] = True
-            moved = np.flatnonzero(light_moved)
+            moved = _changed(local, self._local_states, local_same)
+            if moved.size:
+                self._local_m[moved] = _matrices([local[i].getMat() for i in moved.tolist()])
+            moved_p = _changed(parents, self._parent_states, parents_same)
+            if moved_p.size:
+                self._parent_m[moved_p] = _matrices([parents[i].getMat()
+                                                     for i in moved_p.tolist()])
+                parent_moved = np.zeros(len(parents), bool)
+                parent_moved[moved_p] = True
+                light_moved = parent_moved[self._parent_of]
+                light_moved[moved] = True
+                moved = np.flatnonzero(light_moved)
         self._matrices[moved] = np.matmul(self._local_m[moved],
                                           self._parent_m[self._parent_of[moved]])
-        self._held = (local, parents)
-        self._local_keys, self._parent_keys = local_keys, parent_keys
-        return self._matrices
+        self._local_states, self._parent_states = local, parents
+        return self._matrices, True
 
     def _write(self, factor: NDArray[np.float64]) -> None:
-        """``set_color(base × factor)`` for the lights whose colour changed."""
-        colour = self._base[:, :3] * factor[:, None]
+        """``set_color(base × factor)`` for the lights whose colour changed, the colours
+        passed through one float32 array (Panda3D keeps colours as float32)."""
+        colour = np.multiply(self._base[:, :3], factor[:, None], out=self._colour)
         changed = np.flatnonzero((colour != self._written).any(axis=1))
-        if changed.size:
-            rows = self._base[changed]                 # alpha kept, r, g, b replaced
-            rows[:, :3] = colour[changed]
+        k = changed.size
+        if not k:
+            return
+        rgba = self._rgba
+        if k == len(self._lights):
+            rgba[:, :3] = colour
+            rgba[:, 3] = self._base[:, 3]
+            nodes = self._lights
+            self._written[:] = colour
+        else:
+            rgba[:k, :3] = colour[changed]
+            rgba[:k, 3] = self._base[changed, 3]
             nodes = operator.itemgetter(*changed.tolist())(self._lights)
-            # map over the unbound method: no Python frame per light (a 1,000-light frame
-            # with the camera turning writes ~600)
-            deque(map(Light.setColor, nodes if changed.size > 1 else (nodes,),
-                      map(tuple, rows.tolist())), maxlen=0)
+            nodes = nodes if k > 1 else (nodes,)
             self._written[changed] = colour[changed]
+        # map over the unbound method: no Python frame per light; map stops after the k
+        # nodes, reading the first k rows of the array
+        deque(map(Light.setColor, nodes, self._rgba_rows), maxlen=0)
 
     # --- beams and detaching -----------------------------------------------------------
     def add_beam(self, light: NodePath, *, length: float = 30.0, radius: float | None = None,
