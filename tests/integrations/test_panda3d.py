@@ -321,6 +321,13 @@ def test_lights_added_and_removed_later(showbase, panda_root):
         late.removeNode()
         render(base, 3)
         assert "late" not in [p.getName() for p in amp.paths]
+        fixed = panda_root.attachNewNode(PointLight("fixed"))
+        fixed.node().setColor((-1, 0.1, 0.1, 1))
+        render(base, 2)
+        assert "fixed" in amp.problems
+        fixed.node().setColor((0.3, 0.1, 0.1, 1))    # the app fixes it: the next rescan
+        render(base, 2)
+        assert "fixed" in [p.getName() for p in amp.paths] and "fixed" not in amp.problems
     finally:
         amp.detach()
 

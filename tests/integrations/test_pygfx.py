@@ -365,3 +365,38 @@ def test_adaptation_paper_rule_and_app_gaze():
     assert f[amp.lights_found.index(bulb)] == pytest.approx(1 / S_F)   # 1 / max(s, s_f)
     amp.detach()
     assert bulb.intensity == 1.0 and lamp.intensity == np.float32(0.3)
+
+
+def test_rescans_keep_the_base_and_take_the_apps_changes():
+    """Periodic rescans leave an amplified light's base alone (pygfx rounds intensities
+    to float32: the written value is not the app's), take an intensity the app sets as
+    the new base, and accept a refused light once its values are fixed."""
+    scene = gfx.Scene()
+    camera = gfx.PerspectiveCamera(60, 1)
+    scene.add(camera)
+    lamp = gfx.PointLight(intensity=0.3)
+    lamp.name = "lamp"
+    lamp.local.position = (1.3, 0.2, -5)              # off-centre: a factor of no 2**k
+    scene.add(lamp)
+    bad = gfx.PointLight(intensity=-1.0)
+    bad.name = "bad"
+    scene.add(bad)
+    amp = attach(scene, camera, rescan_frames=3)
+    try:
+        for _ in range(20):
+            amp.update(1 / 60)
+        f = amp.factor[amp.lights.names.index("lamp")]
+        assert 1.05 < f < 1.95
+        assert lamp.intensity == pytest.approx(np.float32(0.3) * f, rel=1e-6)
+        lamp.intensity = 0.5                          # the app's own change
+        for _ in range(6):
+            amp.update(1 / 60)
+        assert lamp.intensity == pytest.approx(np.float32(0.5) * f, rel=1e-6)
+        assert "bad" in amp.problems
+        bad.intensity = 0.2                           # fixed by the app: taken next rescan
+        for _ in range(6):
+            amp.update(1 / 60)
+        assert "bad" in amp.lights.names and "bad" not in amp.problems
+    finally:
+        amp.detach()
+    assert lamp.intensity == np.float32(0.5) and bad.intensity == np.float32(0.2)

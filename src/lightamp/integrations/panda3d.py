@@ -178,6 +178,7 @@ class PandaAmplification(EngineAttachment):
         self._lights: list[Any] = []                 # the light nodes (set_color)
         self._keys: list[int] = []                   # their C++ pointers
         self._found_keys: list[int] | None = None    # every light node found, refused too
+        self._value_refused = False                  # one refused for its colour (may change)
         self._base = np.zeros((0, 4))                # base RGBA per light
         self._written = np.zeros((0, 3))             # RGB last written
         #: every light node seen (by its C++ pointer) → (node, base colour)
@@ -194,16 +195,19 @@ class PandaAmplification(EngineAttachment):
     def refresh(self, *, force: bool = True) -> None:
         """Find the root's lights again (added, removed, recoloured by the app). The
         periodic rescan (``force=False``) keeps everything when the same light nodes are
-        found with the colours last written; ``force`` re-reads all (refused ones too)."""
+        found with the colours last written and none was refused for its colour; ``force``
+        re-reads all."""
         found = (list(self.root.findAllMatches("**/+LightLensNode"))
                  + list(self.root.findAllMatches("**/+LightNode")))
         if not self.root.isEmpty() and _is_light(self.root.node()):
             found.insert(0, self.root)
         keys = [p.node().this for p in found]      # the C++ nodes (wrappers are new)
-        if not force and keys == self._found_keys and self._colours_kept():
+        if (not force and keys == self._found_keys and not self._value_refused
+                and self._colours_kept()):
             self._since_scan = 0                    # the same lights, as they were
             return
         paths, kinds, names, bases, local = [], [], [], [], []
+        self._value_refused = False
         last = dict(zip(self._keys, self._written_f32().tolist(), strict=True))
         seen = set()
         for path, key in zip(found, keys, strict=True):
@@ -223,6 +227,7 @@ class PandaAmplification(EngineAttachment):
             base_colour = self._known.get(key, (node, colour))[1]
             if not all(math.isfinite(c) and c >= 0 for c in base_colour[:3]):
                 self._refuse(name, f"colour must be finite and ≥ 0, got {base_colour[:3]}")
+                self._value_refused = True
                 continue
             self._known[key] = (node, base_colour)
             self.refused.pop(name, None)

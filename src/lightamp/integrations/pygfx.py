@@ -56,6 +56,7 @@ from .engine_lights import EngineAttachment, EngineLights, LightGains
 __all__ = ["LightGains", "PygfxAmplification", "attach", "beam", "place_beam"]
 
 _LAST_MODIFIED = operator.attrgetter("last_modified")
+_INTENSITY = operator.attrgetter("intensity")
 log = logging.getLogger("lightamp.integrations.pygfx")
 Array = NDArray[np.float64]
 
@@ -96,6 +97,8 @@ class PygfxAmplification(EngineAttachment):
         self.lights_found: list[gfx.Light] = []
         self._known: dict[int, tuple[gfx.Light, float]] = {}   # id → (light, base)
         self._written = np.zeros(0)
+        self._every: list[gfx.Light] = []          # every light found, refused ones too
+        self._value_refused = False                # one refused for its values (may change)
         self._beams: list[tuple[gfx.Mesh, gfx.Light, NDArray[np.float32]]] = []
         self._last_time: float | None = None
         self.refresh()
@@ -105,14 +108,22 @@ class PygfxAmplification(EngineAttachment):
         self.attached = True
 
     # --- finding lights --------------------------------------------------------------
-    def refresh(self) -> None:
-        """Find the scene's lights again (added, removed, changed by the app)."""
-        last = {id(light): w for light, w in zip(self.lights_found, self._written.tolist(),
-                                                 strict=True)}
+    def refresh(self, *, force: bool = True) -> None:
+        """Find the scene's lights again (added, removed, changed by the app). The periodic
+        rescan (``force=False``) keeps everything when the same lights are found with the
+        intensities last written and none was refused for its values; ``force`` re-reads
+        all."""
+        every = [obj for obj in self.scene.iter() if isinstance(obj, gfx.Light)]
+        # pygfx keeps intensities as float32: compare with what was written, so rounded
+        written = self._written.astype(np.float32).tolist()
+        if (not force and every == self._every and not self._value_refused
+                and list(map(_INTENSITY, self.lights_found)) == written):
+            self._since_scan = 0                    # the same lights, as they were
+            return
+        last = {id(light): w for light, w in zip(self.lights_found, written, strict=True)}
         found, kinds, names, bases = [], [], [], []
-        for obj in self.scene.iter():
-            if not isinstance(obj, gfx.Light):
-                continue
+        self._every, self._value_refused = every, False
+        for obj in every:
             name = obj.name or f"{type(obj).__name__}#{obj.id}"
             kind = _KINDS.get(type(obj))
             if kind is None:
@@ -127,9 +138,11 @@ class PygfxAmplification(EngineAttachment):
             rgb = obj.color.rgb
             if not (math.isfinite(base) and base >= 0):
                 self._refuse(name, f"intensity must be finite and ≥ 0, got {base}")
+                self._value_refused = True
                 continue
             if not all(math.isfinite(c) and c >= 0 for c in rgb):
                 self._refuse(name, f"colour must be finite and ≥ 0, got {rgb}")
+                self._value_refused = True
                 continue
             self._known[id(obj)] = (obj, base)
             self.refused.pop(name, None)
@@ -217,7 +230,7 @@ class PygfxAmplification(EngineAttachment):
         self._last_time = now
         self._since_scan += 1
         if self._since_scan >= self.rescan_frames:
-            self.refresh()
+            self.refresh(force=False)
         self._read_geometry()
         self.lights.place(self._position, self._direction)
         factor = self._amplify(dt)
