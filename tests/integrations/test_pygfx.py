@@ -400,3 +400,38 @@ def test_rescans_keep_the_base_and_take_the_apps_changes():
     finally:
         amp.detach()
     assert lamp.intensity == np.float32(0.5) and bad.intensity == np.float32(0.2)
+
+
+def test_unchanged_frames_are_skipped_but_every_change_is_seen():
+    """An update with nothing moved reuses the last reads; a light, its target, its
+    parent and the camera moving are each seen at the next update."""
+    scene = gfx.Scene()
+    camera = gfx.PerspectiveCamera(60, 1)
+    scene.add(camera)
+    holder = gfx.Group()
+    scene.add(holder)
+    spot = gfx.SpotLight()
+    spot.local.position = (1, 2, 3)
+    holder.add(spot)
+    scene.add(spot.target)
+    amp = attach(scene, camera)
+    try:
+        amp.update(1 / 60)
+        head, before = amp.head(), amp.lights.set.geometry.copy()
+        amp.update(1 / 60)
+        assert amp.head() is head
+        assert np.array_equal(amp.lights.set.geometry, before)
+        spot.local.position = (1, 2, 4)
+        amp.update(1 / 60)
+        assert np.allclose(amp.lights.set.position[0], (1, 2, 4))
+        holder.local.position = (0, 1, 0)
+        amp.update(1 / 60)
+        assert np.allclose(amp.lights.set.position[0], (1, 3, 4))
+        spot.target.local.position = (1, 3, 0)        # straight down −Z
+        amp.update(1 / 60)
+        assert np.allclose(amp.lights.set.direction[0], (0, 0, -1))
+        camera.local.position = (0, 0, 2)
+        amp.update(1 / 60)
+        assert np.allclose(amp.head().position, (0, 0, 2))
+    finally:
+        amp.detach()

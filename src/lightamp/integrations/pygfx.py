@@ -41,7 +41,10 @@ from __future__ import annotations
 import logging
 import math
 import operator
+import time
+from collections import deque
 from collections.abc import Callable, Mapping
+from itertools import repeat
 from typing import Any
 
 import numpy as np
@@ -101,6 +104,8 @@ class PygfxAmplification(EngineAttachment):
         self._value_refused = False                # one refused for its values (may change)
         self._beams: list[tuple[gfx.Mesh, gfx.Light, NDArray[np.float32]]] = []
         self._last_time: float | None = None
+        self._head: Head | None = None
+        self._head_stamp: int | None = None           # the camera's world stamp of _head
         self.refresh()
         self.renderer = renderer
         if renderer is not None:
@@ -166,6 +171,8 @@ class PygfxAmplification(EngineAttachment):
         self._direction = np.zeros((n, 3))
         self._stamp = np.full(n, -1, np.int64)
         self._target_stamp = np.full(len(self._oriented), -1, np.int64)
+        self._stamps: list[int] | None = None        # as lists: "nothing moved" in one test
+        self._target_stamps: list[int] | None = None
         self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
         self.factor = np.ones(n)
         self._since_scan = 0
@@ -175,30 +182,44 @@ class PygfxAmplification(EngineAttachment):
         self.update()
 
     def head(self) -> Head:
-        """This frame's head: the camera's world position, −Z and +Y axes, and the gaze."""
-        m = self.camera.world.matrix
-        if not np.isfinite(m).all():
-            raise ValueError("lightamp: camera has a zero or non-finite pose")
+        """This frame's head: the camera's world position, −Z and +Y axes, and the gaze.
+        The camera unmoved (its world ``last_modified``) and no app gaze: last frame's
+        head (a ``Head`` is a value)."""
+        world = self.camera.world
         gaze = self._app_gaze()
+        stamp = world.last_modified
+        if gaze is None and stamp == self._head_stamp:
+            return self._head
+        r0, r1, r2, _ = world.matrix.tolist()
+        if not math.isfinite(sum(r0) + sum(r1) + sum(r2)):
+            raise ValueError("lightamp: camera has a zero or non-finite pose")
         try:
-            return Head.looking(m[:3, 3], -m[:3, 2], m[:3, 1], gaze)
+            head = Head.looking((r0[3], r1[3], r2[3]), (-r0[2], -r1[2], -r2[2]),
+                                (r0[1], r1[1], r2[1]), gaze)
         except ValueError as exc:
             raise ValueError(f"lightamp: camera: {exc}") from None
+        self._head, self._head_stamp = head, (stamp if gaze is None else None)
+        return head
 
-    def _read_geometry(self) -> None:
+    def _read_geometry(self) -> bool:
         """World positions and directions, reading matrices only where they changed (each
-        transform's ``last_modified`` moves when it or a parent changed)."""
-        worlds = self._worlds
-        stamp = np.fromiter(map(_LAST_MODIFIED, worlds), np.int64, len(worlds))
+        transform's ``last_modified`` moves when it or a parent changed); whether any
+        did."""
+        worlds, targets = self._worlds, self._target_worlds
+        stamps = list(map(_LAST_MODIFIED, worlds))
+        target_stamps = list(map(_LAST_MODIFIED, targets))
+        if stamps == self._stamps and target_stamps == self._target_stamps:
+            return False                             # (a light on a camera moves with it)
+        stamp = np.array(stamps, np.int64).reshape(-1)
         moved = stamp != self._stamp
-        self._stamp = stamp
+        self._stamp, self._stamps = stamp, stamps
         idx = np.flatnonzero(moved).tolist()
         if idx:
             self._position[idx] = np.array([worlds[i].matrix for i in idx])[:, :3, 3]
+        self._target_stamps = target_stamps
         if not self._oriented:
-            return
-        targets = self._target_worlds
-        t_stamp = np.fromiter(map(_LAST_MODIFIED, targets), np.int64, len(targets))
+            return True
+        t_stamp = np.array(target_stamps, np.int64).reshape(-1)
         again = (t_stamp != self._target_stamp) | moved[self._oriented]
         again[self._on_camera] = False
         self._target_stamp = t_stamp
@@ -210,6 +231,7 @@ class PygfxAmplification(EngineAttachment):
         for j in self._on_camera:                    # pygfx: follows the camera's view
             i = self._oriented[j]
             self._direction[i] = self._aim_point(j) - self._position[i]
+        return True
 
     def _aim_point(self, j: int) -> Array:
         light = self.lights_found[self._oriented[j]]
@@ -222,8 +244,6 @@ class PygfxAmplification(EngineAttachment):
         """Read the lights and camera, amplify once, write the intensities (the
         ``before_render`` hook calls this; call it yourself without a renderer).
         ``dt`` defaults to the wall time since the last update (for adaptation)."""
-        import time
-
         now = time.perf_counter()
         if dt is None:
             dt = 0.0 if self._last_time is None else now - self._last_time
@@ -231,18 +251,25 @@ class PygfxAmplification(EngineAttachment):
         self._since_scan += 1
         if self._since_scan >= self.rescan_frames:
             self.refresh(force=False)
-        self._read_geometry()
-        self.lights.place(self._position, self._direction)
+        if self._read_geometry():                    # else the set already holds them
+            self.lights.place(self._position, self._direction)
         factor = self._amplify(dt)
         if factor is None:
             return self.factor
         value = self._base * factor
         changed = np.flatnonzero(value != self._written)
         if changed.size:
-            views, buffers = self._views, self._buffers
-            for i, v in zip(changed.tolist(), value[changed].tolist(), strict=True):
-                views[i][...] = v
-                buffers[i].update_full()
+            if changed.size == len(value):
+                views, buffers, values = self._views, self._buffers, value.tolist()
+            else:
+                pick = operator.itemgetter(*changed.tolist())
+                views, buffers = pick(self._views), pick(self._buffers)
+                values = value[changed].tolist()
+                if changed.size == 1:
+                    views, buffers = (views,), (buffers,)
+            # as the intensity setter does, mapped: no Python frame per light
+            deque(map(operator.setitem, views, repeat(Ellipsis), values), maxlen=0)
+            deque(map(gfx.Buffer.update_full, buffers), maxlen=0)
             self._written[changed] = value[changed]
         self.factor = factor
         self.frames += 1
