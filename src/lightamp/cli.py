@@ -191,23 +191,43 @@ def main(ctx: click.Context, debug: bool) -> None:
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
               help="Override a scenario key, e.g. --set video.fps=10 (repeatable).")
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
+@click.option("--scene", "scene_path", type=click.Path(dir_okay=False, path_type=Path),
+              default=None, metavar="SCENE.glb",
+              help="Your own glTF 2.0 scene (KHR_lights_punctual lights, as Blender exports "
+                   "it) instead of the helicopter: SCENE-figure.png, SCENE.mp4, "
+                   "SCENE-metrics.csv/png.")
+@click.option("--light-scale", type=click.FloatRange(min=0, min_open=True), default=1.0,
+              show_default=True, help="With --scene: multiply its light intensities.")
 def demo(config_path: Path | None, scenario: str | None, out_dir: Path, trace: Path | None,
-         stereo: bool | None, sets: tuple[str, ...], no_progress: bool) -> None:
+         stereo: bool | None, sets: tuple[str, ...], no_progress: bool,
+         scene_path: Path | None, light_scale: float) -> None:
     """Render the helicopter scenario: figure3.png, helicopter.mp4, metrics.csv/png
-    (--scenario flash-test: also the flash report with and without the governor)."""
+    (--scenario flash-test: also the flash report with and without the governor).
+
+    With --scene SCENE.glb: the same for your scene, its lights amplified, the head
+    turning across its brightest light."""
     from .scenarios import load_config, run_demo
     from .scenarios.config import scenario_path
     from .tracking import open_source
 
     if scenario and config_path:
         raise click.UsageError("give --config or --scenario, not both")
+    if scenario and scene_path:
+        raise click.UsageError("give --scenario or --scene, not both")
     try:
         if scenario:
             config_path = scenario_path(scenario)
         config = load_config(config_path, _parse_sets(sets))
         source = open_source(f"trace:{trace}") if trace else None
-        paths = run_demo(config, out_dir, progress=not no_progress, stereo=stereo,
-                         pose_source=source)
+        if scene_path is not None:
+            from .scenarios.user_demo import run_user_demo
+
+            paths = run_user_demo(config, scene_path, out_dir, scale=light_scale,
+                                  progress=not no_progress, stereo=stereo,
+                                  pose_source=source)
+        else:
+            paths = run_demo(config, out_dir, progress=not no_progress, stereo=stereo,
+                             pose_source=source)
     except (ValueError, OSError, RuntimeError) as exc:
         raise _fail(exc) from exc
     click.echo("wrote:")

@@ -105,3 +105,61 @@ def test_render_scene_renders_a_gltf_scene_headless(gl, tmp_path):
     bad = CliRunner().invoke(main, ["render-scene", str(tmp_path / "x.png"), "--scene",
                                     str(tmp_path / "missing.glb")])
     assert bad.exit_code != 0 and "missing.glb" in bad.output and "Traceback" not in bad.output
+
+
+def test_demo_on_a_users_scene_writes_its_outputs_for_its_lights(gl, tmp_path):
+    """``lightamp demo --scene room.glb``: the figure, the video, and per-frame metrics for
+    the file's own lights, the head turning across its lamp (on it at the start and half
+    way, 40° aside at a quarter)."""
+    import csv
+
+    from click.testing import CliRunner
+    from PIL import Image
+
+    from lightamp.cli import main
+
+    scene = write_scene(tmp_path / "room.glb")
+    out = tmp_path / "out"
+    result = CliRunner().invoke(main, [
+        "demo", "--scene", str(scene), "--out", str(out), "--no-progress",
+        "--set", "display.width=96", "--set", "display.height=72",
+        "--set", "video.duration=1.0", "--set", "video.fps=8"])
+    assert result.exit_code == 0, result.output
+    for name in ("room-figure.png", "room.mp4", "room-metrics.csv", "room-metrics.png"):
+        assert (out / name).stat().st_size > 0, name
+    assert Image.open(out / "room-figure.png").size[0] > 3 * 96      # three panels
+    with (out / "room-metrics.csv").open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 8
+    assert {"lamp:base", "lamp:effective", "side:base", "side:effective"} <= set(rows[0])
+    lamp, eye = np.array([0.0, 3.0, 0.0]), None
+    for row in rows:
+        assert float(row["lamp:base"]) == 6.0 and float(row["side:base"]) == 0.5
+        assert float(row["lamp_effective"]) == float(row["lamp:effective"])
+        eye = np.array([float(row[k]) for k in ("head_x", "head_y", "head_z")])
+    to_lamp = (lamp - eye) / np.linalg.norm(lamp - eye)
+
+    def gaze(row):
+        return np.array([float(row[k]) for k in ("gaze_x", "gaze_y", "gaze_z")])
+
+    for k in (0, 4):                                   # on the lamp: D = 1, A by hand
+        assert gaze(rows[k]) @ to_lamp == pytest.approx(1.0, abs=1e-6)
+        a = max(0.0, float(np.array([0.0, 1.0, 0.0]) @ gaze(rows[k])))
+        if rows[k]["governor_limiting"] == "0":
+            assert float(rows[k]["lamp:effective"]) == pytest.approx(6.0 * (1 + 2.0 + a),
+                                                                     rel=1e-6)
+    assert math.degrees(math.acos(gaze(rows[2]) @ to_lamp)) == pytest.approx(40.0, abs=0.5)
+    assert float(rows[2]["lamp:effective"]) < float(rows[0]["lamp:effective"])
+
+
+def test_demo_scene_errors_are_one_line(tmp_path):
+    from click.testing import CliRunner
+
+    from lightamp.cli import main
+
+    missing = CliRunner().invoke(main, ["demo", "--scene", str(tmp_path / "none.glb"),
+                                        "--out", str(tmp_path / "o")])
+    assert missing.exit_code == 1 and "none.glb" in missing.output
+    assert "Traceback" not in missing.output
+    both = CliRunner().invoke(main, ["demo", "--scene", "x.glb", "--scenario", "flash-test"])
+    assert both.exit_code == 2 and "--scenario or --scene" in both.output
