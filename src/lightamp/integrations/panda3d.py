@@ -117,10 +117,6 @@ def _local_axis(node: Any, kind: str) -> tuple[float, float, float]:
     return (0.0, 1.0, 0.0)
 
 
-#: Flat indices of row 3 (origin) and row 1 (lens +Y) of a 4×4, in lightamp's axis order,
-#: and the signs that finish the conversion.
-_ROW3_ROW1 = np.array([12 + a for a in AXES] + [4 + a for a in AXES])
-_SIGNS6 = np.tile(SIGNS, 2)
 
 
 _VIEW, _UP = LVector3f(0, 1, 0), LVector3f(0, 0, 1)     # a lens's default axes
@@ -237,8 +233,8 @@ class PandaAmplification(EngineAttachment):
             bases.append(base_colour)
             local.append(_local_axis(node, kind))
         self._found_keys = keys
-        self.paths, self._lights = paths, [p.node() for p in paths]
-        # see _world_matrices: each light's parent, read once per distinct parent
+        # lights grouped by parent (each parent's net transform read once, its lights a
+        # contiguous block: see _read_geometry), in the order found within a group
         parent_paths = [p.getParent() for p in paths]
         where: dict[int, int] = {}
         self._parents: list[NodePath] = []
@@ -246,23 +242,31 @@ class PandaAmplification(EngineAttachment):
             if pp.node().this not in where:
                 where[pp.node().this] = len(self._parents)
                 self._parents.append(pp)
-        self._parent_of = np.array([where[pp.node().this] for pp in parent_paths],
-                                   np.intp).reshape(-1)
-        self._local_states: list[Any] = []            # held: see _world_matrices
+        group = [where[pp.node().this] for pp in parent_paths]
+        order = sorted(range(len(paths)), key=group.__getitem__)
+        paths, kinds, names, bases, local = ([seq[i] for i in order]
+                                             for seq in (paths, kinds, names, bases, local))
+        self._group_of = np.array([group[i] for i in order], np.intp).reshape(-1)
+        first = np.arange(len(self._parents))
+        self._blocks = list(zip(np.searchsorted(self._group_of, first, "left").tolist(),
+                                np.searchsorted(self._group_of, first, "right").tolist(),
+                                strict=True))
+        self.paths, self._lights = paths, [p.node() for p in paths]
+        n = len(paths)
+        self._local_states: list[Any] = []            # held: see _read_geometry
         self._parent_states: list[Any] = []
-        self._matrices = np.zeros((len(paths), 4, 4))
-        self._colour = np.zeros((len(paths), 3))
+        self._origin_local = np.zeros((n, 4))         # origin in the parent's frame (x,y,z,1)
+        self._axis_local = np.zeros((n, 3))           # shining axis in the parent's frame
+        self._world = np.zeros((n, 6))                # position, direction (lightamp's)
+        self._colour = np.zeros((n, 3))
         #: the colours written, as Panda3D's float32 rows (a numpy view of them)
-        self._rgba_rows = PTA_LVecBase4f.emptyArray(len(paths))
-        self._rgba = np.asarray(self._rgba_rows).reshape(len(paths), 4)
+        self._rgba_rows = PTA_LVecBase4f.emptyArray(n)
+        self._rgba = np.asarray(self._rgba_rows).reshape(n, 4)
         self._keys = [node.this for node in self._lights]
         self._index = {key: i for i, key in enumerate(self._keys)}
         self._base = np.array(bases, np.float64).reshape(-1, 4)
         self._written = self._base[:, :3].copy()
         self._local_dir = np.array(local, np.float64).reshape(-1, 3)
-        # lights whose axis is not the lens's default +Y (directional lights, a lens with
-        # its own view vector as Ursina sets): carried through their matrix separately
-        self._own_axis = np.flatnonzero(np.any(self._local_dir != (0.0, 1.0, 0.0), axis=1))
         self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
         self.factor = np.ones(len(paths))
         self._since_scan = 0
@@ -329,20 +333,13 @@ class PandaAmplification(EngineAttachment):
         if self._since_scan >= self.rescan_frames:
             self.refresh(force=False)
         try:
-            m, moved = self._world_matrices()
+            moved = self._read_geometry()
         except AssertionError:                   # a light's node was removed: find again
             self._found_keys = None
             self.refresh()
-            m, moved = self._world_matrices()
+            moved = self._read_geometry()
         if moved:                                # else the set already holds them
-            # world origin (row 3) and lens axis (row 1) of each light, in one take
-            world = np.take(m.reshape(-1, 16), _ROW3_ROW1, axis=1)
-            world *= _SIGNS6
-            if self._own_axis.size:
-                k = self._own_axis
-                d = np.einsum("ni,nij->nj", self._local_dir[k], m[k, :3, :3])
-                world[k, 3:] = d[:, AXES] * SIGNS
-            self.lights.place(world[:, :3], world[:, 3:])
+            self.lights.place(self._world[:, :3], self._world[:, 3:])
         factor = self._amplify(dt)
         if factor is None:
             return self.factor
@@ -355,44 +352,48 @@ class PandaAmplification(EngineAttachment):
             beam.setColorScale(f, f, f, 1.0)
         return factor
 
-    def _world_matrices(self) -> tuple[NDArray[np.float64], bool]:
-        """``(N, 4, 4)`` world matrices of the lights (row-vector convention), and whether
-        any changed since the last call.
+    def _read_geometry(self) -> bool:
+        """This frame's world positions and directions (lightamp's frame) into
+        ``self._world``; whether any changed since the last call.
 
         Panda3D recomputes a net transform per query once anything in the graph moved
         (about 10 µs a light), so each light's *local* transform (``PandaNode`` keeps it:
-        no path walk) is composed with its parent's net transform, read once per distinct
-        parent. TransformStates are immutable and shared, and compare equal when they are
-        the same state (a pointer test) or the same transform: only lights whose local or
-        parent state changed are composed again (the states are held, so no pointer is
-        reused). A light moved to another parent is seen at the next rescan."""
+        no path walk) is carried through its parent's net transform, read once per distinct
+        parent: each light keeps its origin and axis in its parent's frame, and a parent's
+        block of lights goes to the world in two matrix products. TransformStates are
+        immutable and shared, and compare equal when they are the same state (a pointer
+        test) or the same transform: only what changed is read again (the states are
+        held, so no pointer is reused). A light moved to another parent is seen at the
+        next rescan."""
         local = list(map(PandaNode.getTransform, self._lights))
         parents = list(map(NodePath.getNetTransform, self._parents))
         local_same = local == self._local_states
         parents_same = parents == self._parent_states
         if local_same and parents_same:
-            return self._matrices, False
+            return False
         if len(local) != len(self._local_states):
-            self._local_m = _matrices([s.getMat() for s in local])
-            self._parent_m = _matrices([s.getMat() for s in parents])
             moved = np.arange(len(local))
+            blocks = range(len(parents))
         else:
             moved = _changed(local, self._local_states, local_same)
-            if moved.size:
-                self._local_m[moved] = _matrices([local[i].getMat() for i in moved.tolist()])
-            moved_p = _changed(parents, self._parent_states, parents_same)
-            if moved_p.size:
-                self._parent_m[moved_p] = _matrices([parents[i].getMat()
-                                                     for i in moved_p.tolist()])
-                parent_moved = np.zeros(len(parents), bool)
-                parent_moved[moved_p] = True
-                light_moved = parent_moved[self._parent_of]
-                light_moved[moved] = True
-                moved = np.flatnonzero(light_moved)
-        self._matrices[moved] = np.matmul(self._local_m[moved],
-                                          self._parent_m[self._parent_of[moved]])
+            blocks = set() if parents_same else {
+                j for j, (a, b) in enumerate(zip(parents, self._parent_states, strict=True))
+                if a != b}
+            blocks.update(np.unique(self._group_of[moved]).tolist())
+        if moved.size:
+            m = _matrices([local[i].getMat() for i in moved.tolist()])
+            self._origin_local[moved] = m[:, 3]
+            self._axis_local[moved] = np.einsum("ni,nij->nj", self._local_dir[moved],
+                                                m[:, :3, :3])
+        world = self._world
+        for j in blocks:
+            # the parent's rows, columns in lightamp's axis order with its signs
+            to_world = np.asarray(parents[j].getMat())[:, AXES] * SIGNS
+            lo, hi = self._blocks[j]
+            np.matmul(self._origin_local[lo:hi], to_world, out=world[lo:hi, :3])
+            np.matmul(self._axis_local[lo:hi], to_world[:3], out=world[lo:hi, 3:])
         self._local_states, self._parent_states = local, parents
-        return self._matrices, True
+        return True
 
     def _write(self, factor: NDArray[np.float64]) -> None:
         """``set_color(base × factor)`` for the lights whose colour changed, the colours
