@@ -29,6 +29,10 @@ from panda3d.core import (
 from lightamp.core import Amplifier, presets
 from lightamp.integrations.panda3d import LightGains, attach, from_lightamp, to_lightamp
 
+from .conftest import PANDA_SIZE
+
+PANDA_W, PANDA_H = PANDA_SIZE
+
 LAMP = np.array([0.0, 5.0, 0.0])
 WALL_SPOT = np.array([6.13, 5.14, 0.0])
 S_F = math.tan(math.radians(7.5))
@@ -483,3 +487,76 @@ def test_unchanged_frames_are_skipped_but_every_change_is_seen(showbase, panda_r
         base.camera.setHpr(0, 0, 0)
         base.camLens.setViewVector((0, 1, 0), (0, 0, 1))
         amp.detach()
+
+
+def card(parent, name, x, y, z, half, colour, *, later=False):
+    """An unlit square facing the camera (−Y) at ``(x, y, z)``, ``half`` metres each
+    side; ``later``: drawn after everything else (the beam included)."""
+    from panda3d.core import CardMaker
+
+    cm = CardMaker(name)
+    cm.setFrame(-half, half, -half, half)
+    path = parent.attachNewNode(cm.generate())
+    path.setPos(x, y, z)
+    path.setLightOff(1)
+    path.setColor(*colour, 1)
+    if later:
+        path.setBin("fixed", 200)
+    return path
+
+
+def test_beam_follows_the_lamp_fades_and_is_depth_tested_without_depth_writes(
+        showbase, panda_root):
+    """In Panda3D's own image: the beam (a white lamp crossing the view 10 m ahead, from
+    x = −6 to 6, alpha 0.1) draws 2·alpha·(1 − t) on black at its axis (its two faces),
+    fading along its length; amplified, every pixel of it is effective/base brighter; a
+    card in front hides it (depth test); a card behind it, drawn after it, is not hidden
+    (no depth writes)."""
+    base = showbase
+    lens = base.camLens
+    fov, near, far = lens.getFov(), lens.getNear(), lens.getFar()
+    lens.setFov(90)
+    lens.setNearFar(0.1, 100)
+    lamp = panda_root.attachNewNode(Spotlight("lamp"))
+    lamp.node().setColor((0.3, 0.3, 0.3, 1))
+    lamp.setPos(-6, 10, 0)
+    lamp.lookAt(6, 10, 0)
+    base.render.setLight(lamp)
+    card(panda_root, "front", 0.5, 5, 0, 0.3, (0, 0, 0.5))       # hides x ≈ 1
+    card(panda_root, "behind", -4, 20, 0, 1.0, (0, 0.5, 0), later=True)
+    gaze = [(-6.0, 10.0, 0.0)]                         # at the lamp: D = 1, A = 6/√136
+    amp = attach(base, root=panda_root, amplifier=Amplifier(), gaze=lambda: gaze[0])
+    try:
+        amp.add_beam(lamp, length=12, radius=2, alpha=0.1)
+        lit = render(base)
+        f = float(amp.factor[0])
+        assert f == pytest.approx(2 + 6 / math.sqrt(136), abs=1e-6)
+        gaze[0] = (1.0, 0.0, 0.0)                      # along the beam: D = A = 0
+        plain = render(base)
+        assert amp.factor[0] == 1.0
+    finally:
+        amp.detach()
+        lens.setFov(fov)
+        lens.setNearFar(near, far)
+    detached = render(base)
+    assert np.array_equal(detached, plain)
+
+    w, h = PANDA_W, PANDA_H
+    px_per_m = w / 20                                  # 90° across, 10 m away
+    cols = np.arange(w)
+    x = (cols + 0.5 - w / 2) / px_per_m
+    t = (x + 6) / 12
+    row = plain[h // 2, :, 0]
+    free = (t > 0.1) & (t < 0.95) & ~((x > -0.5) & (x < 2.0)) & ~((x > -3.2) & (x < -0.8))
+    predicted = 2 * 0.1 * (1 - t) * 255
+    assert np.abs(row[free] - predicted[free]).max() <= 3          # fades as 1 − t
+    assert row[(t > 0.1) & (t < 0.2)].min() > 4 * row[(t > 0.8) & (t < 0.95)].max()
+    amp_row = lit[h // 2, :, 0]
+    assert np.abs(amp_row[free] - f * row[free]).max() <= 0.5 * (1 + f) + 1   # × f
+    # the card in front: only its own blue, no beam over it
+    hid = (x > 0.7) & (x < 1.3)
+    assert (lit[h // 2, hid] == (0, 0, 127)).all() or (lit[h // 2, hid] == (0, 0, 128)).all()
+    # the card behind, drawn after the beam: whole, the beam wrote no depth over it
+    behind_cols = (x > -2.4) & (x < -1.6)
+    got = lit[h // 2, behind_cols]
+    assert (got[:, 0] == 0).all() and (np.abs(got[:, 1] - 127.5) <= 1).all()

@@ -321,11 +321,11 @@ def test_helicopter_preset_and_beam(gfx_canvas):
     try:
         shot(lambda: renderer.render(scene, camera))
         assert amp.factor[0] == pytest.approx(16 / 5, abs=1e-9)
-        assert cone.geometry.colors.data[0, 0] == pytest.approx(16 / 5, rel=1e-6)
+        assert cone.geometry.colors.data[0, 0] == pytest.approx(16 / 5 * 0.25, rel=1e-6)
         assert cone.material.depth_write is False
     finally:
         amp.detach()
-    assert cone.geometry.colors.data[0, 0] == pytest.approx(1.0)
+    assert cone.geometry.colors.data[0, 0] == pytest.approx(0.25)   # colour × alpha
     with pytest.raises(ValueError, match="SpotLight"):
         beam(gfx.PointLight())
 
@@ -435,3 +435,70 @@ def test_unchanged_frames_are_skipped_but_every_change_is_seen():
         assert np.allclose(amp.head().position, (0, 0, 2))
     finally:
         amp.detach()
+
+
+def unlit_card(scene, x, y, z, half, colour, *, later=False):
+    """An unlit square facing the camera (+Z) at ``(x, y, z)``; ``later``: in the overlay
+    queue, drawn after the beam (which is in the transparent one)."""
+    material = gfx.MeshBasicMaterial(color=colour, render_queue=4000 if later else None)
+    mesh = gfx.Mesh(gfx.plane_geometry(2 * half, 2 * half), material)
+    mesh.local.position = (x, y, z)
+    scene.add(mesh)
+    return mesh
+
+
+def encode(linear_value):
+    c = np.clip(linear_value, 0.0, 1.0)
+    return 255 * np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
+
+
+def test_beam_follows_the_lamp_fades_and_is_depth_tested_without_depth_writes(gfx_canvas):
+    """In pygfx's own image: the beam (a white spot crossing the view 10 m ahead, from
+    x = −6 to 6, alpha 0.1) fades along its length to nothing; amplified, its light
+    (sRGB-decoded) is effective/base times brighter; a card in front hides it (depth test);
+    a card behind it, drawn after it, is not hidden (no depth writes)."""
+    canvas, renderer, shot = gfx_canvas
+    scene = gfx.Scene()
+    camera = gfx.PerspectiveCamera(90, 96 / 64, depth_range=(0.1, 100))
+    scene.add(camera)
+    lamp = gfx.SpotLight(intensity=1.0)
+    lamp.name = "lamp"
+    lamp.local.position = (-6, 0, -10)
+    lamp.target.local.position = (6, 0, -10)
+    scene.add(lamp, lamp.target)
+    unlit_card(scene, 0.5, 0, -5, 0.3, (0, 0, 0.5))              # in front of x ≈ 1
+    unlit_card(scene, -4, 0, -20, 1.0, (0, 0.5, 0), later=True)   # behind x ≈ −2
+    gaze = [np.array([-6.0, 0.0, -10.0]) / math.sqrt(136)]
+    amp = attach(scene, camera, amplifier=Amplifier(), gaze=lambda: gaze[0])
+    try:
+        amp.add_beam(lamp, length=12, radius=2, alpha=0.1)
+        amp.update(1 / 60)
+        f = float(amp.factor[0])
+        assert f == pytest.approx(2 + 6 / math.sqrt(136), abs=1e-6)
+        lit = shot(lambda: renderer.render(scene, camera))
+        gaze[0] = np.array([1.0, 0.0, 0.0])                    # along the beam: 1
+        amp.update(1 / 60)
+        assert amp.factor[0] == 1.0
+        plain = shot(lambda: renderer.render(scene, camera))
+    finally:
+        amp.detach()
+    detached = shot(lambda: renderer.render(scene, camera))
+    assert np.array_equal(detached, plain)
+
+    h, w = plain.shape[:2]
+    p = camera.projection_matrix
+    cols = np.arange(w)
+    x = ((cols + 0.5) / w * 2 - 1) * 10 / p[0, 0]             # on the beam's line, 10 m
+    t = (x + 6) / 12
+    row, amp_row = plain[h // 2, :, 0], lit[h // 2, :, 0]
+    free = (t > 0.12) & (t < 0.97) & ~((x > -0.5) & (x < 2.0)) & ~((x > -3.0) & (x < -1.0))
+    along = row[free]
+    assert along[0] > 60 and along[-1] <= 2                      # bright at the lamp, gone
+    assert (np.diff(along.astype(int)) <= 1).all()              # fading all the way
+    scaled = (row >= 8) & free & (encode(f * linear(row + 0.5)) < 254)
+    assert scaled.sum() > 10
+    assert np.abs(amp_row[scaled] - encode(f * linear(row[scaled]))).max() <= 2.5
+    hid = (x > 0.7) & (x < 1.3)                                  # only the card's blue
+    assert (lit[h // 2, hid, 0] == 0).all() and (lit[h // 2, hid, 2] > 100).all()
+    behind = (x > -2.4) & (x < -1.6)                              # whole, over the beam
+    assert (lit[h // 2, behind, 0] == 0).all() and (lit[h // 2, behind, 1] > 100).all()

@@ -63,9 +63,11 @@ from panda3d.core import (
     Geom,
     GeomNode,
     GeomTriangles,
+    GeomVertexArrayFormat,
     GeomVertexData,
     GeomVertexFormat,
     GeomVertexWriter,
+    InternalName,
     Light,
     LVector3f,
     NodePath,
@@ -425,7 +427,8 @@ class PandaAmplification(EngineAttachment):
         """A visible beam on a spotlight: an additive cone from the lamp along its lens +Y,
         depth-tested without depth writes, fading from ``alpha`` at the lamp to 0 at
         ``length`` (metres); ``radius`` at the far end defaults to ``length · tan(cutoff)``.
-        Its brightness follows the light's effective/base each frame."""
+        Its brightness follows the light's effective/base each frame (a colour scale), up
+        to ``1 / alpha`` times its base (4× at 0.25): GL clamps colours to 1 above it."""
         node = light.node()
         if not isinstance(node, Spotlight):
             raise ValueError(f"lightamp: add_beam needs a Spotlight, got {type(node).__name__} "
@@ -469,16 +472,22 @@ def _is_light(node: Any) -> bool:
 
 def _cone(length: float, radius: float, rgb: list[float], alpha: float, segments: int,
           rings: int) -> GeomNode:
-    """A cone along +Y from the origin (apex) to ``length``, open at the far end, with
-    vertex colours ``rgb`` and alpha falling linearly from ``alpha`` to 0."""
-    vdata = GeomVertexData("beam", GeomVertexFormat.getV3c4(), Geom.UHStatic)
+    """A cone along +Y from the origin (apex) to ``length``, open at the far end. Its
+    vertex colours are ``rgb · alpha`` (float32) with alpha falling linearly from 1 to 0:
+    the blend (colour × alpha) draws ``rgb · alpha · (1 − t)``, and a colour scale up to
+    ``1 / alpha`` brightens it before fixed-function GL clamps colours to 1."""
+    array = GeomVertexArrayFormat()
+    array.addColumn(InternalName.getVertex(), 3, Geom.NTFloat32, Geom.CPoint)
+    array.addColumn(InternalName.getColor(), 4, Geom.NTFloat32, Geom.CColor)
+    fmt = GeomVertexFormat.registerFormat(GeomVertexFormat(array))
+    vdata = GeomVertexData("beam", fmt, Geom.UHStatic)
     vertex, color = GeomVertexWriter(vdata, "vertex"), GeomVertexWriter(vdata, "color")
     for r in range(rings + 1):
         t = r / rings
         for s in range(segments):
             a = 2 * math.pi * s / segments
             vertex.addData3(radius * t * math.cos(a), length * t, radius * t * math.sin(a))
-            color.addData4(*rgb, alpha * (1 - t))
+            color.addData4(*(c * alpha for c in rgb), 1 - t)
     tris = GeomTriangles(Geom.UHStatic)
     for r in range(rings):
         for s in range(segments):

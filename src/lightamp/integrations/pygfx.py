@@ -318,9 +318,11 @@ def beam(light: gfx.SpotLight, *, length: float = 30.0, radius: float | None = N
          alpha: float = 0.25, segments: int = 24, rings: int = 8) -> gfx.Mesh:
     """An additive cone from a spot's position toward its target: depth-tested without
     depth writes, fading from ``alpha`` at the lamp to 0 at ``length`` (metres); ``radius``
-    at the far end defaults to ``length · tan(angle)``. Its geometry runs along its local
-    −Z; it is placed on the light now (:func:`place_beam`), and every frame by
-    :meth:`PygfxAmplification.add_beam`."""
+    at the far end defaults to ``length · tan(angle)``. Its vertex colours are the light's
+    colour × ``alpha`` with alpha falling from 1 to 0 (the additive blend multiplies them),
+    so :meth:`PygfxAmplification.add_beam` can brighten it up to ``1 / alpha`` times (4×
+    at 0.25) before pygfx clamps colours to 1. Its geometry runs along its local −Z; it is
+    placed on the light now (:func:`place_beam`), and every frame by ``add_beam``."""
     if not isinstance(light, gfx.SpotLight):
         raise ValueError(f"lightamp: beam needs a SpotLight, got {type(light).__name__} "
                          f"{light.name!r}")
@@ -339,8 +341,8 @@ def beam(light: gfx.SpotLight, *, length: float = 30.0, radius: float | None = N
     rgb = np.asarray(light.color.rgba[:3], np.float32)
     rgb = rgb / max(float(rgb.max()), 1e-9)
     colours = np.empty((len(local), 4), np.float32)
-    colours[:, :3] = rgb
-    colours[:, 3] = alpha * (1 - t)
+    colours[:, :3] = rgb * alpha                   # headroom: pygfx clamps colours to 1
+    colours[:, 3] = 1 - t
     geometry = gfx.Geometry(positions=local.astype(np.float32),
                             indices=np.array(faces, np.int32), colors=colours)
     material = gfx.MeshBasicMaterial(color_mode="vertex", alpha_mode="add",
