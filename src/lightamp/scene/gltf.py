@@ -13,9 +13,19 @@ Light parameters (glTF → lightamp):
   point and spot lights are in candela, so at ``scale = 1`` a 1 cd light lights a white
   surface 1 m away and facing it with its full colour, falling off as ``1/d²``
   (attenuation ``(kc, kl, kq) = (0, 0, 1)``; glTF's optional ``range`` is not used);
-  directional lights are in lux, taken as is (× ``scale``). Blender's exporter writes
-  W × 683/(4π) cd for a point light in its "Standard" lighting mode; export "Unitless", or
-  pass ``scale`` (e.g. 4π/683 ≈ 0.0184 per W), for a display-friendly range.
+  directional lights are in lux, taken as is (× ``scale``).
+- Blender's exporter (``io_scene_gltf2``) writes, from a light of power ``P`` W (a sun of
+  strength ``S`` W/m²) and exposure ``e``, in its lighting modes: *Standard* (the
+  default, physical): ``P / 4π × 683 × 2^e`` cd (683 lm/W, its ``PBR_WATTS_TO_LUMENS``)
+  and ``S × 683 × 2^e`` lux; *Unitless*: ``P / 4π × 2^e`` cd and ``S × 2^e``; *Raw*:
+  ``P × 2^e`` and ``S × 2^e``. A 1,000 W Standard point light is 54,351 cd, far past a
+  display's range at GL lighting: pass ``scale`` (``4π/683 ≈ 0.0184`` turns Standard cd
+  back into W, ``1/683`` lux into W/m²), or export Unitless. Its spot cone: outer =
+  ``spot_size / 2``, inner = outer × (1 − ``spot_blend``); its ``extras`` are the light
+  data's custom properties (``gain_d`` etc. set there), the node's those of the object.
+  Lights shine down the node's −Z: newer exporters fold Blender's −90° X correction into
+  the node, older ones add a child ``<object>_Orientation`` node carrying the light
+  (its parent's name and extras are the light's).
 - spot ``outerConeAngle`` (radians, default π/4) → ``cutoff`` (its half-angle in degrees);
   ``innerConeAngle`` (default 0) → ``exponent``: glTF's falloff (``t²`` of the cosine's
   position ``t`` between outer and inner) is 1/4 at the angle whose cosine lies half way
@@ -177,6 +187,7 @@ def load_gltf(path: str | PathLike[str], *, scale: float = 1.0) -> Scene:
         mesh = from_trimesh(geometry).transformed(matrix)
         scene.add(MeshNode(str(node_name), mesh, _material(geometry)))
     records = ((doc.extensions or {}).get(EXTENSION) or {}).get("lights", [])
+    parent_of = {c: i for i, n in enumerate(doc.nodes) for c in (n.children or [])}
     for i, m in _world_matrices(doc).items():
         node = doc.nodes[i]
         ref = (node.extensions or {}).get(EXTENSION)
@@ -188,13 +199,26 @@ def load_gltf(path: str | PathLike[str], *, scale: float = 1.0) -> Scene:
             raise GltfError(f"{where}: {EXTENSION}.light must index one of {len(records)} "
                             f"lights, got {k!r}")
         spec = records[k]
-        name = spec.get("name") or node.name or f"light{k}"
-        extras = {**(node.extras or {}), **(spec.get("extras") or {})}
+        owner = _blender_light_object(doc, i, parent_of)
+        name = spec.get("name") or owner.name or f"light{k}"
+        extras = {**(owner.extras or {}), **(node.extras or {}), **(spec.get("extras") or {})}
         light = gltf_light(spec, name, extras, scale=scale,
                            where=f"{path}: light {k} ({name!r})")
         position, rotation = _light_pose(m, where)
         scene.add(LightNode(light, name=name, translation=position, rotation=rotation))
     return scene
+
+
+def _blender_light_object(doc: Any, i: int, parent_of: dict[int, int]) -> Any:
+    """The node standing for a light's object: older versions of Blender's exporter put
+    the light on a child ``<object>_Orientation`` (rotated −90° about X, for the Y-up
+    conversion) of the object's node, which keeps the object's name and custom
+    properties; newer ones fold that rotation into the object's node."""
+    node = doc.nodes[i]
+    parent = doc.nodes[parent_of[i]] if i in parent_of else None
+    if parent is not None and parent.name and node.name == f"{parent.name}_Orientation":
+        return parent
+    return node
 
 
 def _light_pose(m: Array, where: str) -> tuple[Array, Array]:
