@@ -436,8 +436,9 @@ def test_a_lens_view_vector_sets_the_spot_axis_and_the_gaze(showbase, panda_root
 
 
 def test_unchanged_frames_are_skipped_but_every_change_is_seen(showbase, panda_root):
-    """A frame with nothing moved reuses the last reads; a light's own transform, its
-    parent's, the camera's lens axes and the camera's pose are each seen the next frame."""
+    """A frame with nothing moved reuses the last reads; a light's own transform (even
+    when something else computed the bounds since), its parent's, a sibling's, the
+    camera's lens axes and the camera's pose are each seen the next frame."""
     base = showbase
     holder = panda_root.attachNewNode("holder")
     lamp = holder.attachNewNode(Spotlight("lamp"))
@@ -452,7 +453,9 @@ def test_unchanged_frames_are_skipped_but_every_change_is_seen(showbase, panda_r
         assert amp.head() is head                       # nothing moved: reused
         assert np.array_equal(amp.lights.set.geometry, before)
 
-        lamp.setPos(1, 2, 4)                            # the light's own transform
+        lamp.setPos(1, 2, 4)                            # the light's own transform,
+        base.render.node().getBounds()                  # its bounds then computed by
+        holder.node().getBounds()                       # others (a collision pass) first
         amp.step()
         assert np.allclose(amp.lights.set.position[0], to_lightamp((1, 2, 4)), atol=1e-6)
         holder.setPos(0, 0, 1)                          # its parent's
@@ -461,6 +464,14 @@ def test_unchanged_frames_are_skipped_but_every_change_is_seen(showbase, panda_r
         lamp.setHpr(90, 0, 0)                           # turned: +Y becomes −X
         amp.step()
         assert np.allclose(amp.lights.set.direction[0], to_lightamp((-1, 0, 0)), atol=1e-6)
+        other = holder.attachNewNode(Spotlight("other"))
+        amp.refresh()
+        amp.step()
+        i, j = amp.paths.index(lamp), amp.paths.index(other)
+        other.setPos(0, 0, 7)                           # a sibling under the same parent
+        amp.step()
+        assert np.allclose(amp.lights.set.position[j], to_lightamp((0, 0, 8)), atol=1e-6)
+        assert np.allclose(amp.lights.set.position[i], to_lightamp((1, 2, 5)), atol=1e-6)
 
         base.camLens.setViewVector((1, 0, 0), (0, 0, 1))  # the lens, camera unmoved
         amp.step()
@@ -560,3 +571,26 @@ def test_beam_follows_the_lamp_fades_and_is_depth_tested_without_depth_writes(
     behind_cols = (x > -2.4) & (x < -1.6)
     got = lit[h // 2, behind_cols]
     assert (got[:, 0] == 0).all() and (np.abs(got[:, 1] - 127.5) <= 1).all()
+
+
+@pytest.mark.parametrize("alphas", [(1.0, 0.5), (0.7, 0.7)], ids=["mixed", "shared"])
+def test_written_colours_keep_each_lights_alpha(showbase, panda_root, alphas):
+    base = showbase
+    paths = []
+    for k, a in enumerate(alphas):
+        path = panda_root.attachNewNode(PointLight(f"p{k}"))
+        path.node().setColor((0.2, 0.3, 0.4, a))
+        path.setPos(0.2 * k, 5, 0)
+        paths.append(path)
+    base.camera.setPos(0, 0, 0)
+    base.camera.lookAt(0, 5, 0)
+    amp = attach(base, root=panda_root)
+    try:
+        amp.step()
+        for path, a in zip(paths, alphas, strict=True):
+            f = amp.factor[amp.paths.index(path)]
+            assert f > 1.5                                # in the fovea: written
+            got = np.array(path.node().getColor())
+            assert np.allclose(got, (0.2 * f, 0.3 * f, 0.4 * f, a), atol=1e-6)
+    finally:
+        amp.detach()

@@ -121,6 +121,7 @@ def _local_axis(node: Any, kind: str) -> tuple[float, float, float]:
 
 
 
+_THIS = operator.attrgetter("this")             # a Panda3D object's C++ pointer
 _VIEW, _UP = LVector3f(0, 1, 0), LVector3f(0, 0, 1)     # a lens's default axes
 
 
@@ -255,8 +256,10 @@ class PandaAmplification(EngineAttachment):
                                 strict=True))
         self.paths, self._lights = paths, [p.node() for p in paths]
         n = len(paths)
+        self._parent_nodes = [p.node() for p in self._parents]
         self._local_states: list[Any] = []            # held: see _read_geometry
         self._parent_states: list[Any] = []
+        self._bound_keys: list[int] = []
         self._origin_local = np.zeros((n, 4))         # origin in the parent's frame (x,y,z,1)
         self._axis_local = np.zeros((n, 3))           # shining axis in the parent's frame
         self._world = np.zeros((n, 6))                # position, direction (lightamp's)
@@ -268,6 +271,10 @@ class PandaAmplification(EngineAttachment):
         self._index = {key: i for i, key in enumerate(self._keys)}
         self._base = np.array(bases, np.float64).reshape(-1, 4)
         self._written = self._base[:, :3].copy()
+        # every light's alpha the same (as usual: 1): written into the rows once
+        self._one_alpha = bool(n) and bool((self._base[:, 3] == self._base[0, 3]).all())
+        if self._one_alpha:
+            self._rgba[:, 3] = self._base[0, 3]
         self._local_dir = np.array(local, np.float64).reshape(-1, 3)
         self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
         self.factor = np.ones(len(paths))
@@ -362,26 +369,49 @@ class PandaAmplification(EngineAttachment):
         (about 10 µs a light), so each light's *local* transform (``PandaNode`` keeps it:
         no path walk) is carried through its parent's net transform, read once per distinct
         parent: each light keeps its origin and axis in its parent's frame, and a parent's
-        block of lights goes to the world in two matrix products. TransformStates are
-        immutable and shared, and compare equal when they are the same state (a pointer
-        test) or the same transform: only what changed is read again (the states are
-        held, so no pointer is reused). A light moved to another parent is seen at the
-        next rescan."""
-        local = list(map(PandaNode.getTransform, self._lights))
+        block of lights goes to the world in two matrix products.
+
+        What changed is found without a call per light where nothing under a parent moved:
+        a transform set under a node marks that node's bounds stale until someone (the
+        cull pass, a collision pass) computes them anew, as a new object; so a parent whose
+        bounds are not stale and are the object held from the last frame has no light
+        whose transform changed. Under the others each light's ``TransformState`` is
+        compared with the one held (equal for the same shared state or the same
+        transform). A light moved to another parent is seen at the next rescan."""
+        # a parent's bounds: None while stale (something under it changed and nobody has
+        # computed them yet: not forced here, the frame's cull pass does it), else the
+        # volume object, which is new once they were computed again
+        bounds = [None if node.isBoundsStale() else node.getBounds()
+                  for node in self._parent_nodes]
+        bound_keys = [None if b is None else b.this for b in bounds]
         parents = list(map(NodePath.getNetTransform, self._parents))
-        local_same = local == self._local_states
         parents_same = parents == self._parent_states
-        if local_same and parents_same:
-            return False
-        if len(local) != len(self._local_states):
+        local = self._local_states
+        if len(local) != len(self._lights):
+            local = list(map(PandaNode.getTransform, self._lights))
             moved = np.arange(len(local))
-            blocks = range(len(parents))
+            blocks = set(range(len(parents)))
         else:
-            moved = _changed(local, self._local_states, local_same)
+            stale = [j for j, (a, b) in enumerate(zip(bound_keys, self._bound_keys,
+                                                      strict=True)) if a is None or a != b]
+            if not stale and parents_same:
+                return False
+            moved_in = []
+            for j in stale:                          # re-read those parents' lights
+                lo, hi = self._blocks[j]
+                now = list(map(PandaNode.getTransform, self._lights[lo:hi]))
+                before = local[lo:hi]
+                moved_in.append(_changed(now, before, now == before) + lo)
+                local[lo:hi] = now
+            moved = np.concatenate(moved_in) if moved_in else np.zeros(0, np.intp)
             blocks = set() if parents_same else {
                 j for j, (a, b) in enumerate(zip(parents, self._parent_states, strict=True))
                 if a != b}
             blocks.update(np.unique(self._group_of[moved]).tolist())
+        self._held_bounds, self._bound_keys = bounds, bound_keys   # held: no reused pointer
+        self._local_states, self._parent_states = local, parents
+        if not blocks:
+            return False
         if moved.size:
             m = _matrices([local[i].getMat() for i in moved.tolist()])
             self._origin_local[moved] = m[:, 3]
@@ -394,7 +424,6 @@ class PandaAmplification(EngineAttachment):
             lo, hi = self._blocks[j]
             np.matmul(self._origin_local[lo:hi], to_world, out=world[lo:hi, :3])
             np.matmul(self._axis_local[lo:hi], to_world[:3], out=world[lo:hi, 3:])
-        self._local_states, self._parent_states = local, parents
         return True
 
     def _write(self, factor: NDArray[np.float64]) -> None:
@@ -408,15 +437,18 @@ class PandaAmplification(EngineAttachment):
         rgba = self._rgba
         if k == len(self._lights):
             rgba[:, :3] = colour
-            rgba[:, 3] = self._base[:, 3]
+            if not self._one_alpha:
+                rgba[:, 3] = self._base[:, 3]
             nodes = self._lights
             self._written[:] = colour
         else:
-            rgba[:k, :3] = colour[changed]
-            rgba[:k, 3] = self._base[changed, 3]
+            sub = colour[changed]
+            rgba[:k, :3] = sub
+            if not self._one_alpha:
+                rgba[:k, 3] = self._base[changed, 3]
             nodes = operator.itemgetter(*changed.tolist())(self._lights)
             nodes = nodes if k > 1 else (nodes,)
-            self._written[changed] = colour[changed]
+            self._written[changed] = sub
         # map over the unbound method: no Python frame per light; map stops after the k
         # nodes, reading the first k rows of the array
         deque(map(Light.setColor, nodes, self._rgba_rows), maxlen=0)
