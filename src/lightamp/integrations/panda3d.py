@@ -125,13 +125,6 @@ _THIS = operator.attrgetter("this")             # a Panda3D object's C++ pointer
 _VIEW, _UP = LVector3f(0, 1, 0), LVector3f(0, 0, 1)     # a lens's default axes
 
 
-def _changed(now: list[Any], before: list[Any], same: bool) -> NDArray[np.intp]:
-    """Indices where two equally long lists of TransformStates differ."""
-    if same:
-        return np.zeros(0, np.intp)
-    return np.flatnonzero(np.fromiter(map(operator.ne, now, before), bool, len(now)))
-
-
 def _matrices(mats: list[Any]) -> NDArray[np.float64]:
     """Panda3D ``LMatrix4f`` objects as one ``(N, 4, 4)`` array (through one PTA)."""
     if not mats:
@@ -249,7 +242,8 @@ class PandaAmplification(EngineAttachment):
         order = sorted(range(len(paths)), key=group.__getitem__)
         paths, kinds, names, bases, local = ([seq[i] for i in order]
                                              for seq in (paths, kinds, names, bases, local))
-        self._group_of = np.array([group[i] for i in order], np.intp).reshape(-1)
+        self._group_list = [group[i] for i in order]
+        self._group_of = np.array(self._group_list, np.intp).reshape(-1)
         first = np.arange(len(self._parents))
         self._blocks = list(zip(np.searchsorted(self._group_of, first, "left").tolist(),
                                 np.searchsorted(self._group_of, first, "right").tolist(),
@@ -389,31 +383,32 @@ class PandaAmplification(EngineAttachment):
         local = self._local_states
         if len(local) != len(self._lights):
             local = list(map(PandaNode.getTransform, self._lights))
-            moved = np.arange(len(local))
+            moved = list(range(len(local)))
             blocks = set(range(len(parents)))
         else:
             stale = [j for j, (a, b) in enumerate(zip(bound_keys, self._bound_keys,
                                                       strict=True)) if a is None or a != b]
             if not stale and parents_same:
                 return False
-            moved_in = []
+            moved: list[int] = []
             for j in stale:                          # re-read those parents' lights
                 lo, hi = self._blocks[j]
                 now = list(map(PandaNode.getTransform, self._lights[lo:hi]))
                 before = local[lo:hi]
-                moved_in.append(_changed(now, before, now == before) + lo)
-                local[lo:hi] = now
-            moved = np.concatenate(moved_in) if moved_in else np.zeros(0, np.intp)
+                if now != before:
+                    moved += [lo + i for i, (a, b) in enumerate(zip(now, before, strict=True))
+                              if a != b]
+                    local[lo:hi] = now
             blocks = set() if parents_same else {
                 j for j, (a, b) in enumerate(zip(parents, self._parent_states, strict=True))
                 if a != b}
-            blocks.update(np.unique(self._group_of[moved]).tolist())
+            blocks.update(map(self._group_list.__getitem__, moved))
         self._held_bounds, self._bound_keys = bounds, bound_keys   # held: no reused pointer
         self._local_states, self._parent_states = local, parents
         if not blocks:
             return False
-        if moved.size:
-            m = _matrices([local[i].getMat() for i in moved.tolist()])
+        if moved:
+            m = _matrices([local[i].getMat() for i in moved])
             self._origin_local[moved] = m[:, 3]
             self._axis_local[moved] = np.einsum("ni,nij->nj", self._local_dir[moved],
                                                 m[:, :3, :3])
