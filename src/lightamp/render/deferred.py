@@ -145,21 +145,28 @@ class DeferredPass:
 
     def lighting_pass(self, fbo: moderngl.Framebuffer, meshes: list[MeshNode],
                       lit_program: Callable[[bool, bool, bool], moderngl.Program],
-                      clamp: bool, tiles: TileLists, covers: TileSurfaces,
-                      drawn: NDArray[np.bool_], projection: NDArray[np.float64]) -> int:
+                      clamp: bool, tiles: TileLists | None, covers: TileSurfaces,
+                      drawn: NDArray[np.bool_], projection: NDArray[np.float64], *,
+                      tile: int | None = None) -> int:
         """Light the G-buffer into ``fbo``; returns the draw count.
 
         ``lit_program(specular, textured, positional)`` is the deferred lit program for
         this frame's lights; ``clamp`` clamps the colour (LDR). Only tiles where something
         may be drawn (``drawn``) are lit, each with the program it needs: without the list
         loop where its list is empty, without the specular term where no specular
-        material's screen rectangle reaches (the term is 0 there).
+        material's screen rectangle reaches (the term is 0 there). ``tiles=None``: the
+        lists are on the GPU (``tile`` px tiles), so every tile runs the list loop.
         """
         ctx = self.ctx
         texels = any(node.material.texture is not None for node in meshes)
-        tile, w, h = tiles.tile, self.width, self.height
+        w, h = self.width, self.height
+        if tiles is not None:
+            tile, listed = tiles.tile, tiles.counts > 0
+        else:
+            assert tile is not None
+            listed = np.ones(drawn.shape, bool)
         spec = covers.specular.max(axis=2) > 0
-        classes = [(positional, specular, drawn & ((tiles.counts > 0) == positional)
+        classes = [(positional, specular, drawn & (listed == positional)
                     & (spec == specular)) for positional in (True, False)
                    for specular in (True, False)]
         quads = []

@@ -27,6 +27,9 @@ _DEPTH_UNIT = 5
 #: llvmpipe bins the target in 64-pixel squares, one raster thread each.
 _PARTS = 2
 _BIN = 64
+#: Each range is widened by this many window-depth units (±4 steps of a 24-bit buffer)
+#: before it is turned into eye depths (the GPU lists use the same).
+WINDOW_DEPTH_SLACK = 4.0 / (1 << 24)
 
 
 class TileDepthPass:
@@ -55,15 +58,30 @@ class TileDepthPass:
         self._fbo = keep(ctx.framebuffer([self._target]))
         self._vao = keep(ctx.vertex_array(self._prog, []))
 
+    @property
+    def target(self) -> moderngl.Texture:
+        """The reduction's RG32F target (see :meth:`layout`), for the GPU light lists."""
+        return self._target
+
+    def layout(self) -> tuple[int, int, int, int]:
+        """``(tiles_x, tiles_y, bands, rows between bands)`` of :attr:`target`: tile
+        ``(x, y)``'s band ``p`` is texel ``(x, p · rows + y)``, its smallest window depth
+        in ``r``, its largest drawn one in ``g``."""
+        return (*self.tiles, _PARTS, self._stride)
+
+    def reduce(self) -> None:
+        """Reduce what is in the depth buffer now into :attr:`target` (on the GPU,
+        nothing read back). Leaves depth testing off and this pass's framebuffer bound."""
+        self.ctx.disable(moderngl.DEPTH_TEST)
+        self._fbo.use()
+        self._depth.use(_DEPTH_UNIT)
+        self._vao.render(moderngl.TRIANGLES, vertices=3)
+
     def ranges(self, projection: NDArray[np.float64]) -> NDArray[np.float64]:
         """The ``(tiles_y, tiles_x, 2)`` depth ranges of what is in the depth buffer now
         (``projection``: the perspective it was drawn with). Leaves depth testing off
         and this pass's framebuffer bound."""
-        ctx = self.ctx
-        ctx.disable(moderngl.DEPTH_TEST)
-        self._fbo.use()
-        self._depth.use(_DEPTH_UNIT)
-        self._vao.render(moderngl.TRIANGLES, vertices=3)
+        self.reduce()
         tx, ty = self.tiles
         bands = np.frombuffer(self._fbo.read(components=2, dtype="f4", alignment=1),
                               np.float32).reshape(-1, tx, 2)
@@ -79,17 +97,20 @@ class TileDepthPass:
 
 def depth_prepass(prog: moderngl.Program, fbo: moderngl.Framebuffer, cache: GpuCache,
                   meshes: list[MeshNode], view: NDArray[np.float64],
-                  projection: NDArray[np.float64], reduce: TileDepthPass
-                  ) -> NDArray[np.float64]:
+                  projection: NDArray[np.float64], reduce: TileDepthPass, *,
+                  read: bool = True) -> NDArray[np.float64] | None:
     """Draw only the depth of ``meshes`` into ``fbo`` with ``prog`` (``depth.frag``);
-    returns the ``(tiles_y, tiles_x, 2)`` depth ranges (``reduce``: on ``fbo``'s depth)."""
+    returns the ``(tiles_y, tiles_x, 2)`` depth ranges (``reduce``: on ``fbo``'s depth),
+    or with ``read=False`` leaves them in ``reduce``'s target (``None``)."""
     fbo.color_mask = (False, False, False, False)
     prog["u_projection"].write(gl_bytes(projection))
     for node in meshes:
         prog["u_model_view"].write(gl_bytes(view @ node.world_matrix))
         cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
     fbo.color_mask = (True, True, True, True)
-    depth = reduce.ranges(projection)
+    depth = reduce.ranges(projection) if read else None
+    if not read:
+        reduce.reduce()
     fbo.use()
     fbo.ctx.enable(moderngl.DEPTH_TEST)
     return depth
@@ -119,7 +140,7 @@ def _eye_ranges(lo: NDArray[np.float64], hi: NDArray[np.float64],
     """Per-tile (smallest, largest drawn) window depths → eye-space ranges."""
     empty = lo >= 1.0
     # ±4 steps of a 24-bit depth buffer, then window depth → eye distance (perspective)
-    slack = 4.0 / (1 << 24)
+    slack = WINDOW_DEPTH_SLACK
     p22, p23 = projection[2, 2], projection[2, 3]
 
     def eye_depth(z: NDArray[np.float64]) -> NDArray[np.float64]:

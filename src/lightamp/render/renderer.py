@@ -28,10 +28,11 @@ from ..scene.nodes import MeshNode, Scene
 from .batch import MeshBatch
 from .beams import BeamPass
 from .context import RenderError, build_program, create_headless_context
-from .culling import strategy
+from .culling import GpuLists, lists_on_gpu, strategy
 from .deferred import DeferredPass, frag_ray_coefficients
 from .depth import TileDepthPass, coarser_depth, depth_prepass
 from .gpu_cache import GpuCache
+from .gpu_lists import GpuLightLists, gpu_lists_available
 from .heap import keep_freed_heap
 from .lightpack import LIGHT_BYTES, SHADER_INCLUDES, FrameLights, eye_space_block, pack_lights
 from .options import RenderOptions
@@ -41,6 +42,8 @@ from .tiling import (
     TileSurfaces,
     bracket_bounds,
     every_light_lists,
+    gpu_budget,
+    light_reach,
     tile_light_lists,
     tile_surfaces,
 )
@@ -85,8 +88,16 @@ class _Frame:
                        else np.zeros((0, 4, 4)))
         self.ambient = np.asarray(scene.global_ambient, np.float64)
         #: Whether this frame builds per-tile light lists (the renderer's strategy).
-        self.per_tile = renderer.culling.per_tile_lists(int(pack.positional.sum()),
-                                                        renderer.width, renderer.height)
+        positional = int(pack.positional.sum())
+        self.per_tile = renderer.culling.per_tile_lists(positional, renderer.width,
+                                                        renderer.height)
+        #: Whether those lists are built on the GPU (the strategy's choice, where the
+        #: context runs compute shaders).
+        self.on_gpu = (self.per_tile and renderer._gpu_lists is not None
+                       and lists_on_gpu(renderer.culling, positional, renderer.width,
+                                        renderer.height))
+        self._reach: NDArray[np.float32] | None = None
+        self._covers: TileSurfaces | None = None
         self._boxes: NDArray[np.float64] | None = None
         self._surfaces: list[tuple[Any, Any, Any]] | None = None
         self._bracket: NDArray[np.float64] | None = None
@@ -116,6 +127,26 @@ class _Frame:
         if self._bracket is None:
             self._bracket = bracket_bounds(self.pack, [m for _, m, _ in self.surfaces])
         return self._bracket
+
+    @property
+    def reach(self) -> NDArray[np.float32]:
+        """Per positional light what the GPU lists need (:func:`~.tiling.light_reach`,
+        over the materials of every drawn node)."""
+        if self._reach is None:
+            self._reach = light_reach(self.pack, (n.material for n in self.meshes),
+                                      self.renderer.cull_error)
+        return self._reach
+
+    @property
+    def covers(self) -> TileSurfaces:
+        """One tile's surfaces, from the materials of every drawn node (GPU lists: the
+        lighting pass's specular choice)."""
+        if self._covers is None:
+            r = self.renderer
+            size = max(r.width, r.height)
+            self._covers = every_light_lists(self.pack, (n.material for n in self.meshes),
+                                             r.width, r.height, size, r.cull_error)[0]
+        return self._covers
 
     @property
     def rows(self) -> NDArray[np.intp] | None:
@@ -264,8 +295,11 @@ class Renderer:
         self.stats: dict[str, Any] = {"shader_builds": 0, "draws": 0, "meshes": 0,
                                       "tile_lights": 0.0, "prepass": False,
                                       "deferred": False, "direct": False}
-        #: The tile lists of the last lit image (``None`` before one, or for no lights).
+        #: The tile lists of the last lit image (``None`` before one, for no lights, or
+        #: where they were built on the GPU: then :attr:`gpu_lists` ``.read()`` has them).
         self.last_tiles: TileLists | None = None
+        #: The compute pass building lists on the GPU (``None``: no OpenGL 4.3).
+        self.gpu_lists: GpuLightLists | None = None
         try:
             make_current(self.ctx)
             self._setup()
@@ -329,6 +363,15 @@ class Renderer:
         block = min(65536, int(ctx.info["GL_MAX_UNIFORM_BLOCK_SIZE"])) // 16 * 16
         self._list_words = block // 4
         self._lists = self._keep(ctx.buffer(reserve=block, dynamic=True))
+        self._gpu_lists = None
+        if gpu_lists_available(ctx):
+            self._gpu_lists = self.gpu_lists = GpuLightLists(ctx, self._keep, self._list_words)
+            # One block per eye: the second eye's dispatch never waits for the first's pass.
+            self._gpu_out = [self._keep(ctx.buffer(reserve=block)) for _ in range(2)]
+            self._gpu_eye = 0
+        elif isinstance(self.culling, GpuLists):
+            raise RenderError(f"light_culling='gpu' needs OpenGL 4.3 compute shaders; this "
+                              f"context has {ctx.version_code}")
         self._tile_depth = TileDepthPass(ctx, self._keep, self._depth, self.width,
                                          self.height, self.tile_size)
         self._deferred_pass = DeferredPass(ctx, self._keep, self._cache, self.width,
@@ -531,8 +574,8 @@ class Renderer:
         def busy(threshold: float) -> bool:
             """Whether the lists hold ≥ ``threshold`` lights per tile: estimated with lists
             4× coarser and without the nodes' rectangles (cheap, never shorter), once per
-            frame (the first eye drawn)."""
-            if n_positional < threshold or not work.per_tile:
+            frame (the first eye drawn); with lists on the GPU, every positional light."""
+            if n_positional < threshold or not work.per_tile or work.on_gpu:
                 return n_positional >= threshold
             if work.estimate is None:
                 work.estimate = float(self._light_lists(pack, view, projection, 4 * tile,
@@ -557,14 +600,20 @@ class Renderer:
             g_draws = self._deferred_pass.gbuffer_pass(meshes, slots, model_views, normal_matrices,
                                              proj, self._batch,
                                              None if rows is None else rows[shown])
-            if prepass:
+            if prepass and work.on_gpu:
+                self._tile_depth.reduce()       # sampled in place by the compute pass
+            elif prepass:
                 depth = self._tile_depth.ranges(projection)
         elif prepass:
             depth = depth_prepass(self._depth_prog, self._draw_fbo, self._cache, meshes, view,
-                                  projection, self._tile_depth)
+                                  projection, self._tile_depth, read=not work.on_gpu)
         step = self.tile_size
         while depth is not None and step < tile:    # ranges for the tiles started with
             depth, step = coarser_depth(depth), 2 * step
+        if work.on_gpu:
+            return self._draw_gpu_lists(work, meshes, shown, model_views, normal_matrices,
+                                        view, projection, capacity, tile, prepass, slots,
+                                        g_draws)
         if not work.per_tile:
             covers, tiles = every_light_lists(pack, (n.material for n in meshes), w, h,
                                               tile, self.cull_error)
@@ -594,6 +643,44 @@ class Renderer:
                 projection)
         return self._draw_forward(work, meshes, shown, light, model_views, normal_matrices,
                                   proj, ambient, prepass)
+
+    def _draw_gpu_lists(self, work: _Frame, meshes: list[MeshNode], shown: NDArray[np.intp],
+                        model_views: NDArray[np.float64],
+                        normal_matrices: NDArray[np.float64], view: NDArray[np.float64],
+                        projection: NDArray[np.float64], capacity: int, tile: int,
+                        prepass: bool, slots: list[int] | None, g_draws: int) -> int:
+        """The lit pass with the lists built by the compute pass (:mod:`.gpu_lists`),
+        from the depth reduction when ``prepass`` (the G-buffer's or the pre-pass's,
+        already reduced): nothing read back, nothing per light per tile here."""
+        pack = work.pack
+        assert self._ubo is not None and self._gpu_lists is not None
+        self._ubo.write(eye_space_block(pack, view, capacity))
+        out = self._gpu_out[self._gpu_eye]
+        self._gpu_eye ^= 1
+        n = len(work.reach)
+        self._gpu_lists.dispatch(out, self._ubo, capacity, len(pack) - n, work.reach,
+                                 projection, self.width, self.height, tile,
+                                 gpu_budget(self.cull_error, n),
+                                 self._tile_depth if prepass else None)
+        self._ubo.bind_to_uniform_block(0)
+        out.bind_to_uniform_block(1)
+        self.last_tiles = None
+        self.stats["tile_lights"] = float("nan")     # known only on the GPU
+        self.stats["prepass"] = bool(prepass)
+        self.stats["deferred"] = slots is not None
+        light = (capacity, pack.num_directional, tile,
+                 bool(pack.ambient[pack.positional].any()))
+        if slots is not None:
+            def lit_program(specular: bool, textured: bool, positional: bool
+                            ) -> moderngl.Program:
+                return self._lit_program(*light, specular, textured, True, positional)
+
+            tiles_x, tiles_y = -(-self.width // tile), -(-self.height // tile)
+            return g_draws + self._deferred_pass.lighting_pass(
+                self._draw_fbo, meshes, lit_program, self.mode == "ldr", None, work.covers,
+                np.ones((tiles_y, tiles_x), bool), projection, tile=tile)
+        return self._draw_forward(work, meshes, shown, light, model_views, normal_matrices,
+                                  gl_bytes(projection), work.ambient, prepass)
 
     def _draw_forward(self, work: _Frame, meshes: list[MeshNode], shown: NDArray[np.intp],
                       light: tuple[int, int, int, bool],

@@ -64,6 +64,9 @@ _COS_SLACK = 1e-4
 #: Narrow spots × window tiles from which the spots are evaluated only in the tiles their
 #: cone may reach (below, densely: fewer, larger array operations).
 _SPARSE_FROM = 8000
+#: The GPU lists (shaders/light_lists.comp) compute each bound in float32: rounded up by
+#: this part so that it stays ≥ the float64 bound.
+_FLOAT32_ROUND_UP = 1e-5
 
 
 @dataclass
@@ -805,3 +808,48 @@ def tile_light_lists(pack: FrameLights, view: Array, projection: Array, width: i
         keep = np.ones((tiles_y, tiles_x, n), bool)
     return TileLists(tile, tiles_x, tiles_y, n_dir, keep.sum(axis=2), keep, full,
                      float(error), offset)
+
+
+def gpu_bound_defines() -> dict[str, str]:
+    """The constants of the bound, as ``#define`` values for the GPU lists
+    (``shaders/light_lists.comp``): the same slack as here, so the criterion has one
+    source."""
+    return {"GEOMETRIC_SLACK": repr(_GEOMETRIC_SLACK), "RELATIVE_SLACK": repr(_RELATIVE_SLACK),
+            "BOUND_ROUND_UP": repr(1.0 + _FLOAT32_ROUND_UP)}
+
+
+def gpu_budget(error: float, positional: int) -> float:
+    """The most the bounds left out of a tile may sum to on the GPU: the CPU's
+    ``_OFFSET_SHARE · error``, less what float32 sums of ``positional`` terms (and the
+    float32 uniform holding it) may be short of the exact sum, so the offset still keeps
+    every pixel within ``error``."""
+    return _OFFSET_SHARE * error * (1.0 - (4 * positional + 2) * 2.0 ** -24)
+
+
+def light_reach(pack: FrameLights, materials: Iterable[Material], error: float
+                ) -> NDArray[np.float32]:
+    """``(positional lights, 4)`` float32, what the GPU lists need of each positional
+    light of ``pack`` (block order), eye-independent: its bracket bound, the distance
+    where a spot's cone is truncated (its bound has fallen to a tiny part of the budget;
+    ``inf`` for never), ``tan`` of the half angle of the cone widened as
+    :func:`tile_light_lists` widens it (``−1``: no cone test), 0.
+
+    The bracket bound is the one :func:`tile_light_lists` uses on a tile that every node
+    drawn (``materials``) covers, without a flat surface: the largest ambient, diffuse
+    and specular colour each, over the materials, so it is ≥ that bound on every tile."""
+    rows = np.flatnonzero(pack.positional)
+    n = len(rows)
+    unique = {id(m): m for m in materials}.values()
+    cols = np.array([(*m.ambient, *m.diffuse, *m.specular) for m in unique], np.float64)
+    top = cols.max(axis=0) if len(cols) else np.zeros(9)
+    b = (pack.ambient[rows] * top[0:3] + pack.diffuse[rows] * (top[3:6] + top[6:9])).max(
+        axis=1, initial=0.0)
+    out = np.zeros((n, 4), np.float32)
+    out[:, 0] = b
+    out[:, 1] = _reach_distance(b, pack.attenuation[rows],
+                                error * _TRUNCATION_SHARE / max(n, 1))
+    cos_wide = np.clip(pack.cos_cutoff[rows] - _COS_SLACK, -1.0, 1.0)
+    cone = pack.spot[rows] & (cos_wide > 1e-3)
+    safe = np.where(cone, cos_wide, 1.0)
+    out[:, 2] = np.where(cone, np.sqrt(1.0 - safe ** 2) / safe, -1.0)
+    return out

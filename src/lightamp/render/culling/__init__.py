@@ -5,7 +5,10 @@ answer): build per-tile light lists with an error bound (:mod:`..tiling`: every 
 within ``cull_error`` of evaluating every light), or let every pixel evaluate every light
 (one tile covers the image, no per-tile work on the CPU). Anything with
 ``per_tile_lists(positional, width, height) -> bool`` is a strategy; pass it as
-``RenderOptions(light_culling=…)``. A newcomer can ignore all this: the default,
+``RenderOptions(light_culling=…)``. Where it lists, the lists are built on the CPU unless
+it also has ``lists_on_gpu(positional, width, height) -> bool`` answering ``True``: then
+a compute shader builds them (:mod:`..gpu_lists`, OpenGL 4.3; same bound and budget,
+nothing per light per tile on the CPU). A newcomer can ignore all this: the default,
 :class:`Measured`, picks whichever measured faster.
 """
 
@@ -41,6 +44,26 @@ class TileLists:
         return True
 
 
+@dataclass(frozen=True)
+class GpuLists:
+    """Per-tile lists with the same error bound, built on the GPU by a compute shader
+    (:mod:`lightamp.render.gpu_lists`; needs OpenGL 4.3): the CPU does nothing per light
+    per tile."""
+
+    def per_tile_lists(self, positional: int, width: int, height: int) -> bool:
+        return True
+
+    def lists_on_gpu(self, positional: int, width: int, height: int) -> bool:
+        return True
+
+
+def lists_on_gpu(culling: LightCulling, positional: int, width: int, height: int) -> bool:
+    """Whether ``culling`` has its lists built on the GPU this frame (strategies without
+    ``lists_on_gpu`` build them on the CPU)."""
+    ask = getattr(culling, "lists_on_gpu", None)
+    return bool(ask(positional, width, height)) if ask is not None else False
+
+
 #: Light-pixels per eye (positional lights × pixels) from which per-tile lists paid on
 #: llvmpipe (benchmarks/bench_render.py, default / every light, interleaved): the park at
 #: 640×480 with 1 positional light 1.08–1.17× slower with lists, the helicopter scene (3)
@@ -63,19 +86,22 @@ class Measured:
 
 def strategy(light_culling: bool | str | LightCulling) -> LightCulling:
     """The strategy a ``RenderOptions(light_culling=…)`` value names: ``True`` per-tile lists,
-    ``False`` every light, ``"measured"`` (the default) :class:`Measured`, or a
-    strategy object itself."""
+    ``False`` every light, ``"gpu"`` lists built on the GPU (:class:`GpuLists`),
+    ``"measured"`` (the default) :class:`Measured`, or a strategy object itself."""
     if light_culling is True:
         return TileLists()
     if light_culling is False:
         return EveryLight()
     if light_culling == "measured":
         return Measured()
+    if light_culling == "gpu":
+        return GpuLists()
     if isinstance(light_culling, LightCulling) and not isinstance(light_culling, str):
         return light_culling
-    raise ValueError(f"RenderOptions: light_culling must be True, False, 'measured' or an object "
-                     f"with per_tile_lists(positional, width, height), got {light_culling!r}")
+    raise ValueError(f"RenderOptions: light_culling must be True, False, 'measured', 'gpu' or "
+                     f"an object with per_tile_lists(positional, width, height), got "
+                     f"{light_culling!r}")
 
 
-__all__ = ["LIST_FROM_LIGHT_PIXELS", "EveryLight", "LightCulling", "Measured", "TileLists",
-           "strategy"]
+__all__ = ["LIST_FROM_LIGHT_PIXELS", "EveryLight", "GpuLists", "LightCulling", "Measured",
+           "TileLists", "lists_on_gpu", "strategy"]

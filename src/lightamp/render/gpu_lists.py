@@ -1,0 +1,176 @@
+"""Per-tile light lists built on the GPU: a compute shader writes the ``Tiles`` block.
+
+``shaders/light_lists.comp`` runs one invocation per screen tile on the eye's Lights block
+(already uploaded), the per-tile depth ranges of :class:`~.depth.TileDepthPass` (its
+reduction target, sampled in place: nothing is read back) and, per positional light, the
+eye-independent numbers of :func:`~.tiling.light_reach`. It bounds each light's
+contribution to the tile as :mod:`.tiling` does, leaves out the smallest bounds while
+their sum stays within the same budget and writes the lists in the layout ``lit.frag``
+reads. The CPU does nothing per light per tile: per frame ``O(lights)`` numbers go up,
+per eye the side planes when the projection changed, then one dispatch.
+
+Its bound is the CPU's without the per-tile materials and the flat-surface ``n·l`` (so
+never smaller, and its lists hold the CPU's lights or more where it matters); each
+bound is rounded up against float32, and the budget made smaller by what float32 sums
+can lose (:func:`~.tiling.gpu_budget`), so every pixel stays within ``cull_error``. The
+lists are packed into a pool of the block with one atomic counter; a tile whose list
+finds no room there gets every light (exact, offset 0), never a truncated list.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import moderngl
+import numpy as np
+from numpy.typing import NDArray
+
+from .context import RenderError, shader_source
+from .depth import WINDOW_DEPTH_SLACK, TileDepthPass
+from .lightpack import SHADER_INCLUDES
+from .tiling import TileLists, _frustum, gpu_bound_defines
+
+#: OpenGL version with compute shaders and shader storage buffers.
+GL_NEEDED = 430
+#: Texture unit the compute shader samples the depth reduction from.
+_RANGES_UNIT = 6
+_GROUP = 8
+
+
+def gpu_lists_available(ctx: moderngl.Context) -> bool:
+    """Whether ``ctx`` runs compute shaders (OpenGL ≥ 4.3)."""
+    return ctx.version_code >= GL_NEEDED
+
+
+class GpuLightLists:
+    """The compute pass for one renderer: ``keep`` takes ownership of each GL object made;
+    ``list_words`` is the Tiles block's size in ``uint32`` words."""
+
+    def __init__(self, ctx: moderngl.Context, keep: Callable[[Any], Any],
+                 list_words: int) -> None:
+        if not gpu_lists_available(ctx):
+            raise RenderError(f"light_culling='gpu' needs OpenGL 4.3 compute shaders; this "
+                              f"context has {ctx.version_code}")
+        self.ctx, self._keep, self.list_words = ctx, keep, int(list_words)
+        self._programs: dict[tuple[Any, ...], moderngl.ComputeShader] = {}
+        self._used = keep(ctx.buffer(reserve=4))
+        self._reach = keep(ctx.buffer(reserve=16 * 64, dynamic=True))
+        self._sides = keep(ctx.buffer(reserve=16 * 64, dynamic=True))
+        self._sides_key: bytes | None = None
+        self._bounds: moderngl.Buffer | None = None
+        #: Keep every bound of the last dispatch (for :meth:`read`; costs a write per
+        #: light and tile).
+        self.record_bounds = False
+        self._last: tuple[moderngl.Buffer, int, int, int, int, int] | None = None
+
+    def _program(self, capacity: int, first_slot: int, tiles: tuple[int, int],
+                 depth: TileDepthPass | None, step: int) -> moderngl.ComputeShader:
+        d = depth.layout() if depth is not None else (1, 1, 1, 1)
+        key = (capacity, first_slot, tiles, d, step, self.record_bounds)
+        prog = self._programs.get(key)
+        if prog is None:
+            defines: dict[str, object] = {
+                "MAX_LIGHTS": capacity, "FIRST_SLOT": first_slot, "TILES_X": tiles[0],
+                "TILES_Y": tiles[1], "DEPTH": int(depth is not None), "DEPTH_STEP": step,
+                "DEPTH_TILES_X": d[0], "DEPTH_TILES_Y": d[1], "DEPTH_PARTS": d[2],
+                "DEPTH_PART_ROWS": d[3], "LIST_WORDS": self.list_words,
+                "DEPTH_SLACK": repr(WINDOW_DEPTH_SLACK),
+                "WRITE_BOUNDS": int(self.record_bounds), **gpu_bound_defines()}
+            source = shader_source("light_lists.comp", defines, SHADER_INCLUDES)
+            try:
+                prog = self._keep(self.ctx.compute_shader(source))
+            except Exception as exc:
+                raise RenderError(f"shader light_lists.comp failed to build: {exc}") from exc
+            prog["u_depth"].value = _RANGES_UNIT
+            self._programs[key] = prog
+        return prog
+
+    def dispatch(self, out: moderngl.Buffer, lights: moderngl.Buffer, capacity: int,
+                 first_slot: int, reach: NDArray[np.float32], projection: NDArray[np.float64],
+                 width: int, height: int, tile: int, budget: float,
+                 depth: TileDepthPass | None) -> None:
+        """Write the lists of one eye into ``out`` (then bindable as the Tiles block):
+        ``lights`` holds the eye's Lights block (``capacity`` slots, positional ones from
+        ``first_slot``), ``reach`` is :func:`~.tiling.light_reach`, ``tile`` the tile edge
+        (a power-of-two multiple of ``depth``'s, whose reduction holds this eye's depth),
+        ``budget`` :func:`~.tiling.gpu_budget`."""
+        ctx = self.ctx
+        n = len(reach)
+        tiles = (-(-width // tile), -(-height // tile))
+        if 2 * tiles[0] * tiles[1] + (n + 1) // 2 > self.list_words:
+            raise ValueError(f"{tiles[0]}×{tiles[1]} tiles and {n} lights do not fit the "
+                             f"Tiles block of {self.list_words} words")
+        step = 1 if depth is None else tile // depth.tile
+        prog = self._program(capacity, first_slot, tiles, depth, step)
+        frustum = _frustum(projection, width, height, tile)
+        key = frustum.sides[0].tobytes() + frustum.sides[2].tobytes()
+        if key != self._sides_key:
+            sides = np.concatenate(frustum.sides).astype(np.float32)
+            if sides.nbytes > self._sides.size:
+                self._sides.orphan(sides.nbytes)
+            self._sides.write(sides.tobytes())
+            self._sides_key = key
+        data = np.ascontiguousarray(reach, np.float32).tobytes() or bytes(16)
+        if len(data) > self._reach.size:
+            self._reach.orphan(len(data))
+        self._reach.write(data)
+        self._used.write(bytes(4))
+        lights.bind_to_uniform_block(0)
+        out.bind_to_storage_buffer(1)
+        self._used.bind_to_storage_buffer(2)
+        self._reach.bind_to_storage_buffer(3)
+        self._sides.bind_to_storage_buffer(4)
+        if self.record_bounds:
+            size = max(4, 4 * n * tiles[0] * tiles[1])
+            if self._bounds is None or self._bounds.size < size:
+                if self._bounds is not None:
+                    self._bounds.release()
+                self._bounds = self.ctx.buffer(reserve=size)
+            self._bounds.bind_to_storage_buffer(5)
+        if depth is not None:
+            depth.target.use(_RANGES_UNIT)
+            p = np.asarray(projection, np.float64)
+            prog["u_depth_to_eye"].value = (float(p[2, 2]), float(p[2, 3]))
+        prog["u_positional"].value = n
+        prog["u_budget"].value = budget
+        prog["u_visible"].value = 2.0 * frustum.far
+        prog.run(-(-tiles[0] // _GROUP), -(-tiles[1] // _GROUP))
+        # The lit pass reads the lists as a uniform block.
+        ctx.memory_barrier(moderngl.UNIFORM_BARRIER_BIT)
+        self._last = (out, tile, *tiles, first_slot, n)
+
+    def read(self) -> TileLists:
+        """The lists of the last dispatch, read back (waits for the GPU; for tests and
+        inspection): counts, which lights each tile keeps, offsets; ``bounds`` the
+        GPU's bounds where :attr:`record_bounds` was set, else NaN."""
+        if self._last is None:
+            raise RuntimeError("GpuLightLists.read: nothing dispatched yet")
+        out, tile, tx, ty, first_slot, n = self._last
+        n_tiles = tx * ty
+        words = np.frombuffer(out.read(), np.uint32)
+        heads = words[:n_tiles]
+        counts = (heads & 0xFFFF).astype(np.int64)
+        first = (heads >> 16).astype(np.int64)
+        halves = np.stack([words & 0xFFFF, words >> 16], axis=1).ravel().astype(np.int64)
+        keep = np.zeros((n_tiles, n), bool)
+        for t in np.flatnonzero(counts):
+            keep[t, halves[first[t]:first[t] + counts[t]] - first_slot] = True
+        offset = words[n_tiles:2 * n_tiles].view(np.float32).astype(np.float64)
+        if self.record_bounds and self._bounds is not None:
+            bounds = np.frombuffer(self._bounds.read(size=4 * n * n_tiles), np.float32)
+            bounds = bounds.astype(np.float64).reshape(ty, tx, n)
+        else:
+            bounds = np.full((ty, tx, n), np.nan)
+        return TileLists(tile, tx, ty, first_slot, counts.reshape(ty, tx),
+                         keep.reshape(ty, tx, n), bounds, float("nan"),
+                         offset.reshape(ty, tx))
+
+    def objects(self) -> list[Any]:
+        """GL objects made outside ``keep`` (for leak checks)."""
+        return [] if self._bounds is None else [self._bounds]
+
+    def release(self) -> None:
+        if self._bounds is not None:
+            self._bounds.release()
+            self._bounds = None
