@@ -82,7 +82,8 @@ class GpuLightLists:
                 prog = self._keep(self.ctx.compute_shader(source))
             except Exception as exc:
                 raise RenderError(f"shader light_lists.comp failed to build: {exc}") from exc
-            prog["u_depth"].value = _RANGES_UNIT
+            if "u_depth" in prog:      # compiled away without depth ranges
+                prog["u_depth"].value = _RANGES_UNIT
             self._programs[key] = prog
         return prog
 

@@ -885,6 +885,8 @@ class Renderer:
         checks; the context itself is not listed)."""
         objs: list[Any] = [*self._objects, *self._cache.objects(), *self._lit.values(),
                            *self._batch.objects()]
+        if self._gpu_lists is not None:
+            objs += self._gpu_lists.objects()
         if self._ubo is not None:
             objs.append(self._ubo)
         return [(type(o).__name__, int(o.glo)) for o in objs]
@@ -904,6 +906,8 @@ class Renderer:
         make_current(self.ctx)
         self._cache.release()
         self._batch.release()
+        if self._gpu_lists is not None:
+            self._gpu_lists.release()
         for prog in self._lit.values():
             prog.release()
         self._lit.clear()
