@@ -11,8 +11,10 @@ from lightamp.outputs import render_image
 from lightamp.render.culling import (
     LIST_FROM_LIGHT_PIXELS,
     EveryLight,
+    GpuLists,
     Measured,
     TileLists,
+    lists_on_gpu,
     strategy,
 )
 
@@ -84,3 +86,41 @@ def test_the_default_is_measured_and_exact_where_it_lists_nothing(make_renderer)
     assert r.last_tiles.counts.shape == (1, 1)
     want = make_renderer(W, H, mode="hdr", light_culling=False).render_linear(scene, view)
     np.testing.assert_array_equal(got, want)
+
+
+def test_the_gpu_strategy_lists_on_the_gpu():
+    assert strategy("gpu") == GpuLists()
+    assert GpuLists().per_tile_lists(1, 8, 8) and lists_on_gpu(GpuLists(), 1, 8, 8)
+    assert not lists_on_gpu(TileLists(), 63, 640, 480)        # no lists_on_gpu: the CPU
+    assert not lists_on_gpu(_Recording(True), 63, 640, 480)
+
+
+class _RecordingGpu(_Recording):
+    """Lists, on the GPU where ``gpu`` says so; records what it was asked."""
+
+    def __init__(self, gpu: bool) -> None:
+        super().__init__(True)
+        self.gpu, self.asked_gpu = gpu, []
+
+    def lists_on_gpu(self, positional, width, height):
+        self.asked_gpu.append((positional, width, height))
+        return self.gpu
+
+
+@pytest.mark.parametrize("gpu", [True, False])
+def test_the_renderer_builds_the_lists_where_its_strategy_says(make_renderer, gpu):
+    scene = _park()
+    views = V8.views(Head.looking(**VIEW))
+    own = _RecordingGpu(gpu)
+    r = make_renderer(W, H, mode="hdr", light_culling=own)
+    got = render_image(r, scene, views)
+    assert own.asked == own.asked_gpu == [(24, W, H)]        # once for both eyes
+    if gpu:
+        assert r.last_tiles is None
+        tiles = r.gpu_lists.read()
+        ref = make_renderer(W, H, mode="hdr", light_culling="gpu")
+    else:
+        tiles = r.last_tiles
+        ref = make_renderer(W, H, mode="hdr", light_culling=True)
+    assert tiles.counts.size > 1 and tiles.counts.mean() < 24
+    np.testing.assert_array_equal(got, render_image(ref, scene, views))
