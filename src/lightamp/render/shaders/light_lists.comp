@@ -164,20 +164,27 @@ void main() {
 #endif
     }
     // Leave out the smallest bounds while their sum stays within the budget: the first
-    // value (ascending, ties together) whose partial sum overflows is the cut; keep every
-    // bound >= it (tiling.tile_light_lists, without sorting).
+    // value (ascending, ties together) whose partial sum T(v) = sum of the bounds <= v
+    // overflows is the cut; keep every bound >= it (tiling.tile_light_lists). T grows
+    // with v and jumps only at bounds, so bisecting over the bits of v (non-negative
+    // floats order as their bits) finds that bound in 31 passes, without sorting.
     float cut = INF;          // nothing overflows: every light left out
-    float last = -1.0;
-    for (;;) {
-        float v = INF;
-        for (int k = 0; k < n; ++k)
-            if (u[k] > last) v = min(v, u[k]);
-        if (v > HUGE) break;
-        float total = 0.0;
-        for (int k = 0; k < n; ++k)
-            if (u[k] <= v) total += u[k];
-        if (total > u_budget) { cut = v; break; }
-        last = v;
+    float total = 0.0, top = 0.0;
+    for (int k = 0; k < n; ++k) {
+        total += u[k];
+        top = max(top, u[k]);
+    }
+    if (total > u_budget) {
+        uint lo = 0u, hi = floatBitsToUint(top);      // T(top) = total
+        while (lo < hi) {
+            uint mid = lo + ((hi - lo) >> 1);
+            float v = uintBitsToFloat(mid), below = 0.0;
+            for (int k = 0; k < n; ++k)
+                below += u[k] <= v ? u[k] : 0.0;
+            if (below > u_budget) hi = mid;
+            else lo = mid + 1u;
+        }
+        cut = uintBitsToFloat(lo);
     }
     int count = 0;
     float left_out = 0.0;
