@@ -355,6 +355,24 @@ def versus_every_light(step: Callable[[Renderer], None], frames: int,
     return 1e3 * a, 1e3 * b, a / b
 
 
+#: The light-culling strategies ``strategies`` compares: label → RenderOptions.light_culling.
+STRATEGIES: dict[str, bool | str] = {"every light": False, "cpu lists": True,
+                                     "gpu lists": "gpu", "default": "measured"}
+
+
+def side_by_side(step: Callable[[Renderer], None], frames: int,
+                 renderers: dict[str, Renderer]) -> dict[str, float]:
+    """Median ms of ``step(renderer)`` per renderer, interleaved frame by frame."""
+    times: dict[str, list[float]] = {name: [] for name in renderers}
+    for k in range(frames + 3):
+        for name, r in renderers.items():
+            t0 = time.perf_counter()
+            step(r)
+            if k >= 3:
+                times[name].append(time.perf_counter() - t0)
+    return {name: 1e3 * statistics.median(v) for name, v in times.items()}
+
+
 def park_step(n_lights: int, hmd: str, spread: float) -> Callable[[Renderer], None]:
     """One lit stereo frame of the park (fixed pose, the scene updated once)."""
     scene = build_scene(n_lights, spread=spread)
@@ -507,10 +525,15 @@ def main() -> None:
                       f"   faults {a[k + 'faults_before']:5.0f} → {a[k + 'faults_after']:5.0f}")
     if "cost" in args.only:
         cost_frames = 10 if args.quick else max(30, frames)
-        with Renderer(64, 64) as default, \
-                Renderer(64, 64, options=RenderOptions(light_culling=False)) as every:
-            rows = {n: frame_cost(n, cost_frames, {"default": default, "every light": every},
-                                  "quest3", args.spread) for n in args.lights}
+        made = {name: Renderer(64, 64, options=RenderOptions(light_culling=culling))
+                for name, culling in (("default", "measured"), *(
+                    (k, v) for k, v in STRATEGIES.items() if k != "default"))}
+        try:
+            rows = {n: frame_cost(n, cost_frames, made, "quest3", args.spread)
+                    for n in args.lights}
+        finally:
+            for r in made.values():
+                r.close()
         results["frame_cost"] = rows
         print(f"CPU per stereo frame at 2×64×64 px, quest3 field of view (FrameLoop step "
               f"with the amplifier, both eyes drawn and read back; {cost_frames} frames, "
@@ -561,6 +584,35 @@ def main() -> None:
               f"scenario 2×{heli}):")
         for label, (a, b, ratio) in ratios.items():
             print(f"  {label:12s} default / every light: {ratio:.2f}×  ({a:.1f} / {b:.1f} ms)")
+    if "strategies" in args.only:
+        strategy_frames = 6 if args.quick else max(15, frames // 4)
+        per: dict[str, dict[str, float]] = {}
+        made = {name: Renderer(*size, options=RenderOptions(light_culling=culling))
+                for name, culling in STRATEGIES.items()}
+        try:
+            for n in args.lights:
+                per[f"park {n}"] = side_by_side(park_step(n, args.hmd, args.spread),
+                                                strategy_frames, made)
+        finally:
+            for r in made.values():
+                r.close()
+        step, factory = helicopter_steps()
+        made = {name: factory(light_culling=culling) for name, culling in STRATEGIES.items()}
+        try:
+            per["helicopter"] = side_by_side(step, strategy_frames, made)
+            heli = f"{made['default'].width}×{made['default'].height}"
+        finally:
+            for r in made.values():
+                r.close()
+        results["strategies"] = per
+        print(f"light culling strategies, lit stereo frames (interleaved, {strategy_frames} "
+              f"frames, medians; park 2×{size[0]}×{size[1]} {profile.name}, helicopter "
+              f"scenario 2×{heli}): fps, and ms / every light's ms")
+        print(f"{'':14s}" + "".join(f"{name:>17s}" for name in STRATEGIES))
+        for label, ms in per.items():
+            base = ms["every light"]
+            print(f"{label:14s}" + "".join(f"{1e3 / ms[name]:>8.2f} fps {ms[name] / base:>4.2f}×"
+                                           for name in STRATEGIES))
     if "cost" in args.only or "table" in args.only:
         amp = ([row["ms_amp"] for row in results.get("table", []) if row["lights"] == 64]
                + [c["amp"] for n, per in results.get("frame_cost", {}).items() if n == 64
@@ -577,7 +629,8 @@ def main() -> None:
 _SECTIONS = {"after": "a 1-light frame before and after 100 64-light frames",
              "cost": "CPU per frame at 64×64 px per eye, quest3 field of view",
              "table": "fps, amplifier share and lit / flat at --size",
-             "every": "default / every light at every pixel, park and helicopter"}
+             "every": "default / every light at every pixel, park and helicopter",
+             "strategies": "every light, CPU lists, GPU lists, default side by side at --size"}
 
 
 if __name__ == "__main__":

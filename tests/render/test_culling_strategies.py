@@ -9,6 +9,7 @@ import pytest
 from lightamp.core import PROFILES, Head
 from lightamp.outputs import render_image
 from lightamp.render.culling import (
+    GPU_LISTS_UP_TO,
     LIST_FROM_LIGHT_PIXELS,
     EveryLight,
     GpuLists,
@@ -93,6 +94,17 @@ def test_the_gpu_strategy_lists_on_the_gpu():
     assert GpuLists().per_tile_lists(1, 8, 8) and lists_on_gpu(GpuLists(), 1, 8, 8)
     assert not lists_on_gpu(TileLists(), 63, 640, 480)        # no lists_on_gpu: the CPU
     assert not lists_on_gpu(_Recording(True), 63, 640, 480)
+
+
+def test_measured_lists_on_the_gpu_up_to_where_the_cpu_lists_measured_faster():
+    m = Measured()
+    assert lists_on_gpu(m, 7, 640, 480)                       # the park, 8 lights, V8
+    assert not lists_on_gpu(m, 63, 640, 480)                  # 64 lights: the CPU's lists
+    assert lists_on_gpu(m, GPU_LISTS_UP_TO, 640, 480)
+    assert not lists_on_gpu(m, GPU_LISTS_UP_TO + 1, 640, 480)
+    assert not lists_on_gpu(m, 3, 640, 480)                   # no lists at all there
+    assert not lists_on_gpu(m, 7, 64, 64)
+    assert lists_on_gpu(Measured(gpu_up_to=100), 63, 640, 480)
 
 
 class _RecordingGpu(_Recording):

@@ -566,7 +566,10 @@ class Renderer:
         # Tile heads and offsets (two words a tile) may fill at most half the Tiles block:
         # at a headset's resolution 16 px tiles would not fit even with empty lists.
         # Without culling one tile covers the image: its list is every positional light.
-        while (4 * -(-self.width // tile) * -(-self.height // tile) > self._list_words
+        # Lists on the GPU cannot be retried with larger tiles: their pool keeps at least
+        # three quarters of the block.
+        share = 8 if work.on_gpu else 4
+        while (share * -(-self.width // tile) * -(-self.height // tile) > self._list_words
                or not work.per_tile and tile < max(self.width, self.height)):
             tile *= 2
         n_positional = int(pack.positional.sum())

@@ -72,16 +72,32 @@ def lists_on_gpu(culling: LightCulling, positional: int, width: int, height: int
 LIST_FROM_LIGHT_PIXELS = 1.5e6
 
 
+#: Positional lights up to which the lists, where they pay, are built on the GPU; above,
+#: on the CPU. Measured on llvmpipe (benchmarks/bench_render.py, "light culling
+#: strategies", interleaved, 2×640×480): the park with 7 positional lights GPU lists
+#: 0.66× every light's frame time, CPU lists 0.76×; with 63, GPU 0.33×, CPU 0.22× (the
+#: CPU's per-tile materials and flat-surface n·l make its lists half as long, which
+#: llvmpipe's shading repays); at 2×64×64 GPU lists cost the Python of every light, CPU
+#: lists twice that.
+GPU_LISTS_UP_TO = 16
+
+
 @dataclass(frozen=True)
 class Measured:
     """Per-tile lists where the pixels' light evaluations they can save outweigh their
     CPU cost: from ``light_pixels`` positional lights × pixels per eye (default
-    :data:`LIST_FROM_LIGHT_PIXELS`, measured on llvmpipe), else every light."""
+    :data:`LIST_FROM_LIGHT_PIXELS`, measured on llvmpipe), else every light; built on
+    the GPU up to ``gpu_up_to`` positional lights (:data:`GPU_LISTS_UP_TO`), where the
+    context runs compute shaders, else on the CPU."""
 
     light_pixels: float = LIST_FROM_LIGHT_PIXELS
+    gpu_up_to: int = GPU_LISTS_UP_TO
 
     def per_tile_lists(self, positional: int, width: int, height: int) -> bool:
         return positional > 0 and positional * width * height >= self.light_pixels
+
+    def lists_on_gpu(self, positional: int, width: int, height: int) -> bool:
+        return self.per_tile_lists(positional, width, height) and positional <= self.gpu_up_to
 
 
 def strategy(light_culling: bool | str | LightCulling) -> LightCulling:
@@ -103,5 +119,5 @@ def strategy(light_culling: bool | str | LightCulling) -> LightCulling:
                      f"{light_culling!r}")
 
 
-__all__ = ["LIST_FROM_LIGHT_PIXELS", "EveryLight", "GpuLists", "LightCulling", "Measured",
-           "TileLists", "lists_on_gpu", "strategy"]
+__all__ = ["GPU_LISTS_UP_TO", "LIST_FROM_LIGHT_PIXELS", "EveryLight", "GpuLists",
+           "LightCulling", "Measured", "TileLists", "lists_on_gpu", "strategy"]
