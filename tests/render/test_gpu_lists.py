@@ -2,10 +2,13 @@
 bound and budget as the CPU lists, real GL (llvmpipe runs the compute shader), lists and
 pixels read back.
 
-The GPU's bound leaves out the CPU's per-tile materials and flat-surface ``n·l``, so it is
-never below the CPU's bound of the same light and tile; its lists then hold every light
-the CPU keeps (on these scenes), and every pixel stays within ``cull_error`` (each within
-its tile's offset) of evaluating every light.
+From the depth ranges alone (forward shading, or fewer than ``SURFACES_FROM_LIGHTS``
+positional lights) the GPU's bound leaves out the CPU's per-tile materials and
+flat-surface ``n·l``, so it is never below the CPU's bound of the same light and tile;
+its lists then hold every light the CPU keeps (on these scenes). From the G-buffer's
+pixels (deferred, many lights) it uses the tiles' own surfaces: each light it leaves
+out, rendered alone, adds no more than its bound there. Either way every pixel stays
+within ``cull_error`` (each within its tile's offset) of evaluating every light.
 """
 
 from __future__ import annotations
@@ -16,9 +19,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lightamp.core import PROFILES, Head
+import lightamp.render.renderer as renderer_module
+from lightamp.core import PROFILES, DirectionalLight, Head
 from lightamp.outputs import render_image
-from lightamp.render.gpu_lists import GpuLightLists
+from lightamp.render.gpu_lists import SURFACES_FROM_LIGHTS, GpuLightLists
 from lightamp.scenarios.config import load_config
 from lightamp.scenarios.scenario import build_scenario
 
@@ -52,7 +56,7 @@ def _views(name, k, helicopter):
     if name == "helicopter":
         head = Head.looking(*POSES[k]) if k else helicopter.head
         return helicopter.scene, helicopter.views(head, stereo=True)
-    scene = _park() if name == "test park" else _bench_park(16)
+    scene = _park() if name == "test park" else _bench_park(64)
     return scene, V8.views(Head.looking(*POSES[k]))
 
 
@@ -70,11 +74,13 @@ def _both(make_renderer, scene, view, **kwargs):
 @pytest.mark.parametrize("scene_name", ["test park", "benchmark park", "helicopter"])
 @pytest.mark.parametrize("pose", [0, 1, 2])
 def test_gpu_lists_hold_the_cpu_lists_within_the_same_bound(make_renderer, helicopter,
-                                                            scene_name, pose):
+                                                            monkeypatch, scene_name, pose):
+    monkeypatch.setattr(renderer_module, "PREPASS_FROM_LIGHTS", 0.0)  # pre-pass always
     scene, views = _views(scene_name, pose, helicopter)
     for view in views:                              # both eyes
-        cpu, c, gpu, g = _both(make_renderer, scene, view, mode="hdr", cull_error=2e-3)
-        assert gpu.stats["prepass"] and cpu.stats["prepass"]
+        cpu, c, gpu, g = _both(make_renderer, scene, view, mode="hdr", cull_error=2e-3,
+                               deferred=False)          # forward, with the pre-pass
+        assert gpu.stats["prepass"] and cpu.stats["prepass"] and not gpu.stats["deferred"]
         assert (g.tile, g.counts.shape, g.first_slot) == (c.tile, c.counts.shape,
                                                           c.first_slot)
         n = c.keep.shape[2]
@@ -92,6 +98,45 @@ def test_gpu_lists_hold_the_cpu_lists_within_the_same_bound(make_renderer, helic
         if n >= 8:   # it culls: hardly longer than the CPU's lists, much shorter than all
             assert g.counts.mean() <= c.counts.mean() + 0.25 * n
             assert g.counts.mean() < 0.8 * n
+
+
+@pytest.mark.parametrize("scene_name", ["test park", "benchmark park"])
+def test_gpu_lists_from_the_g_buffer_bound_what_they_leave_out(make_renderer, scene_name):
+    """Deferred, many lights: each light left out of a tile, rendered alone, adds no
+    more than its GPU bound there; the lists are about as short as the CPU's."""
+    scene = _park(seed=11) if scene_name == "test park" else _bench_park(64)
+    view = V8.views(Head.looking(*POSES[0]))[0] if scene_name != "test park" else (
+        V8.view(Head.looking(**VIEW)))
+    plain = {"mode": "hdr", "beams": False, "glow": False}   # lit pixels only
+    cpu, c, gpu, g = _both(make_renderer, scene, view, cull_error=2e-3, **plain)
+    assert gpu.stats["deferred"] and gpu.stats["prepass"]
+    n = c.keep.shape[2]
+    assert n >= SURFACES_FROM_LIGHTS                      # the lists read the pixels
+    assert g.counts.mean() <= 1.1 * c.counts.mean() and g.counts.mean() < 0.5 * n
+    ty, tx = _tile_of_pixels(g, H, W)
+    positional = [nd for nd in scene.light_nodes()
+                  if nd.light.enabled and not isinstance(nd.light, DirectionalLight)]
+    assert len(positional) == n
+    ref = make_renderer(W, H, light_culling=False, **plain)
+    for node in positional:
+        node.light.enabled = False
+    dark = ref.render_linear(scene, view).astype(np.float64)
+    checked = 0
+    try:
+        for k, node in enumerate(positional):   # block order = scene order within the kind
+            out = ~g.keep[ty, tx, k]
+            if not out.any():
+                continue
+            node.light.enabled = True
+            alone = ref.render_linear(scene, view).astype(np.float64) - dark
+            node.light.enabled = False
+            extra = np.abs(alone).max(axis=2)[out]
+            assert np.all(extra <= g.bounds[ty, tx, k][out] + FLOAT_TOL), (k, extra.max())
+            checked += 1 if (extra > 0).any() else 0
+    finally:
+        for node in positional:
+            node.light.enabled = True
+    assert checked >= 5                 # lights that do add something where left out
 
 
 @pytest.mark.parametrize("path", ["deferred", "forward", "forward, no pre-pass", "msaa"])

@@ -93,6 +93,12 @@ class DeferredPass:
         self._materials.write(block.astype(np.float32).tobytes())
         return slots
 
+    @property
+    def surface(self) -> moderngl.Texture:
+        """The G-buffer's surface target (eye depth, octahedral normal, material slot), as
+        the last G-buffer pass wrote it."""
+        return self._targets[0]
+
     def bind_materials(self) -> None:
         """Bind the Materials block (as :meth:`material_slots` last wrote it) to binding 2,
         where lit.frag reads it."""

@@ -20,6 +20,7 @@ finds no room there gets every light (exact, offset 0), never a truncated list.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import moderngl
@@ -35,7 +36,31 @@ from .tiling import TileLists, _frustum, gpu_bound_defines
 GL_NEEDED = 430
 #: Texture unit the compute shader samples the depth reduction from.
 _RANGES_UNIT = 6
+#: Texture units of the G-buffer's surface target and the depth buffer (surfaces).
+_SURFACE_UNIT, _DEPTH_BUFFER_UNIT = 7, 8
+#: Positional lights from which a deferred frame's lists read the tiles' surfaces from the
+#: G-buffer's pixels (lists about half as long as from the depth ranges alone, for
+#: 2 fetches a pixel). Measured on llvmpipe, the park at 2×640×480 (lists, lights per
+#: tile; dispatch, ms per eye, loaded machine): 64 lights 8.3 → 4.0 (the CPU's 4.6),
+#: 8 → 23–28 ms; 8 lights 0.92 → 0.86, 1 → 30 ms: the pixels pay only with many lights.
+SURFACES_FROM_LIGHTS = 16
 _GROUP = 8
+
+
+@dataclass(frozen=True)
+class Surfaces:
+    """What the compute pass reads of a deferred frame: the G-buffer's surface target
+    (eye depth, octahedral normal, material slot), the depth buffer (drawn this frame
+    where < 1), ``bind_materials()`` binding the Materials block to binding 2 (with
+    ``max_materials`` slots), the pixel ray (``deferred.frag_ray_coefficients``) and the
+    image ``size``."""
+
+    g_surface: moderngl.Texture
+    depth: moderngl.Texture
+    bind_materials: Callable[[], None]
+    max_materials: int
+    ray: tuple[float, float, float, float]
+    size: tuple[int, int]
 
 
 def gpu_lists_available(ctx: moderngl.Context) -> bool:
@@ -64,10 +89,14 @@ class GpuLightLists:
         self.record_bounds = False
         self._last: tuple[moderngl.Buffer, int, int, int, int, int] | None = None
 
-    def _program(self, capacity: int, first_slot: int, tiles: tuple[int, int],
-                 depth: TileDepthPass | None, step: int) -> moderngl.ComputeShader:
+    def _program(self, capacity: int, first_slot: int, tiles: tuple[int, int], tile: int,
+                 depth: TileDepthPass | None, step: int, surfaces: Surfaces | None
+                 ) -> moderngl.ComputeShader:
         d = depth.layout() if depth is not None else (1, 1, 1, 1)
-        key = (capacity, first_slot, tiles, d, step, self.record_bounds)
+        size = surfaces.size if surfaces is not None else (1, 1)
+        materials = surfaces.max_materials if surfaces is not None else 1
+        key = (capacity, first_slot, tiles, tile, d, step, self.record_bounds, size,
+               materials)
         prog = self._programs.get(key)
         if prog is None:
             defines: dict[str, object] = {
@@ -75,6 +104,8 @@ class GpuLightLists:
                 "TILES_Y": tiles[1], "DEPTH": int(depth is not None), "DEPTH_STEP": step,
                 "DEPTH_TILES_X": d[0], "DEPTH_TILES_Y": d[1], "DEPTH_PARTS": d[2],
                 "DEPTH_PART_ROWS": d[3], "LIST_WORDS": self.list_words,
+                "SURFACES": int(surfaces is not None), "WIDTH": size[0], "HEIGHT": size[1],
+                "TILE_SIZE": tile, "MAX_MATERIALS": materials,
                 "DEPTH_SLACK": repr(WINDOW_DEPTH_SLACK),
                 "WRITE_BOUNDS": int(self.record_bounds), **gpu_bound_defines()}
             source = shader_source("light_lists.comp", defines, SHADER_INCLUDES)
@@ -82,28 +113,34 @@ class GpuLightLists:
                 prog = self._keep(self.ctx.compute_shader(source))
             except Exception as exc:
                 raise RenderError(f"shader light_lists.comp failed to build: {exc}") from exc
-            if "u_depth" in prog:      # compiled away without depth ranges
-                prog["u_depth"].value = _RANGES_UNIT
+            for name, unit in (("u_depth", _RANGES_UNIT), ("u_g_surface", _SURFACE_UNIT),
+                               ("u_depth_buffer", _DEPTH_BUFFER_UNIT)):
+                if name in prog:      # compiled away where not used
+                    prog[name].value = unit
             self._programs[key] = prog
         return prog
 
     def dispatch(self, out: moderngl.Buffer, lights: moderngl.Buffer, capacity: int,
                  first_slot: int, reach: NDArray[np.float32], projection: NDArray[np.float64],
                  width: int, height: int, tile: int, budget: float,
-                 depth: TileDepthPass | None) -> None:
+                 depth: TileDepthPass | None, surfaces: Surfaces | None = None) -> None:
         """Write the lists of one eye into ``out`` (then bindable as the Tiles block):
         ``lights`` holds the eye's Lights block (``capacity`` slots, positional ones from
         ``first_slot``), ``reach`` is :func:`~.tiling.light_reach`, ``tile`` the tile edge
         (a power-of-two multiple of ``depth``'s, whose reduction holds this eye's depth),
-        ``budget`` :func:`~.tiling.gpu_budget`."""
+        ``budget`` :func:`~.tiling.gpu_budget`; with ``surfaces`` (deferred) the tiles'
+        depths, materials and flat normals come from the G-buffer's pixels instead of
+        ``depth``."""
         ctx = self.ctx
         n = len(reach)
         tiles = (-(-width // tile), -(-height // tile))
         if 2 * tiles[0] * tiles[1] + (n + 1) // 2 > self.list_words:
             raise ValueError(f"{tiles[0]}×{tiles[1]} tiles and {n} lights do not fit the "
                              f"Tiles block of {self.list_words} words")
+        if surfaces is not None:
+            depth = None
         step = 1 if depth is None else tile // depth.tile
-        prog = self._program(capacity, first_slot, tiles, depth, step)
+        prog = self._program(capacity, first_slot, tiles, tile, depth, step, surfaces)
         frustum = _frustum(projection, width, height, tile)
         key = frustum.sides[0].tobytes() + frustum.sides[2].tobytes()
         if key != self._sides_key:
@@ -129,6 +166,11 @@ class GpuLightLists:
                     self._bounds.release()
                 self._bounds = self.ctx.buffer(reserve=size)
             self._bounds.bind_to_storage_buffer(5)
+        if surfaces is not None:
+            surfaces.g_surface.use(_SURFACE_UNIT)
+            surfaces.depth.use(_DEPTH_BUFFER_UNIT)
+            surfaces.bind_materials()
+            prog["u_ray"].value = surfaces.ray
         if depth is not None:
             depth.target.use(_RANGES_UNIT)
             p = np.asarray(projection, np.float64)

@@ -32,7 +32,7 @@ from .culling import GpuLists, lists_on_gpu, strategy
 from .deferred import DeferredPass, frag_ray_coefficients
 from .depth import TileDepthPass, coarser_depth, depth_prepass
 from .gpu_cache import GpuCache
-from .gpu_lists import GpuLightLists, gpu_lists_available
+from .gpu_lists import SURFACES_FROM_LIGHTS, GpuLightLists, Surfaces, gpu_lists_available
 from .heap import keep_freed_heap
 from .lightpack import LIGHT_BYTES, SHADER_INCLUDES, FrameLights, eye_space_block, pack_lights
 from .options import RenderOptions
@@ -604,7 +604,8 @@ class Renderer:
                                              proj, self._batch,
                                              None if rows is None else rows[shown])
             if prepass and work.on_gpu:
-                self._tile_depth.reduce()       # sampled in place by the compute pass
+                if len(work.reach) < SURFACES_FROM_LIGHTS:  # else from the G-buffer's pixels
+                    self._tile_depth.reduce()      # sampled in place by the compute pass
             elif prepass:
                 depth = self._tile_depth.ranges(projection)
         elif prepass:
@@ -661,10 +662,18 @@ class Renderer:
         out = self._gpu_out[self._gpu_eye]
         self._gpu_eye ^= 1
         n = len(work.reach)
+        surfaces = None
+        if slots is not None and prepass and n >= SURFACES_FROM_LIGHTS:
+            # deferred, many lights: the tiles' own pixels
+            d = self._deferred_pass
+            rays = frag_ray_coefficients(projection, self.width, self.height)
+            assert rays is not None
+            surfaces = Surfaces(d.surface, self._depth, d.bind_materials, d.max_materials,
+                                rays, (self.width, self.height))
         self._gpu_lists.dispatch(out, self._ubo, capacity, len(pack) - n, work.reach,
                                  projection, self.width, self.height, tile,
                                  gpu_budget(self.cull_error, n),
-                                 self._tile_depth if prepass else None)
+                                 self._tile_depth if prepass else None, surfaces)
         self._ubo.bind_to_uniform_block(0)
         out.bind_to_uniform_block(1)
         self.last_tiles = None

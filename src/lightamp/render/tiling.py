@@ -67,6 +67,8 @@ _SPARSE_FROM = 8000
 #: The GPU lists (shaders/light_lists.comp) compute each bound in float32: rounded up by
 #: this part so that it stays ≥ the float64 bound.
 _FLOAT32_ROUND_UP = 1e-5
+#: Unit normals that differ by at most this in each component count as one (a flat tile).
+_FLAT_TOLERANCE = 1e-6
 
 
 @dataclass
@@ -224,7 +226,7 @@ def tile_surfaces(nodes: Sequence[tuple[Array, Material, Array | None]], view: A
                 n_eye = rot @ np.asarray(nrm, np.float64)
                 fresh = ~covered[block]
                 normal[block] = np.where(fresh[..., None], n_eye, normal[block])
-                same = np.abs(normal[block] - n_eye).max(axis=-1) <= 1e-6
+                same = np.abs(normal[block] - n_eye).max(axis=-1) <= _FLAT_TOLERANCE
                 flat[block] &= same
             covered[block] = True
     return TileSurfaces(mats[..., 0:3], mats[..., 3:6], mats[..., 6:9], normal, flat & covered,
@@ -815,7 +817,14 @@ def gpu_bound_defines() -> dict[str, str]:
     (``shaders/light_lists.comp``): the same slack as here, so the criterion has one
     source."""
     return {"GEOMETRIC_SLACK": repr(_GEOMETRIC_SLACK), "RELATIVE_SLACK": repr(_RELATIVE_SLACK),
-            "BOUND_ROUND_UP": repr(1.0 + _FLOAT32_ROUND_UP)}
+            "BOUND_ROUND_UP": repr(1.0 + _FLOAT32_ROUND_UP),
+            # A tile is flat where its pixels' octahedral normals (gbuffer.frag) differ by
+            # at most OCT_TOLERANCE per component; decoding moves each component by at
+            # most 2× that (the fold), normalising a vector of length ≥ 1/√3 by at most
+            # √3× more in each of 3 components: every pixel's unit normal lies within
+            # NORMAL_SLACK of the tile's, so n·(p − x) moves by ≤ NORMAL_SLACK · |p − x|.
+            "OCT_TOLERANCE": repr(_FLAT_TOLERANCE),
+            "NORMAL_SLACK": repr(16.0 * _FLAT_TOLERANCE)}
 
 
 def gpu_budget(error: float, positional: int) -> float:

@@ -12,6 +12,12 @@
 //   FIRST_SLOT        block slot of the first positional light (directional ones first)
 //   TILES_X, TILES_Y  tiles across and up
 //   DEPTH             1: per-tile depth ranges from the reduction target (render/depth.py)
+//   SURFACES          1 (deferred): each tile's surfaces from the G-buffer's pixels drawn
+//                     this frame instead: their exact eye depths, largest material
+//                     colours and, where they share one normal, (n.l)+ bounded by the
+//                     light's height above them over its distance (tiling's bound with
+//                     the pixels' own surfaces for the nodes' rectangles)
+//   WIDTH, HEIGHT, TILE_SIZE, MAX_MATERIALS (SURFACES)
 //   DEPTH_STEP        depth tiles per tile edge (the lists' tiles may be 2^k times larger)
 //   DEPTH_TILES_X/Y   tiles of the reduction; DEPTH_PARTS bands DEPTH_PART_ROWS rows apart
 //   LIST_WORDS        uint words of the Tiles block
@@ -44,6 +50,20 @@ layout(std430, binding = 3) readonly buffer Reach {
 layout(std430, binding = 4) readonly buffer Sides {
     vec4 sides[];
 };
+#if SURFACES
+struct Material {
+    vec4 base;
+    vec4 ambient;
+    vec4 diffuse;
+    vec4 specular;
+};
+layout(std140, binding = 2) uniform Materials {
+    Material u_materials[MAX_MATERIALS];
+};
+uniform sampler2D u_g_surface;   // x: eye depth -z, yz: octahedral normal, w: slot
+uniform sampler2D u_depth_buffer;  // window depth: < 1 where drawn this frame
+uniform vec4 u_ray;              // the pixel's ray, as lit.frag's
+#endif
 #if WRITE_BOUNDS
 layout(std430, binding = 5) writeonly buffer Bounds {
     float bounds[];     // tile t, light k at t * u_positional + k
@@ -118,7 +138,74 @@ void main() {
                              sides[2 * TILES_X + tile.y], sides[2 * TILES_X + TILES_Y + tile.y]);
     bool empty = false;
     float zn = 0.0, zf = 0.0;
-#if DEPTH
+    float x_far = 0.0;                 // largest |x| of the tile's points (SURFACES)
+#if SURFACES
+    vec3 a_top = vec3(0.0), d_top = vec3(0.0), s_top = vec3(0.0), n0 = vec3(0.0);
+    bool drawn = false, flat_tile = false;
+    float low = 0.0;                   // min n0.x over the tile's points
+    zn = INF;
+    zf = -INF;
+    vec2 oct_lo = vec2(INF), oct_hi = vec2(-INF);
+    uvec4 slots = uvec4(0u);           // material slots < 128 seen, one bit each
+    ivec2 p0 = tile * TILE_SIZE;
+    ivec2 last_px = ivec2(WIDTH, HEIGHT) - 1;
+    // Per pixel only what is cheap, branch-free (SIMD lanes stay together): pixels past
+    // the image's edge are clamped to it (a repeated pixel changes nothing), undrawn
+    // ones change nothing.
+    for (int j = 0; j < TILE_SIZE; ++j)
+        for (int i = 0; i < TILE_SIZE; ++i) {
+            ivec2 px = min(p0 + ivec2(i, j), last_px);
+            bool here = texelFetch(u_depth_buffer, px, 0).r < 1.0;
+            vec4 g = texelFetch(u_g_surface, px, 0);
+            zn = here ? min(zn, g.x) : zn;
+            zf = here ? max(zf, g.x) : zf;
+            oct_lo = here ? min(oct_lo, g.yz) : oct_lo;
+            oct_hi = here ? max(oct_hi, g.yz) : oct_hi;
+            int slot = here ? clamp(int(g.w), 0, MAX_MATERIALS - 1) : 0;
+            if (here && slot >= 128) {     // rare: looked up at once
+                Material M = u_materials[slot];
+                a_top = max(a_top, M.ambient.rgb);
+                d_top = max(d_top, M.diffuse.rgb);
+                s_top = max(s_top, M.specular.rgb);
+            }
+            slots[(slot >> 5) & 3] |= here && slot < 128 ? 1u << (slot & 31) : 0u;
+        }
+    drawn = zn <= zf;
+    for (int w = 0; w < 4; ++w)
+        for (uint m = slots[w]; m != 0u; m &= m - 1u) {
+            Material M = u_materials[32 * w + findLSB(m)];
+            a_top = max(a_top, M.ambient.rgb);
+            d_top = max(d_top, M.diffuse.rgb);
+            s_top = max(s_top, M.specular.rgb);
+        }
+    // The tile's points lie in the hull of its corner rays (eye space, z = -1) at the
+    // depths zn and zf: |x| and n0.x take their extremes at those 8 points.
+    vec2 e0 = vec2(p0), e1 = vec2(min(p0 + TILE_SIZE, ivec2(WIDTH, HEIGHT)));
+    vec3 rays[4] = vec3[4](
+        vec3(u_ray.x * e0.x + u_ray.y, u_ray.z * e0.y + u_ray.w, -1.0),
+        vec3(u_ray.x * e1.x + u_ray.y, u_ray.z * e0.y + u_ray.w, -1.0),
+        vec3(u_ray.x * e0.x + u_ray.y, u_ray.z * e1.y + u_ray.w, -1.0),
+        vec3(u_ray.x * e1.x + u_ray.y, u_ray.z * e1.y + u_ray.w, -1.0));
+    for (int c = 0; c < 4; ++c)
+        x_far = max(x_far, (drawn ? zf : 0.0) * length(rays[c]));
+    if (drawn && all(lessThanEqual(oct_hi - oct_lo, vec2(OCT_TOLERANCE)))) {
+        // every pixel's normal (lit.frag's decoding) within NORMAL_SLACK of n0's
+        vec2 o = 0.5 * (oct_lo + oct_hi);
+        n0 = vec3(o, 1.0 - abs(o.x) - abs(o.y));
+        float fold = max(-n0.z, 0.0);
+        n0.xy += vec2(n0.x >= 0.0 ? -fold : fold, n0.y >= 0.0 ? -fold : fold);
+        n0 = normalize(n0);
+        flat_tile = true;
+        low = INF;
+        for (int c = 0; c < 4; ++c) {
+            float v = dot(n0, rays[c]);
+            low = min(low, min(zn * v, zf * v));
+        }
+    }
+    empty = !drawn;
+    zn = zn * (1.0 - RELATIVE_SLACK);
+    zf = zf * (1.0 + RELATIVE_SLACK);
+#elif DEPTH
     // The smallest and largest window depth drawn over this tile's depth tiles and bands.
     float lo = 1.0, hi = 0.0;
     for (int j = 0; j < DEPTH_STEP; ++j)
@@ -145,16 +232,35 @@ void main() {
         float d = 0.0;
         for (int j = 0; j < 4; ++j)
             d = max(d, -(dot(planes[j].xyz, p) + planes[j].w));
-#if DEPTH
+#if DEPTH || SURFACES
         d = max(d, max(zn + p.z, -p.z - zf));
 #endif
-        d = max(0.0, d - (GEOMETRIC_SLACK + RELATIVE_SLACK * plen));
+        d = max(0.0, d - (GEOMETRIC_SLACK + RELATIVE_SLACK * (plen + x_far)));
+#if SURFACES
+        // The bracket with this tile's materials; where its points share the normal n0,
+        // n.(p - x) <= n0.p - low (+ float and normal slack) over them, and n.l <= that
+        // over d (<= 0: no diffuse, no specular).
+        float ndl = 1.0, lit = 1.0;
+        if (flat_tile) {
+            float height = dot(n0, p) - low + GEOMETRIC_SLACK
+                           + (RELATIVE_SLACK + NORMAL_SLACK) * (plen + x_far);
+            // (n0 within NORMAL_SLACK of each pixel's normal: n.(p - x) moves by at
+            // most NORMAL_SLACK |p - x| <= NORMAL_SLACK (|p| + |x|))
+            ndl = height <= 0.0 ? 0.0 : (d > 0.0 ? min(1.0, height / d) : 1.0);
+            lit = height <= 0.0 ? 0.0 : 1.0;
+        }
+        vec3 terms = L.diffuse * (d_top * ndl + s_top * lit) + L.ambient * a_top;
+        float b = max(terms.r, max(terms.g, terms.b)) * BOUND_ROUND_UP;
+        float bound = empty ? 0.0 : att_bound(min(b, r.x), L.attenuation, d);
+#else
         float bound = empty ? 0.0 : att_bound(r.x, L.attenuation, d);
+#endif
         if (bound > 0.0 && L.spot != 0.0 && r.z >= 0.0) {
             float visible = plen + u_visible;
             float len = min(visible, r.y);
             float sl = GEOMETRIC_SLACK + RELATIVE_SLACK * (plen + len);
-            if (cone_off(p, L.direction, r.z, len, sl, DEPTH != 0, zn, zf, planes))
+            if (cone_off(p, L.direction, r.z, len, sl, DEPTH + SURFACES != 0, zn, zf,
+                         planes))
                 bound = len < visible ? min(bound, att_bound(r.x, L.attenuation, max(d, len)))
                                       : 0.0;
         }
