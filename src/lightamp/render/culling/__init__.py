@@ -73,13 +73,13 @@ LIST_FROM_LIGHT_PIXELS = 1.5e6
 
 
 #: Positional lights up to which the lists, where they pay, are built on the GPU; above,
-#: on the CPU. Measured on llvmpipe (benchmarks/bench_render.py, "light culling
-#: strategies", interleaved, 2×640×480): the park with 7 positional lights GPU lists
-#: 0.66× every light's frame time, CPU lists 0.76×; with 63, GPU 0.33×, CPU 0.22× (the
-#: CPU's per-tile materials and flat-surface n·l make its lists half as long, which
-#: llvmpipe's shading repays); at 2×64×64 GPU lists cost the Python of every light, CPU
-#: lists twice that.
-GPU_LISTS_UP_TO = 16
+#: on the CPU. Measured on llvmpipe, the park at 2×640×480 interleaved (benchmarks/
+#: bench_render.py "light culling strategies"; frame time / every light's): 7 positional
+#: lights GPU lists 0.65×, CPU lists 0.74×; 63: GPU 0.27×, CPU 0.26×, and GPU / CPU
+#: wall 0.93× at 15, 0.95× at 31, 1.05× at 63 (30 frames each): llvmpipe shades the
+#: GPU's lists on the cores its compute shader also needs. At 2×64×64 GPU lists cost
+#: the Python of every light, CPU lists twice that.
+GPU_LISTS_UP_TO = 32
 
 
 @dataclass(frozen=True)
