@@ -9,9 +9,12 @@ their sum stays within the same budget and writes the lists in the layout ``lit.
 reads. The CPU does nothing per light per tile: per frame ``O(lights)`` numbers go up,
 per eye the side planes when the projection changed, then one dispatch.
 
-Its bound is the CPU's without the per-tile materials and the flat-surface ``n·l`` (so
-never smaller, and its lists hold the CPU's lights or more where it matters); each
-bound is rounded up against float32, and the budget made smaller by what float32 sums
+From the depth ranges its bound is the CPU's without the per-tile materials and the
+flat-surface ``n·l`` (so never smaller: its lists hold the CPU's lights or more); in a
+deferred frame with many lights (:data:`SURFACES_FROM_LIGHTS`) it reads each tile's
+pixels in the G-buffer instead (exact depths, the materials drawn, the flat-surface
+``n·l`` where they share one normal: as short as the CPU's). Each bound is rounded up
+against float32, and the budget made smaller by what float32 sums
 can lose (:func:`~.tiling.gpu_budget`), so every pixel stays within ``cull_error``. The
 lists are packed into a pool of the block with one atomic counter; a tile whose list
 finds no room there gets every light (exact, offset 0), never a truncated list.
@@ -39,10 +42,10 @@ _RANGES_UNIT = 6
 #: Texture units of the G-buffer's surface target and the depth buffer (surfaces).
 _SURFACE_UNIT, _DEPTH_BUFFER_UNIT = 7, 8
 #: Positional lights from which a deferred frame's lists read the tiles' surfaces from the
-#: G-buffer's pixels (lists about half as long as from the depth ranges alone, for
-#: 2 fetches a pixel). Measured on llvmpipe, the park at 2×640×480 (lists, lights per
-#: tile; dispatch, ms per eye, loaded machine): 64 lights 8.3 → 4.0 (the CPU's 4.6),
-#: 8 → 23–28 ms; 8 lights 0.92 → 0.86, 1 → 30 ms: the pixels pay only with many lights.
+#: G-buffer's pixels (lists about half as long as from the depth ranges alone, for two
+#: texel fetches a pixel). Measured on llvmpipe, the park at 2×640×480, per eye (loaded
+#: machine): 64 lights, lights per tile 8.3 → 4.0 (the CPU's 4.6) for a dispatch of
+#: 8 → 23–28 ms; 8 lights 0.92 → 0.86 for 1 → 30 ms: the pixels pay only with many.
 SURFACES_FROM_LIGHTS = 16
 _GROUP = 8
 
