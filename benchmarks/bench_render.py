@@ -190,6 +190,7 @@ _STAGES = [
     ("lightamp.render.depth", "depth_prepass", "depth pre-pass (forward)"),
     ("lightamp.render.renderer", "tile_surfaces", "node rectangles (tile_surfaces)"),
     ("lightamp.render.renderer", "Renderer._light_lists", "tile lists (incl. estimate)"),
+    ("lightamp.render.gpu_lists", "GpuLightLists.dispatch", "tile lists on the GPU"),
     ("lightamp.render.deferred", "DeferredPass.material_slots", "Materials block"),
     ("lightamp.render.renderer", "Renderer._upload_lights", "Lights + Tiles upload"),
     ("lightamp.render.deferred", "DeferredPass.lighting_pass", "lighting pass"),
@@ -487,6 +488,8 @@ def main() -> None:
                     help="every light at every pixel (the reference path)")
     ap.add_argument("--tiles", action="store_true",
                     help="per-tile light lists always (default: the measured choice)")
+    ap.add_argument("--gpu", action="store_true",
+                    help="per-tile light lists always, built on the GPU (a compute shader)")
     ap.add_argument("--forward", action="store_true",
                     help="forward shading (each mesh drawn lit) instead of deferred lighting")
     ap.add_argument("--only", nargs="+", choices=list(_SECTIONS), default=list(_SECTIONS),
@@ -499,7 +502,8 @@ def main() -> None:
     frames, warmup = (5, 2) if args.quick else (args.frames, 5)
     profile = get_profile(args.hmd)
     size = args.size or (profile.width, profile.height)
-    culling: bool | str = False if args.no_culling else True if args.tiles else "measured"
+    culling: bool | str = (False if args.no_culling else True if args.tiles else
+                           "gpu" if args.gpu else "measured")
     options = RenderOptions(light_culling=culling, deferred=not args.forward)
     results: dict[str, Any] = {}
     if args.stages:
