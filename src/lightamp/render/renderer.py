@@ -300,6 +300,7 @@ class Renderer:
         self.last_tiles: TileLists | None = None
         #: The compute pass building lists on the GPU (``None``: no OpenGL 4.3).
         self.gpu_lists: GpuLightLists | None = None
+        self._gpu_lists: GpuLightLists | None = None
         try:
             make_current(self.ctx)
             self._setup()
@@ -363,7 +364,6 @@ class Renderer:
         block = min(65536, int(ctx.info["GL_MAX_UNIFORM_BLOCK_SIZE"])) // 16 * 16
         self._list_words = block // 4
         self._lists = self._keep(ctx.buffer(reserve=block, dynamic=True))
-        self._gpu_lists = None
         if gpu_lists_available(ctx):
             self._gpu_lists = self.gpu_lists = GpuLightLists(ctx, self._keep, self._list_words)
             # One block per eye: the second eye's dispatch never waits for the first's pass.
