@@ -13,6 +13,7 @@ within ``cull_error`` (each within its tile's offset) of evaluating every light.
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 from pathlib import Path
 
@@ -34,8 +35,10 @@ POSES = [((0.0, 1.7, 5.0), (0.0, -0.1, -1.0)), ((3.0, 2.5, 0.0), (-0.4, -0.3, -1
          ((-6.0, 1.2, -10.0), (0.8, -0.05, -0.3))]
 
 
+@functools.cache
 def _bench_park(n_lights: int):
-    """The benchmark's park (benchmarks/bench_render.py), updated once."""
+    """The benchmark's park (benchmarks/bench_render.py), updated once (shared: a test
+    that switches its lights off switches them on again)."""
     path = Path(__file__).parents[2] / "benchmarks" / "bench_render.py"
     spec = importlib.util.spec_from_file_location("bench_render", path)
     module = importlib.util.module_from_spec(spec)
