@@ -23,7 +23,7 @@
 // c = e_m + a_m*a_scene + sum_i att_i * spot_i * (a_m*a_i + (n.l)+ d_m*d_i + f_i (n.h)+^s s_m*s_i)
 //
 // Positional lights come from this pixel's tile list (the Tiles block, built on the CPU by
-// render/tiling.py): word t (tile t = tile_y * TILES_X + tile_x) is count | first << 16,
+// render/tiling.py or on the GPU by light_lists.comp): word t (tile t = tile_y * TILES_X + tile_x) is count | first << 16,
 // word NUM_TILES + t the tile's offset (float bits), and 16-bit halves first .. first +
 // count - 1 are the lights' indices in the Lights block. The lights left out of a tile
 // could add between 0 and twice its offset there, so adding the offset keeps every pixel
