@@ -1,4 +1,4 @@
-"""Frames from a video file (anything imageio reads) or a folder of PNG frames, and the
+"""Frames from a video file (anything ffmpeg reads) or a folder of PNG frames, and the
 analysis of them with the convention a user asks for.
 
 Every problem with the input (missing or unreadable file, no frames, no or zero fps,
@@ -84,8 +84,6 @@ def _natural_key(p: Path) -> list:
 def open_frames(path: str | Path, fps: float | None = None) -> FrameSource:
     """Open a video file or a folder of ``*.png`` frames (sorted by name, numbers
     numerically; ``fps`` required). For a video, ``fps`` overrides its own rate."""
-    import imageio.v2 as imageio
-
     path = Path(path)
     if path.is_dir():
         files = sorted((p for p in path.iterdir() if p.suffix.lower() == ".png"),
@@ -111,40 +109,62 @@ def open_frames(path: str | Path, fps: float | None = None) -> FrameSource:
         return FrameSource(path, frames(), rate, len(files), size)
     if not path.exists():
         raise FlashInputError(f"{path}: no such file or folder")
+    return _open_video(path, fps)
+
+
+def _open_video(path: Path, fps: float | None) -> FrameSource:
+    """A video through ffmpeg (imageio-ffmpeg's ``read_frames``): raw ``rgb24`` frames
+    at full resolution on a pipe, each viewed in place as an ``(H, W, 3)`` array.
+
+    ffmpeg decodes in its own process (its own threads), so decoding overlaps the
+    analysis. Full resolution on purpose: asking ffmpeg for the sampling grid alone
+    changes the pixels (its scaler converts colour by another path) and saves no time,
+    the decoder being the bottleneck (docs/safety.md, "Speed")."""
+    import imageio_ffmpeg
+
     try:
-        reader = imageio.get_reader(path)
-        meta = reader.get_meta_data()
-        first = _rgb(reader.get_next_data(), f"{path}: frame 0")
-    except FlashInputError:
-        raise
-    except (IndexError, StopIteration):
-        raise FlashInputError(f"{path}: video has no frames") from None
-    except Exception as exc:  # noqa: BLE001 - imageio's plugins raise many kinds
-        reason = _first_sentence(str(exc)) or type(exc).__name__
-        raise FlashInputError(f"{path}: cannot read as a video: {reason}") from None
+        stream = imageio_ffmpeg.read_frames(str(path), pix_fmt="rgb24")
+        meta = next(stream)
+        width, height = (int(v) for v in meta["size"])
+        first = next(stream, None)
+    except Exception as exc:  # noqa: BLE001 - ffmpeg's failures come as many kinds
+        raise FlashInputError(f"{path}: cannot read as a video: {_ffmpeg_reason(exc)}"
+                              ) from None
+    if first is None:
+        raise FlashInputError(f"{path}: video has no frames")
     rate = _check_fps(meta.get("fps") if fps is None else fps, path)
-    size = (first.shape[1], first.shape[0])
-    n = meta.get("nframes")
-    count = int(n) if isinstance(n, int | float) and math.isfinite(n) and n > 0 else None
+    duration = meta.get("duration")
+    count = None
+    if isinstance(duration, int | float) and math.isfinite(duration) and duration > 0:
+        count = max(1, round(duration * float(meta.get("fps") or rate)))
 
     def frames() -> Iterator[NDArray]:
+        k = 0
         try:
-            yield first
-            k = 1
-            while True:
+            data: bytes | None = first
+            while data is not None:
+                if len(data) != width * height * 3:
+                    raise FlashInputError(f"{path}: frame {k} is cut short "
+                                          f"({len(data)} bytes)")
+                yield np.frombuffer(data, np.uint8).reshape(height, width, 3)
+                k += 1
                 try:
-                    img = reader.get_next_data()
-                except (IndexError, StopIteration):
-                    return
+                    data = next(stream, None)
                 except Exception as exc:  # noqa: BLE001
                     raise FlashInputError(f"{path}: frame {k} cannot be decoded: "
-                                          f"{str(exc).strip()[:120]}") from None
-                yield _rgb(img, f"{path}: frame {k}")
-                k += 1
+                                          f"{_ffmpeg_reason(exc)}") from None
         finally:
-            reader.close()
+            stream.close()
 
-    return FrameSource(path, frames(), rate, count, size)
+    return FrameSource(path, frames(), rate, count, (width, height))
+
+
+def _ffmpeg_reason(exc: BaseException) -> str:
+    """One line from an imageio-ffmpeg error: ffmpeg's own last message, where it gave one."""
+    head, _, log = str(exc).partition("=== stderr ===")
+    lines = [ln.strip() for ln in log.splitlines() if ln.strip()]
+    reason = re.sub(r"^\[[^\]]*\]\s*", "", lines[-1]) if lines else _first_sentence(head)
+    return reason[:200] or type(exc).__name__
 
 
 def _first_sentence(text: str) -> str:
