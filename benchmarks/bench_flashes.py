@@ -4,8 +4,11 @@ Run: ``make bench-flashes`` (or ``python benchmarks/bench_flashes.py [--quick]``
 
 - *analysis*: :class:`lightamp.safety.FlashAnalyser` on frames in memory (a noisy scene
   with a flashing patch), flat and HMD conventions, 640×480 and 1920×1080;
-- *from file*: ``analyse_video`` on an H.264 file (decoding included), and decoding
-  alone, at the same sizes; "× real time" is frames per second over the video's 30 fps;
+- *from files*: ``analyse_video`` on an H.264 file and on a folder of PNG frames of
+  moving content (:data:`CONTENTS`; reading included), and reading alone, at the same
+  sizes, with the former reader (imageio's ``get_reader``) side by side; "× real time" is
+  frames per second over the video's 30 fps; and the CPU time per frame (Python and
+  ffmpeg), which says what the 2 cores allow when other jobs take part of them;
 - *governor*: per frame at 64 lights, ``GovernedAmplifier.update`` minus
   ``Amplifier.update`` (the rate limit), timed interleaved, plus
   ``GovernedAmplifier.observe`` of a displayed frame (the low-resolution analysis), for a
@@ -76,29 +79,95 @@ def analysis(sizes, repeats: int, count: int) -> None:
             print(f"{w:>5}×{h:<5} {name:>10} {gw:>4}×{gh:<4} {fps:>7.0f} {fps / FPS:>10.1f}×")
 
 
-def from_file(sizes, repeats: int, count: int) -> None:
+#: Moving content for the file benchmarks, made by ffmpeg itself: its ``testsrc2`` pattern
+#: (moving colour bars, a moving box, gradients, a running clock) with temporal grain of
+#: strength ``grain``: light grain is camera-like footage at a common bitrate; heavy grain
+#: is close to a decoder's worst case (every pixel changes every frame).
+CONTENTS = {"moving, light grain": 6, "moving, heavy grain": 40}
+
+
+def write_clip(folder: Path, w: int, h: int, frames: int, grain: int) -> tuple[Path, Path]:
+    """An H.264 file (yuv420p, x264's default quality) and a folder of the same frames as
+    PNG, both of ``frames`` frames of ``testsrc2`` with grain at 30 fps."""
+    import subprocess
+
+    import imageio_ffmpeg
+
+    src = f"testsrc2=size={w}x{h}:rate={FPS},noise=alls={grain}:allf=t+u,format=yuv420p"
+    mp4, pngs = folder / f"clip{w}-{grain}.mp4", folder / f"png{w}-{grain}"
+    pngs.mkdir()
+    ffmpeg = [imageio_ffmpeg.get_ffmpeg_exe(), "-v", "error", "-f", "lavfi", "-i", src,
+              "-frames:v", str(frames)]
+    subprocess.run([*ffmpeg, "-c:v", "libx264", str(mp4)], check=True)
+    subprocess.run([*ffmpeg, "-pix_fmt", "rgb24", str(pngs / "f%d.png")], check=True)
+    return mp4, pngs
+
+
+def cpu_per_frame(fn, frames: int, repeats: int) -> tuple[float, float]:
+    """CPU seconds per frame of ``fn()``: this process (all threads) and its finished child
+    processes (ffmpeg), best of runs. On a loaded machine the wall time says how much of
+    the cores this job got; the CPU time says what the work costs."""
+    import resource
+
+    best = (np.inf, np.inf)
+    for _ in range(repeats):
+        s0 = resource.getrusage(resource.RUSAGE_SELF)
+        c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        fn()
+        s1 = resource.getrusage(resource.RUSAGE_SELF)
+        c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        own = (s1.ru_utime + s1.ru_stime - s0.ru_utime - s0.ru_stime) / frames
+        child = (c1.ru_utime + c1.ru_stime - c0.ru_utime - c0.ru_stime) / frames
+        if own + child < sum(best):
+            best = (own, child)
+    return best
+
+
+def from_file(sizes, repeats: int, count: int, contents: dict[str, int]) -> None:
     import imageio.v2 as imageio
 
-    print("\nfrom an H.264 file: decoding + analysis, and decoding alone (frames per second)")
-    print(f"{'size':>11} {'analyse_video':>14} {'× real time':>11} {'decode only':>12}")
+    def imageio_decode(path: Path) -> None:
+        """The reader before imageio-ffmpeg's read_frames: imageio's ffmpeg plugin."""
+        reader = imageio.get_reader(path)
+        for _ in reader:
+            pass
+        reader.close()
+
+    def decode(path: Path) -> None:
+        for _ in open_frames(path, FPS).frames:
+            pass
+
+    print("\nfrom files: analyse_video (reading + analysis, flat convention) and reading "
+          "alone, frames per second of wall time; for H.264 also the reader before "
+          "(imageio's get_reader), side by side; and analyse_video's CPU ms per frame "
+          "(Python, ffmpeg), with the frame rate that CPU time allows on 2 free cores")
+    print(f"{'size':>11} {'content':>20} {'input':>10} {'Mbit/s':>6} {'analyse':>7} "
+          f"{'×30fps':>6} {'read':>5} {'before':>6} {'now/bef':>7} {'CPU ms py+ff':>13} "
+          f"{'2-core fps':>10}")
     with tempfile.TemporaryDirectory() as tmp:
         for w, h in sizes:
-            path = Path(tmp) / f"clip{w}.mp4"
-            frames = scene_frames(w, h)
-            writer = imageio.get_writer(path, fps=FPS, codec="libx264", quality=8,
-                                        pixelformat="yuv420p", macro_block_size=1,
-                                        ffmpeg_log_level="error")
-            for k in range(count):
-                writer.append_data(frames[k % len(frames)])
-            writer.close()
+            for content, grain in contents.items():
+                mp4, pngs = write_clip(Path(tmp), w, h, count, grain)
+                mbit = mp4.stat().st_size * 8 / 1e6 / (count / FPS)
+                for kind, path in (("H.264", mp4), ("PNG folder", pngs)):
+                    def run(path=path) -> None:
+                        analyse_video(path, fps=FPS)
 
-            def decode(path=path) -> None:
-                for _ in open_frames(path).frames:
-                    pass
-
-            full = best_rate(lambda path=path: analyse_video(path), count, repeats)
-            dec = best_rate(decode, count, repeats)
-            print(f"{w:>5}×{h:<5} {full:>14.0f} {full / FPS:>10.1f}× {dec:>12.0f}")
+                    full = best_rate(run, count, repeats)
+                    read = best_rate(lambda path=path: decode(path), count, repeats)
+                    own, child = cpu_per_frame(run, count, repeats)
+                    # Python and ffmpeg run side by side; each may use one core at most
+                    # (ffmpeg more with threads, so this is the lower estimate).
+                    two_core = 1 / max(own, child, (own + child) / 2)
+                    before = ratio = ""
+                    if kind == "H.264":
+                        b = best_rate(lambda path=path: imageio_decode(path), count, repeats)
+                        before, ratio = f"{b:.0f}", f"{read / b:.2f}×"
+                    print(f"{w:>5}×{h:<5} {content:>20} {kind:>10} "
+                          f"{mbit if kind == 'H.264' else 0:>6.1f} {full:>7.0f} "
+                          f"{full / FPS:>5.1f}× {read:>5.0f} {before:>6} {ratio:>7} "
+                          f"{1e3 * own:>6.1f}+{1e3 * child:<6.1f} {two_core:>10.0f}",
+                          flush=True)
 
 
 def governor_cost(repeats: int, reps: int) -> None:
@@ -145,7 +214,8 @@ def main() -> None:
     repeats = 2 if args.quick else 3
     sizes = [(640, 480), (1920, 1080)]
     analysis(sizes, repeats, 30 if args.quick else 90)
-    from_file(sizes, repeats, 30 if args.quick else 90)
+    contents = dict(list(CONTENTS.items())[:1]) if args.quick else CONTENTS
+    from_file(sizes, repeats, 30 if args.quick else 90, contents)
     governor_cost(repeats + 2, 100 if args.quick else 300)
 
 
