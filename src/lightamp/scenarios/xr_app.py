@@ -3,9 +3,15 @@
 One OpenXR frame, in the method's order (docs/method.md, "The frame loop"):
 ``xrWaitFrame`` and the head and eyes located at the predicted display time → the frame
 loop (pose → scene transforms → the amplifier, once, for the head) → both eyes rendered
-with those intensities into the swapchain images → ``xrEndFrame``. The runtime's ``LOCAL``
+with those intensities into the swapchain images → the first eye's image, as it went to
+the runtime, handed to the flash governor → ``xrEndFrame``. The runtime's ``LOCAL``
 space is anchored at the scenario's eye, facing the window, so a headset user stands
 where the demo's viewer does.
+
+The flash governor (:mod:`lightamp.safety.governor`) is on as in the window viewer
+(``safety.governor``; ``--set safety.governor=false`` turns it off), its 10° fields from
+the runtime's own field of view for the first eye. :class:`XrViewerFrames` is one
+frame's work apart from the session, so it runs on frames made without a runtime.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from lightamp.outputs.openxr.runtime import XrSession
 from lightamp.outputs.openxr.source import XrHeadSource
 from lightamp.outputs.openxr.views import Anchor
 from lightamp.render import Renderer
+from lightamp.safety.governor import FlashGovernor, GovernedAmplifier, governed
 from lightamp.tracking import FilteredSource, TraceRecorder
 from lightamp.tracking.factory import check_recording
 
@@ -43,9 +50,10 @@ class XrRunResult:
     reached ``EXITING`` without being lost; ``rows``: per frame ``t`` (s), ``head`` (the
     runtime's head, world: position and quaternion), ``amplifier`` (the head the
     amplifier read), ``gaze`` (world, or ``None``), ``lamp`` (the searchlight's effective
-    intensity), ``images`` (with ``measure``: each eye's image as the runtime holds it,
-    mean, standard deviation and maximum of its 8-bit values); ``info``: runtime, system,
-    graphics formats."""
+    intensity), ``flash_limited`` (the flash governor rate-limited this frame), ``images``
+    (with ``measure``: each eye's image as the runtime holds it, mean, standard deviation
+    and maximum of its 8-bit values); ``info``: runtime, system, graphics formats, and
+    ``flash_governor`` (its limit and the frames it limited; ``None`` when off)."""
 
     frames: int = 0
     submitted: int = 0
@@ -88,6 +96,59 @@ def _info(xrs: XrSession) -> dict[str, Any]:
             "gaze": xrs.gaze_supported}
 
 
+class XrViewerFrames:
+    """The viewer's work for each headset frame, apart from the session: the head pushed
+    to the pose source, the frame loop stepped (pose → transforms → the amplifier, through
+    the flash governor unless ``config`` turns it off), both eyes drawn into the frame's
+    swapchain images, and the first eye's image as it went to the runtime handed to the
+    governor. ``xrs`` gives ``ctx`` and ``present`` (an :class:`XrSession`); a frame gives
+    ``t``, ``dt``, ``head``, ``should_render``, ``views`` and ``eye_target(eye)`` (an
+    :class:`~lightamp.outputs.openxr.runtime.XrFrame`)."""
+
+    def __init__(self, scenario: HelicopterScenario, config: ScenarioConfig, xrs: Any, *,
+                 use_filter: bool = False, amplified: bool = True, measure: bool = False,
+                 keep: list[np.ndarray] | None = None) -> None:
+        self.scenario, self.config, self.xrs = scenario, config, xrs
+        self.measure, self.keep = measure, keep
+        self.head = XrHeadSource()
+        source = FilteredSource(self.head) if use_filter else self.head
+        self.loop = scenario.frame_loop(amplified=amplified, pose_source=source)
+        self.loop.amplifier = governed(self.loop.amplifier, config.flash_limit,
+                                       view=scenario.profile)
+        self.renderers: dict[tuple[int, int], Renderer] = {}
+        self._fov_from_runtime = False
+
+    @property
+    def governor(self) -> FlashGovernor | None:
+        """The flash governor, or ``None`` when it is off (or nothing is amplified)."""
+        amp = self.loop.amplifier
+        return amp.governor if isinstance(amp, GovernedAmplifier) else None
+
+    def step(self, frame: Any) -> dict[str, Any]:
+        """Run one frame; returns its row (see :class:`XrRunResult`)."""
+        gov = self.governor
+        if gov is not None and frame.views and not self._fov_from_runtime:
+            # The 10° fields from the runtime's eye, not the configured profile's.
+            self.loop.amplifier.governor = gov = FlashGovernor(      # type: ignore[union-attr]
+                gov.flash_limit, view=frame.views[0].fov)
+            self._fov_from_runtime = True
+        self.head.push(frame.head)
+        state = self.loop.step(frame.t, frame.dt)          # pose → transforms → amplifier
+        images = None
+        if frame.should_render:
+            images = _draw_eyes(self.xrs, frame, self.scenario.scene, self.config,
+                                self.renderers, measure=self.measure, keep=self.keep,
+                                watch=None if gov is None else gov.observe)
+        row = _row(frame, state.head, self.scenario.lamp.effective, images)
+        row["flash_limited"] = bool(gov is not None and gov.limiting)
+        return row
+
+    def close(self) -> None:
+        for r in self.renderers.values():
+            r.close()
+        self.renderers.clear()
+
+
 def run_xr_viewer(config: ScenarioConfig, *, max_frames: int | None = None,
                   use_filter: bool = False, amplified: bool = True, graphics: str = "auto",
                   measure: bool = False, screenshot: str | os.PathLike[str] | None = None,
@@ -103,20 +164,12 @@ def run_xr_viewer(config: ScenarioConfig, *, max_frames: int | None = None,
     result = XrRunResult()
     with _session(sc, render=True, graphics=graphics) as xrs:
         result.info = _info(xrs)
-        head = XrHeadSource()
-        source = FilteredSource(head) if use_filter else head
-        loop = sc.frame_loop(amplified=amplified, pose_source=source)
-        renderers: dict[tuple[int, int], Renderer] = {}
         last_eyes: list[np.ndarray] | None = [] if screenshot is not None else None
+        frames = XrViewerFrames(sc, config, xrs, use_filter=use_filter, amplified=amplified,
+                                measure=measure, keep=last_eyes)
         try:
             for frame in xrs.frames(max_frames):
-                head.push(frame.head)
-                state = loop.step(frame.t, frame.dt)       # pose → transforms → amplifier
-                images = None
-                if frame.should_render:
-                    images = _draw_eyes(xrs, frame, sc.scene, config, renderers,
-                                        measure=measure, keep=last_eyes)
-                result.rows.append(_row(frame, state.head, sc.lamp.effective, images))
+                result.rows.append(frames.step(frame))
                 result.frames += 1
                 if on_frame is not None:
                     on_frame(result.frames)
@@ -125,13 +178,15 @@ def run_xr_viewer(config: ScenarioConfig, *, max_frames: int | None = None,
             for _ in xrs.frames():
                 pass
         finally:
-            for r in renderers.values():
-                r.close()
+            frames.close()
         result.submitted = xrs.frames_submitted
         result.info["frames_with_depth"] = xrs.frames_with_depth
         result.states = [s.name for s in xrs.state.history]
         result.ended_cleanly = xrs.state.ended_cleanly
-        result.info["dropped_poses"] = head.stats.dropped_total
+        result.info["dropped_poses"] = frames.head.stats.dropped_total
+        gov = frames.governor
+        result.info["flash_governor"] = None if gov is None else {
+            "flash_limit": gov.flash_limit, "limited_frames": gov.limited_frames}
     if last_eyes:
         from lightamp.render import save_png
 
@@ -149,12 +204,15 @@ _STAGING: weakref.WeakKeyDictionary[Renderer, OffscreenTarget] = weakref.WeakKey
 
 def _draw_eyes(xrs: XrSession, frame: Any, scene: Any, config: ScenarioConfig,
                renderers: dict[tuple[int, int], Renderer], *, measure: bool = False,
-               keep: list[np.ndarray] | None = None) -> list[dict[str, float]] | None:
+               keep: list[np.ndarray] | None = None,
+               watch: Callable[[np.ndarray], Any] | None = None
+               ) -> list[dict[str, float]] | None:
     """Both eyes from one light packing, each into its swapchain image. With ``measure``,
     each image is read back from the runtime's texture: its mean and standard deviation
     (8-bit values as stored), its brightest value and, for an sRGB image of an LDR render,
     whether it holds the renderer's image byte for byte. ``keep`` receives the eyes'
-    images (row 0 at the top) as they went to the runtime."""
+    images (row 0 at the top) as they went to the runtime; ``watch`` (the flash
+    governor's ``observe``) is called with the first eye's."""
     pack = None
     stats = [] if measure else None
     shots: list[np.ndarray] = []
@@ -185,18 +243,26 @@ def _draw_eyes(xrs: XrSession, frame: Any, scene: Any, config: ScenarioConfig,
                 drawn = np.frombuffer(mine.framebuffer.read(components=3), np.uint8)
                 entry["as_drawn"] = bool(np.array_equal(raw, drawn))
             stats.append(entry)
-        if keep is not None:
-            # the runtime's image where it holds display values (sRGB), else the drawn one
-            if target.decode_srgb:
-                shots.append(_staging(r).read())
-            else:
-                w, h = target.size
-                raw = np.frombuffer(target.framebuffer.read(components=3, dtype="f1"),
-                                    np.uint8)
-                shots.append(raw.reshape(h, w, 3)[::-1])
+        if keep is not None or (watch is not None and eye == 0):
+            shown = _shown(r, target)
+            if keep is not None:
+                shots.append(shown)
+            if watch is not None and eye == 0:
+                watch(shown)
     if keep is not None and len(shots) == len(frame.views):
         keep[:] = shots
     return stats
+
+
+def _shown(renderer: Renderer, target: Any) -> np.ndarray:
+    """An eye's image as it went to the runtime, ``(H, W, 3)`` uint8 display values, row 0
+    at the top: read from the runtime's image where it holds display values (sRGB), else
+    the drawn one it was decoded from."""
+    if target.decode_srgb:
+        return _staging(renderer).read()
+    w, h = target.size
+    raw = np.frombuffer(target.framebuffer.read(components=3, dtype="f1"), np.uint8)
+    return raw.reshape(h, w, 3)[::-1]
 
 
 def _staging(renderer: Renderer) -> OffscreenTarget:
@@ -246,4 +312,4 @@ def record_xr(out: str | os.PathLike[str], config: ScenarioConfig, *, duration_s
     return recorder.save(out)
 
 
-__all__ = ["XrRunResult", "record_xr", "run_xr_viewer", "scenario_anchor"]
+__all__ = ["XrRunResult", "XrViewerFrames", "record_xr", "run_xr_viewer", "scenario_anchor"]
