@@ -166,7 +166,7 @@ def from_file(sizes, repeats: int, count: int, contents: dict[str, int]) -> None
                     print(f"{w:>5}×{h:<5} {content:>20} {kind:>10} "
                           f"{mbit if kind == 'H.264' else 0:>6.1f} {full:>7.0f} "
                           f"{full / FPS:>5.1f}× {read:>5.0f} {before:>6} {ratio:>7} "
-                          f"{1e3 * own:>6.1f}+{1e3 * child:<6.1f} {two_core:>10.0f}",
+                          f"{1e3 * own:>6.1f}+{1e3 * max(child, 0.0):<6.1f} {two_core:>10.0f}",
                           flush=True)
 
 

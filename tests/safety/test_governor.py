@@ -153,3 +153,36 @@ def test_a_steady_look_gets_its_full_amplification_later(gl_ctx):
     d = np.sign(np.diff(held[stop:first_full + 1]))
     d = d[d != 0]
     assert np.count_nonzero(np.diff(d)) <= 1
+
+
+@pytest.mark.gl
+def test_frame_loop_takes_the_governor_as_its_amplifier(gl_ctx):
+    """``FrameLoop(scene, head, governed(amp, 3, view=...), source, on_frame=...)``, the
+    frame handed to ``observe`` in ``on_frame``: the 5 Hz sweep's images fail without it
+    and pass with it (the analyser, HMD convention)."""
+    from lightamp.safety import analyse_frames, hmd_fields
+    from lightamp.safety.fields import tan_extents_of
+    from lightamp.scene import FrameLoop
+
+    cfg = _flash_test()
+    fps, frames = 30, 45
+    reports = {}
+    with make_renderer(cfg, ctx=gl_ctx) as renderer:
+        for limit in (None, 3):
+            sc = build_scenario(cfg)
+            amp = governed(sc.amplifier, limit, view=sc.profile)
+            images = []
+
+            def show(state, sc=sc, amp=amp, images=images, limit=limit):
+                images.append(render_image(renderer, sc.scene, sc.views(state.head)[0]))
+                if limit is not None:
+                    amp.observe(images[-1])
+
+            loop = FrameLoop(sc.scene, sc.head_node, amp, sc.head_motion(), on_frame=show)
+            for _ in loop.run(frames, 1 / fps):
+                pass
+            fields = hmd_fields(W, H, tan_extents_of(sc.profile.fov))
+            reports[limit] = analyse_frames(images, fps, fields)
+            assert isinstance(loop.amplifier, GovernedAmplifier) == (limit is not None)
+    assert reports[None].verdict == "fail" and reports[None].max_flashes_per_second > 3
+    assert reports[3].verdict == "pass" and reports[3].max_flashes_per_second <= 3

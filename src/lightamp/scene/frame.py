@@ -78,7 +78,12 @@ class FrameLoop:
         on the graph: the pose source gives the head pose in the node's frame); or
         ``None`` for the scene's only head node.
     amplifier
-        computes effective intensities; ``None`` leaves every light at its base.
+        computes effective intensities; ``None`` leaves every light at its base. The
+        flash limit is a stage given here: ``amplifier=governed(amp, 3, view=profile)``
+        (:func:`lightamp.safety.governor.governed`: a ``GovernedAmplifier``, an
+        :class:`~lightamp.core.Amplifier` whose results are rate-limited while the last
+        second holds 3 flashes), handed each displayed frame in ``on_frame``
+        (``loop.amplifier.observe(image)``); the demo and viewers build it so.
     pose_source
         gives a :class:`~lightamp.core.Pose` per frame; ``None`` keeps the
         head where it is (set :attr:`head` yourself between steps; with a head node, move
