@@ -303,8 +303,11 @@ def _view_xr(config_path: Path | None, sets: tuple[str, ...], max_frames: int | 
     except (ValueError, OSError, RuntimeError) as exc:
         raise _fail(exc) from exc
     end = "ended cleanly" if result.ended_cleanly else f"ended in {result.states[-1:]}"
+    gov = result.info.get("flash_governor")
+    flash = ("flash governor off" if gov is None else
+             f"flash governor limited {gov['limited_frames']} frames")
     click.echo(f"xr: {result.frames} frames, {result.submitted} submitted to "
-               f"{result.info.get('system')}; session {end}")
+               f"{result.info.get('system')}; session {end}; {flash}")
     for path in (report, result.screenshot):
         if path is not None:
             click.echo(f"wrote: {path}")
