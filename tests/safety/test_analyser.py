@@ -161,3 +161,24 @@ def test_mp4_file_verdicts(mp4_file):
     assert analyse_video(mp4_file(frames(flicker(4), 30), 30)).verdict == "fail"
     report = analyse_video(mp4_file(frames(flicker(2), 30), 30, "slow.mp4"))
     assert report.verdict == "pass" and report.fps == 30 and len(report.frames) == 90
+
+
+def test_video_frames_are_ffmpegs_full_resolution_frames(mp4_file):
+    """The reader (imageio-ffmpeg's pipe) gives the frames imageio's reader gives, byte
+    for byte, so verdicts on files are those of the decoded frames themselves."""
+    import imageio.v2 as imageio
+
+    from lightamp.safety.video import open_frames
+
+    rng = np.random.default_rng(3)
+    moving = [np.roll(rng.integers(0, 255, (H, W, 3), dtype=np.uint8), k, axis=1)
+              for k in range(12)]
+    path = mp4_file(moving, 30, "moving.mp4")
+    source = open_frames(path)
+    got = list(source.frames)
+    reader = imageio.get_reader(path)
+    want = [frame for frame in reader]
+    reader.close()
+    assert source.size == (W, H) and source.fps == 30 and len(got) == len(want) == 12
+    for a, b in zip(got, want, strict=True):
+        np.testing.assert_array_equal(a, b)

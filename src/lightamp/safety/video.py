@@ -119,7 +119,7 @@ def _open_video(path: Path, fps: float | None) -> FrameSource:
     ffmpeg decodes in its own process (its own threads), so decoding overlaps the
     analysis. Full resolution on purpose: asking ffmpeg for the sampling grid alone
     changes the pixels (its scaler converts colour by another path) and saves no time,
-    the decoder being the bottleneck (docs/safety.md, "Speed")."""
+    the decoder being the bottleneck (docs/safety.md, "Reading video")."""
     import imageio_ffmpeg
 
     try:
@@ -130,9 +130,13 @@ def _open_video(path: Path, fps: float | None) -> FrameSource:
     except Exception as exc:  # noqa: BLE001 - ffmpeg's failures come as many kinds
         raise FlashInputError(f"{path}: cannot read as a video: {_ffmpeg_reason(exc)}"
                               ) from None
-    if first is None:
-        raise FlashInputError(f"{path}: video has no frames")
-    rate = _check_fps(meta.get("fps") if fps is None else fps, path)
+    try:
+        if first is None:
+            raise FlashInputError(f"{path}: video has no frames")
+        rate = _check_fps(meta.get("fps") if fps is None else fps, path)
+    except FlashInputError:
+        stream.close()                                     # ffmpeg ends now, not at exit
+        raise
     duration = meta.get("duration")
     count = None
     if isinstance(duration, int | float) and math.isfinite(duration) and duration > 0:
