@@ -163,22 +163,29 @@ def test_mp4_file_verdicts(mp4_file):
     assert report.verdict == "pass" and report.fps == 30 and len(report.frames) == 90
 
 
-def test_video_frames_are_ffmpegs_full_resolution_frames(mp4_file):
-    """The reader (imageio-ffmpeg's pipe) gives the frames imageio's reader gives, byte
-    for byte, so verdicts on files are those of the decoded frames themselves."""
+def test_video_frames_are_ffmpegs_full_resolution_frames(mp4_file, tmp_path):
+    """The reader (imageio-ffmpeg's pipe) gives the decoded frames at full resolution,
+    byte for byte those ffmpeg writes as PNG files, so verdicts on files are those of the
+    decoded frames themselves (not of a rescaled copy)."""
+    import subprocess
+
     import imageio.v2 as imageio
+    import imageio_ffmpeg
 
     from lightamp.safety.video import open_frames
 
     rng = np.random.default_rng(3)
-    moving = [np.roll(rng.integers(0, 255, (H, W, 3), dtype=np.uint8), k, axis=1)
-              for k in range(12)]
+    blocks = np.kron(rng.integers(0, 255, (H // 8, W // 8, 3)), np.ones((8, 8, 1)))
+    moving = [np.roll(blocks, 2 * k, axis=1).astype(np.uint8) for k in range(12)]
     path = mp4_file(moving, 30, "moving.mp4")
     source = open_frames(path)
     got = list(source.frames)
-    reader = imageio.get_reader(path)
-    want = [frame for frame in reader]
-    reader.close()
+    (tmp_path / "png").mkdir()
+    subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-v", "error", "-i", str(path),
+                    "-pix_fmt", "rgb24", str(tmp_path / "png" / "f%02d.png")], check=True)
+    want = [imageio.imread(f) for f in sorted((tmp_path / "png").glob("*.png"))]
     assert source.size == (W, H) and source.fps == 30 and len(got) == len(want) == 12
     for a, b in zip(got, want, strict=True):
         np.testing.assert_array_equal(a, b)
+    err = [np.abs(got[5].astype(int) - moving[k]).mean() for k in (5, 0)]
+    assert err[0] < 8 < err[1]                             # frame 5 decoded, not another
