@@ -12,7 +12,7 @@ ALLOWED = {
     "core": ({"core"}, {"numpy"}),
     "scene": ({"core", "scene"}, {"numpy", "trimesh", "pygltflib"}),
     "render": ({"core", "scene", "render"}, {"numpy", "moderngl", "PIL"}),
-    "tracking": ({"core", "tracking"}, {"numpy"}),
+    "tracking": ({"core", "tracking"}, {"numpy", "pandas"}),
     "tools": ({"core", "tools"}, {"numpy", "matplotlib", "PIL"}),
     "integrations": ({"core", "integrations"}, {"numpy", "panda3d", "pygfx", "pylinalg"}),
     "outputs": ({"core", "scene", "render", "tracking", "outputs"},

@@ -120,3 +120,85 @@ def test_written_traces_read_back_bit_for_bit_through_the_fast_path(tmp_path, mo
     back = read_trace_arrays(path)
     np.testing.assert_array_equal(back.position, np.array([p.position for p in poses]))
     np.testing.assert_array_equal(back.times, np.array([p.t for p in poses]))
+
+
+# Cells pandas' C reader takes differently from Python's float (True → 1.0, whitespace,
+# quotes, inf) or not at all, and rows of the wrong length (pandas fills a short row with
+# NaN and cuts a long first row with only a warning).
+ODD_CELLS = ["True", "false", "inf", "-Infinity", "nan", " 1.5", "1.5 ", '"2"', "1e400",
+             "1e-400", "1.e5", "+.5", "0x1", "1d5", "١٢", "--1", "", " ", "1,5", "1 2", "#1"]
+
+
+def _through_both(path, monkeypatch):
+    """What the fast path and the careful reader each make of ``path``."""
+    def outcome():
+        try:
+            a = read_trace_arrays(path)
+        except TraceError as exc:
+            return str(exc)
+        return [a.times.tolist(), a.position.tolist(), a.orientation.tolist(),
+                np.where(a.has_gaze[:, None], a.gaze, 0.0).tolist()]
+    fast = outcome()
+    with monkeypatch.context() as m:
+        m.setattr(trace_module, "_fast_arrays", lambda *a: None)
+        careful = outcome()
+    return fast, careful
+
+
+@pytest.mark.parametrize("cell", ODD_CELLS)
+@pytest.mark.parametrize("column", [2, 9])          # y, and gy (gaze)
+def test_odd_cells_read_as_the_careful_reader_reads_them(tmp_path, monkeypatch, cell, column):
+    rows = [["0", "0", "1.7", "0", "0", "0", "0", "1", "0", "0", "-1"],
+            ["0.5", "0", "1.7", "0", "0", "0", "0", "1", "0", "0", "-1"]]
+    rows[1][column] = cell
+    path = tmp_path / "odd.csv"
+    path.write_text("t,x,y,z,qx,qy,qz,qw,gx,gy,gz\n" + "\n".join(map(",".join, rows)) + "\n")
+    fast, careful = _through_both(path, monkeypatch)
+    assert fast == careful
+
+
+@pytest.mark.parametrize("lines", [
+    ["0,0,1.7,0,0,0,0,1,0,0,-1,9,9,9", "1,0,1.7,0,0,0,0,1"],     # long first, short later
+    ["0,0,1.7,0,0,0,0,1,0,0,-1", "1,0,1.7,0,0,0,0,1,0,0,-1,5"],  # one cell too many
+    ["0,0,1.7,0,0,0,0,1,0,0,-1", "1,0,1.7,0,0,0,0,1"],           # gaze cells missing
+    ["0,0,1.7,0,0,0,0,1,0,0,-1", "   ", "1,0,1.7,0,0,0,0,1,,,"],  # a blank-looking line
+    ["0,0,1.7,0,0,0,0,1,0,0,-1", "# a note", "1,0,1.7,0,0,0,0,1,,,"],
+    ["0,0,1.7,0,0,0,0,1,0,0,-1", "1,0,1.7,0,0,0,0,1,0,0,-1 # a note"],
+    ["0,0,1.7,0,0,0,0,1,0,0,-1", ",,,,,,,,,,"],
+])
+def test_rows_of_the_wrong_shape_read_as_the_careful_reader_reads_them(tmp_path, monkeypatch,
+                                                                       lines):
+    path = tmp_path / "shape.csv"
+    path.write_text("t,x,y,z,qx,qy,qz,qw,gx,gy,gz\n" + "\n".join(lines) + "\n")
+    fast, careful = _through_both(path, monkeypatch)
+    assert fast == careful
+
+
+def test_a_long_row_at_a_chunk_boundary_is_refused(tmp_path, monkeypatch):
+    """The first row of a later chunk one cell too long (pandas only warns there)."""
+    monkeypatch.setattr(trace_module, "_CHUNK", 4096)
+    header = "t,x,y,z,qx,qy,qz,qw\n"
+    lines = [f"{i},0,1.7,0,0,0,0,1" for i in range(2000)]
+    ends = np.cumsum([len(line) + 1 for line in lines])
+    first = int(np.searchsorted(ends, 4096, side="right")) + 1   # the second chunk's first
+    lines[first] += ",7"
+    path = tmp_path / "long.csv"
+    path.write_text(header + "\n".join(lines) + "\n")
+    with pytest.raises(TraceError, match=rf"long.csv:{first + 2}: expected 8 fields, got 9"):
+        read_trace_arrays(path)
+
+
+def test_a_big_file_grows_its_arrays_without_losing_rows(tmp_path, monkeypatch):
+    """Row lengths that change along the file (the capacity guess from the first chunk
+    is too small) and a tiny chunk: every row is kept, in order."""
+    monkeypatch.setattr(trace_module, "_CHUNK", 1024)
+    lines = [f"{i},0,1.7,0,0,0,0,1" if i < 300 else
+             f"{i}.000000000001,0.123456789,1.7,0.987654321,0,0,0,1" for i in range(3000)]
+    path = tmp_path / "grow.csv"
+    path.write_text("t,x,y,z,qx,qy,qz,qw\n" + "\n".join(lines) + "\n")
+    monkeypatch.setattr(trace_module, "_read_rows",
+                        lambda *a, **k: pytest.fail("the careful reader ran"))
+    arrays = read_trace_arrays(path)
+    assert len(arrays) == 3000
+    np.testing.assert_array_equal(np.floor(arrays.times), np.arange(3000))
+    assert arrays.position[2999].tolist() == [0.123456789, 1.7, 0.987654321]

@@ -28,6 +28,7 @@ import logging
 import math
 import os
 import tempfile
+import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -193,8 +194,11 @@ class TraceArrays:
 
 
 #: Bytes the fast reader parses at a time (bounds its temporary memory).
-_CHUNK = 4 << 20
+_CHUNK = 2 << 20
 _BOM = b"\xef\xbb\xbf"
+#: The bytes of plain decimal rows: anything else (letters, quotes, '#', tabs, '_', non-
+#: ASCII) sends the file to the careful reader, which decides and names why.
+_PLAIN = b"0123456789.+-eE, \r\n"
 
 
 def _find_header(path: Path) -> tuple[int, list[str], int] | None:
@@ -221,51 +225,69 @@ def _find_header(path: Path) -> tuple[int, list[str], int] | None:
 
 def _fast_arrays(path: Path, offset: int, index: dict[str, int], encoding: Encoding,
                  has_gaze_cols: bool) -> TraceArrays | None:
-    """All data rows parsed by numpy chunk by chunk, each chunk checked and converted
-    into the final arrays at once (memory: the arrays plus one chunk); ``None`` when
-    anything needs the careful reader (text that is not a plain decimal number, a row of
-    the wrong length, a bad value), which then names the line and field."""
+    """All data rows parsed by pandas' C reader chunk by chunk, each chunk checked and
+    converted into the final arrays at once (memory: the arrays plus one chunk); ``None``
+    when anything needs the careful reader (text that is not a plain decimal number, a
+    row of the wrong length, a bad value), which then names the line and field.
+
+    pandas parses floats exactly as Python's ``float`` does (correctly rounded), about
+    five times faster than numpy's ``loadtxt`` (``benchmarks/bench_trace.py``)."""
+    import pandas as pd  # here, not at the top: importing pandas takes 0.4 s
+
     columns = len(index)
+    out: TraceArrays | None = None
+    n = 0
     with path.open("rb") as f:
+        size = os.fstat(f.fileno()).st_size
         f.seek(offset)
-        lines = sum(chunk.count(b"\n") for chunk in iter(lambda: f.read(_CHUNK), b"")) + 1
-        out = TraceArrays(np.empty(lines), np.empty((lines, 3)), np.empty((lines, 4)),
-                          np.full((lines, 3), np.nan), np.zeros(lines, dtype=bool))
-        f.seek(offset)
-        n = 0
         while chunk := f.read(_CHUNK):
             chunk += f.readline()                  # whole lines only
-            # nan/inf/hex/underscores/quotes: the careful reader decides (and names why)
-            if any(c in chunk for c in (b"n", b"N", b"_", b"x", b"X", b'"')):
+            if not chunk.endswith(b"\n"):
+                chunk += b"\n"
+            if chunk.translate(None, _PLAIN):      # a byte that is not plain decimal text
                 return None
-            # the usual empty cells: a row without gaze ends in ",,," (one pass for it)
-            chunk = chunk.replace(b",,,\n", b",nan,nan,nan\n")
-            if b",," in chunk or b",\n" in chunk or b",\r" in chunk or b"\n," in chunk:
-                chunk = (b"\n" + chunk).replace(b",,", b",nan,").replace(b",,", b",nan,")
-                chunk = chunk.replace(b",\n", b",nan\n").replace(b",\r", b",nan\r")
-                chunk = chunk.replace(b"\n,", b"\nnan,")[1:]
-                if chunk.endswith(b","):
-                    chunk += b"nan"
-            try:
-                rows = np.loadtxt(io.StringIO(chunk.decode("utf-8")), delimiter=",",
-                                  comments="#", ndmin=2, dtype=np.float64)
-            except (ValueError, UnicodeDecodeError):
-                return None
-            del chunk
-            if rows.size == 0:
+            if not chunk.strip():
                 continue
-            if rows.shape[1] != columns or n + len(rows) > lines:
+            try:
+                with warnings.catch_warnings():     # a first line too long: an error here
+                    warnings.simplefilter("error", pd.errors.ParserWarning)
+                    rows = pd.read_csv(io.BytesIO(chunk), header=None, index_col=False,
+                                       names=list(range(columns)), dtype=np.float64,
+                                       engine="c", keep_default_na=False, na_values=[""],
+                                       skip_blank_lines=True).to_numpy()
+            except (ValueError, pd.errors.ParserWarning):   # ParserError is a ValueError
                 return None
+            # pandas refuses longer lines and fills shorter ones with NaN: with as many
+            # commas as the rows need, every line had exactly `columns` cells
+            if chunk.count(b",") != len(rows) * (columns - 1):
+                return None
+            if out is None or n + len(rows) > len(out):
+                # room for the rest of the file at this chunk's bytes per row (+5 %)
+                rest = (size - f.tell()) * len(rows) / len(chunk)
+                out = _grown(out, n + len(rows) + int(rest * 1.05) + 1024)
+            del chunk
             if not _convert(rows, index, encoding, has_gaze_cols, out, n):
                 return None
             n += len(rows)
-    if n == 0:
+    if out is None or n == 0:
         return None
-    t = out.times[:n]
+    out = _grown(out, n)
+    t = out.times
     if n > 1 and not (t[1:] > t[:-1]).all():
         return None
-    return TraceArrays(t, out.position[:n], out.orientation[:n], out.gaze[:n],
-                       out.has_gaze[:n])
+    return out
+
+
+def _grown(arrays: TraceArrays | None, rows: int) -> TraceArrays:
+    """``arrays`` resized in place to ``rows`` rows (new, uninitialised, if ``None``):
+    realloc, so the rows already read are neither copied nor held twice."""
+    if arrays is None:
+        return TraceArrays(np.empty(rows), np.empty((rows, 3)), np.empty((rows, 4)),
+                           np.empty((rows, 3)), np.zeros(rows, dtype=bool))
+    for name in ("times", "position", "orientation", "gaze", "has_gaze"):
+        a = getattr(arrays, name)
+        a.resize((rows, *a.shape[1:]), refcheck=False)
+    return arrays
 
 
 def _unit_rows(v: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -281,6 +303,8 @@ def _convert(rows: NDArray[np.float64], index: dict[str, int], encoding: Encodin
     """Check one chunk's rows and write them into ``out`` from row ``at``; ``False`` if
     any row is bad."""
     k = slice(at, at + len(rows))
+    out.gaze[k] = np.nan
+    out.has_gaze[k] = False
     cols = ["t", *POSITION, *(QUAT if encoding == "quat" else YPR)]
     main = rows[:, [index[c] for c in cols]]
     if not np.isfinite(main).all():
@@ -310,8 +334,8 @@ def _convert(rows: NDArray[np.float64], index: dict[str, int], encoding: Encodin
 
 def read_trace_arrays(path: str | os.PathLike[str], *, strict: bool = True,
                       stats: SourceStats | None = None) -> TraceArrays:
-    """:func:`read_trace` into arrays: numpy parses a well-formed file in chunks (a
-    million rows in about a second, under 200 MiB); a file with anything wrong in it is
+    """:func:`read_trace` into arrays: pandas' C reader parses a well-formed file in chunks
+    (a million rows in under 2 s, under 200 MiB); a file with anything wrong in it is
     read row by row, so the error names the file, line and field (or, lenient, the bad
     rows are dropped and counted)."""
     p = Path(path)
