@@ -17,7 +17,8 @@ from lightamp.tracking import OpenTrackReceiver, pose_from_opentrack
 from .conftest import size
 
 TOTAL = size(20_000, 400_000)
-BURST = 100                      # fits the receiver's bounded buffer: the kernel drops none
+BURST = 100                      # fits a 64 KiB receive buffer: the kernel drops none
+BUFFER = 64 << 10
 
 
 def garbage(rng, *, far_poses: bool = True) -> bytes:
@@ -37,7 +38,8 @@ def garbage(rng, *, far_poses: bool = True) -> bytes:
 
 def test_the_head_survives_a_flood():
     rng = np.random.default_rng(16)
-    with OpenTrackReceiver("127.0.0.1", 0, origin=(0.0, 1.7, 0.0), resync_after=None) as rx, \
+    with OpenTrackReceiver("127.0.0.1", 0, origin=(0.0, 1.7, 0.0), resync_after=None,
+                           recv_buffer_bytes=BUFFER) as rx, \
             socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
         assert rx.recv_buffer_granted // 768 >= BURST    # the kernel keeps a whole burst
         checks = []

@@ -16,6 +16,8 @@ from lightamp.tracking import OpenTrackReceiver, SourceStats, send_opentrack
 from lightamp.tracking import opentrack as ot
 
 WAIT_S = 2.0
+#: A receive buffer of 64 KiB (Linux doubles it: about 150 datagrams): the bursts here fit.
+BUFFER = 64 << 10
 
 
 def wait_readable(rx):
@@ -41,7 +43,8 @@ def count_checks(rx):
 def test_a_jumping_backlog_is_checked_in_one_pass_not_per_datagram():
     """A re-centred tracker: hundreds of valid datagrams, each far from the held pose.
     The guard sees at most ``guard_checks_per_sample`` per drain; all are counted."""
-    with OpenTrackReceiver("127.0.0.1", 0, resync_after=None) as rx, \
+    with OpenTrackReceiver("127.0.0.1", 0, resync_after=None,
+                           recv_buffer_bytes=BUFFER) as rx, \
             socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
         send_opentrack(tx, rx.address, 0, 0, 0, 0, 0, 0)
         wait_readable(rx)
@@ -66,7 +69,7 @@ def test_a_jumping_backlog_is_checked_in_one_pass_not_per_datagram():
 def test_the_tracker_is_found_among_a_newer_jumping_flood():
     """A second sender floods far-away poses; the true head's datagram, older than all
     of them in the same drain, is still the one taken."""
-    with OpenTrackReceiver("127.0.0.1", 0) as rx, \
+    with OpenTrackReceiver("127.0.0.1", 0, recv_buffer_bytes=BUFFER) as rx, \
             socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
         send_opentrack(tx, rx.address, 0, 0, 0, 0, 0, 0)
         wait_readable(rx)
@@ -89,7 +92,7 @@ def test_the_tracker_is_found_among_a_newer_jumping_flood():
 
 
 def test_garbage_flood_is_counted_without_building_poses():
-    with OpenTrackReceiver("127.0.0.1", 0) as rx, \
+    with OpenTrackReceiver("127.0.0.1", 0, recv_buffer_bytes=BUFFER) as rx, \
             socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
         checks = count_checks(rx)
         nan = struct.pack("<6d", float("nan"), 0, 0, 0, 0, 0)

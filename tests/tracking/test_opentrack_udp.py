@@ -36,7 +36,8 @@ class Clock:
 
 @pytest.fixture
 def link():
-    rx = OpenTrackReceiver("127.0.0.1", 0, origin=(0.0, 1.7, 0.0))
+    # a 64 KiB buffer (Linux doubles it): about 150 datagrams, a burst of 100 fits
+    rx = OpenTrackReceiver("127.0.0.1", 0, origin=(0.0, 1.7, 0.0), recv_buffer_bytes=64 << 10)
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     yield rx, tx, Clock()
     tx.close()
@@ -160,7 +161,7 @@ def test_burst_leaves_the_newest_sample(link):
     rx, tx, clock = link
     addr = rx.address
     # 1000 datagrams in 10 bursts of 100 between frames. 100 fits the receiver's bounded
-    # receive buffer (about 150 small datagrams), so the kernel drops none of them: the
+    # receive buffer (64 KiB here: about 150 small datagrams), so the kernel drops none of them: the
     # receiver must still keep only the newest of each burst.
     bursts, size, k = 10, 100, 0
     for _burst in range(bursts):
@@ -179,7 +180,8 @@ def test_burst_leaves_the_newest_sample(link):
 
 
 def test_drain_is_bounded_per_frame():
-    with OpenTrackReceiver("127.0.0.1", 0, max_datagrams_per_sample=50) as rx, \
+    with OpenTrackReceiver("127.0.0.1", 0, max_datagrams_per_sample=50,
+                           recv_buffer_bytes=64 << 10) as rx, \
             socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
         for k in range(120):
             send_opentrack(tx, rx.address, 0, 0, 0, 0.01 * k, 0, 0)

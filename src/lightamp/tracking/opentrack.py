@@ -35,8 +35,10 @@ relative to the table.
 from __future__ import annotations
 
 import logging
+import math
 import socket
 import struct
+import time
 from collections.abc import Iterable
 
 import numpy as np
@@ -57,6 +59,8 @@ DEFAULT_SIGNS = (-1.0, 1.0, 1.0, -1.0, 1.0, 1.0)
 #: there by the kernel, which still reports their true size (MSG_TRUNC).
 _SLOT = 64
 _TRUNC = getattr(socket, "MSG_TRUNC", 0)
+#: Largest magnitude a tracker reports: ±1000 cm for x, y, z, ±360° for the angles.
+_LIMITS = np.array([1000.0, 1000.0, 1000.0, 360.0, 360.0, 360.0])
 log = logging.getLogger("lightamp.tracking")
 
 
@@ -226,14 +230,25 @@ class OpenTrackReceiver:
         sustained flood can take from a frame; the rest wait for the next frame).
     recv_buffer_bytes
         requested socket receive buffer. It bounds the backlog the kernel
-        keeps between frames, hence the work of one ``sample``: the default (64 KiB;
-        Linux doubles it) holds about 150 datagrams, 0.6 s of a 250 Hz tracker.
+        keeps between frames, hence the work of one ``sample``: the default (32 KiB;
+        Linux doubles it) holds about 80 datagrams, 0.3 s of a 250 Hz tracker.
         When it is full the kernel drops newer datagrams; the tracker's next datagram
         after a drain is taken (see :attr:`recv_buffer_granted` for what the OS gave).
     guard_checks_per_sample
         how many of the newest well-formed datagrams of one drain
         are turned into poses and offered to the guard (newest first, stopping at the
         first that passes); older ones count as ``superseded``.
+    follow_sender
+        ``True`` (default): once a datagram is accepted, follow its sender
+        (:attr:`sender`) by connecting the socket to it, so the kernel refuses everyone
+        else's datagrams before they fill the buffer: a second sender flooding the port
+        neither costs a frame time nor crowds out the tracker's datagrams. Datagrams from
+        others already queued then are dropped as ``"sender"``; later ones are refused by
+        the kernel unseen (not counted). ``False``: take any sender's datagrams.
+    sender_timeout_s
+        when the followed sender has sent nothing for this long (seconds of
+        ``time.monotonic``), the receiver listens to any sender again (a restarted
+        OpenTrack sends from a new port).
 
     Notes
     -----
@@ -253,8 +268,9 @@ class OpenTrackReceiver:
                  invert: Iterable[str] = (), max_speed_mps: float = 5.0,
                  max_angular_speed_dps: float = 1000.0, resync_after: int | None = 10,
                  max_datagrams_per_sample: int = 1024,
-                 recv_buffer_bytes: int = 64 << 10,
-                 guard_checks_per_sample: int = 4) -> None:
+                 recv_buffer_bytes: int = 32 << 10,
+                 guard_checks_per_sample: int = 4, follow_sender: bool = True,
+                 sender_timeout_s: float = 1.0) -> None:
         o = np.asarray(origin, dtype=np.float64).reshape(3)
         if not np.all(np.isfinite(o)):
             raise ValueError(f"OpenTrackReceiver: origin must be finite, got {tuple(o)}")
@@ -266,6 +282,17 @@ class OpenTrackReceiver:
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"OpenTrackReceiver: {name} must be an integer ≥ 1, "
                                  f"got {value!r}")
+        if not (isinstance(sender_timeout_s, int | float) and not isinstance(sender_timeout_s, bool)
+                and math.isfinite(sender_timeout_s) and sender_timeout_s > 0):
+            raise ValueError(f"OpenTrackReceiver: sender_timeout_s must be a finite number of "
+                             f"seconds > 0, got {sender_timeout_s!r}")
+        self.follow_sender = bool(follow_sender)
+        self.sender_timeout_s = float(sender_timeout_s)
+        #: The sender being followed (its address), or ``None`` while any is taken.
+        self.sender: tuple[str, int] | None = None
+        self._heard = 0.0                 # when the followed sender was last heard
+        self._mixed = True                # the queue may hold others' datagrams
+        self._senders: list[tuple[str, int] | None] = [None] * max_datagrams_per_sample
         self.origin = o
         self.origin_orientation = np.asarray(origin_orientation, dtype=np.float64)
         self.signs = opentrack_signs(invert)
@@ -282,7 +309,8 @@ class OpenTrackReceiver:
         self._views = [memoryview(self._slots)[k * _SLOT:(k + 1) * _SLOT]
                        for k in range(max_datagrams_per_sample)]
         self._sizes = np.zeros(max_datagrams_per_sample, dtype=np.int64)
-        self._sock = _bind_udp(host, int(port), int(recv_buffer_bytes))
+        self._recv_buffer_bytes = int(recv_buffer_bytes)
+        self._sock = _bind_udp(host, int(port), self._recv_buffer_bytes)
         self.address: tuple[str, int] = self._sock.getsockname()[:2]
         self.stats.name = f"opentrack {_fmt_addr(self.address)}"
         self.recv_buffer_granted = self._sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
@@ -296,52 +324,132 @@ class OpenTrackReceiver:
         return self.guard.last
 
     def _drain(self) -> int:
-        """Read pending datagrams into the slots (their true sizes in ``_sizes``);
-        returns how many were read."""
-        recv_into, views, sizes = self._sock.recv_into, self._views, self._sizes
-        n = 0
-        for view in views:
+        """Read pending datagrams into the slots (their true sizes in ``_sizes``, their
+        senders in ``_senders`` while the queue may hold anyone's); returns how many were
+        kept (datagrams from others than the followed sender are dropped here)."""
+        if self._mixed:
+            return self._drain_from_any()
+        recv_into, sizes = self._sock.recv_into, []
+        for view in self._views:
             try:
-                sizes[n] = recv_into(view, _SLOT, _TRUNC)
+                sizes.append(recv_into(view, _SLOT, _TRUNC))
             except (BlockingIOError, InterruptedError):
                 break
             except OSError as exc:  # e.g. ICMP errors surfacing on some platforms
-                self.stats.received += 1
-                self.stats.drop("parse", lambda exc=exc: f"socket error {exc}")
+                self._socket_error(exc)
+        self._sizes[:len(sizes)] = sizes
+        return len(sizes)
+
+    def _drain_from_any(self) -> int:
+        """:meth:`_drain` noting each datagram's sender (``recvfrom``)."""
+        recvfrom_into, views, senders = self._sock.recvfrom_into, self._views, self._senders
+        sizes, followed, others = [], self.sender, 0
+        emptied = False
+        for _ in range(len(views)):
+            try:
+                size, sender = recvfrom_into(views[len(sizes)], _SLOT, _TRUNC)
+            except (BlockingIOError, InterruptedError):
+                emptied = True
+                break
+            except OSError as exc:
+                self._socket_error(exc)
                 continue
-            n += 1
-        return n
+            if followed is not None and sender[:2] != followed:
+                others += 1
+                continue
+            senders[len(sizes)] = sender[:2]
+            sizes.append(size)
+        if others:
+            self.stats.received += others
+            self.stats.drop("sender", lambda: f"{others} datagram(s) from others than the "
+                            f"followed sender {_fmt_addr(followed)}", count=others)
+        if emptied and followed is not None:
+            self._mixed = False          # connected and drained: only the sender's now
+        self._sizes[:len(sizes)] = sizes
+        return len(sizes)
+
+    def _socket_error(self, exc: OSError) -> None:
+        self.stats.received += 1
+        self.stats.drop("parse", lambda: f"socket error {exc}")
 
     def _classify(self, n: int) -> NDArray[np.intp]:
-        """Count the drain's bad datagrams by reason; indices of the well-formed ones."""
+        """Indices of the drain's well-formed datagrams; the bad ones counted by reason."""
         sizes = self._sizes[:n]
         values = np.frombuffer(self._slots, dtype="<f8", count=n * _SLOT // 8
                                ).reshape(n, _SLOT // 8)[:, :6]
+        with np.errstate(invalid="ignore"):       # NaN compares false: not inside
+            inside = (np.abs(values) <= _LIMITS).all(axis=1) & (sizes == DATAGRAM_SIZE)
+        good = np.flatnonzero(inside)
+        if good.size < n:
+            self._count_bad(sizes, values)
+        return good
+
+    def _count_bad(self, sizes: NDArray[np.int64], values: NDArray[np.float64]) -> None:
+        """Count the drain's bad datagrams by reason (size, nonfinite, range)."""
         sized = sizes == DATAGRAM_SIZE
+        finite = sized & np.isfinite(values).all(axis=1)
         with np.errstate(invalid="ignore"):
-            finite = sized & np.isfinite(values).all(axis=1)
-            absv = np.abs(values)
-            inside = finite & (absv[:, :3] <= 1000.0).all(axis=1) \
-                & (absv[:, 3:] <= 360.0).all(axis=1)
-        stats = self.stats
+            inside = finite & (np.abs(values) <= _LIMITS).all(axis=1)
         for reason, bad in (("size", ~sized), ("nonfinite", sized & ~finite),
                             ("range", finite & ~inside)):
             count = int(np.count_nonzero(bad))
             if count:
                 i = int(np.flatnonzero(bad)[0])
-                stats.drop(reason, lambda i=i, reason=reason: _why(reason, sizes[i],
-                                                                   values[i]), count=count)
-        return np.flatnonzero(inside)
+                self.stats.drop(reason, lambda i=i, reason=reason: _why(reason, sizes[i],
+                                                                        values[i]),
+                                count=count)
+
+    def _follow(self, sender: tuple[str, int] | None, now: float) -> None:
+        """Connect to ``sender``: the kernel refuses others' datagrams from now on."""
+        if sender is None:
+            return
+        try:
+            self._sock.connect(sender)
+        except OSError as exc:
+            log.warning("OpenTrack: cannot follow sender %s (%s): taking any sender",
+                        _fmt_addr(sender), exc.strerror or exc)
+            return
+        self.sender, self._heard, self._mixed = sender, now, True
+        try:                          # nothing queued from before: only the sender's now
+            self._sock.recv_into(self._views[0], 1, socket.MSG_PEEK)
+        except (BlockingIOError, InterruptedError):
+            self._mixed = False
+        except OSError:
+            pass
+        log.info("OpenTrack: following sender %s; others are refused until it is silent "
+                 "for %g s", _fmt_addr(sender), self.sender_timeout_s)
+
+    def _release(self) -> None:
+        """Listen to any sender again: a fresh socket on the same address (a UDP socket
+        cannot be disconnected portably)."""
+        log.info("OpenTrack: sender %s silent for %g s: taking any sender",
+                 _fmt_addr(self.sender), self.sender_timeout_s)
+        self._sock.close()
+        self.sender, self._mixed = None, True
+        self._sock = _bind_udp(self.address[0], self.address[1], self._recv_buffer_bytes)
 
     def sample(self, t: float) -> Pose | None:
         """Drain the socket; the newest good datagram as a pose stamped ``t``, or ``None``."""
+        now = time.monotonic()
+        if self.sender is not None and now - self._heard > self.sender_timeout_s:
+            self._release()
+        mixed = self._mixed
         n = self._drain()
         if n == 0:
             return None
+        if self.sender is not None:
+            self._heard = now
         self.stats.received += n
+        pose, slot = self._choose(t, n)
+        if pose is not None and self.follow_sender and self.sender is None and mixed:
+            self._follow(self._senders[slot], now)
+        return pose
+
+    def _choose(self, t: float, n: int) -> tuple[Pose | None, int]:
+        """The pose the drain's ``n`` datagrams give (``None`` if none) and its slot."""
         good = self._classify(n)
         if good.size == 0:
-            return None
+            return None, -1
         values = np.frombuffer(self._slots, dtype="<f8", count=n * _SLOT // 8
                                ).reshape(n, _SLOT // 8)[good, :6]
         position, orientation = map_opentrack(values, self._signs, self.origin, *self._frame)
@@ -354,7 +462,7 @@ class OpenTrackReceiver:
             clean, reason, detail = self.guard.check(Pose(float(t), position[-1],
                                                           orientation[-1], None))
             self.stats.drop(reason or "order", detail, count=m)
-            return None
+            return None, -1
         fits = self._fits(t, position, orientation)
         order = np.arange(m)[::-1] if fits is None else np.flatnonzero(fits)[::-1]
         if order.size == 0:                        # none fits: the newest may resync
@@ -362,9 +470,9 @@ class OpenTrackReceiver:
             accepted = self.guard.decide(*self.guard.check(pose), may_resync=True)
             if accepted is not None:
                 self.stats.superseded += m - 1
-                return accepted
+                return accepted, int(good[-1])
             self._count_refused(m - 1)
-            return None
+            return None, -1
         checked = order[:self.guard_checks_per_sample].tolist()
         for rank, k in enumerate(checked):
             pose = Pose(float(t), position[k], orientation[k], None)
@@ -374,27 +482,28 @@ class OpenTrackReceiver:
                 # pre-check; older ones are superseded
                 self._count_refused(m - 1 - k - rank)
                 self.stats.superseded += k
-                return accepted
+                return accepted, int(good[k])
         self._count_refused(m - order.size)
         self.stats.superseded += order.size - len(checked)
-        return None
+        return None, -1
 
     def _fits(self, t: float, position: NDArray[np.float64], orientation: NDArray[np.float64]
               ) -> NDArray[np.bool_] | None:
-        """Which candidates pass the guard's jump test against the held pose (the same
-        formula, vectorised); ``None`` when there is nothing to compare with."""
+        """Which candidates may pass the guard's jump test against the held pose (its
+        limits, a hair wider: the guard confirms); ``None`` when there is nothing to compare
+        with. The turn is bounded through ``|q·held| = cos(angle/2)``: few numpy calls."""
         last = self.guard.last
         if last is None:
             return None
         dt = float(t) - last.t
         if not dt > 0:
             return np.zeros(len(position), dtype=bool)     # order/duplicate: all alike
-        dist = np.sqrt(((position - last.position) ** 2).sum(axis=1))
-        q = orientation * np.where(orientation @ last.orientation < 0, -1.0, 1.0)[:, None]
-        angle = 4.0 * np.arctan2(np.sqrt(((q - last.orientation) ** 2).sum(axis=1)),
-                                 np.sqrt(((q + last.orientation) ** 2).sum(axis=1)))
         guard = self.guard
-        return (dist <= guard.max_speed_mps * dt) & (angle <= guard.max_angular_speed * dt)
+        d = position - last.position
+        near = np.einsum("ij,ij->i", d, d) <= (guard.max_speed_mps * dt) ** 2 * (1 + 1e-9)
+        half = 0.5 * guard.max_angular_speed * dt
+        bound = math.cos(half) - 1e-9 if half < math.pi / 2 else -1.0
+        return near & (np.abs(orientation @ last.orientation) >= bound)
 
     def _count_refused(self, count: int) -> None:
         """Count ``count`` candidates the pre-check refused and the guard never saw."""
