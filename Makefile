@@ -55,10 +55,10 @@ bench-trace: $(STAMP)
 # the frame loop and renderer; fuzz = hypothesis over the core, the UDP flood, the demo
 # killed and restarted.
 soak: sysdeps $(STAMP)
-	LIGHTAMP_RELIABILITY=full $(PY) -m pytest -q tests/reliability/test_soak.py
+	LIGHTAMP_RELIABILITY=full $(PY) -m pytest -q -rP tests/reliability/test_soak.py
 
 fuzz: sysdeps $(STAMP)
-	LIGHTAMP_RELIABILITY=full $(PY) -m pytest -q tests/reliability --deselect \
+	LIGHTAMP_RELIABILITY=full $(PY) -m pytest -q -rP tests/reliability --deselect \
 		tests/reliability/test_soak.py::test_soak_frame_loop_and_renderer
 
 bench-flashes: $(STAMP)

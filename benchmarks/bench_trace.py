@@ -1,15 +1,27 @@
 """Benchmark: loading a 1,000,000-row head trace (quaternions and gaze, a fifth of the rows
-without gaze) into a TraceSource.
+without gaze), and the CSV parsers that could do it, side by side in one run.
 
 Run: ``make bench-trace`` (or ``python benchmarks/bench_trace.py [--rows N]``).
 
-*now*: ``TraceSource(path)`` (numpy parses the file in 4 MiB chunks into arrays);
-*careful*: the row-by-row reader that also names the line and field of a bad row (what
-every file went through before; now only files with something wrong in them). Each runs
-in a fresh process, one after the other in the same run. *cpu s* is the process's CPU
-time for the load (on a shared machine the wall time also holds the waits for a core);
-*peak MiB* is the whole process's peak resident size (Python and numpy included), *kept
-MiB* what the loaded source holds.
+Each case runs in a fresh process, one after the other:
+
+- *now*: ``TraceSource(path)``: pandas' C reader parses the file in 8 MiB chunks, each
+  checked (plain decimal text, the right number of cells on every line) and converted into
+  the final arrays;
+- *careful*: the row-by-row reader that names the line and field of a bad row (what a
+  file with anything wrong in it goes through; ``--careful-rows``);
+- the parsers alone, reading the whole file into float64 columns: numpy's ``loadtxt`` (in
+  chunks, what *now* used before), ``pandas.read_csv`` (C engine; default converter and
+  ``float_precision='high'``, which pandas ≥ 3.1 maps to the same one), and, where
+  installed (they are not dependencies; ``--others PYTHON`` names an interpreter that has
+  them), ``pyarrow.csv`` and ``polars.read_csv``.
+
+*import s* is the CPU time of importing the parser's package, *cpu s* that of the load
+(on a shared machine the wall time also holds the waits for a core; pyarrow and polars use
+threads, so their CPU time may exceed the wall time); *peak MiB* is the whole process's
+peak resident size (Python and numpy included), *exact* whether every number equals
+Python's ``float`` of its text (checked on the first 100,000 rows), *installed MB* the
+package's files on disk (its own, not its dependencies').
 """
 
 from __future__ import annotations
@@ -23,9 +35,9 @@ from pathlib import Path
 import numpy as np
 
 CHILD = r"""
-import resource, sys, time
+import importlib.metadata, io, itertools, resource, sys, time, warnings
 from pathlib import Path
-import lightamp.tracking.trace as tr
+import numpy as np
 
 def status(key):
     for line in open("/proc/self/status"):
@@ -33,14 +45,69 @@ def status(key):
             return int(line.split()[1]) / 1024
 
 path, mode = Path(sys.argv[1]), sys.argv[2]
-if mode == "careful":
-    tr._fast_arrays = lambda *a: None
 cpu = lambda: sum(resource.getrusage(resource.RUSAGE_SELF)[:2])
-before = status("VmRSS")
+NAMES = "t,x,y,z,qx,qy,qz,qw,gx,gy,gz".split(",")
+package = {"now": "pandas", "careful": None, "loadtxt": None, "pandas": "pandas",
+           "pandas-high": "pandas", "pyarrow": "pyarrow", "polars": "polars"}[mode]
+if mode in ("now", "careful"):
+    import lightamp.tracking.trace as tr
+    if mode == "careful":
+        tr._fast_arrays = lambda *a: None
+c0 = cpu()
+if package:
+    try:
+        mod = __import__(package)
+    except ImportError:
+        print("missing"); sys.exit()
+    if package == "pyarrow":
+        import pyarrow.csv
+imported = cpu() - c0
+size = 0.0
+if package:
+    files = importlib.metadata.distribution(package).files or []
+    size = sum(f.locate().stat().st_size for f in files if f.locate().exists()) / 1e6
+    if package == "polars":   # the compiled engine is a package of its own
+        for dist in importlib.metadata.distributions():
+            if dist.metadata["Name"].startswith("polars-runtime"):
+                size += sum(f.locate().stat().st_size for f in dist.files or []
+                            if f.locate().exists()) / 1e6
+
+def skip_header(f):
+    while (line := f.readline()).startswith(b"#"):
+        pass
+
 t0, c0 = time.perf_counter(), cpu()
-src = tr.TraceSource(path)
+if mode in ("now", "careful"):
+    src = tr.TraceSource(path)
+    a = src.times
+elif mode == "loadtxt":
+    parts = []
+    with path.open("rb") as f:
+        skip_header(f)
+        while chunk := f.read(4 << 20):
+            chunk = (chunk + f.readline()).replace(b",,,\n", b",nan,nan,nan\n")
+            parts.append(np.loadtxt(io.StringIO(chunk.decode()), delimiter=",", ndmin=2))
+    a = np.concatenate(parts)
+elif mode.startswith("pandas"):
+    kw = {"float_precision": "high"} if mode == "pandas-high" else {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a = mod.read_csv(path, comment="#", dtype=np.float64, engine="c", **kw).to_numpy()
+elif mode == "pyarrow":
+    table = pyarrow.csv.read_csv(path, read_options=pyarrow.csv.ReadOptions(skip_rows=1))
+    a = np.column_stack([c.to_numpy() for c in table.columns])
+elif mode == "polars":
+    a = mod.read_csv(path, comment_prefix="#",
+                     schema_overrides={c: mod.Float64 for c in NAMES}).to_numpy()
 wall, used = time.perf_counter() - t0, cpu() - c0
-print(len(src), wall, used, status("VmHWM"), status("VmRSS") - before)
+exact = "-"
+if mode not in ("now", "careful"):   # these keep unit quaternions (exactness: tests)
+    with path.open() as f:
+        ref = np.array([[float(x) if x else np.nan for x in line.rstrip("\n").split(",")]
+                        for line in itertools.islice(f, 2, 100_002)])
+    got = a[:len(ref)]
+    exact = "yes" if ((got == ref) | (np.isnan(got) & np.isnan(ref))).all() else "NO"
+print(len(a), imported, wall, used, status("VmHWM"), size, exact)
 """
 
 
@@ -58,32 +125,47 @@ def write_big(path: Path, n: int) -> None:
             f.write("\n".join(rows) + "\n")
 
 
-def measure(path: Path, mode: str) -> tuple[int, float, float, float, float]:
-    out = subprocess.run([sys.executable, "-c", CHILD, str(path), mode], check=True,
-                         capture_output=True, text=True).stdout.split()
-    return int(out[0]), *(float(x) for x in out[1:])
+def measure(path: Path, mode: str, python: str) -> list[str]:
+    run = subprocess.run([python, "-c", CHILD, str(path), mode],
+                         capture_output=True, text=True)
+    if run.returncode:
+        raise SystemExit(f"{mode}: {run.stderr.strip().splitlines()[-1]}")
+    return run.stdout.split()
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rows", type=int, default=1_000_000)
-    ap.add_argument("--careful-rows", type=int, default=None,
-                    help="rows for the careful reader (default: --rows; it takes minutes)")
+    ap.add_argument("--careful-rows", type=int, default=100_000,
+                    help="rows for the careful reader (it takes about 10 µs a row)")
+    ap.add_argument("--others", default=sys.executable, metavar="PYTHON",
+                    help="the interpreter for pyarrow and polars (an environment that has "
+                         "them: they are not lightamp's dependencies)")
     args = ap.parse_args()
-    print(f"{'reader':>8} {'rows':>10} {'MB':>5} {'wall s':>7} {'cpu s':>7} {'cpu µs/row':>10} "
-          f"{'peak MiB':>8} {'kept MiB':>8}")
+    print(f"{'reader':>12} {'rows':>10} {'MB':>5} {'import s':>8} {'wall s':>7} {'cpu s':>7} "
+          f"{'cpu µs/row':>10} {'peak MiB':>8} {'exact':>5} {'installed MB':>12}")
     per_row = {}
+    cases = [("now", args.rows), ("careful", args.careful_rows), ("loadtxt", args.rows),
+             ("pandas", args.rows), ("pandas-high", args.rows), ("pyarrow", args.rows),
+             ("polars", args.rows)]
     with tempfile.TemporaryDirectory() as tmp:
-        for mode, rows in (("now", args.rows), ("careful", args.careful_rows or args.rows)):
+        for mode, rows in cases:
             path = Path(tmp) / f"{rows}.csv"
             if not path.exists():
                 write_big(path, rows)
-            n, wall, cpu, peak, kept = measure(path, mode)
-            assert n == rows
+            python = args.others if mode in ("pyarrow", "polars") else sys.executable
+            out = measure(path, mode, python)
+            if out == ["missing"]:
+                print(f"{mode:>12}  not installed")
+                continue
+            n, imported, wall, cpu, peak, size = int(out[0]), *map(float, out[1:6])
+            assert n == rows, (mode, n, rows)
             per_row[mode] = cpu / rows
-            print(f"{mode:>8} {rows:10,} {path.stat().st_size / 1e6:5.0f} {wall:7.2f} "
-                  f"{cpu:7.2f} {cpu / rows * 1e6:10.2f} {peak:8.0f} {kept:8.0f}")
-    print(f"careful / now, CPU per row: {per_row['careful'] / per_row['now']:.1f}x")
+            print(f"{mode:>12} {rows:10,} {path.stat().st_size / 1e6:5.0f} {imported:8.2f} "
+                  f"{wall:7.2f} {cpu:7.2f} {cpu / rows * 1e6:10.2f} {peak:8.0f} {out[6]:>5} "
+                  f"{size:12.0f}")
+    print(f"careful / now, CPU per row: {per_row['careful'] / per_row['now']:.1f}x; "
+          f"loadtxt / now: {per_row['loadtxt'] / per_row['now']:.1f}x")
 
 
 if __name__ == "__main__":

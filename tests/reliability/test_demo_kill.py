@@ -78,6 +78,7 @@ def test_killed_demos_leave_a_whole_set(tmp_path):
                     assert err.strip().splitlines()[-1] == "Error: interrupted", err
                     assert "Traceback" not in err
                 assert not any(f"-{proc.pid}-" in s for s in stages(out)), stages(out)
+    print(f"demo kill: {KILLS} kills survived ({len(sets) - 1} runs finished first)")
     sweep(out)                                          # what the next run does first
     assert stages(out) == set()
     assert not [p for p in container_of(out).iterdir()

@@ -70,5 +70,6 @@ def test_soak_frame_loop_and_renderer(gl_ctx):
             if k == WARMUP:
                 base = rss()
         grown = rss() - base
+    print(f"soak: {FRAMES} frames, RSS grew {grown / MIB:.2f} MiB after frame {WARMUP}")
     assert len(set(first)) > PERIOD // 2              # the poses do change the picture
     assert grown < 10 * MIB, f"RSS grew {grown / MIB:.1f} MiB over {FRAMES - WARMUP} frames"

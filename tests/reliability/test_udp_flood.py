@@ -99,3 +99,38 @@ def test_a_burst_beyond_the_buffer_is_bounded_and_the_next_frame_is_current():
         expect = pose_from_opentrack((0, 0, 0, 12.0, 0, 0), 2.0)
         assert pose is not None
         assert abs(np.dot(pose.orientation, expect.orientation)) > 1 - 1e-12
+
+
+def test_the_followed_tracker_is_current_under_a_second_senders_flood():
+    """Another socket floods the port between frames with more than the buffer holds
+    (10,000 datagrams in CI, 200,000 under ``make fuzz``); the tracker's datagram of each
+    frame is that frame's pose (latency: none), and none of the flood reaches the drain."""
+    rng = np.random.default_rng(7)
+    total = size(10_000, 200_000)
+    with OpenTrackReceiver("127.0.0.1", 0, origin=(0.0, 1.7, 0.0), resync_after=None) as rx, \
+            socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tracker, \
+            socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other:
+        tracker.bind(("127.0.0.1", 0))
+        tracker.sendto(struct.pack("<6d", 50, 20, 0, 30, 0, 0), rx.address)
+        assert select.select([rx._sock], [], [], 2.0)[0]
+        assert rx.sample(0.0) is not None
+        assert rx.sender == tracker.getsockname()
+        flood = 2 * BURST
+        sent, frame, yaw = 0, 0, 30.0
+        while sent < total:
+            frame += 1
+            t = frame / 60
+            yaw += rng.uniform(-2, 2)
+            for _ in range(flood):
+                try:
+                    other.sendto(garbage(rng), rx.address)
+                except ConnectionRefusedError:
+                    pass
+            sent += flood
+            tracker.sendto(struct.pack("<6d", 50, 20, 0, yaw, 0, 0), rx.address)
+            assert select.select([rx._sock], [], [], 2.0)[0]
+            pose = rx.sample(t)
+            expect = pose_from_opentrack((50, 20, 0, yaw, 0, 0), t, origin=(0, 1.7, 0))
+            assert pose is not None, f"frame {frame}: the tracker's datagram was lost"
+            assert abs(np.dot(pose.orientation, expect.orientation)) > 1 - 1e-12
+        assert rx.stats.received == rx.stats.accepted == frame + 1
