@@ -178,6 +178,15 @@ def main(ctx: click.Context, debug: bool) -> None:
     ctx.meta["lightamp.debug"] = debug
 
 
+def _scenario_eye(config: Any) -> tuple[float, float, float]:
+    """The scenario's standing eye (world metres): where a still, scripted or OpenTrack
+    head stands, so that its trace replays inside the scenario's room."""
+    from .scenarios.city import Layout
+
+    x, y, z = Layout(config.building, config.viewer).eye
+    return float(x), float(y), float(z)
+
+
 @main.command()
 @click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path),
               help="Scenario TOML file over the defaults (listed in the packaged helicopter.toml).")
@@ -272,7 +281,8 @@ def view(config_path: Path | None, opentrack: str | None, source_spec: str | Non
     spec = f"opentrack:{opentrack}" if opentrack else source_spec
     try:
         config = load_config(config_path, _parse_sets(sets))
-        source = open_source(spec, filter=use_filter) if spec else None
+        source = (open_source(spec, filter=use_filter, origin=_scenario_eye(config))
+                  if spec else None)
         try:
             result = run_viewer(config, pose_source=source, max_frames=max_frames,
                                 screenshot=screenshot, scene_path=scene_path,
@@ -322,13 +332,18 @@ def _view_xr(config_path: Path | None, sets: tuple[str, ...], max_frames: int | 
               show_default=True, help="Samples per second (at most 1000).")
 @click.option("--filter/--no-filter", "use_filter", default=False,
               help="Record the One Euro filtered pose.")
-def record(out: Path, source_spec: str, duration: float, rate: float, use_filter: bool) -> None:
+@click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Scenario TOML whose eye is the head's place for still, look-around and "
+                   "OpenTrack's zero (default: the packaged scenario's).")
+def record(out: Path, source_spec: str, duration: float, rate: float, use_filter: bool,
+           config_path: Path | None) -> None:
     """Record a head-pose session to a trace CSV (replay it with demo --trace).
 
     Every source is sampled in real time (a scripted one too), so memory grows at the
     rate's pace and Ctrl-C saves what was recorded at once."""
     from tqdm import tqdm
 
+    from .scenarios import load_config
     from .tracking import close_source, open_source, record_session
     from .tracking.factory import record_frames
 
@@ -337,7 +352,8 @@ def record(out: Path, source_spec: str, duration: float, rate: float, use_filter
         _record_xr(out, duration, use_filter)
         return
     try:
-        source = open_source(source_spec, filter=use_filter)
+        eye = _scenario_eye(load_config(config_path))
+        source = open_source(source_spec, filter=use_filter, origin=eye)
     except (ValueError, OSError) as exc:
         raise _fail(exc) from exc
     try:

@@ -8,6 +8,8 @@ import pytest
 from click.testing import CliRunner
 
 from lightamp.cli import main
+from lightamp.scenarios import load_config
+from lightamp.scenarios.city import Layout
 from lightamp.tracking import read_trace
 
 TINY = ["--set", "display.width=64", "--set", "display.height=48",
@@ -48,6 +50,9 @@ def test_record_then_demo_from_trace(tmp_path, gl_ctx):
     assert result.exit_code == 0, result.output
     poses = read_trace(trace)
     assert len(poses) == 5 and poses[-1].t == pytest.approx(0.5)
+    # the head stands at the scenario's eye, in its room (not at the world's origin)
+    eye = Layout(load_config().building, load_config().viewer).eye
+    assert np.allclose([p.position for p in poses], eye) and not np.allclose(eye, (0, 1.7, 0))
 
     out = tmp_path / "out"
     result = run("demo", "--out", str(out), "--trace", str(trace), *TINY)

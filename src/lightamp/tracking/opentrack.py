@@ -327,7 +327,7 @@ class OpenTrackReceiver:
         """Read pending datagrams into the slots (their true sizes in ``_sizes``, their
         senders in ``_senders`` while the queue may hold anyone's); returns how many were
         kept (datagrams from others than the followed sender are dropped here)."""
-        if self._mixed:
+        if self._mixed and self.follow_sender:
             return self._drain_from_any()
         recv_into, sizes = self._sock.recv_into, []
         for view in self._views:
