@@ -65,6 +65,16 @@ def test_bad_values_name_file_key_and_what_is_allowed(tmp_path, text, key, allow
     assert isinstance(info.value, ValueError)
 
 
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+def test_a_non_finite_number_is_called_that(value):
+    with pytest.raises(ScenarioError) as info:
+        load_config(None, {"video": {"duration": float(value)}})
+    msg = str(info.value)
+    assert f"video.duration: must be a finite number (got {float(value)!r})" in msg, msg
+    assert "allowed: a number in (0.0, 600.0]" in msg
+    assert "less than" not in msg and "greater than" not in msg
+
+
 def test_malformed_toml_names_the_file_and_line(tmp_path):
     p = write(tmp_path, "[lamp\nc0 = 5\n")
     with pytest.raises(ScenarioError, match=r"malformed TOML.*line 1") as info:

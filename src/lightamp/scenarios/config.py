@@ -10,6 +10,7 @@ overrides (e.g. from the command line) over both; any problem raises one
 from __future__ import annotations
 
 import copy
+import math
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -339,6 +340,8 @@ def _scenario_error(exc: ValidationError, source: str) -> ScenarioError:
         what = err["msg"].removeprefix("Value error, ")
         if err["type"] == "extra_forbidden":
             what = "unknown key"
+        elif isinstance(err.get("input"), float) and not math.isfinite(err["input"]):
+            what = "must be a finite number"     # not pydantic's bound it failed to compare
         got = "" if err["type"] in ("extra_forbidden", "missing") or "input" not in err \
             else f" (got {err['input']!r})"
         line = f"{key}: {what}{got}" + (f"; allowed: {allowed}" if allowed else "")
