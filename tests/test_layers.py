@@ -24,17 +24,26 @@ ALLOWED = {
 }
 
 
-def imports_of(path: Path, layer: str) -> set[tuple[str, str]]:
-    """``(kind, name)`` pairs: ("lightamp", subpackage) or ("external", top-level module)."""
+def imports_of(path: Path, layer: str, root: Path = PACKAGE) -> set[tuple[str, str]]:
+    """``(kind, name)`` pairs: ("lightamp", subpackage) or ("external", top-level module).
+
+    Relative imports are resolved against the file's own package, so ``from .. import
+    scenarios`` counts as ``scenarios`` and ``from . import x`` in ``render/culling/``
+    as ``render``."""
+    package = path.relative_to(root).parent.parts          # e.g. ("render", "culling")
     found = set()
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
             names = [alias.name for alias in node.names]
         elif isinstance(node, ast.ImportFrom):
-            if node.level:               # relative: ..core → core; . → this layer
-                parts = (node.module or "").split(".")
-                sub = parts[0] if node.level >= 2 and parts[0] else layer
-                found.add(("lightamp", sub))
+            if node.level:
+                base = package[:len(package) - (node.level - 1)] if node.level > 1 \
+                    else package
+                target = [*base, *(node.module.split(".") if node.module else [])]
+                if target:
+                    found.add(("lightamp", target[0]))
+                else:                    # from .. import a, b: the names are subpackages
+                    found.update(("lightamp", alias.name) for alias in node.names)
                 continue
             names = [node.module or ""]
         else:
@@ -46,6 +55,27 @@ def imports_of(path: Path, layer: str) -> set[tuple[str, str]]:
             else:
                 found.add(("external", top))
     return found
+
+
+def test_relative_imports_resolve_to_the_subpackage_they_name(tmp_path):
+    """``from .. import scenarios`` inside tracking/ is an import of scenarios (a layer
+    above), not of tracking; nested packages resolve from their own folder."""
+    root = tmp_path / "lightamp"
+    (root / "render" / "culling").mkdir(parents=True)
+    (root / "tracking").mkdir()
+    cases = {
+        root / "tracking" / "a.py": ("from .. import scenarios, core\nfrom . import base\n"
+                                     "from ..core.pose import Pose\n",
+                                     {"scenarios", "core", "tracking"}),
+        root / "render" / "culling" / "b.py": ("from . import grid\nfrom .. import batch\n"
+                                               "from ...scene import nodes\n",
+                                               {"render", "scene"}),
+    }
+    for path, (text, expect) in cases.items():
+        path.write_text(text)
+        layer = path.relative_to(root).parts[0]
+        got = {name for kind, name in imports_of(path, layer, root) if kind == "lightamp"}
+        assert got == expect, (path, got)
 
 
 @pytest.mark.parametrize("layer", sorted(ALLOWED))
