@@ -121,12 +121,15 @@ def test_record_refuses_a_duration_that_is_not_finite(tmp_path):
 def test_record_from_a_silent_tracker_says_no_pose_came(tmp_path):
     import socket
 
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:   # a free loopback port
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
     out = tmp_path / "head.csv"
-    result = run("record", str(out), "--source", f"opentrack:127.0.0.1:{port}",
-                 "--duration", "0.2")
+    for _ in range(3):       # a port free a moment ago may be taken by then: another
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.bind(("127.0.0.1", 0))
+            port = probe.getsockname()[1]
+        result = run("record", str(out), "--source", f"opentrack:127.0.0.1:{port}",
+                     "--duration", "0.2")
+        if "cannot listen on" not in result.output:
+            break
     assert result.exit_code == 1
     assert "no pose in 0.2 s" in result.output and "nothing was recorded" in result.output
     assert not out.exists()

@@ -49,15 +49,41 @@ def test_an_interrupted_recording_is_saved_at_once(tmp_path, sig):
     assert saved_in < 30                           # bounded by the wait above, reported
 
 
-def test_drop_counts_are_printed_and_warnings_stay_out_of_the_bar(tmp_path):
+def free_udp_port() -> int:
+    """A loopback UDP port free a moment ago (another test run may take it before the
+    command binds it: :func:`record_live` then tries another)."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
         probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
+        return probe.getsockname()[1]
+
+
+def record_live(out, *args, tries=3):
+    """``lightamp record OUT --source opentrack:127.0.0.1:PORT ARGS`` started and
+    recording: ``(process, port, its stderr so far)``; a port taken between the probe and
+    the bind is retried with another."""
+    for _ in range(tries):
+        port = free_udp_port()
+        proc = subprocess.Popen([sys.executable, "-m", "lightamp.cli", "record", str(out),
+                                 "--source", f"opentrack:127.0.0.1:{port}", *args],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        deadline, seen = time.monotonic() + 60.0, ""
+        while time.monotonic() < deadline:
+            seen += proc.stderr.read1(4096).decode()
+            if "recording" in seen:
+                return proc, port, seen
+            if proc.poll() is not None:
+                seen += proc.stderr.read().decode()
+                break
+            time.sleep(0.05)
+        if "cannot listen on" not in seen:
+            proc.kill()
+            raise AssertionError(f"record did not start: {seen!r}")
+    raise AssertionError(f"no free port in {tries} tries: {seen!r}")
+
+
+def test_drop_counts_are_printed_and_warnings_stay_out_of_the_bar(tmp_path):
     out = tmp_path / "live.csv"
-    proc = subprocess.Popen([sys.executable, "-m", "lightamp.cli", "record", str(out),
-                             "--source", f"opentrack:127.0.0.1:{port}", "--duration", "3",
-                             "--rate", "30"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    seen = wait_for_trace_start(proc)
+    proc, port, seen = record_live(out, "--duration", "3", "--rate", "30")
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
         for k in range(100):                       # good, garbage, non-finite
             tx.sendto(struct.pack("<6d", 0, 0, 0, 0.01 * k, 0, 0), ("127.0.0.1", port))
