@@ -199,6 +199,7 @@ _BOM = b"\xef\xbb\xbf"
 #: The bytes of plain decimal rows: anything else (letters, quotes, '#', tabs, '_', non-
 #: ASCII) sends the file to the careful reader, which decides and names why.
 _PLAIN = b"0123456789.+-eE, \r\n"
+_PLAIN_BUT_COMMAS = _PLAIN.replace(b",", b"")
 
 
 def _find_header(path: Path) -> tuple[int, list[str], int] | None:
@@ -244,9 +245,12 @@ def _fast_arrays(path: Path, offset: int, index: dict[str, int], encoding: Encod
             chunk += f.readline()                  # whole lines only
             if not chunk.endswith(b"\n"):
                 chunk += b"\n"
-            if chunk.translate(None, _PLAIN):      # a byte that is not plain decimal text
+            # one pass: what is left without the plain bytes must be commas only (else a
+            # byte that is not plain decimal text), and their count checks the rows below
+            commas = chunk.translate(None, _PLAIN_BUT_COMMAS)
+            if commas.strip(b","):
                 return None
-            if not chunk.strip():
+            if chunk.isspace():
                 continue
             try:
                 with warnings.catch_warnings():     # a first line too long: an error here
@@ -259,13 +263,13 @@ def _fast_arrays(path: Path, offset: int, index: dict[str, int], encoding: Encod
                 return None
             # pandas refuses longer lines and fills shorter ones with NaN: with as many
             # commas as the rows need, every line had exactly `columns` cells
-            if chunk.count(b",") != len(rows) * (columns - 1):
+            if len(commas) != len(rows) * (columns - 1):
                 return None
             if out is None or n + len(rows) > len(out):
                 # room for the rest of the file at this chunk's bytes per row (+5 %)
                 rest = (size - f.tell()) * len(rows) / len(chunk)
                 out = _grown(out, n + len(rows) + int(rest * 1.05) + 1024)
-            del chunk
+            del chunk, commas
             if not _convert(rows, index, encoding, has_gaze_cols, out, n):
                 return None
             n += len(rows)
@@ -298,15 +302,21 @@ def _unit_rows(v: NDArray[np.float64]) -> NDArray[np.float64]:
         return w / np.sqrt((w * w).sum(axis=1, keepdims=True))
 
 
+def _columns(rows: NDArray[np.float64], index: dict[str, int],
+             names: Sequence[str]) -> NDArray[np.float64]:
+    """The columns ``names`` of ``rows``: a view where they lie in order side by side."""
+    at = [index[c] for c in names]
+    if at == list(range(at[0], at[0] + len(at))):
+        return rows[:, at[0]:at[0] + len(at)]
+    return rows[:, at]
+
+
 def _convert(rows: NDArray[np.float64], index: dict[str, int], encoding: Encoding,
              has_gaze_cols: bool, out: TraceArrays, at: int) -> bool:
     """Check one chunk's rows and write them into ``out`` from row ``at``; ``False`` if
     any row is bad."""
     k = slice(at, at + len(rows))
-    out.gaze[k] = np.nan
-    out.has_gaze[k] = False
-    cols = ["t", *POSITION, *(QUAT if encoding == "quat" else YPR)]
-    main = rows[:, [index[c] for c in cols]]
+    main = _columns(rows, index, ["t", *POSITION, *(QUAT if encoding == "quat" else YPR)])
     if not np.isfinite(main).all():
         return False
     out.times[k] = main[:, 0]
@@ -318,17 +328,20 @@ def _convert(rows: NDArray[np.float64], index: dict[str, int], encoding: Encodin
         out.orientation[k] = q
     else:
         out.orientation[k] = quats_from_ypr_deg(main[:, 4:7])
-    if has_gaze_cols:
-        g = rows[:, [index[c] for c in GAZE]]
-        missing = np.isnan(g).sum(axis=1)
-        if ((missing != 0) & (missing != 3)).any() or np.isinf(g).any():
-            return False
-        has = missing == 0
-        unit = _unit_rows(g[has])
-        if not np.isfinite(unit).all():
-            return False
-        out.has_gaze[k] = has
-        out.gaze[k][has] = unit
+    if not has_gaze_cols:
+        out.gaze[k] = np.nan
+        out.has_gaze[k] = False
+        return True
+    g = _columns(rows, index, GAZE)
+    missing = np.isnan(g).sum(axis=1)
+    if ((missing != 0) & (missing != 3)).any() or np.isinf(g).any():
+        return False
+    has = missing == 0
+    unit = _unit_rows(g)               # rows without gaze stay NaN; a zero gaze becomes NaN
+    if (np.isnan(unit[:, 0]) == has).any():
+        return False
+    out.gaze[k] = unit
+    out.has_gaze[k] = has
     return True
 
 
