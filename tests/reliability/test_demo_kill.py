@@ -2,7 +2,8 @@
 random moments with SIGINT, SIGTERM, SIGHUP or SIGKILL, and restarted. After every kill
 ``out/`` holds one complete set, the old one or a new one, never a mix; a run that was
 signalled (not SIGKILLed) leaves no staging folder; the next run sweeps a SIGKILLed
-run's. Two kills in CI, twelve under ``make fuzz``."""
+run's. Three runs killed mid-run in CI, twelve under ``make fuzz`` (a run that finishes
+before its signal does not count)."""
 
 import csv
 import hashlib
@@ -58,8 +59,10 @@ def test_killed_demos_leave_a_whole_set(tmp_path):
     sets = [fingerprint(out)]
     rng = np.random.default_rng(16)
     kinds = [signal.SIGTERM, signal.SIGKILL, signal.SIGHUP, signal.SIGINT]
-    for k in range(KILLS):
+    killed, k = 0, 0
+    while killed < KILLS and k < 3 * KILLS:        # a run may finish before its signal
         sig = kinds[k % len(kinds)] if k < len(kinds) else kinds[rng.integers(4)]
+        k += 1
         proc = demo(out)
         time.sleep(rng.uniform(0.2, 1.1) * run_s)
         proc.send_signal(sig)
@@ -69,6 +72,7 @@ def test_killed_demos_leave_a_whole_set(tmp_path):
         if code == 0:
             sets.append(now)                            # it finished before the signal
         else:
+            killed += 1
             assert now == sets[-1], f"{sig.name}: out/ changed though the run failed"
             if sig != signal.SIGKILL:
                 # 130 and one line once the command runs; a signal during Python's start
@@ -78,7 +82,9 @@ def test_killed_demos_leave_a_whole_set(tmp_path):
                     assert err.strip().splitlines()[-1] == "Error: interrupted", err
                     assert "Traceback" not in err
                 assert not any(f"-{proc.pid}-" in s for s in stages(out)), stages(out)
-    print(f"demo kill: {KILLS} kills survived ({len(sets) - 1} runs finished first)")
+    print(f"demo kill: {killed} runs killed mid-run, out/ whole after each "
+          f"({len(sets) - 1} more finished before their signal)")
+    assert killed == KILLS
     sweep(out)                                          # what the next run does first
     assert stages(out) == set()
     assert not [p for p in container_of(out).iterdir()
