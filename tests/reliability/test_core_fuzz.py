@@ -10,6 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import lightamp as la
+from lightamp import core
 from lightamp.core import PROFILES, Amplifier, Fov, Head, Pose, View, presets
 from lightamp.core.view import stereo_views
 
@@ -192,3 +193,65 @@ def test_amplifier_wrong_types_are_value_errors(lights, head, dt):
         presets.helicopter().update(lights, head, dt)
     except ValueError as exc:
         assert names_a_field(exc, "lights", "light", "head", "dt"), exc
+
+
+finite = st.one_of(st.floats(-1e300, 1e300, allow_nan=False),
+                   st.sampled_from([0.0, -0.0, 1e300, -1e300, 1e-300, 5e-324, 1e154]))
+finite3 = st.tuples(finite, finite, finite)
+direction3 = finite3.filter(lambda v: max(map(abs, v)) > 1e-12)
+
+
+def unit3(v):
+    """``v`` as a unit vector (scaled first: no overflow), as the amplifier passes it."""
+    a = np.asarray(v, dtype=np.float64)
+    a = a / np.abs(a).max()
+    return a / np.linalg.norm(a)
+
+
+@SETTINGS
+@given(positions=st.lists(finite3, min_size=1, max_size=4),
+       directions=st.lists(direction3, min_size=1, max_size=4), eye=finite3,
+       gaze=direction3, fovea=st.floats(0.1, 90.0), d_min=st.floats(0, 1e6),
+       width=st.floats(1e-6, 1e6))
+def test_the_terms_stay_in_range_for_any_finite_geometry(positions, directions, eye, gaze,
+                                                         fovea, d_min, width):
+    """The paper's terms on finite but huge or tiny geometry: each in its range, finite."""
+    n = min(len(positions), len(directions))
+    p = np.array(positions[:n])
+    d = np.array([unit3(v) for v in directions[:n]])
+    g = unit3(gaze)
+    for value, top in ((core.orientation_term(d, g), 1.0),
+                       (core.screen_center_term(p, eye, g, fovea), 1.0),
+                       (core.beam_line_term(p, d, eye, d_min, d_min + width), 1.0),
+                       (core.inverse_screen_distance(p, eye, g, 0.1), 10.0)):
+        assert value.shape == (n,)
+        assert np.isfinite(value).all() and (value >= 0).all() and (value <= top).all(), value
+
+
+@SETTINGS
+@given(d_min=number, d_max=number, name=st.one_of(wrong, st.text(max_size=8),
+                                                   st.sampled_from(sorted(PROFILES))),
+       width=st.one_of(st.integers(-3, 10**6), wrong),
+       height=st.one_of(st.integers(-3, 10**6), wrong))
+def test_beams_profiles_and_layouts_refuse_bad_values_by_name(d_min, d_max, name, width,
+                                                              height):
+    try:                      # a beam is checked with the spot that carries it
+        beam = la.SpotLight(position=(0, 0, 0), direction=(0, 0, -1),
+                            beam=la.Beam(d_min=d_min, d_max=d_max)).beam
+    except ValueError as exc:
+        assert names_a_field(exc, "d_min", "d_max"), exc
+    else:
+        assert 0 <= beam.d_min < beam.d_max and math.isfinite(beam.d_max)
+    try:
+        profile = core.get_profile(name)
+    except ValueError as exc:
+        assert "HMD profile" in str(exc), exc
+        return
+    views = profile.views(Head())
+    assert all(np.isfinite(v.view_matrix()).all() for v in views)
+    try:
+        laid = core.side_by_side(views, width, height)
+    except ValueError as exc:
+        assert names_a_field(exc, "viewport", "width", "height"), exc
+        return
+    assert [v.viewport[0] for v in laid] == [i * width for i in range(len(views))]

@@ -152,7 +152,23 @@ def beam_distance_rows(dv: Array) -> Array:
     np.square(t, out=t)
     dist2 -= t                               # |v + t·d|² = |v|² − t² for a unit d
     np.maximum(dist2, 0.0, out=dist2)
-    return np.sqrt(dist2, out=dist2)
+    out = np.sqrt(dist2, out=dist2)
+    if not math.isfinite(float(out.sum())):  # |v|² overflowed: a lamp beyond ~1e154 m
+        bad = ~np.isfinite(out)
+        out[bad] = _beam_distance_scaled(dv[:, :, bad])
+    return out
+
+
+def _beam_distance_scaled(dv: Array) -> Array:
+    """:func:`beam_distance_rows` with each ``v`` scaled to at most 1 first (no overflow;
+    a distance beyond the largest float is ``inf``: no beam term)."""
+    d, v = dv[0], dv[1]
+    scale = np.abs(v).max(axis=0)
+    v = v / scale
+    t = np.minimum((v * d).sum(axis=0), 0.0)
+    dist2 = np.maximum((v * v).sum(axis=0) - t * t, 0.0)
+    with np.errstate(over="ignore"):
+        return np.sqrt(dist2) * scale
 
 
 def beam_line_term(position: ArrayLike, direction: ArrayLike, eye: ArrayLike,

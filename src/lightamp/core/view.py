@@ -237,5 +237,10 @@ def stereo_views(head: Head, fov: Fov, *, ipd_m: float = 0.064,
 def side_by_side(views: tuple[View, ...] | list[View], width: int,
                  height: int) -> tuple[View, ...]:
     """The views laid out left to right in one target, each ``width × height`` pixels."""
+    for name, value in (("width", width), ("height", height)):
+        if not isinstance(value, int | np.integer) or isinstance(value, bool) or value < 1:
+            raise ValueError(f"side_by_side: {name} must be a whole number of pixels ≥ 1, "
+                             f"got {value!r}")
+    width, height = int(width), int(height)
     return tuple(v.with_viewport((i * width, 0, width, height)) for i, v in enumerate(views))
 
