@@ -27,7 +27,7 @@ from ..core.pose import Pose, PoseSource
 log = logging.getLogger("lightamp.tracking")
 
 #: Drop reasons used by the sources in this package (a source may add its own).
-REASONS = ("size", "parse", "nonfinite", "range", "order", "duplicate", "jump")
+REASONS = ("size", "parse", "nonfinite", "range", "order", "duplicate", "jump", "sender")
 
 
 def close_source(source: object) -> None:
