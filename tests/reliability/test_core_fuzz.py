@@ -220,10 +220,12 @@ def test_the_terms_stay_in_range_for_any_finite_geometry(positions, directions, 
     p = np.array(positions[:n])
     d = np.array([unit3(v) for v in directions[:n]])
     g = unit3(gaze)
-    for value, top in ((core.orientation_term(d, g), 1.0),
-                       (core.screen_center_term(p, eye, g, fovea), 1.0),
-                       (core.beam_line_term(p, d, eye, d_min, d_min + width), 1.0),
-                       (core.inverse_screen_distance(p, eye, g, 0.1), 10.0)):
+    with np.errstate(over="ignore", invalid="ignore"):   # overflow beyond 1e154 m: redone
+        terms = ((core.orientation_term(d, g), 1.0),
+                 (core.screen_center_term(p, eye, g, fovea), 1.0),
+                 (core.beam_line_term(p, d, eye, d_min, d_min + width), 1.0),
+                 (core.inverse_screen_distance(p, eye, g, 0.1), 10.0))
+    for value, top in terms:
         assert value.shape == (n,)
         assert np.isfinite(value).all() and (value >= 0).all() and (value <= top).all(), value
 
