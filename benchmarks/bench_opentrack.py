@@ -13,10 +13,14 @@ Run: ``make bench-opentrack`` (or ``python benchmarks/bench_opentrack.py [--quic
 - *quiet*: the tracker alone, for the latency floor.
 
 Times are wall clock and the calling thread's CPU time (on a shared machine the wall time
-also holds waits for a core). Each case runs the receiver as it is (*now*) and, side by
-side in the same run, the one it replaced (*before*: a 4 MiB buffer drained up to 10,000
+also holds waits for a core). Each case runs the receiver as it is (*now*: it follows the
+tracker once it has accepted a datagram from it, so the kernel refuses the flooder's),
+the same receiver taking any sender (*any*: ``follow_sender=False``) and, side by side in
+the same run, the one the issue measured (*before*: a 4 MiB buffer drained up to 10,000
 datagrams per call, every well-formed one turned into a pose and offered to the guard,
-every drop message formatted).
+every drop message formatted). The first drop of each kind is logged once per receiver
+(a warning line); the backlog case has each receiver log its ``jump`` line before the
+timed call, as a running session has.
 """
 
 from __future__ import annotations
@@ -76,9 +80,14 @@ class BeforeReceiver(OpenTrackReceiver):
         return None
 
 
+KINDS = ("before", "any", "now")
+
+
 def make(kind: str) -> OpenTrackReceiver:
-    cls = OpenTrackReceiver if kind == "now" else BeforeReceiver
-    return cls("127.0.0.1", 0, origin=(0.0, 0.0, 0.0), resync_after=None)
+    if kind == "before":
+        return BeforeReceiver("127.0.0.1", 0, origin=(0.0, 0.0, 0.0), resync_after=None)
+    return OpenTrackReceiver("127.0.0.1", 0, origin=(0.0, 0.0, 0.0), resync_after=None,
+                             follow_sender=kind == "now")
 
 
 def backlog(kind: str, n: int, reps: int) -> tuple[float, float, int]:
@@ -91,6 +100,9 @@ def backlog(kind: str, n: int, reps: int) -> tuple[float, float, int]:
                 tx.sendto(DATAGRAM.pack(0, 0, 0, 0, 0, 0), rx.address)
                 time.sleep(0.01)
                 rx.sample(0.0)
+                tx.sendto(DATAGRAM.pack(500, 0, 0, 90, 0, 0), rx.address)   # its jump line
+                time.sleep(0.01)
+                rx.sample(FRAME_S / 2)
                 for k in range(n):
                     tx.sendto(DATAGRAM.pack(500, 0, 0, 90 + 1e-4 * k, 0, 0), rx.address)
                 time.sleep(0.02)
@@ -205,7 +217,7 @@ def main() -> None:
     print("backlog: 10,000 jumping datagrams queued, then one sample()")
     print(f"{'receiver':>9} {'wall ms':>9} {'cpu ms':>9} {'datagrams read':>15}")
     res = {}
-    for kind in ("before", "now"):
+    for kind in KINDS:
         res[kind] = backlog(kind, 10_000, reps)
         print(f"{kind:>9} {res[kind][0]:9.3f} {res[kind][1]:9.3f} {res[kind][2]:15d}")
     print(f"before / now (CPU): {res['before'][1] / res['now'][1]:.0f}x")
@@ -216,7 +228,7 @@ def main() -> None:
           f"{'cpu med':>8} {'cpu p99':>8} {'frames':>7} {'age med':>8} {'age p95':>8} "
           f"{'datagrams':>10}")
     for mode in (None, "garbage", "jumping"):
-        for kind in ("before", "now"):
+        for kind in KINDS:
             r = flood(kind, mode, seconds)
             print(f"{mode or 'none':>8} {kind:>9} {r['median_ms']:10.3f} {r['p99_ms']:8.3f} "
                   f"{r['max_ms']:8.3f} {r['cpu_median_ms']:8.3f} {r['cpu_p99_ms']:8.3f} "
