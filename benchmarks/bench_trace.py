@@ -5,7 +5,7 @@ Run: ``make bench-trace`` (or ``python benchmarks/bench_trace.py [--rows N]``).
 
 Each case runs in a fresh process, one after the other:
 
-- *now*: ``TraceSource(path)``: pandas' C reader parses the file in 8 MiB chunks, each
+- *now*: ``TraceSource(path)``: pandas' C reader parses the file in 2 MiB chunks, each
   checked (plain decimal text, the right number of cells on every line) and converted into
   the final arrays;
 - *careful*: the row-by-row reader that names the line and field of a bad row (what a
