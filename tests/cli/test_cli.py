@@ -8,6 +8,8 @@ import pytest
 from click.testing import CliRunner
 
 from lightamp.cli import main
+from lightamp.scenarios import load_config
+from lightamp.scenarios.city import Layout
 from lightamp.tracking import read_trace
 
 TINY = ["--set", "display.width=64", "--set", "display.height=48",
@@ -48,6 +50,9 @@ def test_record_then_demo_from_trace(tmp_path, gl_ctx):
     assert result.exit_code == 0, result.output
     poses = read_trace(trace)
     assert len(poses) == 5 and poses[-1].t == pytest.approx(0.5)
+    # the head stands at the scenario's eye, in its room (not at the world's origin)
+    eye = Layout(load_config().building, load_config().viewer).eye
+    assert np.allclose([p.position for p in poses], eye) and not np.allclose(eye, (0, 1.7, 0))
 
     out = tmp_path / "out"
     result = run("demo", "--out", str(out), "--trace", str(trace), *TINY)
@@ -116,12 +121,15 @@ def test_record_refuses_a_duration_that_is_not_finite(tmp_path):
 def test_record_from_a_silent_tracker_says_no_pose_came(tmp_path):
     import socket
 
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:   # a free loopback port
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
     out = tmp_path / "head.csv"
-    result = run("record", str(out), "--source", f"opentrack:127.0.0.1:{port}",
-                 "--duration", "0.2")
+    for _ in range(3):       # a port free a moment ago may be taken by then: another
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.bind(("127.0.0.1", 0))
+            port = probe.getsockname()[1]
+        result = run("record", str(out), "--source", f"opentrack:127.0.0.1:{port}",
+                     "--duration", "0.2")
+        if "cannot listen on" not in result.output:
+            break
     assert result.exit_code == 1
     assert "no pose in 0.2 s" in result.output and "nothing was recorded" in result.output
     assert not out.exists()
