@@ -99,6 +99,11 @@ _UNSUPPORTED = {"AmbientLight": "ambient light is not amplified",
 AXES, SIGNS = [0, 2, 1], np.array([1.0, 1.0, -1.0])     # back: v[..., AXES] * SIGNS[AXES]
 
 
+#: Right-multiplying a Panda3D row-vector 4×4 by this gives its rows' xyz in lightamp's frame.
+_TO_LIGHTAMP = np.zeros((4, 3))
+_TO_LIGHTAMP[AXES, [0, 1, 2]] = SIGNS
+
+
 def to_lightamp(v: ArrayLike) -> Array:
     """Panda3D points or vectors ``(..., 3)`` in lightamp's frame: ``(x, z, −y)``."""
     return np.asarray(v, np.float64)[..., AXES] * SIGNS
@@ -413,12 +418,13 @@ class PandaAmplification(EngineAttachment):
             self._axis_local[moved] = np.einsum("ni,nij->nj", self._local_dir[moved],
                                                 m[:, :3, :3])
         world = self._world
-        for j in blocks:
-            # the parent's rows, columns in lightamp's axis order with its signs
-            to_world = np.asarray(parents[j].getMat())[:, AXES] * SIGNS
+        order = sorted(blocks)
+        # the parents' rows, columns in lightamp's axis order with their signs
+        to_world = _matrices([parents[j].getMat() for j in order]) @ _TO_LIGHTAMP
+        for j, m in zip(order, to_world, strict=True):
             lo, hi = self._blocks[j]
-            np.matmul(self._origin_local[lo:hi], to_world, out=world[lo:hi, :3])
-            np.matmul(self._axis_local[lo:hi], to_world[:3], out=world[lo:hi, 3:])
+            np.matmul(self._origin_local[lo:hi], m, out=world[lo:hi, :3])
+            np.matmul(self._axis_local[lo:hi], m[:3], out=world[lo:hi, 3:])
         return True
 
     def _write(self, factor: NDArray[np.float64]) -> None:
