@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..core.checks import finite_vector
 from ..core.head import Head
 from ..core.light_table import LightTable
-from ..core.lights import Light
+from ..core.lights import Light, _Clock
 from ..core.pose import Pose
 from ..core.transforms import compose, look_rotation, normalize, quat_from_matrix, quat_to_matrix
 from .geometry import Mesh
@@ -25,6 +25,10 @@ from .material import Material
 
 Array = NDArray[np.float64]
 UpdateHook = Callable[["Node", float, float], None]
+
+
+_IDENTITY = np.eye(4)
+_IDENTITY.flags.writeable = False
 
 
 def _frozen(a: Array) -> Array:
@@ -52,9 +56,13 @@ class Node:
         are recomputed (``t`` seconds since the start, ``dt`` seconds since last frame).
     """
 
-    #: Ticks on every change of any graph's structure (add, remove, a light node's light
-    #: replaced), so a scene can cache its list of light nodes.
+    #: Ticks on every change of any graph's structure (add, remove, a light node's light,
+    #: a mesh node's mesh or material replaced), so a scene can cache its lists of nodes.
     _topology = 0
+    #: Ticks on every assignment of a transform field or ``visible`` and on every tracked
+    #: head pose, anywhere: a scene whose graph did not change since its last update has
+    #: nothing to recompute.
+    _moves = 0
 
     def __init__(self, name: str = "", *, translation: ArrayLike = (0.0, 0.0, 0.0),
                  rotation: ArrayLike = (0.0, 0.0, 0.0, 1.0),
@@ -73,6 +81,8 @@ class Node:
         self._parent: Node | None = None
         #: Node-to-world matrix and inherited visibility, valid after ``Scene.update``.
         self.world_matrix: Array = np.eye(4)
+        #: The parent's world matrix and the local matrix ``world_matrix`` was made from.
+        self._world_from: tuple[Array | None, Array | None] = (None, None)
 
     # --- transform fields (validated) -------------------------------------------------
     def _label(self) -> str:
@@ -86,6 +96,7 @@ class Node:
     def translation(self, value: ArrayLike) -> None:
         self._translation = _frozen(finite_vector(value, 3, self._label(), "translation"))
         self._local = None
+        Node._moves += 1
 
     @property
     def rotation(self) -> Array:
@@ -99,6 +110,7 @@ class Node:
             raise ValueError(f"{self._label()}: rotation must be a non-zero quaternion")
         self._rotation = _frozen(q / n)
         self._local = None
+        Node._moves += 1
 
     @property
     def scale(self) -> Array:
@@ -112,6 +124,18 @@ class Node:
             raise ValueError(f"{self._label()}: scale must be non-zero, got {tuple(s)}")
         self._scale = _frozen(s)
         self._local = None
+        Node._moves += 1
+
+    @property
+    def visible(self) -> bool:
+        """Whether the node and its children are drawn (``world_visible``: and every
+        parent's)."""
+        return self._visible
+
+    @visible.setter
+    def visible(self, value: bool) -> None:
+        self._visible = bool(value)
+        Node._moves += 1
 
     def local_matrix(self) -> Array:
         """4×4 node-to-parent matrix ``T · R · S`` (read-only; recomputed only after the
@@ -212,14 +236,33 @@ class MeshNode(Node):
     def __init__(self, name: str = "", mesh: Mesh | None = None,
                  material: Material | None = None, **node_kwargs: Any) -> None:
         super().__init__(name, **node_kwargs)
+        self.mesh = mesh  # type: ignore[assignment]
+        self.material = Material() if material is None else material
+
+    @property
+    def mesh(self) -> Mesh:
+        """The mesh drawn (replaceable by another one)."""
+        return self._mesh
+
+    @mesh.setter
+    def mesh(self, mesh: Mesh) -> None:
         if not isinstance(mesh, Mesh):
             raise ValueError(f"{self._label()}: mesh must be a Mesh, got {type(mesh).__name__}")
-        material = Material() if material is None else material
+        self._mesh = mesh
+        Node._topology += 1
+
+    @property
+    def material(self) -> Material:
+        """The material drawn with (replaceable by another one)."""
+        return self._material
+
+    @material.setter
+    def material(self, material: Material) -> None:
         if not isinstance(material, Material):
             raise ValueError(f"{self._label()}: material must be a Material, got "
                              f"{type(material).__name__}")
-        self.mesh = mesh
-        self.material = material
+        self._material = material
+        Node._topology += 1
 
 
 class LightNode(Node):
@@ -358,6 +401,8 @@ class HeadNode(Node):
             raise ValueError(f"{self._label()}: tracked pose at t={pose.t}: {problem}")
         self._tracked = pose
         self._tracked_rotation = quat_to_matrix(pose.orientation)
+        self._synced = False
+        Node._moves += 1
 
     def head_world_matrix(self) -> Array:
         """4×4 head-to-world matrix ``world_matrix · tracked`` (rotation orthonormalised),
@@ -404,6 +449,10 @@ class Scene:
         self._slotted: list[LightNode] = []      # the nodes whose slots are in the table
         self._nodes: list[LightNode] = []
         self._lights: tuple[Light, ...] = ()
+        self._walked_at = -1
+        self._walked: list[Node] = []
+        self._moved_at: tuple[int, int] | None = None   # (topology, moves) last updated
+        self._placed_at = -1                           # the light clock when last placed
 
     def add(self, node: Node) -> Node:
         """Attach ``node`` under the root; returns it."""
@@ -418,24 +467,43 @@ class Scene:
         t, dt = float(t), float(dt)
         if not (math.isfinite(t) and math.isfinite(dt) and dt >= 0):
             raise ValueError(f"scene.update: t must be finite and dt finite ≥ 0, got {t}, {dt}")
-        for node in list(self.root.walk()):
+        for node in self._walk():
             if node.on_update is not None:
                 node.on_update(node, t, dt)
         self.update_transforms()
 
     def update_transforms(self) -> None:
-        """Recompute every world matrix from the local ones and sync lights and heads
-        (no hooks). All light nodes' world positions and −Z axes go into the lights and
-        the :meth:`light_table` in one vectorised step."""
-        stack: list[tuple[Node, Array, bool]] = [(self.root, np.eye(4), True)]
+        """Recompute world matrices from the local ones and sync lights and heads (no
+        hooks). O(1) when no node anywhere was moved, hidden, shown, tracked, added or
+        removed and no light field assigned since the last call; otherwise only the nodes
+        whose local matrix or parent's world matrix changed are recomputed, and all light
+        nodes' world positions and −Z axes go into the lights and the :meth:`light_table`
+        in one vectorised step if a light node moved."""
+        moved = (Node._topology, Node._moves)
+        if moved == self._moved_at:
+            if _Clock.now != self._placed_at:    # a light field assigned: placed again
+                self._place_lights()
+            return
+        relit = self._nodes_at != Node._topology   # light nodes added or removed
+        stack: list[tuple[Node, Array, bool]] = [(self.root, _IDENTITY, True)]
         while stack:
             node, parent, shown = stack.pop()
-            node.world_matrix = parent @ node.local_matrix()
-            node.world_visible = shown and node.visible
-            if isinstance(node, HeadNode):
+            local = node.local_matrix()
+            src = node._world_from
+            if src[0] is not parent or src[1] is not local:
+                node.world_matrix = parent @ local
+                node._world_from = (parent, local)
+                relit = relit or isinstance(node, LightNode)
+                if isinstance(node, HeadNode):
+                    node._synced = False
+            node.world_visible = shown and node._visible
+            if isinstance(node, HeadNode) and not node._synced:
                 node.sync_head()
-            stack.extend((c, node.world_matrix, node.world_visible) for c in node._children)
-        self._place_lights()
+            world, shown = node.world_matrix, node.world_visible
+            stack.extend((c, world, shown) for c in node._children)
+        self._moved_at = moved
+        if relit or _Clock.now != self._placed_at:
+            self._place_lights()
 
     def _place_lights(self) -> None:
         """Every light node's world origin and −Z axis into its light and the light table,
@@ -450,11 +518,20 @@ class Scene:
                 node = nodes[exc.index]           # type: ignore[attr-defined]
                 raise ValueError(f"{node._label()}: world transform is not finite or its "
                                  f"−Z axis is degenerate ({exc})") from None
+        self._placed_at = _Clock.now
+
+    def _walk(self) -> list[Node]:
+        """Every node in :meth:`Node.walk` order (cached until the structure of a graph
+        changes)."""
+        if self._walked_at != Node._topology:
+            self._walked = list(self.root.walk())
+            self._walked_at = Node._topology
+        return self._walked
 
     def _light_nodes(self) -> list[LightNode]:
         """The light nodes (cached until the structure of a graph changes)."""
         if self._nodes_at != Node._topology:
-            self._nodes = [n for n in self.root.walk() if isinstance(n, LightNode)]
+            self._nodes = [n for n in self._walk() if isinstance(n, LightNode)]
             self._lights = tuple(n.light for n in self._nodes)
             self._nodes_at = Node._topology
         return self._nodes
@@ -486,11 +563,12 @@ class Scene:
         return self._table                        # per-light identity check
 
     def mesh_nodes(self) -> list[MeshNode]:
-        return [n for n in self.root.walk() if isinstance(n, MeshNode)]
+        """Every mesh node, in :meth:`Node.walk` order."""
+        return [n for n in self._walk() if isinstance(n, MeshNode)]
 
     def head_nodes(self) -> list[HeadNode]:
         """Every head node, in :meth:`Node.walk` order."""
-        return [n for n in self.root.walk() if isinstance(n, HeadNode)]
+        return [n for n in self._walk() if isinstance(n, HeadNode)]
 
     def lights(self) -> list[Light]:
         """Every light node's light, in :meth:`light_nodes` order."""
