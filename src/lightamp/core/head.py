@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .checks import finite_vector
 from .pose import Pose
-from .transforms import look_rotation, look_rows, quat_from_matrix, quat_from_rows
+from .transforms import look_rotation, look_rows, quat_from_matrix, quat_from_rows, rigid_matrix
 
 Array = NDArray[np.float64]
 
@@ -174,10 +174,7 @@ class Head:
 
     def matrix(self) -> Array:
         """4×4 head-to-world matrix."""
-        m = np.eye(4)
-        m[:3, :3] = self.rotation
-        m[:3, 3] = self.position
-        return m
+        return rigid_matrix(self.rotation, self.position)
 
     def __repr__(self) -> str:
         gaze = None if self.gaze is None else tuple(np.round(self.gaze, 6).tolist())

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 from .head import Head
 from .view import Fov, View, mono_view, stereo_views
@@ -72,7 +73,7 @@ class HMDProfile:
         """``(tan(h/2), tan(v/2))``: the image half-extent on a plane at unit distance."""
         return self._tan_half()
 
-    @property
+    @cached_property
     def fov(self) -> Fov:
         """Each eye's (symmetric) field of view with parallel frusta."""
         tx, ty = self._tan_half()

@@ -221,6 +221,14 @@ def compose(
     ])
 
 
+def rigid_matrix(rotation: ArrayLike, position: ArrayLike) -> Array:
+    """4×4 matrix of a ``(3, 3)`` rotation and a ``(3,)`` translation (local to world)."""
+    m = np.eye(4)
+    m[:3, :3] = rotation
+    m[:3, 3] = position
+    return m
+
+
 def invert_rigid(m: ArrayLike) -> Array:
     """Inverse of a rotation+translation 4×4 matrix (cheaper and exacter than ``inv``)."""
     m = np.asarray(m, dtype=np.float64)

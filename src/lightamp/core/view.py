@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .checks import finite_vector
-from .head import Head, unit_quaternion
-from .transforms import invert_rigid, quat_to_matrix
+from .head import Head, _floats, _rotation, _unit_quaternion
+from .transforms import invert_rigid, rigid_matrix
 
 Array = NDArray[np.float64]
 #: ``(x, y, width, height)`` in pixels, origin at the target's lower left (GL).
@@ -65,7 +65,7 @@ class Fov:
         """A symmetric field of view from its full horizontal and vertical angles (radians)."""
         return cls(-horizontal / 2, horizontal / 2, vertical / 2, -vertical / 2)
 
-    @property
+    @cached_property
     def tangents(self) -> tuple[float, float, float, float]:
         """``(tan left, tan right, tan up, tan down)``: the image edges at unit distance."""
         return (math.tan(self.left), math.tan(self.right), math.tan(self.up),
@@ -129,9 +129,13 @@ class View:
     rotation: Array = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        # Plain floats: views are made every frame (two per head), and numpy's per-call
+        # cost on a 4-vector is many times the arithmetic. The rotation is that of the
+        # quaternion normalised once more (as quat_to_matrix does), bit for bit.
         set_ = object.__setattr__
-        set_(self, "position", finite_vector(self.position, 3, "view", "position"))
-        set_(self, "orientation", unit_quaternion(self.orientation, "view", "orientation"))
+        set_(self, "position", np.array(_floats(self.position, 3, "view", "position")))
+        q = _unit_quaternion(self.orientation, "view", "orientation")
+        set_(self, "orientation", np.array(q))
         if not isinstance(self.fov, Fov):
             raise ValueError(f"view: fov must be a lightamp Fov, got {type(self.fov).__name__}")
         for name in ("near", "far"):
@@ -146,7 +150,7 @@ class View:
             raise ValueError(f"view: far must be finite and greater than near "
                              f"({self.near}), got {self.far}")
         set_(self, "viewport", _viewport(self.viewport))
-        set_(self, "rotation", quat_to_matrix(self.orientation))
+        set_(self, "rotation", np.array(_rotation(*_unit_quaternion(q, "view", "orientation"))))
         for a in (self.position, self.orientation, self.rotation):
             a.flags.writeable = False
 
@@ -156,10 +160,7 @@ class View:
 
     def matrix(self) -> Array:
         """4×4 eye-to-world matrix."""
-        m = np.eye(4)
-        m[:3, :3] = self.rotation
-        m[:3, 3] = self.position
-        return m
+        return rigid_matrix(self.rotation, self.position)
 
     def view_matrix(self) -> Array:
         """4×4 world-to-eye matrix."""
@@ -222,14 +223,16 @@ def stereo_views(head: Head, fov: Fov, *, ipd_m: float = 0.064,
             raise ValueError(f"stereo rig: convergence_m must be > 0 metres, got "
                              f"{convergence_m!r}")
     tl, tr, tu, td = fov.tangents
-    right_axis = head.right
+    (rx, _, _), (ry, _, _), (rz, _, _) = head.rotation.tolist()   # the right axis
+    px, py, pz = head.position.tolist()
     views = []
     for sign in (-1.0, 1.0):
         eye_fov = fov
         if convergence_m is not None:
             shift = -sign * 0.5 * ipd / conv
             eye_fov = Fov.from_tangents(tl + shift, tr + shift, tu, td)
-        eye = head.position + sign * 0.5 * ipd * right_axis
+        k = sign * 0.5 * ipd
+        eye = (px + k * rx, py + k * ry, pz + k * rz)
         views.append(View(eye, head.orientation, eye_fov, near, far, viewport))
     return views[0], views[1]
 
