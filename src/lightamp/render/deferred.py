@@ -70,6 +70,8 @@ class DeferredPass:
         self._gbuffers: dict[bool, moderngl.Framebuffer] = {}
         self._targets: list[moderngl.Texture] = []
         self._quad_vaos: dict[int, moderngl.VertexArray] = {}  # by id(program)
+        #: Whose materials the block holds (the renderer's tag; ``None``: written by none).
+        self.materials_of: object = None
 
     def material_slots(self, meshes: list[MeshNode], scene_ambient: NDArray[np.float64]
                        ) -> list[int] | None:
@@ -91,6 +93,7 @@ class DeferredPass:
         block = np.array(rows, np.float64).reshape(-1, 16)
         block[:, 0:3] += block[:, 4:7] * scene_ambient   # base = e_m + a_m * a_scene
         self._materials.write(block.astype(np.float32).tobytes())
+        self.materials_of = None
         return slots
 
     def bind_materials(self) -> None:

@@ -24,7 +24,8 @@ from numpy.typing import NDArray
 
 from ..core.transforms import boxes_in_frustum, gl_bytes, gl_bytes_each
 from ..core.view import View
-from ..scene.nodes import MeshNode, Scene
+from ..scene.material import Material
+from ..scene.nodes import MeshNode, Node, Scene
 from .batch import MeshBatch
 from .beams import BeamPass
 from .context import RenderError, build_program, create_headless_context
@@ -70,36 +71,40 @@ PREPASS_FROM_LIGHTS = 4.0
 DEFERRED_FROM_LIGHTS = 2.0
 
 
-class _Frame:
-    """What both eyes of one frame share (eye-independent, computed on first use): the
-    drawn mesh nodes and their world matrices, their boxes, materials and flat normals
-    (``surfaces``), the lights' bracket bounds, the Materials block, and the coarse
-    estimate of lights per tile that chooses deferred lighting or a pre-pass (taken
-    from the first eye drawn, so both eyes of a stereo frame are drawn the same way)."""
+class _SceneDraw:
+    """What the frames of a scene share while no node moves and no material changes:
+    the drawn mesh nodes and their world matrices, their boxes, materials and flat normals
+    (``surfaces``), their rows in the renderer's batch, the Materials block and per-mesh
+    flags, each computed on first use (the renderer keeps the last scene's)."""
 
-    def __init__(self, renderer: Renderer, scene: Scene, pack: FrameLights) -> None:
-        self.renderer, self.scene, self.pack = renderer, scene, pack
+    def __init__(self, renderer: Renderer, scene: Scene) -> None:
+        self.renderer = renderer
         self.meshes = [n for n in scene.mesh_nodes()
                        if n.world_visible and n.mesh.triangle_count > 0]
         self.worlds = (np.stack([n.world_matrix for n in self.meshes]) if self.meshes
                        else np.zeros((0, 4, 4)))
         self.ambient = np.asarray(scene.global_ambient, np.float64)
-        #: Whether this frame builds per-tile light lists (the renderer's strategy).
-        self.per_tile = renderer.culling.per_tile_lists(int(pack.positional.sum()),
-                                                        renderer.width, renderer.height)
+        self.entries = [renderer._cache.mesh(node.mesh) for node in self.meshes]
+        self.materials = [n.material for n in self.meshes]
+        #: Per mesh node: whether its material has a texture.
+        self.textured = np.fromiter((m.texture is not None for m in self.materials), bool,
+                                    len(self.materials))
         self._boxes: NDArray[np.float64] | None = None
         self._surfaces: list[tuple[Any, Any, Any]] | None = None
-        self._bracket: NDArray[np.float64] | None = None
-        self._slots: tuple[list[int] | None] | None = None
-        self._rows: tuple[NDArray[np.intp] | None] | None = None
-        #: Mean lights per tile of the coarse lists (``None``: not estimated yet).
-        self.estimate: float | None = None
+        self._rows: tuple[NDArray[np.intp] | None, int] | None = None
+        self._slots: tuple[list[int] | None, NDArray[np.float64] | None] | None = None
+
+    def touch(self) -> None:
+        """Mark the meshes used in this frame (the GPU cache keeps them)."""
+        frame = self.renderer._cache.frame
+        for entry in self.entries:
+            entry.used = frame
 
     @property
     def boxes(self) -> NDArray[np.float64]:
         """``(M, 8, 3)``: the world corners of each mesh node's bounding box."""
         if self._boxes is None:
-            corners = [self.renderer._cache.mesh(node.mesh).corners for node in self.meshes]
+            corners = [entry.corners for entry in self.entries]
             w = self.worlds
             self._boxes = (np.stack(corners) @ w[:, :3, :3].transpose(0, 2, 1)
                            + w[:, None, :3, 3]) if corners else np.zeros((0, 8, 3))
@@ -112,6 +117,62 @@ class _Frame:
         return self._surfaces
 
     @property
+    def rows(self) -> NDArray[np.intp] | None:
+        """Each drawn mesh node's row in the renderer's :class:`~.batch.MeshBatch`
+        (``None``: batched draws off or not available); again after the batch was
+        rebuilt (for another scene's meshes)."""
+        r = self.renderer
+        if self._rows is None or self._rows[1] != r._batch.builds:
+            rows = r._batch.entries([n.mesh for n in self.meshes]) if r.batched_draws else None
+            self._rows = rows, r._batch.builds
+        return self._rows[0]
+
+    def slots(self) -> list[int] | None:
+        """The meshes' Materials-block slots (the block written once, while it is this
+        scene's)."""
+        deferred = self.renderer._deferred_pass
+        if self._slots is None or deferred.materials_of is not self:
+            slots = deferred.material_slots(self.meshes, self.ambient)
+            deferred.materials_of = self
+            self._slots = slots, None if slots is None else np.asarray(slots, np.float64)
+        return self._slots[0]
+
+    def slot_values(self) -> NDArray[np.float64] | None:
+        """:meth:`slots` as float64 (what the batched draws send)."""
+        self.slots()
+        assert self._slots is not None
+        return self._slots[1]
+
+
+class _Frame:
+    """What both eyes of one frame share (eye-independent, computed on first use): the
+    scene's :class:`_SceneDraw` (its mesh nodes, boxes, surfaces, Materials block), the
+    lights' bracket bounds, and the coarse estimate of lights per tile that chooses
+    deferred lighting or a pre-pass (taken from the first eye drawn, so both eyes of a
+    stereo frame are drawn the same way)."""
+
+    def __init__(self, renderer: Renderer, scene: Scene, pack: FrameLights) -> None:
+        self.renderer, self.scene, self.pack = renderer, scene, pack
+        self.draw = renderer._scene_draw(scene)
+        self.meshes, self.worlds, self.ambient = (self.draw.meshes, self.draw.worlds,
+                                                  self.draw.ambient)
+        #: Whether this frame builds per-tile light lists (the renderer's strategy).
+        self.per_tile = renderer.culling.per_tile_lists(int(pack.positional.sum()),
+                                                        renderer.width, renderer.height)
+        self._bracket: NDArray[np.float64] | None = None
+        #: Mean lights per tile of the coarse lists (``None``: not estimated yet).
+        self.estimate: float | None = None
+
+    @property
+    def boxes(self) -> NDArray[np.float64]:
+        """``(M, 8, 3)``: the world corners of each mesh node's bounding box."""
+        return self.draw.boxes
+
+    @property
+    def surfaces(self) -> list[tuple[Any, Any, Any]]:
+        return self.draw.surfaces
+
+    @property
     def bracket(self) -> NDArray[np.float64]:
         if self._bracket is None:
             self._bracket = bracket_bounds(self.pack, [m for _, m, _ in self.surfaces])
@@ -119,20 +180,11 @@ class _Frame:
 
     @property
     def rows(self) -> NDArray[np.intp] | None:
-        """Each drawn mesh node's row in the renderer's :class:`~.batch.MeshBatch`
-        (``None``: batched draws off or not available)."""
-        if self._rows is None:
-            r = self.renderer
-            self._rows = (r._batch.entries([n.mesh for n in self.meshes])
-                          if r.batched_draws else None,)
-        return self._rows[0]
+        return self.draw.rows
 
     def slots(self) -> list[int] | None:
-        """The meshes' Materials-block slots (the block written once per frame)."""
-        if self._slots is None:
-            self._slots = (self.renderer._deferred_pass.material_slots(self.meshes,
-                                                                       self.ambient),)
-        return self._slots[0]
+        """The meshes' Materials-block slots."""
+        return self.draw.slots()
 
 
 _Method = TypeVar("_Method", bound=Callable[..., Any])
@@ -255,6 +307,7 @@ class Renderer:
         self._lit: dict[tuple[Any, ...], moderngl.Program] = {}
         self._ubo: moderngl.Buffer | None = None
         self._ubo_capacity = 0
+        self._last_draw: tuple[Scene, tuple[Any, ...], _SceneDraw] | None = None
         #: Counters: ``shader_builds`` (lit programs compiled), ``draws`` (last image),
         #: ``meshes`` (mesh nodes drawn in the last image: those in the eye's view volume),
         #: ``tile_lights`` (mean positional lights per tile list, last image), ``prepass``
@@ -460,6 +513,18 @@ class Renderer:
         if not isinstance(scene, Scene):
             raise ValueError(f"render: scene must be a Scene, got {type(scene).__name__}")
         return _Frame(self, scene, pack)
+
+    def _scene_draw(self, scene: Scene) -> _SceneDraw:
+        """The scene's :class:`_SceneDraw`: the last one while no node moved, was hidden
+        or shown, added or removed, no mesh, material or material field changed and the
+        scene's ambient is the same (stamps: nothing is compared per mesh)."""
+        key = (Node._topology, Node._moves, Material.changes,
+               scene.global_ambient.tobytes())
+        last = self._last_draw
+        if last is None or last[0] is not scene or last[1] != key:
+            self._last_draw = last = (scene, key, _SceneDraw(self, scene))
+        last[2].touch()
+        return last[2]
 
     def _draw(self, work: _Frame, view: View,
               flat: tuple[float, float, float] | None = None) -> None:

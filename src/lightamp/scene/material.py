@@ -44,8 +44,16 @@ class Material:
     shininess: float = 0.0
     texture: NDArray[Any] | None = field(default=None, repr=False)
 
+    #: Ticks on every assignment of a field of any material, so a renderer can keep what
+    #: it derived from the materials (their uniform block, colour bounds) while none changed.
+    changes = 0
+
     def __post_init__(self) -> None:
         self.validate()
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, value)
+        Material.changes += 1
 
     def validate(self) -> None:
         """Check and normalise every field; ``ValueError`` names the field."""
