@@ -115,12 +115,14 @@ class DeferredPass:
     def gbuffer_pass(self, meshes: list[MeshNode], slots: list[int],
                      model_views: NDArray[np.float64], normal_matrices: NDArray[np.float64],
                      proj: bytes, batch: MeshBatch | None = None,
-                     rows: NDArray[np.intp] | None = None) -> int:
+                     rows: NDArray[np.intp] | None = None, *,
+                     texels: bool | None = None) -> int:
         """Draw the meshes into the G-buffer and the depth buffer (cleared by the caller;
         the G-buffer's targets are not cleared: see the module notes); returns the draw
         calls made. With a ``batch`` and the meshes' ``rows`` in it, meshes without a
-        texture are drawn in one call."""
-        texels = any(node.material.texture is not None for node in meshes)
+        texture are drawn in one call. ``texels``: whether one is textured, if known."""
+        if texels is None:
+            texels = any(node.material.texture is not None for node in meshes)
         fbo = self._gbuffer(texels)
         fbo.use()
         if batch is not None and rows is not None and not texels:
@@ -149,17 +151,21 @@ class DeferredPass:
     def lighting_pass(self, fbo: moderngl.Framebuffer, meshes: list[MeshNode],
                       lit_program: Callable[[bool, bool, bool], moderngl.Program],
                       clamp: bool, tiles: TileLists, covers: TileSurfaces,
-                      drawn: NDArray[np.bool_], projection: NDArray[np.float64]) -> int:
+                      drawn: NDArray[np.bool_], projection: NDArray[np.float64], *,
+                      texels: bool | None = None,
+                      rays: tuple[float, float, float, float] | None = None) -> int:
         """Light the G-buffer into ``fbo``; returns the draw count.
 
         ``lit_program(specular, textured, positional)`` is the deferred lit program for
         this frame's lights; ``clamp`` clamps the colour (LDR). Only tiles where something
         may be drawn (``drawn``) are lit, each with the program it needs: without the list
         loop where its list is empty, without the specular term where no specular
-        material's screen rectangle reaches (the term is 0 there).
+        material's screen rectangle reaches (the term is 0 there). ``texels`` (whether a
+        mesh is textured) and ``rays`` (:func:`frag_ray_coefficients`), if known.
         """
         ctx = self.ctx
-        texels = any(node.material.texture is not None for node in meshes)
+        if texels is None:
+            texels = any(node.material.texture is not None for node in meshes)
         tile, w, h = tiles.tile, self.width, self.height
         spec = covers.specular.max(axis=2) > 0
         classes = [(positional, specular, drawn & ((tiles.counts > 0) == positional)
@@ -181,7 +187,8 @@ class DeferredPass:
         every = np.concatenate(quads).astype("f4")
         if len(every):
             self._quads.write(every.tobytes())
-        rays = frag_ray_coefficients(projection, w, h)
+        if rays is None:
+            rays = frag_ray_coefficients(projection, w, h)
         for unit, target in enumerate(self._targets[:1 + texels], start=2):
             target.use(unit)
         self.bind_materials()

@@ -139,7 +139,24 @@ class FrameLights:
     @property
     def num_directional(self) -> int:
         """How many of the lights are directional (the first slots of the block)."""
-        return int(np.count_nonzero(~self.positional))
+        return len(self) - self.n_positional
+
+    @property
+    def n_positional(self) -> int:
+        """How many of the lights are positional (counted once)."""
+        n = self.__dict__.get("_n_positional")
+        if n is None:
+            n = self.__dict__["_n_positional"] = int(np.count_nonzero(self.positional))
+        return n
+
+    @property
+    def positional_ambient(self) -> bool:
+        """Whether a positional light has an ambient colour (found once)."""
+        a = self.__dict__.get("_positional_ambient")
+        if a is None:
+            a = self.__dict__["_positional_ambient"] = bool(
+                self.ambient[self.positional].any())
+        return a
 
     def block_order(self) -> NDArray[np.intp]:
         """Rows in block order: directional lights first, then positional ones."""

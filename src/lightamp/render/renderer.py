@@ -93,6 +93,18 @@ class _SceneDraw:
         self._surfaces: list[tuple[Any, Any, Any]] | None = None
         self._rows: tuple[NDArray[np.intp] | None, int] | None = None
         self._slots: tuple[list[int] | None, NDArray[np.float64] | None] | None = None
+        self._shown: dict[bytes, _Shown] = {}
+
+    def shown(self, shown: NDArray[np.intp]) -> _Shown:
+        """What the frame needs of the mesh nodes ``shown`` (indices into :attr:`meshes`,
+        those in an eye's view volume), kept for the sets seen last."""
+        key = shown.tobytes()
+        hit = self._shown.get(key)
+        if hit is None:
+            if len(self._shown) >= 8:
+                self._shown.clear()
+            hit = self._shown[key] = _Shown(self, shown)
+        return hit
 
     def touch(self) -> None:
         """Mark the meshes used in this frame (the GPU cache keeps them)."""
@@ -144,6 +156,20 @@ class _SceneDraw:
         return self._slots[1]
 
 
+class _Shown:
+    """The mesh nodes of a :class:`_SceneDraw` that an eye draws (``index``, ascending):
+    the nodes, whether one is textured, and their material colours' channel maxima
+    (ambient, diffuse, specular: ``(9,)``, what the every-light lists bound)."""
+
+    def __init__(self, draw: _SceneDraw, index: NDArray[np.intp]) -> None:
+        self.index = index.copy()
+        self.meshes = [draw.meshes[i] for i in index.tolist()]
+        self.texels = bool(draw.textured[index].any())
+        unique = {id(n.material): n.material for n in self.meshes}.values()
+        cols = np.array([(*m.ambient, *m.diffuse, *m.specular) for m in unique], np.float64)
+        self.colour_max = cols.max(axis=0) if len(cols) else None
+
+
 class _Frame:
     """What both eyes of one frame share (eye-independent, computed on first use): the
     scene's :class:`_SceneDraw` (its mesh nodes, boxes, surfaces, Materials block), the
@@ -156,8 +182,12 @@ class _Frame:
         self.draw = renderer._scene_draw(scene)
         self.meshes, self.worlds, self.ambient = (self.draw.meshes, self.draw.worlds,
                                                   self.draw.ambient)
+        #: Positional lights, and whether one has an ambient colour (the lit programs'
+        #: defines).
+        self.n_positional = pack.n_positional
+        self.light_ambient = pack.positional_ambient
         #: Whether this frame builds per-tile light lists (the renderer's strategy).
-        self.per_tile = renderer.culling.per_tile_lists(int(pack.positional.sum()),
+        self.per_tile = renderer.culling.per_tile_lists(self.n_positional,
                                                         renderer.width, renderer.height)
         self._bracket: NDArray[np.float64] | None = None
         #: Mean lights per tile of the coarse lists (``None``: not estimated yet).
@@ -308,6 +338,8 @@ class Renderer:
         self._ubo: moderngl.Buffer | None = None
         self._ubo_capacity = 0
         self._last_draw: tuple[Scene, tuple[Any, ...], _SceneDraw] | None = None
+        self._projections: dict[bytes, tuple[bytes, Any, bool]] = {}
+        self._every_last: tuple[tuple[Any, ...], tuple[TileSurfaces, TileLists]] | None = None
         #: Counters: ``shader_builds`` (lit programs compiled), ``draws`` (last image),
         #: ``meshes`` (mesh nodes drawn in the last image: those in the eye's view volume),
         #: ``tile_lights`` (mean positional lights per tile list, last image), ``prepass``
@@ -464,11 +496,38 @@ class Renderer:
         self._ubo = self.ctx.buffer(reserve=capacity * LIGHT_BYTES, dynamic=True)
         self._ubo_capacity = capacity
 
-    def _prepass_applies(self, work: _Frame, projection: NDArray[np.float64]) -> bool:
+    def _prepass_applies(self, work: _Frame, perspective: bool) -> bool:
         if not (self.depth_prepass and work.per_tile and self.samples == 0):
-            return False   # (the common case without lists: no numpy call)
-        perspective = np.allclose(projection[3], (0.0, 0.0, -1.0, 0.0))
-        return perspective and bool(work.pack.positional.any())
+            return False
+        return perspective and work.n_positional > 0
+
+    def _projection(self, projection: NDArray[np.float64]
+                    ) -> tuple[bytes, tuple[float, float, float, float] | None, bool]:
+        """For a projection matrix: its GLSL bytes, the deferred pass's ray coefficients
+        (``None``: not a perspective frustum) and whether it is a perspective one; kept for
+        the projections seen last (a headset's stay the same from frame to frame)."""
+        key = projection.tobytes()
+        hit = self._projections.get(key)
+        if hit is None:
+            if len(self._projections) >= 16:
+                self._projections.clear()
+            hit = self._projections[key] = (
+                gl_bytes(projection), frag_ray_coefficients(projection, self.width, self.height),
+                bool(np.allclose(projection[3], (0.0, 0.0, -1.0, 0.0))))
+        return hit
+
+    def _every_light_lists(self, pack: FrameLights, visible: _Shown, tile: int
+                           ) -> tuple[TileSurfaces, TileLists]:
+        """:func:`~.tiling.every_light_lists` for these lights' counts and these mesh
+        nodes, kept while they stay the same (the lists and bounds depend on nothing
+        else)."""
+        key = (len(pack), pack.n_positional, tile, self.cull_error, visible)
+        last = self._every_last
+        if last is None or last[0] != key:
+            self._every_last = last = (key, every_light_lists(
+                pack, (n.material for n in visible.meshes), self.width, self.height, tile,
+                self.cull_error, colour_max=visible.colour_max))
+        return last[1]
 
     def _surfaces(self, meshes: list[MeshNode], worlds: NDArray[np.float64],
                   boxes: NDArray[np.float64]) -> list[tuple[Any, Any, Any]]:
@@ -545,18 +604,19 @@ class Renderer:
         ctx.enable(moderngl.DEPTH_TEST)
         projection = view.projection()
         view = view.view_matrix()
-        proj = gl_bytes(projection)
-        shown = (np.flatnonzero(boxes_in_frustum(work.boxes, projection @ view))
+        proj = self._projection(projection)[0]
+        index = (np.flatnonzero(boxes_in_frustum(work.boxes, projection @ view))
                  if self.frustum_culling else np.arange(len(work.meshes)))
-        meshes = [work.meshes[i] for i in shown]
-        model_views = view @ work.worlds[shown]
+        shown = work.draw.shown(index)
+        meshes = shown.meshes
+        model_views = view @ work.worlds[index]
         if flat is not None:
             rows = work.rows
             prog = self._flat_prog if rows is None else self._flat_batched
             prog["u_color"].value = flat
             prog["u_projection"].write(proj)
             if rows is not None:
-                draws = self._batch.draw(prog, rows[shown], model_views)
+                draws = self._batch.draw(prog, rows[index], model_views)
             else:
                 u_model_view = prog["u_model_view"]
                 for node, mv in zip(meshes, gl_bytes_each(model_views), strict=True):
@@ -564,7 +624,7 @@ class Renderer:
                     self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
                 draws = len(meshes)
         else:
-            draws = self._draw_lit(work, meshes, shown, model_views, view, projection)
+            draws = self._draw_lit(work, shown, model_views, view, projection)
             if (self.beams or self.glow) and pack.beams:
                 draws += self._beam_pass.draw(
                     fbo, pack, view, proj, beams=self.beams, glow=self.glow,
@@ -575,14 +635,14 @@ class Renderer:
         if frame % _EVICT_EVERY == 0:
             self._cache.evict(_EVICT_AFTER)
 
-    def _draw_lit(self, work: _Frame, meshes: list[MeshNode], shown: NDArray[np.intp],
-                  model_views: NDArray[np.float64],
+    def _draw_lit(self, work: _Frame, visible: _Shown, model_views: NDArray[np.float64],
                   view: NDArray[np.float64], projection: NDArray[np.float64]) -> int:
         """Lights, lists and the lit meshes (deferred or forward); returns the draw count."""
         pack, ambient = work.pack, work.ambient
+        meshes, shown = visible.meshes, visible.index
         capacity = self._capacity(len(pack))
         self._light_buffers(capacity)
-        proj = gl_bytes(projection)
+        proj, rays, perspective = self._projection(projection)
         normal_matrices = np.linalg.inv(model_views[:, :3, :3]).transpose(0, 2, 1)
         tile = self.tile_size
         # Tile heads and offsets (two words a tile) may fill at most half the Tiles block:
@@ -591,7 +651,7 @@ class Renderer:
         while (4 * -(-self.width // tile) * -(-self.height // tile) > self._list_words
                or not work.per_tile and tile < max(self.width, self.height)):
             tile *= 2
-        n_positional = int(pack.positional.sum())
+        n_positional = work.n_positional
 
         def busy(threshold: float) -> bool:
             """Whether the lists hold ≥ ``threshold`` lights per tile: estimated with lists
@@ -606,13 +666,12 @@ class Renderer:
             return work.estimate >= threshold
 
         deferred = (self.deferred and self.samples == 0 and bool(meshes)
-                    and frag_ray_coefficients(projection, self.width, self.height) is not None
-                    and busy(DEFERRED_FROM_LIGHTS))
+                    and rays is not None and busy(DEFERRED_FROM_LIGHTS))
         every_slot = work.slots() if deferred else None
-        slots = None if every_slot is None else [every_slot[i] for i in shown]
+        slots = None if every_slot is None else work.draw.slot_values()[shown]  # type: ignore[index]
         # Depth ranges: free with the G-buffer; in forward shading they cost a depth
         # pre-pass, which pays when the lists are long.
-        prepass = self._prepass_applies(work, projection) and (
+        prepass = self._prepass_applies(work, perspective) and (
             slots is not None or busy(PREPASS_FROM_LIGHTS))
         w, h = self.width, self.height
         depth = None
@@ -621,7 +680,8 @@ class Renderer:
             rows = work.rows
             g_draws = self._deferred_pass.gbuffer_pass(meshes, slots, model_views, normal_matrices,
                                              proj, self._batch,
-                                             None if rows is None else rows[shown])
+                                             None if rows is None else rows[shown],
+                                             texels=visible.texels)
             if prepass:
                 depth = self._tile_depth.ranges(projection)
         elif prepass:
@@ -631,8 +691,7 @@ class Renderer:
         while depth is not None and step < tile:    # ranges for the tiles started with
             depth, step = coarser_depth(depth), 2 * step
         if not work.per_tile:
-            covers, tiles = every_light_lists(pack, (n.material for n in meshes), w, h,
-                                              tile, self.cull_error)
+            covers, tiles = self._every_light_lists(pack, visible, tile)
         else:
             while True:  # tiles twice as large until the lists fit the Tiles block
                 covers = tile_surfaces(work.surfaces, view, projection, w, h, tile)
@@ -645,8 +704,7 @@ class Renderer:
         self._upload_lights(pack, view, capacity, tiles)
         self.stats["prepass"] = bool(prepass)
         self.stats["deferred"] = slots is not None
-        light = (capacity, pack.num_directional, tile,
-                 bool(pack.ambient[pack.positional].any()))
+        light = (capacity, pack.num_directional, tile, work.light_ambient)
         if slots is not None:
             drawn = covers.covered if depth is None else depth[..., 0] <= depth[..., 1]
 
@@ -656,7 +714,7 @@ class Renderer:
 
             return g_draws + self._deferred_pass.lighting_pass(
                 self._draw_fbo, meshes, lit_program, self.mode == "ldr", tiles, covers, drawn,
-                projection)
+                projection, texels=visible.texels, rays=rays)
         return self._draw_forward(work, meshes, shown, light, model_views, normal_matrices,
                                   proj, ambient, prepass)
 

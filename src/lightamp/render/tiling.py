@@ -229,21 +229,26 @@ def tile_surfaces(nodes: Sequence[tuple[Array, Material, Array | None]], view: A
 
 
 def every_light_lists(pack: FrameLights, materials: Iterable[Material], width: int,
-                      height: int, tile: int, error: float
-                      ) -> tuple[TileSurfaces, TileLists]:
+                      height: int, tile: int, error: float, *,
+                      colour_max: Array | None = None) -> tuple[TileSurfaces, TileLists]:
     """Without culling: one tile (``tile`` ≥ both image sides) whose list is every
     positional light, and its surfaces from the ``materials`` drawn, with nothing computed
-    per tile or per light (the bounds are ``inf``: nothing is left out)."""
+    per tile or per light (the bounds are ``inf``: nothing is left out). ``colour_max``,
+    if the caller knows it: the materials' channel maxima (ambient, diffuse, specular,
+    ``(9,)``); ``materials`` is then not read (``None`` with no materials)."""
     if tile < max(width, height):
         raise ValueError(f"every_light_lists: a {tile} px tile does not cover "
                          f"{width}×{height}")
-    unique = {id(m): m for m in materials}.values()
-    cols = np.array([(*m.ambient, *m.diffuse, *m.specular) for m in unique], np.float64)
-    top = cols.max(axis=0) if len(cols) else np.zeros(9)
+    if colour_max is None:
+        unique = {id(m): m for m in materials}.values()
+        cols = np.array([(*m.ambient, *m.diffuse, *m.specular) for m in unique], np.float64)
+        colour_max = cols.max(axis=0) if len(cols) else None
+    top = np.zeros(9) if colour_max is None else colour_max
     one = (1, 1)
     surfaces = TileSurfaces(top[None, None, 0:3], top[None, None, 3:6], top[None, None, 6:9],
-                            np.zeros((*one, 3)), np.zeros(one, bool), np.full(one, len(cols) > 0))
-    n = int(np.count_nonzero(pack.positional))
+                            np.zeros((*one, 3)), np.zeros(one, bool),
+                            np.full(one, colour_max is not None))
+    n = pack.n_positional
     lists = TileLists(tile, 1, 1, len(pack) - n, np.full(one, n), np.ones((*one, n), bool),
                       np.full((*one, n), np.inf), float(error), np.zeros(one))
     return surfaces, lists
