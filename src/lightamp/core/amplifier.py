@@ -124,14 +124,16 @@ class Amplifier:
         return out
 
     def _evaluate(self, ls: AmplifierLights, head: Head, effective: Array,
-                  terms: Terms | None = None, *, retry: bool = True) -> None:
-        """Fill ``effective`` (and ``terms``' ``A``, ``D``, ``factor``, if given).
+                  terms: Terms | None = None, *, retry: bool = True,
+                  intensity: Array | None = None) -> None:
+        """Fill ``effective`` (and ``terms``' ``A``, ``D``, ``factor``, if given):
+        ``factor · intensity`` (default: the lights' base intensities).
 
         Works in blocks of lights whose temporaries live in reused scratch arrays that stay
         in cache: one matrix product maps a block to the gaze frame, then about ten array
         passes; a block's (few) beam lamps are gathered and evaluated on their own.
         """
-        eye, gaze = _head_arrays(head)
+        eye, gaze = _head_floats(head)
         geometry = ls.geometry
         n = len(ls)
         gain = self.rule == "gain"
@@ -148,9 +150,10 @@ class Amplifier:
         idx, d_max, inv_span = ls.beam_lamps
         cuts = (np.searchsorted(idx, np.arange(0, n + _BLOCK, _BLOCK)) if n > _BLOCK
                 else (0, idx.size))
-        eye_column = eye[:, None]
+        eye_column = np.array(eye)[:, None] if idx.size > _FEW_BEAMS else None
         q, *work = self._scratch(min(n, _BLOCK))
         ok = True
+        base = ls.intensity if intensity is None else intensity
         with np.errstate(invalid="ignore", over="ignore"):    # the guard judges the results
             for k, lo in enumerate(range(0, n, _BLOCK)):
                 hi = min(lo + _BLOCK, n)
@@ -177,7 +180,7 @@ class Amplifier:
                     f += 1.0
                 if self.max_gain is not None:
                     np.minimum(f, self.max_gain, out=f)
-                eff = np.multiply(f, ls.intensity[lo:hi], out=effective[lo:hi])
+                eff = np.multiply(f, base[lo:hi], out=effective[lo:hi])
                 if beam_d is not None and terms is not None:
                     dd[beam - lo] = beam_d
                 ok &= bool(np.minimum.reduce(eff, initial=0.0) >= 0.0
@@ -185,7 +188,8 @@ class Amplifier:
         if not ok:
             ls.validate()              # names the culprit, or clears fields its kind ignores
             if retry:
-                return self._evaluate(ls, head, effective, terms, retry=False)
+                return self._evaluate(ls, head, effective, terms, retry=False,
+                                      intensity=None if intensity is None else ls.lit_intensity)
             i = int(np.flatnonzero(~(np.isfinite(effective) & (effective >= 0)))[0])
             raise ValueError(f"light {i}: effective intensity {effective[i]} is not finite "
                              f"(position {ls.position[i]} too far from the head?)")
@@ -227,10 +231,8 @@ class Amplifier:
             raise ValueError(f"Amplifier: lights must be AmplifierLights or a list of "
                              f"lights, got {type(lights).__name__}")
         eff = np.empty(len(ls))
-        self._evaluate(ls, head, eff)
-        if ls.enabled is not None:
-            eff[~ls.enabled] = 0.0
-        if ls.lights is not None:
+        self._evaluate(ls, head, eff, intensity=ls.lit_intensity)   # 0 where disabled
+        if ls.lights is not None and ls.custom.size:
             for i in ls.custom.tolist():
                 eff[i] = _custom(ls.lights[i], i, head, dt)
         return eff
@@ -265,10 +267,10 @@ class Amplifier:
         return out
 
 
-def _few_beams(geometry: Array, at: NDArray[np.intp], eye: Array, d_max: Array,
-               inv_span: Array) -> Array:
+def _few_beams(geometry: Array, at: NDArray[np.intp], eye: Sequence[float] | Array,
+               d_max: Array, inv_span: Array) -> Array:
     """:meth:`Amplifier._beam` for a few lamps, in plain floats (same formula)."""
-    ex, ey, ez = eye.tolist()
+    ex, ey, ez = eye if type(eye) is tuple else np.asarray(eye, np.float64).tolist()
     out = []
     for (dx, dy, dz, px, py, pz), hi, inv in zip(geometry[0:6, at].T.tolist(), d_max.tolist(),
                                                 inv_span.tolist(), strict=True):
@@ -281,6 +283,17 @@ def _few_beams(geometry: Array, at: NDArray[np.intp], eye: Array, d_max: Array,
 
 def _slice(gain: float | Array, lo: int, hi: int) -> float | Array:
     return gain if isinstance(gain, float) else gain[lo:hi]
+
+
+def _head_floats(head: Head) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The head's position and gaze direction as plain floats (a :class:`Head` has them
+    checked; another object with ``position`` and ``gaze_direction`` is checked here)."""
+    cached = getattr(head, "_eye_gaze", None) if type(head) is Head else None
+    if (cached is not None and cached[1] is head.position and cached[2] is head.rotation
+            and cached[3] is head.gaze):
+        return cached[0]
+    eye, gaze = _head_arrays(head)
+    return tuple(eye.tolist()), tuple(gaze.tolist())
 
 
 def _head_arrays(head: Head) -> tuple[Array, Array]:

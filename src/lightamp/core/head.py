@@ -116,12 +116,19 @@ class Head:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "position", _frozen(_floats(self.position, 3, "head", "position")))
+        position = _floats(self.position, 3, "head", "position")
+        set_(self, "position", _frozen(position))
         x, y, z, w = _unit_quaternion(self.orientation, "head", "orientation")
         set_(self, "orientation", _frozen((x, y, z, w)))
+        rows = _rotation(x, y, z, w)
+        gaze = (-rows[0][2], -rows[1][2], -rows[2][2])      # the forward axis
         if self.gaze is not None:
-            set_(self, "gaze", _frozen(_unit_direction(self.gaze, "head", "gaze")))
-        set_(self, "rotation", _frozen(_rotation(x, y, z, w)))
+            gaze = _unit_direction(self.gaze, "head", "gaze")
+            set_(self, "gaze", _frozen(gaze))
+        set_(self, "rotation", _frozen(rows))
+        #: ``position`` and ``gaze_direction`` as plain floats (what the amplifier reads),
+        #: with the arrays they are of (a head's arrays are replaced, never changed).
+        set_(self, "_eye_gaze", ((position, gaze), self.position, self.rotation, self.gaze))
 
     @classmethod
     def looking(cls, position: ArrayLike, forward: ArrayLike,

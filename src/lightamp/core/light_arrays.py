@@ -137,7 +137,8 @@ class AmplifierLights:
     def geometry(self) -> NDArray[np.float64]:
         """The ``(7, N)`` rows ``dx, dy, dz, x, y, z, w`` that ``position`` and
         ``direction`` view (repacked first if either was replaced by a new array)."""
-        return self.__dict__.get("_frozen", self._repacked())
+        frozen = self.__dict__.get("_frozen")
+        return self._repacked() if frozen is None else frozen
 
     def _repacked(self) -> NDArray[np.float64]:
         """The (writable) geometry array, repacked first if ``position`` or ``direction``
@@ -148,6 +149,18 @@ class AmplifierLights:
             self._pack(np.asarray(self.position, np.float64).reshape(n, 3),
                        np.asarray(self.direction, np.float64).reshape(n, 3))
         return g
+
+    @property
+    def lit_intensity(self) -> NDArray[np.float64]:
+        """``intensity`` where ``enabled`` (every light if ``None``), 0 elsewhere; cached,
+        and recomputed when either array is replaced."""
+        key = (self.intensity, self.enabled)
+        cache = self.__dict__.get("_lit_cache")
+        if cache is None or cache[0][0] is not key[0] or cache[0][1] is not key[1]:
+            lit = (self.intensity if self.enabled is None
+                   else np.where(self.enabled, self.intensity, 0.0))
+            cache = self.__dict__["_lit_cache"] = (key, lit)
+        return cache[1]
 
     @property
     def beam_lamps(self) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:

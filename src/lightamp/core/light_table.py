@@ -191,7 +191,8 @@ class LightTable:
         ``ValueError`` naming the light (its index also in the error's ``index``) if one is
         negative or not finite (nothing is written then)."""
         v = np.asarray(values, np.float64).reshape(len(self.lights))
-        if not (v.min(initial=0.0) >= 0.0 and v.max(initial=0.0) < math.inf):  # NaN too
+        if not (np.minimum.reduce(v, initial=0.0) >= 0.0          # NaN fails too
+                and np.maximum.reduce(v, initial=0.0) < math.inf):
             i = int(np.flatnonzero(~(np.isfinite(v) & (v >= 0)))[0])
             err = ValueError(f"{self.lights[i].label(i)}: effective intensity must be "
                              f"finite and ≥ 0, got {v[i]!r}")

@@ -45,7 +45,8 @@ def orientation_term(direction: ArrayLike, gaze: ArrayLike) -> Array:
 
 def _basis(gaze: ArrayLike) -> tuple[tuple[float, float, float], ...]:
     """``u, w, g``: two unit vectors across the gaze and the unit gaze (plain floats)."""
-    gx, gy, gz = np.asarray(gaze, dtype=np.float64).reshape(3).tolist()
+    gx, gy, gz = (gaze if type(gaze) is tuple
+                  else np.asarray(gaze, dtype=np.float64).reshape(3).tolist())
     n = math.sqrt(gx * gx + gy * gy + gz * gz)
     gx, gy, gz = gx / n, gy / n, gz / n
     # u = g × helper, helper the axis least parallel to g; then w = g × u.
@@ -67,7 +68,8 @@ def gaze_frame_matrix(eye: ArrayLike, gaze: ArrayLike, c_scale: float = 1.0,
     it (``w = 0``, a directional light, gives ``x = y = c = 0``); the last row is the
     orientation term before clamping. The scales fold constant gains into the product.
     """
-    ex, ey, ez = np.asarray(eye, dtype=np.float64).reshape(3).tolist()
+    ex, ey, ez = (eye if type(eye) is tuple
+                  else np.asarray(eye, dtype=np.float64).reshape(3).tolist())
     u, w, g = _basis(gaze)
     k, a = float(c_scale), -float(a_scale)
     return np.array([
@@ -100,7 +102,8 @@ def screen_term_unchecked(q: Array, hi: float, out: Array | None,
     np.maximum(r, _TINY * _TINY, out=r)
     np.sqrt(r, out=r)
     d = np.divide(q[2], r, out=out)
-    return np.clip(d, 0.0, hi, out=d)
+    np.maximum(d, 0.0, out=d)                # clip to [0, hi] (NaN stays NaN), without
+    return np.minimum(d, hi, out=d)          # np.clip's Python layers
 
 
 def _geometry(position: ArrayLike) -> Array:
