@@ -20,11 +20,11 @@ from .head import Head
 from .light_arrays import AmplifierLights
 from .lights import Light
 from .terms import (
+    _TINY,
     FOVEA_DEG,
     beam_distance_rows,
     fovea_radius,
     gaze_frame_matrix,
-    screen_term_unchecked,
 )
 
 Rule = Literal["gain", "paper"]
@@ -32,6 +32,8 @@ Array = NDArray[np.float64]
 
 #: Lights per vectorised block: temporaries stay in cache, so large sets stream once.
 _BLOCK = 16384
+#: Distances (metres) below this count as zero, squared (see :mod:`.terms`).
+_TINY2 = _TINY * _TINY
 #: Up to this many beam lamps in a block are evaluated with plain floats (a dozen numpy
 #: calls on a few columns cost more than the arithmetic).
 _FEW_BEAMS = 8
@@ -147,42 +149,59 @@ class Amplifier:
         fold_a = terms is None and isinstance(ga, float)
         fd, fa = (gd if fold_d else 1.0), (ga if fold_a else 1.0)
         m = gaze_frame_matrix(eye, gaze, fd * self.s_f, fa)
-        idx, d_max, inv_span = ls.beam_lamps
+        (idx, d_max, inv_span), lamps = ls._beam_lamps()
         cuts = (np.searchsorted(idx, np.arange(0, n + _BLOCK, _BLOCK)) if n > _BLOCK
                 else (0, idx.size))
         eye_column = np.array(eye)[:, None] if idx.size > _FEW_BEAMS else None
-        q, *work = self._scratch(min(n, _BLOCK))
+        q, squares, scratch = self._scratch(min(n, _BLOCK))
         ok = True
         base = ls.intensity if intensity is None else intensity
+        max_gain = self.max_gain
         with np.errstate(invalid="ignore", over="ignore"):    # the guard judges the results
             for k, lo in enumerate(range(0, n, _BLOCK)):
                 hi = min(lo + _BLOCK, n)
                 size = hi - lo
-                a, dd, factor = ((terms.A[lo:hi], terms.D[lo:hi], terms.factor[lo:hi])
-                                 if terms else (q[3, :size], *(w[:size] for w in work[:2])))
+                g = q[:, :size]                       # x, y, fd·s_f·c, −fa·d·g
+                np.matmul(m, geometry[:, lo:hi], out=g)
+                # D_screen = clip(fd·s_f·c / max(r, tiny), 0, fd), r = √(x² + y²), and
+                # A = max(−d·g, 0) (unit d, g: only the 0 bound binds); written over g.
+                sq = np.multiply(g[:2], g[:2], out=squares[:, :size])
+                r = np.add(sq[0], sq[1], out=sq[0])
+                np.maximum(r, _TINY2, out=r)
+                np.sqrt(r, out=r)
+                dd, a = g[2], g[3]
+                np.divide(dd, r, out=dd)
+                np.maximum(g[2:], 0.0, out=g[2:])
+                np.minimum(dd, fd, out=dd)
                 b0, b1 = cuts[k], cuts[k + 1]
                 beam = idx[b0:b1]
-                np.matmul(m, geometry[:, lo:hi], out=q[:, :size])
-                np.maximum(q[3, :size], 0.0, out=a)   # unit d, g: only the 0 bound binds
-                screen_term_unchecked(q[:, :size], fd, dd, work[2][:size])
                 beam_d = (None if b1 == b0 else
                           self._beam(geometry, beam, eye_column, d_max[b0:b1], inv_span[b0:b1])
                           if b1 - b0 > _FEW_BEAMS else
-                          _few_beams(geometry, beam, eye, d_max[b0:b1], inv_span[b0:b1]))
+                          _few_beam_floats(geometry, lamps[b0:b1], eye))
                 if gain and beam_d is not None:
-                    dd[beam - lo] = beam_d if fd == 1.0 else fd * beam_d
-                f = dd if fold_d else np.multiply(dd, _slice(gd, lo, hi), out=factor)
-                if fold_a:
-                    f += a
+                    if type(beam_d) is list:   # a few lamps: written one by one
+                        for (j, *_), v in zip(lamps[b0:b1], beam_d, strict=True):
+                            dd[j - lo] = v if fd == 1.0 else fd * v
+                    else:
+                        dd[beam - lo] = beam_d if fd == 1.0 else fd * beam_d
+                if terms is not None:
+                    terms.A[lo:hi] = a
+                    terms.D[lo:hi] = dd
+                    if beam_d is not None:
+                        terms.D[beam] = beam_d
+                    f = np.multiply(dd, _slice(gd, lo, hi), out=terms.factor[lo:hi])
+                    f += np.multiply(a, _slice(ga, lo, hi), out=scratch[:size])
+                elif fold_d and fold_a:
+                    f = np.add(dd, a, out=scratch[:size])
                 else:
-                    f += np.multiply(a, _slice(ga, lo, hi), out=work[2][:size])
+                    f = dd if fold_d else np.multiply(dd, _slice(gd, lo, hi), out=scratch[:size])
+                    f += a if fold_a else np.multiply(a, _slice(ga, lo, hi), out=a)
                 if gain:
                     f += 1.0
-                if self.max_gain is not None:
-                    np.minimum(f, self.max_gain, out=f)
+                if max_gain is not None:
+                    np.minimum(f, max_gain, out=f)
                 eff = np.multiply(f, base[lo:hi], out=effective[lo:hi])
-                if beam_d is not None and terms is not None:
-                    dd[beam - lo] = beam_d
                 ok &= bool(np.minimum.reduce(eff, initial=0.0) >= 0.0
                            and np.maximum.reduce(eff, initial=0.0) < np.inf)
         if not ok:
@@ -209,9 +228,10 @@ class Amplifier:
         return np.minimum(d, 1.0, out=d)
 
     def _scratch(self, size: int) -> tuple[Array, ...]:
-        """Reused work arrays (``q (4, size)`` and three ``(size,)``), kept warm in cache."""
-        if self._work is None or self._work[1].shape[0] < size:
-            self._work = (np.empty((4, size)), *(np.empty(size) for _ in range(3)))
+        """Reused work arrays (``(4, size)``, ``(2, size)`` and ``(size,)``), kept warm in
+        cache."""
+        if self._work is None or self._work[2].shape[0] < size:
+            self._work = (np.empty((4, size)), np.empty((2, size)), np.empty(size))
         return self._work
 
     def targets(self, lights: Sequence[Light] | AmplifierLights, head: Head,
@@ -270,15 +290,23 @@ class Amplifier:
 def _few_beams(geometry: Array, at: NDArray[np.intp], eye: Sequence[float] | Array,
                d_max: Array, inv_span: Array) -> Array:
     """:meth:`Amplifier._beam` for a few lamps, in plain floats (same formula)."""
-    ex, ey, ez = eye if type(eye) is tuple else np.asarray(eye, np.float64).tolist()
+    lamps = list(zip(np.asarray(at).tolist(), np.asarray(d_max).tolist(),
+                     np.asarray(inv_span).tolist(), strict=True))
+    return np.array(_few_beam_floats(geometry, lamps, tuple(np.asarray(eye).tolist())))
+
+
+def _few_beam_floats(geometry: Array, lamps: list[tuple[int, float, float]],
+                     eye: tuple[float, ...]) -> list[float]:
+    """:func:`_few_beams` of lamps given as ``(column, d_max, inv_span)``, as floats."""
+    ex, ey, ez = eye
     out = []
-    for (dx, dy, dz, px, py, pz), hi, inv in zip(geometry[0:6, at].T.tolist(), d_max.tolist(),
-                                                inv_span.tolist(), strict=True):
+    for i, hi, inv in lamps:
+        dx, dy, dz, px, py, pz, _ = geometry[:, i].tolist()
         vx, vy, vz = px - ex, py - ey, pz - ez
         t = min(vx * dx + vy * dy + vz * dz, 0.0)          # −(nearest ray parameter)
         dist = math.sqrt(max(vx * vx + vy * vy + vz * vz - t * t, 0.0))
         out.append(min((hi - min(dist, hi)) * inv, 1.0))
-    return np.array(out)
+    return out
 
 
 def _slice(gain: float | Array, lo: int, hi: int) -> float | Array:

@@ -84,7 +84,7 @@ class AmplifierLights:
         self.kind = np.asarray(self.kind, dtype=np.int8)
         n = self.kind.shape[0]
         self._geometry = np.empty((7, n))
-        self._beam_cache: tuple[tuple[Any, ...], tuple[Any, ...]] | None = None
+        self._beam_cache: tuple[tuple[Any, ...], Any] | None = None
         self._pack(np.asarray(self.position, np.float64).reshape(n, 3),
                    np.asarray(self.direction, np.float64).reshape(n, 3))
         self.intensity = np.asarray(self.intensity, dtype=np.float64).reshape(n)
@@ -166,16 +166,23 @@ class AmplifierLights:
     def beam_lamps(self) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
         """The beam lamps' indices, ``d_max`` and ``1 / (d_max − d_min)``; cached, and
         recomputed when ``d_min``/``d_max`` are replaced or :meth:`validate` runs."""
-        key = (self.beam_indices, self.d_min, self.d_max)
+        return self._beam_lamps()[0]
+
+    def _beam_lamps(self) -> tuple[tuple[Any, ...], list[tuple[int, float, float]]]:
+        """:attr:`beam_lamps`, and the same per lamp as plain ``(index, d_max,
+        inv_span)``."""
         cache = self._beam_cache
-        if cache is None or any(a is not b for a, b in zip(cache[0], key, strict=True)):
+        if (cache is None or cache[0][0] is not self.beam_indices
+                or cache[0][1] is not self.d_min or cache[0][2] is not self.d_max):
             idx = self.beam_indices
             if idx.size:
                 d_max = np.asarray(self.d_max)[idx]
                 inv_span = 1.0 / (d_max - np.asarray(self.d_min)[idx])
             else:
                 d_max = inv_span = np.empty(0)
-            cache = self._beam_cache = (key, (idx, d_max, inv_span))
+            lamps = list(zip(idx.tolist(), d_max.tolist(), inv_span.tolist(), strict=True))
+            cache = self._beam_cache = ((idx, self.d_min, self.d_max),
+                                        ((idx, d_max, inv_span), lamps))
         return cache[1]
 
     def validate(self) -> None:

@@ -186,10 +186,15 @@ class LightTable:
             has.flags.writeable = False
         return has
 
-    def set_effective(self, values: ArrayLike) -> None:
+    def set_effective(self, values: ArrayLike, *, checked: bool = False) -> None:
         """Write this frame's effective intensities (``(N,)``, in table order) in one step;
         ``ValueError`` naming the light (its index also in the error's ``index``) if one is
-        negative or not finite (nothing is written then)."""
+        negative or not finite (nothing is written then). ``checked``: ``values`` is an
+        :class:`~lightamp.core.Amplifier`'s output for this table (``(N,)`` float64, each
+        finite and ≥ 0: it raises otherwise), written without another pass."""
+        if checked:
+            self.effective[:] = values
+            return
         v = np.asarray(values, np.float64).reshape(len(self.lights))
         if not (np.minimum.reduce(v, initial=0.0) >= 0.0          # NaN fails too
                 and np.maximum.reduce(v, initial=0.0) < math.inf):

@@ -97,8 +97,8 @@ def screen_term_from_frame(q: Array, hi: float = 1.0, *, out: Array | None = Non
 def screen_term_unchecked(q: Array, hi: float, out: Array | None,
                           scratch: Array | None) -> Array:
     """:func:`screen_term_from_frame` for callers that already set ``np.errstate``."""
-    r = np.square(q[0], out=scratch)
-    r += np.square(q[1], out=out)
+    r = np.multiply(q[0], q[0], out=scratch)     # (x·x is x², bit for bit; one ufunc
+    r += np.multiply(q[1], q[1], out=out)        # fewer for a frame to bring into cache)
     np.maximum(r, _TINY * _TINY, out=r)
     np.sqrt(r, out=r)
     d = np.divide(q[2], r, out=out)

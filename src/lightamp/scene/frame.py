@@ -181,6 +181,7 @@ class FrameLoop:
         nodes = self.scene.light_nodes()
         table = self.scene.light_table()
         amp = self.amplifier
+        checked = type(amp) is Amplifier         # its output is finite and ≥ 0, or it raises
         if isinstance(amp, Amplifier):
             eff = amp.update(table.amplifier_lights(amp.gain_d, amp.gain_a), self.head, dt)
         elif amp is not None:
@@ -192,7 +193,7 @@ class FrameLoop:
         else:
             eff = np.where(table.enabled, table.intensity, 0.0)
         try:
-            table.set_effective(eff)      # one step: no NaN reaches a light
+            table.set_effective(eff, checked=checked)   # one step: no NaN reaches a light
         except ValueError as exc:         # name the node, not only its light
             node = nodes[exc.index]       # type: ignore[attr-defined]
             raise ValueError(f"{node._label()}: effective intensity must be finite and ≥ 0, "
