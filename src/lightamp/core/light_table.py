@@ -245,6 +245,7 @@ class LightTable:
         moved = np.flatnonzero((q != g[:6]).any(axis=0))
         g[:6] = q
         if moved.size:                            # the objects follow their table rows
+            self.geometry_stamp += 1
             rows = q[:, moved].T.tolist()
             for i, r in zip(moved.tolist(), rows, strict=True):
                 dct = self._dicts[i]
@@ -307,6 +308,9 @@ class LightTable:
         self._dicts = [x.__dict__ for x in lights]
         self._kinds = kind.tolist()
         self._seen = _Clock.now
+        #: Ticks whenever a light's world position or direction changes (or the table is
+        #: rebuilt or repacked), so what is derived from the geometry can be kept.
+        self.geometry_stamp = getattr(self, "geometry_stamp", 0) + 1
 
     def _repack(self, changed: list[int]) -> None:
         lights = [self.lights[i] for i in changed]
@@ -321,6 +325,7 @@ class LightTable:
             ls._assign(name, v)
         ls._geometry[:_RECORD - _WIDTH, changed] = rec[:, _GEOMETRY].T
         ls.validate()
+        self.geometry_stamp += 1
 
     def _set_fields(self, fields: NDArray[np.float64]) -> None:
         fields.flags.writeable = False

@@ -15,6 +15,7 @@ order.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 from operator import attrgetter
@@ -23,6 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..core.light_table import LightTable
 from ..core.lights import all_specs
 from ..scene.nodes import LightNode, Scene
 
@@ -115,10 +117,11 @@ class FrameLights:
     """
 
     def __init__(self, arrays: dict[str, NDArray[Any]],
-                 beams: list[tuple[LightNode, float]]) -> None:
+                 beams: list[tuple[LightNode, float]], packed: _Packed | None = None) -> None:
         self.arrays = arrays
         self.beams = beams
         self._records: tuple[NDArray[np.float32], list[_Geometry]] | None = None
+        self._packed = packed   # what pack_lights kept: the records but the scaled members
 
     @classmethod
     def empty(cls) -> FrameLights:
@@ -160,8 +163,14 @@ class FrameLights:
 
     def block_order(self) -> NDArray[np.intp]:
         """Rows in block order: directional lights first, then positional ones."""
-        return np.concatenate([np.flatnonzero(~self.positional),
-                               np.flatnonzero(self.positional)])
+        packed = self._packed
+        if packed is not None and packed.order is not None:
+            return packed.order
+        order = np.concatenate([np.flatnonzero(~self.positional),
+                                np.flatnonzero(self.positional)])
+        if packed is not None:
+            packed.order = order
+        return order
 
     def world_records(self) -> tuple[NDArray[np.float32], list[_Geometry]]:
         """The records in block order as float32 rows of :data:`LIGHT_FLOATS` (a
@@ -169,21 +178,36 @@ class FrameLights:
         per geometry member its columns, the rows of the kinds that have it and their
         world values (``(k, 3)``). Made once per frame, on the first eye's block."""
         if self._records is None:
-            o = self.block_order()
-            records = np.zeros((len(o), LIGHT_FLOATS), np.float32)
-            geometry = []
-            for f in LIGHT_RECORD:
-                v = self.arrays[f.name][o]
-                cols = _COLUMNS[f.name]
-                if f.role in ("point", "vector"):
-                    flag = _FLAG_OF.get(f.source)
-                    rows = (slice(None) if flag is None else
-                            _rows(np.flatnonzero(self.arrays[flag][o]), len(o)))
-                    geometry.append((cols, rows, v[rows]))
-                else:
-                    records[:, cols] = v.reshape(len(o), f.size)
-            self._records = records, geometry
+            packed = self._packed
+            if packed is None:
+                self._records = self._world_records(LIGHT_RECORD)
+            else:                    # the kept members from the pack, the scaled ones anew
+                if packed.records is None:
+                    packed.records = self._world_records(LIGHT_RECORD)
+                template, geometry = packed.records
+                records = template.copy()
+                o = self.block_order()
+                for name, _, size in packed.scaled:
+                    records[:, _COLUMNS[name]] = self.arrays[name][o].reshape(len(o), size)
+                self._records = records, geometry
         return self._records
+
+    def _world_records(self, members: tuple[RecordField, ...]
+                       ) -> tuple[NDArray[np.float32], list[_Geometry]]:
+        o = self.block_order()
+        records = np.zeros((len(o), LIGHT_FLOATS), np.float32)
+        geometry = []
+        for f in members:
+            v = self.arrays[f.name][o]
+            cols = _COLUMNS[f.name]
+            if f.role in ("point", "vector"):
+                flag = _FLAG_OF.get(f.source)
+                rows = (slice(None) if flag is None else
+                        _rows(np.flatnonzero(self.arrays[flag][o]), len(o)))
+                geometry.append((cols, rows, v[rows]))
+            else:
+                records[:, cols] = v.reshape(len(o), f.size)
+        return records, geometry
 
 
 def _rows(rows: NDArray[np.intp], n: int) -> slice | NDArray[np.intp]:
@@ -196,37 +220,69 @@ def _rows(rows: NDArray[np.intp], n: int) -> slice | NDArray[np.intp]:
     return rows
 
 
+class _Packed:
+    """What :func:`pack_lights` keeps of a light table between frames: everything but
+    the effective intensities, for one set of lights drawn (``key``)."""
+
+    def __init__(self, table: LightTable, keep: NDArray[np.bool_], key: tuple[Any, ...]
+                 ) -> None:
+        self.key = key
+        self.idx = idx = np.flatnonzero(keep)
+        self.beam_rows = np.flatnonzero(keep & table.beam).tolist()
+        self.arrays: dict[str, NDArray[Any]] = {}
+        self.scaled: list[tuple[str, NDArray[Any], int]] = []   # × effective, per frame
+        for f in LIGHT_RECORD:
+            if f.role == "flag":
+                self.arrays[f.name] = table.has(f.source)[idx]
+                continue
+            v = getattr(table, f.source)[idx]
+            if f.to_gpu is not None:
+                v = f.to_gpu(v)
+                v[~table.has(f.source)[idx]] = 0.0
+            if f.times_effective:
+                self.scaled.append((f.name, v, f.size))
+            else:
+                self.arrays[f.name] = v
+        for v in self.arrays.values():       # shared by the frames: read-only
+            v.flags.writeable = False
+        self.records: tuple[NDArray[np.float32], list[_Geometry]] | None = None
+        self.order: NDArray[np.intp] | None = None
+
+
+#: Per light table, what :func:`pack_lights` made last.
+_PACKED: weakref.WeakKeyDictionary[LightTable, _Packed] = weakref.WeakKeyDictionary()
+
+
 def pack_lights(scene: Scene) -> FrameLights:
     """Pack the scene's enabled, visible lights (call after ``Scene.update`` and the
     amplifier) from the scene's light table: its columns and its ``effective`` array
     (what the frame loop wrote there from the amplifier), in array gathers; nothing is
     read from the light objects, so a field reaches the GPU only through the table (a
-    light's stamp)."""
+    light's stamp). The gathers are kept while the table's fields, geometry and the set
+    of lights drawn stay the same: a frame then only scales the colours by ``effective``.
+    """
     table = scene.light_table()
     nodes = scene.light_nodes()
     keep = np.fromiter(map(_VISIBLE, nodes), bool, len(nodes))
     keep &= table.enabled
-    idx = np.flatnonzero(keep)
+    key = (table.fields, table.geometry_stamp, keep.tobytes())
+    packed = _PACKED.get(table)
+    if packed is None or packed.key[0] is not key[0] or packed.key[1:] != key[1:]:
+        packed = _PACKED[table] = _Packed(table, keep, key)
+    idx = packed.idx
     e = table.effective[idx]
-    if not (np.isfinite(e).all() and e.min(initial=0.0) >= 0.0):
+    if not (np.minimum.reduce(e, initial=0.0) >= 0.0          # NaN fails too
+            and np.maximum.reduce(e, initial=0.0) < np.inf):
         i = int(idx[np.flatnonzero(~(np.isfinite(e) & (e >= 0)))[0]])
         raise ValueError(f"{nodes[i]._label()}: effective intensity must be finite, ≥ 0")
-    arrays: dict[str, NDArray[Any]] = {}
-    for f in LIGHT_RECORD:
-        if f.role == "flag":
-            arrays[f.name] = table.has(f.source)[idx]
-            continue
-        v = getattr(table, f.source)[idx]
-        if f.to_gpu is not None:
-            v = f.to_gpu(v)
-            v[~table.has(f.source)[idx]] = 0.0
-        if f.times_effective:
-            v = v * (e[:, None] if f.size == 3 else e)
-        arrays[f.name] = v
+    arrays = dict(packed.arrays)
+    for name, v, size in packed.scaled:
+        arrays[name] = v * (e[:, None] if size == 3 else e)
     base = table.intensity
-    beams = [(nodes[i], float(table.effective[i] / base[i]) if base[i] > 0 else 0.0)
-             for i in np.flatnonzero(keep & table.beam).tolist()]
-    return FrameLights(arrays, beams)
+    effective = table.effective
+    beams = [(nodes[i], float(effective[i] / base[i]) if base[i] > 0 else 0.0)
+             for i in packed.beam_rows]
+    return FrameLights(arrays, beams, packed)
 
 
 def eye_space_block(lights: FrameLights, view: NDArray[np.float64], capacity: int) -> bytes:
