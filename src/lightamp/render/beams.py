@@ -26,6 +26,29 @@ def unit_beam_mesh() -> Mesh:
     return side.transformed(m)
 
 
+class _Lamp:
+    """A beam lamp's cone (model matrix: the unit cone scaled to the beam and placed at
+    the light), world position and the beam and glow colours, for one set of its fields
+    (``key``)."""
+
+    def __init__(self, light: SpotLight, key: tuple[Any, ...], beam_strength: float,
+                 glow_strength: float) -> None:
+        assert light.beam is not None
+        self.light, self.key = light, key
+        color = np.asarray(light.color, np.float64)
+        length = light.beam.length
+        radius = light.beam.radius
+        if radius is None:
+            radius = length * math.tan(math.radians(min(light.cutoff, 89.0)))
+        model = np.eye(4)
+        model[:3, :3] = look_rotation(light.direction) * np.array([radius, radius, length])
+        model[:3, 3] = light.position
+        self.model = model
+        self.position = np.asarray(light.position)
+        self.beam_color = tuple(color * beam_strength)
+        self.glow_color = tuple(color * glow_strength)
+
+
 class BeamPass:
     """The beam and glow programs and geometry; ``keep`` takes ownership of each GL
     object made (the renderer releases them)."""
@@ -45,6 +68,21 @@ class BeamPass:
         glow_vbo = keep(ctx.buffer(quad.tobytes()))
         self._glow_vao = keep(ctx.vertex_array(self._glow_prog, [(glow_vbo, "2f",
                                                                   "in_corner")]))
+        self._lamps: dict[int, _Lamp] = {}   # by id(light)
+
+    def _lamp(self, light: SpotLight, beam_strength: float, glow_strength: float) -> _Lamp:
+        """What the beam and glow of ``light`` need that no eye changes (kept per light
+        while its fields and the strengths stay the same)."""
+        beam = light.beam
+        assert beam is not None
+        key = (light.position, light.direction, light.color, light.cutoff, beam.length,
+               beam.radius, beam_strength, glow_strength)
+        lamp = self._lamps.get(id(light))
+        if lamp is None or lamp.light is not light or lamp.key != key:
+            if len(self._lamps) > 4096:
+                self._lamps.clear()
+            lamp = self._lamps[id(light)] = _Lamp(light, key, beam_strength, glow_strength)
+        return lamp
 
     def draw(self, fbo: moderngl.Framebuffer, pack: FrameLights, view: NDArray[np.float64],
              proj: bytes, *, beams: bool, glow: bool, beam_strength: float,
@@ -62,33 +100,25 @@ class BeamPass:
                 continue
             light = node.light
             assert isinstance(light, SpotLight) and light.beam is not None
-            color = np.asarray(light.color, np.float64)
+            lamp = self._lamp(light, beam_strength, glow_strength)
             if beams:
-                length = light.beam.length
-                radius = light.beam.radius
-                if radius is None:
-                    radius = length * math.tan(math.radians(min(light.cutoff, 89.0)))
-                model = np.eye(4)
-                model[:3, :3] = look_rotation(light.direction) * np.array([radius, radius,
-                                                                           length])
-                model[:3, 3] = light.position
-                mv = view @ model
+                mv = view @ lamp.model
                 p = self._beam_prog
                 p["u_model_view"].write(gl_bytes(mv))
                 p["u_projection"].write(proj)
                 p["u_normal_matrix"].write(gl_bytes(np.linalg.inv(mv[:3, :3]).T))
-                p["u_color"].value = tuple(color * beam_strength)
+                p["u_color"].value = lamp.beam_color
                 p["u_ratio"].value = float(ratio)
                 self._beam_vao.render(moderngl.TRIANGLES)
                 draws += 1
             if glow and glow_size > 0:
-                center = view[:3, :3] @ np.asarray(light.position) + view[:3, 3]
+                center = view[:3, :3] @ lamp.position + view[:3, 3]
                 if center[2] < -1e-6:  # in front of the eye
                     g = self._glow_prog
                     g["u_center"].value = tuple(center)
                     g["u_size"].value = glow_size
                     g["u_projection"].write(proj)
-                    g["u_color"].value = tuple(color * glow_strength)
+                    g["u_color"].value = lamp.glow_color
                     g["u_ratio"].value = float(ratio)
                     self._glow_vao.render(moderngl.TRIANGLE_STRIP)
                     draws += 1

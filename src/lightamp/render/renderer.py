@@ -349,8 +349,10 @@ class Renderer:
         self.stats: dict[str, Any] = {"shader_builds": 0, "draws": 0, "meshes": 0,
                                       "tile_lights": 0.0, "prepass": False,
                                       "deferred": False, "direct": False}
-        #: The tile lists of the last lit image (``None`` before one, or for no lights).
+        #: The tile lists of the last lit image (``None`` before one, or for no lights):
+        #: what the Tiles block holds.
         self.last_tiles: TileLists | None = None
+        self._tile_lights = 0.0
         try:
             make_current(self.ctx)
             self._setup()
@@ -558,10 +560,12 @@ class Renderer:
         assert self._ubo is not None
         self._ubo.write(eye_space_block(pack, view, capacity))
         self._ubo.bind_to_uniform_block(0)
-        self._lists.write(tiles.block_words().tobytes())
+        if tiles is not self.last_tiles:     # (the same lists: the block holds them)
+            self._lists.write(tiles.block_words().tobytes())
+            self._tile_lights = float(tiles.counts.mean()) if tiles.counts.size else 0.0
         self._lists.bind_to_uniform_block(1)
         self.last_tiles = tiles
-        self.stats["tile_lights"] = float(tiles.counts.mean()) if tiles.counts.size else 0.0
+        self.stats["tile_lights"] = self._tile_lights
 
     # --- drawing ----------------------------------------------------------------------
     def pack(self, scene: Scene) -> FrameLights:
