@@ -46,6 +46,7 @@ class MeshBatch:
         self._draws: moderngl.Buffer | None = None
         self._commands: moderngl.Buffer | None = None
         self._vaos: dict[int, moderngl.VertexArray] = {}   # by id(program)
+        self._commands_for: bytes | None = None   # the rows whose commands are written
         #: Batches built (a new mesh set), for tests.
         self.builds = 0
 
@@ -108,16 +109,19 @@ class MeshBatch:
                 0, 2, 1).reshape(n, 9)
         if slots is not None:
             per_draw[:, 25] = slots
-        commands = np.empty((n, 5), np.uint32)
-        commands[:, 0] = self._count[rows]
-        commands[:, 1] = 1
-        commands[:, 2] = self._first[rows]
-        commands[:, 3] = self._base[rows]
-        commands[:, 4] = np.arange(n, dtype=np.uint32)
         self._draws = self._fit(self._draws, per_draw.nbytes)
-        self._commands = self._fit(self._commands, commands.nbytes)
         self._draws.write(per_draw.tobytes())
-        self._commands.write(commands.tobytes())
+        key = rows.tobytes()
+        if key != self._commands_for:     # (the same rows: the buffer holds their commands)
+            commands = np.empty((n, 5), np.uint32)
+            commands[:, 0] = self._count[rows]
+            commands[:, 1] = 1
+            commands[:, 2] = self._first[rows]
+            commands[:, 3] = self._base[rows]
+            commands[:, 4] = np.arange(n, dtype=np.uint32)
+            self._commands = self._fit(self._commands, commands.nbytes)
+            self._commands.write(commands.tobytes())
+            self._commands_for = key
         vao = self._vaos.get(id(prog))
         if vao is None:
             vao = self._own(self.ctx.vertex_array(
@@ -155,5 +159,6 @@ class MeshBatch:
             obj.release()
         self._owned = []
         self._vbo = self._ibo = self._draws = self._commands = None
+        self._commands_for = None
         self._vaos.clear()
         self._meshes, self._index = [], {}

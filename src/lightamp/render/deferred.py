@@ -72,6 +72,9 @@ class DeferredPass:
         self._quad_vaos: dict[int, moderngl.VertexArray] = {}  # by id(program)
         #: Whose materials the block holds (the renderer's tag; ``None``: written by none).
         self.materials_of: object = None
+        #: The lists, surfaces and drawn tiles the quads buffer was last written for, and
+        #: its classes' quad counts.
+        self._last_quads: tuple[Any, Any, Any, list[tuple[bool, bool, int]]] | None = None
 
     def material_slots(self, meshes: list[MeshNode], scene_ambient: NDArray[np.float64]
                        ) -> list[int] | None:
@@ -148,24 +151,10 @@ class DeferredPass:
             self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
         return len(meshes)
 
-    def lighting_pass(self, fbo: moderngl.Framebuffer, meshes: list[MeshNode],
-                      lit_program: Callable[[bool, bool, bool], moderngl.Program],
-                      clamp: bool, tiles: TileLists, covers: TileSurfaces,
-                      drawn: NDArray[np.bool_], projection: NDArray[np.float64], *,
-                      texels: bool | None = None,
-                      rays: tuple[float, float, float, float] | None = None) -> int:
-        """Light the G-buffer into ``fbo``; returns the draw count.
-
-        ``lit_program(specular, textured, positional)`` is the deferred lit program for
-        this frame's lights; ``clamp`` clamps the colour (LDR). Only tiles where something
-        may be drawn (``drawn``) are lit, each with the program it needs: without the list
-        loop where its list is empty, without the specular term where no specular
-        material's screen rectangle reaches (the term is 0 there). ``texels`` (whether a
-        mesh is textured) and ``rays`` (:func:`frag_ray_coefficients`), if known.
-        """
-        ctx = self.ctx
-        if texels is None:
-            texels = any(node.material.texture is not None for node in meshes)
+    def _write_quads(self, tiles: TileLists, covers: TileSurfaces, drawn: NDArray[np.bool_]
+                     ) -> list[tuple[bool, bool, int]]:
+        """Write the lighting pass's tile quads, class by class (positional lights or
+        not, specular term or not); returns each class and its number of quads."""
         tile, w, h = tiles.tile, self.width, self.height
         spec = covers.specular.max(axis=2) > 0
         classes = [(positional, specular, drawn & ((tiles.counts > 0) == positional)
@@ -187,8 +176,35 @@ class DeferredPass:
         every = np.concatenate(quads).astype("f4")
         if len(every):
             self._quads.write(every.tobytes())
+        return [(positional, specular, len(q))
+                for (positional, specular, _), q in zip(classes, quads, strict=True)]
+
+    def lighting_pass(self, fbo: moderngl.Framebuffer, meshes: list[MeshNode],
+                      lit_program: Callable[[bool, bool, bool], moderngl.Program],
+                      clamp: bool, tiles: TileLists, covers: TileSurfaces,
+                      drawn: NDArray[np.bool_], projection: NDArray[np.float64], *,
+                      texels: bool | None = None,
+                      rays: tuple[float, float, float, float] | None = None) -> int:
+        """Light the G-buffer into ``fbo``; returns the draw count.
+
+        ``lit_program(specular, textured, positional)`` is the deferred lit program for
+        this frame's lights; ``clamp`` clamps the colour (LDR). Only tiles where something
+        may be drawn (``drawn``) are lit, each with the program it needs: without the list
+        loop where its list is empty, without the specular term where no specular
+        material's screen rectangle reaches (the term is 0 there). ``texels`` (whether a
+        mesh is textured) and ``rays`` (:func:`frag_ray_coefficients`), if known.
+        """
+        ctx = self.ctx
+        if texels is None:
+            texels = any(node.material.texture is not None for node in meshes)
+        last = self._last_quads
+        if last is not None and last[0] is tiles and last[1] is covers and last[2] is drawn:
+            counts = last[3]                  # the same lists: the quads buffer holds them
+        else:
+            counts = self._write_quads(tiles, covers, drawn)
+            self._last_quads = (tiles, covers, drawn, counts)
         if rays is None:
-            rays = frag_ray_coefficients(projection, w, h)
+            rays = frag_ray_coefficients(projection, self.width, self.height)
         for unit, target in enumerate(self._targets[:1 + texels], start=2):
             target.use(unit)
         self.bind_materials()
@@ -199,8 +215,8 @@ class DeferredPass:
         ctx.depth_func = ">"
         fbo.depth_mask = False
         draws, first = 0, 0
-        for (positional, specular, _), corners in zip(classes, quads, strict=True):
-            if len(corners):
+        for positional, specular, quads in counts:
+            if quads:
                 prog = lit_program(specular, texels, positional)
                 prog["u_clamp"].value = clamp
                 if "u_ray" in prog.extra["names"]:  # compiled away where nothing needs x
@@ -209,9 +225,9 @@ class DeferredPass:
                 if vao is None:
                     vao = self._keep(ctx.vertex_array(prog, [(self._quads, "2f", "in_pixel")]))
                     self._quad_vaos[id(prog)] = vao
-                vao.render(moderngl.TRIANGLES, vertices=6 * len(corners), first=first)
+                vao.render(moderngl.TRIANGLES, vertices=6 * quads, first=first)
                 draws += 1
-            first += 6 * len(corners)
+            first += 6 * quads
         ctx.depth_func = "<"
         fbo.depth_mask = True
         return draws
