@@ -232,10 +232,16 @@ def rigid_matrix(rotation: ArrayLike, position: ArrayLike) -> Array:
 def invert_rigid(m: ArrayLike) -> Array:
     """Inverse of a rotation+translation 4×4 matrix (cheaper and exacter than ``inv``)."""
     m = np.asarray(m, dtype=np.float64)
-    r = m[:3, :3].T
+    return invert_rigid_parts(m[:3, :3], m[:3, 3])
+
+
+def invert_rigid_parts(rotation: Array, position: Array) -> Array:
+    """:func:`invert_rigid` of the matrix of ``rotation`` ``(3, 3)`` and ``position``
+    ``(3,)`` (:func:`rigid_matrix`), from the parts."""
+    r = rotation.T
     out = np.eye(4)
     out[:3, :3] = r
-    out[:3, 3] = -r @ m[:3, 3]
+    out[:3, 3] = -r @ position
     return out
 
 

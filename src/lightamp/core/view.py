@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .head import Head, _floats, _rotation, _unit_quaternion
-from .transforms import invert_rigid, rigid_matrix
+from .transforms import invert_rigid_parts, rigid_matrix
 
 Array = NDArray[np.float64]
 #: ``(x, y, width, height)`` in pixels, origin at the target's lower left (GL).
@@ -163,8 +163,9 @@ class View:
         return rigid_matrix(self.rotation, self.position)
 
     def view_matrix(self) -> Array:
-        """4×4 world-to-eye matrix."""
-        return invert_rigid(self.matrix())
+        """4×4 world-to-eye matrix (:func:`~lightamp.core.transforms.invert_rigid` of
+        :meth:`matrix`, without building that first)."""
+        return invert_rigid_parts(self.rotation, self.position)
 
     def projection(self) -> Array:
         """4×4 OpenGL projection (clip z in [−w, w]) from the four angles: OpenXR's
