@@ -112,7 +112,7 @@ class BeamPass:
                 self._beam_vao.render(moderngl.TRIANGLES)
                 draws += 1
             if glow and glow_size > 0:
-                center = view[:3, :3] @ lamp.position + view[:3, 3]
+                center = (view[:3, :3] @ lamp.position + view[:3, 3]).tolist()
                 if center[2] < -1e-6:  # in front of the eye
                     g = self._glow_prog
                     g["u_center"].value = tuple(center)
