@@ -37,6 +37,7 @@ def _changes():
         lambda s: setattr(s.find("ball"), "visible", True),
         lambda s: setattr(s.find("ball"), "mesh", box((1, 1, 1))),                # a mesh
         lambda s: setattr(s, "global_ambient", np.array([0.3, 0.3, 0.3])),
+        lambda s: setattr(s, "global_ambient", (0.1, 0.2, 0.3)),           # as a tuple
         lambda s: setattr(s.lights()[0], "color", (0.2, 1.0, 0.2)),              # a light
         lambda s: setattr(s.light_nodes()[0], "translation", (1, 0.5, -3)),       # moved
         lambda s: setattr(s.light_nodes()[1], "translation", (1, 2, -2)),   # a beam lamp

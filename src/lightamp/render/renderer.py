@@ -582,7 +582,7 @@ class Renderer:
         or shown, added or removed, no mesh, material or material field changed and the
         scene's ambient is the same (stamps: nothing is compared per mesh)."""
         key = (Node._topology, Node._moves, Material.changes,
-               scene.global_ambient.tobytes())
+               np.asarray(scene.global_ambient, np.float64).tobytes())
         last = self._last_draw
         if last is None or last[0] is not scene or last[1] != key:
             self._last_draw = last = (scene, key, _SceneDraw(self, scene))
