@@ -177,15 +177,10 @@ class View:
         """
         tl, tr, tu, td = self.fov.tangents
         n, f = self.near, self.far
-        m = np.zeros((4, 4))
-        m[0, 0] = 2.0 / (tr - tl)
-        m[0, 2] = (tr + tl) / (tr - tl)
-        m[1, 1] = 2.0 / (tu - td)
-        m[1, 2] = (tu + td) / (tu - td)
-        m[2, 2] = -(f + n) / (f - n)
-        m[2, 3] = -2.0 * f * n / (f - n)
-        m[3, 2] = -1.0
-        return m
+        return np.array([[2.0 / (tr - tl), 0.0, (tr + tl) / (tr - tl), 0.0],
+                         [0.0, 2.0 / (tu - td), (tu + td) / (tu - td), 0.0],
+                         [0.0, 0.0, -(f + n) / (f - n), -2.0 * f * n / (f - n)],
+                         [0.0, 0.0, -1.0, 0.0]])
 
     def clip_from_world(self) -> Array:
         """``projection() @ view_matrix()``."""
