@@ -288,7 +288,7 @@ def transform_points(m: ArrayLike, p: ArrayLike) -> Array:
 
 def gl_bytes(m: ArrayLike) -> bytes:
     """A matrix as the column-major float32 bytes that a GLSL ``mat4`` uniform expects."""
-    return np.ascontiguousarray(np.asarray(m, dtype=np.float32).T).tobytes()
+    return np.asarray(m, dtype=np.float32).tobytes(order="F")
 
 
 def gl_bytes_each(ms: ArrayLike) -> list[bytes]:
