@@ -274,10 +274,12 @@ def boxes_in_frustum(corners: ArrayLike, clip_from_world: ArrayLike) -> NDArray[
     """
     c = np.asarray(corners, np.float64)
     m = np.asarray(clip_from_world, np.float64)
-    h = c @ m[:, :3].T + m[:, 3]                                 # (M, 8, 4) clip space
+    h = c.reshape(-1, 3) @ m[:, :3].T          # one product for every corner (the same
+    h += m[:, 3]                               # values as per box, in fewer numpy calls)
+    h = h.reshape(*c.shape[:-1], 4)                              # (M, 8, 4) clip space
     xyz, w = h[..., :3], h[..., 3:]
     beyond = np.concatenate([xyz > w, xyz < -w], axis=-1)       # (M, 8, 6)
-    return ~beyond.all(axis=1).any(axis=1)
+    return ~np.logical_or.reduce(np.logical_and.reduce(beyond, axis=1), axis=1)
 
 
 def transform_points(m: ArrayLike, p: ArrayLike) -> Array:

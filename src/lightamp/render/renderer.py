@@ -602,7 +602,7 @@ class Renderer:
         fbo.use()
         ctx.viewport = (0, 0, self.width, self.height)
         fbo.depth_mask = True
-        bg = tuple(float(x) for x in scene.background)
+        bg = tuple(map(float, scene.background))
         fbo.clear(*bg, 1.0, depth=1.0)
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         ctx.enable(moderngl.DEPTH_TEST)
