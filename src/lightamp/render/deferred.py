@@ -99,6 +99,12 @@ class DeferredPass:
         self.materials_of = None
         return slots
 
+    @property
+    def surface(self) -> moderngl.Texture:
+        """The G-buffer's surface target (eye depth, octahedral normal, material slot), as
+        the last G-buffer pass wrote it."""
+        return self._targets[0]
+
     def bind_materials(self) -> None:
         """Bind the Materials block (as :meth:`material_slots` last wrote it) to binding 2,
         where lit.frag reads it."""
@@ -151,13 +157,14 @@ class DeferredPass:
             self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
         return len(meshes)
 
-    def _write_quads(self, tiles: TileLists, covers: TileSurfaces, drawn: NDArray[np.bool_]
-                     ) -> list[tuple[bool, bool, int]]:
-        """Write the lighting pass's tile quads, class by class (positional lights or
-        not, specular term or not); returns each class and its number of quads."""
-        tile, w, h = tiles.tile, self.width, self.height
+    def _write_quads(self, tile: int, listed: NDArray[np.bool_], covers: TileSurfaces,
+                     drawn: NDArray[np.bool_]) -> list[tuple[bool, bool, int]]:
+        """Write the lighting pass's tile quads (``tile`` px tiles; ``listed``: the tiles
+        whose list holds a light), class by class (positional lights or not, specular term
+        or not); returns each class and its number of quads."""
+        w, h = self.width, self.height
         spec = covers.specular.max(axis=2) > 0
-        classes = [(positional, specular, drawn & ((tiles.counts > 0) == positional)
+        classes = [(positional, specular, drawn & (listed == positional)
                     & (spec == specular)) for positional in (True, False)
                    for specular in (True, False)]
         quads = []
@@ -181,9 +188,9 @@ class DeferredPass:
 
     def lighting_pass(self, fbo: moderngl.Framebuffer, meshes: list[MeshNode],
                       lit_program: Callable[[bool, bool, bool], moderngl.Program],
-                      clamp: bool, tiles: TileLists, covers: TileSurfaces,
+                      clamp: bool, tiles: TileLists | None, covers: TileSurfaces,
                       drawn: NDArray[np.bool_], projection: NDArray[np.float64], *,
-                      texels: bool | None = None,
+                      tile: int | None = None, texels: bool | None = None,
                       rays: tuple[float, float, float, float] | None = None) -> int:
         """Light the G-buffer into ``fbo``; returns the draw count.
 
@@ -191,17 +198,25 @@ class DeferredPass:
         this frame's lights; ``clamp`` clamps the colour (LDR). Only tiles where something
         may be drawn (``drawn``) are lit, each with the program it needs: without the list
         loop where its list is empty, without the specular term where no specular
-        material's screen rectangle reaches (the term is 0 there). ``texels`` (whether a
-        mesh is textured) and ``rays`` (:func:`frag_ray_coefficients`), if known.
+        material's screen rectangle reaches (the term is 0 there). ``tiles=None``: the
+        lists are on the GPU (``tile`` px tiles), so every tile runs the list loop.
+        ``texels`` (whether a mesh is textured) and ``rays`` (:func:`frag_ray_coefficients`),
+        if known.
         """
         ctx = self.ctx
         if texels is None:
             texels = any(node.material.texture is not None for node in meshes)
         last = self._last_quads
-        if last is not None and last[0] is tiles and last[1] is covers and last[2] is drawn:
+        if (tiles is not None and last is not None and last[0] is tiles
+                and last[1] is covers and last[2] is drawn):
             counts = last[3]                  # the same lists: the quads buffer holds them
         else:
-            counts = self._write_quads(tiles, covers, drawn)
+            if tiles is not None:
+                tile, listed = tiles.tile, tiles.counts > 0
+            else:
+                assert tile is not None
+                listed = np.ones(drawn.shape, bool)
+            counts = self._write_quads(tile, listed, covers, drawn)
             self._last_quads = (tiles, covers, drawn, counts)
         if rays is None:
             rays = frag_ray_coefficients(projection, self.width, self.height)
