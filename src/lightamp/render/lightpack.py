@@ -149,7 +149,12 @@ class FrameLights:
         """How many of the lights are positional (counted once)."""
         n = self.__dict__.get("_n_positional")
         if n is None:
-            n = self.__dict__["_n_positional"] = int(np.count_nonzero(self.positional))
+            packed = self._packed
+            if packed is not None and packed.counts is not None:
+                n = packed.counts[0]
+            else:
+                n = int(np.count_nonzero(self.positional))
+            self.__dict__["_n_positional"] = n
         return n
 
     @property
@@ -157,8 +162,14 @@ class FrameLights:
         """Whether a positional light has an ambient colour (found once)."""
         a = self.__dict__.get("_positional_ambient")
         if a is None:
-            a = self.__dict__["_positional_ambient"] = bool(
-                self.ambient[self.positional].any())
+            packed = self._packed
+            if packed is None or packed.counts is None:
+                a = bool(self.ambient[self.positional].any())
+                if packed is not None:            # the same for every frame of the pack
+                    packed.counts = (self.n_positional, a)
+            else:
+                a = packed.counts[1]
+            self.__dict__["_positional_ambient"] = a
         return a
 
     def block_order(self) -> NDArray[np.intp]:
@@ -247,6 +258,8 @@ class _Packed:
             v.flags.writeable = False
         self.records: tuple[NDArray[np.float32], list[_Geometry]] | None = None
         self.order: NDArray[np.intp] | None = None
+        #: The positional lights' number and whether one has an ambient colour.
+        self.counts: tuple[int, bool] | None = None
 
 
 #: Per light table, what :func:`pack_lights` made last.

@@ -58,6 +58,8 @@ _COPY = 2
 #: checked every ``_EVICT_EVERY`` renders.
 _EVICT_AFTER = 240
 _EVICT_EVERY = 64
+#: A still scene's meshes are marked used every this many renders (< _EVICT_AFTER).
+_TOUCH_EVERY = 32
 #: Default light-culling error, linear colour per channel: half an 8-bit level in LDR;
 #: in HDR ``_HDR_CULL_ERROR · min(1, 1 / exposure)``.
 LDR_CULL_ERROR = 0.5 / 255.0
@@ -97,6 +99,7 @@ class _SceneDraw:
         self._rows: tuple[NDArray[np.intp] | None, int] | None = None
         self._slots: tuple[list[int] | None, NDArray[np.float64] | None] | None = None
         self._shown: dict[bytes, _Shown] = {}
+        self._touched = -_TOUCH_EVERY          # the GPU cache's frame when last touched
 
     def shown(self, shown: NDArray[np.intp]) -> _Shown:
         """What the frame needs of the mesh nodes ``shown`` (indices into :attr:`meshes`,
@@ -110,10 +113,13 @@ class _SceneDraw:
         return hit
 
     def touch(self) -> None:
-        """Mark the meshes used in this frame (the GPU cache keeps them)."""
+        """Mark the meshes used (the GPU cache keeps them): now and then, well within the
+        frames after which an unused mesh is released."""
         frame = self.renderer._cache.frame
-        for entry in self.entries:
-            entry.used = frame
+        if frame - self._touched >= _TOUCH_EVERY:
+            for entry in self.entries:
+                entry.used = frame
+            self._touched = frame
 
     @property
     def boxes(self) -> NDArray[np.float64]:
@@ -806,8 +812,7 @@ class Renderer:
         self.stats["tile_lights"] = float("nan")     # known only on the GPU
         self.stats["prepass"] = bool(prepass)
         self.stats["deferred"] = slots is not None
-        light = (capacity, pack.num_directional, tile,
-                 bool(pack.ambient[pack.positional].any()))
+        light = (capacity, pack.num_directional, tile, work.light_ambient)
         if slots is not None:
             def lit_program(specular: bool, textured: bool, positional: bool
                             ) -> moderngl.Program:
