@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .checks import finite_vector
 from .pose import Pose
-from .transforms import look_rotation, look_rows, quat_from_matrix, quat_from_rows
+from .transforms import look_rotation, look_rows, quat_from_matrix, quat_from_rows, rigid_matrix
 
 Array = NDArray[np.float64]
 
@@ -116,12 +116,19 @@ class Head:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "position", _frozen(_floats(self.position, 3, "head", "position")))
+        position = _floats(self.position, 3, "head", "position")
+        set_(self, "position", _frozen(position))
         x, y, z, w = _unit_quaternion(self.orientation, "head", "orientation")
         set_(self, "orientation", _frozen((x, y, z, w)))
+        rows = _rotation(x, y, z, w)
+        gaze = (-rows[0][2], -rows[1][2], -rows[2][2])      # the forward axis
         if self.gaze is not None:
-            set_(self, "gaze", _frozen(_unit_direction(self.gaze, "head", "gaze")))
-        set_(self, "rotation", _frozen(_rotation(x, y, z, w)))
+            gaze = _unit_direction(self.gaze, "head", "gaze")
+            set_(self, "gaze", _frozen(gaze))
+        set_(self, "rotation", _frozen(rows))
+        #: ``position`` and ``gaze_direction`` as plain floats (what the amplifier reads),
+        #: with the arrays they are of (a head's arrays are replaced, never changed).
+        set_(self, "_eye_gaze", ((position, gaze), self.position, self.rotation, self.gaze))
 
     @classmethod
     def looking(cls, position: ArrayLike, forward: ArrayLike,
@@ -174,10 +181,7 @@ class Head:
 
     def matrix(self) -> Array:
         """4×4 head-to-world matrix."""
-        m = np.eye(4)
-        m[:3, :3] = self.rotation
-        m[:3, 3] = self.position
-        return m
+        return rigid_matrix(self.rotation, self.position)
 
     def __repr__(self) -> str:
         gaze = None if self.gaze is None else tuple(np.round(self.gaze, 6).tolist())

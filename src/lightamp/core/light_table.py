@@ -186,12 +186,18 @@ class LightTable:
             has.flags.writeable = False
         return has
 
-    def set_effective(self, values: ArrayLike) -> None:
+    def set_effective(self, values: ArrayLike, *, checked: bool = False) -> None:
         """Write this frame's effective intensities (``(N,)``, in table order) in one step;
         ``ValueError`` naming the light (its index also in the error's ``index``) if one is
-        negative or not finite (nothing is written then)."""
+        negative or not finite (nothing is written then). ``checked``: ``values`` is an
+        :class:`~lightamp.core.Amplifier`'s output for this table (``(N,)`` float64, each
+        finite and ≥ 0: it raises otherwise), written without another pass."""
+        if checked:
+            self.effective[:] = values
+            return
         v = np.asarray(values, np.float64).reshape(len(self.lights))
-        if not (v.min(initial=0.0) >= 0.0 and v.max(initial=0.0) < math.inf):  # NaN too
+        if not (np.minimum.reduce(v, initial=0.0) >= 0.0          # NaN fails too
+                and np.maximum.reduce(v, initial=0.0) < math.inf):
             i = int(np.flatnonzero(~(np.isfinite(v) & (v >= 0)))[0])
             err = ValueError(f"{self.lights[i].label(i)}: effective intensity must be "
                              f"finite and ≥ 0, got {v[i]!r}")
@@ -239,6 +245,7 @@ class LightTable:
         moved = np.flatnonzero((q != g[:6]).any(axis=0))
         g[:6] = q
         if moved.size:                            # the objects follow their table rows
+            self.geometry_stamp += 1
             rows = q[:, moved].T.tolist()
             for i, r in zip(moved.tolist(), rows, strict=True):
                 dct = self._dicts[i]
@@ -301,6 +308,9 @@ class LightTable:
         self._dicts = [x.__dict__ for x in lights]
         self._kinds = kind.tolist()
         self._seen = _Clock.now
+        #: Ticks whenever a light's world position or direction changes (or the table is
+        #: rebuilt or repacked), so what is derived from the geometry can be kept.
+        self.geometry_stamp = getattr(self, "geometry_stamp", 0) + 1
 
     def _repack(self, changed: list[int]) -> None:
         lights = [self.lights[i] for i in changed]
@@ -315,6 +325,7 @@ class LightTable:
             ls._assign(name, v)
         ls._geometry[:_RECORD - _WIDTH, changed] = rec[:, _GEOMETRY].T
         ls.validate()
+        self.geometry_stamp += 1
 
     def _set_fields(self, fields: NDArray[np.float64]) -> None:
         fields.flags.writeable = False

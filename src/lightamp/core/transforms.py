@@ -221,13 +221,27 @@ def compose(
     ])
 
 
+def rigid_matrix(rotation: ArrayLike, position: ArrayLike) -> Array:
+    """4×4 matrix of a ``(3, 3)`` rotation and a ``(3,)`` translation (local to world)."""
+    m = np.eye(4)
+    m[:3, :3] = rotation
+    m[:3, 3] = position
+    return m
+
+
 def invert_rigid(m: ArrayLike) -> Array:
     """Inverse of a rotation+translation 4×4 matrix (cheaper and exacter than ``inv``)."""
     m = np.asarray(m, dtype=np.float64)
-    r = m[:3, :3].T
+    return invert_rigid_parts(m[:3, :3], m[:3, 3])
+
+
+def invert_rigid_parts(rotation: Array, position: Array) -> Array:
+    """:func:`invert_rigid` of the matrix of ``rotation`` ``(3, 3)`` and ``position``
+    ``(3,)`` (:func:`rigid_matrix`), from the parts."""
+    r = rotation.T
     out = np.eye(4)
     out[:3, :3] = r
-    out[:3, 3] = -r @ m[:3, 3]
+    out[:3, 3] = -r @ position
     return out
 
 
@@ -260,10 +274,12 @@ def boxes_in_frustum(corners: ArrayLike, clip_from_world: ArrayLike) -> NDArray[
     """
     c = np.asarray(corners, np.float64)
     m = np.asarray(clip_from_world, np.float64)
-    h = c @ m[:, :3].T + m[:, 3]                                 # (M, 8, 4) clip space
+    h = c.reshape(-1, 3) @ m[:, :3].T          # one product for every corner (the same
+    h += m[:, 3]                               # values as per box, in fewer numpy calls)
+    h = h.reshape(*c.shape[:-1], 4)                              # (M, 8, 4) clip space
     xyz, w = h[..., :3], h[..., 3:]
     beyond = np.concatenate([xyz > w, xyz < -w], axis=-1)       # (M, 8, 6)
-    return ~beyond.all(axis=1).any(axis=1)
+    return ~np.logical_or.reduce(np.logical_and.reduce(beyond, axis=1), axis=1)
 
 
 def transform_points(m: ArrayLike, p: ArrayLike) -> Array:
@@ -274,7 +290,7 @@ def transform_points(m: ArrayLike, p: ArrayLike) -> Array:
 
 def gl_bytes(m: ArrayLike) -> bytes:
     """A matrix as the column-major float32 bytes that a GLSL ``mat4`` uniform expects."""
-    return np.ascontiguousarray(np.asarray(m, dtype=np.float32).T).tobytes()
+    return np.asarray(m, dtype=np.float32).tobytes(order="F")
 
 
 def gl_bytes_each(ms: ArrayLike) -> list[bytes]:

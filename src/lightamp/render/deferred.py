@@ -70,6 +70,11 @@ class DeferredPass:
         self._gbuffers: dict[bool, moderngl.Framebuffer] = {}
         self._targets: list[moderngl.Texture] = []
         self._quad_vaos: dict[int, moderngl.VertexArray] = {}  # by id(program)
+        #: Whose materials the block holds (the renderer's tag; ``None``: written by none).
+        self.materials_of: object = None
+        #: The lists, surfaces and drawn tiles the quads buffer was last written for, and
+        #: its classes' quad counts.
+        self._last_quads: tuple[Any, Any, Any, list[tuple[bool, bool, int]]] | None = None
 
     def material_slots(self, meshes: list[MeshNode], scene_ambient: NDArray[np.float64]
                        ) -> list[int] | None:
@@ -91,6 +96,7 @@ class DeferredPass:
         block = np.array(rows, np.float64).reshape(-1, 16)
         block[:, 0:3] += block[:, 4:7] * scene_ambient   # base = e_m + a_m * a_scene
         self._materials.write(block.astype(np.float32).tobytes())
+        self.materials_of = None
         return slots
 
     @property
@@ -118,12 +124,14 @@ class DeferredPass:
     def gbuffer_pass(self, meshes: list[MeshNode], slots: list[int],
                      model_views: NDArray[np.float64], normal_matrices: NDArray[np.float64],
                      proj: bytes, batch: MeshBatch | None = None,
-                     rows: NDArray[np.intp] | None = None) -> int:
+                     rows: NDArray[np.intp] | None = None, *,
+                     texels: bool | None = None) -> int:
         """Draw the meshes into the G-buffer and the depth buffer (cleared by the caller;
         the G-buffer's targets are not cleared: see the module notes); returns the draw
         calls made. With a ``batch`` and the meshes' ``rows`` in it, meshes without a
-        texture are drawn in one call."""
-        texels = any(node.material.texture is not None for node in meshes)
+        texture are drawn in one call. ``texels``: whether one is textured, if known."""
+        if texels is None:
+            texels = any(node.material.texture is not None for node in meshes)
         fbo = self._gbuffer(texels)
         fbo.use()
         if batch is not None and rows is not None and not texels:
@@ -149,28 +157,12 @@ class DeferredPass:
             self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
         return len(meshes)
 
-    def lighting_pass(self, fbo: moderngl.Framebuffer, meshes: list[MeshNode],
-                      lit_program: Callable[[bool, bool, bool], moderngl.Program],
-                      clamp: bool, tiles: TileLists | None, covers: TileSurfaces,
-                      drawn: NDArray[np.bool_], projection: NDArray[np.float64], *,
-                      tile: int | None = None) -> int:
-        """Light the G-buffer into ``fbo``; returns the draw count.
-
-        ``lit_program(specular, textured, positional)`` is the deferred lit program for
-        this frame's lights; ``clamp`` clamps the colour (LDR). Only tiles where something
-        may be drawn (``drawn``) are lit, each with the program it needs: without the list
-        loop where its list is empty, without the specular term where no specular
-        material's screen rectangle reaches (the term is 0 there). ``tiles=None``: the
-        lists are on the GPU (``tile`` px tiles), so every tile runs the list loop.
-        """
-        ctx = self.ctx
-        texels = any(node.material.texture is not None for node in meshes)
+    def _write_quads(self, tile: int, listed: NDArray[np.bool_], covers: TileSurfaces,
+                     drawn: NDArray[np.bool_]) -> list[tuple[bool, bool, int]]:
+        """Write the lighting pass's tile quads (``tile`` px tiles; ``listed``: the tiles
+        whose list holds a light), class by class (positional lights or not, specular term
+        or not); returns each class and its number of quads."""
         w, h = self.width, self.height
-        if tiles is not None:
-            tile, listed = tiles.tile, tiles.counts > 0
-        else:
-            assert tile is not None
-            listed = np.ones(drawn.shape, bool)
         spec = covers.specular.max(axis=2) > 0
         classes = [(positional, specular, drawn & (listed == positional)
                     & (spec == specular)) for positional in (True, False)
@@ -191,7 +183,43 @@ class DeferredPass:
         every = np.concatenate(quads).astype("f4")
         if len(every):
             self._quads.write(every.tobytes())
-        rays = frag_ray_coefficients(projection, w, h)
+        return [(positional, specular, len(q))
+                for (positional, specular, _), q in zip(classes, quads, strict=True)]
+
+    def lighting_pass(self, fbo: moderngl.Framebuffer, meshes: list[MeshNode],
+                      lit_program: Callable[[bool, bool, bool], moderngl.Program],
+                      clamp: bool, tiles: TileLists | None, covers: TileSurfaces,
+                      drawn: NDArray[np.bool_], projection: NDArray[np.float64], *,
+                      tile: int | None = None, texels: bool | None = None,
+                      rays: tuple[float, float, float, float] | None = None) -> int:
+        """Light the G-buffer into ``fbo``; returns the draw count.
+
+        ``lit_program(specular, textured, positional)`` is the deferred lit program for
+        this frame's lights; ``clamp`` clamps the colour (LDR). Only tiles where something
+        may be drawn (``drawn``) are lit, each with the program it needs: without the list
+        loop where its list is empty, without the specular term where no specular
+        material's screen rectangle reaches (the term is 0 there). ``tiles=None``: the
+        lists are on the GPU (``tile`` px tiles), so every tile runs the list loop.
+        ``texels`` (whether a mesh is textured) and ``rays`` (:func:`frag_ray_coefficients`),
+        if known.
+        """
+        ctx = self.ctx
+        if texels is None:
+            texels = any(node.material.texture is not None for node in meshes)
+        last = self._last_quads
+        if (tiles is not None and last is not None and last[0] is tiles
+                and last[1] is covers and last[2] is drawn):
+            counts = last[3]                  # the same lists: the quads buffer holds them
+        else:
+            if tiles is not None:
+                tile, listed = tiles.tile, tiles.counts > 0
+            else:
+                assert tile is not None
+                listed = np.ones(drawn.shape, bool)
+            counts = self._write_quads(tile, listed, covers, drawn)
+            self._last_quads = (tiles, covers, drawn, counts)
+        if rays is None:
+            rays = frag_ray_coefficients(projection, self.width, self.height)
         for unit, target in enumerate(self._targets[:1 + texels], start=2):
             target.use(unit)
         self.bind_materials()
@@ -202,8 +230,8 @@ class DeferredPass:
         ctx.depth_func = ">"
         fbo.depth_mask = False
         draws, first = 0, 0
-        for (positional, specular, _), corners in zip(classes, quads, strict=True):
-            if len(corners):
+        for positional, specular, quads in counts:
+            if quads:
                 prog = lit_program(specular, texels, positional)
                 prog["u_clamp"].value = clamp
                 if "u_ray" in prog.extra["names"]:  # compiled away where nothing needs x
@@ -212,9 +240,9 @@ class DeferredPass:
                 if vao is None:
                     vao = self._keep(ctx.vertex_array(prog, [(self._quads, "2f", "in_pixel")]))
                     self._quad_vaos[id(prog)] = vao
-                vao.render(moderngl.TRIANGLES, vertices=6 * len(corners), first=first)
+                vao.render(moderngl.TRIANGLES, vertices=6 * quads, first=first)
                 draws += 1
-            first += 6 * len(corners)
+            first += 6 * quads
         ctx.depth_func = "<"
         fbo.depth_mask = True
         return draws

@@ -24,7 +24,8 @@ from numpy.typing import NDArray
 
 from ..core.transforms import boxes_in_frustum, gl_bytes, gl_bytes_each
 from ..core.view import View
-from ..scene.nodes import MeshNode, Scene
+from ..scene.material import Material
+from ..scene.nodes import MeshNode, Node, Scene
 from .batch import MeshBatch
 from .beams import BeamPass
 from .context import RenderError, build_program, create_headless_context
@@ -57,6 +58,8 @@ _COPY = 2
 #: checked every ``_EVICT_EVERY`` renders.
 _EVICT_AFTER = 240
 _EVICT_EVERY = 64
+#: A still scene's meshes are marked used every this many renders (< _EVICT_AFTER).
+_TOUCH_EVERY = 32
 #: Default light-culling error, linear colour per channel: half an 8-bit level in LDR;
 #: in HDR ``_HDR_CULL_ERROR · min(1, 1 / exposure)``.
 LDR_CULL_ERROR = 0.5 / 255.0
@@ -73,44 +76,56 @@ PREPASS_FROM_LIGHTS = 4.0
 DEFERRED_FROM_LIGHTS = 2.0
 
 
-class _Frame:
-    """What both eyes of one frame share (eye-independent, computed on first use): the
-    drawn mesh nodes and their world matrices, their boxes, materials and flat normals
-    (``surfaces``), the lights' bracket bounds, the Materials block, and the coarse
-    estimate of lights per tile that chooses deferred lighting or a pre-pass (taken
-    from the first eye drawn, so both eyes of a stereo frame are drawn the same way)."""
+class _SceneDraw:
+    """What the frames of a scene share while no node moves and no material changes:
+    the drawn mesh nodes and their world matrices, their boxes, materials and flat normals
+    (``surfaces``), their rows in the renderer's batch, the Materials block and per-mesh
+    flags, each computed on first use (the renderer keeps the last scene's)."""
 
-    def __init__(self, renderer: Renderer, scene: Scene, pack: FrameLights) -> None:
-        self.renderer, self.scene, self.pack = renderer, scene, pack
+    def __init__(self, renderer: Renderer, scene: Scene) -> None:
+        self.renderer = renderer
         self.meshes = [n for n in scene.mesh_nodes()
                        if n.world_visible and n.mesh.triangle_count > 0]
         self.worlds = (np.stack([n.world_matrix for n in self.meshes]) if self.meshes
                        else np.zeros((0, 4, 4)))
         self.ambient = np.asarray(scene.global_ambient, np.float64)
-        #: Whether this frame builds per-tile light lists (the renderer's strategy).
-        positional = int(pack.positional.sum())
-        self.per_tile = renderer.culling.per_tile_lists(positional, renderer.width,
-                                                        renderer.height)
-        #: Whether those lists are built on the GPU (the strategy's choice, where the
-        #: context runs compute shaders).
-        self.on_gpu = (self.per_tile and renderer._gpu_lists is not None
-                       and lists_on_gpu(renderer.culling, positional, renderer.width,
-                                        renderer.height))
-        self._reach: NDArray[np.float32] | None = None
-        self._covers: TileSurfaces | None = None
+        self.entries = [renderer._cache.mesh(node.mesh) for node in self.meshes]
+        self.materials = [n.material for n in self.meshes]
+        #: Per mesh node: whether its material has a texture.
+        self.textured = np.fromiter((m.texture is not None for m in self.materials), bool,
+                                    len(self.materials))
         self._boxes: NDArray[np.float64] | None = None
         self._surfaces: list[tuple[Any, Any, Any]] | None = None
-        self._bracket: NDArray[np.float64] | None = None
-        self._slots: tuple[list[int] | None] | None = None
-        self._rows: tuple[NDArray[np.intp] | None] | None = None
-        #: Mean lights per tile of the coarse lists (``None``: not estimated yet).
-        self.estimate: float | None = None
+        self._rows: tuple[NDArray[np.intp] | None, int] | None = None
+        self._slots: tuple[list[int] | None, NDArray[np.float64] | None] | None = None
+        self._shown: dict[bytes, _Shown] = {}
+        self._touched = -_TOUCH_EVERY          # the GPU cache's frame when last touched
+
+    def shown(self, shown: NDArray[np.intp]) -> _Shown:
+        """What the frame needs of the mesh nodes ``shown`` (indices into :attr:`meshes`,
+        those in an eye's view volume), kept for the sets seen last."""
+        key = shown.tobytes()
+        hit = self._shown.get(key)
+        if hit is None:
+            if len(self._shown) >= 8:
+                self._shown.clear()
+            hit = self._shown[key] = _Shown(self, shown)
+        return hit
+
+    def touch(self) -> None:
+        """Mark the meshes used (the GPU cache keeps them): now and then, well within the
+        frames after which an unused mesh is released."""
+        frame = self.renderer._cache.frame
+        if frame - self._touched >= _TOUCH_EVERY:
+            for entry in self.entries:
+                entry.used = frame
+            self._touched = frame
 
     @property
     def boxes(self) -> NDArray[np.float64]:
         """``(M, 8, 3)``: the world corners of each mesh node's bounding box."""
         if self._boxes is None:
-            corners = [self.renderer._cache.mesh(node.mesh).corners for node in self.meshes]
+            corners = [entry.corners for entry in self.entries]
             w = self.worlds
             self._boxes = (np.stack(corners) @ w[:, :3, :3].transpose(0, 2, 1)
                            + w[:, None, :3, 3]) if corners else np.zeros((0, 8, 3))
@@ -121,6 +136,87 @@ class _Frame:
         if self._surfaces is None:
             self._surfaces = self.renderer._surfaces(self.meshes, self.worlds, self.boxes)
         return self._surfaces
+
+    @property
+    def rows(self) -> NDArray[np.intp] | None:
+        """Each drawn mesh node's row in the renderer's :class:`~.batch.MeshBatch`
+        (``None``: batched draws off or not available); again after the batch was
+        rebuilt (for another scene's meshes)."""
+        r = self.renderer
+        if self._rows is None or self._rows[1] != r._batch.builds:
+            rows = r._batch.entries([n.mesh for n in self.meshes]) if r.batched_draws else None
+            self._rows = rows, r._batch.builds
+        return self._rows[0]
+
+    def slots(self) -> list[int] | None:
+        """The meshes' Materials-block slots (the block written once, while it is this
+        scene's)."""
+        deferred = self.renderer._deferred_pass
+        if self._slots is None or deferred.materials_of is not self:
+            slots = deferred.material_slots(self.meshes, self.ambient)
+            deferred.materials_of = self
+            self._slots = slots, None if slots is None else np.asarray(slots, np.float64)
+        return self._slots[0]
+
+    def slot_values(self) -> NDArray[np.float64] | None:
+        """:meth:`slots` as float64 (what the batched draws send)."""
+        self.slots()
+        assert self._slots is not None
+        return self._slots[1]
+
+
+class _Shown:
+    """The mesh nodes of a :class:`_SceneDraw` that an eye draws (``index``, ascending):
+    the nodes, whether one is textured, and their material colours' channel maxima
+    (ambient, diffuse, specular: ``(9,)``, what the every-light lists bound)."""
+
+    def __init__(self, draw: _SceneDraw, index: NDArray[np.intp]) -> None:
+        self.index = index.copy()
+        self.meshes = [draw.meshes[i] for i in index.tolist()]
+        self.texels = bool(draw.textured[index].any())
+        unique = {id(n.material): n.material for n in self.meshes}.values()
+        cols = np.array([(*m.ambient, *m.diffuse, *m.specular) for m in unique], np.float64)
+        self.colour_max = cols.max(axis=0) if len(cols) else None
+
+
+class _Frame:
+    """What both eyes of one frame share (eye-independent, computed on first use): the
+    scene's :class:`_SceneDraw` (its mesh nodes, boxes, surfaces, Materials block), the
+    lights' bracket bounds, and the coarse estimate of lights per tile that chooses
+    deferred lighting or a pre-pass (taken from the first eye drawn, so both eyes of a
+    stereo frame are drawn the same way)."""
+
+    def __init__(self, renderer: Renderer, scene: Scene, pack: FrameLights) -> None:
+        self.renderer, self.scene, self.pack = renderer, scene, pack
+        self.draw = renderer._scene_draw(scene)
+        self.meshes, self.worlds, self.ambient = (self.draw.meshes, self.draw.worlds,
+                                                  self.draw.ambient)
+        #: Positional lights, and whether one has an ambient colour (the lit programs'
+        #: defines).
+        self.n_positional = pack.n_positional
+        self.light_ambient = pack.positional_ambient
+        #: Whether this frame builds per-tile light lists (the renderer's strategy).
+        self.per_tile = renderer.culling.per_tile_lists(self.n_positional,
+                                                        renderer.width, renderer.height)
+        #: Whether those lists are built on the GPU (the strategy's choice, where the
+        #: context runs compute shaders).
+        self.on_gpu = (self.per_tile and renderer._gpu_lists is not None
+                       and lists_on_gpu(renderer.culling, self.n_positional, renderer.width,
+                                        renderer.height))
+        self._reach: NDArray[np.float32] | None = None
+        self._covers: TileSurfaces | None = None
+        self._bracket: NDArray[np.float64] | None = None
+        #: Mean lights per tile of the coarse lists (``None``: not estimated yet).
+        self.estimate: float | None = None
+
+    @property
+    def boxes(self) -> NDArray[np.float64]:
+        """``(M, 8, 3)``: the world corners of each mesh node's bounding box."""
+        return self.draw.boxes
+
+    @property
+    def surfaces(self) -> list[tuple[Any, Any, Any]]:
+        return self.draw.surfaces
 
     @property
     def bracket(self) -> NDArray[np.float64]:
@@ -150,20 +246,11 @@ class _Frame:
 
     @property
     def rows(self) -> NDArray[np.intp] | None:
-        """Each drawn mesh node's row in the renderer's :class:`~.batch.MeshBatch`
-        (``None``: batched draws off or not available)."""
-        if self._rows is None:
-            r = self.renderer
-            self._rows = (r._batch.entries([n.mesh for n in self.meshes])
-                          if r.batched_draws else None,)
-        return self._rows[0]
+        return self.draw.rows
 
     def slots(self) -> list[int] | None:
-        """The meshes' Materials-block slots (the block written once per frame)."""
-        if self._slots is None:
-            self._slots = (self.renderer._deferred_pass.material_slots(self.meshes,
-                                                                       self.ambient),)
-        return self._slots[0]
+        """The meshes' Materials-block slots."""
+        return self.draw.slots()
 
 
 _Method = TypeVar("_Method", bound=Callable[..., Any])
@@ -286,6 +373,9 @@ class Renderer:
         self._lit: dict[tuple[Any, ...], moderngl.Program] = {}
         self._ubo: moderngl.Buffer | None = None
         self._ubo_capacity = 0
+        self._last_draw: tuple[Scene, tuple[Any, ...], _SceneDraw] | None = None
+        self._projections: dict[bytes, tuple[bytes, Any, bool]] = {}
+        self._every_last: tuple[tuple[Any, ...], tuple[TileSurfaces, TileLists]] | None = None
         #: Counters: ``shader_builds`` (lit programs compiled), ``draws`` (last image),
         #: ``meshes`` (mesh nodes drawn in the last image: those in the eye's view volume),
         #: ``tile_lights`` (mean positional lights per tile list, last image), ``prepass``
@@ -296,8 +386,10 @@ class Renderer:
                                       "tile_lights": 0.0, "prepass": False,
                                       "deferred": False, "direct": False}
         #: The tile lists of the last lit image (``None`` before one, for no lights, or
-        #: where they were built on the GPU: then :attr:`gpu_lists` ``.read()`` has them).
+        #: where they were built on the GPU: then :attr:`gpu_lists` ``.read()`` has them);
+        #: what the Tiles block holds when not ``None``.
         self.last_tiles: TileLists | None = None
+        self._tile_lights = 0.0
         #: The compute pass building lists on the GPU (``None``: no OpenGL 4.3).
         self.gpu_lists: GpuLightLists | None = None
         self._gpu_lists: GpuLightLists | None = None
@@ -454,11 +546,38 @@ class Renderer:
         self._ubo = self.ctx.buffer(reserve=capacity * LIGHT_BYTES, dynamic=True)
         self._ubo_capacity = capacity
 
-    def _prepass_applies(self, work: _Frame, projection: NDArray[np.float64]) -> bool:
+    def _prepass_applies(self, work: _Frame, perspective: bool) -> bool:
         if not (self.depth_prepass and work.per_tile and self.samples == 0):
-            return False   # (the common case without lists: no numpy call)
-        perspective = np.allclose(projection[3], (0.0, 0.0, -1.0, 0.0))
-        return perspective and bool(work.pack.positional.any())
+            return False
+        return perspective and work.n_positional > 0
+
+    def _projection(self, projection: NDArray[np.float64]
+                    ) -> tuple[bytes, tuple[float, float, float, float] | None, bool]:
+        """For a projection matrix: its GLSL bytes, the deferred pass's ray coefficients
+        (``None``: not a perspective frustum) and whether it is a perspective one; kept for
+        the projections seen last (a headset's stay the same from frame to frame)."""
+        key = projection.tobytes()
+        hit = self._projections.get(key)
+        if hit is None:
+            if len(self._projections) >= 16:
+                self._projections.clear()
+            hit = self._projections[key] = (
+                gl_bytes(projection), frag_ray_coefficients(projection, self.width, self.height),
+                bool(np.allclose(projection[3], (0.0, 0.0, -1.0, 0.0))))
+        return hit
+
+    def _every_light_lists(self, pack: FrameLights, visible: _Shown, tile: int
+                           ) -> tuple[TileSurfaces, TileLists]:
+        """:func:`~.tiling.every_light_lists` for these lights' counts and these mesh
+        nodes, kept while they stay the same (the lists and bounds depend on nothing
+        else)."""
+        key = (len(pack), pack.n_positional, tile, self.cull_error, visible)
+        last = self._every_last
+        if last is None or last[0] != key:
+            self._every_last = last = (key, every_light_lists(
+                pack, (n.material for n in visible.meshes), self.width, self.height, tile,
+                self.cull_error, colour_max=visible.colour_max))
+        return last[1]
 
     def _surfaces(self, meshes: list[MeshNode], worlds: NDArray[np.float64],
                   boxes: NDArray[np.float64]) -> list[tuple[Any, Any, Any]]:
@@ -489,10 +608,12 @@ class Renderer:
         assert self._ubo is not None
         self._ubo.write(eye_space_block(pack, view, capacity))
         self._ubo.bind_to_uniform_block(0)
-        self._lists.write(tiles.block_words().tobytes())
+        if tiles is not self.last_tiles:     # (the same lists: the block holds them)
+            self._lists.write(tiles.block_words().tobytes())
+            self._tile_lights = float(tiles.counts.mean()) if tiles.counts.size else 0.0
         self._lists.bind_to_uniform_block(1)
         self.last_tiles = tiles
-        self.stats["tile_lights"] = float(tiles.counts.mean()) if tiles.counts.size else 0.0
+        self.stats["tile_lights"] = self._tile_lights
 
     # --- drawing ----------------------------------------------------------------------
     def pack(self, scene: Scene) -> FrameLights:
@@ -503,6 +624,18 @@ class Renderer:
         if not isinstance(scene, Scene):
             raise ValueError(f"render: scene must be a Scene, got {type(scene).__name__}")
         return _Frame(self, scene, pack)
+
+    def _scene_draw(self, scene: Scene) -> _SceneDraw:
+        """The scene's :class:`_SceneDraw`: the last one while no node moved, was hidden
+        or shown, added or removed, no mesh, material or material field changed and the
+        scene's ambient is the same (stamps: nothing is compared per mesh)."""
+        key = (Node._topology, Node._moves, Material.changes,
+               np.asarray(scene.global_ambient, np.float64).tobytes())
+        last = self._last_draw
+        if last is None or last[0] is not scene or last[1] != key:
+            self._last_draw = last = (scene, key, _SceneDraw(self, scene))
+        last[2].touch()
+        return last[2]
 
     def _draw(self, work: _Frame, view: View,
               flat: tuple[float, float, float] | None = None) -> None:
@@ -517,24 +650,25 @@ class Renderer:
         fbo.use()
         ctx.viewport = (0, 0, self.width, self.height)
         fbo.depth_mask = True
-        bg = tuple(float(x) for x in scene.background)
+        bg = tuple(map(float, scene.background))
         fbo.clear(*bg, 1.0, depth=1.0)
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         ctx.enable(moderngl.DEPTH_TEST)
         projection = view.projection()
         view = view.view_matrix()
-        proj = gl_bytes(projection)
-        shown = (np.flatnonzero(boxes_in_frustum(work.boxes, projection @ view))
+        proj = self._projection(projection)[0]
+        index = (np.flatnonzero(boxes_in_frustum(work.boxes, projection @ view))
                  if self.frustum_culling else np.arange(len(work.meshes)))
-        meshes = [work.meshes[i] for i in shown]
-        model_views = view @ work.worlds[shown]
+        shown = work.draw.shown(index)
+        meshes = shown.meshes
+        model_views = view @ work.worlds[index]
         if flat is not None:
             rows = work.rows
             prog = self._flat_prog if rows is None else self._flat_batched
             prog["u_color"].value = flat
             prog["u_projection"].write(proj)
             if rows is not None:
-                draws = self._batch.draw(prog, rows[shown], model_views)
+                draws = self._batch.draw(prog, rows[index], model_views)
             else:
                 u_model_view = prog["u_model_view"]
                 for node, mv in zip(meshes, gl_bytes_each(model_views), strict=True):
@@ -542,7 +676,7 @@ class Renderer:
                     self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
                 draws = len(meshes)
         else:
-            draws = self._draw_lit(work, meshes, shown, model_views, view, projection)
+            draws = self._draw_lit(work, shown, model_views, view, projection)
             if (self.beams or self.glow) and pack.beams:
                 draws += self._beam_pass.draw(
                     fbo, pack, view, proj, beams=self.beams, glow=self.glow,
@@ -553,14 +687,14 @@ class Renderer:
         if frame % _EVICT_EVERY == 0:
             self._cache.evict(_EVICT_AFTER)
 
-    def _draw_lit(self, work: _Frame, meshes: list[MeshNode], shown: NDArray[np.intp],
-                  model_views: NDArray[np.float64],
+    def _draw_lit(self, work: _Frame, visible: _Shown, model_views: NDArray[np.float64],
                   view: NDArray[np.float64], projection: NDArray[np.float64]) -> int:
         """Lights, lists and the lit meshes (deferred or forward); returns the draw count."""
         pack, ambient = work.pack, work.ambient
+        meshes, shown = visible.meshes, visible.index
         capacity = self._capacity(len(pack))
         self._light_buffers(capacity)
-        proj = gl_bytes(projection)
+        proj, rays, perspective = self._projection(projection)
         normal_matrices = np.linalg.inv(model_views[:, :3, :3]).transpose(0, 2, 1)
         tile = self.tile_size
         # Tile heads and offsets (two words a tile) may fill at most half the Tiles block:
@@ -572,7 +706,7 @@ class Renderer:
         while (share * -(-self.width // tile) * -(-self.height // tile) > self._list_words
                or not work.per_tile and tile < max(self.width, self.height)):
             tile *= 2
-        n_positional = int(pack.positional.sum())
+        n_positional = work.n_positional
 
         def busy(threshold: float) -> bool:
             """Whether the lists hold ≥ ``threshold`` lights per tile: estimated with lists
@@ -587,13 +721,12 @@ class Renderer:
             return work.estimate >= threshold
 
         deferred = (self.deferred and self.samples == 0 and bool(meshes)
-                    and frag_ray_coefficients(projection, self.width, self.height) is not None
-                    and busy(DEFERRED_FROM_LIGHTS))
+                    and rays is not None and busy(DEFERRED_FROM_LIGHTS))
         every_slot = work.slots() if deferred else None
-        slots = None if every_slot is None else [every_slot[i] for i in shown]
+        slots = None if every_slot is None else work.draw.slot_values()[shown]  # type: ignore[index]
         # Depth ranges: free with the G-buffer; in forward shading they cost a depth
         # pre-pass, which pays when the lists are long.
-        prepass = self._prepass_applies(work, projection) and (
+        prepass = self._prepass_applies(work, perspective) and (
             slots is not None or busy(PREPASS_FROM_LIGHTS))
         w, h = self.width, self.height
         depth = None
@@ -602,7 +735,8 @@ class Renderer:
             rows = work.rows
             g_draws = self._deferred_pass.gbuffer_pass(meshes, slots, model_views, normal_matrices,
                                              proj, self._batch,
-                                             None if rows is None else rows[shown])
+                                             None if rows is None else rows[shown],
+                                             texels=visible.texels)
             if prepass and work.on_gpu:
                 if len(work.reach) < SURFACES_FROM_LIGHTS:  # else from the G-buffer's pixels
                     self._tile_depth.reduce()      # sampled in place by the compute pass
@@ -619,8 +753,7 @@ class Renderer:
                                         view, projection, capacity, tile, prepass, slots,
                                         g_draws)
         if not work.per_tile:
-            covers, tiles = every_light_lists(pack, (n.material for n in meshes), w, h,
-                                              tile, self.cull_error)
+            covers, tiles = self._every_light_lists(pack, visible, tile)
         else:
             while True:  # tiles twice as large until the lists fit the Tiles block
                 covers = tile_surfaces(work.surfaces, view, projection, w, h, tile)
@@ -633,8 +766,7 @@ class Renderer:
         self._upload_lights(pack, view, capacity, tiles)
         self.stats["prepass"] = bool(prepass)
         self.stats["deferred"] = slots is not None
-        light = (capacity, pack.num_directional, tile,
-                 bool(pack.ambient[pack.positional].any()))
+        light = (capacity, pack.num_directional, tile, work.light_ambient)
         if slots is not None:
             drawn = covers.covered if depth is None else depth[..., 0] <= depth[..., 1]
 
@@ -644,7 +776,7 @@ class Renderer:
 
             return g_draws + self._deferred_pass.lighting_pass(
                 self._draw_fbo, meshes, lit_program, self.mode == "ldr", tiles, covers, drawn,
-                projection)
+                projection, texels=visible.texels, rays=rays)
         return self._draw_forward(work, meshes, shown, light, model_views, normal_matrices,
                                   proj, ambient, prepass)
 
@@ -680,8 +812,7 @@ class Renderer:
         self.stats["tile_lights"] = float("nan")     # known only on the GPU
         self.stats["prepass"] = bool(prepass)
         self.stats["deferred"] = slots is not None
-        light = (capacity, pack.num_directional, tile,
-                 bool(pack.ambient[pack.positional].any()))
+        light = (capacity, pack.num_directional, tile, work.light_ambient)
         if slots is not None:
             def lit_program(specular: bool, textured: bool, positional: bool
                             ) -> moderngl.Program:
