@@ -26,6 +26,7 @@ by the next run.
 from __future__ import annotations
 
 import csv
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -175,15 +176,21 @@ def flash_report(scenario: HelicopterScenario) -> tuple[FlashAnalyser, FlashRepo
     return FlashAnalyser(geometry), FlashReport(float(cfg.video.fps), geometry)
 
 
-def render_video(scenario: HelicopterScenario, renderer: Renderer, path: Path, *,
+def render_video(scenario: Any, renderer: Renderer, path: Path, *,
                  stereo: bool, pose_source=None, progress: bool = True,
                  governor: bool = True, report: FlashReport | None = None,
-                 analyser: FlashAnalyser | None = None) -> list[dict[str, float]]:
+                 analyser: FlashAnalyser | None = None,
+                 row: Callable[[FrameState, dict[str, float]], dict[str, float]] | None = None,
+                 ) -> list[dict[str, float]]:
     """Render the pass into an H.264 file at ``path``; returns the per-frame metric rows.
 
-    ``governor``: run the amplifier through the flash governor when the scenario has it
-    on (``safety.governor``); ``analyser``/``report`` (see :func:`flash_report`): analyse
-    each frame's first eye for flashes into ``report``."""
+    ``scenario``: the helicopter's, or any with its ``config``, ``scene``, ``profile``,
+    ``views`` and ``frame_loop`` (a user's glTF scene); ``pose_source`` drives the head
+    instead of ``scenario.head_motion()``. ``governor``: run the amplifier through the
+    flash governor when the scenario has it on (``safety.governor``);
+    ``analyser``/``report`` (see :func:`flash_report`): analyse each frame's first eye for
+    flashes into ``report``. ``row(state, metrics)``: a frame's metric row (default: the
+    helicopter's :data:`CSV_COLUMNS`); ``governor_limiting`` is added to it."""
     from tqdm import tqdm
 
     cfg = scenario.config
@@ -193,12 +200,17 @@ def render_video(scenario: HelicopterScenario, renderer: Renderer, path: Path, *
     loop.amplifier = governed(loop.amplifier, cfg.flash_limit if governor else None,
                               view=scenario.profile)
     watch = loop.amplifier if isinstance(loop.amplifier, GovernedAmplifier) else None
+    if row is None:
+        def make_row(state: FrameState, metrics: dict[str, float]) -> dict[str, float]:
+            return _row(state, scenario, metrics)
+    else:
+        make_row = row
     w, h = cfg.resolution
     eyes = 2 if stereo else 1
     fixed = [foveal_mask(h, w, v, cfg.viewer.fovea) for v in scenario.views(stereo=stereo)]
     rows: list[dict[str, float]] = []
     with (VideoTarget(renderer.ctx, path, eyes * w, h, fps=fps) as video,
-          tqdm(total=n, desc="rendering helicopter.mp4", unit="frame",
+          tqdm(total=n, desc=f"rendering {path.name}", unit="frame",
                disable=not progress) as bar):
         for k in range(n):
             state = loop.step(k / fps, 1.0 / fps)
@@ -215,7 +227,7 @@ def render_video(scenario: HelicopterScenario, renderer: Renderer, path: Path, *
                 foveal_mask(h, w, v, cfg.viewer.fovea, gaze=state.head.gaze) for v in views]
             m = [image_metrics(img, mask) for img, mask in zip(images, masks, strict=True)]
             metrics = {key: float(np.mean([x[key] for x in m])) for key in m[0]}
-            rows.append({**_row(state, scenario, metrics), "governor_limiting":
+            rows.append({**make_row(state, metrics), "governor_limiting":
                          int(watch is not None and watch.governor.limiting)})
             bar.update(1)
     if analyser is not None and report is not None:

@@ -32,16 +32,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from lightamp.core.pose import Pose
 from lightamp.core.transforms import quat_from_ypr_deg, quat_multiply
-from lightamp.core.view import side_by_side
-from lightamp.outputs import VideoTarget, render_image
-from lightamp.safety.governor import GovernedAmplifier, governed
-from lightamp.scene.frame import FrameLoop
+from lightamp.outputs import render_image
+from lightamp.scene.frame import FrameLoop, FrameState
 from lightamp.tools.figure import compose_panels, save_image
-from lightamp.tools.metrics import foveal_mask, image_metrics
 from lightamp.tools.plots import plot_metrics
 
 from .config import ScenarioConfig
-from .demo import _display, make_renderer
+from .demo import _display, make_renderer, render_video
 from .motion import look_quat
 from .outputs import output_set, writing
 from .user_scene import UserScenario, build_user_scenario
@@ -106,53 +103,29 @@ def _figure(scenario: UserScenario, renderer, amplitude: float) -> NDArray[np.ui
 
 
 def _video(scenario: UserScenario, renderer, path: Path, *, stereo: bool,  # noqa: ANN001
-           pose_source, progress: bool) -> list[dict[str, float]]:  # noqa: ANN001
-    """Render the head path into ``path``; returns the metric rows."""
-    from tqdm import tqdm
-
+           pose_source=None, progress: bool = True) -> list[dict[str, float]]:  # noqa: ANN001
+    """Render the head path into ``path`` (the helicopter demo's video loop); returns the
+    metric rows."""
     cfg = scenario.config
-    fps, n = cfg.video.fps, cfg.frame_count
     source = pose_source if pose_source is not None else SweepAcross(
         scenario.eye, scenario.lamp_position(0.0), cfg.head_motion.amplitude,
         cfg.video.duration)
-    loop = scenario.frame_loop(amplified=True, pose_source=source)
-    loop.amplifier = governed(loop.amplifier, cfg.flash_limit, view=scenario.profile)
-    watch = loop.amplifier if isinstance(loop.amplifier, GovernedAmplifier) else None
-    w, h = cfg.resolution
-    eyes = 2 if stereo else 1
     lights = scenario.scene.light_nodes()
     columns = light_columns(scenario)
-    rows: list[dict[str, float]] = []
-    with (VideoTarget(renderer.ctx, path, eyes * w, h, fps=fps) as video,
-          tqdm(total=n, desc=f"rendering {path.name}", unit="frame",
-               disable=not progress) as bar):
-        for k in range(n):
-            state = loop.step(k / fps, 1.0 / fps)
-            views = side_by_side(scenario.views(state.head, stereo=stereo), w, h)
-            renderer.render(scenario.scene, views, video)
-            frame = video.write()
-            images = [frame[:, e * w:(e + 1) * w] for e in range(eyes)]
-            if watch is not None:
-                watch.observe(images[0])
-            masks = [foveal_mask(h, w, v, cfg.viewer.fovea, gaze=state.head.gaze)
-                     for v in views]
-            m = [image_metrics(img, mask) for img, mask in zip(images, masks, strict=True)]
-            head = state.head
-            p, q, g = head.position, head.orientation, head.gaze_direction
-            row: dict[str, float] = {
-                "frame": state.index, "t": state.t, "lamp_base": scenario.lamp.base,
+
+    def row(state: FrameState, metrics: dict[str, float]) -> dict[str, float]:
+        p, q, g = state.head.position, state.head.orientation, state.head.gaze_direction
+        return {"frame": state.index, "t": state.t, "lamp_base": scenario.lamp.base,
                 "lamp_effective": scenario.lamp.effective,
                 "head_x": p[0], "head_y": p[1], "head_z": p[2], "head_qx": q[0],
                 "head_qy": q[1], "head_qz": q[2], "head_qw": q[3],
-                "gaze_x": g[0], "gaze_y": g[1], "gaze_z": g[2],
-                **{key: float(np.mean([x[key] for x in m])) for key in m[0]},
-                "governor_limiting": int(watch is not None and watch.governor.limiting)}
-            for i, node in enumerate(lights):
-                row[columns[2 * i]] = node.base
-                row[columns[2 * i + 1]] = node.effective
-            rows.append(row)
-            bar.update(1)
-    return rows
+                "gaze_x": g[0], "gaze_y": g[1], "gaze_z": g[2], **metrics,
+                **{key: value for i, node in enumerate(lights)
+                   for key, value in ((columns[2 * i], node.base),
+                                      (columns[2 * i + 1], node.effective))}}
+
+    return render_video(scenario, renderer, path, stereo=stereo, pose_source=source,
+                        progress=progress, row=row)
 
 
 def _write_csv(rows: list[dict[str, float]], columns: list[str], path: Path) -> None:
