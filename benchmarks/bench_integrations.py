@@ -230,6 +230,30 @@ def gfx_naive(lights, camera):
     return factors
 
 
+def gfx_draw(canvas, renderer, scene, camera, n: int) -> float | None:
+    """One offscreen frame of ``scene``: its wall time (s), or ``None`` (said on stderr)
+    when pygfx could not render it (rendercanvas logs a draw's error instead of raising:
+    it is caught inside the draw)."""
+    errors = []
+
+    def draw():
+        try:
+            renderer.render(scene, camera)
+        except Exception as exc:  # a driver's limits on lights: say so, carry on
+            errors.append(exc)
+
+    canvas.request_draw(draw)
+    t0 = time.perf_counter()
+    canvas.draw()
+    took = time.perf_counter() - t0
+    if errors:
+        lines = [line.strip() for line in str(errors[0]).splitlines() if line.strip()]
+        why = lines[-1] if lines else type(errors[0]).__name__     # wgpu's cause comes last
+        print(f"pygfx could not render {n} lights: {why}", file=sys.stderr)
+        return None
+    return took
+
+
 def bench_pygfx(sizes, frames, moving: bool) -> list[tuple]:
     import pygfx as gfx
     from rendercanvas.offscreen import RenderCanvas
@@ -260,24 +284,11 @@ def bench_pygfx(sizes, frames, moving: bool) -> list[tuple]:
                 else:
                     factors = gfx_naive(lights_b, cam_b)
                 (ours if which == 0 else naive).append(time.perf_counter() - t0)
-            if render_ok and k % 4 == 0 and k > 0:
-                try:
-                    canvas.request_draw(lambda s=scene_b, c=cam_b: renderer.render(s, c))
-                    t0 = time.perf_counter()
-                    canvas.draw()
-                    frame.append(time.perf_counter() - t0)
-                except Exception as exc:  # a driver's limits on lights: say so, carry on
-                    print(f"pygfx could not render {n} lights: {str(exc).splitlines()[0]}",
-                          file=sys.stderr)
-                    render_ok = False
-            elif k == 0 and render_ok:
-                try:                                 # the first frame compiles shaders
-                    canvas.request_draw(lambda s=scene_b, c=cam_b: renderer.render(s, c))
-                    canvas.draw()
-                except Exception as exc:
-                    print(f"pygfx could not render {n} lights: {str(exc).splitlines()[0]}",
-                          file=sys.stderr)
-                    render_ok = False
+            if render_ok and (k == 0 or k % 4 == 0):     # the first frame compiles shaders
+                took = gfx_draw(canvas, renderer, scene_b, cam_b, n)
+                render_ok = took is not None
+                if render_ok and k > 0:
+                    frame.append(took)
         names = amp.lights.names
         by_name = dict(zip((light.name for light, *_ in lights_b), factors, strict=True))
         assert np.allclose(amp.factor, [by_name[m] for m in names], atol=1e-5), "mismatch"
