@@ -44,6 +44,9 @@ class _Lamp:
         model[:3, :3] = look_rotation(light.direction) * np.array([radius, radius, length])
         model[:3, 3] = light.position
         self.model = model
+        #: The cone's normal matrix in world (``model``'s 3×3, inverse transposed): an
+        #: eye's is its rigid view rotation times this.
+        self.normal = np.linalg.inv(model[:3, :3]).T
         self.position = np.asarray(light.position)
         self.beam_color = tuple(color * beam_strength)
         self.glow_color = tuple(color * glow_strength)
@@ -106,7 +109,7 @@ class BeamPass:
                 p = self._beam_prog
                 p["u_model_view"].write(gl_bytes(mv))
                 p["u_projection"].write(proj)
-                p["u_normal_matrix"].write(gl_bytes(np.linalg.inv(mv[:3, :3]).T))
+                p["u_normal_matrix"].write(gl_bytes(view[:3, :3] @ lamp.normal))
                 p["u_color"].value = lamp.beam_color
                 p["u_ratio"].value = float(ratio)
                 self._beam_vao.render(moderngl.TRIANGLES)

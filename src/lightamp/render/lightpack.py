@@ -203,6 +203,24 @@ class FrameLights:
                 self._records = records, geometry
         return self._records
 
+    def world_geometry(self) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+        """:meth:`world_records`' geometry in one stack: ``(k, 4)`` homogeneous world
+        values (``w`` 1 for a point, 0 for a vector) and ``(k, 3)`` their flat indices in
+        a block of records, so that an eye moves them all with one product."""
+        records, geometry = self.world_records()
+        stack = self.__dict__.get("_stack")
+        if stack is None:
+            packed = self._packed
+            kept = None if packed is None else packed.stack
+            if kept is not None and kept[0] is geometry:
+                stack = kept[1]
+            else:
+                stack = _stack_geometry(geometry, len(records))
+                if packed is not None:
+                    packed.stack = (geometry, stack)
+            self.__dict__["_stack"] = stack
+        return stack
+
     def _world_records(self, members: tuple[RecordField, ...]
                        ) -> tuple[NDArray[np.float32], list[_Geometry]]:
         o = self.block_order()
@@ -229,6 +247,18 @@ def _rows(rows: NDArray[np.intp], n: int) -> slice | NDArray[np.intp]:
     if rows.size == 0 or rows[-1] - rows[0] + 1 == rows.size:
         return slice(int(rows[0]) if rows.size else 0, int(rows[-1]) + 1 if rows.size else 0)
     return rows
+
+
+def _stack_geometry(geometry: list[_Geometry], n: int
+                    ) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+    """:meth:`FrameLights.world_geometry` of ``geometry`` for ``n`` records."""
+    worlds, dests = [np.zeros((0, 4))], [np.zeros((0, 3), np.intp)]
+    for cols, rows, world in geometry:
+        w = 1.0 if cols.start in _POINT_COLUMNS else 0.0
+        worlds.append(np.concatenate([world, np.full((len(world), 1), w)], axis=1))
+        r = np.arange(n)[rows]
+        dests.append(r[:, None] * LIGHT_FLOATS + np.arange(cols.start, cols.stop))
+    return np.concatenate(worlds), np.concatenate(dests)
 
 
 class _Packed:
@@ -260,6 +290,8 @@ class _Packed:
         self.order: NDArray[np.intp] | None = None
         #: The positional lights' number and whether one has an ambient colour.
         self.counts: tuple[int, bool] | None = None
+        #: :meth:`FrameLights.world_geometry`, with the geometry list it was made from.
+        self.stack: tuple[list[_Geometry], tuple[Any, Any]] | None = None
 
 
 #: Per light table, what :func:`pack_lights` made last.
@@ -303,16 +335,13 @@ def eye_space_block(lights: FrameLights, view: NDArray[np.float64], capacity: in
     :data:`LIGHT_DTYPE`, the first ``len(lights)`` filled in
     :meth:`FrameLights.block_order`, the geometry moved into eye space (a positional
     light's position, every direction; a member a kind lacks stays 0)."""
-    records, geometry = lights.world_records()
+    records, _ = lights.world_records()
     n = len(records)
     if n > capacity:
         raise ValueError(f"{n} lights do not fit a block of {capacity}")
-    rot, trans = view[:3, :3], view[:3, 3]
+    world, dest = lights.world_geometry()
     block = np.zeros((capacity, LIGHT_FLOATS), np.float32)
     block[:n] = records
-    for cols, rows, world in geometry:
-        v = world @ rot.T
-        if cols.start in _POINT_COLUMNS:
-            v += trans
-        block[:n][rows, cols] = v
+    if len(dest):
+        block.reshape(-1)[dest] = world @ view[:3].T
     return block.tobytes()

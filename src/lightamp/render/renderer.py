@@ -95,6 +95,7 @@ class _SceneDraw:
         self.textured = np.fromiter((m.texture is not None for m in self.materials), bool,
                                     len(self.materials))
         self._boxes: NDArray[np.float64] | None = None
+        self._normals: NDArray[np.float64] | None = None
         self._surfaces: list[tuple[Any, Any, Any]] | None = None
         self._rows: tuple[NDArray[np.intp] | None, int] | None = None
         self._slots: tuple[list[int] | None, NDArray[np.float64] | None] | None = None
@@ -130,6 +131,17 @@ class _SceneDraw:
             self._boxes = (np.stack(corners) @ w[:, :3, :3].transpose(0, 2, 1)
                            + w[:, None, :3, 3]) if corners else np.zeros((0, 8, 3))
         return self._boxes
+
+    @property
+    def normals(self) -> NDArray[np.float64]:
+        """``(M, 3, 3)``: each mesh node's world normal matrix, the inverse transpose of
+        its world matrix's 3×3 (an eye's normal matrix is its rigid view rotation times
+        this: ``(R·M)⁻ᵀ = R·M⁻ᵀ``)."""
+        if self._normals is None:
+            w = self.worlds[:, :3, :3]
+            self._normals = (np.linalg.inv(w).transpose(0, 2, 1) if len(w)
+                             else np.zeros((0, 3, 3)))
+        return self._normals
 
     @property
     def surfaces(self) -> list[tuple[Any, Any, Any]]:
@@ -177,6 +189,8 @@ class _Shown:
         unique = {id(n.material): n.material for n in self.meshes}.values()
         cols = np.array([(*m.ambient, *m.diffuse, *m.specular) for m in unique], np.float64)
         self.colour_max = cols.max(axis=0) if len(cols) else None
+        #: The nodes' world normal matrices (:attr:`_SceneDraw.normals`), ``(K, 3, 3)``.
+        self.normals = draw.normals[self.index]
 
 
 class _Frame:
@@ -695,7 +709,7 @@ class Renderer:
         capacity = self._capacity(len(pack))
         self._light_buffers(capacity)
         proj, rays, perspective = self._projection(projection)
-        normal_matrices = np.linalg.inv(model_views[:, :3, :3]).transpose(0, 2, 1)
+        normal_matrices = view[:3, :3] @ visible.normals   # a view is rigid: R⁻ᵀ = R
         tile = self.tile_size
         # Tile heads and offsets (two words a tile) may fill at most half the Tiles block:
         # at a headset's resolution 16 px tiles would not fit even with empty lists.

@@ -183,24 +183,22 @@ class FrameLoop:
         and the lights' current world transforms; returns them (``(N,)``, in
         :meth:`~lightamp.scene.Scene.light_nodes` order). ``dt`` (seconds) is for
         adaptation and custom update functions."""
-        nodes = self.scene.light_nodes()
         table = self.scene.light_table()
         amp = self.amplifier
         checked = type(amp) is Amplifier         # its output is finite and ≥ 0, or it raises
         if isinstance(amp, Amplifier):
             eff = amp.update(table.amplifier_lights(amp.gain_d, amp.gain_a), self.head, dt)
         elif amp is not None:
-            eff = np.asarray(amp.update([n.light for n in nodes], self.head, dt),
-                             dtype=np.float64)
-            if eff.shape != (len(nodes),):
+            eff = np.asarray(amp.update(list(table.lights), self.head, dt), dtype=np.float64)
+            if eff.shape != (len(table.lights),):
                 raise ValueError(f"FrameLoop: amplifier returned shape {eff.shape} for "
-                                 f"{len(nodes)} lights")
+                                 f"{len(table.lights)} lights")
         else:
             eff = np.where(table.enabled, table.intensity, 0.0)
         try:
             table.set_effective(eff, checked=checked)   # one step: no NaN reaches a light
         except ValueError as exc:         # name the node, not only its light
-            node = nodes[exc.index]       # type: ignore[attr-defined]
+            node = self.scene.light_nodes()[exc.index]   # type: ignore[attr-defined]
             raise ValueError(f"{node._label()}: effective intensity must be finite and ≥ 0, "
                              f"got {eff[exc.index]!r}") from None  # type: ignore[attr-defined]
         return eff
