@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable
 from typing import Any
 
@@ -50,6 +51,9 @@ class _Lamp:
         self.position = np.asarray(light.position)
         self.beam_color = tuple(color * beam_strength)
         self.glow_color = tuple(color * glow_strength)
+        #: The colours as the float32 bytes of a ``vec3`` uniform.
+        self.beam_color_bytes = np.asarray(self.beam_color, np.float32).tobytes()
+        self.glow_color_bytes = np.asarray(self.glow_color, np.float32).tobytes()
 
 
 class BeamPass:
@@ -72,6 +76,12 @@ class BeamPass:
         self._glow_vao = keep(ctx.vertex_array(self._glow_prog, [(glow_vbo, "2f",
                                                                   "in_corner")]))
         self._lamps: dict[int, _Lamp] = {}   # by id(light)
+        # The uniforms each draw sets, looked up once.
+        self._beam_u = {n: self._beam_prog[n] for n in ("u_model_view", "u_projection",
+                                                        "u_normal_matrix", "u_color",
+                                                        "u_ratio")}
+        self._glow_u = {n: self._glow_prog[n] for n in ("u_center", "u_size", "u_projection",
+                                                        "u_color", "u_ratio")}
 
     def _lamp(self, light: SpotLight, beam_strength: float, glow_strength: float) -> _Lamp:
         """What the beam and glow of ``light`` need that no eye changes (kept per light
@@ -104,25 +114,25 @@ class BeamPass:
             light = node.light
             assert isinstance(light, SpotLight) and light.beam is not None
             lamp = self._lamp(light, beam_strength, glow_strength)
+            ratio_bytes = struct.pack("f", ratio)
             if beams:
-                mv = view @ lamp.model
-                p = self._beam_prog
-                p["u_model_view"].write(gl_bytes(mv))
-                p["u_projection"].write(proj)
-                p["u_normal_matrix"].write(gl_bytes(view[:3, :3] @ lamp.normal))
-                p["u_color"].value = lamp.beam_color
-                p["u_ratio"].value = float(ratio)
+                u = self._beam_u
+                u["u_model_view"].write(gl_bytes(view @ lamp.model))
+                u["u_projection"].write(proj)
+                u["u_normal_matrix"].write(gl_bytes(view[:3, :3] @ lamp.normal))
+                u["u_color"].write(lamp.beam_color_bytes)
+                u["u_ratio"].write(ratio_bytes)
                 self._beam_vao.render(moderngl.TRIANGLES)
                 draws += 1
             if glow and glow_size > 0:
                 center = (view[:3, :3] @ lamp.position + view[:3, 3]).tolist()
                 if center[2] < -1e-6:  # in front of the eye
-                    g = self._glow_prog
-                    g["u_center"].value = tuple(center)
-                    g["u_size"].value = glow_size
+                    g = self._glow_u
+                    g["u_center"].write(struct.pack("3f", *center))
+                    g["u_size"].write(struct.pack("f", glow_size))
                     g["u_projection"].write(proj)
-                    g["u_color"].value = lamp.glow_color
-                    g["u_ratio"].value = float(ratio)
+                    g["u_color"].write(lamp.glow_color_bytes)
+                    g["u_ratio"].write(ratio_bytes)
                     self._glow_vao.render(moderngl.TRIANGLE_STRIP)
                     draws += 1
         fbo.depth_mask = True

@@ -137,7 +137,10 @@ class FrameLights:
             raise AttributeError(name) from None
 
     def __len__(self) -> int:
-        return int(self.positional.shape[0])
+        n = self.__dict__.get("_len")
+        if n is None:
+            n = self.__dict__["_len"] = int(self.arrays["positional"].shape[0])
+        return n
 
     @property
     def num_directional(self) -> int:
