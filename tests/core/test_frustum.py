@@ -54,3 +54,17 @@ def test_no_box_with_a_point_in_view_is_dropped():
     inside = (np.abs(h[..., :3]) <= h[..., 3:]).all(-1).any(-1)
     assert inside.sum() > 20 and (~kept).sum() > 20      # both kinds occur
     assert not (inside & ~kept).any()
+
+
+def test_a_stack_of_views_gives_each_view_its_own_answer():
+    rng = np.random.default_rng(5)
+    lo = rng.uniform(-40, 40, (300, 3))
+    corners = np.stack([_corners(a, a + rng.uniform(0.1, 10, 3)) for a in lo])
+    views = [PROFILES["quest3"].view(Head.looking((0.3, 1.7, 2), gaze))
+             for gaze in ((0.4, -0.1, -1), (-1, 0.2, 0.3))]
+    clips = np.stack([_clip(v) for v in views])
+    both = boxes_in_frustum(corners, clips)
+    assert both.shape == (2, 300)
+    for clip, row in zip(clips, both, strict=True):
+        np.testing.assert_array_equal(row, boxes_in_frustum(corners, clip))
+    assert (both[0] != both[1]).any() and both.any() and not both.all()

@@ -266,7 +266,8 @@ def frustum(left: float, right: float, bottom: float, top: float,
 
 def boxes_in_frustum(corners: ArrayLike, clip_from_world: ArrayLike) -> NDArray[np.bool_]:
     """Which boxes may reach the view volume: ``corners`` ``(M, 8, 3)`` are each box's
-    world corners, ``clip_from_world`` the ``projection @ view`` matrix (clip z in [−w, w]).
+    world corners, ``clip_from_world`` the ``projection @ view`` matrix (clip z in [−w, w]),
+    or a stack ``(V, 4, 4)`` of them (then ``(V, M)``: every view in one pass).
 
     A box is out when all its corners lie beyond one of the six clip planes (``x > w``,
     ``x < −w``, and so on): the box is their convex hull, so it is beyond that plane too.
@@ -274,12 +275,14 @@ def boxes_in_frustum(corners: ArrayLike, clip_from_world: ArrayLike) -> NDArray[
     """
     c = np.asarray(corners, np.float64)
     m = np.asarray(clip_from_world, np.float64)
-    h = c.reshape(-1, 3) @ m[:, :3].T          # one product for every corner (the same
-    h += m[:, 3]                               # values as per box, in fewer numpy calls)
-    h = h.reshape(*c.shape[:-1], 4)                              # (M, 8, 4) clip space
+    # One product for every corner (of every view): the same values as per box and
+    # view, in fewer numpy calls.
+    h = c.reshape(-1, 3) @ np.swapaxes(m[..., :3], -1, -2)
+    h += m[..., None, :, 3]
+    h = h.reshape(*m.shape[:-2], *c.shape[:-1], 4)              # (..., M, 8, 4) clip space
     xyz, w = h[..., :3], h[..., 3:]
-    beyond = np.concatenate([xyz > w, xyz < -w], axis=-1)       # (M, 8, 6)
-    return ~np.logical_or.reduce(np.logical_and.reduce(beyond, axis=1), axis=1)
+    beyond = np.concatenate([xyz > w, xyz < -w], axis=-1)       # (..., M, 8, 6)
+    return ~np.logical_or.reduce(np.logical_and.reduce(beyond, axis=-2), axis=-1)
 
 
 def transform_points(m: ArrayLike, p: ArrayLike) -> Array:

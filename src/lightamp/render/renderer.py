@@ -651,9 +651,23 @@ class Renderer:
         last[2].touch()
         return last[2]
 
+    def _eyes(self, work: _Frame, views: tuple[View, ...]
+              ) -> list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]]:
+        """Per view its projection, view matrix and the mesh nodes in its view volume
+        (indices into the frame's meshes), the frustum test of every view in one pass."""
+        mats = [(v.projection(), v.view_matrix()) for v in views]
+        if not self.frustum_culling or not mats:
+            every = np.arange(len(work.meshes))
+            return [(p, v, every) for p, v in mats]
+        inside = boxes_in_frustum(work.boxes, np.stack([p @ v for p, v in mats]))
+        return [(p, v, np.flatnonzero(row)) for (p, v), row in zip(mats, inside, strict=True)]
+
     def _draw(self, work: _Frame, view: View,
-              flat: tuple[float, float, float] | None = None) -> None:
-        """Draw one view of ``work`` (lit, or in the flat colour ``flat``)."""
+              flat: tuple[float, float, float] | None = None,
+              eye: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]
+              | None = None) -> None:
+        """Draw one view of ``work`` (lit, or in the flat colour ``flat``); ``eye``: the
+        view's :meth:`_eyes` entry, if made."""
         if not isinstance(view, View):
             raise ValueError(f"render: view must be a lightamp View, got "
                              f"{type(view).__name__}")
@@ -668,11 +682,8 @@ class Renderer:
         fbo.clear(*bg, 1.0, depth=1.0)
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         ctx.enable(moderngl.DEPTH_TEST)
-        projection = view.projection()
-        view = view.view_matrix()
+        projection, view, index = self._eyes(work, (view,))[0] if eye is None else eye
         proj = self._projection(projection)[0]
-        index = (np.flatnonzero(boxes_in_frustum(work.boxes, projection @ view))
-                 if self.frustum_culling else np.arange(len(work.meshes)))
         shown = work.draw.shown(index)
         meshes = shown.meshes
         model_views = view @ work.worlds[index]
@@ -972,17 +983,18 @@ class Renderer:
                     raise ValueError(f"render: views {j} and {k} overlap in their target "
                                      f"({places[j]}, {places[k]}); lay them out with "
                                      f"core.side_by_side or give one target per view")
-        for view, tgt, viewport in zip(views, targets, places, strict=True):
+        eyes = self._eyes(work, views)
+        for view, eye, tgt, viewport in zip(views, eyes, targets, places, strict=True):
             direct = self._direct_framebuffer(tgt.framebuffer, viewport)
             self.stats["direct"] = direct is not None
             if direct is None:
-                self._draw(work, view, flat)
+                self._draw(work, view, flat, eye)
                 self._resolve()
                 self._present(tgt.framebuffer, viewport, tonemap=flat is None)
                 continue
             own, self._draw_fbo = self._draw_fbo, direct
             try:
-                self._draw(work, view, flat)
+                self._draw(work, view, flat, eye)
             finally:
                 self._draw_fbo = own
                 direct.release()
