@@ -32,6 +32,8 @@ Array = NDArray[np.float64]
 
 #: Lights per vectorised block: temporaries stay in cache, so large sets stream once.
 _BLOCK = 16384
+#: Distances (metres) below this count as zero, squared (see :mod:`.terms`).
+_TINY2 = _TINY * _TINY
 #: Up to this many beam lamps in a block are evaluated with plain floats (a dozen numpy
 #: calls on a few columns cost more than the arithmetic).
 _FEW_BEAMS = 8
@@ -161,10 +163,12 @@ class Amplifier:
                 size = hi - lo
                 g = q[:, :size]                       # x, y, fd·s_f·c, −fa·d·g
                 np.matmul(m, geometry[:, lo:hi], out=g)
-                # D_screen = clip(fd·s_f·c / max(r, tiny), 0, fd), r = hypot(x, y), and
+                # D_screen = clip(fd·s_f·c / max(r, tiny), 0, fd), r = √(x² + y²), and
                 # A = max(−d·g, 0) (unit d, g: only the 0 bound binds); written over g.
-                r = np.hypot(g[0], g[1], out=squares[0, :size])
-                np.maximum(r, _TINY, out=r)
+                sq = np.multiply(g[:2], g[:2], out=squares[:, :size])
+                r = np.add(sq[0], sq[1], out=sq[0])
+                np.maximum(r, _TINY2, out=r)
+                np.sqrt(r, out=r)
                 dd, a = g[2], g[3]
                 np.divide(dd, r, out=dd)
                 np.maximum(g[2:], 0.0, out=g[2:])
