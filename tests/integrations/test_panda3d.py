@@ -29,6 +29,10 @@ from panda3d.core import (
 from lightamp.core import Amplifier, presets
 from lightamp.integrations.panda3d import LightGains, attach, from_lightamp, to_lightamp
 
+from .conftest import PANDA_SIZE
+
+PANDA_W, PANDA_H = PANDA_SIZE
+
 LAMP = np.array([0.0, 5.0, 0.0])
 WALL_SPOT = np.array([6.13, 5.14, 0.0])
 S_F = math.tan(math.radians(7.5))
@@ -321,6 +325,13 @@ def test_lights_added_and_removed_later(showbase, panda_root):
         late.removeNode()
         render(base, 3)
         assert "late" not in [p.getName() for p in amp.paths]
+        fixed = panda_root.attachNewNode(PointLight("fixed"))
+        fixed.node().setColor((-1, 0.1, 0.1, 1))
+        render(base, 2)
+        assert "fixed" in amp.problems
+        fixed.node().setColor((0.3, 0.1, 0.1, 1))    # the app fixes it: the next rescan
+        render(base, 2)
+        assert "fixed" in [p.getName() for p in amp.paths] and "fixed" not in amp.problems
     finally:
         amp.detach()
 
@@ -422,3 +433,164 @@ def test_a_lens_view_vector_sets_the_spot_axis_and_the_gaze(showbase, panda_root
         amp.detach()
     finally:
         lens.setViewVector((0, 1, 0), (0, 0, 1))
+
+
+def test_unchanged_frames_are_skipped_but_every_change_is_seen(showbase, panda_root):
+    """A frame with nothing moved reuses the last reads; a light's own transform (even
+    when something else computed the bounds since), its parent's, a sibling's, the
+    camera's lens axes and the camera's pose are each seen the next frame."""
+    base = showbase
+    holder = panda_root.attachNewNode("holder")
+    lamp = holder.attachNewNode(Spotlight("lamp"))
+    lamp.setPos(1, 2, 3)
+    base.render.setLight(lamp)
+    look_at_lamp(base)
+    amp = attach(base, root=panda_root)
+    try:
+        amp.step()
+        head, before = amp.head(), amp.lights.set.geometry.copy()
+        amp.step()
+        assert amp.head() is head                       # nothing moved: reused
+        assert np.array_equal(amp.lights.set.geometry, before)
+
+        lamp.setPos(1, 2, 4)                            # the light's own transform,
+        base.render.node().getBounds()                  # its bounds then computed by
+        holder.node().getBounds()                       # others (a collision pass) first
+        amp.step()
+        assert np.allclose(amp.lights.set.position[0], to_lightamp((1, 2, 4)), atol=1e-6)
+        holder.setPos(0, 0, 1)                          # its parent's
+        amp.step()
+        assert np.allclose(amp.lights.set.position[0], to_lightamp((1, 2, 5)), atol=1e-6)
+        lamp.setHpr(90, 0, 0)                           # turned: +Y becomes −X
+        amp.step()
+        assert np.allclose(amp.lights.set.direction[0], to_lightamp((-1, 0, 0)), atol=1e-6)
+        other = holder.attachNewNode(Spotlight("other"))
+        amp.refresh()
+        amp.step()
+        i, j = amp.paths.index(lamp), amp.paths.index(other)
+        other.setPos(0, 0, 7)                           # a sibling under the same parent
+        amp.step()
+        assert np.allclose(amp.lights.set.position[j], to_lightamp((0, 0, 8)), atol=1e-6)
+        assert np.allclose(amp.lights.set.position[i], to_lightamp((1, 2, 5)), atol=1e-6)
+
+        base.camLens.setViewVector((1, 0, 0), (0, 0, 1))  # the lens, camera unmoved
+        amp.step()
+        g = np.array(base.render.getRelativeVector(base.cam, (1, 0, 0)))
+        assert np.allclose(amp.head().forward, to_lightamp(g), atol=1e-6)
+        base.camLens.setViewVector((0, 1, 0), (0, 0, 1))
+        base.camera.setH(30)                            # the camera's pose
+        amp.step()
+        g = camera_gaze(base)
+        assert np.allclose(amp.head().forward, to_lightamp(g / np.linalg.norm(g)), atol=1e-6)
+        base.camera.setScale(1, 2, 0.5)                 # sheared by a non-uniform scale
+        base.camera.setR(20)
+        amp.step()
+        g = camera_gaze(base)
+        assert np.allclose(amp.head().forward, to_lightamp(g / np.linalg.norm(g)), atol=1e-6)
+        base.camera.setScale(0)                         # no pose: said, lights kept
+        amp.step()
+        assert "camera" in amp.problems
+        base.camera.setScale(1)
+        amp.step()
+        assert "camera" not in amp.problems
+    finally:
+        base.camera.setScale(1)
+        base.camera.setHpr(0, 0, 0)
+        base.camLens.setViewVector((0, 1, 0), (0, 0, 1))
+        amp.detach()
+
+
+def card(parent, name, x, y, z, half, colour, *, later=False):
+    """An unlit square facing the camera (−Y) at ``(x, y, z)``, ``half`` metres each
+    side; ``later``: drawn after everything else (the beam included)."""
+    from panda3d.core import CardMaker
+
+    cm = CardMaker(name)
+    cm.setFrame(-half, half, -half, half)
+    path = parent.attachNewNode(cm.generate())
+    path.setPos(x, y, z)
+    path.setLightOff(1)
+    path.setColor(*colour, 1)
+    if later:
+        path.setBin("fixed", 200)
+    return path
+
+
+def test_beam_follows_the_lamp_fades_and_is_depth_tested_without_depth_writes(
+        showbase, panda_root):
+    """In Panda3D's own image: the beam (a white lamp crossing the view 10 m ahead, from
+    x = −6 to 6, alpha 0.1) draws 2·alpha·(1 − t) on black at its axis (its two faces),
+    fading along its length; amplified, every pixel of it is effective/base brighter; a
+    card in front hides it (depth test); a card behind it, drawn after it, is not hidden
+    (no depth writes)."""
+    base = showbase
+    lens = base.camLens
+    fov, near, far = lens.getFov(), lens.getNear(), lens.getFar()
+    lens.setFov(90)
+    lens.setNearFar(0.1, 100)
+    lamp = panda_root.attachNewNode(Spotlight("lamp"))
+    lamp.node().setColor((0.3, 0.3, 0.3, 1))
+    lamp.setPos(-6, 10, 0)
+    lamp.lookAt(6, 10, 0)
+    base.render.setLight(lamp)
+    card(panda_root, "front", 0.5, 5, 0, 0.3, (0, 0, 0.5))       # hides x ≈ 1
+    card(panda_root, "behind", -4, 20, 0, 1.0, (0, 0.5, 0), later=True)
+    gaze = [(-6.0, 10.0, 0.0)]                         # at the lamp: D = 1, A = 6/√136
+    amp = attach(base, root=panda_root, amplifier=Amplifier(), gaze=lambda: gaze[0])
+    try:
+        amp.add_beam(lamp, length=12, radius=2, alpha=0.1)
+        lit = render(base)
+        f = float(amp.factor[0])
+        assert f == pytest.approx(2 + 6 / math.sqrt(136), abs=1e-6)
+        gaze[0] = (1.0, 0.0, 0.0)                      # along the beam: D = A = 0
+        plain = render(base)
+        assert amp.factor[0] == 1.0
+    finally:
+        amp.detach()
+        lens.setFov(fov)
+        lens.setNearFar(near, far)
+    detached = render(base)
+    assert np.array_equal(detached, plain)
+
+    w, h = PANDA_W, PANDA_H
+    px_per_m = w / 20                                  # 90° across, 10 m away
+    cols = np.arange(w)
+    x = (cols + 0.5 - w / 2) / px_per_m
+    t = (x + 6) / 12
+    row = plain[h // 2, :, 0]
+    free = (t > 0.1) & (t < 0.95) & ~((x > -0.5) & (x < 2.0)) & ~((x > -3.2) & (x < -0.8))
+    predicted = 2 * 0.1 * (1 - t) * 255
+    assert np.abs(row[free] - predicted[free]).max() <= 3          # fades as 1 − t
+    assert row[(t > 0.1) & (t < 0.2)].min() > 4 * row[(t > 0.8) & (t < 0.95)].max()
+    amp_row = lit[h // 2, :, 0]
+    assert np.abs(amp_row[free] - f * row[free]).max() <= 0.5 * (1 + f) + 1   # × f
+    # the card in front: only its own blue, no beam over it
+    hid = (x > 0.7) & (x < 1.3)
+    assert (lit[h // 2, hid] == (0, 0, 127)).all() or (lit[h // 2, hid] == (0, 0, 128)).all()
+    # the card behind, drawn after the beam: whole, the beam wrote no depth over it
+    behind_cols = (x > -2.4) & (x < -1.6)
+    got = lit[h // 2, behind_cols]
+    assert (got[:, 0] == 0).all() and (np.abs(got[:, 1] - 127.5) <= 1).all()
+
+
+@pytest.mark.parametrize("alphas", [(1.0, 0.5), (0.7, 0.7)], ids=["mixed", "shared"])
+def test_written_colours_keep_each_lights_alpha(showbase, panda_root, alphas):
+    base = showbase
+    paths = []
+    for k, a in enumerate(alphas):
+        path = panda_root.attachNewNode(PointLight(f"p{k}"))
+        path.node().setColor((0.2, 0.3, 0.4, a))
+        path.setPos(0.2 * k, 5, 0)
+        paths.append(path)
+    base.camera.setPos(0, 0, 0)
+    base.camera.lookAt(0, 5, 0)
+    amp = attach(base, root=panda_root)
+    try:
+        amp.step()
+        for path, a in zip(paths, alphas, strict=True):
+            f = amp.factor[amp.paths.index(path)]
+            assert f > 1.5                                # in the fovea: written
+            got = np.array(path.node().getColor())
+            assert np.allclose(got, (0.2 * f, 0.3 * f, 0.4 * f, a), atol=1e-6)
+    finally:
+        amp.detach()

@@ -63,14 +63,18 @@ from panda3d.core import (
     Geom,
     GeomNode,
     GeomTriangles,
+    GeomVertexArrayFormat,
     GeomVertexData,
     GeomVertexFormat,
     GeomVertexWriter,
+    InternalName,
     Light,
+    LVector3f,
     NodePath,
     PandaNode,
     PointLight,
     PTA_LMatrix4f,
+    PTA_LVecBase4f,
     Spotlight,
 )
 
@@ -95,6 +99,11 @@ _UNSUPPORTED = {"AmbientLight": "ambient light is not amplified",
 AXES, SIGNS = [0, 2, 1], np.array([1.0, 1.0, -1.0])     # back: v[..., AXES] * SIGNS[AXES]
 
 
+#: Right-multiplying a Panda3D row-vector 4×4 by this gives its rows' xyz in lightamp's frame.
+_TO_LIGHTAMP = np.zeros((4, 3))
+_TO_LIGHTAMP[AXES, [0, 1, 2]] = SIGNS
+
+
 def to_lightamp(v: ArrayLike) -> Array:
     """Panda3D points or vectors ``(..., 3)`` in lightamp's frame: ``(x, z, −y)``."""
     return np.asarray(v, np.float64)[..., AXES] * SIGNS
@@ -115,13 +124,10 @@ def _local_axis(node: Any, kind: str) -> tuple[float, float, float]:
     return (0.0, 1.0, 0.0)
 
 
-#: Flat indices of row 3 (origin) and row 1 (lens +Y) of a 4×4, in lightamp's axis order,
-#: and the signs that finish the conversion.
-_ROW3_ROW1 = np.array([12 + a for a in AXES] + [4 + a for a in AXES])
-_SIGNS6 = np.tile(SIGNS, 2)
 
 
-_THIS = operator.attrgetter("this")
+_THIS = operator.attrgetter("this")             # a Panda3D object's C++ pointer
+_VIEW, _UP = LVector3f(0, 1, 0), LVector3f(0, 0, 1)     # a lens's default axes
 
 
 def _matrices(mats: list[Any]) -> NDArray[np.float64]:
@@ -169,12 +175,15 @@ class PandaAmplification(EngineAttachment):
         self._lights: list[Any] = []                 # the light nodes (set_color)
         self._keys: list[int] = []                   # their C++ pointers
         self._found_keys: list[int] | None = None    # every light node found, refused too
+        self._value_refused = False                  # one refused for its colour (may change)
         self._base = np.zeros((0, 4))                # base RGBA per light
         self._written = np.zeros((0, 3))             # RGB last written
         #: every light node seen (by its C++ pointer) → (node, base colour)
         self._known: dict[int, tuple[Any, tuple[float, ...]]] = {}
         self._beams: list[tuple[NodePath, NodePath]] = []
         self._since_scan = 0
+        self._head: Head | None = None
+        self._head_key: tuple[Any, ...] | None = None  # camera state, lens axes of _head
         self.refresh()
         self._task = base.taskMgr.add(self._step_task, "lightamp-amplify", sort=sort)
         self.attached = True
@@ -183,16 +192,19 @@ class PandaAmplification(EngineAttachment):
     def refresh(self, *, force: bool = True) -> None:
         """Find the root's lights again (added, removed, recoloured by the app). The
         periodic rescan (``force=False``) keeps everything when the same light nodes are
-        found with the colours last written; ``force`` re-reads all (refused ones too)."""
+        found with the colours last written and none was refused for its colour; ``force``
+        re-reads all."""
         found = (list(self.root.findAllMatches("**/+LightLensNode"))
                  + list(self.root.findAllMatches("**/+LightNode")))
         if not self.root.isEmpty() and _is_light(self.root.node()):
             found.insert(0, self.root)
         keys = [p.node().this for p in found]      # the C++ nodes (wrappers are new)
-        if not force and keys == self._found_keys and self._colours_kept():
+        if (not force and keys == self._found_keys and not self._value_refused
+                and self._colours_kept()):
             self._since_scan = 0                    # the same lights, as they were
             return
         paths, kinds, names, bases, local = [], [], [], [], []
+        self._value_refused = False
         last = dict(zip(self._keys, self._written_f32().tolist(), strict=True))
         seen = set()
         for path, key in zip(found, keys, strict=True):
@@ -212,6 +224,7 @@ class PandaAmplification(EngineAttachment):
             base_colour = self._known.get(key, (node, colour))[1]
             if not all(math.isfinite(c) and c >= 0 for c in base_colour[:3]):
                 self._refuse(name, f"colour must be finite and ≥ 0, got {base_colour[:3]}")
+                self._value_refused = True
                 continue
             self._known[key] = (node, base_colour)
             self.refused.pop(name, None)
@@ -221,8 +234,8 @@ class PandaAmplification(EngineAttachment):
             bases.append(base_colour)
             local.append(_local_axis(node, kind))
         self._found_keys = keys
-        self.paths, self._lights = paths, [p.node() for p in paths]
-        # see _world_matrices: each light's parent, read once per distinct parent
+        # lights grouped by parent (each parent's net transform read once, its lights a
+        # contiguous block: see _read_geometry), in the order found within a group
         parent_paths = [p.getParent() for p in paths]
         where: dict[int, int] = {}
         self._parents: list[NodePath] = []
@@ -230,19 +243,38 @@ class PandaAmplification(EngineAttachment):
             if pp.node().this not in where:
                 where[pp.node().this] = len(self._parents)
                 self._parents.append(pp)
-        self._parent_of = np.array([where[pp.node().this] for pp in parent_paths],
-                                   np.intp).reshape(-1)
-        self._local_keys: list[int] = []
-        self._parent_keys: list[int] = []
-        self._matrices = np.zeros((len(paths), 4, 4))
+        group = [where[pp.node().this] for pp in parent_paths]
+        order = sorted(range(len(paths)), key=group.__getitem__)
+        paths, kinds, names, bases, local = ([seq[i] for i in order]
+                                             for seq in (paths, kinds, names, bases, local))
+        self._group_list = [group[i] for i in order]
+        self._group_of = np.array(self._group_list, np.intp).reshape(-1)
+        first = np.arange(len(self._parents))
+        self._blocks = list(zip(np.searchsorted(self._group_of, first, "left").tolist(),
+                                np.searchsorted(self._group_of, first, "right").tolist(),
+                                strict=True))
+        self.paths, self._lights = paths, [p.node() for p in paths]
+        n = len(paths)
+        self._parent_nodes = [p.node() for p in self._parents]
+        self._local_states: list[Any] = []            # held: see _read_geometry
+        self._parent_states: list[Any] = []
+        self._bound_keys: list[int] = []
+        self._origin_local = np.zeros((n, 4))         # origin in the parent's frame (x,y,z,1)
+        self._axis_local = np.zeros((n, 3))           # shining axis in the parent's frame
+        self._world = np.zeros((n, 6))                # position, direction (lightamp's)
+        self._colour = np.zeros((n, 3))
+        #: the colours written, as Panda3D's float32 rows (a numpy view of them)
+        self._rgba_rows = PTA_LVecBase4f.emptyArray(n)
+        self._rgba = np.asarray(self._rgba_rows).reshape(n, 4)
         self._keys = [node.this for node in self._lights]
         self._index = {key: i for i, key in enumerate(self._keys)}
         self._base = np.array(bases, np.float64).reshape(-1, 4)
         self._written = self._base[:, :3].copy()
+        # every light's alpha the same (as usual: 1): written into the rows once
+        self._one_alpha = bool(n) and bool((self._base[:, 3] == self._base[0, 3]).all())
+        if self._one_alpha:
+            self._rgba[:, 3] = self._base[0, 3]
         self._local_dir = np.array(local, np.float64).reshape(-1, 3)
-        # lights whose axis is not the lens's default +Y (directional lights, a lens with
-        # its own view vector as Ursina sets): carried through their matrix separately
-        self._own_axis = np.flatnonzero(np.any(self._local_dir != (0.0, 1.0, 0.0), axis=1))
         self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
         self.factor = np.ones(len(paths))
         self._since_scan = 0
@@ -266,22 +298,41 @@ class PandaAmplification(EngineAttachment):
 
     def head(self) -> Head:
         """This frame's head: the camera's net position and lens axes (view along, up), in
-        lightamp's frame, and the gaze (if any)."""
-        mat = self.camera.getNetTransform().getMat()
-        px, py, pz = mat.getRow3(3)
+        lightamp's frame, and the gaze (if any). The same camera state, lens axes and no
+        app gaze: last frame's head (a ``Head`` is a value)."""
+        state = self.camera.getNetTransform()
         node = self.camera.node()
         lens = node.getLens() if hasattr(node, "getLens") else None
-        fx, fy, fz = mat.xformVec(lens.getViewVector() if lens else (0, 1, 0))
-        ux, uy, uz = mat.xformVec(lens.getUpVector() if lens else (0, 0, 1))
-        n = math.sqrt(fx * fx + fy * fy + fz * fz)
-        if not (math.isfinite(n + px + py + pz + ux + uy + uz) and n > 1e-12):
-            raise ValueError("lightamp: camera has a zero or non-finite pose")
+        view = lens.getViewVector() if lens else _VIEW
+        up = lens.getUpVector() if lens else _UP
         gaze = self._app_gaze()
+        key = (state, view, up)
+        if gaze is None and self._head_key is not None and key == self._head_key:
+            return self._head
+        g = None if gaze is None else to_lightamp(gaze)
         try:
-            return Head.looking((px, pz, -py), (fx, fz, -fy), (ux, uz, -uy),
-                                None if gaze is None else to_lightamp(gaze))
+            if (view == _VIEW and up == _UP and state.hasUniformScale()
+                    and not state.hasNonzeroShear() and state.getUniformScale() > 0):
+                # a rotation and a positive scale: Panda3D's own quaternion (r, i, j, k)
+                # of the camera's +Y-forward, +Z-up frame is the head's, axes converted
+                px, py, pz = state.getPos()
+                q = state.getQuat()
+                head = Head((px, pz, -py), (q.getI(), q.getK(), -q.getJ(), q.getR()), g)
+            else:                                   # sheared, mirrored or another lens axis
+                mat = state.getMat()
+                px, py, pz = mat.getRow3(3)
+                fx, fy, fz = mat.xformVec(view)
+                ux, uy, uz = mat.xformVec(up)
+                n = math.sqrt(fx * fx + fy * fy + fz * fz)
+                if not (math.isfinite(n + px + py + pz + ux + uy + uz) and n > 1e-12):
+                    raise ValueError("has a zero or non-finite pose")
+                head = Head.looking((px, pz, -py), (fx, fz, -fy), (ux, uz, -uy), g)
         except ValueError as exc:
             raise ValueError(f"lightamp: camera: {exc}") from None
+        # the lens returns views of its own vectors: the key keeps copies
+        self._head = head
+        self._head_key = (state, LVector3f(view), LVector3f(up)) if gaze is None else None
+        return head
 
     def step(self, dt: float = 1 / 60) -> NDArray[np.float64]:
         """Read the lights and camera, amplify once, write the colours; the task calls it
@@ -290,19 +341,13 @@ class PandaAmplification(EngineAttachment):
         if self._since_scan >= self.rescan_frames:
             self.refresh(force=False)
         try:
-            m = self._world_matrices()
+            moved = self._read_geometry()
         except AssertionError:                   # a light's node was removed: find again
             self._found_keys = None
             self.refresh()
-            m = self._world_matrices()
-        # world origin (row 3) and lens axis (row 1) of each light, converted in one take
-        world = np.take(m.reshape(-1, 16), _ROW3_ROW1, axis=1)
-        world *= _SIGNS6
-        if self._own_axis.size:
-            k = self._own_axis
-            d = np.einsum("ni,nij->nj", self._local_dir[k], m[k, :3, :3])
-            world[k, 3:] = d[:, AXES] * SIGNS
-        self.lights.place(world[:, :3], world[:, 3:])
+            moved = self._read_geometry()
+        if moved:                                # else the set already holds them
+            self.lights.place(self._world[:, :3], self._world[:, 3:])
         factor = self._amplify(dt)
         if factor is None:
             return self.factor
@@ -315,59 +360,99 @@ class PandaAmplification(EngineAttachment):
             beam.setColorScale(f, f, f, 1.0)
         return factor
 
-    def _world_matrices(self) -> NDArray[np.float64]:
-        """``(N, 4, 4)`` world matrices of the lights (row-vector convention).
+    def _read_geometry(self) -> bool:
+        """This frame's world positions and directions (lightamp's frame) into
+        ``self._world``; whether any changed since the last call.
 
         Panda3D recomputes a net transform per query once anything in the graph moved
         (about 10 µs a light), so each light's *local* transform (``PandaNode`` keeps it:
-        no path walk) is composed with its parent's net transform, read once per distinct
-        parent. TransformStates are immutable and shared: the same state object means
-        the same transform, so only lights whose local or parent state changed are
-        composed again (the states are held, so no pointer is reused). A light moved to
-        another parent is seen at the next rescan."""
-        local = list(map(PandaNode.getTransform, self._lights))
-        local_keys = list(map(_THIS, local))
-        parents = [p.getNetTransform() for p in self._parents]
-        parent_keys = list(map(_THIS, parents))
-        if local_keys == self._local_keys and parent_keys == self._parent_keys:
-            return self._matrices
-        if len(local_keys) != len(self._local_keys):
-            self._local_m = _matrices([s.getMat() for s in local])
-            self._parent_m = _matrices([s.getMat() for s in parents])
-            moved = np.arange(len(local))
+        no path walk) is carried through its parent's net transform, read once per distinct
+        parent: each light keeps its origin and axis in its parent's frame, and a parent's
+        block of lights goes to the world in two matrix products.
+
+        What changed is found without a call per light where nothing under a parent moved:
+        a transform set under a node marks that node's bounds stale until someone (the
+        cull pass, a collision pass) computes them anew, as a new object; so a parent whose
+        bounds are not stale and are the object held from the last frame has no light
+        whose transform changed. Under the others each light's ``TransformState`` is
+        compared with the one held (equal for the same shared state or the same
+        transform). A light moved to another parent is seen at the next rescan."""
+        # a parent's bounds: None while stale (something under it changed and nobody has
+        # computed them yet: not forced here, the frame's cull pass does it), else the
+        # volume object, which is new once they were computed again
+        bounds = [None if node.isBoundsStale() else node.getBounds()
+                  for node in self._parent_nodes]
+        bound_keys = [None if b is None else b.this for b in bounds]
+        parents = list(map(NodePath.getNetTransform, self._parents))
+        parents_same = parents == self._parent_states
+        local = self._local_states
+        if len(local) != len(self._lights):
+            local = list(map(PandaNode.getTransform, self._lights))
+            moved = list(range(len(local)))
+            blocks = set(range(len(parents)))
         else:
-            moved_l = [i for i, (a, b) in enumerate(zip(local_keys, self._local_keys,
-                                                        strict=True)) if a != b]
-            moved_p = [i for i, (a, b) in enumerate(zip(parent_keys, self._parent_keys,
-                                                        strict=True)) if a != b]
-            if moved_l:
-                self._local_m[moved_l] = _matrices([local[i].getMat() for i in moved_l])
-            if moved_p:
-                self._parent_m[moved_p] = _matrices([parents[i].getMat() for i in moved_p])
-            parent_moved = np.zeros(len(parent_keys), bool)
-            parent_moved[moved_p] = True
-            light_moved = parent_moved[self._parent_of]
-            light_moved[moved_l] = True
-            moved = np.flatnonzero(light_moved)
-        self._matrices[moved] = np.matmul(self._local_m[moved],
-                                          self._parent_m[self._parent_of[moved]])
-        self._held = (local, parents)
-        self._local_keys, self._parent_keys = local_keys, parent_keys
-        return self._matrices
+            stale = [j for j, (a, b) in enumerate(zip(bound_keys, self._bound_keys,
+                                                      strict=True)) if a is None or a != b]
+            if not stale and parents_same:
+                return False
+            moved: list[int] = []
+            for j in stale:                          # re-read those parents' lights
+                lo, hi = self._blocks[j]
+                now = list(map(PandaNode.getTransform, self._lights[lo:hi]))
+                before = local[lo:hi]
+                if now != before:
+                    moved += [lo + i for i, (a, b) in enumerate(zip(now, before, strict=True))
+                              if a != b]
+                    local[lo:hi] = now
+            blocks = set() if parents_same else {
+                j for j, (a, b) in enumerate(zip(parents, self._parent_states, strict=True))
+                if a != b}
+            blocks.update(map(self._group_list.__getitem__, moved))
+        self._held_bounds, self._bound_keys = bounds, bound_keys   # held: no reused pointer
+        self._local_states, self._parent_states = local, parents
+        if not blocks:
+            return False
+        if moved:
+            m = _matrices([local[i].getMat() for i in moved])
+            self._origin_local[moved] = m[:, 3]
+            self._axis_local[moved] = np.einsum("ni,nij->nj", self._local_dir[moved],
+                                                m[:, :3, :3])
+        world = self._world
+        order = sorted(blocks)
+        # the parents' rows, columns in lightamp's axis order with their signs
+        to_world = _matrices([parents[j].getMat() for j in order]) @ _TO_LIGHTAMP
+        for j, m in zip(order, to_world, strict=True):
+            lo, hi = self._blocks[j]
+            np.matmul(self._origin_local[lo:hi], m, out=world[lo:hi, :3])
+            np.matmul(self._axis_local[lo:hi], m[:3], out=world[lo:hi, 3:])
+        return True
 
     def _write(self, factor: NDArray[np.float64]) -> None:
-        """``set_color(base × factor)`` for the lights whose colour changed."""
-        colour = self._base[:, :3] * factor[:, None]
+        """``set_color(base × factor)`` for the lights whose colour changed, the colours
+        passed through one float32 array (Panda3D keeps colours as float32)."""
+        colour = np.multiply(self._base[:, :3], factor[:, None], out=self._colour)
         changed = np.flatnonzero((colour != self._written).any(axis=1))
-        if changed.size:
-            rows = self._base[changed]                 # alpha kept, r, g, b replaced
-            rows[:, :3] = colour[changed]
+        k = changed.size
+        if not k:
+            return
+        rgba = self._rgba
+        if k == len(self._lights):
+            rgba[:, :3] = colour
+            if not self._one_alpha:
+                rgba[:, 3] = self._base[:, 3]
+            nodes = self._lights
+            self._written[:] = colour
+        else:
+            sub = colour[changed]
+            rgba[:k, :3] = sub
+            if not self._one_alpha:
+                rgba[:k, 3] = self._base[changed, 3]
             nodes = operator.itemgetter(*changed.tolist())(self._lights)
-            # map over the unbound method: no Python frame per light (a 1,000-light frame
-            # with the camera turning writes ~600)
-            deque(map(Light.setColor, nodes if changed.size > 1 else (nodes,),
-                      map(tuple, rows.tolist())), maxlen=0)
-            self._written[changed] = colour[changed]
+            nodes = nodes if k > 1 else (nodes,)
+            self._written[changed] = sub
+        # map over the unbound method: no Python frame per light; map stops after the k
+        # nodes, reading the first k rows of the array
+        deque(map(Light.setColor, nodes, self._rgba_rows), maxlen=0)
 
     # --- beams and detaching -----------------------------------------------------------
     def add_beam(self, light: NodePath, *, length: float = 30.0, radius: float | None = None,
@@ -375,7 +460,8 @@ class PandaAmplification(EngineAttachment):
         """A visible beam on a spotlight: an additive cone from the lamp along its lens +Y,
         depth-tested without depth writes, fading from ``alpha`` at the lamp to 0 at
         ``length`` (metres); ``radius`` at the far end defaults to ``length · tan(cutoff)``.
-        Its brightness follows the light's effective/base each frame."""
+        Its brightness follows the light's effective/base each frame (a colour scale), up
+        to ``1 / alpha`` times its base (4× at 0.25): GL clamps colours to 1 above it."""
         node = light.node()
         if not isinstance(node, Spotlight):
             raise ValueError(f"lightamp: add_beam needs a Spotlight, got {type(node).__name__} "
@@ -419,16 +505,22 @@ def _is_light(node: Any) -> bool:
 
 def _cone(length: float, radius: float, rgb: list[float], alpha: float, segments: int,
           rings: int) -> GeomNode:
-    """A cone along +Y from the origin (apex) to ``length``, open at the far end, with
-    vertex colours ``rgb`` and alpha falling linearly from ``alpha`` to 0."""
-    vdata = GeomVertexData("beam", GeomVertexFormat.getV3c4(), Geom.UHStatic)
+    """A cone along +Y from the origin (apex) to ``length``, open at the far end. Its
+    vertex colours are ``rgb · alpha`` (float32) with alpha falling linearly from 1 to 0:
+    the blend (colour × alpha) draws ``rgb · alpha · (1 − t)``, and a colour scale up to
+    ``1 / alpha`` brightens it before fixed-function GL clamps colours to 1."""
+    array = GeomVertexArrayFormat()
+    array.addColumn(InternalName.getVertex(), 3, Geom.NTFloat32, Geom.CPoint)
+    array.addColumn(InternalName.getColor(), 4, Geom.NTFloat32, Geom.CColor)
+    fmt = GeomVertexFormat.registerFormat(GeomVertexFormat(array))
+    vdata = GeomVertexData("beam", fmt, Geom.UHStatic)
     vertex, color = GeomVertexWriter(vdata, "vertex"), GeomVertexWriter(vdata, "color")
     for r in range(rings + 1):
         t = r / rings
         for s in range(segments):
             a = 2 * math.pi * s / segments
             vertex.addData3(radius * t * math.cos(a), length * t, radius * t * math.sin(a))
-            color.addData4(*rgb, alpha * (1 - t))
+            color.addData4(*(c * alpha for c in rgb), 1 - t)
     tris = GeomTriangles(Geom.UHStatic)
     for r in range(rings):
         for s in range(segments):
