@@ -95,6 +95,7 @@ class _SceneDraw:
         self.textured = np.fromiter((m.texture is not None for m in self.materials), bool,
                                     len(self.materials))
         self._boxes: NDArray[np.float64] | None = None
+        self._normals: NDArray[np.float64] | None = None
         self._surfaces: list[tuple[Any, Any, Any]] | None = None
         self._rows: tuple[NDArray[np.intp] | None, int] | None = None
         self._slots: tuple[list[int] | None, NDArray[np.float64] | None] | None = None
@@ -130,6 +131,17 @@ class _SceneDraw:
             self._boxes = (np.stack(corners) @ w[:, :3, :3].transpose(0, 2, 1)
                            + w[:, None, :3, 3]) if corners else np.zeros((0, 8, 3))
         return self._boxes
+
+    @property
+    def normals(self) -> NDArray[np.float64]:
+        """``(M, 3, 3)``: each mesh node's world normal matrix, the inverse transpose of
+        its world matrix's 3×3 (an eye's normal matrix is its rigid view rotation times
+        this: ``(R·M)⁻ᵀ = R·M⁻ᵀ``)."""
+        if self._normals is None:
+            w = self.worlds[:, :3, :3]
+            self._normals = (np.linalg.inv(w).transpose(0, 2, 1) if len(w)
+                             else np.zeros((0, 3, 3)))
+        return self._normals
 
     @property
     def surfaces(self) -> list[tuple[Any, Any, Any]]:
@@ -177,6 +189,8 @@ class _Shown:
         unique = {id(n.material): n.material for n in self.meshes}.values()
         cols = np.array([(*m.ambient, *m.diffuse, *m.specular) for m in unique], np.float64)
         self.colour_max = cols.max(axis=0) if len(cols) else None
+        #: The nodes' world normal matrices (:attr:`_SceneDraw.normals`), ``(K, 3, 3)``.
+        self.normals = draw.normals[self.index]
 
 
 class _Frame:
@@ -637,9 +651,23 @@ class Renderer:
         last[2].touch()
         return last[2]
 
+    def _eyes(self, work: _Frame, views: tuple[View, ...]
+              ) -> list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]]:
+        """Per view its projection, view matrix and the mesh nodes in its view volume
+        (indices into the frame's meshes), the frustum test of every view in one pass."""
+        mats = [(v.projection(), v.view_matrix()) for v in views]
+        if not self.frustum_culling or not mats:
+            every = np.arange(len(work.meshes))
+            return [(p, v, every) for p, v in mats]
+        inside = boxes_in_frustum(work.boxes, np.stack([p @ v for p, v in mats]))
+        return [(p, v, np.flatnonzero(row)) for (p, v), row in zip(mats, inside, strict=True)]
+
     def _draw(self, work: _Frame, view: View,
-              flat: tuple[float, float, float] | None = None) -> None:
-        """Draw one view of ``work`` (lit, or in the flat colour ``flat``)."""
+              flat: tuple[float, float, float] | None = None,
+              eye: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]
+              | None = None) -> None:
+        """Draw one view of ``work`` (lit, or in the flat colour ``flat``); ``eye``: the
+        view's :meth:`_eyes` entry, if made."""
         if not isinstance(view, View):
             raise ValueError(f"render: view must be a lightamp View, got "
                              f"{type(view).__name__}")
@@ -654,11 +682,8 @@ class Renderer:
         fbo.clear(*bg, 1.0, depth=1.0)
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         ctx.enable(moderngl.DEPTH_TEST)
-        projection = view.projection()
-        view = view.view_matrix()
+        projection, view, index = self._eyes(work, (view,))[0] if eye is None else eye
         proj = self._projection(projection)[0]
-        index = (np.flatnonzero(boxes_in_frustum(work.boxes, projection @ view))
-                 if self.frustum_culling else np.arange(len(work.meshes)))
         shown = work.draw.shown(index)
         meshes = shown.meshes
         model_views = view @ work.worlds[index]
@@ -695,7 +720,7 @@ class Renderer:
         capacity = self._capacity(len(pack))
         self._light_buffers(capacity)
         proj, rays, perspective = self._projection(projection)
-        normal_matrices = np.linalg.inv(model_views[:, :3, :3]).transpose(0, 2, 1)
+        normal_matrices = view[:3, :3] @ visible.normals   # a view is rigid: R⁻ᵀ = R
         tile = self.tile_size
         # Tile heads and offsets (two words a tile) may fill at most half the Tiles block:
         # at a headset's resolution 16 px tiles would not fit even with empty lists.
@@ -958,17 +983,18 @@ class Renderer:
                     raise ValueError(f"render: views {j} and {k} overlap in their target "
                                      f"({places[j]}, {places[k]}); lay them out with "
                                      f"core.side_by_side or give one target per view")
-        for view, tgt, viewport in zip(views, targets, places, strict=True):
+        eyes = self._eyes(work, views)
+        for view, eye, tgt, viewport in zip(views, eyes, targets, places, strict=True):
             direct = self._direct_framebuffer(tgt.framebuffer, viewport)
             self.stats["direct"] = direct is not None
             if direct is None:
-                self._draw(work, view, flat)
+                self._draw(work, view, flat, eye)
                 self._resolve()
                 self._present(tgt.framebuffer, viewport, tonemap=flat is None)
                 continue
             own, self._draw_fbo = self._draw_fbo, direct
             try:
-                self._draw(work, view, flat)
+                self._draw(work, view, flat, eye)
             finally:
                 self._draw_fbo = own
                 direct.release()
