@@ -150,15 +150,21 @@ class EngineAttachment:
     """What both engine attachments share: the lights they refused, the camera's problem,
     the app's gaze, and one amplification per frame for the engine camera's head.
 
-    A subclass sets ``lights``, ``amplifier``, ``gaze`` and ``refused`` and defines
-    ``head()`` (the camera's head in lightamp's frame; ``ValueError`` for an unusable pose).
+    A subclass calls this ``__init__``, sets ``lights`` and defines ``head()`` (the
+    camera's head in lightamp's frame; ``ValueError`` for an unusable pose).
     """
 
     lights: EngineLights
-    amplifier: Amplifier
-    gaze: ArrayLike | Callable[[], ArrayLike] | None
-    refused: dict[str, str]
     _camera_problem: str | None = None
+
+    def __init__(self, amplifier: Amplifier | None, gains: Mapping[str, LightGains] | None,
+                 rescan_frames: int, gaze: ArrayLike | Callable[[], ArrayLike] | None) -> None:
+        self.amplifier = amplifier if amplifier is not None else Amplifier()
+        self.gains = dict(gains or {})
+        self.gaze = gaze
+        self.rescan_frames = max(1, int(rescan_frames))
+        self.frames = 0
+        self.refused: dict[str, str] = {}
 
     def _app_gaze(self) -> ArrayLike | None:
         """The gaze the app gave (a direction, or a function called each frame), or ``None``."""

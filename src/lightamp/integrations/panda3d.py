@@ -162,15 +162,10 @@ class PandaAmplification(EngineAttachment):
     def __init__(self, base: Any, camera: NodePath | None, amplifier: Amplifier | None,
                  gains: Mapping[str, LightGains] | None, root: NodePath | None, sort: int,
                  rescan_frames: int, gaze: ArrayLike | Callable[[], ArrayLike] | None) -> None:
+        super().__init__(amplifier, gains, rescan_frames, gaze)
         self.base = base
         self.camera: NodePath = camera if camera is not None else base.cam
         self.root: NodePath = root if root is not None else base.render
-        self.amplifier = amplifier if amplifier is not None else Amplifier()
-        self.gains = dict(gains or {})
-        self.gaze = gaze
-        self.rescan_frames = max(1, int(rescan_frames))
-        self.frames = 0
-        self.refused: dict[str, str] = {}
         self.paths: list[NodePath] = []
         self._lights: list[Any] = []                 # the light nodes (set_color)
         self._keys: list[int] = []                   # their C++ pointers

@@ -90,13 +90,8 @@ class PygfxAmplification(EngineAttachment):
                  amplifier: Amplifier | None, gains: Mapping[str, LightGains] | None,
                  renderer: Any, rescan_frames: int,
                  gaze: ArrayLike | Callable[[], ArrayLike] | None) -> None:
+        super().__init__(amplifier, gains, rescan_frames, gaze)
         self.scene, self.camera = scene, camera
-        self.amplifier = amplifier if amplifier is not None else Amplifier()
-        self.gains = dict(gains or {})
-        self.gaze = gaze
-        self.rescan_frames = max(1, int(rescan_frames))
-        self.frames = 0
-        self.refused: dict[str, str] = {}
         self.lights_found: list[gfx.Light] = []
         self._known: dict[int, tuple[gfx.Light, float]] = {}   # id → (light, base)
         self._written = np.zeros(0)
