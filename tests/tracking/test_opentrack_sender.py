@@ -101,6 +101,39 @@ def test_a_silent_sender_is_let_go_and_a_new_one_followed():
             assert rx.sender == restarted.getsockname()
 
 
+def test_a_port_taken_while_a_silent_sender_is_let_go_is_bound_again_later(monkeypatch):
+    """Letting a sender go closes the socket and binds a fresh one: a program that takes
+    the port in between (here a real socket bound in that gap) costs frames without a
+    pose, not an exception out of ``sample``; once the port is free the tracker is heard."""
+    from lightamp.tracking import opentrack
+
+    thieves = []
+    real_bind = opentrack._bind_udp
+
+    def port_taken_in_the_gap(host, port, buffer):
+        if not thieves:
+            thief = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            thief.bind((host, port))
+            thieves.append(thief)
+        return real_bind(host, port, buffer)
+
+    with OpenTrackReceiver("127.0.0.1", 0, sender_timeout_s=0.1) as rx, udp() as tracker:
+        address = rx.address
+        tracker.sendto(head(0.0), address)
+        assert arrived(rx)
+        assert rx.sample(0.0) is not None
+        monkeypatch.setattr(opentrack, "_bind_udp", port_taken_in_the_gap)
+        time.sleep(0.15)
+        assert rx.sample(0.2) is None and rx.unbound is not None     # no exception
+        assert rx.sample(0.3) is None and rx.unbound is not None     # still taken
+        thieves[0].close()
+        assert rx.sample(0.4) is None and rx.unbound is None         # bound again
+        assert rx.address == address
+        tracker.sendto(head(3.0), address)
+        assert arrived(rx)
+        assert is_head(rx.sample(0.5), 3.0, 0.5)
+
+
 def test_a_sender_that_keeps_sending_stays_followed():
     with OpenTrackReceiver("127.0.0.1", 0, sender_timeout_s=0.2) as rx, udp() as tracker, \
             udp() as other:

@@ -291,6 +291,9 @@ class OpenTrackReceiver:
         #: The sender being followed (its address), or ``None`` while any is taken.
         self.sender: tuple[str, int] | None = None
         self._heard = 0.0                 # when the followed sender was last heard
+        #: Why the socket is not bound now (its port taken while a silent sender was let
+        #: go: :meth:`sample` binds again each call), or ``None``.
+        self.unbound: str | None = None
         self._mixed = True                # the queue may hold others' datagrams
         self._senders: list[tuple[str, int] | None] = [None] * max_datagrams_per_sample
         self.origin = o
@@ -426,13 +429,28 @@ class OpenTrackReceiver:
                  _fmt_addr(self.sender), self.sender_timeout_s)
         self._sock.close()
         self.sender, self._mixed = None, True
-        self._sock = _bind_udp(self.address[0], self.address[1], self._recv_buffer_bytes)
+        self._rebind()
+
+    def _rebind(self) -> bool:
+        """Bind the fresh socket of :meth:`_release`; ``False`` while the port is taken
+        (another program bound it in between): said once, tried again each sample."""
+        try:
+            self._sock = _bind_udp(self.address[0], self.address[1], self._recv_buffer_bytes)
+        except OSError as exc:
+            if self.unbound is None:
+                log.warning("OpenTrack: %s; trying again each frame", exc)
+            self.unbound = str(exc)
+            return False
+        self.unbound = None
+        return True
 
     def sample(self, t: float) -> Pose | None:
         """Drain the socket; the newest good datagram as a pose stamped ``t``, or ``None``."""
         now = time.monotonic()
         if self.sender is not None and now - self._heard > self.sender_timeout_s:
             self._release()
+        if self.unbound is not None and not self._rebind():
+            return None
         mixed = self._mixed
         n = self._drain()
         if n == 0:
