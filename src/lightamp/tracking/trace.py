@@ -199,7 +199,7 @@ _BOM = b"\xef\xbb\xbf"
 #: The bytes of plain decimal rows: anything else (letters, quotes, '#', tabs, '_', non-
 #: ASCII) sends the file to the careful reader, which decides and names why.
 _PLAIN = b"0123456789.+-eE, \r\n"
-_PLAIN_BUT_COMMAS = _PLAIN.replace(b",", b"")
+_COMMA = ord(",")
 
 
 def _find_header(path: Path) -> tuple[int, list[str], int] | None:
@@ -245,11 +245,9 @@ def _fast_arrays(path: Path, offset: int, index: dict[str, int], encoding: Encod
             chunk += f.readline()                  # whole lines only
             if not chunk.endswith(b"\n"):
                 chunk += b"\n"
-            # one pass: what is left without the plain bytes must be commas only (else a
-            # byte that is not plain decimal text), and their count checks the rows below
-            commas = chunk.translate(None, _PLAIN_BUT_COMMAS)
-            if commas.strip(b","):
+            if chunk.translate(None, _PLAIN):      # a byte that is not plain decimal text
                 return None
+            commas = int(np.count_nonzero(np.frombuffer(chunk, np.uint8) == _COMMA))
             if chunk.isspace():
                 continue
             try:
@@ -263,13 +261,13 @@ def _fast_arrays(path: Path, offset: int, index: dict[str, int], encoding: Encod
                 return None
             # pandas refuses longer lines and fills shorter ones with NaN: with as many
             # commas as the rows need, every line had exactly `columns` cells
-            if len(commas) != len(rows) * (columns - 1):
+            if commas != len(rows) * (columns - 1):
                 return None
             if out is None or n + len(rows) > len(out):
                 # room for the rest of the file at this chunk's bytes per row (+5 %)
                 rest = (size - f.tell()) * len(rows) / len(chunk)
                 out = _grown(out, n + len(rows) + int(rest * 1.05) + 1024)
-            del chunk, commas
+            del chunk
             if not _convert(rows, index, encoding, has_gaze_cols, out, n):
                 return None
             n += len(rows)
