@@ -26,7 +26,7 @@ by the next run.
 from __future__ import annotations
 
 import csv
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -158,13 +158,16 @@ def _row(state: FrameState, scenario: HelicopterScenario, metrics: dict[str, flo
     }
 
 
-def _write_csv(rows: list[dict[str, float]], path: Path) -> None:
+def write_metrics(rows: list[dict[str, float]], path: Path,
+                  columns: Sequence[str] = CSV_COLUMNS) -> None:
+    """The metric rows as CSV: ``columns`` in order, counters as integers, the rest as
+    exact floats."""
     with path.open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
-        w.writerow(CSV_COLUMNS)
+        w.writerow(columns)
         for r in rows:
             w.writerow([r[k] if k in ("frame", "governor_limiting") else repr(float(r[k]))
-                        for k in CSV_COLUMNS])
+                        for k in columns])
 
 
 def flash_report(scenario: HelicopterScenario) -> tuple[FlashAnalyser, FlashReport]:
@@ -310,7 +313,7 @@ def run_demo(config: ScenarioConfig, out_dir: Path, *, progress: bool = True,
                 if report is not None:
                     reports[label] = report
         with writing(out_dir / CSV_FILE):
-            _write_csv(rows, stage / CSV_FILE)
+            write_metrics(rows, stage / CSV_FILE)
         with writing(out_dir / PLOT):
             plot_metrics(rows, stage / PLOT, fovea_deg=config.viewer.fovea)
         if reports:

@@ -22,7 +22,6 @@ runs in ``out_dir`` are kept.
 
 from __future__ import annotations
 
-import csv
 import math
 from os import PathLike
 from pathlib import Path
@@ -38,7 +37,7 @@ from lightamp.tools.figure import compose_panels, save_image
 from lightamp.tools.plots import plot_metrics
 
 from .config import ScenarioConfig
-from .demo import _display, make_renderer, render_video
+from .demo import _display, make_renderer, render_video, write_metrics
 from .motion import look_quat
 from .outputs import output_set, writing
 from .user_scene import UserScenario, build_user_scenario
@@ -128,15 +127,6 @@ def _video(scenario: UserScenario, renderer, path: Path, *, stereo: bool,  # noq
                         progress=progress, row=row)
 
 
-def _write_csv(rows: list[dict[str, float]], columns: list[str], path: Path) -> None:
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(columns)
-        for r in rows:
-            w.writerow([r[k] if k in ("frame", "governor_limiting") else repr(float(r[k]))
-                        for k in columns])
-
-
 def run_user_demo(config: ScenarioConfig, scene_path: str | PathLike[str], out_dir: Path, *,
                   scale: float = 1.0, progress: bool = True, stereo: bool | None = None,
                   pose_source=None) -> list[Path]:  # noqa: ANN001 - any pose source
@@ -160,7 +150,7 @@ def run_user_demo(config: ScenarioConfig, scene_path: str | PathLike[str], out_d
                 rows = _video(scenario, renderer, stage / video, stereo=stereo,
                               pose_source=pose_source, progress=progress)
         with writing(out_dir / table):
-            _write_csv(rows, [*HEAD_COLUMNS, *light_columns(scenario)], stage / table)
+            write_metrics(rows, stage / table, [*HEAD_COLUMNS, *light_columns(scenario)])
         with writing(out_dir / plot):
             plot_metrics(rows, stage / plot, fovea_deg=config.viewer.fovea,
                          title=f"{Path(scene_path).name}: amplification over time")
