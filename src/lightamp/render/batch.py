@@ -13,7 +13,7 @@ same float32 inputs, so the image is the same as drawing mesh by mesh; the draw 
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Protocol
 
 import moderngl
 import numpy as np
@@ -27,6 +27,28 @@ _DRAW_FORMAT = "16f 9f 1f/i"
 _DRAW_NAMES = ("in_model_view", "in_normal_matrix", "in_material")
 #: GL version with glMultiDrawElementsIndirect (and ``baseInstance`` honoured in it).
 GL_NEEDED = 430
+
+
+class DrawMatrices(Protocol):
+    """One view's matrices of the mesh nodes it draws (``index``: those nodes among the
+    frame's; the renderer computes them for every view of a frame at once)."""
+
+    index: NDArray[np.intp]
+
+    @property
+    def model_views(self) -> NDArray[np.float64]:
+        """``(K, 4, 4)`` model-view matrices."""
+        ...
+
+    @property
+    def normal_matrices(self) -> NDArray[np.float64]:
+        """``(K, 3, 3)`` normal matrices."""
+        ...
+
+    def per_draw(self, slots: NDArray[np.float64] | None) -> NDArray[np.float32]:
+        """``(K, DRAW_FLOATS)`` per-draw rows, with every node's material ``slots``
+        (``(M,)``, or ``None``: 0)."""
+        ...
 
 
 class MeshBatch:
@@ -92,25 +114,31 @@ class MeshBatch:
         return obj
 
     def draw(self, prog: moderngl.Program, rows: NDArray[np.intp],
-             model_views: NDArray[np.float64],
+             model_views: NDArray[np.float64] | None = None,
              normal_matrices: NDArray[np.float64] | None = None,
-             slots: NDArray[np.float64] | None = None) -> int:
+             slots: NDArray[np.float64] | None = None, *,
+             per_draw: NDArray[np.float32] | None = None) -> int:
         """Draw the batch's ``rows`` (in this order) with ``prog`` (compiled with
         ``BATCHED``), one command per row: ``model_views`` ``(N, 4, 4)``, and where the
         program reads them ``normal_matrices`` ``(N, 3, 3)`` and material ``slots``
-        ``(N,)``. Returns the number of GL draw calls (1, or 0 for no rows)."""
+        ``(N,)``; or their ``per_draw`` rows ``(N, DRAW_FLOATS)`` float32, made already.
+        Returns the number of GL draw calls (1, or 0 for no rows)."""
         n = len(rows)
         if n == 0:
             return 0
-        per_draw = np.zeros((n, DRAW_FLOATS), np.float32)
-        per_draw[:, :16] = np.asarray(model_views, np.float32).transpose(0, 2, 1).reshape(n, 16)
-        if normal_matrices is not None:
-            per_draw[:, 16:25] = np.asarray(normal_matrices, np.float32).transpose(
-                0, 2, 1).reshape(n, 9)
-        if slots is not None:
-            per_draw[:, 25] = slots
-        self._draws = self._fit(self._draws, per_draw.nbytes)
-        self._draws.write(per_draw.tobytes())
+        if per_draw is None:
+            assert model_views is not None
+            per_draw = np.zeros((n, DRAW_FLOATS), np.float32)
+            per_draw[:, :16] = np.asarray(model_views, np.float32).transpose(
+                0, 2, 1).reshape(n, 16)
+            if normal_matrices is not None:
+                per_draw[:, 16:25] = np.asarray(normal_matrices, np.float32).transpose(
+                    0, 2, 1).reshape(n, 9)
+            if slots is not None:
+                per_draw[:, 25] = slots
+        data = per_draw.tobytes()
+        self._draws = self._fit(self._draws, len(data))
+        self._draws.write(data)
         key = rows.tobytes()
         if key != self._commands_for:     # (the same rows: the buffer holds their commands)
             commands = np.empty((n, 5), np.uint32)

@@ -5,14 +5,14 @@ from __future__ import annotations
 import math
 import struct
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import moderngl
 import numpy as np
 from numpy.typing import NDArray
 
 from ..core.lights import SpotLight
-from ..core.transforms import gl_bytes, look_rotation
+from ..core.transforms import gl_bytes_each, look_rotation
 from ..scene.geometry import Mesh, cone
 from .context import build_program
 from .lightpack import FrameLights
@@ -97,17 +97,13 @@ class BeamPass:
             lamp = self._lamps[id(light)] = _Lamp(light, key, beam_strength, glow_strength)
         return lamp
 
-    def draw(self, fbo: moderngl.Framebuffer, pack: FrameLights, view: NDArray[np.float64],
-             proj: bytes, *, beams: bool, glow: bool, beam_strength: float,
-             glow_size: float, glow_strength: float) -> int:
-        """Add the beams and/or glows of ``pack.beams`` to ``fbo`` (depth-tested, no depth
-        writes); returns the draw count. Strengths are per unit of ``effective / base``."""
-        ctx = self.ctx
-        ctx.enable(moderngl.BLEND)
-        ctx.blend_func = moderngl.ONE, moderngl.ONE
-        ctx.blend_equation = moderngl.FUNC_ADD
-        fbo.depth_mask = False
-        draws = 0
+    def uniforms(self, pack: FrameLights, views: NDArray[np.float64], *,
+                 beam_strength: float, glow_strength: float) -> list[list[_LampDraw]]:
+        """Per view of ``views`` ``(E, 4, 4)`` (a frame's view matrices) what each lit beam
+        lamp of ``pack.beams`` writes into the beam and glow programs, every view's
+        matrices in one product per lamp (the same values as view by view)."""
+        out: list[list[_LampDraw]] = [[] for _ in views]
+        rotations = views[:, :3, :3]
         for node, ratio in pack.beams:
             if ratio <= 0:
                 continue
@@ -115,26 +111,59 @@ class BeamPass:
             assert isinstance(light, SpotLight) and light.beam is not None
             lamp = self._lamp(light, beam_strength, glow_strength)
             ratio_bytes = struct.pack("f", ratio)
+            model_views = gl_bytes_each(views @ lamp.model)
+            normals = gl_bytes_each(rotations @ lamp.normal)
+            centers = (rotations @ lamp.position + views[:, :3, 3]).tolist()
+            for k, center in enumerate(centers):
+                out[k].append(_LampDraw(model_views[k], normals[k], lamp.beam_color_bytes,
+                                        lamp.glow_color_bytes, ratio_bytes,
+                                        struct.pack("3f", *center) if center[2] < -1e-6
+                                        else None))
+        return out
+
+    def draw(self, fbo: moderngl.Framebuffer, lamps: list[_LampDraw], proj: bytes, *,
+             beams: bool, glow: bool, glow_size: float) -> int:
+        """Add the beams and/or glows of ``lamps`` (one view's :meth:`uniforms`) to
+        ``fbo`` (depth-tested, no depth writes); returns the draw count."""
+        ctx = self.ctx
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE
+        ctx.blend_equation = moderngl.FUNC_ADD
+        fbo.depth_mask = False
+        draws = 0
+        size = struct.pack("f", glow_size)
+        for lamp in lamps:
             if beams:
                 u = self._beam_u
-                u["u_model_view"].write(gl_bytes(view @ lamp.model))
+                u["u_model_view"].write(lamp.model_view)
                 u["u_projection"].write(proj)
-                u["u_normal_matrix"].write(gl_bytes(view[:3, :3] @ lamp.normal))
-                u["u_color"].write(lamp.beam_color_bytes)
-                u["u_ratio"].write(ratio_bytes)
+                u["u_normal_matrix"].write(lamp.normal_matrix)
+                u["u_color"].write(lamp.beam_color)
+                u["u_ratio"].write(lamp.ratio)
                 self._beam_vao.render(moderngl.TRIANGLES)
                 draws += 1
-            if glow and glow_size > 0:
-                center = (view[:3, :3] @ lamp.position + view[:3, 3]).tolist()
-                if center[2] < -1e-6:  # in front of the eye
-                    g = self._glow_u
-                    g["u_center"].write(struct.pack("3f", *center))
-                    g["u_size"].write(struct.pack("f", glow_size))
-                    g["u_projection"].write(proj)
-                    g["u_color"].write(lamp.glow_color_bytes)
-                    g["u_ratio"].write(ratio_bytes)
-                    self._glow_vao.render(moderngl.TRIANGLE_STRIP)
-                    draws += 1
+            if glow and glow_size > 0 and lamp.center is not None:   # in front of the eye
+                g = self._glow_u
+                g["u_center"].write(lamp.center)
+                g["u_size"].write(size)
+                g["u_projection"].write(proj)
+                g["u_color"].write(lamp.glow_color)
+                g["u_ratio"].write(lamp.ratio)
+                self._glow_vao.render(moderngl.TRIANGLE_STRIP)
+                draws += 1
         fbo.depth_mask = True
         ctx.disable(moderngl.BLEND)
         return draws
+
+
+class _LampDraw(NamedTuple):
+    """One lamp's beam and glow uniforms in one view, as bytes: the cone's model-view and
+    normal matrix, the colours, ``effective / base``, the glow's eye-space centre
+    (``None``: not in front of the eye)."""
+
+    model_view: bytes
+    normal_matrix: bytes
+    beam_color: bytes
+    glow_color: bytes
+    ratio: bytes
+    center: bytes | None

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from ..core.transforms import gl_bytes_each
 from ..scene.nodes import MeshNode
-from .batch import MeshBatch
+from .batch import DrawMatrices, MeshBatch
 from .context import build_program
 from .gpu_cache import GpuCache
 from .tiling import TileLists, TileSurfaces
@@ -121,15 +121,16 @@ class DeferredPass:
             self._gbuffers[texels] = fbo
         return fbo
 
-    def gbuffer_pass(self, meshes: list[MeshNode], slots: list[int],
-                     model_views: NDArray[np.float64], normal_matrices: NDArray[np.float64],
-                     proj: bytes, batch: MeshBatch | None = None,
+    def gbuffer_pass(self, meshes: list[MeshNode], eye: DrawMatrices,
+                     slots: NDArray[np.float64], proj: bytes, batch: MeshBatch | None = None,
                      rows: NDArray[np.intp] | None = None, *,
                      texels: bool | None = None) -> int:
         """Draw the meshes into the G-buffer and the depth buffer (cleared by the caller;
         the G-buffer's targets are not cleared: see the module notes); returns the draw
-        calls made. With a ``batch`` and the meshes' ``rows`` in it, meshes without a
-        texture are drawn in one call. ``texels``: whether one is textured, if known."""
+        calls made. ``eye``: the view's matrices of ``meshes``, ``slots``: every node's
+        material slot (``(M,)``, ``eye.index`` picks the drawn ones'). With a ``batch``
+        and the meshes' ``rows`` in it, meshes without a texture are drawn in one call.
+        ``texels``: whether one is textured, if known."""
         if texels is None:
             texels = any(node.material.texture is not None for node in meshes)
         fbo = self._gbuffer(texels)
@@ -137,11 +138,13 @@ class DeferredPass:
         if batch is not None and rows is not None and not texels:
             prog = self._g_batched
             prog["u_projection"].write(proj)
-            return batch.draw(prog, rows, model_views, normal_matrices,
-                              np.asarray(slots, np.float64))
+            return batch.draw(prog, rows, per_draw=eye.per_draw(slots))
+        model_views, normal_matrices = eye.model_views, eye.normal_matrices
+        drawn_slots = slots[eye.index].tolist()
         uniforms: dict[int, tuple[Any, Any, Any]] = {}
         for node, mv, nm, slot in zip(meshes, gl_bytes_each(model_views),
-                                      gl_bytes_each(normal_matrices), slots, strict=True):
+                                      gl_bytes_each(normal_matrices), drawn_slots,
+                                      strict=True):
             textured = node.material.texture is not None
             prog = self._g_progs[(texels, textured)]
             if textured:

@@ -126,14 +126,16 @@ class GpuLightLists:
     def dispatch(self, out: moderngl.Buffer, lights: moderngl.Buffer, capacity: int,
                  first_slot: int, reach: NDArray[np.float32], projection: NDArray[np.float64],
                  width: int, height: int, tile: int, budget: float,
-                 depth: TileDepthPass | None, surfaces: Surfaces | None = None) -> None:
+                 depth: TileDepthPass | None, surfaces: Surfaces | None = None, *,
+                 lights_range: tuple[int, int] = (0, -1)) -> None:
         """Write the lists of one eye into ``out`` (then bindable as the Tiles block):
         ``lights`` holds the eye's Lights block (``capacity`` slots, positional ones from
         ``first_slot``), ``reach`` is :func:`~.tiling.light_reach`, ``tile`` the tile edge
         (a power-of-two multiple of ``depth``'s, whose reduction holds this eye's depth),
         ``budget`` :func:`~.tiling.gpu_budget`; with ``surfaces`` (deferred) the tiles'
         depths, materials and flat normals come from the G-buffer's pixels instead of
-        ``depth``."""
+        ``depth``; ``lights_range``: the eye's block's ``(offset, size)`` in ``lights``
+        (bytes; size −1: the rest of the buffer)."""
         ctx = self.ctx
         n = len(reach)
         tiles = (-(-width // tile), -(-height // tile))
@@ -157,7 +159,7 @@ class GpuLightLists:
             self._reach.orphan(len(data))
         self._reach.write(data)
         self._used.write(bytes(4))
-        lights.bind_to_uniform_block(0)
+        lights.bind_to_uniform_block(0, offset=lights_range[0], size=lights_range[1])
         out.bind_to_storage_buffer(1)
         self._used.bind_to_storage_buffer(2)
         self._reach.bind_to_storage_buffer(3)

@@ -338,13 +338,26 @@ def eye_space_block(lights: FrameLights, view: NDArray[np.float64], capacity: in
     :data:`LIGHT_DTYPE`, the first ``len(lights)`` filled in
     :meth:`FrameLights.block_order`, the geometry moved into eye space (a positional
     light's position, every direction; a member a kind lacks stays 0)."""
+    return eye_space_blocks(lights, np.asarray(view, np.float64)[None], capacity)
+
+
+def eye_space_blocks(lights: FrameLights, views: NDArray[np.float64], capacity: int,
+                     stride: int | None = None) -> bytes:
+    """:func:`eye_space_block` of every view matrix of ``views`` ``(E, 4, 4)`` in one
+    buffer, each eye's block ``stride`` bytes after the one before (default: the block's
+    size; larger for a buffer offset's alignment, the gap zero): one write for a stereo
+    frame, every eye's geometry moved in one product (the same values as eye by eye)."""
     records, _ = lights.world_records()
     n = len(records)
     if n > capacity:
         raise ValueError(f"{n} lights do not fit a block of {capacity}")
+    size = capacity * LIGHT_FLOATS
+    stride_floats = size if stride is None else stride // 4
+    if stride_floats < size or (stride is not None and stride % 4):
+        raise ValueError(f"a stride of {stride} bytes does not hold a block of {capacity}")
+    out = np.zeros((len(views), stride_floats), np.float32)
+    out[:, :n * LIGHT_FLOATS] = records.reshape(1, -1)
     world, dest = lights.world_geometry()
-    block = np.zeros((capacity, LIGHT_FLOATS), np.float32)
-    block[:n] = records
     if len(dest):
-        block.reshape(-1)[dest] = world @ view[:3].T
-    return block.tobytes()
+        out[:, dest] = world @ views[:, :3].transpose(0, 2, 1)
+    return out.tobytes()

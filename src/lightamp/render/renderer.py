@@ -26,7 +26,7 @@ from ..core.transforms import boxes_in_frustum, gl_bytes, gl_bytes_each
 from ..core.view import View
 from ..scene.material import Material
 from ..scene.nodes import MeshNode, Node, Scene
-from .batch import MeshBatch
+from .batch import DRAW_FLOATS, MeshBatch
 from .beams import BeamPass
 from .context import RenderError, build_program, create_headless_context
 from .culling import GpuLists, lists_on_gpu, strategy
@@ -35,7 +35,7 @@ from .depth import TileDepthPass, coarser_depth, depth_prepass
 from .gpu_cache import GpuCache
 from .gpu_lists import SURFACES_FROM_LIGHTS, GpuLightLists, Surfaces, gpu_lists_available
 from .heap import keep_freed_heap
-from .lightpack import LIGHT_BYTES, SHADER_INCLUDES, FrameLights, eye_space_block, pack_lights
+from .lightpack import LIGHT_BYTES, SHADER_INCLUDES, FrameLights, eye_space_blocks, pack_lights
 from .options import RenderOptions
 from .target import Target, view_viewport
 from .tiling import (
@@ -94,8 +94,13 @@ class _SceneDraw:
         #: Per mesh node: whether its material has a texture.
         self.textured = np.fromiter((m.texture is not None for m in self.materials), bool,
                                     len(self.materials))
+        #: Per mesh node what program the batched forward pass draws it with: -1
+        #: textured (drawn alone), else whether its material is specular.
+        self.kinds = np.fromiter((-1 if m.texture is not None else int(any(m.specular))
+                                  for m in self.materials), np.intp, len(self.materials))
         self._boxes: NDArray[np.float64] | None = None
         self._normals: NDArray[np.float64] | None = None
+        self._wide: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
         self._surfaces: list[tuple[Any, Any, Any]] | None = None
         self._rows: tuple[NDArray[np.intp] | None, int] | None = None
         self._slots: tuple[list[int] | None, NDArray[np.float64] | None] | None = None
@@ -144,6 +149,18 @@ class _SceneDraw:
         return self._normals
 
     @property
+    def wide(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The world matrices side by side, ``(4, 4M)`` (row ``i`` of mesh ``m`` at
+        columns ``4m…4m+3``), and the world normal matrices likewise, ``(3, 3M)``: every
+        view's model-view (normal) matrices are then one product (:class:`_Eyes`)."""
+        if self._wide is None:
+            m = len(self.meshes)
+            self._wide = (
+                np.ascontiguousarray(self.worlds.transpose(1, 0, 2).reshape(4, 4 * m)),
+                np.ascontiguousarray(self.normals.transpose(1, 0, 2).reshape(3, 3 * m)))
+        return self._wide
+
+    @property
     def surfaces(self) -> list[tuple[Any, Any, Any]]:
         if self._surfaces is None:
             self._surfaces = self.renderer._surfaces(self.meshes, self.worlds, self.boxes)
@@ -189,8 +206,95 @@ class _Shown:
         unique = {id(n.material): n.material for n in self.meshes}.values()
         cols = np.array([(*m.ambient, *m.diffuse, *m.specular) for m in unique], np.float64)
         self.colour_max = cols.max(axis=0) if len(cols) else None
-        #: The nodes' world normal matrices (:attr:`_SceneDraw.normals`), ``(K, 3, 3)``.
-        self.normals = draw.normals[self.index]
+        self._draw = draw
+        self._runs: list[tuple[int, int, bool | None]] | None = None
+
+    @property
+    def runs(self) -> list[tuple[int, int, bool | None]]:
+        """The forward pass's runs ``(lo, hi, specular)`` of consecutive nodes that one
+        batched program draws (``specular``: its variant; ``None``: a textured node,
+        drawn alone), in draw order."""
+        if self._runs is None:
+            kind = self._draw.kinds[self.index]
+            cuts = (np.flatnonzero(kind[1:] != kind[:-1]) + 1).tolist()
+            self._runs = [(lo, hi, None if kind[lo] < 0 else bool(kind[lo]))
+                          for lo, hi in zip([0, *cuts], [*cuts, len(kind)], strict=True)]
+        return self._runs
+
+
+class _Eyes:
+    """What the views of one frame share, computed for all of them at once: their view
+    matrices ``(E, 4, 4)``; every mesh node's model-view and normal matrix in every view
+    (one product each); the batch's per-draw rows (:data:`~.batch.DRAW_FLOATS` float32:
+    model-view and normal matrix column-major, material slot) of every view; the Lights
+    blocks of every view (one buffer write) and the beams' uniforms. The products give the
+    values eye by eye products give, bit for bit."""
+
+    def __init__(self, draw: _SceneDraw, views: NDArray[np.float64]) -> None:
+        self.draw, self.views = draw, views
+        self._mv: NDArray[np.float64] | None = None
+        self._nm: NDArray[np.float64] | None = None
+        self._table: tuple[NDArray[np.float64] | None, NDArray[np.float32]] | None = None
+        #: ``(capacity, stride)`` → every view's Lights block (:func:`eye_space_blocks`).
+        self.light_blocks: dict[tuple[int, int], bytes] = {}
+        #: The beams' per-view uniforms (:meth:`BeamPass.uniforms`), once made.
+        self.beams: list[Any] | None = None
+
+    @property
+    def model_views(self) -> NDArray[np.float64]:
+        """``(E, 4, M, 4)``: view ``e``'s model-view matrix of mesh ``m`` is ``[e, :, m]``."""
+        if self._mv is None:
+            e, m = len(self.views), len(self.draw.meshes)
+            self._mv = (self.views.reshape(4 * e, 4) @ self.draw.wide[0]).reshape(e, 4, m, 4)
+        return self._mv
+
+    @property
+    def normal_matrices(self) -> NDArray[np.float64]:
+        """``(E, 3, M, 3)``: each view's rigid rotation times each mesh node's world normal
+        matrix (``(R·M)⁻ᵀ = R·M⁻ᵀ``), laid out as :attr:`model_views`."""
+        if self._nm is None:
+            e, m = len(self.views), len(self.draw.meshes)
+            rotations = np.ascontiguousarray(self.views[:, :3, :3]).reshape(3 * e, 3)
+            self._nm = (rotations @ self.draw.wide[1]).reshape(e, 3, m, 3)
+        return self._nm
+
+    def per_draw(self, slots: NDArray[np.float64] | None) -> NDArray[np.float32]:
+        """``(E, M, DRAW_FLOATS)``: every view's per-draw rows of every mesh node, with the
+        material ``slots`` ``(M,)`` (0 for ``None``)."""
+        if self._table is None or self._table[0] is not slots:
+            e, m = len(self.views), len(self.draw.meshes)
+            table = np.empty((e, m, DRAW_FLOATS), np.float32)
+            table[:, :, :16] = self.model_views.transpose(0, 2, 3, 1).reshape(e, m, 16)
+            table[:, :, 16:25] = self.normal_matrices.transpose(0, 2, 3, 1).reshape(e, m, 9)
+            table[:, :, 25] = 0.0 if slots is None else slots
+            self._table = slots, table
+        return self._table[1]
+
+
+class _Eye:
+    """One view of a frame: its projection and view matrix, the mesh nodes in its view
+    volume (``index``, into the frame's meshes) and its place ``k`` in the frame's
+    :class:`_Eyes`; the drawn nodes' matrices as the passes take them."""
+
+    def __init__(self, eyes: _Eyes, k: int, projection: NDArray[np.float64],
+                 index: NDArray[np.intp]) -> None:
+        self.eyes, self.k, self.projection, self.index = eyes, k, projection, index
+        self.view = eyes.views[k]
+
+    @property
+    def model_views(self) -> NDArray[np.float64]:
+        """``(K, 4, 4)``: the drawn nodes' model-view matrices."""
+        return self.eyes.model_views[self.k][:, self.index].transpose(1, 0, 2)
+
+    @property
+    def normal_matrices(self) -> NDArray[np.float64]:
+        """``(K, 3, 3)``: the drawn nodes' normal matrices."""
+        return self.eyes.normal_matrices[self.k][:, self.index].transpose(1, 0, 2)
+
+    def per_draw(self, slots: NDArray[np.float64] | None) -> NDArray[np.float32]:
+        """``(K, DRAW_FLOATS)``: the drawn nodes' per-draw rows (``slots``: every node's
+        material slot, or ``None``)."""
+        return self.eyes.per_draw(slots)[self.k][self.index]
 
 
 class _Frame:
@@ -387,6 +491,8 @@ class Renderer:
         self._lit: dict[tuple[Any, ...], moderngl.Program] = {}
         self._ubo: moderngl.Buffer | None = None
         self._ubo_capacity = 0
+        self._ubo_holds: _Eyes | None = None    # whose Lights blocks the buffer holds
+        self._lists_hold: TileLists | None = None   # the lists the Tiles block holds
         self._last_draw: tuple[Scene, tuple[Any, ...], _SceneDraw] | None = None
         self._projections: dict[bytes, tuple[bytes, Any, bool]] = {}
         self._every_last: tuple[tuple[Any, ...], tuple[TileSurfaces, TileLists]] | None = None
@@ -445,6 +551,7 @@ class Renderer:
         if ctx.version_code < 330:
             raise RenderError(f"OpenGL 3.3 is needed, this context has {ctx.version_code}")
         self.max_lights = min(1024, int(ctx.info["GL_MAX_UNIFORM_BLOCK_SIZE"]) // LIGHT_BYTES)
+        self._ubo_align = max(4, int(ctx.info.get("GL_UNIFORM_BUFFER_OFFSET_ALIGNMENT", 256)))
         self._check_limits(ctx)
         size = (self.width, self.height)
         dtype = "f1" if self.mode == "ldr" else "f4"
@@ -551,14 +658,34 @@ class Renderer:
             self.stats["shader_builds"] += 1
         return prog
 
-    def _light_buffers(self, capacity: int) -> None:
-        """(Re)allocate the Lights block for ``capacity``."""
-        if self._ubo_capacity == capacity and self._ubo is not None:
+    def _light_buffers(self, capacity: int, eyes: int = 1) -> None:
+        """(Re)allocate the Lights buffer for ``capacity`` slots and ``eyes`` blocks (at
+        least two: a stereo frame's)."""
+        size = max(2, eyes) * self._block_stride(capacity)
+        if self._ubo_capacity == capacity and self._ubo is not None and self._ubo.size >= size:
             return
         if self._ubo is not None:
             self._ubo.release()
-        self._ubo = self.ctx.buffer(reserve=capacity * LIGHT_BYTES, dynamic=True)
+        self._ubo = self.ctx.buffer(reserve=size, dynamic=True)
         self._ubo_capacity = capacity
+        self._ubo_holds = None
+
+    def _block_stride(self, capacity: int) -> int:
+        """Bytes from one eye's Lights block to the next in the buffer: the block's size
+        rounded up to the GL's uniform-buffer offset alignment."""
+        align = self._ubo_align
+        return -(-capacity * LIGHT_BYTES // align) * align
+
+    def _write_light_blocks(self, pack: FrameLights, eye: _Eye, capacity: int
+                            ) -> tuple[int, int]:
+        """Every view's Lights block in one write (on the frame's first eye); this eye's
+        ``(offset, size)`` in the buffer."""
+        assert self._ubo is not None
+        stride = self._block_stride(capacity)
+        if self._ubo_holds is not eye.eyes:
+            self._ubo.write(eye_space_blocks(pack, eye.eyes.views, capacity, stride))
+            self._ubo_holds = eye.eyes
+        return eye.k * stride, capacity * LIGHT_BYTES
 
     def _prepass_applies(self, work: _Frame, perspective: bool) -> bool:
         if not (self.depth_prepass and work.per_tile and self.samples == 0):
@@ -616,14 +743,16 @@ class Renderer:
                                 error=self.cull_error, bracket=bracket,
                                 cull=True, depth=depth, surfaces=covers)
 
-    def _upload_lights(self, pack: FrameLights, view: NDArray[np.float64], capacity: int,
+    def _upload_lights(self, pack: FrameLights, eye: _Eye, capacity: int,
                        tiles: TileLists) -> None:
-        """Write this eye's Lights block and tile lists, bind both."""
+        """Bind this eye's Lights block (every eye's written on the first) and write and
+        bind the tile lists."""
         assert self._ubo is not None
-        self._ubo.write(eye_space_block(pack, view, capacity))
-        self._ubo.bind_to_uniform_block(0)
-        if tiles is not self.last_tiles:     # (the same lists: the block holds them)
+        offset, size = self._write_light_blocks(pack, eye, capacity)
+        self._ubo.bind_to_uniform_block(0, offset=offset, size=size)
+        if tiles is not self._lists_hold:    # (the same lists: the block holds them)
             self._lists.write(tiles.block_words().tobytes())
+            self._lists_hold = tiles
             self._tile_lights = float(tiles.counts.mean()) if tiles.counts.size else 0.0
         self._lists.bind_to_uniform_block(1)
         self.last_tiles = tiles
@@ -651,21 +780,23 @@ class Renderer:
         last[2].touch()
         return last[2]
 
-    def _eyes(self, work: _Frame, views: tuple[View, ...]
-              ) -> list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]]:
+    def _eyes(self, work: _Frame, views: tuple[View, ...]) -> list[_Eye]:
         """Per view its projection, view matrix and the mesh nodes in its view volume
         (indices into the frame's meshes), the frustum test of every view in one pass."""
-        mats = [(v.projection(), v.view_matrix()) for v in views]
-        if not self.frustum_culling or not mats:
+        if not views:
+            return []
+        projections = [v.projection() for v in views]
+        stack = _Eyes(work.draw, np.stack([v.view_matrix() for v in views]))
+        if not self.frustum_culling:
             every = np.arange(len(work.meshes))
-            return [(p, v, every) for p, v in mats]
-        inside = boxes_in_frustum(work.boxes, np.stack([p @ v for p, v in mats]))
-        return [(p, v, np.flatnonzero(row)) for (p, v), row in zip(mats, inside, strict=True)]
+            return [_Eye(stack, k, p, every) for k, p in enumerate(projections)]
+        inside = boxes_in_frustum(work.boxes, np.stack(projections) @ stack.views)
+        return [_Eye(stack, k, p, np.flatnonzero(row))
+                for k, (p, row) in enumerate(zip(projections, inside, strict=True))]
 
     def _draw(self, work: _Frame, view: View,
               flat: tuple[float, float, float] | None = None,
-              eye: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]
-              | None = None) -> None:
+              eye: _Eye | None = None) -> None:
         """Draw one view of ``work`` (lit, or in the flat colour ``flat``); ``eye``: the
         view's :meth:`_eyes` entry, if made."""
         if not isinstance(view, View):
@@ -682,45 +813,49 @@ class Renderer:
         fbo.clear(*bg, 1.0, depth=1.0)
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         ctx.enable(moderngl.DEPTH_TEST)
-        projection, view, index = self._eyes(work, (view,))[0] if eye is None else eye
-        proj = self._projection(projection)[0]
+        if eye is None:
+            eye = self._eyes(work, (view,))[0]
+        index = eye.index
+        proj = self._projection(eye.projection)[0]
         shown = work.draw.shown(index)
         meshes = shown.meshes
-        model_views = view @ work.worlds[index]
         if flat is not None:
             rows = work.rows
             prog = self._flat_prog if rows is None else self._flat_batched
             prog["u_color"].value = flat
             prog["u_projection"].write(proj)
             if rows is not None:
-                draws = self._batch.draw(prog, rows[index], model_views)
+                draws = self._batch.draw(prog, rows[index], per_draw=eye.per_draw(None))
             else:
                 u_model_view = prog["u_model_view"]
-                for node, mv in zip(meshes, gl_bytes_each(model_views), strict=True):
+                for node, mv in zip(meshes, gl_bytes_each(eye.model_views), strict=True):
                     u_model_view.write(mv)
                     self._cache.vao(prog, node.mesh).render(moderngl.TRIANGLES)
                 draws = len(meshes)
         else:
-            draws = self._draw_lit(work, shown, model_views, view, projection)
+            draws = self._draw_lit(work, shown, eye)
             if (self.beams or self.glow) and pack.beams:
+                eyes = eye.eyes
+                if eyes.beams is None:
+                    eyes.beams = self._beam_pass.uniforms(
+                        pack, eyes.views, beam_strength=self.beam_strength,
+                        glow_strength=self.glow_strength)
                 draws += self._beam_pass.draw(
-                    fbo, pack, view, proj, beams=self.beams, glow=self.glow,
-                    beam_strength=self.beam_strength, glow_size=self.glow_size,
-                    glow_strength=self.glow_strength)
+                    fbo, eyes.beams[eye.k], proj, beams=self.beams, glow=self.glow,
+                    glow_size=self.glow_size)
         self.stats["draws"] = draws
         self.stats["meshes"] = len(meshes)
         if frame % _EVICT_EVERY == 0:
             self._cache.evict(_EVICT_AFTER)
 
-    def _draw_lit(self, work: _Frame, visible: _Shown, model_views: NDArray[np.float64],
-                  view: NDArray[np.float64], projection: NDArray[np.float64]) -> int:
+    def _draw_lit(self, work: _Frame, visible: _Shown, eye: _Eye) -> int:
         """Lights, lists and the lit meshes (deferred or forward); returns the draw count."""
         pack, ambient = work.pack, work.ambient
         meshes, shown = visible.meshes, visible.index
+        view, projection = eye.view, eye.projection
         capacity = self._capacity(len(pack))
-        self._light_buffers(capacity)
+        self._light_buffers(capacity, len(eye.eyes.views))
         proj, rays, perspective = self._projection(projection)
-        normal_matrices = view[:3, :3] @ visible.normals   # a view is rigid: R⁻ᵀ = R
         tile = self.tile_size
         # Tile heads and offsets (two words a tile) may fill at most half the Tiles block:
         # at a headset's resolution 16 px tiles would not fit even with empty lists.
@@ -748,7 +883,7 @@ class Renderer:
         deferred = (self.deferred and self.samples == 0 and bool(meshes)
                     and rays is not None and busy(DEFERRED_FROM_LIGHTS))
         every_slot = work.slots() if deferred else None
-        slots = None if every_slot is None else work.draw.slot_values()[shown]  # type: ignore[index]
+        slots = None if every_slot is None else work.draw.slot_values()
         # Depth ranges: free with the G-buffer; in forward shading they cost a depth
         # pre-pass, which pays when the lists are long.
         prepass = self._prepass_applies(work, perspective) and (
@@ -758,10 +893,9 @@ class Renderer:
         g_draws = 0
         if slots is not None:
             rows = work.rows
-            g_draws = self._deferred_pass.gbuffer_pass(meshes, slots, model_views, normal_matrices,
-                                             proj, self._batch,
-                                             None if rows is None else rows[shown],
-                                             texels=visible.texels)
+            g_draws = self._deferred_pass.gbuffer_pass(meshes, eye, slots, proj, self._batch,
+                                                       None if rows is None else rows[shown],
+                                                       texels=visible.texels)
             if prepass and work.on_gpu:
                 if len(work.reach) < SURFACES_FROM_LIGHTS:  # else from the G-buffer's pixels
                     self._tile_depth.reduce()      # sampled in place by the compute pass
@@ -774,8 +908,7 @@ class Renderer:
         while depth is not None and step < tile:    # ranges for the tiles started with
             depth, step = coarser_depth(depth), 2 * step
         if work.on_gpu:
-            return self._draw_gpu_lists(work, meshes, shown, model_views, normal_matrices,
-                                        view, projection, capacity, tile, prepass, slots,
+            return self._draw_gpu_lists(work, meshes, eye, capacity, tile, prepass, slots,
                                         g_draws)
         if not work.per_tile:
             covers, tiles = self._every_light_lists(pack, visible, tile)
@@ -788,7 +921,7 @@ class Renderer:
                     break
                 tile *= 2
                 depth = None if depth is None else coarser_depth(depth)
-        self._upload_lights(pack, view, capacity, tiles)
+        self._upload_lights(pack, eye, capacity, tiles)
         self.stats["prepass"] = bool(prepass)
         self.stats["deferred"] = slots is not None
         light = (capacity, pack.num_directional, tile, work.light_ambient)
@@ -802,20 +935,17 @@ class Renderer:
             return g_draws + self._deferred_pass.lighting_pass(
                 self._draw_fbo, meshes, lit_program, self.mode == "ldr", tiles, covers, drawn,
                 projection, texels=visible.texels, rays=rays)
-        return self._draw_forward(work, meshes, shown, light, model_views, normal_matrices,
-                                  proj, ambient, prepass)
+        return self._draw_forward(work, meshes, eye, light, proj, ambient, prepass)
 
-    def _draw_gpu_lists(self, work: _Frame, meshes: list[MeshNode], shown: NDArray[np.intp],
-                        model_views: NDArray[np.float64],
-                        normal_matrices: NDArray[np.float64], view: NDArray[np.float64],
-                        projection: NDArray[np.float64], capacity: int, tile: int,
-                        prepass: bool, slots: list[int] | None, g_draws: int) -> int:
+    def _draw_gpu_lists(self, work: _Frame, meshes: list[MeshNode], eye: _Eye,
+                        capacity: int, tile: int, prepass: bool,
+                        slots: NDArray[np.float64] | None, g_draws: int) -> int:
         """The lit pass with the lists built by the compute pass (:mod:`.gpu_lists`),
         from the depth reduction when ``prepass`` (the G-buffer's or the pre-pass's,
         already reduced): nothing read back, nothing per light per tile here."""
-        pack = work.pack
+        pack, projection = work.pack, eye.projection
         assert self._ubo is not None and self._gpu_lists is not None
-        self._ubo.write(eye_space_block(pack, view, capacity))
+        lights = self._write_light_blocks(pack, eye, capacity)
         out = self._gpu_out[self._gpu_eye]
         self._gpu_eye ^= 1
         n = len(work.reach)
@@ -830,8 +960,9 @@ class Renderer:
         self._gpu_lists.dispatch(out, self._ubo, capacity, len(pack) - n, work.reach,
                                  projection, self.width, self.height, tile,
                                  gpu_budget(self.cull_error, n),
-                                 self._tile_depth if prepass else None, surfaces)
-        self._ubo.bind_to_uniform_block(0)
+                                 self._tile_depth if prepass else None, surfaces,
+                                 lights_range=lights)
+        self._ubo.bind_to_uniform_block(0, offset=lights[0], size=lights[1])
         out.bind_to_uniform_block(1)
         self.last_tiles = None
         self.stats["tile_lights"] = float("nan")     # known only on the GPU
@@ -847,13 +978,12 @@ class Renderer:
             return g_draws + self._deferred_pass.lighting_pass(
                 self._draw_fbo, meshes, lit_program, self.mode == "ldr", None, work.covers,
                 np.ones((tiles_y, tiles_x), bool), projection, tile=tile)
-        return self._draw_forward(work, meshes, shown, light, model_views, normal_matrices,
-                                  gl_bytes(projection), work.ambient, prepass)
+        return self._draw_forward(work, meshes, eye, light, gl_bytes(projection),
+                                  work.ambient, prepass)
 
-    def _draw_forward(self, work: _Frame, meshes: list[MeshNode], shown: NDArray[np.intp],
-                      light: tuple[int, int, int, bool],
-                      model_views: NDArray[np.float64], normal_matrices: NDArray[np.float64],
-                      proj: bytes, ambient: NDArray[np.float64], prepass: bool) -> int:
+    def _draw_forward(self, work: _Frame, meshes: list[MeshNode], eye: _Eye,
+                      light: tuple[int, int, int, bool], proj: bytes,
+                      ambient: NDArray[np.float64], prepass: bool) -> int:
         """Draw each mesh lit (``light``: the lit program's light defines); after a depth
         pre-pass each pixel is shaded once. Batched where it can be: one multi-draw per
         run of consecutive untextured meshes that need the same program (the scene's
@@ -865,16 +995,13 @@ class Renderer:
             fbo.depth_mask = False
         rows = work.rows
         every_slot = work.slots() if rows is not None else None
-        n = len(meshes)
-        if every_slot is None or n == 0:
-            runs = [(0, n, None)]
+        shown = eye.index
+        visible = work.draw.shown(shown)
+        if every_slot is None or not meshes:
+            runs: list[tuple[int, int, bool | None]] = [(0, len(meshes), None)]
         else:
-            kind = np.fromiter((-1 if m.material.texture is not None else
-                                int(any(m.material.specular)) for m in meshes), np.intp, n)
-            cuts = (np.flatnonzero(kind[1:] != kind[:-1]) + 1).tolist()
-            runs = [(lo, hi, None if kind[lo] < 0 else bool(kind[lo]))
-                    for lo, hi in zip([0, *cuts], [*cuts, n], strict=True)]
-            slots = np.asarray(every_slot, np.float64)[shown]
+            runs = visible.runs
+            per_draw = eye.per_draw(work.draw.slot_values())
             self._deferred_pass.bind_materials()
         draws = 0
         ready: set[int] = set()
@@ -883,9 +1010,9 @@ class Renderer:
                 prog = self._lit_program(*light, specular, False, batched=True)
                 prog["u_projection"].write(proj)
                 prog["u_clamp"].value = self.mode == "ldr"
-                draws += self._batch.draw(prog, rows[shown[lo:hi]], model_views[lo:hi],
-                                          normal_matrices[lo:hi], slots[lo:hi])
+                draws += self._batch.draw(prog, rows[shown[lo:hi]], per_draw=per_draw[lo:hi])
                 continue
+            model_views, normal_matrices = eye.model_views, eye.normal_matrices
             for node, mv, nm in zip(meshes[lo:hi], gl_bytes_each(model_views[lo:hi]),
                                     gl_bytes_each(normal_matrices[lo:hi]), strict=True):
                 m = node.material
