@@ -1,6 +1,7 @@
 """A scene update recomputes only what changed (stamps), and never misses a change."""
 
 import numpy as np
+import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from lightamp.core import Head, PointLight, Pose, SpotLight
@@ -88,3 +89,35 @@ def test_a_replaced_mesh_or_material_counts_as_a_change_of_structure():
     ball.material = Material(diffuse=(1, 0, 0))
     assert Node._topology == before + 2
     assert np.isclose(ball.mesh.bounds()[1, 0], 1.0)
+
+
+def test_update_hooks_run_in_walk_order_as_assigned_even_by_another_hook():
+    scene, rig, lamp, ball = _scene()
+    calls: list[str] = []
+    scene.update(0.0, 0.0)                 # the hooked list is made (empty) and kept
+    ball.on_update = lambda node, t, dt: calls.append("ball")
+    scene.update(1.0, 0.1)
+    assert calls == ["ball"]
+
+    def arm(node, t, dt):                  # gives a node later in the walk a hook, and
+        calls.append("rig")                # takes the ball's away, within one frame
+        lamp.on_update = lambda n, t, dt: calls.append("lamp")
+        ball.on_update = None
+    rig.on_update = arm
+    calls.clear()
+    scene.update(2.0, 0.1)
+    assert calls == ["rig", "lamp"]
+    rig.on_update = None
+    calls.clear()
+    scene.update(3.0, 0.1)
+    assert calls == ["lamp"]
+    late = rig.add(Node("late", on_update=lambda n, t, dt: calls.append("late")))
+    calls.clear()
+    scene.update(4.0, 0.1)
+    assert calls == ["lamp", "late"] and late.parent is rig
+
+
+def test_a_hook_that_cannot_be_called_is_refused_naming_the_node():
+    scene, rig, lamp, ball = _scene()
+    with pytest.raises(ValueError, match=r"MeshNode 'ball': on_update must be callable"):
+        ball.on_update = 3

@@ -275,14 +275,22 @@ def boxes_in_frustum(corners: ArrayLike, clip_from_world: ArrayLike) -> NDArray[
     """
     c = np.asarray(corners, np.float64)
     m = np.asarray(clip_from_world, np.float64)
+    if c.shape[-2:] != (8, 3):
+        raise ValueError(f"boxes_in_frustum: corners must be (M, 8, 3), got {c.shape}")
     # One product for every corner (of every view): the same values as per box and
-    # view, in fewer numpy calls.
+    # view, in fewer numpy calls; then coordinates first, corners last (…, 4, M·8).
     h = c.reshape(-1, 3) @ np.swapaxes(m[..., :3], -1, -2)
-    h += m[..., None, :, 3]
-    h = h.reshape(*m.shape[:-2], *c.shape[:-1], 4)              # (..., M, 8, 4) clip space
-    xyz, w = h[..., :3], h[..., 3:]
-    beyond = np.concatenate([xyz > w, xyz < -w], axis=-1)       # (..., M, 8, 6)
-    return ~np.logical_or.reduce(np.logical_and.reduce(beyond, axis=-2), axis=-1)
+    h = np.add(np.swapaxes(h, -1, -2), m[..., :, 3:], order="C")
+    xyz, w = h[..., :3, :], h[..., 3:, :]
+    # A box's 8 corners' flags are 8 consecutive bytes: all beyond ⇔ as one uint64, 1 in
+    # each byte (short reductions are numpy's slowest steps).
+    out = (xyz > w).view(np.uint64) == _EIGHT_TRUE               # (…, 3, M)
+    out |= (xyz < -w).view(np.uint64) == _EIGHT_TRUE
+    return ~out.any(axis=-2)
+
+
+#: Eight numpy ``True`` bytes read as one little- or big-endian ``uint64``.
+_EIGHT_TRUE = np.frombuffer(bytes([1] * 8), np.uint64)[0]
 
 
 def transform_points(m: ArrayLike, p: ArrayLike) -> Array:

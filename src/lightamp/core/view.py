@@ -9,7 +9,7 @@ OpenXR runtime or another engine's camera all make views; the renderer reads not
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from functools import cached_property
 
 import numpy as np
@@ -154,6 +154,18 @@ class View:
         for a in (self.position, self.orientation, self.rotation):
             a.flags.writeable = False
 
+    def _moved(self, position: tuple[float, float, float], fov: Fov) -> View:
+        """This view with its eye at ``position`` (finite floats) and the field of view
+        ``fov``, without checking again what it shares (the other eye of a rig: its
+        orientation, rotation and planes)."""
+        view = object.__new__(View)
+        mine = self.__dict__
+        view.__dict__.update({name: mine[name] for name in _FIELDS})   # no caches
+        at = np.array(position, np.float64)
+        at.flags.writeable = False
+        view.__dict__["position"], view.__dict__["fov"] = at, fov
+        return view
+
     def with_viewport(self, viewport: Viewport | None) -> View:
         """The same view drawn into another part of a target."""
         return replace(self, viewport=viewport)
@@ -185,6 +197,10 @@ class View:
     def clip_from_world(self) -> Array:
         """``projection() @ view_matrix()``."""
         return self.projection() @ self.view_matrix()
+
+
+#: The fields of a :class:`View`.
+_FIELDS = tuple(f.name for f in fields(View))
 
 
 def mono_view(head: Head, fov: Fov, *, near: float = 0.05, far: float = 500.0,
@@ -221,7 +237,7 @@ def stereo_views(head: Head, fov: Fov, *, ipd_m: float = 0.064,
     tl, tr, tu, td = fov.tangents
     (rx, _, _), (ry, _, _), (rz, _, _) = head.rotation.tolist()   # the right axis
     px, py, pz = head.position.tolist()
-    views = []
+    views: list[View] = []
     for sign in (-1.0, 1.0):
         eye_fov = fov
         if convergence_m is not None:
@@ -229,7 +245,12 @@ def stereo_views(head: Head, fov: Fov, *, ipd_m: float = 0.064,
             eye_fov = Fov.from_tangents(tl + shift, tr + shift, tu, td)
         k = sign * 0.5 * ipd
         eye = (px + k * rx, py + k * ry, pz + k * rz)
-        views.append(View(eye, head.orientation, eye_fov, near, far, viewport))
+        if not views:
+            views.append(View(eye, head.orientation, eye_fov, near, far, viewport))
+        elif all(map(math.isfinite, eye)):       # the right eye shares the left's checks
+            views.append(views[0]._moved(eye, eye_fov))
+        else:
+            views.append(View(eye, head.orientation, eye_fov, near, far, viewport))
     return views[0], views[1]
 
 

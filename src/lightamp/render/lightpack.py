@@ -295,6 +295,25 @@ class _Packed:
         self.counts: tuple[int, bool] | None = None
         #: :meth:`FrameLights.world_geometry`, with the geometry list it was made from.
         self.stack: tuple[list[_Geometry], tuple[Any, Any]] | None = None
+        self._blocks: dict[tuple[int, int, int], tuple[NDArray[np.float32], Any]] = {}
+
+    def blocks(self, lights: FrameLights, eyes: int, capacity: int, stride: int
+               ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """A kept ``(eyes, stride)`` float32 array for :func:`eye_space_blocks`, the
+        records that no frame changes written, and its ``(eyes, capacity, LIGHT_FLOATS)``
+        view of the slots."""
+        key = (eyes, capacity, stride)
+        hit = self._blocks.get(key)
+        if hit is None:
+            if len(self._blocks) >= 4:
+                self._blocks.clear()
+            template, _ = lights.world_records()
+            out = np.zeros((eyes, stride), np.float32)
+            out[:, :template.size] = template.reshape(1, -1)
+            slots = out[:, :capacity * LIGHT_FLOATS].reshape(eyes, capacity, LIGHT_FLOATS)
+            assert np.shares_memory(slots, out)
+            hit = self._blocks[key] = (out, slots)
+        return hit
 
 
 #: Per light table, what :func:`pack_lights` made last.
@@ -346,18 +365,35 @@ def eye_space_blocks(lights: FrameLights, views: NDArray[np.float64], capacity: 
     """:func:`eye_space_block` of every view matrix of ``views`` ``(E, 4, 4)`` in one
     buffer, each eye's block ``stride`` bytes after the one before (default: the block's
     size; larger for a buffer offset's alignment, the gap zero): one write for a stereo
-    frame, every eye's geometry moved in one product (the same values as eye by eye)."""
-    records, _ = lights.world_records()
-    n = len(records)
+    frame, every eye's geometry moved in one product (the same values as eye by eye).
+    For a packing that :func:`pack_lights` keeps, the blocks' array is kept too: a frame
+    writes only the colours scaled by ``effective`` and the geometry into it."""
+    n = len(lights)
     if n > capacity:
         raise ValueError(f"{n} lights do not fit a block of {capacity}")
     size = capacity * LIGHT_FLOATS
     stride_floats = size if stride is None else stride // 4
     if stride_floats < size or (stride is not None and stride % 4):
         raise ValueError(f"a stride of {stride} bytes does not hold a block of {capacity}")
-    out = np.zeros((len(views), stride_floats), np.float32)
-    out[:, :n * LIGHT_FLOATS] = records.reshape(1, -1)
-    world, dest = lights.world_geometry()
-    if len(dest):
-        out[:, dest] = world @ views[:, :3].transpose(0, 2, 1)
+    packed = lights._packed
+    if packed is None:
+        records, _ = lights.world_records()
+        out = np.zeros((len(views), stride_floats), np.float32)
+        out[:, :n * LIGHT_FLOATS] = records.reshape(1, -1)
+        world, dest = lights.world_geometry()
+        if len(dest):
+            out[:, dest] = world @ views[:, :3].transpose(0, 2, 1)
+        return out.tobytes()
+    out, slots = packed.blocks(lights, len(views), capacity, stride_floats)
+    live = slots[:, :n]
+    o = lights.block_order()
+    for name, _, _ in packed.scaled:
+        live[:, :, _COLUMNS[name]] = lights.arrays[name][o]
+    world, _ = lights.world_geometry()
+    if len(world):
+        moved = world @ views[:, :3].transpose(0, 2, 1)
+        at = 0
+        for cols, rows, values in lights.world_records()[1]:
+            live[:, rows, cols] = moved[:, at:at + len(values)]
+            at += len(values)
     return out.tobytes()

@@ -63,6 +63,9 @@ class Node:
     #: head pose, anywhere: a scene whose graph did not change since its last update has
     #: nothing to recompute.
     _moves = 0
+    #: Ticks on every assignment of an update hook, anywhere: a scene keeps the list of
+    #: its hooked nodes while neither this nor the structure changed.
+    _hooks = 0
 
     def __init__(self, name: str = "", *, translation: ArrayLike = (0.0, 0.0, 0.0),
                  rotation: ArrayLike = (0.0, 0.0, 0.0, 1.0),
@@ -72,8 +75,6 @@ class Node:
         self.translation = translation
         self.rotation = rotation
         self.scale = scale
-        if on_update is not None and not callable(on_update):
-            raise ValueError(f"{self._label()}: on_update must be callable")
         self.on_update = on_update
         self.visible = True
         self.world_visible = True
@@ -85,6 +86,19 @@ class Node:
         self._world_from: tuple[Array | None, Array | None] = (None, None)
 
     # --- transform fields (validated) -------------------------------------------------
+    @property
+    def on_update(self) -> UpdateHook | None:
+        """The update hook (``None``: none)."""
+        return self._on_update
+
+    @on_update.setter
+    def on_update(self, hook: UpdateHook | None) -> None:
+        if hook is not None and not callable(hook):
+            raise ValueError(f"{self._label()}: on_update must be callable, got "
+                             f"{type(hook).__name__}")
+        self._on_update = hook
+        Node._hooks += 1
+
     def _label(self) -> str:
         return f"{type(self).__name__} {self.name!r}" if self.name else type(self).__name__
 
@@ -450,6 +464,8 @@ class Scene:
         self._nodes: list[LightNode] = []
         self._lights: tuple[Light, ...] = ()
         self._walked_at = -1
+        self._hooked_at: tuple[int, int] | None = None   # (topology, hooks) of _hooked
+        self._hooked: list[int] = []                     # walk positions of hooked nodes
         self._walked: list[Node] = []
         self._moved_at: tuple[int, int] | None = None   # (topology, moves) last updated
         self._placed_at = -1                           # the light clock when last placed
@@ -467,9 +483,21 @@ class Scene:
         t, dt = float(t), float(dt)
         if not (math.isfinite(t) and math.isfinite(dt) and dt >= 0):
             raise ValueError(f"scene.update: t must be finite and dt finite ≥ 0, got {t}, {dt}")
-        for node in self._walk():
-            if node.on_update is not None:
-                node.on_update(node, t, dt)
+        walk = self._walk()
+        if self._hooked_at != (Node._topology, Node._hooks):
+            self._hooked = [i for i, node in enumerate(walk) if node._on_update is not None]
+            self._hooked_at = (Node._topology, Node._hooks)
+        ticks = Node._hooks
+        for i in self._hooked:
+            node = walk[i]
+            hook = node._on_update
+            if hook is not None:
+                hook(node, t, dt)
+            if Node._hooks != ticks:   # a hook assigned hooks: the rest as the walk has them
+                for node in walk[i + 1:]:
+                    if node._on_update is not None:
+                        node._on_update(node, t, dt)
+                break
         self.update_transforms()
 
     def update_transforms(self) -> None:
