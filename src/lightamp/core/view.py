@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .head import Head, _floats, _rotation, _unit_quaternion
-from .transforms import invert_rigid_parts, rigid_matrix
+from .transforms import rigid_matrix
 
 Array = NDArray[np.float64]
 #: ``(x, y, width, height)`` in pixels, origin at the target's lower left (GL).
@@ -177,7 +177,15 @@ class View:
     def view_matrix(self) -> Array:
         """4×4 world-to-eye matrix (:func:`~lightamp.core.transforms.invert_rigid` of
         :meth:`matrix`, without building that first)."""
-        return invert_rigid_parts(self.rotation, self.position)
+        return np.array(self.view_rows())
+
+    def view_rows(self) -> tuple[tuple[float, ...], ...]:
+        """:meth:`view_matrix` as four rows of floats (a renderer stacks every view's in
+        one array): ``Rᵀ`` and ``−Rᵀ·p``, summed in the order of numpy's product."""
+        (a, b, c), (d, e, f), (g, h, i) = self.rotation.tolist()
+        x, y, z = self.position.tolist()
+        return ((a, d, g, -(a * x + d * y + g * z)), (b, e, h, -(b * x + e * y + h * z)),
+                (c, f, i, -(c * x + f * y + i * z)), (0.0, 0.0, 0.0, 1.0))
 
     def projection(self) -> Array:
         """4×4 OpenGL projection (clip z in [−w, w]) from the four angles: OpenXR's
@@ -187,12 +195,16 @@ class View:
         ``P[1,1] = 2/(tan u − tan d)``, ``P[1,2] = (tan u + tan d)/(tan u − tan d)``,
         ``P[2,2] = −(f + n)/(f − n)``, ``P[2,3] = −2fn/(f − n)``, ``P[3,2] = −1``.
         """
+        return np.array(self.projection_rows())
+
+    def projection_rows(self) -> tuple[tuple[float, ...], ...]:
+        """:meth:`projection` as four rows of floats."""
         tl, tr, tu, td = self.fov.tangents
         n, f = self.near, self.far
-        return np.array([[2.0 / (tr - tl), 0.0, (tr + tl) / (tr - tl), 0.0],
-                         [0.0, 2.0 / (tu - td), (tu + td) / (tu - td), 0.0],
-                         [0.0, 0.0, -(f + n) / (f - n), -2.0 * f * n / (f - n)],
-                         [0.0, 0.0, -1.0, 0.0]])
+        return ((2.0 / (tr - tl), 0.0, (tr + tl) / (tr - tl), 0.0),
+                (0.0, 2.0 / (tu - td), (tu + td) / (tu - td), 0.0),
+                (0.0, 0.0, -(f + n) / (f - n), -2.0 * f * n / (f - n)),
+                (0.0, 0.0, -1.0, 0.0))
 
     def clip_from_world(self) -> Array:
         """``projection() @ view_matrix()``."""

@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.lights import SpotLight
-from ..core.transforms import gl_bytes_each, look_rotation
+from ..core.transforms import look_rotation
 from ..scene.geometry import Mesh, cone
 from .context import build_program
 from .lightpack import FrameLights
@@ -103,7 +103,13 @@ class BeamPass:
         lamp of ``pack.beams`` writes into the beam and glow programs, every view's
         matrices in one product per lamp (the same values as view by view)."""
         out: list[list[_LampDraw]] = [[] for _ in views]
+        e = len(views)
         rotations = views[:, :3, :3]
+        # Per view a model-view (16 floats, column-major) and a normal matrix (9), as one
+        # float32 array whose bytes are sliced per view.
+        matrices = np.empty((e, 25), np.float32)
+        model_view = matrices[:, :16].reshape(e, 4, 4)
+        normal = matrices[:, 16:].reshape(e, 3, 3)
         for node, ratio in pack.beams:
             if ratio <= 0:
                 continue
@@ -111,14 +117,16 @@ class BeamPass:
             assert isinstance(light, SpotLight) and light.beam is not None
             lamp = self._lamp(light, beam_strength, glow_strength)
             ratio_bytes = struct.pack("f", ratio)
-            model_views = gl_bytes_each(views @ lamp.model)
-            normals = gl_bytes_each(rotations @ lamp.normal)
+            model_view[...] = np.swapaxes(views @ lamp.model, 1, 2)
+            normal[...] = np.swapaxes(rotations @ lamp.normal, 1, 2)
+            data = matrices.tobytes()
             centers = (rotations @ lamp.position + views[:, :3, 3]).tolist()
             for k, center in enumerate(centers):
-                out[k].append(_LampDraw(model_views[k], normals[k], lamp.beam_color_bytes,
-                                        lamp.glow_color_bytes, ratio_bytes,
-                                        struct.pack("3f", *center) if center[2] < -1e-6
-                                        else None))
+                at = 100 * k
+                out[k].append(_LampDraw(data[at:at + 64], data[at + 64:at + 100],
+                                        lamp.beam_color_bytes, lamp.glow_color_bytes,
+                                        ratio_bytes, struct.pack("3f", *center)
+                                        if center[2] < -1e-6 else None))
         return out
 
     def draw(self, fbo: moderngl.Framebuffer, lamps: list[_LampDraw], proj: bytes, *,

@@ -60,6 +60,8 @@ _EVICT_AFTER = 240
 _EVICT_EVERY = 64
 #: A still scene's meshes are marked used every this many renders (< _EVICT_AFTER).
 _TOUCH_EVERY = 32
+#: Direct framebuffers kept (one per target texture drawn into; more release them all).
+_DIRECT_KEPT = 8
 #: Default light-culling error, linear colour per channel: half an 8-bit level in LDR;
 #: in HDR ``_HDR_CULL_ERROR · min(1, 1 / exposure)``.
 LDR_CULL_ERROR = 0.5 / 255.0
@@ -492,6 +494,9 @@ class Renderer:
         self._ubo: moderngl.Buffer | None = None
         self._ubo_capacity = 0
         self._ubo_holds: _Eyes | None = None    # whose Lights blocks the buffer holds
+        #: Framebuffers of a target's colour texture and the renderer's depth, kept by the
+        #: texture (its identity; the texture itself, so that the identity stays its).
+        self._directs: dict[int, tuple[moderngl.Texture, moderngl.Framebuffer]] = {}
         self._lists_hold: TileLists | None = None   # the lists the Tiles block holds
         self._last_draw: tuple[Scene, tuple[Any, ...], _SceneDraw] | None = None
         self._projections: dict[bytes, tuple[bytes, Any, bool]] = {}
@@ -785,12 +790,13 @@ class Renderer:
         (indices into the frame's meshes), the frustum test of every view in one pass."""
         if not views:
             return []
-        projections = [v.projection() for v in views]
-        stack = _Eyes(work.draw, np.stack([v.view_matrix() for v in views]))
+        matrices = np.array([m for v in views for m in (v.projection_rows(), v.view_rows())])
+        projections = matrices[0::2]
+        stack = _Eyes(work.draw, matrices[1::2])
         if not self.frustum_culling:
             every = np.arange(len(work.meshes))
             return [_Eye(stack, k, p, every) for k, p in enumerate(projections)]
-        inside = boxes_in_frustum(work.boxes, np.stack(projections) @ stack.views)
+        inside = boxes_in_frustum(work.boxes, projections @ stack.views)
         return [_Eye(stack, k, p, np.flatnonzero(row))
                 for k, (p, row) in enumerate(zip(projections, inside, strict=True))]
 
@@ -1111,6 +1117,8 @@ class Renderer:
                                      f"({places[j]}, {places[k]}); lay them out with "
                                      f"core.side_by_side or give one target per view")
         eyes = self._eyes(work, views)
+        if self._directs:        # (a target's texture released since: not kept for it)
+            self._drop_directs(released=True)
         for view, eye, tgt, viewport in zip(views, eyes, targets, places, strict=True):
             direct = self._direct_framebuffer(tgt.framebuffer, viewport)
             self.stats["direct"] = direct is not None
@@ -1124,7 +1132,6 @@ class Renderer:
                 self._draw(work, view, flat, eye)
             finally:
                 self._draw_fbo = own
-                direct.release()
 
     def _direct_framebuffer(self, fbo: moderngl.Framebuffer,
                             viewport: tuple[int, int, int, int]) -> moderngl.Framebuffer | None:
@@ -1142,7 +1149,23 @@ class Renderer:
         texture = colour[0]
         if texture.dtype != "f1" or texture.samples:
             return None
-        return self.ctx.framebuffer([texture], self._depth)
+        kept = self._directs.get(id(texture))
+        if kept is not None and kept[0] is texture and not isinstance(texture.mglo,
+                                                                     moderngl.InvalidObject):
+            return kept[1]
+        if len(self._directs) >= _DIRECT_KEPT:
+            self._drop_directs()
+        direct = self.ctx.framebuffer([texture], self._depth)
+        self._directs[id(texture)] = (texture, direct)
+        return direct
+
+    def _drop_directs(self, released: bool = False) -> None:
+        """Release the kept direct framebuffers (``released``: only those whose target
+        texture its owner released)."""
+        for key, (texture, fbo) in list(self._directs.items()):
+            if not released or isinstance(texture.mglo, moderngl.InvalidObject):
+                fbo.release()
+                del self._directs[key]
 
     def _present(self, fbo: moderngl.Framebuffer, viewport: tuple[int, int, int, int],
                  *, tonemap: bool) -> None:
@@ -1180,7 +1203,7 @@ class Renderer:
         """``(type name, GL name)`` of every live GL object this renderer owns (for leak
         checks; the context itself is not listed)."""
         objs: list[Any] = [*self._objects, *self._cache.objects(), *self._lit.values(),
-                           *self._batch.objects()]
+                           *self._batch.objects(), *(fbo for _, fbo in self._directs.values())]
         if self._gpu_lists is not None:
             objs += self._gpu_lists.objects()
         if self._ubo is not None:
@@ -1200,6 +1223,7 @@ class Renderer:
         if isinstance(self.ctx.mglo, moderngl.InvalidObject):  # released by its owner
             return
         make_current(self.ctx)
+        self._drop_directs()
         self._cache.release()
         self._batch.release()
         if self._gpu_lists is not None:
