@@ -18,7 +18,6 @@ from __future__ import annotations
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
-from operator import attrgetter
 from typing import Any
 
 import numpy as np
@@ -96,7 +95,6 @@ LIGHT_GLSL = "struct Light {\n" + "".join(
 #: What the renderer's shaders may include.
 SHADER_INCLUDES = {"light_struct": LIGHT_GLSL}
 
-_VISIBLE = attrgetter("world_visible")
 #: The flag member that marks the kinds having a field, by field name; the point members.
 _FLAG_OF = {f.source: f.name for f in LIGHT_RECORD if f.role == "flag"}
 _COLUMNS = {f.name: slice(f.offset // 4, f.offset // 4 + f.size) for f in LIGHT_RECORD}
@@ -330,8 +328,7 @@ def pack_lights(scene: Scene) -> FrameLights:
     """
     table = scene.light_table()
     nodes = scene.light_nodes()
-    keep = np.fromiter(map(_VISIBLE, nodes), bool, len(nodes))
-    keep &= table.enabled
+    keep = scene.lights_shown() & table.enabled
     key = (table.fields, table.geometry_stamp, keep.tobytes())
     packed = _PACKED.get(table)
     if packed is None or packed.key[0] is not key[0] or packed.key[1:] != key[1:]:

@@ -465,6 +465,8 @@ class Scene:
         self._lights: tuple[Light, ...] = ()
         self._walked_at = -1
         self._hooked_at: tuple[int, int] | None = None   # (topology, hooks) of _hooked
+        self._shown_at: tuple[Any, ...] | None = None     # (topology, _moved_at) of _shown
+        self._shown = np.zeros(0, bool)
         self._hooked: list[int] = []                     # walk positions of hooked nodes
         self._walked: list[Node] = []
         self._moved_at: tuple[int, int] | None = None   # (topology, moves) last updated
@@ -563,6 +565,18 @@ class Scene:
             self._lights = tuple(n.light for n in self._nodes)
             self._nodes_at = Node._topology
         return self._nodes
+
+    def lights_shown(self) -> NDArray[np.bool_]:
+        """Per light node (:meth:`light_nodes` order) whether it is shown
+        (``world_visible``, as the last update left it); read-only, kept until the graph
+        changes."""
+        key = (Node._topology, self._moved_at)
+        if self._shown_at != key:
+            nodes = self._light_nodes()
+            shown = np.fromiter((n.world_visible for n in nodes), bool, len(nodes))
+            shown.flags.writeable = False
+            self._shown, self._shown_at = shown, key
+        return self._shown
 
     def light_nodes(self) -> list[LightNode]:
         """Every light node, in :meth:`Node.walk` order (the order of :meth:`lights`)."""
