@@ -223,3 +223,45 @@ def test_the_amplifiers_array_is_what_reaches_the_block():
     with pytest.raises(ValueError, match=r"light 1 \('bulb'\): effective"):
         scene.light_table().set_effective([1.0, np.nan, 1.0, 1.0])
     assert scene.light_table().effective[1] == 9.0      # nothing written
+
+
+def test_every_eyes_blocks_in_one_buffer_are_each_eyes_block():
+    """``eye_space_blocks`` (a stereo frame's one write, kept between frames) holds, at
+    each eye's stride, exactly that eye's ``eye_space_block``, the gap zero; frame after
+    frame as the intensities and the views change."""
+    from lightamp.render.lightpack import eye_space_blocks
+
+    scene = _scene()
+    loop = FrameLoop(scene, Head.looking((0, 1.7, 5), (0, -0.1, -1)), presets.helicopter())
+    capacity, stride = 8, 8 * LIGHT_BYTES + 48
+    for k in range(3):
+        loop.head = Head.looking((0.3 * k, 1.7, 5), (0.1 * k, -0.1, -1))
+        loop.step(k * DT, DT)
+        pack = pack_lights(scene)
+        views = np.stack([v.view_matrix() for v in get_profile("quest3").views(loop.head)])
+        both = eye_space_blocks(pack, views, capacity, stride)
+        assert len(both) == 2 * stride
+        for e in range(2):
+            one = eye_space_block(pack, views[e], capacity)
+            assert both[e * stride:e * stride + len(one)] == one
+            assert both[e * stride + len(one):(e + 1) * stride] == bytes(48)
+    with pytest.raises(ValueError, match="stride"):
+        eye_space_blocks(pack, views, capacity, 8 * LIGHT_BYTES - 16)
+
+
+def test_a_hidden_light_node_is_not_packed_until_shown_again():
+    scene = _scene()
+    heli = scene.find("heli")                # the beam lamp hangs under the helicopter
+
+    def packed():
+        pack = pack_lights(scene)
+        return len(pack), [node.light.name for node, _ in pack.beams]
+
+    scene.update(0.0, DT)
+    assert packed() == (4, ["lamp"])
+    heli.visible = False
+    scene.update(DT, DT)
+    assert packed() == (3, [])
+    heli.visible = True
+    scene.update(2 * DT, DT)
+    assert packed() == (4, ["lamp"])

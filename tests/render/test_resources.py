@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+from numpy.testing import assert_array_equal
 
 import lightamp.render.renderer as renderer_module
 from lightamp.core import PROFILES, Beam, DirectionalLight, Head, PointLight, SpotLight
@@ -231,3 +232,30 @@ def test_missing_egl_gives_one_clear_error():
     assert "ERR" in out.stdout, out.stderr
     assert "libegl1 libegl-mesa0 libgl1-mesa-dri" in out.stdout
     assert np.char.count(out.stdout, "ERR") == 1
+
+
+def test_the_framebuffer_into_a_targets_texture_is_kept_while_the_texture_lives(
+        make_renderer):
+    """Drawing straight into a target's 8-bit texture uses one framebuffer per texture,
+    kept from frame to frame (no GL object made per frame), and let go on the next render
+    once the target's owner released the texture; the images are the copied path's."""
+    r = make_renderer(16, 16)
+    scene, view = _scene(), V8.view(Head((0, 0, 4)))
+    a = OffscreenTarget.for_renderer(r)
+    r.render(scene, view, a)
+    n = len(r.gl_objects())
+    first = a.read()
+    for _ in range(3):
+        r.render(scene, view, a)
+        assert len(r.gl_objects()) == n
+        assert r.stats["direct"]
+    assert_array_equal(a.read(), first)
+    a.release()
+    b = OffscreenTarget.for_renderer(r)
+    r.render(scene, view, b)
+    assert len(r.gl_objects()) == n           # a's framebuffer released, b's kept
+    assert_array_equal(b.read(), first)
+    wide = OffscreenTarget.for_renderer(r, 2)  # a viewport of a wider target: copied
+    r.render(scene, view.with_viewport((16, 0, 16, 16)), wide)
+    assert not r.stats["direct"]
+    assert_array_equal(wide.read()[:, 16:], first)
