@@ -210,6 +210,14 @@ class _Shown:
         self.colour_max = cols.max(axis=0) if len(cols) else None
         self._draw = draw
         self._runs: list[tuple[int, int, bool | None]] | None = None
+        self._rows_of: NDArray[np.intp] | None = None
+        self._rows: NDArray[np.intp] | None = None
+
+    def rows_in(self, rows: NDArray[np.intp]) -> NDArray[np.intp]:
+        """The nodes' rows of ``rows`` (every node's batch rows), kept while those are."""
+        if self._rows_of is not rows:
+            self._rows, self._rows_of = rows[self.index], rows
+        return self._rows
 
     @property
     def runs(self) -> list[tuple[int, int, bool | None]]:
@@ -328,6 +336,10 @@ class _Frame:
         self._bracket: NDArray[np.float64] | None = None
         #: Mean lights per tile of the coarse lists (``None``: not estimated yet).
         self.estimate: float | None = None
+        #: The Lights block's slots and the tile size the lists start with (set on the
+        #: first lit eye).
+        self.capacity: int | None = None
+        self.tile = 0
 
     @property
     def boxes(self) -> NDArray[np.float64]:
@@ -831,7 +843,7 @@ class Renderer:
             prog["u_color"].value = flat
             prog["u_projection"].write(proj)
             if rows is not None:
-                draws = self._batch.draw(prog, rows[index], per_draw=eye.per_draw(None))
+                draws = self._batch.draw(prog, shown.rows_in(rows), per_draw=eye.per_draw(None))
             else:
                 u_model_view = prog["u_model_view"]
                 for node, mv in zip(meshes, gl_bytes_each(eye.model_views), strict=True):
@@ -857,21 +869,14 @@ class Renderer:
     def _draw_lit(self, work: _Frame, visible: _Shown, eye: _Eye) -> int:
         """Lights, lists and the lit meshes (deferred or forward); returns the draw count."""
         pack, ambient = work.pack, work.ambient
-        meshes, shown = visible.meshes, visible.index
+        meshes = visible.meshes
         view, projection = eye.view, eye.projection
-        capacity = self._capacity(len(pack))
+        if work.capacity is None:          # the frame's, on its first eye
+            work.capacity = self._capacity(len(pack))
+            work.tile = self._first_tile(work)
+        capacity, tile = work.capacity, work.tile
         self._light_buffers(capacity, len(eye.eyes.views))
         proj, rays, perspective = self._projection(projection)
-        tile = self.tile_size
-        # Tile heads and offsets (two words a tile) may fill at most half the Tiles block:
-        # at a headset's resolution 16 px tiles would not fit even with empty lists.
-        # Without culling one tile covers the image: its list is every positional light.
-        # Lists on the GPU cannot be retried with larger tiles: their pool keeps at least
-        # three quarters of the block.
-        share = 8 if work.on_gpu else 4
-        while (share * -(-self.width // tile) * -(-self.height // tile) > self._list_words
-               or not work.per_tile and tile < max(self.width, self.height)):
-            tile *= 2
         n_positional = work.n_positional
 
         def busy(threshold: float) -> bool:
@@ -900,7 +905,8 @@ class Renderer:
         if slots is not None:
             rows = work.rows
             g_draws = self._deferred_pass.gbuffer_pass(meshes, eye, slots, proj, self._batch,
-                                                       None if rows is None else rows[shown],
+                                                       None if rows is None
+                                                       else visible.rows_in(rows),
                                                        texels=visible.texels)
             if prepass and work.on_gpu:
                 if len(work.reach) < SURFACES_FROM_LIGHTS:  # else from the G-buffer's pixels
@@ -942,6 +948,19 @@ class Renderer:
                 self._draw_fbo, meshes, lit_program, self.mode == "ldr", tiles, covers, drawn,
                 projection, texels=visible.texels, rays=rays)
         return self._draw_forward(work, meshes, eye, light, proj, ambient, prepass)
+
+    def _first_tile(self, work: _Frame) -> int:
+        """The tile size a frame's lists start with. Tile heads and offsets (two words a
+        tile) may fill at most half the Tiles block: at a headset's resolution 16 px tiles
+        would not fit even with empty lists. Without culling one tile covers the image:
+        its list is every positional light. Lists on the GPU cannot be retried with
+        larger tiles: their pool keeps at least three quarters of the block."""
+        tile = self.tile_size
+        share = 8 if work.on_gpu else 4
+        while (share * -(-self.width // tile) * -(-self.height // tile) > self._list_words
+               or not work.per_tile and tile < max(self.width, self.height)):
+            tile *= 2
+        return tile
 
     def _draw_gpu_lists(self, work: _Frame, meshes: list[MeshNode], eye: _Eye,
                         capacity: int, tile: int, prepass: bool,
