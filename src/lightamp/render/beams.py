@@ -76,6 +76,7 @@ class BeamPass:
         self._glow_vao = keep(ctx.vertex_array(self._glow_prog, [(glow_vbo, "2f",
                                                                   "in_corner")]))
         self._lamps: dict[int, _Lamp] = {}   # by id(light)
+        self._scratch: dict[int, tuple[Any, Any, Any]] = {}   # by number of views
         # The uniforms each draw sets, looked up once.
         self._beam_u = {n: self._beam_prog[n] for n in ("u_model_view", "u_projection",
                                                         "u_normal_matrix", "u_color",
@@ -106,10 +107,13 @@ class BeamPass:
         e = len(views)
         rotations = views[:, :3, :3]
         # Per view a model-view (16 floats, column-major) and a normal matrix (9), as one
-        # float32 array whose bytes are sliced per view.
-        matrices = np.empty((e, 25), np.float32)
-        model_view = matrices[:, :16].reshape(e, 4, 4)
-        normal = matrices[:, 16:].reshape(e, 3, 3)
+        # float32 array whose bytes are sliced per view (kept: only its bytes leave).
+        scratch = self._scratch.get(e)
+        if scratch is None:
+            matrices = np.empty((e, 25), np.float32)
+            scratch = self._scratch[e] = (matrices, matrices[:, :16].reshape(e, 4, 4),
+                                          matrices[:, 16:].reshape(e, 3, 3))
+        matrices, model_view, normal = scratch
         for node, ratio in pack.beams:
             if ratio <= 0:
                 continue
