@@ -77,6 +77,8 @@ class BeamPass:
                                                                   "in_corner")]))
         self._lamps: dict[int, _Lamp] = {}   # by id(light)
         self._scratch: dict[int, tuple[Any, Any, Any]] = {}   # by number of views
+        #: The bytes last written into the programs' uniforms (the programs are ours).
+        self._last: dict[tuple[str, str], bytes] = {}
         # The uniforms each draw sets, looked up once.
         self._beam_u = {n: self._beam_prog[n] for n in ("u_model_view", "u_projection",
                                                         "u_normal_matrix", "u_color",
@@ -144,23 +146,27 @@ class BeamPass:
         fbo.depth_mask = False
         draws = 0
         size = struct.pack("f", glow_size)
+        last = self._last
         for lamp in lamps:
             if beams:
                 u = self._beam_u
                 u["u_model_view"].write(lamp.model_view)
-                u["u_projection"].write(proj)
                 u["u_normal_matrix"].write(lamp.normal_matrix)
-                u["u_color"].write(lamp.beam_color)
-                u["u_ratio"].write(lamp.ratio)
+                for name, data in (("u_projection", proj), ("u_color", lamp.beam_color),
+                                   ("u_ratio", lamp.ratio)):
+                    if last.get(("beam", name)) != data:   # (both eyes: the same values)
+                        u[name].write(data)
+                        last["beam", name] = data
                 self._beam_vao.render(moderngl.TRIANGLES)
                 draws += 1
             if glow and glow_size > 0 and lamp.center is not None:   # in front of the eye
                 g = self._glow_u
                 g["u_center"].write(lamp.center)
-                g["u_size"].write(size)
-                g["u_projection"].write(proj)
-                g["u_color"].write(lamp.glow_color)
-                g["u_ratio"].write(lamp.ratio)
+                for name, data in (("u_size", size), ("u_projection", proj),
+                                   ("u_color", lamp.glow_color), ("u_ratio", lamp.ratio)):
+                    if last.get(("glow", name)) != data:
+                        g[name].write(data)
+                        last["glow", name] = data
                 self._glow_vao.render(moderngl.TRIANGLE_STRIP)
                 draws += 1
         fbo.depth_mask = True

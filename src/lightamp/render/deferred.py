@@ -61,6 +61,7 @@ class DeferredPass:
             for texels in (False, True) for tex in (False, True) if texels or not tex}
         self._g_batched = keep(build_program(ctx, "gbuffer.vert", "gbuffer.frag", {
             "TEXELS": 0, "TEXTURED": 0, "BATCHED": 1}))
+        self._g_projection: bytes | None = None   # what _g_batched's u_projection holds
         for prog in self._g_progs.values():
             if "u_texture" in prog:
                 prog["u_texture"].value = 0
@@ -137,7 +138,9 @@ class DeferredPass:
         fbo.use()
         if batch is not None and rows is not None and not texels:
             prog = self._g_batched
-            prog["u_projection"].write(proj)
+            if self._g_projection != proj:     # (both eyes: usually the same)
+                prog["u_projection"].write(proj)
+                self._g_projection = proj
             return batch.draw(prog, rows, per_draw=eye.per_draw(slots))
         model_views, normal_matrices = eye.model_views, eye.normal_matrices
         drawn_slots = slots[eye.index].tolist()
@@ -236,9 +239,11 @@ class DeferredPass:
         for positional, specular, quads in counts:
             if quads:
                 prog = lit_program(specular, texels, positional)
-                prog["u_clamp"].value = clamp
-                if "u_ray" in prog.extra["names"]:  # compiled away where nothing needs x
-                    prog["u_ray"].value = rays
+                last = prog.extra["last"]        # the values its uniforms hold
+                if last.get("u_clamp") != clamp:
+                    prog["u_clamp"].value = last["u_clamp"] = clamp
+                if "u_ray" in prog.extra["names"] and last.get("u_ray") != rays:
+                    prog["u_ray"].value = last["u_ray"] = rays  # (away where nothing needs x)
                 vao = self._quad_vaos.get(id(prog))
                 if vao is None:
                     vao = self._keep(ctx.vertex_array(prog, [(self._quads, "2f", "in_pixel")]))
