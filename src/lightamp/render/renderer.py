@@ -290,6 +290,14 @@ class _Eye:
                  index: NDArray[np.intp]) -> None:
         self.eyes, self.k, self.projection, self.index = eyes, k, projection, index
         self.view = eyes.views[k]
+        self._projected: tuple[bytes, Any, bool] | None = None
+
+    def projected(self, renderer: Renderer
+                  ) -> tuple[bytes, tuple[float, float, float, float] | None, bool]:
+        """:meth:`Renderer._projection` of this eye's projection (looked up once)."""
+        if self._projected is None:
+            self._projected = renderer._projection(self.projection)
+        return self._projected
 
     @property
     def model_views(self) -> NDArray[np.float64]:
@@ -834,7 +842,7 @@ class Renderer:
         if eye is None:
             eye = self._eyes(work, (view,))[0]
         index = eye.index
-        proj = self._projection(eye.projection)[0]
+        proj = eye.projected(self)[0]
         shown = work.draw.shown(index)
         meshes = shown.meshes
         if flat is not None:
@@ -876,7 +884,7 @@ class Renderer:
             work.tile = self._first_tile(work)
         capacity, tile = work.capacity, work.tile
         self._light_buffers(capacity, len(eye.eyes.views))
-        proj, rays, perspective = self._projection(projection)
+        proj, rays, perspective = eye.projected(self)
         n_positional = work.n_positional
 
         def busy(threshold: float) -> bool:
