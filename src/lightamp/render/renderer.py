@@ -274,8 +274,10 @@ class _Eyes:
         if self._table is None or self._table[0] is not slots:
             e, m = len(self.views), len(self.draw.meshes)
             table = np.empty((e, m, DRAW_FLOATS), np.float32)
-            table[:, :, :16] = self.model_views.transpose(0, 2, 3, 1).reshape(e, m, 16)
-            table[:, :, 16:25] = self.normal_matrices.transpose(0, 2, 3, 1).reshape(e, m, 9)
+            # Column-major: each matrix transposed into a 4×4 (3×3) view of its columns.
+            table[:, :, :16].reshape(e, m, 4, 4)[...] = self.model_views.transpose(0, 2, 3, 1)
+            table[:, :, 16:25].reshape(e, m, 3, 3)[...] = self.normal_matrices.transpose(
+                0, 2, 3, 1)
             table[:, :, 25] = 0.0 if slots is None else slots
             self._table = slots, table
         return self._table[1]
