@@ -11,6 +11,15 @@ Run: ``make bench`` (or ``python benchmarks/bench_amplifier.py [--quick]``).
 All three run in the same process, side by side; the table gives medians and ratios. The
 amplifier and the floor are timed interleaved, so both see the same machine noise.
 
+``--cold`` (also part of the default run) times ``Amplifier.update`` as a frame sees it, at
+8, 64 and 1,000 lights: before every call 32 MiB are streamed through the caches and some
+unrelated Python runs (what a frame's drawing does between two amplifier calls), and every
+call gets a new head pose. Beside the amplifier (its compiled kernel) it times, interleaved,
+the same frame written with the documented numpy reference functions of
+:mod:`lightamp.core.terms` (``orientation_term``, ``screen_center_term``,
+``beam_line_term``), and the numpy block loop the kernel replaced while it is still in the
+tree (``Amplifier._evaluate_numpy``). Warm: the same call repeated back to back.
+
 ``--frame`` times instead what a frame loop pays per frame around the amplifier, in the
 renderer benchmark's night park (``bench_render.build_scene``) at 64 and 1,000 lights, the
 way it was (*objects*: each light node written into its light, the lights packed into
@@ -111,6 +120,73 @@ def timed(fns: dict, *, min_time: float, max_reps: int = 2000) -> dict[str, floa
             times[name].append(time.perf_counter() - t0)
         reps += 1
     return {k: float(np.min(v)) for k, v in times.items()}
+
+
+# --- cold, as a frame sees it ---------------------------------------------------------------
+def reference_update(amp: la.Amplifier, ls: la.AmplifierLights, head: la.Head) -> np.ndarray:
+    """The gain rule from :mod:`lightamp.core.terms`' vectorised functions (the documented
+    reference), with the amplifier's gains: ``base · (1 + gd·D + ga·A)``."""
+    from lightamp.core import terms
+
+    eye, gaze = head.position, head.gaze_direction
+    d = terms.screen_center_term(ls.position, eye, gaze, amp.fovea_deg)
+    d[ls.kind == la.core.DIRECTIONAL] = 0.0
+    at = ls.beam_indices
+    if at.size:
+        d[at] = terms.beam_line_term(ls.position[at], ls.direction[at], eye, ls.d_min[at],
+                                     ls.d_max[at])
+    a = terms.orientation_term(ls.direction, gaze)
+    return ls.intensity * (1.0 + amp.gain_d * d + amp.gain_a * a)
+
+
+_FLUSH = np.ones(4 << 20)             # 32 MiB: more than the last-level cache
+
+
+def _between_frames() -> None:
+    """What a frame does between two amplifier calls, roughly: stream memory, run Python."""
+    _FLUSH.sum()
+    sorted(str(i * 7919 % 1000) for i in range(1500))
+
+
+def cold_costs(sizes: list[int], frames: int) -> None:
+    """Cold and warm µs per ``Amplifier.update`` (kernel), beside the numpy reference and,
+    while it exists, the numpy block loop; interleaved, medians (warm: best of 200)."""
+    rng = np.random.default_rng(5)
+    heads = [la.Head.looking((rng.normal(), 1.7, 5 + rng.normal()),
+                             (rng.normal() * 0.3, -0.1, -1)) for _ in range(frames + 1)]
+    amp = la.Amplifier(gain_d=1.0, gain_a=1.2)
+    contenders: dict[str, object] = {
+        "kernel": amp.update,
+        "numpy reference": lambda ls, head: reference_update(amp, ls, head),
+    }
+    old = getattr(la.Amplifier, "_evaluate_numpy", None)
+    if old is not None:
+        class BlockLoop(la.Amplifier):
+            _evaluate = old
+        contenders["numpy block loop"] = BlockLoop(gain_d=1.0, gain_a=1.2).update
+    names = list(contenders)
+    print(f"Amplifier.update cold (as a frame sees it; {frames} frames, medians) and warm "
+          f"(best of 200), µs")
+    print(f"{'lights':>7} " + " ".join(f"{n + ' cold':>22} {'warm':>6}" for n in names)
+          + "   " + "  ".join(f"{n} / kernel" for n in names[1:]))
+    for n in sizes:
+        ls = make_lights(n, seed=n)
+        for fn in contenders.values():          # each checked against the kernel
+            np.testing.assert_allclose(fn(ls, heads[0]), amp.update(ls, heads[0]),
+                                       rtol=1e-12, atol=1e-12)
+        cold: dict[str, list[float]] = {k: [] for k in names}
+        for k in range(frames):
+            for name in names[k % len(names):] + names[:k % len(names)]:
+                _between_frames()
+                t0 = time.perf_counter()
+                contenders[name](ls, heads[k + 1])
+                cold[name].append(time.perf_counter() - t0)
+        warm = timed({k: (lambda fn=fn: fn(ls, heads[0])) for k, fn in contenders.items()},
+                     min_time=0.0, max_reps=200)
+        med = {k: float(np.median(v)) for k, v in cold.items()}
+        print(f"{n:>7,} " + " ".join(f"{med[k] * 1e6:22.1f} {warm[k] * 1e6:6.1f}" for k in names)
+              + "   " + "  ".join(f"{med[k] / med['kernel']:{len(k) + 9}.1f}×"
+                                  for k in names[1:]))
 
 
 # --- per frame, in a scene ------------------------------------------------------------------
@@ -251,11 +327,16 @@ def main() -> None:
     ap.add_argument("--naive-max", type=int, default=100_000,
                     help="largest size for the (slow) naive loop")
     ap.add_argument("--sizes", type=int, nargs="+", help="light counts to time")
+    ap.add_argument("--cold", action="store_true",
+                    help="only the cold per-frame cost at 8, 64 and 1,000 lights")
     ap.add_argument("--frame", action="store_true",
                     help="per-frame costs around the amplifier in a scene (64, 1000 lights)")
     args = ap.parse_args()
     if args.frame:
         frame_costs(args.sizes or [64, 1000], 0.2 if args.quick else 1.0)
+        return
+    if args.cold:
+        cold_costs(args.sizes or [8, 64, 1000], 100 if args.quick else 400)
         return
     sizes = args.sizes or ([10, 1_000, 10_000] if args.quick
                            else [10, 1_000, 10_000, 100_000, 1_000_000])
@@ -284,6 +365,8 @@ def main() -> None:
             naive_ms, ratio = f"{'—':>10}", f"{'—':>10}"
         print(f"{n:>10,} {naive_ms} {t_amp * 1e3:13.3f} {t_floor * 1e3:9.3f} "
               f"{ratio} {t_amp / t_floor:9.2f}×")
+    print()
+    cold_costs([8, 64, 1000], 100 if args.quick else 400)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "lightamp"
 
 #: Allowed lightamp subpackages per layer, and the third-party packages it may use.
 ALLOWED = {
-    "core": ({"core"}, {"numpy"}),
+    "core": ({"core"}, {"numpy", "numba"}),
     "scene": ({"core", "scene"}, {"numpy", "trimesh", "pygltflib"}),
     "render": ({"core", "scene", "render"}, {"numpy", "moderngl", "PIL"}),
     "tracking": ({"core", "tracking"}, {"numpy", "pandas"}),

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from types import ModuleType
 from typing import Literal
 
 import numpy as np
@@ -22,6 +23,7 @@ from .lights import Light
 from .terms import (
     _TINY,
     FOVEA_DEG,
+    _basis,
     beam_distance_rows,
     fovea_radius,
     gaze_frame_matrix,
@@ -37,6 +39,22 @@ _TINY2 = _TINY * _TINY
 #: Up to this many beam lamps in a block are evaluated with plain floats (a dozen numpy
 #: calls on a few columns cost more than the arithmetic).
 _FEW_BEAMS = 8
+#: An empty array: "no per-light gains" for the kernel.
+_NONE = np.empty(0)
+_NONE.flags.writeable = False
+
+
+_KERNEL: list[ModuleType] = []
+
+
+def _kernel() -> ModuleType:
+    """The compiled kernel module (:mod:`.amplifier_kernel`), imported on first use:
+    ``import numba`` takes about half a second, which commands that amplify nothing should
+    not pay."""
+    if not _KERNEL:
+        from . import amplifier_kernel
+        _KERNEL.append(amplifier_kernel)
+    return _KERNEL[0]
 
 
 @dataclass(frozen=True)
@@ -49,6 +67,10 @@ class Terms:
     D: Array
     factor: Array
     effective: Array
+
+
+#: Empty terms: "no terms wanted" for the kernel.
+_NO_TERMS = Terms(np.empty(0), np.empty(0), np.empty(0), np.empty(0))
 
 
 def _check_nonneg(value: float, name: str) -> float:
@@ -131,6 +153,41 @@ class Amplifier:
         """Fill ``effective`` (and ``terms``' ``A``, ``D``, ``factor``, if given):
         ``factor · intensity`` (default: the lights' base intensities).
 
+        One compiled pass over the lights (:func:`.amplifier_kernel.amplify_py`). If a value
+        comes out negative or non-finite, :meth:`AmplifierLights.validate` names the light
+        (or clears the field its kind ignores, and the pass runs again).
+        """
+        eye, gaze = _head_floats(head)
+        u, w, g = _basis(gaze)
+        gain = self.rule == "gain"
+        if gain:
+            gd, ga = self.gain_d, self.gain_a
+            own_d = _NONE if ls.gain_d is None else ls.gain_d
+            own_a = _NONE if ls.gain_a is None else ls.gain_a
+        else:
+            gd, ga, own_d, own_a = 1.0 / self.s_f, 1.0, _NONE, _NONE   # 1/max(s, s_f)
+        (idx, d_max, inv_span), _ = ls._beam_lamps()
+        out = _NO_TERMS if terms is None else terms
+        ok = (_KERNEL[0] if _KERNEL else _kernel()).amplify(
+            ls.geometry, (*u, *w, *g, *eye), self.s_f,
+            ls.intensity if intensity is None else intensity, own_d, own_a, gd, ga, gain,
+            math.inf if self.max_gain is None else self.max_gain, idx, d_max, inv_span,
+            effective, out.A, out.D, out.factor)
+        if not ok:
+            ls.validate()              # names the culprit, or clears fields its kind ignores
+            if retry:
+                return self._evaluate(ls, head, effective, terms, retry=False,
+                                      intensity=None if intensity is None else ls.lit_intensity)
+            i = int(np.flatnonzero(~(np.isfinite(effective) & (effective >= 0)))[0])
+            raise ValueError(f"light {i}: effective intensity {effective[i]} is not finite "
+                             f"(position {ls.position[i]} too far from the head?)")
+
+    def _evaluate_numpy(self, ls: AmplifierLights, head: Head, effective: Array,
+                  terms: Terms | None = None, *, retry: bool = True,
+                  intensity: Array | None = None) -> None:
+        """Fill ``effective`` (and ``terms``' ``A``, ``D``, ``factor``, if given):
+        ``factor · intensity`` (default: the lights' base intensities).
+
         Works in blocks of lights whose temporaries live in reused scratch arrays that stay
         in cache: one matrix product maps a block to the gaze frame, then about ten array
         passes; a block's (few) beam lamps are gathered and evaluated on their own.
@@ -207,7 +264,7 @@ class Amplifier:
         if not ok:
             ls.validate()              # names the culprit, or clears fields its kind ignores
             if retry:
-                return self._evaluate(ls, head, effective, terms, retry=False,
+                return self._evaluate_numpy(ls, head, effective, terms, retry=False,
                                       intensity=None if intensity is None else ls.lit_intensity)
             i = int(np.flatnonzero(~(np.isfinite(effective) & (effective >= 0)))[0])
             raise ValueError(f"light {i}: effective intensity {effective[i]} is not finite "
@@ -279,10 +336,8 @@ class Amplifier:
         if prev is None:
             out = target
         else:
-            tau = np.where(target > prev, self.rise_s or 0.0, self.fall_s or 0.0)
-            with np.errstate(divide="ignore", over="ignore"):   # a huge dt: alpha = 1
-                alpha = np.where(tau > 0, -np.expm1(-dt / np.where(tau > 0, tau, 1.0)), 1.0)
-            out = prev + (target - prev) * alpha
+            out = np.empty_like(target)
+            _kernel().adapt(prev, target, dt, self.rise_s or 0.0, self.fall_s or 0.0, out)
         self._prev, self._prev_key = out.copy(), key
         return out
 
