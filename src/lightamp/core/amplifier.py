@@ -70,7 +70,7 @@ class Terms:
 
 
 #: Empty terms: "no terms wanted" for the kernel.
-_NO_TERMS = Terms(np.empty(0), np.empty(0), np.empty(0), np.empty(0))
+_NO_TERMS = np.empty((0, 0))
 
 
 def _check_nonneg(value: float, name: str) -> float:
@@ -143,41 +143,42 @@ class Amplifier:
         non-finite (an array changed in place without :meth:`AmplifierLights.validate`).
         """
         n = len(lights)
-        out = Terms(np.empty(n), np.empty(n), np.empty(n), np.empty(n))
-        self._evaluate(lights, head, out.effective, out)
-        return out
+        rows, effective = np.empty((3, n)), np.empty(n)
+        self._evaluate(lights, head, effective, rows)
+        return Terms(rows[0], rows[1], rows[2], effective)
 
     def _evaluate(self, ls: AmplifierLights, head: Head, effective: Array,
-                  terms: Terms | None = None, *, retry: bool = True,
-                  intensity: Array | None = None) -> None:
-        """Fill ``effective`` (and ``terms``' ``A``, ``D``, ``factor``, if given):
-        ``factor · intensity`` (default: the lights' base intensities).
+                  terms: Array | None = None, *, retry: bool = True,
+                  lit: bool = False) -> None:
+        """Fill ``effective`` (and the rows ``A``, ``D``, ``factor`` of ``terms``, ``(3,
+        N)``, if given): ``factor ·`` the lights' base intensities (``lit``: 0 where
+        disabled).
 
         One compiled pass over the lights (:func:`.amplifier_kernel.amplify_py`). If a value
         comes out negative or non-finite, :meth:`AmplifierLights.validate` names the light
         (or clears the field its kind ignores, and the pass runs again).
         """
-        eye, gaze = _head_floats(head)
-        u, w, g = _basis(gaze)
+        cached = head.__dict__.get("_eye_gaze") if type(head) is Head else None
+        if (cached is not None and cached[1] is head.position and cached[2] is head.rotation
+                and cached[3] is head.gaze):
+            eye, gaze = cached[0]
+        else:
+            eye, gaze = _head_floats(head)
+        geometry, base, lit_base, own_d, own_a, idx, d_max, inv_span = ls._amplifier_inputs()
         gain = self.rule == "gain"
         if gain:
             gd, ga = self.gain_d, self.gain_a
-            own_d = _NONE if ls.gain_d is None else ls.gain_d
-            own_a = _NONE if ls.gain_a is None else ls.gain_a
         else:
-            gd, ga, own_d, own_a = 1.0 / self.s_f, 1.0, _NONE, _NONE   # 1/max(s, s_f)
-        (idx, d_max, inv_span), _ = ls._beam_lamps()
-        out = _NO_TERMS if terms is None else terms
+            gd, ga, own_d, own_a = 1.0 / self.s_f, 1.0, None, None   # 1/max(s, s_f)
         ok = (_KERNEL[0] if _KERNEL else _kernel()).amplify(
-            ls.geometry, (*u, *w, *g, *eye), self.s_f,
-            ls.intensity if intensity is None else intensity, own_d, own_a, gd, ga, gain,
-            math.inf if self.max_gain is None else self.max_gain, idx, d_max, inv_span,
-            effective, out.A, out.D, out.factor)
+            geometry, eye, gaze, self.s_f, lit_base if lit else base,
+            _NONE if own_d is None else own_d, _NONE if own_a is None else own_a, gd, ga,
+            gain, math.inf if self.max_gain is None else self.max_gain, idx, d_max,
+            inv_span, effective, _NO_TERMS if terms is None else terms)
         if not ok:
             ls.validate()              # names the culprit, or clears fields its kind ignores
             if retry:
-                return self._evaluate(ls, head, effective, terms, retry=False,
-                                      intensity=None if intensity is None else ls.lit_intensity)
+                return self._evaluate(ls, head, effective, terms, retry=False, lit=lit)
             i = int(np.flatnonzero(~(np.isfinite(effective) & (effective >= 0)))[0])
             raise ValueError(f"light {i}: effective intensity {effective[i]} is not finite "
                              f"(position {ls.position[i]} too far from the head?)")
@@ -299,7 +300,7 @@ class Amplifier:
         :class:`AmplifierLights`, those of the lights they were packed from (their
         ``lights``).
         """
-        if isinstance(lights, AmplifierLights):
+        if type(lights) is AmplifierLights or isinstance(lights, AmplifierLights):
             ls = lights
         elif isinstance(lights, list | tuple):
             ls = AmplifierLights.from_lights(list(lights), gain_d=self.gain_d,
@@ -307,8 +308,8 @@ class Amplifier:
         else:
             raise ValueError(f"Amplifier: lights must be AmplifierLights or a list of "
                              f"lights, got {type(lights).__name__}")
-        eff = np.empty(len(ls))
-        self._evaluate(ls, head, eff, intensity=ls.lit_intensity)   # 0 where disabled
+        eff = np.empty(ls.kind.shape[0])
+        self._evaluate(ls, head, eff, lit=True)      # 0 where disabled
         if ls.lights is not None and ls.custom.size:
             for i in ls.custom.tolist():
                 eff[i] = _custom(ls.lights[i], i, head, dt)
@@ -321,11 +322,12 @@ class Amplifier:
         ``dt`` (seconds since the last frame, ≥ 0) matters only for adaptation and for
         custom update functions.
         """
-        dt = number(dt, "Amplifier.update", "dt")
-        if not (math.isfinite(dt) and dt >= 0):
-            raise ValueError(f"Amplifier.update: dt must be finite and ≥ 0, got {dt!r}")
+        if not (type(dt) is float and 0.0 <= dt < math.inf):
+            dt = number(dt, "Amplifier.update", "dt")
+            if not (math.isfinite(dt) and dt >= 0):
+                raise ValueError(f"Amplifier.update: dt must be finite and ≥ 0, got {dt!r}")
         target = self.targets(lights, head, dt)
-        if not self.adapts:
+        if self.rise_s is None and self.fall_s is None:
             return target
         objects = lights.lights if isinstance(lights, AmplifierLights) else lights
         key = (("set", id(lights), len(lights)) if objects is None

@@ -31,35 +31,52 @@ _INF = math.inf
 _f8 = types.float64
 _in = types.Array(_f8, 1, "A", readonly=True)
 _out = types.Array(_f8, 1, "A")
-#: geometry (7, N), gaze frame, s_f, base, gain_d/gain_a per light (or empty), scalar
+_vec = types.UniTuple(_f8, 3)
+#: geometry (7, N), eye, gaze, s_f, base, gain_d/gain_a per light (or empty), scalar
 #: gains, gain rule?, max_gain (inf: none), beam lamps (indices, d_max, 1/span),
-#: effective, A, D, factor (or empty) -> all finite and ≥ 0?
-_AMPLIFY = types.boolean(types.Array(_f8, 2, "A", readonly=True), types.UniTuple(_f8, 12),
-                         _f8, _in, _in, _in, _f8, _f8, types.boolean, _f8,
-                         types.Array(types.intp, 1, "A", readonly=True), _in, _in,
-                         _out, _out, _out, _out)
+#: effective, terms (3, N: A, D, factor; or empty) -> all finite and ≥ 0?
+_AMPLIFY = types.boolean(types.Array(_f8, 2, "A", readonly=True), _vec, _vec, _f8, _in, _in,
+                         _in, _f8, _f8, types.boolean, _f8,
+                         types.Array(types.intp, 1, "A", readonly=True), _in, _in, _out,
+                         types.Array(_f8, 2, "A"))
 #: previous, target, dt, rise_s, fall_s (0: instantaneous), out
 _ADAPT = types.void(_in, _in, _f8, _f8, _f8, _out)
 
 
-def amplify_py(geometry: Any, frame: tuple[float, ...], s_f: float, base: Any, gain_d: Any,
+def gaze_basis(gx: float, gy: float, gz: float) -> tuple[float, ...]:
+    """``u, w, g`` (nine floats): two unit vectors across the gaze and the unit gaze, as
+    :func:`lightamp.core.terms._basis` gives them (``u = g × helper``, the helper the axis
+    least parallel to ``g``; ``w = g × u``)."""
+    n = math.sqrt(gx * gx + gy * gy + gz * gz)
+    gx, gy, gz = gx / n, gy / n, gz / n
+    if abs(gx) < 0.9:
+        ux, uy, uz = 0.0, gz, -gy
+    else:
+        ux, uy, uz = -gz, 0.0, gx
+    m = math.sqrt(ux * ux + uy * uy + uz * uz)
+    ux, uy, uz = ux / m, uy / m, uz / m
+    return (ux, uy, uz, gy * uz - gz * uy, gz * ux - gx * uz, gx * uy - gy * ux, gx, gy, gz)
+
+
+def amplify_py(geometry: Any, eye: tuple[float, float, float],
+               gaze: tuple[float, float, float], s_f: float, base: Any, gain_d: Any,
                gain_a: Any, gd: float, ga: float, gain_rule: bool, max_gain: float,
                beam_at: Any, beam_d_max: Any, beam_inv_span: Any, effective: Any,
-               out_a: Any, out_d: Any, out_factor: Any) -> bool:
+               terms: Any) -> bool:
     """Fill ``effective[j] = factor_j · base[j]`` for every light ``j`` (and, where
-    ``out_a`` is not empty, ``out_a``/``out_d``/``out_factor``); return whether every
-    value is finite and ≥ 0 (else the caller validates and names the light).
+    ``terms`` is not empty, its rows ``A``, ``D``, ``factor``); return whether every value
+    is finite and ≥ 0 (else the caller validates and names the light).
 
     ``geometry`` is :attr:`~lightamp.AmplifierLights.geometry` (rows ``dx, dy, dz, x, y, z,
-    w``); ``frame`` the gaze frame ``u, w, g`` (unit, :func:`~lightamp.core.terms._basis`)
-    and the eye ``e`` (metres), as :func:`~lightamp.core.terms.gaze_frame_matrix` builds
-    its rows. Gains: ``gain_d``/``gain_a`` per light, or empty arrays for the scalars
+    w``); ``eye`` (metres) and ``gaze`` (world) the head's. Each light is mapped to the
+    gaze frame with the rows of :func:`~lightamp.core.terms.gaze_frame_matrix`. Gains: ``gain_d``/``gain_a`` per light, or empty arrays for the scalars
     ``gd``/``ga``. ``gain_rule``: ``factor = 1 + gd·D + ga·A`` with ``D_beam`` for the
     beam lamps ``beam_at`` (ascending indices, ``D_beam = min((d_max − min(dist, d_max))
     · inv_span, 1)``); otherwise (the paper rule) ``factor = gd·D_screen + ga·A``. The
     factor is capped at ``max_gain``. NaN inputs propagate to the result.
     """
-    ux, uy, uz, wx, wy, wz, gx, gy, gz, ex, ey, ez = frame
+    ex, ey, ez = eye
+    ux, uy, uz, wx, wy, wz, gx, gy, gz = _gaze_basis(gaze[0], gaze[1], gaze[2])
     # The rows of gaze_frame_matrix(eye, gaze, s_f), entry by entry.
     ue = -(ux * ex + uy * ey + uz * ez)
     we = -(wx * ex + wy * ey + wz * ez)
@@ -68,7 +85,7 @@ def amplify_py(geometry: Any, frame: tuple[float, ...], s_f: float, base: Any, g
     ax, ay, az = -gx, -gy, -gz
     n = effective.shape[0]
     own_d, own_a = gain_d.shape[0] > 0, gain_a.shape[0] > 0
-    terms = out_a.shape[0] > 0
+    want_terms = terms.shape[0] > 0
     beams = beam_at.shape[0]
     next_beam = beam_at[0] if beams > 0 else -1
     b = 0
@@ -133,10 +150,10 @@ def amplify_py(geometry: Any, frame: tuple[float, ...], s_f: float, base: Any, g
         effective[j] = e
         if not (e >= 0.0 and e < _INF):
             ok = False
-        if terms:
-            out_a[j] = a
-            out_d[j] = d
-            out_factor[j] = f
+        if want_terms:
+            terms[0, j] = a
+            terms[1, j] = d
+            terms[2, j] = f
     return ok
 
 
@@ -167,6 +184,7 @@ def _compile(fn: Callable[..., Any], signature: Any) -> Callable[..., Any]:
         return numba.njit(signature, **options)(fn)
 
 
-#: The compiled :func:`amplify_py` and :func:`adapt_py` (same arguments).
+#: The compiled :func:`gaze_basis`, :func:`amplify_py` and :func:`adapt_py` (same arguments).
+_gaze_basis = numba.njit(inline="always")(gaze_basis)
 amplify = _compile(amplify_py, _AMPLIFY)
 adapt = _compile(adapt_py, _ADAPT)

@@ -105,9 +105,11 @@ class AmplifierLights:
         return int(self.kind.shape[0])
 
     def __setattr__(self, name: str, value: Any) -> None:
-        if name in _ARRAYS and self.__dict__.get("_frozen") is not None:
-            raise AttributeError(f"AmplifierLights: {name} of a light table's set is written "
-                                 f"through the table: assign the light's field")
+        if name in _ARRAYS:
+            if self.__dict__.get("_frozen") is not None:
+                raise AttributeError(f"AmplifierLights: {name} of a light table's set is "
+                                     f"written through the table: assign the light's field")
+            self.__dict__.pop("_inputs", None)
         object.__setattr__(self, name, value)
 
     def freeze(self) -> None:
@@ -123,7 +125,20 @@ class AmplifierLights:
 
     def _assign(self, name: str, value: Any) -> None:
         """Replace an array, also when frozen (for the owner)."""
+        self.__dict__.pop("_inputs", None)
         object.__setattr__(self, name, value)
+
+    def _amplifier_inputs(self) -> tuple[Any, ...]:
+        """What the amplifier's kernel reads, in one cached tuple (rebuilt when an array is
+        replaced or :meth:`validate` runs): ``geometry``, ``intensity``,
+        :attr:`lit_intensity`, ``gain_d``, ``gain_a`` (``None``: the amplifier's) and
+        :attr:`beam_lamps`' three arrays."""
+        inputs = self.__dict__.get("_inputs")
+        if inputs is None:
+            inputs = self.__dict__["_inputs"] = (
+                self.geometry, self.intensity, self.lit_intensity, self.gain_d, self.gain_a,
+                *self.beam_lamps)
+        return inputs
 
     def _pack(self, position: NDArray[np.float64], direction: NDArray[np.float64]) -> None:
         g = self._geometry
@@ -187,6 +202,7 @@ class AmplifierLights:
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first bad light (by index) and field."""
+        self.__dict__.pop("_inputs", None)
         kind = self.kind
         last = len(KINDS) - 1
         if kind.size and not (0 <= int(kind.min()) and int(kind.max()) <= last):
