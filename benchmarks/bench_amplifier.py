@@ -17,8 +17,9 @@ unrelated Python runs (what a frame's drawing does between two amplifier calls),
 call gets a new head pose. Beside the amplifier (its compiled kernel) it times, interleaved,
 the same frame written with the documented numpy reference functions of
 :mod:`lightamp.core.terms` (``orientation_term``, ``screen_center_term``,
-``beam_line_term``), and the numpy block loop the kernel replaced while it is still in the
-tree (``Amplifier._evaluate_numpy``). Warm: the same call repeated back to back.
+``beam_line_term``), and the amplifier with adaptation on (``rise_s``/``fall_s``). Warm: the
+same call repeated back to back. (The numpy block loop the kernel replaced was measured
+beside it in the same way; docs/benchmarks.md has the figures.)
 
 ``--frame`` times instead what a frame loop pays per frame around the amplifier, in the
 renderer benchmark's night park (``bench_render.build_scene``) at 64 and 1,000 lights, the
@@ -149,8 +150,8 @@ def _between_frames() -> None:
 
 
 def cold_costs(sizes: list[int], frames: int) -> None:
-    """Cold and warm µs per ``Amplifier.update`` (kernel), beside the numpy reference and,
-    while it exists, the numpy block loop; interleaved, medians (warm: best of 200)."""
+    """Cold and warm µs per ``Amplifier.update`` (kernel), beside the numpy reference and
+    with adaptation; cold interleaved, medians; warm: each alone, best of 200."""
     rng = np.random.default_rng(5)
     heads = [la.Head.looking((rng.normal(), 1.7, 5 + rng.normal()),
                              (rng.normal() * 0.3, -0.1, -1)) for _ in range(frames + 1)]
@@ -159,11 +160,8 @@ def cold_costs(sizes: list[int], frames: int) -> None:
         "kernel": amp.update,
         "numpy reference": lambda ls, head: reference_update(amp, ls, head),
     }
-    old = getattr(la.Amplifier, "_evaluate_numpy", None)
-    if old is not None:
-        class BlockLoop(la.Amplifier):
-            _evaluate = old
-        contenders["numpy block loop"] = BlockLoop(gain_d=1.0, gain_a=1.2).update
+    adapting = la.Amplifier(gain_d=1.0, gain_a=1.2, rise_s=0.1, fall_s=0.3)
+    contenders["kernel adapting"] = lambda ls, head: adapting.update(ls, head, 1 / 60)
     names = list(contenders)
     print(f"Amplifier.update cold (as a frame sees it; {frames} frames, medians) and warm "
           f"(best of 200), µs")
@@ -181,8 +179,9 @@ def cold_costs(sizes: list[int], frames: int) -> None:
                 t0 = time.perf_counter()
                 contenders[name](ls, heads[k + 1])
                 cold[name].append(time.perf_counter() - t0)
-        warm = timed({k: (lambda fn=fn: fn(ls, heads[0])) for k, fn in contenders.items()},
-                     min_time=0.0, max_reps=200)
+        warm = {k: timed({k: lambda fn=fn, ls=ls: fn(ls, heads[0])}, min_time=0.0,
+                         max_reps=200)[k]
+                for k, fn in contenders.items()}     # each alone: its own state stays warm
         med = {k: float(np.median(v)) for k, v in cold.items()}
         print(f"{n:>7,} " + " ".join(f"{med[k] * 1e6:22.1f} {warm[k] * 1e6:6.1f}" for k in names)
               + "   " + "  ".join(f"{med[k] / med['kernel']:{len(k) + 9}.1f}×"

@@ -8,7 +8,6 @@ from numpy.testing import assert_allclose
 
 import lightamp as la
 from lightamp.core import terms
-from lightamp.core.amplifier import _BLOCK
 from lightamp.core.light_arrays import W_ROW
 
 HEAD = la.Head.looking((0, 1.7, 0), (0, 0, -1))
@@ -165,10 +164,10 @@ def test_adaptation_dt_zero_holds():
     assert_allclose(amp.update([light], HEAD, dt=0.0), first)
 
 
-def test_blocked_evaluation_matches_per_light():
-    """Sets larger than one block give each light the value it gets alone."""
+def test_large_set_matches_per_light():
+    """A large set gives each light the value it gets alone."""
     rng = np.random.default_rng(7)
-    n = 2 * _BLOCK + 123
+    n = 32_891
     kind = rng.integers(0, 3, n)
     d = rng.normal(size=(n, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
@@ -258,9 +257,9 @@ def test_replaced_beam_range_is_used():
     assert amp.update(ls, HEAD)[0] == pytest.approx(1 + 1 / 4)
 
 
-def test_few_beam_lamps_in_floats_equal_the_vectorised_path():
-    """Up to ``_FEW_BEAMS`` beam lamps are evaluated with plain floats: the same values."""
-    from lightamp.core import amplifier as amplifier_module
+def test_beam_lamps_match_the_reference_beam_term():
+    """The amplifier's ``D`` of beam lamps (one at the eye, some far, some near) is
+    :func:`terms.beam_line_term`, for one lamp alone and for several in a set."""
     rng = np.random.default_rng(8)
     n = 40
     d = rng.normal(size=(n, 3))
@@ -268,22 +267,20 @@ def test_few_beam_lamps_in_floats_equal_the_vectorised_path():
     p = rng.normal(size=(n, 3)) * rng.choice([0.5, 5, 50], size=(n, 1))
     p[0] = HEAD.position                                # a lamp at the eye
     kind = np.full(n, 2)
-    for count in (1, 3, amplifier_module._FEW_BEAMS, amplifier_module._FEW_BEAMS + 1):
+    for count in (1, 3, 8, 9, n):
         beam = np.zeros(n, bool)
         beam[rng.choice(n, count, replace=False)] = True
         beam[0] = True
         ls = la.AmplifierLights(kind, p, d, rng.random(n) + 0.5, beam=beam,
-                         d_min=rng.uniform(0, 2, n), d_max=rng.uniform(3, 12, n))
-        idx, d_max, inv_span = ls.beam_lamps
-        floats = amplifier_module._few_beams(ls.geometry, idx, HEAD.position, d_max,
-                                             inv_span)
-        arrays = la.Amplifier._beam(ls.geometry, idx, HEAD.position[:, None], d_max,
-                                    inv_span)
-        assert_allclose(floats, arrays, rtol=1e-12, atol=1e-12)
-        assert floats.min() >= 0 and floats.max() <= 1 and floats.max() > 0
+                                d_min=rng.uniform(0, 2, n), d_max=rng.uniform(3, 12, n))
+        idx = ls.beam_indices
+        reference = terms.beam_line_term(p[idx], d[idx], HEAD.position, ls.d_min[idx],
+                                         ls.d_max[idx])
+        got = la.Amplifier(gain_a=0.0).terms(ls, HEAD).D[idx]
+        assert_allclose(got, reference, rtol=1e-12, atol=1e-12)
+        assert got.min() >= 0 and got.max() <= 1 and got.max() > 0
         one_by_one = [la.Amplifier(gain_a=0.0).update(
             la.AmplifierLights([2], p[i:i + 1], d[i:i + 1], [1.0], beam=[True],
-                        d_min=ls.d_min[i:i + 1], d_max=ls.d_max[i:i + 1]), HEAD)[0] - 1
+                               d_min=ls.d_min[i:i + 1], d_max=ls.d_max[i:i + 1]), HEAD)[0] - 1
             for i in idx]
-        assert_allclose(la.Amplifier(gain_a=0.0).terms(ls, HEAD).D[idx], one_by_one,
-                        rtol=1e-12, atol=1e-12)
+        assert_allclose(got, one_by_one, rtol=1e-12, atol=1e-12)

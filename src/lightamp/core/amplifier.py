@@ -20,25 +20,11 @@ from .checks import number
 from .head import Head
 from .light_arrays import AmplifierLights
 from .lights import Light
-from .terms import (
-    _TINY,
-    FOVEA_DEG,
-    _basis,
-    beam_distance_rows,
-    fovea_radius,
-    gaze_frame_matrix,
-)
+from .terms import FOVEA_DEG, fovea_radius
 
 Rule = Literal["gain", "paper"]
 Array = NDArray[np.float64]
 
-#: Lights per vectorised block: temporaries stay in cache, so large sets stream once.
-_BLOCK = 16384
-#: Distances (metres) below this count as zero, squared (see :mod:`.terms`).
-_TINY2 = _TINY * _TINY
-#: Up to this many beam lamps in a block are evaluated with plain floats (a dozen numpy
-#: calls on a few columns cost more than the arithmetic).
-_FEW_BEAMS = 8
 #: An empty array: "no per-light gains" for the kernel.
 _NONE = np.empty(0)
 _NONE.flags.writeable = False
@@ -120,7 +106,6 @@ class Amplifier:
         self.fall_s = None if fall_s is None else _check_nonneg(fall_s, "fall_s")
         self._prev: Array | None = None
         self._prev_key: object = None
-        self._work: tuple[Array, ...] | None = None
 
     def __repr__(self) -> str:
         return (f"Amplifier(rule={self.rule!r}, gain_d={self.gain_d}, gain_a={self.gain_a}, "
@@ -183,115 +168,6 @@ class Amplifier:
             raise ValueError(f"light {i}: effective intensity {effective[i]} is not finite "
                              f"(position {ls.position[i]} too far from the head?)")
 
-    def _evaluate_numpy(self, ls: AmplifierLights, head: Head, effective: Array,
-                  terms: Terms | None = None, *, retry: bool = True,
-                  intensity: Array | None = None) -> None:
-        """Fill ``effective`` (and ``terms``' ``A``, ``D``, ``factor``, if given):
-        ``factor · intensity`` (default: the lights' base intensities).
-
-        Works in blocks of lights whose temporaries live in reused scratch arrays that stay
-        in cache: one matrix product maps a block to the gaze frame, then about ten array
-        passes; a block's (few) beam lamps are gathered and evaluated on their own.
-        """
-        eye, gaze = _head_floats(head)
-        geometry = ls.geometry
-        n = len(ls)
-        gain = self.rule == "gain"
-        gd: float | Array = self.gain_d if ls.gain_d is None else ls.gain_d
-        ga: float | Array = self.gain_a if ls.gain_a is None else ls.gain_a
-        if not gain:
-            gd, ga = 1.0 / self.s_f, 1.0          # 1 / max(s, s_f) = D_screen / s_f
-        # Scalar gains are folded into the gaze-frame matrix (then the block computes
-        # fd·D and fa·A directly); arrays, and the separate terms, need their own pass.
-        fold_d = terms is None and isinstance(gd, float)
-        fold_a = terms is None and isinstance(ga, float)
-        fd, fa = (gd if fold_d else 1.0), (ga if fold_a else 1.0)
-        m = gaze_frame_matrix(eye, gaze, fd * self.s_f, fa)
-        (idx, d_max, inv_span), lamps = ls._beam_lamps()
-        cuts = (np.searchsorted(idx, np.arange(0, n + _BLOCK, _BLOCK)) if n > _BLOCK
-                else (0, idx.size))
-        eye_column = np.array(eye)[:, None] if idx.size > _FEW_BEAMS else None
-        q, squares, scratch = self._scratch(min(n, _BLOCK))
-        ok = True
-        base = ls.intensity if intensity is None else intensity
-        max_gain = self.max_gain
-        with np.errstate(invalid="ignore", over="ignore"):    # the guard judges the results
-            for k, lo in enumerate(range(0, n, _BLOCK)):
-                hi = min(lo + _BLOCK, n)
-                size = hi - lo
-                g = q[:, :size]                       # x, y, fd·s_f·c, −fa·d·g
-                np.matmul(m, geometry[:, lo:hi], out=g)
-                # D_screen = clip(fd·s_f·c / max(r, tiny), 0, fd), r = √(x² + y²), and
-                # A = max(−d·g, 0) (unit d, g: only the 0 bound binds); written over g.
-                sq = np.multiply(g[:2], g[:2], out=squares[:, :size])
-                r = np.add(sq[0], sq[1], out=sq[0])
-                np.maximum(r, _TINY2, out=r)
-                np.sqrt(r, out=r)
-                dd, a = g[2], g[3]
-                np.divide(dd, r, out=dd)
-                np.maximum(g[2:], 0.0, out=g[2:])
-                np.minimum(dd, fd, out=dd)
-                b0, b1 = cuts[k], cuts[k + 1]
-                beam = idx[b0:b1]
-                beam_d = (None if b1 == b0 else
-                          self._beam(geometry, beam, eye_column, d_max[b0:b1], inv_span[b0:b1])
-                          if b1 - b0 > _FEW_BEAMS else
-                          _few_beam_floats(geometry, lamps[b0:b1], eye))
-                if gain and beam_d is not None:
-                    if type(beam_d) is list:   # a few lamps: written one by one
-                        for (j, *_), v in zip(lamps[b0:b1], beam_d, strict=True):
-                            dd[j - lo] = v if fd == 1.0 else fd * v
-                    else:
-                        dd[beam - lo] = beam_d if fd == 1.0 else fd * beam_d
-                if terms is not None:
-                    terms.A[lo:hi] = a
-                    terms.D[lo:hi] = dd
-                    if beam_d is not None:
-                        terms.D[beam] = beam_d
-                    f = np.multiply(dd, _slice(gd, lo, hi), out=terms.factor[lo:hi])
-                    f += np.multiply(a, _slice(ga, lo, hi), out=scratch[:size])
-                elif fold_d and fold_a:
-                    f = np.add(dd, a, out=scratch[:size])
-                else:
-                    f = dd if fold_d else np.multiply(dd, _slice(gd, lo, hi), out=scratch[:size])
-                    f += a if fold_a else np.multiply(a, _slice(ga, lo, hi), out=a)
-                if gain:
-                    f += 1.0
-                if max_gain is not None:
-                    np.minimum(f, max_gain, out=f)
-                eff = np.multiply(f, base[lo:hi], out=effective[lo:hi])
-                ok &= bool(np.minimum.reduce(eff, initial=0.0) >= 0.0
-                           and np.maximum.reduce(eff, initial=0.0) < np.inf)
-        if not ok:
-            ls.validate()              # names the culprit, or clears fields its kind ignores
-            if retry:
-                return self._evaluate_numpy(ls, head, effective, terms, retry=False,
-                                      intensity=None if intensity is None else ls.lit_intensity)
-            i = int(np.flatnonzero(~(np.isfinite(effective) & (effective >= 0)))[0])
-            raise ValueError(f"light {i}: effective intensity {effective[i]} is not finite "
-                             f"(position {ls.position[i]} too far from the head?)")
-
-    @staticmethod
-    def _beam(geometry: Array, at: NDArray[np.intp], eye_column: Array, d_max: Array,
-              inv_span: Array) -> Array:
-        """``D_beam`` of the beam lamps ``at`` (columns of ``geometry``): 1 within
-        ``d_min`` of the ray, 0 beyond ``d_max``, linear between; ``inv_span = 1/(d_max −
-        d_min)``."""
-        g = np.take(geometry[0:6], at, axis=1)       # rows d, p (DIRECTION/POSITION_ROWS)
-        np.subtract(g[3:6], eye_column, out=g[3:6])  # p − e
-        d = beam_distance_rows(g.reshape(2, 3, -1))
-        np.minimum(d, d_max, out=d)
-        np.subtract(d_max, d, out=d)              # ≥ 0
-        d *= inv_span
-        return np.minimum(d, 1.0, out=d)
-
-    def _scratch(self, size: int) -> tuple[Array, ...]:
-        """Reused work arrays (``(4, size)``, ``(2, size)`` and ``(size,)``), kept warm in
-        cache."""
-        if self._work is None or self._work[2].shape[0] < size:
-            self._work = (np.empty((4, size)), np.empty((2, size)), np.empty(size))
-        return self._work
-
     def targets(self, lights: Sequence[Light] | AmplifierLights, head: Head,
                 dt: float = 1 / 60) -> Array:
         """This frame's target effective intensities (no adaptation), in the lights' order.
@@ -342,32 +218,6 @@ class Amplifier:
             _kernel().adapt(prev, target, dt, self.rise_s or 0.0, self.fall_s or 0.0, out)
         self._prev, self._prev_key = out.copy(), key
         return out
-
-
-def _few_beams(geometry: Array, at: NDArray[np.intp], eye: Sequence[float] | Array,
-               d_max: Array, inv_span: Array) -> Array:
-    """:meth:`Amplifier._beam` for a few lamps, in plain floats (same formula)."""
-    lamps = list(zip(np.asarray(at).tolist(), np.asarray(d_max).tolist(),
-                     np.asarray(inv_span).tolist(), strict=True))
-    return np.array(_few_beam_floats(geometry, lamps, tuple(np.asarray(eye).tolist())))
-
-
-def _few_beam_floats(geometry: Array, lamps: list[tuple[int, float, float]],
-                     eye: tuple[float, ...]) -> list[float]:
-    """:func:`_few_beams` of lamps given as ``(column, d_max, inv_span)``, as floats."""
-    ex, ey, ez = eye
-    out = []
-    for i, hi, inv in lamps:
-        dx, dy, dz, px, py, pz, _ = geometry[:, i].tolist()
-        vx, vy, vz = px - ex, py - ey, pz - ez
-        t = min(vx * dx + vy * dy + vz * dz, 0.0)          # −(nearest ray parameter)
-        dist = math.sqrt(max(vx * vx + vy * vy + vz * vz - t * t, 0.0))
-        out.append(min((hi - min(dist, hi)) * inv, 1.0))
-    return out
-
-
-def _slice(gain: float | Array, lo: int, hi: int) -> float | Array:
-    return gain if isinstance(gain, float) else gain[lo:hi]
 
 
 def _head_floats(head: Head) -> tuple[tuple[float, ...], tuple[float, ...]]:

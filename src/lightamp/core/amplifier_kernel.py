@@ -69,11 +69,12 @@ def amplify_py(geometry: Any, eye: tuple[float, float, float],
 
     ``geometry`` is :attr:`~lightamp.AmplifierLights.geometry` (rows ``dx, dy, dz, x, y, z,
     w``); ``eye`` (metres) and ``gaze`` (world) the head's. Each light is mapped to the
-    gaze frame with the rows of :func:`~lightamp.core.terms.gaze_frame_matrix`. Gains: ``gain_d``/``gain_a`` per light, or empty arrays for the scalars
-    ``gd``/``ga``. ``gain_rule``: ``factor = 1 + gd·D + ga·A`` with ``D_beam`` for the
-    beam lamps ``beam_at`` (ascending indices, ``D_beam = min((d_max − min(dist, d_max))
-    · inv_span, 1)``); otherwise (the paper rule) ``factor = gd·D_screen + ga·A``. The
-    factor is capped at ``max_gain``. NaN inputs propagate to the result.
+    gaze frame with the rows of :func:`~lightamp.core.terms.gaze_frame_matrix`. Gains:
+    ``gain_d``/``gain_a`` per light, or empty arrays for the scalars ``gd``/``ga``.
+    ``gain_rule``: ``factor = 1 + gd·D + ga·A`` with ``D_beam`` for the beam lamps
+    ``beam_at`` (ascending indices, ``D_beam = min((d_max − min(dist, d_max)) · inv_span,
+    1)``); otherwise (the paper rule) ``factor = gd·D_screen + ga·A``. The factor is capped
+    at ``max_gain``. NaN inputs propagate to the result.
     """
     ex, ey, ez = eye
     ux, uy, uz, wx, wy, wz, gx, gy, gz = _gaze_basis(gaze[0], gaze[1], gaze[2])

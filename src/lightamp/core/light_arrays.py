@@ -181,11 +181,6 @@ class AmplifierLights:
     def beam_lamps(self) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
         """The beam lamps' indices, ``d_max`` and ``1 / (d_max − d_min)``; cached, and
         recomputed when ``d_min``/``d_max`` are replaced or :meth:`validate` runs."""
-        return self._beam_lamps()[0]
-
-    def _beam_lamps(self) -> tuple[tuple[Any, ...], list[tuple[int, float, float]]]:
-        """:attr:`beam_lamps`, and the same per lamp as plain ``(index, d_max,
-        inv_span)``."""
         cache = self._beam_cache
         if (cache is None or cache[0][0] is not self.beam_indices
                 or cache[0][1] is not self.d_min or cache[0][2] is not self.d_max):
@@ -195,9 +190,7 @@ class AmplifierLights:
                 inv_span = 1.0 / (d_max - np.asarray(self.d_min)[idx])
             else:
                 d_max = inv_span = np.empty(0)
-            lamps = list(zip(idx.tolist(), d_max.tolist(), inv_span.tolist(), strict=True))
-            cache = self._beam_cache = ((idx, self.d_min, self.d_max),
-                                        ((idx, d_max, inv_span), lamps))
+            cache = self._beam_cache = ((idx, self.d_min, self.d_max), (idx, d_max, inv_span))
         return cache[1]
 
     def validate(self) -> None:

@@ -1,12 +1,13 @@
 """The amplification terms of docs/method.md as pure, vectorised functions.
 
 The public functions take lights along the leading axis (``(N, 3)`` arrays) and one
-viewer (``eye (3,)``, ``gaze (3,)`` unit). The amplifier's hot path uses the lower-level
-pieces instead: :func:`gaze_frame_matrix` maps a whole :attr:`lightamp.AmplifierLights.geometry`
-block to the gaze frame in one product, :func:`screen_term_from_frame` and
-:func:`beam_distance_rows` finish from rows. Each result is finite and in its stated range
-for any finite input: degenerate cases (light at the eye, behind the viewer, on the gaze
-axis) have defined values.
+viewer (``eye (3,)``, ``gaze (3,)`` unit): the documented reference, which the tests hold the
+amplifier to. The amplifier itself computes the same formulas light by light in one
+compiled pass (:mod:`lightamp.core.amplifier_kernel`), with the rows of
+:func:`gaze_frame_matrix`, which maps :attr:`lightamp.AmplifierLights.geometry` columns to
+the gaze frame. Each result is finite and in its stated range for any finite input:
+degenerate cases (light at the eye, behind the viewer, on the gaze axis) have defined
+values.
 """
 
 from __future__ import annotations
@@ -88,22 +89,16 @@ def screen_term_from_frame(q: Array, hi: float = 1.0, *, out: Array | None = Non
     ``s = r / c`` with ``r = √(x² + y²)``, so ``D = clip(s_f·c / r, 0, 1)``: negative (→ 0)
     behind the viewer, huge (→ 1) on the gaze axis, 0 at the eye (``r`` is floored at a
     micrometre). A NaN input stays NaN, for the caller's guard to find.
-    ``out`` and ``scratch`` (``(N,)`` each) avoid allocations in a hot loop.
+    ``out`` and ``scratch`` (``(N,)`` each) avoid allocations.
     """
     with np.errstate(over="ignore", invalid="ignore"):   # absurd distances: inf, then 0
-        return screen_term_unchecked(q, hi, out, scratch)
-
-
-def screen_term_unchecked(q: Array, hi: float, out: Array | None,
-                          scratch: Array | None) -> Array:
-    """:func:`screen_term_from_frame` for callers that already set ``np.errstate``."""
-    r = np.multiply(q[0], q[0], out=scratch)     # (x·x is x², bit for bit; one ufunc
-    r += np.multiply(q[1], q[1], out=out)        # fewer for a frame to bring into cache)
-    np.maximum(r, _TINY * _TINY, out=r)
-    np.sqrt(r, out=r)
-    d = np.divide(q[2], r, out=out)
-    np.maximum(d, 0.0, out=d)                # clip to [0, hi] (NaN stays NaN), without
-    return np.minimum(d, hi, out=d)          # np.clip's Python layers
+        r = np.multiply(q[0], q[0], out=scratch)
+        r += np.multiply(q[1], q[1], out=out)
+        np.maximum(r, _TINY * _TINY, out=r)
+        np.sqrt(r, out=r)
+        d = np.divide(q[2], r, out=out)
+        np.maximum(d, 0.0, out=d)                # clip to [0, hi] (NaN stays NaN)
+        return np.minimum(d, hi, out=d)
 
 
 def _geometry(position: ArrayLike) -> Array:
@@ -150,12 +145,13 @@ def beam_distance(position: ArrayLike, direction: ArrayLike, eye: ArrayLike) -> 
 def beam_distance_rows(dv: Array) -> Array:
     """:func:`beam_distance` from rows ``dv = (d, v)``, shape ``(2, 3, N)``: unit directions
     and ``v = p − e``. One product gives both ``v·d`` and ``|v|²``."""
-    t, dist2 = np.einsum("kij,ij->kj", dv, dv[1])
-    np.minimum(t, 0.0, out=t)                # −(nearest ray parameter), t ≥ 0
-    np.square(t, out=t)
-    dist2 -= t                               # |v + t·d|² = |v|² − t² for a unit d
-    np.maximum(dist2, 0.0, out=dist2)
-    out = np.sqrt(dist2, out=dist2)
+    with np.errstate(over="ignore", invalid="ignore"):    # overflow: handled below
+        t, dist2 = np.einsum("kij,ij->kj", dv, dv[1])
+        np.minimum(t, 0.0, out=t)            # −(nearest ray parameter), t ≥ 0
+        np.square(t, out=t)
+        dist2 -= t                           # |v + t·d|² = |v|² − t² for a unit d
+        np.maximum(dist2, 0.0, out=dist2)
+        out = np.sqrt(dist2, out=dist2)
     if not math.isfinite(float(out.sum())):  # |v|² overflowed: a lamp beyond ~1e154 m
         bad = ~np.isfinite(out)
         out[bad] = _beam_distance_scaled(dv[:, :, bad])
