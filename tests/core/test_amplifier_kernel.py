@@ -98,6 +98,24 @@ def test_a_bad_value_written_in_place_names_the_light(field, row, value):
     assert_allclose(amp.update(ls, HEAD), before, rtol=0)
 
 
+def test_strided_and_broadcast_inputs_are_read_as_given():
+    """The kernel reads contiguous arrays: a strided intensity (a column of the caller's
+    table) is copied each frame, so writes into it in place are seen; a scalar per-light
+    gain (a broadcast array) gives the per-light result."""
+    table = np.ones((4, 3))
+    ls = la.AmplifierLights([1] * 4, [[0, 1.7, -4], [1, 1.7, -4], [3, 1.7, -4], [0, 1.7, 4]],
+                            [[0, 0, 1]] * 4, table[:, 1], gain_d=0.5)
+    assert not ls.intensity.flags.c_contiguous and ls.gain_d.strides == (0,)
+    amp = la.Amplifier(gain_d=9.0)
+    first = amp.update(ls, HEAD)
+    ls.intensity[2] = 3.0                                 # into the caller's table
+    assert table[2, 1] == 3.0
+    assert_allclose(amp.update(ls, HEAD), first * [1, 1, 3, 1], rtol=1e-15)
+    own = la.AmplifierLights(ls.kind, ls.position, ls.direction, [1, 1, 3, 1],
+                             gain_d=np.full(4, 0.5))
+    assert_allclose(amp.update(ls, HEAD), amp.update(own, HEAD), rtol=0)
+
+
 def test_adaptation_kernel_is_the_formula():
     rng = np.random.default_rng(5)
     prev, target = rng.random(300), rng.random(300)
@@ -160,4 +178,5 @@ def test_no_writable_cache_folder_compiles_in_process_with_a_warning(tmp_path):
     the amplifier works."""
     out = _probe({"NUMBA_CACHE_LOCATOR_CLASSES": "ZipCacheLocator"})
     assert out["effective"] == [4.0]
-    assert any("NUMBA_CACHE_DIR" in w for w in out["warnings"]), out["warnings"]
+    assert [w for w in out["warnings"] if "NUMBA_CACHE_DIR" in w] == out["warnings"]
+    assert len(out["warnings"]) == 1

@@ -129,15 +129,20 @@ class AmplifierLights:
         object.__setattr__(self, name, value)
 
     def _amplifier_inputs(self) -> tuple[Any, ...]:
-        """What the amplifier's kernel reads, in one cached tuple (rebuilt when an array is
-        replaced or :meth:`validate` runs): ``geometry``, ``intensity``,
-        :attr:`lit_intensity`, ``gain_d``, ``gain_a`` (``None``: the amplifier's) and
-        :attr:`beam_lamps`' three arrays."""
+        """What the amplifier's kernel reads, as C-contiguous arrays: ``geometry``,
+        ``intensity``, :attr:`lit_intensity`, ``gain_d``, ``gain_a`` (``None``: the
+        amplifier's) and :attr:`beam_lamps`' three arrays. Kept until an array is replaced
+        or :meth:`validate` runs; a writable array that had to be copied (a strided view
+        one may write in place) is copied afresh each time."""
         inputs = self.__dict__.get("_inputs")
         if inputs is None:
-            inputs = self.__dict__["_inputs"] = (
-                self.geometry, self.intensity, self.lit_intensity, self.gain_d, self.gain_a,
-                *self.beam_lamps)
+            arrays = (self.intensity, self.lit_intensity, self.gain_d, self.gain_a,
+                      *self.beam_lamps)
+            inputs = (self.geometry, *(None if v is None else np.ascontiguousarray(v)
+                                       for v in arrays))
+            if all(v is None or v.flags.c_contiguous or not v.flags.writeable
+                   for v in arrays):
+                self.__dict__["_inputs"] = inputs
         return inputs
 
     def _pack(self, position: NDArray[np.float64], direction: NDArray[np.float64]) -> None:
