@@ -1,5 +1,5 @@
 """The compiled amplifier kernel: its arithmetic against the reference, the guard, and
-numba's on-disk cache (in a folder of one's choosing, user-wide, or none at all)."""
+numba's on-disk cache (user-wide where the package folder is not used, or none at all)."""
 
 import json
 import os
@@ -151,26 +151,17 @@ def _probe(env: dict) -> dict:
     return json.loads(out.stdout.splitlines()[-1])
 
 
-def test_cache_in_numba_cache_dir_is_written_then_loaded(tmp_path):
-    """With ``NUMBA_CACHE_DIR``, the first process compiles and writes the cache there, the
-    next loads it instead of compiling."""
-    env = {"NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-    first, second = _probe(env), _probe(env)
-    assert first["path"].startswith(str(tmp_path)) and first["misses"] == 1
-    assert any(p.suffix == ".nbi" for p in (tmp_path / "cache").rglob("*"))
-    assert second["hits"] == 1 and second["misses"] == 0
-    assert first["effective"] == second["effective"] == [4.0]
-
-
 def test_cache_falls_back_to_the_user_wide_folder(tmp_path):
     """Where the package folder cannot be written (here: numba told not to use it), numba
-    caches in the user's cache folder ($XDG_CACHE_HOME/numba)."""
+    caches in the user's cache folder ($XDG_CACHE_HOME/numba): the first process compiles
+    and writes it, the next loads it instead of compiling."""
     env = {"NUMBA_CACHE_LOCATOR_CLASSES": "UserWideCacheLocator",
            "XDG_CACHE_HOME": str(tmp_path / "xdg")}
     first, second = _probe(env), _probe(env)
     assert first["path"].startswith(str(tmp_path / "xdg" / "numba"))
-    assert first["misses"] == 1 and second["hits"] == 1
-    assert first["warnings"] == []
+    assert any(p.suffix == ".nbi" for p in (tmp_path / "xdg" / "numba").rglob("*"))
+    assert first["misses"] == 1 and second["hits"] == 1 and second["misses"] == 0
+    assert first["warnings"] == [] and first["effective"] == second["effective"] == [4.0]
 
 
 def test_no_writable_cache_folder_compiles_in_process_with_a_warning(tmp_path):

@@ -217,10 +217,10 @@ def _compile(fn: Callable[..., Any], signature: Any) -> Callable[..., Any]:
         return numba.njit(signature, **options)(fn)
 
 
-#: The compiled functions (same arguments); the helpers are compiled into their callers.
-_gaze_basis = numba.njit(inline="always")(gaze_basis)
-_frame_rows = numba.njit(inline="always")(frame_rows)
-_screen_light = numba.njit(inline="always")(screen_light)
-_beam_light = numba.njit(inline="always")(beam_light)
+#: The compiled functions (same arguments); LLVM inlines the helpers into their callers.
+_gaze_basis = numba.njit(gaze_basis)
+_frame_rows = numba.njit(frame_rows)
+_screen_light = numba.njit(screen_light)
+_beam_light = numba.njit(beam_light)
 amplify = _compile(amplify_py, _AMPLIFY)
 adapt = _compile(adapt_py, _ADAPT)
