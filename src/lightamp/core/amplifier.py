@@ -143,6 +143,7 @@ class Amplifier:
         comes out negative or non-finite, :meth:`AmplifierLights.validate` names the light
         (or clears the field its kind ignores, and the pass runs again).
         """
+        # _head_floats' fast path, inline (a call costs microseconds with cold caches)
         cached = head.__dict__.get("_eye_gaze") if type(head) is Head else None
         if (cached is not None and cached[1] is head.position and cached[2] is head.rotation
                 and cached[3] is head.gaze):
