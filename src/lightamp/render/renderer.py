@@ -236,17 +236,15 @@ class _Eyes:
     """What the views of one frame share, computed for all of them at once: their view
     matrices ``(E, 4, 4)``; every mesh node's model-view and normal matrix in every view
     (one product each); the batch's per-draw rows (:data:`~.batch.DRAW_FLOATS` float32:
-    model-view and normal matrix column-major, material slot) of every view; the Lights
-    blocks of every view (one buffer write) and the beams' uniforms. The products give the
-    values eye by eye products give, bit for bit."""
+    model-view and normal matrix column-major, material slot) of every view; the beams'
+    uniforms (the renderer writes every view's Lights block in one buffer write for it).
+    The products give the values eye by eye products give, bit for bit."""
 
     def __init__(self, draw: _SceneDraw, views: NDArray[np.float64]) -> None:
         self.draw, self.views = draw, views
         self._mv: NDArray[np.float64] | None = None
         self._nm: NDArray[np.float64] | None = None
         self._table: tuple[NDArray[np.float64] | None, NDArray[np.float32]] | None = None
-        #: ``(capacity, stride)`` → every view's Lights block (:func:`eye_space_blocks`).
-        self.light_blocks: dict[tuple[int, int], bytes] = {}
         #: The beams' per-view uniforms (:meth:`BeamPass.uniforms`), once made.
         self.beams: list[Any] | None = None
 
