@@ -111,10 +111,11 @@ class BeamPass:
         # Per view a model-view (16 floats, column-major) and a normal matrix (9), as one
         # float32 array whose bytes are sliced per view (kept: only its bytes leave).
         scratch = self._scratch.get(e)
-        if scratch is None:
+        if scratch is None:            # the products go straight in, transposed, as float32
             matrices = np.empty((e, 25), np.float32)
-            scratch = self._scratch[e] = (matrices, matrices[:, :16].reshape(e, 4, 4),
-                                          matrices[:, 16:].reshape(e, 3, 3))
+            scratch = self._scratch[e] = (
+                matrices, matrices[:, :16].reshape(e, 4, 4).swapaxes(1, 2),
+                matrices[:, 16:].reshape(e, 3, 3).swapaxes(1, 2))
         matrices, model_view, normal = scratch
         for node, ratio in pack.beams:
             if ratio <= 0:
@@ -123,8 +124,8 @@ class BeamPass:
             assert isinstance(light, SpotLight) and light.beam is not None
             lamp = self._lamp(light, beam_strength, glow_strength)
             ratio_bytes = struct.pack("f", ratio)
-            model_view[...] = np.swapaxes(views @ lamp.model, 1, 2)
-            normal[...] = np.swapaxes(rotations @ lamp.normal, 1, 2)
+            np.matmul(views, lamp.model, out=model_view)
+            np.matmul(rotations, lamp.normal, out=normal)
             data = matrices.tobytes()
             centers = (rotations @ lamp.position + views[:, :3, 3]).tolist()
             for k, center in enumerate(centers):
