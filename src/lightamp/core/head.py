@@ -26,17 +26,20 @@ def _floats(value: ArrayLike, n: int, item: str, name: str) -> tuple[float, ...]
     Plain floats: a head is built every frame, and numpy's per-call cost on a 3-vector
     (``isfinite``, ``norm``) is many times the arithmetic."""
     try:
-        if isinstance(value, np.ndarray) and value.shape == (n,):
+        if type(value) is tuple or type(value) is list:
+            v = tuple(map(float, value))
+        elif isinstance(value, np.ndarray) and value.shape == (n,):
             v = tuple(value.astype(np.float64, copy=False).tolist())
-        elif isinstance(value, (tuple, list)) and len(value) == n:
-            v = tuple(float(c) for c in value)
         else:
             v = tuple(finite_vector(value, n, item, name).tolist())
     except (TypeError, ValueError):
         v = tuple(finite_vector(value, n, item, name).tolist())  # its error, or its reading
-    for c in v:
-        if not math.isfinite(c):
-            raise ValueError(f"{item}: {name} must be finite, got {v}")
+    if len(v) != n:
+        v = tuple(finite_vector(value, n, item, name).tolist())  # its error
+    if not math.isfinite(sum(v)):                 # one test; a finite sum: all finite
+        for c in v:
+            if not math.isfinite(c):
+                raise ValueError(f"{item}: {name} must be finite, got {v}")
     return v
 
 
@@ -45,12 +48,29 @@ def _unit(value: ArrayLike, n: int, item: str, name: str, what: str,
     """:func:`~lightamp.core.checks.unit_vector` in plain floats: scaled by the largest
     component first, so any finite magnitude normalises; its errors."""
     v = _floats(value, n, item, name)
-    m = max(map(abs, v))
-    if m > 0.0:
-        w = [c / m for c in v]
-        norm_w = math.sqrt(sum(c * c for c in w))
-        if m * norm_w >= min_norm:
-            return tuple(c / norm_w for c in w)
+    if n == 4:                                    # written out: a head is built every frame
+        x, y, z, w = v
+        m = max(abs(x), abs(y), abs(z), abs(w))
+        if m > 0.0:
+            x, y, z, w = x / m, y / m, z / m, w / m
+            norm_w = math.sqrt(x * x + y * y + z * z + w * w)
+            if m * norm_w >= min_norm:
+                return (x / norm_w, y / norm_w, z / norm_w, w / norm_w)
+    elif n == 3:
+        x, y, z = v
+        m = max(abs(x), abs(y), abs(z))
+        if m > 0.0:
+            x, y, z = x / m, y / m, z / m
+            norm_w = math.sqrt(x * x + y * y + z * z)
+            if m * norm_w >= min_norm:
+                return (x / norm_w, y / norm_w, z / norm_w)
+    else:
+        m = max(map(abs, v))
+        if m > 0.0:
+            w_ = [c / m for c in v]
+            norm_w = math.sqrt(sum([c * c for c in w_]))
+            if m * norm_w >= min_norm:
+                return tuple([c / norm_w for c in w_])
     raise ValueError(f"{item}: {name} must be a non-zero {what}, got {v}")
 
 
@@ -73,7 +93,7 @@ def _rotation(x: float, y: float, z: float, w: float) -> tuple[tuple[float, ...]
 
 def _frozen(values: object) -> Array:
     a = np.array(values, dtype=np.float64)
-    a.flags.writeable = False
+    a.setflags(write=False)
     return a
 
 
@@ -117,15 +137,22 @@ class Head:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         position = _floats(self.position, 3, "head", "position")
-        set_(self, "position", _frozen(position))
         x, y, z, w = _unit_quaternion(self.orientation, "head", "orientation")
-        set_(self, "orientation", _frozen((x, y, z, w)))
         rows = _rotation(x, y, z, w)
-        gaze = (-rows[0][2], -rows[1][2], -rows[2][2])      # the forward axis
-        if self.gaze is not None:
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rows
+        gaze = (-r02, -r12, -r22)                            # the forward axis
+        # one read-only array, viewed as the three (one array call, not three)
+        if self.gaze is None:
+            values = _frozen((*position, x, y, z, w, r00, r01, r02, r10, r11, r12,
+                              r20, r21, r22))
+        else:
             gaze = _unit_direction(self.gaze, "head", "gaze")
-            set_(self, "gaze", _frozen(gaze))
-        set_(self, "rotation", _frozen(rows))
+            values = _frozen((*position, x, y, z, w, r00, r01, r02, r10, r11, r12,
+                              r20, r21, r22, *gaze))
+            set_(self, "gaze", values[16:19])
+        set_(self, "position", values[0:3])
+        set_(self, "orientation", values[3:7])
+        set_(self, "rotation", values[7:16].reshape(3, 3))
         #: ``position`` and ``gaze_direction`` as plain floats (what the amplifier reads),
         #: with the arrays they are of (a head's arrays are replaced, never changed).
         set_(self, "_eye_gaze", ((position, gaze), self.position, self.rotation, self.gaze))

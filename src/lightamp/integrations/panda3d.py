@@ -172,7 +172,7 @@ class PandaAmplification(EngineAttachment):
         self._found_keys: list[int] | None = None    # every light node found, refused too
         self._value_refused = False                  # one refused for its colour (may change)
         self._base = np.zeros((0, 4))                # base RGBA per light
-        self._written = np.zeros((0, 3))             # RGB last written
+        self._rgba = np.zeros((0, 4))                # RGBA last written (float32 rows)
         #: every light node seen (by its C++ pointer) → (node, base colour)
         self._known: dict[int, tuple[Any, tuple[float, ...]]] = {}
         self._beams: list[tuple[NodePath, NodePath]] = []
@@ -198,7 +198,7 @@ class PandaAmplification(EngineAttachment):
                 and self._colours_kept()):
             self._since_scan = 0                    # the same lights, as they were
             return
-        paths, kinds, names, bases, local = [], [], [], [], []
+        paths, kinds, names, bases, local, now = [], [], [], [], [], []
         self._value_refused = False
         last = dict(zip(self._keys, self._written_f32().tolist(), strict=True))
         seen = set()
@@ -228,6 +228,7 @@ class PandaAmplification(EngineAttachment):
             names.append(name)
             bases.append(base_colour)
             local.append(_local_axis(node, kind))
+            now.append(colour)
         self._found_keys = keys
         # lights grouped by parent (each parent's net transform read once, its lights a
         # contiguous block: see _read_geometry), in the order found within a group
@@ -240,8 +241,8 @@ class PandaAmplification(EngineAttachment):
                 self._parents.append(pp)
         group = [where[pp.node().this] for pp in parent_paths]
         order = sorted(range(len(paths)), key=group.__getitem__)
-        paths, kinds, names, bases, local = ([seq[i] for i in order]
-                                             for seq in (paths, kinds, names, bases, local))
+        paths, kinds, names, bases, local, now = (
+            [seq[i] for i in order] for seq in (paths, kinds, names, bases, local, now))
         self._group_list = [group[i] for i in order]
         self._group_of = np.array(self._group_list, np.intp).reshape(-1)
         first = np.arange(len(self._parents))
@@ -257,18 +258,23 @@ class PandaAmplification(EngineAttachment):
         self._origin_local = np.zeros((n, 4))         # origin in the parent's frame (x,y,z,1)
         self._axis_local = np.zeros((n, 3))           # shining axis in the parent's frame
         self._world = np.zeros((n, 6))                # position, direction (lightamp's)
-        self._colour = np.zeros((n, 3))
-        #: the colours written, as Panda3D's float32 rows (a numpy view of them)
-        self._rgba_rows = PTA_LVecBase4f.emptyArray(n)
-        self._rgba = np.asarray(self._rgba_rows).reshape(n, 4)
+        #: each light's colour as written, one float32 row per light (Panda3D keeps colours
+        #: as float32) in one array: numpy fills the rows, and each light's row is passed to
+        #: its set_color through a wrapper made once (a view of its row)
+        rgba_rows = PTA_LVecBase4f.emptyArray(n)
+        self._rgba = np.asarray(rgba_rows).reshape(n, 4)
+        self._rows = list(rgba_rows)
+        self._rgba_rows = rgba_rows                   # held: the wrappers view its memory
         self._keys = [node.this for node in self._lights]
         self._index = {key: i for i, key in enumerate(self._keys)}
         self._base = np.array(bases, np.float64).reshape(-1, 4)
-        self._written = self._base[:, :3].copy()
-        # every light's alpha the same (as usual: 1): written into the rows once
-        self._one_alpha = bool(n) and bool((self._base[:, 3] == self._base[0, 3]).all())
-        if self._one_alpha:
-            self._rgba[:, 3] = self._base[0, 3]
+        self._base_rgb = self._base[:, :3].copy()
+        self._rgba[:] = np.array(now, np.float64).reshape(-1, 4)   # what each light has
+        self._rgba[:, 3] = self._base[:, 3]           # written with its base's alpha
+        self._rgb = self._rgba[:, :3]
+        #: the factor each light's colour was last written with; NaN (unknown: a light may
+        #: hold an earlier factor's colour) until the next frame writes every light
+        self._written = np.full(n, np.nan)
         self._local_dir = np.array(local, np.float64).reshape(-1, 3)
         self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
         self.factor = np.ones(len(paths))
@@ -276,10 +282,7 @@ class PandaAmplification(EngineAttachment):
 
     def _written_f32(self) -> NDArray[np.float64]:
         """The RGBA last written per light, as Panda3D keeps it (float32)."""
-        out = np.empty((len(self._keys), 4))
-        out[:, :3] = self._written.astype(np.float32)
-        out[:, 3] = np.float32(self._base[:, 3])
-        return out
+        return self._rgba.astype(np.float64)
 
     def _colours_kept(self) -> bool:
         """Whether every light still has the colour last written (no app change)."""
@@ -423,31 +426,22 @@ class PandaAmplification(EngineAttachment):
         return True
 
     def _write(self, factor: NDArray[np.float64]) -> None:
-        """``set_color(base × factor)`` for the lights whose colour changed, the colours
-        passed through one float32 array (Panda3D keeps colours as float32)."""
-        colour = np.multiply(self._base[:, :3], factor[:, None], out=self._colour)
-        changed = np.flatnonzero((colour != self._written).any(axis=1))
+        """``set_color(base × factor)`` for the lights whose factor changed, each light's
+        colour passed through its float32 row (see :meth:`refresh`)."""
+        np.multiply(self._base_rgb, factor[:, None], out=self._rgb)   # unchanged rows: same
+        changed = np.flatnonzero(factor != self._written)
         k = changed.size
         if not k:
             return
-        rgba = self._rgba
+        np.copyto(self._written, factor)
         if k == len(self._lights):
-            rgba[:, :3] = colour
-            if not self._one_alpha:
-                rgba[:, 3] = self._base[:, 3]
-            nodes = self._lights
-            self._written[:] = colour
+            nodes, rows = self._lights, self._rows
         else:
-            sub = colour[changed]
-            rgba[:k, :3] = sub
-            if not self._one_alpha:
-                rgba[:k, 3] = self._base[changed, 3]
-            nodes = operator.itemgetter(*changed.tolist())(self._lights)
-            nodes = nodes if k > 1 else (nodes,)
-            self._written[changed] = sub
-        # map over the unbound method: no Python frame per light; map stops after the k
-        # nodes, reading the first k rows of the array
-        deque(map(Light.setColor, nodes, self._rgba_rows), maxlen=0)
+            pick = operator.itemgetter(*changed.tolist())
+            nodes, rows = (pick(self._lights), pick(self._rows)) if k > 1 else (
+                (pick(self._lights),), (pick(self._rows),))
+        # map over the unbound method: no Python frame per light
+        deque(map(Light.setColor, nodes, rows), maxlen=0)
 
     # --- beams and detaching -----------------------------------------------------------
     def add_beam(self, light: NodePath, *, length: float = 30.0, radius: float | None = None,
