@@ -272,8 +272,11 @@ def bench_pygfx(sizes, frames, moving: bool) -> list[tuple]:
         render_ok = True
         for k in range(frames[n]):
             t = k / 60
+            # a unit quaternion (pygfx makes a sheared matrix of an unnormalised one)
+            qx, qy = 0.1 * math.sin(3 * t), 0.3 * math.sin(t)
+            qn = math.sqrt(qx * qx + qy * qy + 1)
             for cam, mover in ((cam_a, mover_a), (cam_b, mover_b)):
-                cam.local.rotation = (0.1 * math.sin(3 * t), 0.3 * math.sin(t), 0, 1)
+                cam.local.rotation = (qx / qn, qy / qn, 0, 1 / qn)
                 if moving:
                     mover.local.position = (math.sin(t) * 5, 0, t)
             order = (0, 1) if k % 2 == 0 else (1, 0)

@@ -63,6 +63,7 @@ _INTENSITY = operator.attrgetter("intensity")
 log = logging.getLogger("lightamp.integrations.pygfx")
 Array = NDArray[np.float64]
 
+_IDENTITY = np.eye(4)
 _KINDS = {gfx.PointLight: "point", gfx.SpotLight: "spot", gfx.DirectionalLight: "directional"}
 
 
@@ -101,6 +102,9 @@ class PygfxAmplification(EngineAttachment):
         self._last_time: float | None = None
         self._head: Head | None = None
         self._head_stamp: int | None = None           # the camera's world stamp of _head
+        self._parent_seen: Any = None                 # the camera's parent, its world stamp,
+        self._parent_stamp: int | None = None         # and whether that world is the identity
+        self._parent_identity = False
         self.refresh()
         self.renderer = renderer
         if renderer is not None:
@@ -152,7 +156,10 @@ class PygfxAmplification(EngineAttachment):
             bases.append(base)
         self.lights_found = found
         self._base = np.array(bases, np.float64)
-        self._written = self._base.copy()
+        #: each light's intensity as last written (its base × the factor it was written
+        #: with; NaN: unknown, e.g. after a refresh, so the next update writes every light)
+        self._written = np.array([light.intensity for light in found], np.float64)
+        self._written_factor = np.full(len(found), np.nan)
         self._views = [light.uniform_buffer.data["intensity"] for light in found]
         self._buffers = [light.uniform_buffer for light in found]
         self._oriented = [i for i, k in enumerate(kinds) if k != "point"]
@@ -179,22 +186,47 @@ class PygfxAmplification(EngineAttachment):
     def head(self) -> Head:
         """This frame's head: the camera's world position, −Z and +Y axes, and the gaze.
         The camera unmoved (its world ``last_modified``) and no app gaze: last frame's
-        head (a ``Head`` is a value)."""
-        world = self.camera.world
+        head (a ``Head`` is a value). A camera whose parent's world is the identity (the
+        scene's root, unmoved) and whose own rotation is a unit quaternion with a positive
+        scale gives its head from its local position and quaternion (pygfx's own values:
+        no matrix made); any other from its world matrix's axes."""
+        camera = self.camera
+        world = camera.world
         gaze = self._app_gaze()
         stamp = world.last_modified
         if gaze is None and stamp == self._head_stamp:
             return self._head
-        r0, r1, r2, _ = world.matrix.tolist()
-        if not math.isfinite(sum(r0) + sum(r1) + sum(r2)):
-            raise ValueError("lightamp: camera has a zero or non-finite pose")
         try:
-            head = Head.looking((r0[3], r1[3], r2[3]), (-r0[2], -r1[2], -r2[2]),
-                                (r0[1], r1[1], r2[1]), gaze)
+            head = self._local_head(camera, gaze)
+            if head is None:
+                r0, r1, r2, _ = world.matrix.tolist()
+                if not math.isfinite(sum(r0) + sum(r1) + sum(r2)):
+                    raise ValueError("has a zero or non-finite pose")
+                head = Head.looking((r0[3], r1[3], r2[3]), (-r0[2], -r1[2], -r2[2]),
+                                    (r0[1], r1[1], r2[1]), gaze)
         except ValueError as exc:
             raise ValueError(f"lightamp: camera: {exc}") from None
         self._head, self._head_stamp = head, (stamp if gaze is None else None)
         return head
+
+    def _local_head(self, camera: gfx.WorldObject, gaze: ArrayLike | None) -> Head | None:
+        """The head from the camera's local transform where that is its world (see
+        :meth:`head`), else ``None``."""
+        parent = camera.parent
+        if parent is not None:
+            pw = parent.world
+            if parent is not self._parent_seen or pw.last_modified != self._parent_stamp:
+                self._parent_seen, self._parent_stamp = parent, pw.last_modified
+                self._parent_identity = bool(np.array_equal(pw.matrix, _IDENTITY))
+            if not self._parent_identity:
+                return None
+        local = camera.local
+        x, y, z, w = local.rotation.tolist()
+        sx, sy, sz = local.scale.tolist()
+        if not (abs(x * x + y * y + z * z + w * w - 1.0) <= 1e-12
+                and sx > 0 and sy > 0 and sz > 0):
+            return None                              # (NaN too: the matrix path says it)
+        return Head(local.position.tolist(), (x, y, z, w), gaze)
 
     def _read_geometry(self) -> bool:
         """World positions and directions, reading matrices only where they changed (each
@@ -251,21 +283,22 @@ class PygfxAmplification(EngineAttachment):
         factor = self._amplify(dt)
         if factor is None:
             return self.factor
-        value = self._base * factor
-        changed = np.flatnonzero(value != self._written)
+        changed = np.flatnonzero(factor != self._written_factor)
         if changed.size:
+            value = np.multiply(self._base, factor, out=self._written)
+            np.copyto(self._written_factor, factor)
             if changed.size == len(value):
                 views, buffers, values = self._views, self._buffers, value.tolist()
             else:
-                pick = operator.itemgetter(*changed.tolist())
+                at = changed.tolist()
+                pick = operator.itemgetter(*at)
                 views, buffers = pick(self._views), pick(self._buffers)
-                values = value[changed].tolist()
+                values = pick(value.tolist())
                 if changed.size == 1:
-                    views, buffers = (views,), (buffers,)
+                    views, buffers, values = (views,), (buffers,), (values,)
             # as the intensity setter does, mapped: no Python frame per light
             deque(map(operator.setitem, views, repeat(Ellipsis), values), maxlen=0)
             deque(map(gfx.Buffer.update_full, buffers), maxlen=0)
-            self._written[changed] = value[changed]
         self.factor = factor
         self.frames += 1
         if self._beams:
