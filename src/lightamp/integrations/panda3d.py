@@ -178,7 +178,9 @@ class PandaAmplification(EngineAttachment):
         self._beams: list[tuple[NodePath, NodePath]] = []
         self._since_scan = 0
         self._head: Head | None = None
-        self._head_key: tuple[Any, ...] | None = None  # camera state, lens axes of _head
+        self._head_state: Any = None                 # the camera's net state of _head
+        self._view, self._up = LVector3f(_VIEW), LVector3f(_UP)   # its lens's axes
+        self._default_axes = True
         self.refresh()
         self._task = base.taskMgr.add(self._step_task, "lightamp-amplify", sort=sort)
         self.attached = True
@@ -304,18 +306,22 @@ class PandaAmplification(EngineAttachment):
         view = lens.getViewVector() if lens else _VIEW
         up = lens.getUpVector() if lens else _UP
         gaze = self._app_gaze()
-        key = (state, view, up)
-        if gaze is None and self._head_key is not None and key == self._head_key:
+        if view != self._view or up != self._up:       # the lens's axes: copies kept
+            self._view, self._up = LVector3f(view), LVector3f(up)
+            self._default_axes = view == _VIEW and up == _UP
+            self._head_state = None
+        if gaze is None and state == self._head_state:
             return self._head
         g = None if gaze is None else to_lightamp(gaze)
         try:
-            if (view == _VIEW and up == _UP and state.hasUniformScale()
-                    and not state.hasNonzeroShear() and state.getUniformScale() > 0):
+            if (self._default_axes and not state.hasNonzeroShear()
+                    and (state.hasIdentityScale() or (state.hasUniformScale()
+                                                      and state.getUniformScale() > 0))):
                 # a rotation and a positive scale: Panda3D's own quaternion (r, i, j, k)
                 # of the camera's +Y-forward, +Z-up frame is the head's, axes converted
                 px, py, pz = state.getPos()
-                q = state.getQuat()
-                head = Head((px, pz, -py), (q.getI(), q.getK(), -q.getJ(), q.getR()), g)
+                r, i, j, k = state.getQuat()
+                head = Head((px, pz, -py), (i, k, -j, r), g)
             else:                                   # sheared, mirrored or another lens axis
                 mat = state.getMat()
                 px, py, pz = mat.getRow3(3)
@@ -327,9 +333,7 @@ class PandaAmplification(EngineAttachment):
                 head = Head.looking((px, pz, -py), (fx, fz, -fy), (ux, uz, -uy), g)
         except ValueError as exc:
             raise ValueError(f"lightamp: camera: {exc}") from None
-        # the lens returns views of its own vectors: the key keeps copies
-        self._head = head
-        self._head_key = (state, LVector3f(view), LVector3f(up)) if gaze is None else None
+        self._head, self._head_state = head, (state if gaze is None else None)
         return head
 
     def step(self, dt: float = 1 / 60) -> NDArray[np.float64]:

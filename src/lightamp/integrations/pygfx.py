@@ -164,17 +164,15 @@ class PygfxAmplification(EngineAttachment):
         self._buffers = [light.uniform_buffer for light in found]
         self._oriented = [i for i, k in enumerate(kinds) if k != "point"]
         self._targets = [found[i].target for i in self._oriented]
-        self._worlds = [light.world for light in found]       # kept: pygfx never swaps them
-        self._target_worlds = [t.world for t in self._targets]
+        self._oriented_at = np.array(self._oriented, np.intp).reshape(-1)
+        self._points = _WorldPoints(found)
+        self._aims = _WorldPoints(self._targets)
         self._on_camera = [j for j, i in enumerate(self._oriented)
                            if isinstance(found[i].parent, gfx.Camera)]
         n = len(found)
-        self._position = np.zeros((n, 3))
+        self._position = self._points.position
         self._direction = np.zeros((n, 3))
-        self._stamp = np.full(n, -1, np.int64)
-        self._target_stamp = np.full(len(self._oriented), -1, np.int64)
-        self._stamps: list[int] | None = None        # as lists: "nothing moved" in one test
-        self._target_stamps: list[int] | None = None
+        self._direction_work = np.zeros((len(self._oriented), 3))
         self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
         self.factor = np.ones(n)
         self._since_scan = 0
@@ -229,32 +227,26 @@ class PygfxAmplification(EngineAttachment):
         return Head(local.position.tolist(), (x, y, z, w), gaze)
 
     def _read_geometry(self) -> bool:
-        """World positions and directions, reading matrices only where they changed (each
-        transform's ``last_modified`` moves when it or a parent changed); whether any
-        did."""
-        worlds, targets = self._worlds, self._target_worlds
-        stamps = list(map(_LAST_MODIFIED, worlds))
-        target_stamps = list(map(_LAST_MODIFIED, targets))
-        if stamps == self._stamps and target_stamps == self._target_stamps:
+        """World positions and directions, computed only where they changed (see
+        :class:`_WorldPoints`); whether any did."""
+        moved = self._points.update()
+        aims = self._aims.update() if self._oriented else None
+        if moved is None and aims is None:
             return False                             # (a light on a camera moves with it)
-        stamp = np.array(stamps, np.int64).reshape(-1)
-        moved = stamp != self._stamp
-        self._stamp, self._stamps = stamp, stamps
-        idx = np.flatnonzero(moved).tolist()
-        if idx:
-            self._position[idx] = np.array([worlds[i].matrix for i in idx])[:, :3, 3]
-        self._target_stamps = target_stamps
+        if moved is not None:
+            self._position = self._points.position
         if not self._oriented:
             return True
-        t_stamp = np.array(target_stamps, np.int64).reshape(-1)
-        again = (t_stamp != self._target_stamp) | moved[self._oriented]
+        again = aims if aims is not None else np.zeros(len(self._oriented), bool)
+        if moved is not None:
+            again = again | moved[self._oriented]
         again[self._on_camera] = False
-        self._target_stamp = t_stamp
-        js = np.flatnonzero(again).tolist()
-        if js:
-            lights = np.asarray(self._oriented)[js]
-            aim = np.array([targets[j].matrix for j in js])[:, :3, 3]
-            self._direction[lights] = aim - self._position[lights]
+        js = np.flatnonzero(again)
+        if js.size:
+            lights = self._oriented_at[js]
+            np.subtract(self._aims.position[js], self._position[lights],
+                        out=self._direction_work[:js.size])
+            self._direction[lights] = self._direction_work[:js.size]
         for j in self._on_camera:                    # pygfx: follows the camera's view
             i = self._oriented[j]
             self._direction[i] = self._aim_point(j) - self._position[i]
@@ -340,6 +332,91 @@ class PygfxAmplification(EngineAttachment):
         for mesh, _light, rgba in self._beams:
             self._scale_beam(mesh, rgba, 1.0)
         self.attached = False
+
+
+_PARENT = operator.attrgetter("parent")
+_POSITION = operator.attrgetter("position")
+
+
+class _WorldPoints:
+    """The world positions of some pygfx objects, kept up to date at the cost of a stamp
+    read per object while nothing moves.
+
+    An object whose world ``last_modified`` moved (pygfx pushes a change down to every
+    descendant's world stamp) gets its world position as its parent's world matrix times
+    its local position, which is kept and read again only where the object's own local
+    stamp moved: objects carried by a moving parent cost one matrix of the parent and one
+    batched product, not a world matrix each (pygfx makes those in Python). An object given
+    another parent is seen by its world's parent (compared per moved object).
+    """
+
+    def __init__(self, objects: list[gfx.WorldObject]) -> None:
+        n = len(objects)
+        self.worlds = [o.world for o in objects]     # kept: pygfx never swaps them
+        self.locals = [o.local for o in objects]
+        self.stamps: list[int] | None = None         # as a list: "nothing moved" in one test
+        self.stamp = np.full(n, -1, np.int64)
+        self.local_stamp = np.full(n, -1, np.int64)
+        self.local = np.zeros((n, 4))                # local positions, homogeneous
+        self.local[:, 3] = 1.0
+        self.position = np.zeros((n, 3))
+        #: each object's parent world transform (``None``: none, the identity) and its
+        #: slot in ``matrices`` (slot 0: the identity)
+        self.parents: list[Any] = [None] * n
+        self.slot = np.zeros(n, np.intp)
+        self.slot_of: dict[int, int] = {}
+        self.slot_parents: list[Any] = [None]
+        self.slot_stamps: list[int | None] = [None]
+        self.matrices = np.eye(4)[None].copy()
+
+    def update(self) -> NDArray[np.bool_] | None:
+        """Recompute the positions that moved; which did (``None``: none)."""
+        stamps = list(map(_LAST_MODIFIED, self.worlds))
+        if stamps == self.stamps:
+            return None
+        stamp = np.array(stamps, np.int64).reshape(-1)
+        moved = stamp != self.stamp
+        self.stamps, self.stamp = stamps, stamp
+        idx = np.flatnonzero(moved)
+        if idx.size:
+            self._place(idx)
+        return moved
+
+    def _place(self, idx: NDArray[np.intp]) -> None:
+        at = idx.tolist()
+        k = len(at)
+        pick = operator.itemgetter(*at) if k > 1 else (lambda seq: (seq[at[0]],))
+        parents = list(map(_PARENT, pick(self.worlds)))
+        if parents != list(pick(self.parents)):      # new, or given another parent
+            for i, parent in zip(at, parents, strict=True):
+                self.parents[i] = parent
+                self.slot[i] = 0 if parent is None else self._slot(parent)
+        # the parents' matrices, where their own world moved
+        for j in range(1, len(self.slot_parents)):
+            parent = self.slot_parents[j]
+            if parent.last_modified != self.slot_stamps[j]:
+                self.slot_stamps[j] = parent.last_modified
+                self.matrices[j] = parent.matrix
+        local_stamp = np.fromiter(map(_LAST_MODIFIED, pick(self.locals)), np.int64, k)
+        own = local_stamp != self.local_stamp[idx]
+        if own.any():                                # moved themselves: local positions
+            sub = idx[own]
+            self.local_stamp[sub] = local_stamp[own]
+            self.local[sub, :3] = np.array(list(map(
+                _POSITION, operator.itemgetter(*sub.tolist())(self.locals)
+                if sub.size > 1 else (self.locals[int(sub[0])],)))).reshape(-1, 3)
+        m = self.matrices[self.slot[idx], :3]        # (k, 3, 4)
+        self.position[idx] = np.einsum("kij,kj->ki", m, self.local[idx])
+
+    def _slot(self, parent: Any) -> int:
+        j = self.slot_of.get(id(parent))
+        if j is None or self.slot_parents[j] is not parent:
+            j = len(self.slot_parents)
+            self.slot_of[id(parent)] = j
+            self.slot_parents.append(parent)
+            self.slot_stamps.append(parent.last_modified)
+            self.matrices = np.concatenate([self.matrices, np.asarray(parent.matrix)[None]])
+        return j
 
 
 def beam(light: gfx.SpotLight, *, length: float = 30.0, radius: float | None = None,
