@@ -270,10 +270,10 @@ class PandaAmplification(EngineAttachment):
         self._keys = [node.this for node in self._lights]
         self._index = {key: i for i, key in enumerate(self._keys)}
         self._base = np.array(bases, np.float64).reshape(-1, 4)
-        self._base_rgb = self._base[:, :3].copy()
+        self._base_rgb = self._base[:, :3].T.copy()    # (3, N): the factor broadcasts
         self._rgba[:] = np.array(now, np.float64).reshape(-1, 4)   # what each light has
         self._rgba[:, 3] = self._base[:, 3]           # written with its base's alpha
-        self._rgb = self._rgba[:, :3]
+        self._rgb = self._rgba[:, :3].T                # (3, N), a view of the rows
         #: the factor each light's colour was last written with; NaN (unknown: a light may
         #: hold an earlier factor's colour) until the next frame writes every light
         self._written = np.full(n, np.nan)
@@ -432,8 +432,8 @@ class PandaAmplification(EngineAttachment):
     def _write(self, factor: NDArray[np.float64]) -> None:
         """``set_color(base × factor)`` for the lights whose factor changed, each light's
         colour passed through its float32 row (see :meth:`refresh`)."""
-        np.multiply(self._base_rgb, factor[:, None], out=self._rgb)   # unchanged rows: same
-        changed = np.flatnonzero(factor != self._written)
+        np.multiply(self._base_rgb, factor, out=self._rgb)   # unchanged rows: the same
+        changed = (factor != self._written).nonzero()[0]
         k = changed.size
         if not k:
             return

@@ -275,7 +275,7 @@ class PygfxAmplification(EngineAttachment):
         factor = self._amplify(dt)
         if factor is None:
             return self.factor
-        changed = np.flatnonzero(factor != self._written_factor)
+        changed = (factor != self._written_factor).nonzero()[0]
         if changed.size:
             value = np.multiply(self._base, factor, out=self._written)
             np.copyto(self._written_factor, factor)
