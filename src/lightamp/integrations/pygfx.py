@@ -289,7 +289,7 @@ class PygfxAmplification(EngineAttachment):
                 if changed.size == 1:
                     views, buffers, values = (views,), (buffers,), (values,)
             # as the intensity setter does, mapped: no Python frame per light
-            deque(map(operator.setitem, views, repeat(Ellipsis), values), maxlen=0)
+            deque(map(operator.setitem, views, repeat(()), values), maxlen=0)
             deque(map(gfx.Buffer.update_full, buffers), maxlen=0)
         self.factor = factor
         self.frames += 1
@@ -405,8 +405,13 @@ class _WorldPoints:
             self.local[sub, :3] = np.array(list(map(
                 _POSITION, operator.itemgetter(*sub.tolist())(self.locals)
                 if sub.size > 1 else (self.locals[int(sub[0])],)))).reshape(-1, 3)
-        m = self.matrices[self.slot[idx], :3]        # (k, 3, 4)
-        self.position[idx] = np.einsum("kij,kj->ki", m, self.local[idx])
+        slots = self.slot[idx]
+        first = int(slots[0])
+        if (slots == first).all():                   # one parent (as usual): one product
+            self.position[idx] = self.local[idx] @ self.matrices[first, :3].T
+        else:
+            self.position[idx] = np.einsum("kij,kj->ki", self.matrices[slots, :3],
+                                           self.local[idx])
 
     def _slot(self, parent: Any) -> int:
         j = self.slot_of.get(id(parent))
