@@ -88,6 +88,9 @@ class EngineLights:
         self._oriented = kind != POINT
         self._unoriented = (~self._oriented).astype(np.float64)
         self._oriented_f = self._oriented.astype(np.float64)
+        self._positional_f = self._positional.astype(np.float64)
+        self._sq = np.zeros((3, n))                   # work rows of place()
+        self._norm2 = np.zeros(n)
         self._no_light = np.zeros(n, bool)            # "no light is unusable"
         self._bad = self._no_light
         self.problems: dict[str, str] = {}
@@ -101,23 +104,34 @@ class EngineLights:
         frame; rows a kind lacks are ignored) into the set in place. Unusable rows are
         marked (their light keeps its base this frame) and reported once."""
         g = self.set.geometry
-        norm2 = np.einsum("ij,ij->i", direction, direction)
+        d = g[0:3]
+        # written straight into the set's rows, checked there in two reductions (every
+        # call in place: at 64 lights numpy's per-call cost is the whole cost)
+        np.multiply(direction.T, self._oriented_f, out=d)     # 0 for lights without one
+        np.multiply(position.T, self._positional_f, out=g[3:6])
+        sq = np.multiply(d, d, out=self._sq)
+        norm2 = np.add.reduce(sq, axis=0, out=self._norm2)
         norm2 += self._unoriented                     # rows that are not used: never zero
-        fine = (math.isfinite(float(np.add.reduce(position, axis=None))
-                              + float(np.add.reduce(norm2)))
-                and float(norm2.min(initial=1.0)) > 1e-18)
-        bad = self._no_light if fine else self._unusable(position, norm2)
+        fine = (math.isfinite(float(np.add.reduce(g[0:6], axis=None)))
+                and float(np.minimum.reduce(norm2)) > 1e-18)
+        if fine:
+            np.sqrt(norm2, out=norm2)
+            np.divide(d, norm2, out=d)
+            if self._bad is not self._no_light:
+                self._report(self._no_light, position)
+                self._bad = self._no_light
+            return
+        norm2 = np.einsum("ij,ij->i", direction, direction) + self._unoriented
+        bad = self._unusable(position, norm2)
         raw = position
-        if not fine:
-            position = np.where(bad[:, None] | ~self._positional[:, None], 0.0, position)
-            direction = np.where(bad[:, None], (0.0, 0.0, -1.0), direction)
-            norm2 = np.where(bad, 1.0, norm2)
+        position = np.where(bad[:, None] | ~self._positional[:, None], 0.0, position)
+        direction = np.where(bad[:, None], (0.0, 0.0, -1.0), direction)
+        norm2 = np.where(bad, 1.0, norm2)
         np.multiply(position.T, self._positional, out=g[3:6])
         inv = np.sqrt(norm2)
         np.divide(self._oriented_f, inv, out=inv)       # 1/|d|, 0 for rows without one
         np.multiply(direction.T, inv, out=g[0:3])
-        if not fine or self._bad is not self._no_light:
-            self._report(bad, raw)
+        self._report(bad, raw)
         self._bad = bad if bad.any() else self._no_light
 
     def _unusable(self, position: Array, norm2: Array) -> NDArray[np.bool_]:
