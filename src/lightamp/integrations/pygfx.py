@@ -160,7 +160,7 @@ class PygfxAmplification(EngineAttachment):
         #: with; NaN: unknown, e.g. after a refresh, so the next update writes every light)
         self._written = np.array([light.intensity for light in found], np.float64)
         self._written_factor = np.full(len(found), np.nan)
-        self._views = [light.uniform_buffer.data["intensity"] for light in found]
+        self._views = [_intensity_cell(light) for light in found]
         self._buffers = [light.uniform_buffer for light in found]
         self._oriented = [i for i, k in enumerate(kinds) if k != "point"]
         self._targets = [found[i].target for i in self._oriented]
@@ -289,7 +289,7 @@ class PygfxAmplification(EngineAttachment):
                 if changed.size == 1:
                     views, buffers, values = (views,), (buffers,), (values,)
             # as the intensity setter does, mapped: no Python frame per light
-            deque(map(operator.setitem, views, repeat(()), values), maxlen=0)
+            deque(map(operator.setitem, views, repeat(0), values), maxlen=0)
             deque(map(gfx.Buffer.update_full, buffers), maxlen=0)
         self.factor = factor
         self.frames += 1
@@ -332,6 +332,17 @@ class PygfxAmplification(EngineAttachment):
         for mesh, _light, rgba in self._beams:
             self._scale_beam(mesh, rgba, 1.0)
         self.attached = False
+
+
+def _intensity_cell(light: gfx.Light) -> Any:
+    """The light's uniform ``intensity`` field as a one-item float32 memoryview of pygfx's
+    own record (``cell[0] = value`` is what the ``intensity`` setter writes, without a
+    numpy call); a 1-item numpy view where the field is not a native float32."""
+    data = light.uniform_buffer.data
+    dtype, offset = data.dtype.fields["intensity"][:2]
+    if dtype == np.dtype(np.float32) and dtype.isnative and data.flags.c_contiguous:
+        return memoryview(data.reshape(1).view(np.uint8))[offset:offset + 4].cast("f")
+    return data["intensity"].reshape(1)
 
 
 _PARENT = operator.attrgetter("parent")
