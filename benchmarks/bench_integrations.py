@@ -14,7 +14,11 @@ on a parent that moves every frame, the camera turning every frame) it times, pe
   factor with plain floats, write ``set_color`` (Panda3D) or ``intensity`` (pygfx);
 - *engine frame*: the engine rendering the same scene (a lit plane) offscreen at 64×64,
   without either (Panda3D's fixed-function lighting uses at most 8 of the lights, as GL
-  does; pygfx's forward shader all of them).
+  does; pygfx's forward shader all of them);
+- pygfx, moving lights: the moved lights' world matrices, timed after the integration's
+  update: pygfx's renderer makes them for every moved object when it draws; the naive
+  task makes them in its loop (``world.position``), the integration computes the lights'
+  positions without them, so they are left to the renderer (the last two columns).
 
 "Cold, as a frame sees it": every frame is timed once, after the scene moved (nothing is
 repeated on an unchanged state); the table gives medians over the frames. Integration and
@@ -26,9 +30,11 @@ from __future__ import annotations
 
 import argparse
 import math
+import operator
 import statistics
 import sys
 import time
+from collections import deque
 
 import numpy as np
 from tqdm import tqdm
@@ -37,6 +43,7 @@ from lightamp.core import Amplifier
 from lightamp.core.terms import fovea_radius
 
 S_F = fovea_radius()
+_WORLD_MATRIX = operator.attrgetter("world.matrix")
 KINDS = ("point", "spot", "directional")
 
 
@@ -177,7 +184,7 @@ def bench_panda(sizes, frames, moving: bool) -> list[tuple]:
         root_b.removeNode()
         base.render.clearLight()
         rows.append(("panda3d", n, moving, statistics.median(ours), statistics.median(core),
-                     statistics.median(naive), statistics.median(frame)))
+                     statistics.median(naive), statistics.median(frame), math.nan))
     return rows
 
 
@@ -267,8 +274,9 @@ def bench_pygfx(sizes, frames, moving: bool) -> list[tuple]:
         scene_a, mover_a, cam_a, _ = gfx_scene(n, 1)
         scene_b, mover_b, cam_b, lights_b = gfx_scene(n, 1)
         amp = attach(scene_a, cam_a, amplifier=Amplifier())
-        ours, naive, frame, core = [], [], [], []
+        ours, naive, frame, core, left = [], [], [], [], []
         timed_core(amp, core)
+        carried = [light for light in mover_a.children if isinstance(light, gfx.Light)]
         render_ok = True
         for k in range(frames[n]):
             t = k / 60
@@ -287,6 +295,13 @@ def bench_pygfx(sizes, frames, moving: bool) -> list[tuple]:
                 else:
                     factors = gfx_naive(lights_b, cam_b)
                 (ours if which == 0 else naive).append(time.perf_counter() - t0)
+                if which == 0 and moving:
+                    # the moved lights' world matrices, which pygfx's renderer makes for
+                    # every moved object when it draws (the naive task made its copy's in
+                    # its loop; the integration computes positions without them)
+                    t0 = time.perf_counter()
+                    deque(map(_WORLD_MATRIX, carried), maxlen=0)
+                    left.append(time.perf_counter() - t0)
             if render_ok and (k == 0 or k % 4 == 0):     # the first frame compiles shaders
                 took = gfx_draw(canvas, renderer, scene_b, cam_b, n)
                 render_ok = took is not None
@@ -297,7 +312,8 @@ def bench_pygfx(sizes, frames, moving: bool) -> list[tuple]:
         assert np.allclose(amp.factor, [by_name[m] for m in names], atol=1e-5), "mismatch"
         amp.detach()
         rows.append(("pygfx", n, moving, statistics.median(ours), statistics.median(core),
-                     statistics.median(naive), statistics.median(frame) if frame else math.nan))
+                     statistics.median(naive), statistics.median(frame) if frame else math.nan,
+                     statistics.median(left) if left else math.nan))
     return rows
 
 
@@ -357,12 +373,16 @@ def main(argv=None) -> None:
         if args.engine in ("pygfx", "both"):
             rows += bench_pygfx(sizes, frames, moving)
     print("| engine | lights | lights move | integration ms | of which amplifier ms "
-          "| naive task ms | naive / integration | engine frame ms |")
-    print("| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: |")
-    for engine, n, moving, ours, core, naive, frame in sorted(rows, key=lambda r: r[:3]):
+          "| naive task ms | naive / integration | engine frame ms "
+          "| moved lights' matrices left to the renderer ms | naive / (integration + them) |")
+    print("| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    for engine, n, moving, ours, core, naive, frame, left in sorted(rows, key=lambda r: r[:3]):
         fr = f"{frame * 1e3:.2f}" if math.isfinite(frame) else "—"
+        lf, both = ((f"{left * 1e3:.3f}", f"{naive / (ours + left):.1f}×")
+                    if math.isfinite(left) else ("—", "—"))
         print(f"| {engine} | {n:,} | {'a quarter' if moving else 'no'} | {ours * 1e3:.3f} "
-              f"| {core * 1e3:.3f} | {naive * 1e3:.3f} | {naive / ours:.1f}× | {fr} |")
+              f"| {core * 1e3:.3f} | {naive * 1e3:.3f} | {naive / ours:.1f}× | {fr} "
+              f"| {lf} | {both} |")
 
 
 if __name__ == "__main__":
