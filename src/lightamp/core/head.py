@@ -8,6 +8,7 @@ an HMD profile or a stereo rig (:mod:`lightamp.core.view`).
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -91,6 +92,9 @@ def _rotation(x: float, y: float, z: float, w: float) -> tuple[tuple[float, ...]
             (2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)))
 
 
+_PACK16, _PACK19 = struct.Struct("=16d").pack, struct.Struct("=19d").pack
+
+
 def _frozen(values: object) -> Array:
     a = np.array(values, dtype=np.float64)
     a.setflags(write=False)
@@ -142,13 +146,14 @@ class Head:
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rows
         gaze = (-r02, -r12, -r22)                            # the forward axis
         # one read-only array, viewed as the three (one array call, not three)
+        # (numpy over packed bytes: read-only, as a head's arrays are, in one call)
         if self.gaze is None:
-            values = _frozen((*position, x, y, z, w, r00, r01, r02, r10, r11, r12,
-                              r20, r21, r22))
+            values = np.frombuffer(_PACK16(*position, x, y, z, w, r00, r01, r02, r10, r11,
+                                           r12, r20, r21, r22))
         else:
             gaze = _unit_direction(self.gaze, "head", "gaze")
-            values = _frozen((*position, x, y, z, w, r00, r01, r02, r10, r11, r12,
-                              r20, r21, r22, *gaze))
+            values = np.frombuffer(_PACK19(*position, x, y, z, w, r00, r01, r02, r10, r11,
+                                           r12, r20, r21, r22, *gaze))
             set_(self, "gaze", values[16:19])
         set_(self, "position", values[0:3])
         set_(self, "orientation", values[3:7])
