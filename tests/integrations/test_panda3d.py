@@ -21,6 +21,7 @@ from panda3d.core import (
     GeomVertexData,
     GeomVertexFormat,
     GeomVertexWriter,
+    LColor,
     Lens,
     PointLight,
     Spotlight,
@@ -592,5 +593,28 @@ def test_written_colours_keep_each_lights_alpha(showbase, panda_root, alphas):
             assert f > 1.5                                # in the fovea: written
             got = np.array(path.node().getColor())
             assert np.allclose(got, (0.2 * f, 0.3 * f, 0.4 * f, a), atol=1e-6)
+    finally:
+        amp.detach()
+
+
+def test_a_refresh_writes_every_light_again(showbase, panda_root):
+    """After a refresh each light is written at the next frame even where its factor is
+    then exactly 1 (a point light behind the head): none keeps an amplified colour."""
+    base = showbase
+    bulb = PointLight("bulb")
+    bulb.setColor((0.3, 0.3, 0.3, 1))
+    path = panda_root.attachNewNode(bulb)
+    path.setPos(*LAMP)
+    base.render.setLight(path)
+    look_at_lamp(base)
+    amp = attach(base, root=panda_root)
+    try:
+        amp.step()
+        assert bulb.getColor()[0] > 0.3 * 1.5             # amplified
+        amp.refresh()
+        look_away(base)                                    # behind the head: factor 1
+        amp.step()
+        assert amp.factor[amp.paths.index(path)] == 1.0
+        assert tuple(bulb.getColor()) == tuple(LColor(0.3, 0.3, 0.3, 1))
     finally:
         amp.detach()

@@ -502,3 +502,86 @@ def test_beam_follows_the_lamp_fades_and_is_depth_tested_without_depth_writes(gf
     assert (lit[h // 2, hid, 0] == 0).all() and (lit[h // 2, hid, 2] > 100).all()
     behind = (x > -2.4) & (x < -1.6)                              # whole, over the beam
     assert (lit[h // 2, behind, 0] == 0).all() and (lit[h // 2, behind, 1] > 100).all()
+
+
+def test_moving_parents_a_new_parent_and_a_carried_camera_follow_pygfx():
+    """Lights and targets under nested groups that move, a light given another parent, a
+    camera under a turned parent (its head from its world matrix) and one in the scene
+    (from its own quaternion): every frame the set holds pygfx's own world positions
+    and directions, and the head pygfx's camera pose."""
+    rng = np.random.default_rng(5)
+    scene = gfx.Scene()
+    outer, inner, other = gfx.Group(), gfx.Group(), gfx.Group()
+    scene.add(outer)
+    outer.add(inner)
+    scene.add(other)
+    for g in (outer, inner, other):
+        g.local.position = rng.normal(size=3)
+        g.local.scale = rng.random(3) + 0.5
+        q = rng.normal(size=4)
+        g.local.rotation = q / np.linalg.norm(q)
+    lights = []
+    for i in range(9):
+        light = (gfx.PointLight, gfx.SpotLight, gfx.DirectionalLight)[i % 3]()
+        light.local.position = rng.normal(size=3) * 4
+        (inner, outer, other)[i // 3].add(light)
+        if i % 3:
+            light.target.local.position = rng.normal(size=3) * 4
+            if i % 2:
+                inner.add(light.target)                 # a target carried by a group
+        lights.append(light)
+    rig = gfx.Group()
+    rig.local.rotation = (0, math.sin(0.3), 0, math.cos(0.3))
+    scene.add(rig)
+    cameras = (gfx.PerspectiveCamera(60, 1), gfx.PerspectiveCamera(60, 1))
+    rig.add(cameras[0])
+    scene.add(cameras[1])
+    for camera in cameras:
+        amp = attach(scene, camera)
+        try:
+            for frame in range(12):
+                if frame % 3 == 0:
+                    inner.local.position = rng.normal(size=3)
+                elif frame % 3 == 1:
+                    outer.local.rotation = (0, math.sin(frame / 9), 0, math.cos(frame / 9))
+                if frame == 7:
+                    other.add(lights[1])                # given another parent
+                camera.local.position = rng.normal(size=3)
+                camera.look_at(rng.normal(size=3) * 10)
+                amp.update(1 / 60)
+                for i, light in enumerate(amp.lights_found):
+                    p = light.world.position
+                    if not isinstance(light, gfx.DirectionalLight):   # (its position unused)
+                        assert np.allclose(amp.lights.set.position[i], p, atol=1e-9)
+                    if not isinstance(light, gfx.PointLight):
+                        d = light.target.world.position - p
+                        assert np.allclose(amp.lights.set.direction[i], d / np.linalg.norm(d),
+                                           atol=1e-9)
+                m = camera.world.matrix
+                assert np.allclose(amp.head().position, m[:3, 3], atol=1e-9)
+                assert np.allclose(amp.head().forward, -m[:3, 2] / np.linalg.norm(m[:3, 2]),
+                                   atol=1e-9)
+        finally:
+            amp.detach()
+
+
+def test_a_refresh_writes_every_light_again():
+    """After a refresh each light is written at the next update even where its factor
+    is then exactly 1 (a point light behind the head): none keeps an amplified value."""
+    scene, camera, _lamp = make_scene()
+    point = gfx.PointLight(intensity=0.4, decay=0.0)
+    point.name = "point"
+    point.local.position = LAMP
+    scene.add(point)
+    amp = attach(scene, camera)
+    try:
+        look_at_lamp(camera)
+        amp.update(1 / 60)
+        assert point.intensity > 0.4 * 1.5             # amplified
+        amp.refresh()
+        look_away(camera)                              # behind the head: factor 1
+        amp.update(1 / 60)
+        assert amp.factor[amp.lights_found.index(point)] == 1.0
+        assert point.intensity == np.float32(0.4)
+    finally:
+        amp.detach()
