@@ -255,7 +255,6 @@ class PandaAmplification(EngineAttachment):
         n = len(paths)
         self._parent_nodes = [p.node() for p in self._parents]
         self._local_states: list[Any] = []            # held: see _read_geometry
-        self._local_keys: list[int] = []              # their C++ pointers
         self._parent_states: list[Any] = []
         self._bound_keys: list[int] = []
         self._origin_local = np.zeros((n, 4))         # origin in the parent's frame (x,y,z,1)
@@ -378,10 +377,8 @@ class PandaAmplification(EngineAttachment):
         cull pass, a collision pass) computes them anew, as a new object; so a parent whose
         bounds are not stale and are the object held from the last frame has no light
         whose transform changed. Under the others each light's ``TransformState`` is
-        compared with the one held by its C++ pointer (states are immutable, and the held
-        ones keep their pointers from being reused; an equal state at another address only
-        costs a recomputation). A light moved to another parent is seen at the next
-        rescan."""
+        compared with the one held (equal for the same shared state or the same
+        transform). A light moved to another parent is seen at the next rescan."""
         # a parent's bounds: None while stale (something under it changed and nobody has
         # computed them yet: not forced here, the frame's cull pass does it), else the
         # volume object, which is new once they were computed again
@@ -390,10 +387,9 @@ class PandaAmplification(EngineAttachment):
         bound_keys = [None if b is None else b.this for b in bounds]
         parents = list(map(NodePath.getNetTransform, self._parents))
         parents_same = parents == self._parent_states
-        local, keys = self._local_states, self._local_keys
+        local = self._local_states
         if len(local) != len(self._lights):
             local = list(map(PandaNode.getTransform, self._lights))
-            keys = list(map(_THIS, local))
             moved = list(range(len(local)))
             blocks = set(range(len(parents)))
         else:
@@ -405,18 +401,17 @@ class PandaAmplification(EngineAttachment):
             for j in stale:                          # re-read those parents' lights
                 lo, hi = self._blocks[j]
                 now = list(map(PandaNode.getTransform, self._lights[lo:hi]))
-                now_keys = list(map(_THIS, now))     # (ints compare faster than states)
-                before = keys[lo:hi]
-                if now_keys != before:
-                    moved += [lo + i for i, (a, b) in enumerate(zip(now_keys, before,
-                                                                    strict=True)) if a != b]
-                    local[lo:hi], keys[lo:hi] = now, now_keys
+                before = local[lo:hi]
+                if now != before:
+                    moved += [lo + i for i, (a, b) in enumerate(zip(now, before, strict=True))
+                              if a != b]
+                    local[lo:hi] = now
             blocks = set() if parents_same else {
                 j for j, (a, b) in enumerate(zip(parents, self._parent_states, strict=True))
                 if a != b}
             blocks.update(map(self._group_list.__getitem__, moved))
         self._held_bounds, self._bound_keys = bounds, bound_keys   # held: no reused pointer
-        self._local_states, self._local_keys, self._parent_states = local, keys, parents
+        self._local_states, self._parent_states = local, parents
         if not blocks:
             return False
         if moved:
