@@ -14,7 +14,7 @@ ALLOWED = {
     "render": ({"core", "scene", "render"}, {"numpy", "moderngl", "PIL"}),
     "tracking": ({"core", "tracking"}, {"numpy", "pandas"}),
     "tools": ({"core", "tools"}, {"numpy", "matplotlib", "PIL"}),
-    "integrations": ({"core", "integrations"}, {"numpy", "panda3d", "pygfx", "pylinalg"}),
+    "integrations": ({"core", "integrations"}, {"numpy", "numba", "panda3d", "pygfx", "pylinalg"}),
     "outputs": ({"core", "scene", "render", "tracking", "outputs"},
                 {"numpy", "moderngl", "glfw", "imageio", "xr", "OpenGL"}),
     "safety": ({"core", "tools", "safety"},

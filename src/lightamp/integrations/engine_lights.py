@@ -16,7 +16,6 @@ name until it is usable again: one bad light never stops the frame.
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -27,6 +26,7 @@ from ..core.amplifier import Amplifier
 from ..core.head import Head
 from ..core.light_arrays import AmplifierLights
 from ..core.lights import DIRECTIONAL, POINT, SPOT
+from . import engine_kernels
 
 Array = NDArray[np.float64]
 log = logging.getLogger("lightamp.integrations")
@@ -89,8 +89,6 @@ class EngineLights:
         self._unoriented = (~self._oriented).astype(np.float64)
         self._oriented_f = self._oriented.astype(np.float64)
         self._positional_f = self._positional.astype(np.float64)
-        self._sq = np.zeros((3, n))                   # work rows of place()
-        self._norm2 = np.zeros(n)
         self._no_light = np.zeros(n, bool)            # "no light is unusable"
         self._bad = self._no_light
         self.problems: dict[str, str] = {}
@@ -104,19 +102,8 @@ class EngineLights:
         frame; rows a kind lacks are ignored) into the set in place. Unusable rows are
         marked (their light keeps its base this frame) and reported once."""
         g = self.set.geometry
-        d = g[0:3]
-        # written straight into the set's rows, checked there in two reductions (every
-        # call in place: at 64 lights numpy's per-call cost is the whole cost)
-        np.multiply(direction.T, self._oriented_f, out=d)     # 0 for lights without one
-        np.multiply(position.T, self._positional_f, out=g[3:6])
-        sq = np.multiply(d, d, out=self._sq)
-        norm2 = np.add.reduce(sq, axis=0, out=self._norm2)
-        norm2 += self._unoriented                     # rows that are not used: never zero
-        fine = (math.isfinite(float(np.add.reduce(g[0:6], axis=None)))
-                and float(np.minimum.reduce(norm2)) > 1e-18)
-        if fine:
-            np.sqrt(norm2, out=norm2)
-            np.divide(d, norm2, out=d)
+        # written straight into the set's rows and checked there, in one compiled pass
+        if engine_kernels.place(position, direction, self._positional_f, self._oriented_f, g):
             if self._bad is not self._no_light:
                 self._report(self._no_light, position)
                 self._bad = self._no_light

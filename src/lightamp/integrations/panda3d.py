@@ -80,6 +80,7 @@ from panda3d.core import (
 
 from ..core.amplifier import Amplifier
 from ..core.head import Head
+from . import engine_kernels
 from .engine_lights import EngineAttachment, EngineLights, LightGains
 
 __all__ = ["LightGains", "PandaAmplification", "attach", "to_lightamp", "from_lightamp"]
@@ -259,7 +260,8 @@ class PandaAmplification(EngineAttachment):
         self._bound_keys: list[int] = []
         self._origin_local = np.zeros((n, 4))         # origin in the parent's frame (x,y,z,1)
         self._axis_local = np.zeros((n, 3))           # shining axis in the parent's frame
-        self._world = np.zeros((n, 6))                # position, direction (lightamp's)
+        self._world_position = np.zeros((n, 3))        # lightamp's frame
+        self._world_direction = np.zeros((n, 3))
         #: each light's colour as written, one float32 row per light (Panda3D keeps colours
         #: as float32) in one array: numpy fills the rows, and each light's row is passed to
         #: its set_color through a wrapper made once (a view of its row)
@@ -277,6 +279,7 @@ class PandaAmplification(EngineAttachment):
         #: the factor each light's colour was last written with; NaN (unknown: a light may
         #: hold an earlier factor's colour) until the next frame writes every light
         self._written = np.full(n, np.nan)
+        self._changed = np.zeros(n, np.intp)          # work: the lights to write
         self._local_dir = np.array(local, np.float64).reshape(-1, 3)
         self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
         self.factor = np.ones(len(paths))
@@ -349,7 +352,7 @@ class PandaAmplification(EngineAttachment):
             self.refresh()
             moved = self._read_geometry()
         if moved:                                # else the set already holds them
-            self.lights.place(self._world[:, :3], self._world[:, 3:])
+            self.lights.place(self._world_position, self._world_direction)
         factor = self._amplify(dt)
         if factor is None:
             return self.factor
@@ -364,7 +367,8 @@ class PandaAmplification(EngineAttachment):
 
     def _read_geometry(self) -> bool:
         """This frame's world positions and directions (lightamp's frame) into
-        ``self._world``; whether any changed since the last call.
+        ``self._world_position`` and ``_world_direction``; whether any changed since the
+        last call.
 
         Panda3D recomputes a net transform per query once anything in the graph moved
         (about 10 µs a light), so each light's *local* transform (``PandaNode`` keeps it:
@@ -419,29 +423,27 @@ class PandaAmplification(EngineAttachment):
             self._origin_local[moved] = m[:, 3]
             self._axis_local[moved] = np.einsum("ni,nij->nj", self._local_dir[moved],
                                                 m[:, :3, :3])
-        world = self._world
+        position, direction = self._world_position, self._world_direction
         order = sorted(blocks)
         # the parents' rows, columns in lightamp's axis order with their signs
         to_world = _matrices([parents[j].getMat() for j in order]) @ _TO_LIGHTAMP
         for j, m in zip(order, to_world, strict=True):
             lo, hi = self._blocks[j]
-            np.matmul(self._origin_local[lo:hi], m, out=world[lo:hi, :3])
-            np.matmul(self._axis_local[lo:hi], m[:3], out=world[lo:hi, 3:])
+            np.matmul(self._origin_local[lo:hi], m, out=position[lo:hi])
+            np.matmul(self._axis_local[lo:hi], m[:3], out=direction[lo:hi])
         return True
 
     def _write(self, factor: NDArray[np.float64]) -> None:
         """``set_color(base × factor)`` for the lights whose factor changed, each light's
         colour passed through its float32 row (see :meth:`refresh`)."""
-        np.multiply(self._base_rgb, factor, out=self._rgb)   # unchanged rows: the same
-        changed = (factor != self._written).nonzero()[0]
-        k = changed.size
+        k = engine_kernels.colours(self._base_rgb, factor, self._written, self._rgba,
+                                   self._changed)
         if not k:
             return
-        np.copyto(self._written, factor)
         if k == len(self._lights):
             nodes, rows = self._lights, self._rows
         else:
-            pick = operator.itemgetter(*changed.tolist())
+            pick = operator.itemgetter(*self._changed[:k].tolist())
             nodes, rows = (pick(self._lights), pick(self._rows)) if k > 1 else (
                 (pick(self._lights),), (pick(self._rows),))
         # map over the unbound method: no Python frame per light

@@ -54,6 +54,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..core.amplifier import Amplifier
 from ..core.head import Head
+from . import engine_kernels
 from .engine_lights import EngineAttachment, EngineLights, LightGains
 
 __all__ = ["LightGains", "PygfxAmplification", "attach", "beam", "place_beam"]
@@ -160,6 +161,8 @@ class PygfxAmplification(EngineAttachment):
         #: with; NaN: unknown, e.g. after a refresh, so the next update writes every light)
         self._written = np.array([light.intensity for light in found], np.float64)
         self._written_factor = np.full(len(found), np.nan)
+        self._changed = np.zeros(len(found), np.intp)     # work: the lights to write
+        self._values = np.zeros(len(found))
         self._views = [_intensity_cell(light) for light in found]
         self._buffers = [light.uniform_buffer for light in found]
         self._oriented = [i for i, k in enumerate(kinds) if k != "point"]
@@ -275,19 +278,17 @@ class PygfxAmplification(EngineAttachment):
         factor = self._amplify(dt)
         if factor is None:
             return self.factor
-        changed = (factor != self._written_factor).nonzero()[0]
-        if changed.size:
-            value = np.multiply(self._base, factor, out=self._written)
-            np.copyto(self._written_factor, factor)
-            if changed.size == len(value):
-                views, buffers, values = self._views, self._buffers, value.tolist()
+        k = engine_kernels.intensities(self._base, factor, self._written_factor,
+                                       self._written, self._changed, self._values)
+        if k:
+            values = self._values[:k].tolist()
+            if k == len(self._views):
+                views, buffers = self._views, self._buffers
             else:
-                at = changed.tolist()
-                pick = operator.itemgetter(*at)
+                pick = operator.itemgetter(*self._changed[:k].tolist())
                 views, buffers = pick(self._views), pick(self._buffers)
-                values = pick(value.tolist())
-                if changed.size == 1:
-                    views, buffers, values = (views,), (buffers,), (values,)
+                if k == 1:
+                    views, buffers = (views,), (buffers,)
             # as the intensity setter does, mapped: no Python frame per light
             deque(map(operator.setitem, views, repeat(0), values), maxlen=0)
             deque(map(gfx.Buffer.update_full, buffers), maxlen=0)

@@ -1,0 +1,89 @@
+"""The integrations' per-frame passes over the lights, compiled (numba, as the amplifier).
+
+At 64 lights each numpy call on the lights' arrays costs more than its arithmetic (5–10 µs
+in a frame, cold), and a frame made ~10 of them: writing this frame's world geometry into
+the light set and checking it, and finding the lights whose factor changed and filling
+their colours or intensities. Each is one pass here (about 1–2 µs a call). Strict IEEE
+arithmetic (no fastmath): the same values as the numpy expressions they replace.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from numba import types
+
+from ..core.amplifier_kernel import _compile
+
+_f8, _f4, _ip = types.float64, types.float32, types.intp
+_in1 = types.Array(_f8, 1, "C", readonly=True)
+_out1 = types.Array(_f8, 1, "C")
+_in2 = types.Array(_f8, 2, "C", readonly=True)
+_idx = types.Array(_ip, 1, "C")
+
+
+def place_py(position: Any, direction: Any, positional: Any, oriented: Any,
+             geometry: Any) -> bool:
+    """Each light's world ``position`` (``(N, 3)``; where ``positional`` is 1) and unit
+    ``direction`` (where ``oriented`` is 1; others 0) into the set's ``(7, N)`` geometry
+    rows ``dx, dy, dz, x, y, z``; ``False`` (rows partly written) at the first light with
+    a non-finite value or a zero direction: the caller then takes the checking path."""
+    for j in range(position.shape[0]):
+        px = position[j, 0] * positional[j]
+        py = position[j, 1] * positional[j]
+        pz = position[j, 2] * positional[j]
+        dx = direction[j, 0] * oriented[j]
+        dy = direction[j, 1] * oriented[j]
+        dz = direction[j, 2] * oriented[j]
+        n2 = dx * dx + dy * dy + dz * dz + (1.0 - oriented[j])   # unused: 1, never zero
+        if not (math.isfinite(px + py + pz) and math.isfinite(n2) and n2 > 1e-18):
+            return False
+        n = math.sqrt(n2)
+        geometry[0, j] = dx / n
+        geometry[1, j] = dy / n
+        geometry[2, j] = dz / n
+        geometry[3, j] = px
+        geometry[4, j] = py
+        geometry[5, j] = pz
+    return True
+
+
+def colours_py(base_rgb: Any, factor: Any, written: Any, rgba: Any, changed: Any) -> int:
+    """For each light whose ``factor`` differs from ``written`` (NaN: always): ``written``
+    set to it, ``base_rgb × factor`` (``(3, N)``) into its float32 ``rgba`` row (``(N,
+    4)``; alpha left), its index into ``changed``; returns how many."""
+    k = 0
+    for j in range(factor.shape[0]):
+        f = factor[j]
+        if f != written[j]:
+            written[j] = f
+            rgba[j, 0] = base_rgb[0, j] * f
+            rgba[j, 1] = base_rgb[1, j] * f
+            rgba[j, 2] = base_rgb[2, j] * f
+            changed[k] = j
+            k += 1
+    return k
+
+
+def intensities_py(base: Any, factor: Any, written: Any, value: Any, changed: Any,
+                   values: Any) -> int:
+    """For each light whose ``factor`` differs from ``written`` (NaN: always): ``written``
+    set to it, ``value`` (its intensity) to ``base × factor``, its index into ``changed``
+    and its value into ``values``; returns how many."""
+    k = 0
+    for j in range(factor.shape[0]):
+        f = factor[j]
+        if f != written[j]:
+            written[j] = f
+            v = base[j] * f
+            value[j] = v
+            changed[k] = j
+            values[k] = v
+            k += 1
+    return k
+
+
+place = _compile(place_py, types.boolean(_in2, _in2, _in1, _in1, types.Array(_f8, 2, "C")))
+colours = _compile(colours_py, _ip(_in2, _in1, _out1, types.Array(_f4, 2, "C"), _idx))
+intensities = _compile(intensities_py, _ip(_in1, _in1, _out1, _out1, _idx, _out1))
