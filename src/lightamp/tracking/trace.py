@@ -193,13 +193,37 @@ class TraceArrays:
                    gaze, has)
 
 
-#: Bytes the fast reader parses at a time (bounds its temporary memory).
-_CHUNK = 2 << 20
+#: Rows pandas parses and hands over at a time (bounds the temporary memory: a few MB).
+_CHUNK_ROWS = 16_384
+#: Most bytes handed to pandas per read (pandas asks for 256 KiB).
+_CHUNK = 256 << 10
 _BOM = b"\xef\xbb\xbf"
 #: The bytes of plain decimal rows: anything else (letters, quotes, '#', tabs, '_', non-
 #: ASCII) sends the file to the careful reader, which decides and names why.
 _PLAIN = b"0123456789.+-eE, \r\n"
 _COMMA = ord(",")
+
+
+class _NotPlain(Exception):
+    """Raised out of pandas' read: the text needs the careful reader."""
+
+
+class _CheckedBytes:
+    """The file's bytes as pandas' reader asks for them, each piece checked before pandas
+    sees it: plain decimal text only (else :class:`_NotPlain`); its commas are counted."""
+
+    def __init__(self, f: io.BufferedReader) -> None:
+        self._f = f
+        self.commas = 0
+        self.consumed = 0
+
+    def read(self, size: int = -1) -> bytes:
+        data = self._f.read(min(size, _CHUNK) if size > 0 else _CHUNK)
+        if data.translate(None, _PLAIN):   # a byte that is not plain decimal text
+            raise _NotPlain
+        self.commas += int(np.count_nonzero(np.frombuffer(data, np.uint8) == _COMMA))
+        self.consumed += len(data)
+        return data
 
 
 def _find_header(path: Path) -> tuple[int, list[str], int] | None:
@@ -226,10 +250,10 @@ def _find_header(path: Path) -> tuple[int, list[str], int] | None:
 
 def _fast_arrays(path: Path, offset: int, index: dict[str, int], encoding: Encoding,
                  has_gaze_cols: bool) -> TraceArrays | None:
-    """All data rows parsed by pandas' C reader chunk by chunk, each chunk checked and
-    converted into the final arrays at once (memory: the arrays plus one chunk); ``None``
-    when anything needs the careful reader (text that is not a plain decimal number, a
-    row of the wrong length, a bad value), which then names the line and field.
+    """All data rows parsed by pandas' C reader, its bytes checked on the way in and each
+    chunk of rows converted into the final arrays at once (memory: the arrays plus a few
+    MB); ``None`` when anything needs the careful reader (text that is not a plain decimal
+    number, a row of the wrong length, a bad value), which then names the line and field.
 
     pandas parses floats exactly as Python's ``float`` does (correctly rounded), about
     five times faster than numpy's ``loadtxt`` (``benchmarks/bench_trace.py``)."""
@@ -239,39 +263,32 @@ def _fast_arrays(path: Path, offset: int, index: dict[str, int], encoding: Encod
     out: TraceArrays | None = None
     n = 0
     with path.open("rb") as f:
-        size = os.fstat(f.fileno()).st_size
+        size = os.fstat(f.fileno()).st_size - offset
         f.seek(offset)
-        while chunk := f.read(_CHUNK):
-            chunk += f.readline()                  # whole lines only
-            if not chunk.endswith(b"\n"):
-                chunk += b"\n"
-            if chunk.translate(None, _PLAIN):      # a byte that is not plain decimal text
-                return None
-            commas = int(np.count_nonzero(np.frombuffer(chunk, np.uint8) == _COMMA))
-            if chunk.isspace():
-                continue
-            try:
-                with warnings.catch_warnings():     # a first line too long: an error here
-                    warnings.simplefilter("error", pd.errors.ParserWarning)
-                    rows = pd.read_csv(io.BytesIO(chunk), header=None, index_col=False,
-                                       names=list(range(columns)), dtype=np.float64,
-                                       engine="c", keep_default_na=False, na_values=[""],
-                                       skip_blank_lines=True).to_numpy()
-            except (ValueError, pd.errors.ParserWarning):   # ParserError is a ValueError
-                return None
-            # pandas refuses longer lines and fills shorter ones with NaN: with as many
-            # commas as the rows need, every line had exactly `columns` cells
-            if commas != len(rows) * (columns - 1):
-                return None
-            if out is None or n + len(rows) > len(out):
-                # room for the rest of the file at this chunk's bytes per row (+5 %)
-                rest = (size - f.tell()) * len(rows) / len(chunk)
-                out = _grown(out, n + len(rows) + int(rest * 1.05) + 1024)
-            del chunk
-            if not _convert(rows, index, encoding, has_gaze_cols, out, n):
-                return None
-            n += len(rows)
-    if out is None or n == 0:
+        source = _CheckedBytes(f)
+        try:
+            with warnings.catch_warnings():     # a first line too long: an error here
+                warnings.simplefilter("error", pd.errors.ParserWarning)
+                with pd.read_csv(source, header=None, index_col=False,
+                                 names=list(range(columns)), dtype=np.float64, engine="c",
+                                 keep_default_na=False, na_values=[""],
+                                 skip_blank_lines=True, chunksize=_CHUNK_ROWS) as reader:
+                    for frame in reader:
+                        rows = frame.to_numpy()
+                        if not len(rows):
+                            continue
+                        if out is None or n + len(rows) > len(out):
+                            # room for the rest at the bytes per row so far (+5 %)
+                            rest = (size - source.consumed) * (n + len(rows)) / source.consumed
+                            out = _grown(out, n + len(rows) + int(rest * 1.05) + 1024)
+                        if not _convert(rows, index, encoding, has_gaze_cols, out, n):
+                            return None
+                        n += len(rows)
+        except (_NotPlain, ValueError, pd.errors.ParserWarning):  # ParserError: ValueError
+            return None
+    # pandas refuses longer lines and fills shorter ones with NaN: with as many commas as
+    # the rows need, every line had exactly `columns` cells
+    if out is None or n == 0 or source.commas != n * (columns - 1):
         return None
     out = _grown(out, n)
     t = out.times
@@ -292,55 +309,57 @@ def _grown(arrays: TraceArrays | None, rows: int) -> TraceArrays:
     return arrays
 
 
-def _unit_rows(v: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Rows scaled to unit length without overflow (zero rows become NaN)."""
-    m = np.max(np.abs(v), axis=1, keepdims=True)
+def _normalise_into(target: NDArray[np.float64], cols: Sequence[NDArray[np.float64]]
+                    ) -> NDArray[np.float64]:
+    """Write the rows made of the columns ``cols`` into ``target`` scaled to unit length
+    the way ``safe_unit`` scales one vector (by the largest magnitude first, so nothing
+    overflows: the same bits); returns that largest magnitude per row, which is 0 or not
+    finite where the row cannot be scaled (NaN for rows of empty cells: they stay NaN)."""
+    largest = np.abs(cols[0])
+    for c in cols[1:]:
+        np.maximum(largest, np.abs(c), out=largest)
     with np.errstate(invalid="ignore", divide="ignore"):
-        w = v / m
-        return w / np.sqrt((w * w).sum(axis=1, keepdims=True))
-
-
-def _columns(rows: NDArray[np.float64], index: dict[str, int],
-             names: Sequence[str]) -> NDArray[np.float64]:
-    """The columns ``names`` of ``rows``: a view where they lie in order side by side."""
-    at = [index[c] for c in names]
-    if at == list(range(at[0], at[0] + len(at))):
-        return rows[:, at[0]:at[0] + len(at)]
-    return rows[:, at]
+        scaled = [c / largest for c in cols]
+        length = scaled[0] * scaled[0]
+        for w in scaled[1:]:
+            length += w * w
+        np.sqrt(length, out=length)
+        for j, w in enumerate(scaled):
+            np.divide(w, length, out=target[:, j])
+    return largest
 
 
 def _convert(rows: NDArray[np.float64], index: dict[str, int], encoding: Encoding,
              has_gaze_cols: bool, out: TraceArrays, at: int) -> bool:
     """Check one chunk's rows and write them into ``out`` from row ``at``; ``False`` if
-    any row is bad."""
+    any row is bad. Column by column: pandas' rows come column-major."""
     k = slice(at, at + len(rows))
-    main = _columns(rows, index, ["t", *POSITION, *(QUAT if encoding == "quat" else YPR)])
-    if not np.isfinite(main).all():
-        return False
-    out.times[k] = main[:, 0]
-    out.position[k] = main[:, 1:4]
-    if encoding == "quat":
-        q = _unit_rows(main[:, 4:8])
-        if not np.isfinite(q).all():
+    col = {name: rows[:, i] for name, i in index.items()}
+    angles = QUAT if encoding == "quat" else YPR
+    main = ["t", *POSITION, *angles]
+    for name in main:
+        if not np.isfinite(col[name]).all():
             return False
-        out.orientation[k] = q
+    out.times[k] = col["t"]
+    position = out.position[k]
+    for j, name in enumerate(POSITION):
+        position[:, j] = col[name]
+    if encoding == "quat":
+        if not (_normalise_into(out.orientation[k], [col[c] for c in QUAT]) > 0).all():
+            return False                # a zero quaternion (the cells are finite)
     else:
-        out.orientation[k] = quats_from_ypr_deg(main[:, 4:7])
+        out.orientation[k] = quats_from_ypr_deg(np.stack([col[c] for c in YPR], axis=1))
     if not has_gaze_cols:
         out.gaze[k] = np.nan
         out.has_gaze[k] = False
         return True
-    g = _columns(rows, index, GAZE)
-    missing = np.isnan(g).sum(axis=1)
-    if ((missing != 0) & (missing != 3)).any() or np.isinf(g).any():
-        return False
-    has = missing == 0
-    unit = _unit_rows(g)               # rows without gaze stay NaN; a zero gaze becomes NaN
-    if (np.isnan(unit[:, 0]) == has).any():
-        return False
-    out.gaze[k] = unit
+    gx, gy, gz = (col[c] for c in GAZE)
+    has = ~np.isnan(gx)
+    if (np.isnan(gy) == has).any() or (np.isnan(gz) == has).any():
+        return False                   # some but not all of a row's gaze cells empty
     out.has_gaze[k] = has
-    return True
+    largest = _normalise_into(out.gaze[k], [gx, gy, gz])
+    return bool(((largest > 0) & (largest < np.inf) == has).all())   # no zero, no inf
 
 
 def read_trace_arrays(path: str | os.PathLike[str], *, strict: bool = True,
