@@ -272,7 +272,8 @@ def _fast_arrays(path: Path, offset: int, index: dict[str, int], encoding: Encod
                 with pd.read_csv(source, header=None, index_col=False,
                                  names=list(range(columns)), dtype=np.float64, engine="c",
                                  keep_default_na=False, na_values=[""],
-                                 skip_blank_lines=True, chunksize=_CHUNK_ROWS) as reader:
+                                 skip_blank_lines=True, chunksize=_CHUNK_ROWS,
+                                 low_memory=False) as reader:
                     for frame in reader:
                         rows = frame.to_numpy()
                         if not len(rows):
