@@ -275,16 +275,17 @@ def _fast_arrays(path: Path, offset: int, index: dict[str, int], encoding: Encod
                                  skip_blank_lines=True, chunksize=_CHUNK_ROWS,
                                  low_memory=False) as reader:
                     for frame in reader:
-                        rows = frame.to_numpy()
-                        if not len(rows):
+                        rows = len(frame)
+                        if not rows:
                             continue
-                        if out is None or n + len(rows) > len(out):
+                        if out is None or n + rows > len(out):
                             # room for the rest at the bytes per row so far (+5 %)
-                            rest = (size - source.consumed) * (n + len(rows)) / source.consumed
-                            out = _grown(out, n + len(rows) + int(rest * 1.05) + 1024)
-                        if not _convert(rows, index, encoding, has_gaze_cols, out, n):
+                            rest = (size - source.consumed) * (n + rows) / source.consumed
+                            out = _grown(out, n + rows + int(rest * 1.05) + 1024)
+                        cells = {name: frame[i].to_numpy() for name, i in index.items()}
+                        if not _convert(cells, encoding, has_gaze_cols, out, n):
                             return None
-                        n += len(rows)
+                        n += rows
         except (_NotPlain, ValueError, pd.errors.ParserWarning):  # ParserError: ValueError
             return None
     # pandas refuses longer lines and fills shorter ones with NaN: with as many commas as
@@ -330,12 +331,11 @@ def _normalise_into(target: NDArray[np.float64], cols: Sequence[NDArray[np.float
     return largest
 
 
-def _convert(rows: NDArray[np.float64], index: dict[str, int], encoding: Encoding,
-             has_gaze_cols: bool, out: TraceArrays, at: int) -> bool:
-    """Check one chunk's rows and write them into ``out`` from row ``at``; ``False`` if
-    any row is bad. Column by column: pandas' rows come column-major."""
-    k = slice(at, at + len(rows))
-    col = {name: rows[:, i] for name, i in index.items()}
+def _convert(col: dict[str, NDArray[np.float64]], encoding: Encoding, has_gaze_cols: bool,
+             out: TraceArrays, at: int) -> bool:
+    """Check one chunk's rows, given as columns by name, and write them into ``out`` from
+    row ``at``; ``False`` if any row is bad."""
+    k = slice(at, at + len(col["t"]))
     angles = QUAT if encoding == "quat" else YPR
     main = ["t", *POSITION, *angles]
     for name in main:
