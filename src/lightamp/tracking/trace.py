@@ -279,9 +279,12 @@ def _fast_arrays(path: Path, offset: int, index: dict[str, int], encoding: Encod
                         if not rows:
                             continue
                         if out is None or n + rows > len(out):
-                            # room for the rest at the bytes per row so far (+5 %)
-                            rest = (size - source.consumed) * (n + rows) / source.consumed
-                            out = _grown(out, n + rows + int(rest * 1.05) + 1024)
+                            # room for the rest at the bytes per row so far (+2 %; up to
+                            # a read of the bytes are not parsed yet: rather more rows than
+                            # fewer, since a growth may copy the arrays)
+                            parsed = max(source.consumed - _CHUNK, source.consumed / 2)
+                            rest = (size - source.consumed) * (n + rows) / parsed
+                            out = _grown(out, n + rows + int(rest * 1.02) + 1024)
                         cells = {name: frame[i].to_numpy() for name, i in index.items()}
                         if not _convert(cells, encoding, has_gaze_cols, out, n):
                             return None
