@@ -5,9 +5,9 @@ Run: ``make bench-trace`` (or ``python benchmarks/bench_trace.py [--rows N]``).
 
 Each case runs in a fresh process, one after the other:
 
-- *now*: ``TraceSource(path)``: pandas' C reader parses the file in 2 MiB chunks, each
-  checked (plain decimal text, the right number of cells on every line) and converted into
-  the final arrays;
+- *now*: ``TraceSource(path)``: pandas' C reader parses the file, its bytes checked as it
+  reads them (plain decimal text, and the commas counted: the right number of cells on
+  every line), 16,384 rows at a time converted into the final arrays;
 - *careful*: the row-by-row reader that names the line and field of a bad row (what a
   file with anything wrong in it goes through; ``--careful-rows``);
 - the parsers alone, reading the whole file into float64 columns: numpy's ``loadtxt`` (in
@@ -145,6 +145,7 @@ def main() -> None:
     print(f"{'reader':>12} {'rows':>10} {'MB':>5} {'import s':>8} {'wall s':>7} {'cpu s':>7} "
           f"{'cpu µs/row':>10} {'peak MiB':>8} {'exact':>5} {'installed MB':>12}")
     per_row = {}
+    totals = {}
     cases = [("now", args.rows), ("careful", args.careful_rows), ("loadtxt", args.rows),
              ("pandas", args.rows), ("pandas-high", args.rows), ("pyarrow", args.rows),
              ("polars", args.rows)]
@@ -161,11 +162,17 @@ def main() -> None:
             n, imported, wall, cpu, peak, size = int(out[0]), *map(float, out[1:6])
             assert n == rows, (mode, n, rows)
             per_row[mode] = cpu / rows
+            totals[mode] = cpu, imported
             print(f"{mode:>12} {rows:10,} {path.stat().st_size / 1e6:5.0f} {imported:8.2f} "
                   f"{wall:7.2f} {cpu:7.2f} {cpu / rows * 1e6:10.2f} {peak:8.0f} {out[6]:>5} "
                   f"{size:12.0f}")
     print(f"careful / now, CPU per row: {per_row['careful'] / per_row['now']:.1f}x; "
-          f"loadtxt / now: {per_row['loadtxt'] / per_row['now']:.1f}x")
+          f"loadtxt / now: {per_row['loadtxt'] / per_row['now']:.1f}x; "
+          f"now / pandas.read_csv alone: {per_row['now'] / per_row['pandas']:.2f}x")
+    load, imported = totals["now"]
+    print(f"now, {args.rows:,} rows: load {load:.2f} s CPU + pandas import {imported:.2f} s "
+          f"= {load + imported:.2f} s (the import is paid once per process, by the first "
+          f"trace read)")
 
 
 if __name__ == "__main__":
