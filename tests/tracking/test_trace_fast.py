@@ -202,3 +202,19 @@ def test_a_big_file_grows_its_arrays_without_losing_rows(tmp_path, monkeypatch):
     assert len(arrays) == 3000
     np.testing.assert_array_equal(np.floor(arrays.times), np.arange(3000))
     assert arrays.position[2999].tolist() == [0.123456789, 1.7, 0.987654321]
+
+
+@pytest.mark.parametrize("row, fields", [
+    ("100,0,1.7,0,0,0,0,1,0,0,-1,7", 12),    # one cell too many (pandas warns on a first row)
+    ("100,0,1.7,0,0,0,0,1", 8),              # the gaze cells missing (pandas fills in NaN)
+])
+@pytest.mark.parametrize("at", [99, 100, 101])   # around the start of pandas' second chunk
+def test_a_row_of_the_wrong_length_at_a_chunk_of_rows_is_refused(tmp_path, monkeypatch, row,
+                                                                   fields, at):
+    monkeypatch.setattr(trace_module, "_CHUNK_ROWS", 100)
+    lines = [f"{i},0,1.7,0,0,0,0,1,0,0,-1" for i in range(300)]
+    lines[at] = row.replace("100", str(at), 1)
+    path = tmp_path / "rows.csv"
+    path.write_text("t,x,y,z,qx,qy,qz,qw,gx,gy,gz\n" + "\n".join(lines) + "\n")
+    with pytest.raises(TraceError, match=rf"rows.csv:{at + 2}: expected 11 fields, got {fields}"):
+        read_trace_arrays(path)
