@@ -88,6 +88,34 @@ def pytest_collection_modifyitems(config, items):
     items.sort(key=lambda item: "tests/window/" not in item.nodeid.replace("\\", "/"))
 
 
+def free_udp_port(tries=200):
+    """A UDP port free on 127.0.0.1 for a receiver the test starts later (a subprocess).
+
+    Picked at random below the OS's ephemeral range, so no socket the OS numbers itself
+    (bound to port 0, or sending unbound: ours, other tests', other programs') can take it
+    in the meantime, as one it had handed out and got back could be; a port in use is
+    skipped for another.
+    """
+    import random
+    import socket
+    from pathlib import Path
+
+    try:   # Linux; elsewhere the IANA dynamic range (macOS, Windows) starts at 49152
+        low = int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        low = 49152
+    ports = range(10_000 if low > 11_000 else 1024, low)
+    for _ in range(tries if len(ports) > 0 else 0):
+        port = random.choice(ports)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            try:
+                probe.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+        return port
+    pytest.fail(f"no free UDP port on 127.0.0.1 below {low} in {tries} tries")
+
+
 @pytest.fixture
 def opentrack_sender():
     """``with opentrack_sender(yaw=…) as port:`` a loopback OpenTrack tracker on ``port``.
@@ -104,13 +132,12 @@ def opentrack_sender():
 
     @contextlib.contextmanager
     def sender(x=0.0, y=0.0, z=0.0, yaw=0.0, pitch=0.0, roll=0.0, *, max_datagrams=3000):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-            probe.bind(("127.0.0.1", 0))
-            port = probe.getsockname()[1]
+        port = free_udp_port()
         stop = threading.Event()
 
         def run():
             with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+                s.bind(("127.0.0.1", 0))
                 for _ in range(max_datagrams):
                     if stop.is_set():
                         break

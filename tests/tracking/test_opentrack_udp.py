@@ -234,3 +234,33 @@ def test_parse_address(spec, expect):
 def test_parse_address_errors(spec):
     with pytest.raises(ValueError, match="port"):
         parse_address(spec)
+
+
+def test_the_sender_fixture_passes_over_a_port_in_use(opentrack_sender, monkeypatch):
+    """The ``opentrack_sender`` fixture (tests/conftest.py) picks its port below the OS's
+    ephemeral range and skips one in use (here its first pick, held by a real socket);
+    a receiver bound to the port it gives hears the tracker."""
+    import random
+
+    real_choice = random.choice
+    picks = []
+
+    def first_the_busy_port(ports):
+        picks.append(ports)
+        return busy if len(picks) == 1 else real_choice(ports)
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", 0))
+        busy = taken.getsockname()[1]
+        monkeypatch.setattr(random, "choice", first_the_busy_port)
+        with opentrack_sender(yaw=-30.0, max_datagrams=300) as port:
+            assert port != busy and len(picks) >= 2 and port in picks[-1]
+            with OpenTrackReceiver("127.0.0.1", port) as rx:
+                clock, pose = Clock(), None
+                deadline = time.monotonic() + WAIT_S
+                while pose is None and time.monotonic() < deadline:
+                    pose = rx.sample(clock())
+                    time.sleep(0.005)
+    assert pose is not None, "the fixture's datagrams did not arrive"
+    assert_allclose(pose.orientation, pose_from_opentrack((0, 0, 0, -30, 0, 0), 0).orientation,
+                    atol=1e-12)
