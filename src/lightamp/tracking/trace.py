@@ -217,8 +217,8 @@ class _CheckedBytes:
         self.commas = 0
         self.consumed = 0
 
-    def read(self, size: int = -1) -> bytes:
-        data = self._f.read(min(size, _CHUNK) if size > 0 else _CHUNK)
+    def read(self, size: int | None = -1) -> bytes:
+        data = self._f.read(_CHUNK if size is None or size < 0 else min(size, _CHUNK))
         if data.translate(None, _PLAIN):   # a byte that is not plain decimal text
             raise _NotPlain
         self.commas += int(np.count_nonzero(np.frombuffer(data, np.uint8) == _COMMA))
@@ -292,8 +292,8 @@ def _fast_arrays(path: Path, offset: int, index: dict[str, int], encoding: Encod
         except (_NotPlain, ValueError, pd.errors.ParserWarning):  # ParserError: ValueError
             return None
     # pandas refuses longer lines and fills shorter ones with NaN: with as many commas as
-    # the rows need, every line had exactly `columns` cells
-    if out is None or n == 0 or source.commas != n * (columns - 1):
+    # the rows need, every line had exactly `columns` cells; and it read the whole file
+    if out is None or n == 0 or source.commas != n * (columns - 1) or source.consumed != size:
         return None
     out = _grown(out, n)
     t = out.times
