@@ -29,6 +29,7 @@ import math
 import os
 import tempfile
 import warnings
+from array import array
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -384,7 +385,7 @@ def read_trace_arrays(path: str | os.PathLike[str], *, strict: bool = True,
     index, encoding, has_gaze = _parse_header(p, lineno, names)
     arrays = _fast_arrays(p, offset, index, encoding, has_gaze)
     if arrays is None:
-        return TraceArrays.from_poses(_read_rows(p, strict=strict, stats=stats))
+        return _read_rows(p, strict=strict, stats=stats)
     stats.received += len(arrays)
     stats.accepted += len(arrays)
     return arrays
@@ -414,55 +415,65 @@ def read_trace(path: str | os.PathLike[str], *, strict: bool = True,
     return read_trace_arrays(path, strict=strict, stats=stats).poses()
 
 
-def _read_rows(p: Path, *, strict: bool, stats: SourceStats) -> list[Pose]:
-    """The careful reader: row by row, naming the line and field of anything wrong."""
+def _read_rows(p: Path, *, strict: bool, stats: SourceStats) -> TraceArrays:
+    """The careful reader: row by row, naming the line and field of anything wrong. The
+    file is read as a stream and the samples kept as 11 floats a row (not as poses), so
+    a big file with something wrong in it costs about as much memory as a good one."""
+    header: tuple[dict[str, int], Encoding, bool] | None = None
+    kept = array("d")          # t, x,y,z, qx,qy,qz,qw, gx,gy,gz a row (NaN: no gaze)
+    has_gaze = bytearray()
+    no_gaze = (math.nan,) * 3
+    last_t, last_line = -math.inf, 0
     try:
-        text = p.read_text(encoding="utf-8-sig")
+        with p.open(encoding="utf-8-sig") as f:
+            for lineno, raw in enumerate(f, start=1):
+                stripped = raw.strip()
+                if not stripped or stripped.startswith("#"):
+                    continue
+                try:
+                    row = next(csv.reader([stripped]))
+                except csv.Error as exc:
+                    if header is None or strict:
+                        raise TraceError(p, lineno, None, f"unreadable line: {exc}") from None
+                    stats.received += 1
+                    stats.drop("parse", f"{p}:{lineno}: unreadable line: {exc}")
+                    continue
+                if header is None:
+                    header = _parse_header(p, lineno, row)
+                    continue
+                stats.received += 1
+                try:
+                    pose = _parse_row(p, lineno, row, *header)
+                    if pose.t < last_t:
+                        raise TraceError(p, lineno, "t", f"time {pose.t} is earlier than "
+                                         f"{last_t} on line {last_line} (times must "
+                                         "increase)", "order")
+                    if pose.t == last_t:
+                        raise TraceError(p, lineno, "t", f"duplicate time {pose.t} (also on "
+                                         f"line {last_line})", "duplicate")
+                except TraceError as exc:
+                    if strict:
+                        raise
+                    stats.drop(exc.reason, str(exc))
+                    continue
+                kept.append(pose.t)
+                kept.extend(pose.position.tolist())
+                kept.extend(pose.orientation.tolist())
+                kept.extend(no_gaze if pose.gaze is None else pose.gaze.tolist())
+                has_gaze.append(pose.gaze is not None)
+                stats.accepted += 1
+                last_t, last_line = pose.t, lineno
     except UnicodeDecodeError as exc:
         raise TraceError(p, None, None, f"not UTF-8 text: {exc}") from None
-    header: tuple[dict[str, int], Encoding, bool] | None = None
-    poses: list[Pose] = []
-    last_line = 0
-    for lineno, raw in enumerate(io.StringIO(text), start=1):
-        stripped = raw.strip()
-        if not stripped or stripped.startswith("#"):
-            continue
-        try:
-            row = next(csv.reader([stripped]))
-        except csv.Error as exc:
-            if header is None or strict:
-                raise TraceError(p, lineno, None, f"unreadable line: {exc}") from None
-            stats.received += 1
-            stats.drop("parse", f"{p}:{lineno}: unreadable line: {exc}")
-            continue
-        if header is None:
-            header = _parse_header(p, lineno, row)
-            continue
-        stats.received += 1
-        try:
-            pose = _parse_row(p, lineno, row, *header)
-            if poses and pose.t < poses[-1].t:
-                raise TraceError(p, lineno, "t", f"time {pose.t} is earlier than {poses[-1].t} "
-                                 f"on line {last_line} (times must increase)", "order")
-            if poses and pose.t == poses[-1].t:
-                raise TraceError(p, lineno, "t", f"duplicate time {pose.t} (also on line "
-                                 f"{last_line})", "duplicate")
-        except TraceError as exc:
-            if strict:
-                raise
-            stats.drop(exc.reason, str(exc))
-            continue
-        poses.append(pose)
-        stats.accepted += 1
-        last_line = lineno
     if header is None:
         raise TraceError(p, None, None, "no header line (e.g. t,x,y,z,qx,qy,qz,qw)")
-    if not poses:
+    if not has_gaze:                      # one entry a row kept
         raise TraceError(p, None, None, "no samples after the header")
     if stats.dropped_total:
         stats.log_summary(logging.WARNING)
-    return poses
-
+    rows = np.frombuffer(kept, dtype=np.float64).reshape(-1, 11)
+    return TraceArrays(rows[:, 0].copy(), rows[:, 1:4].copy(), rows[:, 4:8].copy(),
+                       rows[:, 8:11].copy(), np.frombuffer(has_gaze, dtype=bool).copy())
 
 
 def _fmt(v: float) -> str:
