@@ -41,6 +41,26 @@ def test_fast_path_equals_the_careful_reader(tmp_path, monkeypatch):
                                rtol=0, atol=1e-15)
 
 
+def test_both_readers_normalise_to_the_same_bits(tmp_path, monkeypatch):
+    """Huge, tiny and ordinary quaternions and gazes: the fast path's column operations and
+    the careful reader's per-row ones give identical floats."""
+    rng = np.random.default_rng(7)
+    v = rng.normal(size=(2000, 7)) * np.exp(rng.uniform(-600, 600, size=(2000, 1)))
+    lines = ["t,x,y,z,qx,qy,qz,qw,gx,gy,gz"] + [
+        ",".join([repr(i / 60), "0", "1.7", "0", *map(repr, row.tolist())]) for i, row in
+        enumerate(v)]
+    path = tmp_path / "scaled.csv"
+    path.write_text("\n".join(lines) + "\n")
+    with monkeypatch.context() as m:
+        m.setattr(trace_module, "_read_rows", lambda *a, **k: pytest.fail("careful reader"))
+        fast = read_trace_arrays(path)
+    monkeypatch.setattr(trace_module, "_fast_arrays", lambda *a: None)
+    careful = read_trace_arrays(path)
+    np.testing.assert_array_equal(fast.orientation, careful.orientation)
+    np.testing.assert_array_equal(fast.gaze, careful.gaze)
+    assert np.isfinite(fast.orientation).all() and np.isfinite(fast.gaze).all()
+
+
 def test_fast_path_is_taken_for_a_clean_file(tmp_path, monkeypatch):
     path = tmp_path / "t.csv"
     path.write_text(messy_rows(200))

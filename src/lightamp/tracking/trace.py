@@ -47,7 +47,6 @@ from .base import (
     SourceStats,
     SourceWrapper,
     clean_pose,
-    safe_unit,
 )
 from .interp import bracket, slerp_direction, slerp_quat
 
@@ -124,20 +123,35 @@ def _number(path: Path, line: int, name: str, text: str) -> float:
     return v
 
 
+def _unit(v: list[float]) -> list[float] | None:
+    """``v`` (finite) scaled to unit length by the fast reader's operations, one by one
+    (largest magnitude first, the squares added in order): the same bits; ``None`` if zero."""
+    largest = max(abs(x) for x in v)
+    if not largest > 0.0:
+        return None
+    w = [x / largest for x in v]
+    length = w[0] * w[0]
+    for x in w[1:]:
+        length += x * x
+    length = math.sqrt(length)
+    return [x / length for x in w]
+
+
 def _parse_row(path: Path, line: int, row: list[str], index: dict[str, int],
-               encoding: Encoding, has_gaze: bool) -> Pose:
+               encoding: Encoding, has_gaze: bool) -> tuple[list[float], bool]:
+    """One data row as ``t, x,y,z, qx,qy,qz,qw, gx,gy,gz`` (unit quaternion, unit gaze or
+    NaN) and whether it has gaze; :class:`TraceError` names the line and field."""
     if len(row) != len(index):
         raise TraceError(path, line, None, f"expected {len(index)} fields, got {len(row)}")
     cell = {name: row[i].strip() for name, i in index.items()}
     t = _number(path, line, "t", cell["t"])
     p = [_number(path, line, n, cell[n]) for n in POSITION]
     if encoding == "quat":
-        q = np.array([_number(path, line, n, cell[n]) for n in QUAT])
-        qn = safe_unit(q)
+        qn = _unit([_number(path, line, n, cell[n]) for n in QUAT])
         if qn is None:
             raise TraceError(path, line, "qw", "quaternion must be non-zero", "nonfinite")
     else:
-        qn = quat_from_ypr_deg(*(_number(path, line, n, cell[n]) for n in YPR))
+        qn = quat_from_ypr_deg(*(_number(path, line, n, cell[n]) for n in YPR)).tolist()
     g = None
     if has_gaze:
         empty = [cell[n] == "" for n in GAZE]
@@ -147,11 +161,14 @@ def _parse_row(path: Path, line: int, row: list[str], index: dict[str, int],
             raise TraceError(path, line, GAZE[empty.index(True)],
                              "gaze needs all three of gx,gy,gz or none")
         else:
-            g = safe_unit([_number(path, line, n, cell[n]) for n in GAZE])
+            g = _unit([_number(path, line, n, cell[n]) for n in GAZE])
             if g is None:
                 raise TraceError(path, line, "gx", "gaze must be a non-zero direction",
                                  "nonfinite")
-    return Pose(t, np.array(p), qn, g)
+    return [t, *p, *qn, *(_NO_GAZE if g is None else g)], g is not None
+
+
+_NO_GAZE = (math.nan,) * 3
 
 
 @dataclass
@@ -318,9 +335,10 @@ def _grown(arrays: TraceArrays | None, rows: int) -> TraceArrays:
 def _normalise_into(target: NDArray[np.float64], cols: Sequence[NDArray[np.float64]]
                     ) -> NDArray[np.float64]:
     """Write the rows made of the columns ``cols`` into ``target`` scaled to unit length
-    the way ``safe_unit`` scales one vector (by the largest magnitude first, so nothing
-    overflows: the same bits); returns that largest magnitude per row, which is 0 or not
-    finite where the row cannot be scaled (NaN for rows of empty cells: they stay NaN)."""
+    as the careful reader's ``_unit`` scales one row (by the largest magnitude first, so
+    nothing overflows; the same operations, so the same bits); returns that largest
+    magnitude per row, which is 0 or not finite where the row cannot be scaled (NaN for
+    rows of empty cells: they stay NaN)."""
     largest = np.abs(cols[0])
     for c in cols[1:]:
         np.maximum(largest, np.abs(c), out=largest)
@@ -422,7 +440,6 @@ def _read_rows(p: Path, *, strict: bool, stats: SourceStats) -> TraceArrays:
     header: tuple[dict[str, int], Encoding, bool] | None = None
     kept = array("d")          # t, x,y,z, qx,qy,qz,qw, gx,gy,gz a row (NaN: no gaze)
     has_gaze = bytearray()
-    no_gaze = (math.nan,) * 3
     last_t, last_line = -math.inf, 0
     try:
         with p.open(encoding="utf-8-sig") as f:
@@ -443,26 +460,23 @@ def _read_rows(p: Path, *, strict: bool, stats: SourceStats) -> TraceArrays:
                     continue
                 stats.received += 1
                 try:
-                    pose = _parse_row(p, lineno, row, *header)
-                    if pose.t < last_t:
-                        raise TraceError(p, lineno, "t", f"time {pose.t} is earlier than "
-                                         f"{last_t} on line {last_line} (times must "
-                                         "increase)", "order")
-                    if pose.t == last_t:
-                        raise TraceError(p, lineno, "t", f"duplicate time {pose.t} (also on "
-                                         f"line {last_line})", "duplicate")
+                    values, gaze = _parse_row(p, lineno, row, *header)
+                    t = values[0]
+                    if t < last_t:
+                        raise TraceError(p, lineno, "t", f"time {t} is earlier than {last_t} "
+                                         f"on line {last_line} (times must increase)", "order")
+                    if t == last_t:
+                        raise TraceError(p, lineno, "t", f"duplicate time {t} (also on line "
+                                         f"{last_line})", "duplicate")
                 except TraceError as exc:
                     if strict:
                         raise
                     stats.drop(exc.reason, str(exc))
                     continue
-                kept.append(pose.t)
-                kept.extend(pose.position.tolist())
-                kept.extend(pose.orientation.tolist())
-                kept.extend(no_gaze if pose.gaze is None else pose.gaze.tolist())
-                has_gaze.append(pose.gaze is not None)
+                kept.extend(values)
+                has_gaze.append(gaze)
                 stats.accepted += 1
-                last_t, last_line = pose.t, lineno
+                last_t, last_line = t, lineno
     except UnicodeDecodeError as exc:
         raise TraceError(p, None, None, f"not UTF-8 text: {exc}") from None
     if header is None:
