@@ -137,7 +137,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rows", type=int, default=1_000_000)
     ap.add_argument("--careful-rows", type=int, default=100_000,
-                    help="rows for the careful reader (it takes about 10 µs a row)")
+                    help="rows for the careful reader (it takes about 35 µs a row)")
     ap.add_argument("--others", default=sys.executable, metavar="PYTHON",
                     help="the interpreter for pyarrow and polars (an environment that has "
                          "them: they are not lightamp's dependencies)")
