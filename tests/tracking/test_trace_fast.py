@@ -238,3 +238,85 @@ def test_a_row_of_the_wrong_length_at_a_chunk_of_rows_is_refused(tmp_path, monke
     path.write_text("t,x,y,z,qx,qy,qz,qw,gx,gy,gz\n" + "\n".join(lines) + "\n")
     with pytest.raises(TraceError, match=rf"rows.csv:{at + 2}: expected 11 fields, got {fields}"):
         read_trace_arrays(path)
+
+
+DEFECTS = [
+    lambda c: c.__setitem__(2, "nan"), lambda c: c.__setitem__(3, "1_7"),
+    lambda c: c.__setitem__(1, "abc"), lambda c: c.__setitem__(0, ""),
+    lambda c: c.__setitem__(0, "0"),                          # time goes back
+    lambda c: c.__setitem__(slice(4, 8), ["0"] * 4),           # zero quaternion
+    lambda c: c.__setitem__(9, ""),                           # some gaze cells empty
+    lambda c: c.__setitem__(slice(8, 11), ["0", "0", "0"]),    # zero gaze
+    lambda c: c.append("5"), lambda c: c.pop(),               # long row, short row
+    lambda c: c.__setitem__(2, '"1'),                         # unreadable
+]
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_a_strict_read_names_the_first_error_as_the_careful_reader_does(tmp_path, monkeypatch,
+                                                                        seed):
+    """Checked block by block, read carefully from the first block refused: the same error,
+    and the same counts, as a careful read of the whole file; with comments, blank and
+    CRLF lines, duplicate times, several defects, blocks of a few rows."""
+    rng = np.random.default_rng(seed)
+    monkeypatch.setattr(trace_module, "_BLOCK", int(rng.integers(200, 3000)))
+    n = 400
+    rows = [[repr(i / 60)] + [repr(float(x)) for x in rng.normal(size=10)] for i in range(n)]
+    for k in rng.choice(n, size=int(rng.integers(1, 4)), replace=False):
+        DEFECTS[int(rng.integers(len(DEFECTS)))](rows[k])
+    if seed % 3 == 0:
+        k = int(rng.integers(1, n))
+        rows[k][0] = rows[k - 1][0]                               # a duplicate time
+    lines = ["# head", "t,x,y,z,qx,qy,qz,qw,gx,gy,gz"] + [",".join(r) for r in rows]
+    for k in sorted(rng.choice(len(lines), size=5, replace=False), reverse=True)[:-1]:
+        lines.insert(int(k) + 2, "" if k % 2 else "# note")
+    ends = ["\r\n" if seed % 2 and i % 7 == 0 else "\n" for i in range(len(lines))]
+    path = tmp_path / "bad.csv"
+    path.write_bytes("".join(a + b for a, b in zip(lines, ends, strict=True)).encode())
+
+    def outcome():
+        stats = SourceStats()
+        try:
+            read_trace_arrays(path, stats=stats)
+        except TraceError as exc:
+            return str(exc), stats.received, stats.accepted
+        return "no error", stats.received, stats.accepted
+
+    assert _both_ways(path, monkeypatch, outcome)
+
+
+def _both_ways(path, monkeypatch, outcome):
+    """``outcome()`` through the block-by-block search and through a careful read alone."""
+    monkeypatch.setattr(trace_module, "_fast_arrays", lambda *a: None)
+    calls = []
+    real_first_error = trace_module._first_error
+    monkeypatch.setattr(trace_module, "_first_error",
+                        lambda *a: calls.append(1) or real_first_error(*a))
+    found = outcome()
+    assert calls
+    monkeypatch.setattr(trace_module, "_first_error", real_first_error)
+    with monkeypatch.context() as m:
+        m.setattr(trace_module, "_first_error", lambda *a: None)
+        careful = outcome()
+    assert found == careful, (found, careful)
+    return True
+
+
+@pytest.mark.parametrize("time", ["0.5", "same"])           # earlier; the same as before
+def test_a_time_out_of_order_first_in_a_block_names_the_line_before(tmp_path, monkeypatch,
+                                                                     time):
+    """The line of the last good time comes from the block before (blank lines at its end)."""
+    monkeypatch.setattr(trace_module, "_BLOCK", 100)
+    for k in range(20, 30):
+        lines = [f"{i},0,1.7,0,0,0,0,1" for i in range(60)]
+        lines[k] = lines[k].replace(f"{k},", f"{k - 1}," if time == "same" else "0.5,", 1)
+        lines.insert(k, "")                                   # a blank line before it
+        path = tmp_path / f"order{k}.csv"
+        path.write_text("t,x,y,z,qx,qy,qz,qw\n" + "\n".join(lines) + "\n")
+
+        def outcome(path=path):
+            with pytest.raises(TraceError) as err:
+                read_trace_arrays(path)
+            return str(err.value)
+        assert _both_ways(path, monkeypatch, outcome)
+        assert f"on line {k + 1}" in outcome()

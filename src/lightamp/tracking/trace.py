@@ -403,6 +403,10 @@ def read_trace_arrays(path: str | os.PathLike[str], *, strict: bool = True,
     index, encoding, has_gaze = _parse_header(p, lineno, names)
     arrays = _fast_arrays(p, offset, index, encoding, has_gaze)
     if arrays is None:
+        if strict:
+            error = _first_error(p, lineno, offset, (index, encoding, has_gaze), stats)
+            if error is not None:
+                raise error
         return _read_rows(p, strict=strict, stats=stats)
     stats.received += len(arrays)
     stats.accepted += len(arrays)
@@ -433,50 +437,17 @@ def read_trace(path: str | os.PathLike[str], *, strict: bool = True,
     return read_trace_arrays(path, strict=strict, stats=stats).poses()
 
 
+Header = tuple[dict[str, int], Encoding, bool]
+
+
 def _read_rows(p: Path, *, strict: bool, stats: SourceStats) -> TraceArrays:
     """The careful reader: row by row, naming the line and field of anything wrong. The
     file is read as a stream and the samples kept as 11 floats a row (not as poses), so
     a big file with something wrong in it costs about as much memory as a good one."""
-    header: tuple[dict[str, int], Encoding, bool] | None = None
-    kept = array("d")          # t, x,y,z, qx,qy,qz,qw, gx,gy,gz a row (NaN: no gaze)
-    has_gaze = bytearray()
-    last_t, last_line = -math.inf, 0
     try:
         with p.open(encoding="utf-8-sig") as f:
-            for lineno, raw in enumerate(f, start=1):
-                stripped = raw.strip()
-                if not stripped or stripped.startswith("#"):
-                    continue
-                try:
-                    row = next(csv.reader([stripped]))
-                except csv.Error as exc:
-                    if header is None or strict:
-                        raise TraceError(p, lineno, None, f"unreadable line: {exc}") from None
-                    stats.received += 1
-                    stats.drop("parse", f"{p}:{lineno}: unreadable line: {exc}")
-                    continue
-                if header is None:
-                    header = _parse_header(p, lineno, row)
-                    continue
-                stats.received += 1
-                try:
-                    values, gaze = _parse_row(p, lineno, row, *header)
-                    t = values[0]
-                    if t < last_t:
-                        raise TraceError(p, lineno, "t", f"time {t} is earlier than {last_t} "
-                                         f"on line {last_line} (times must increase)", "order")
-                    if t == last_t:
-                        raise TraceError(p, lineno, "t", f"duplicate time {t} (also on line "
-                                         f"{last_line})", "duplicate")
-                except TraceError as exc:
-                    if strict:
-                        raise
-                    stats.drop(exc.reason, str(exc))
-                    continue
-                kept.extend(values)
-                has_gaze.append(gaze)
-                stats.accepted += 1
-                last_t, last_line = t, lineno
+            kept, has_gaze, header = _careful_rows(p, enumerate(f, start=1), strict=strict,
+                                                   stats=stats)
     except UnicodeDecodeError as exc:
         raise TraceError(p, None, None, f"not UTF-8 text: {exc}") from None
     if header is None:
@@ -488,6 +459,129 @@ def _read_rows(p: Path, *, strict: bool, stats: SourceStats) -> TraceArrays:
     rows = np.frombuffer(kept, dtype=np.float64).reshape(-1, 11)
     return TraceArrays(rows[:, 0].copy(), rows[:, 1:4].copy(), rows[:, 4:8].copy(),
                        rows[:, 8:11].copy(), np.frombuffer(has_gaze, dtype=bool).copy())
+
+
+def _careful_rows(p: Path, lines: Iterable[tuple[int, str]], *, strict: bool,
+                  stats: SourceStats, header: Header | None = None,
+                  last: tuple[float, int] = (-math.inf, 0)
+                  ) -> tuple[array, bytearray, Header | None]:
+    """The careful reader's loop over numbered lines: the rows kept (``t, x,y,z,
+    qx,qy,qz,qw, gx,gy,gz`` each), which of them have gaze, and the header; from a later
+    line on given the ``header`` and the ``last`` good time and its line."""
+    kept = array("d")
+    has_gaze = bytearray()
+    last_t, last_line = last
+    for lineno, raw in lines:
+        stripped = raw.strip()
+        if not stripped or stripped.startswith("#"):
+            continue
+        try:
+            row = next(csv.reader([stripped]))
+        except csv.Error as exc:
+            if header is None or strict:
+                raise TraceError(p, lineno, None, f"unreadable line: {exc}") from None
+            stats.received += 1
+            stats.drop("parse", f"{p}:{lineno}: unreadable line: {exc}")
+            continue
+        if header is None:
+            header = _parse_header(p, lineno, row)
+            continue
+        stats.received += 1
+        try:
+            values, gaze = _parse_row(p, lineno, row, *header)
+            t = values[0]
+            if t < last_t:
+                raise TraceError(p, lineno, "t", f"time {t} is earlier than {last_t} on line "
+                                 f"{last_line} (times must increase)", "order")
+            if t == last_t:
+                raise TraceError(p, lineno, "t", f"duplicate time {t} (also on line "
+                                 f"{last_line})", "duplicate")
+        except TraceError as exc:
+            if strict:
+                raise
+            stats.drop(exc.reason, str(exc))
+            continue
+        kept.extend(values)
+        has_gaze.append(gaze)
+        stats.accepted += 1
+        last_t, last_line = t, lineno
+    return kept, has_gaze, header
+
+
+#: Bytes of a block in the search for a strict read's first error (:func:`_first_error`).
+_BLOCK = 1 << 20
+
+
+def _block_rows(block: bytes, index: dict[str, int], encoding: Encoding,
+                has_gaze_cols: bool) -> TraceArrays | None:
+    """The samples of ``block`` (whole lines), checked as the fast path checks a file; or
+    ``None`` where those checks refuse it (lone carriage returns too: they would shift the
+    line count)."""
+    import pandas as pd
+
+    if block.translate(None, _PLAIN) or block.count(b"\r") != block.count(b"\r\n"):
+        return None
+    columns = len(index)
+    try:
+        with warnings.catch_warnings():          # a first line too long: an error here
+            warnings.simplefilter("error", pd.errors.ParserWarning)
+            frame = pd.read_csv(io.BytesIO(block), header=None, index_col=False,
+                                names=list(range(columns)), dtype=np.float64, engine="c",
+                                keep_default_na=False, na_values=[""], skip_blank_lines=True,
+                                low_memory=False)
+    except (ValueError, pd.errors.ParserWarning):   # ParserError, EmptyDataError: ValueErrors
+        return None
+    rows = len(frame)
+    if block.count(b",") != rows * (columns - 1):
+        return None
+    out = _grown(None, rows)
+    cells = {name: frame[i].to_numpy() for name, i in index.items()}
+    if rows and not _convert(cells, encoding, has_gaze_cols, out, 0):
+        return None
+    t = out.times
+    if rows > 1 and not (t[1:] > t[:-1]).all():
+        return None
+    return out
+
+
+def _first_error(p: Path, header_line: int, offset: int, header: Header,
+                 stats: SourceStats) -> TraceError | None:
+    """The error a strict careful read of ``p`` raises, found quickly in a big file: blocks
+    of lines that pass the fast path's checks hold only rows the careful reader takes, so
+    it reads on from the first block they refuse, given the last good time and its line.
+    ``None`` if it finds none or meets text it cannot decode (the caller then reads the
+    whole file carefully); with an error, ``stats`` counts as the careful read would."""
+    good, line = 0, header_line + 1          # rows passed; the block's first line
+    last = (-math.inf, 0)
+    with p.open("rb") as f:
+        before = f.read(offset)
+        if before.count(b"\r") != before.count(b"\r\n"):   # lines counted otherwise
+            return None
+        while True:
+            start = f.tell()
+            block = f.read(_BLOCK)
+            if not block:
+                return None
+            block += f.readline()
+            rows = _block_rows(block, *header)
+            if rows is None or (len(rows) and not rows.times[0] > last[0]):
+                break
+            if len(rows):
+                last = (float(rows.times[-1]), line + block.rstrip().count(b"\n"))
+                good += len(rows)
+            line += block.count(b"\n")
+        f.seek(start)
+        rest = SourceStats(name=stats.name)
+        try:
+            _careful_rows(p, enumerate(io.TextIOWrapper(f, encoding="utf-8"), start=line),
+                          strict=True, stats=rest, header=header, last=last)
+        except TraceError as exc:
+            stats.received += good + rest.received
+            stats.accepted += good + rest.accepted
+            return exc
+        except UnicodeDecodeError:
+            return None
+    return None
 
 
 def _fmt(v: float) -> str:
