@@ -257,7 +257,7 @@ def test_a_strict_read_names_the_first_error_as_the_careful_reader_does(tmp_path
                                                                         seed):
     """Checked block by block, read carefully from the first block refused: the same error,
     and the same counts, as a careful read of the whole file; with comments, blank and
-    CRLF lines, duplicate times, several defects, blocks of a few rows."""
+    CRLF lines, a byte-order mark, duplicate times, several defects, blocks of a few rows."""
     rng = np.random.default_rng(seed)
     monkeypatch.setattr(trace_module, "_BLOCK", int(rng.integers(200, 3000)))
     n = 400
@@ -272,7 +272,8 @@ def test_a_strict_read_names_the_first_error_as_the_careful_reader_does(tmp_path
         lines.insert(int(k) + 2, "" if k % 2 else "# note")
     ends = ["\r\n" if seed % 2 and i % 7 == 0 else "\n" for i in range(len(lines))]
     path = tmp_path / "bad.csv"
-    path.write_bytes("".join(a + b for a, b in zip(lines, ends, strict=True)).encode())
+    bom = b"\xef\xbb\xbf" if seed % 4 == 1 else b""
+    path.write_bytes(bom + "".join(a + b for a, b in zip(lines, ends, strict=True)).encode())
 
     def outcome():
         stats = SourceStats()
@@ -320,3 +321,19 @@ def test_a_time_out_of_order_first_in_a_block_names_the_line_before(tmp_path, mo
             return str(err.value)
         assert _both_ways(path, monkeypatch, outcome)
         assert f"on line {k + 1}" in outcome()
+
+
+def test_a_late_error_in_a_big_file_is_found_without_reading_it_all_carefully(tmp_path,
+                                                                              monkeypatch):
+    """Only the block holding the bad row goes through the row-by-row checks."""
+    monkeypatch.setattr(trace_module, "_BLOCK", 4096)
+    lines = [f"{i},0,1.7,0,0,0,0,1" for i in range(5000)] + ["5000,0,1.7,0,0,0,0"]
+    path = tmp_path / "late.csv"
+    path.write_text("t,x,y,z,qx,qy,qz,qw\n" + "\n".join(lines) + "\n")
+    rows_read = []
+    real_parse_row = trace_module._parse_row
+    monkeypatch.setattr(trace_module, "_parse_row",
+                        lambda *a: rows_read.append(1) or real_parse_row(*a))
+    with pytest.raises(TraceError, match=r"late.csv:5002: expected 8 fields, got 7"):
+        read_trace_arrays(path)
+    assert 0 < len(rows_read) < 4096 / 18 + 2          # at most one block's rows
