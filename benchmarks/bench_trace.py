@@ -10,6 +10,8 @@ Each case runs in a fresh process, one after the other:
   every line), 16,384 rows at a time converted into the final arrays;
 - *careful*: the row-by-row reader that names the line and field of a bad row (what a
   file with anything wrong in it goes through; ``--careful-rows``);
+- *error*: ``TraceSource(path)`` on the same rows and one bad row after them: the time to
+  the error (the fast path's attempt, then the search block by block);
 - the parsers alone, reading the whole file into float64 columns: numpy's ``loadtxt`` (in
   chunks, what *now* used before), ``pandas.read_csv`` (C engine; default converter and
   ``float_precision='high'``, which pandas ≥ 3.1 maps to the same one), and, where
@@ -47,9 +49,9 @@ def status(key):
 path, mode = Path(sys.argv[1]), sys.argv[2]
 cpu = lambda: sum(resource.getrusage(resource.RUSAGE_SELF)[:2])
 NAMES = "t,x,y,z,qx,qy,qz,qw,gx,gy,gz".split(",")
-package = {"now": "pandas", "careful": None, "loadtxt": None, "pandas": "pandas",
+package = {"now": "pandas", "error": "pandas", "careful": None, "loadtxt": None, "pandas": "pandas",
            "pandas-high": "pandas", "pyarrow": "pyarrow", "polars": "polars"}[mode]
-if mode in ("now", "careful"):
+if mode in ("now", "careful", "error"):
     import lightamp.tracking.trace as tr
     if mode == "careful":
         tr._fast_arrays = lambda *a: None
@@ -80,6 +82,11 @@ t0, c0 = time.perf_counter(), cpu()
 if mode in ("now", "careful"):
     src = tr.TraceSource(path)
     a = src.times
+elif mode == "error":
+    try:
+        tr.TraceSource(path)
+    except tr.TraceError as exc:   # the bad row follows the comment, header and rows
+        a = np.empty(exc.line - 3)
 elif mode == "loadtxt":
     parts = []
     with path.open("rb") as f:
@@ -101,7 +108,7 @@ elif mode == "polars":
                      schema_overrides={c: mod.Float64 for c in NAMES}).to_numpy()
 wall, used = time.perf_counter() - t0, cpu() - c0
 exact = "-"
-if mode not in ("now", "careful"):   # these keep unit quaternions (exactness: tests)
+if mode not in ("now", "careful", "error"):   # these keep unit quaternions (exactness: tests)
     with path.open() as f:
         ref = np.array([[float(x) if x else np.nan for x in line.rstrip("\n").split(",")]
                         for line in itertools.islice(f, 2, 100_002)])
@@ -146,7 +153,8 @@ def main() -> None:
           f"{'cpu µs/row':>10} {'peak MiB':>8} {'exact':>5} {'installed MB':>12}")
     per_row = {}
     totals = {}
-    cases = [("now", args.rows), ("careful", args.careful_rows), ("loadtxt", args.rows),
+    cases = [("now", args.rows), ("careful", args.careful_rows), ("error", args.rows),
+             ("loadtxt", args.rows),
              ("pandas", args.rows), ("pandas-high", args.rows), ("pyarrow", args.rows),
              ("polars", args.rows)]
     with tempfile.TemporaryDirectory() as tmp:
@@ -154,6 +162,10 @@ def main() -> None:
             path = Path(tmp) / f"{rows}.csv"
             if not path.exists():
                 write_big(path, rows)
+            if mode == "error":
+                bad = path.with_name(f"{rows}-bad.csv")
+                bad.write_bytes(path.read_bytes() + b"1e9,0,1.7,0,0,0,0,1,0,0\n")
+                path = bad
             python = args.others if mode in ("pyarrow", "polars") else sys.executable
             out = measure(path, mode, python)
             if out == ["missing"]:
