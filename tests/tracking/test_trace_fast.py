@@ -252,17 +252,18 @@ DEFECTS = [
 ]
 
 
-@pytest.mark.parametrize("seed", range(12))
-def test_a_strict_read_names_the_first_error_as_the_careful_reader_does(tmp_path, monkeypatch,
-                                                                        seed):
-    """Checked block by block, read carefully from the first block refused: the same error,
-    and the same counts, as a careful read of the whole file; with comments, blank and
-    CRLF lines, a byte-order mark, duplicate times, several defects, blocks of a few rows."""
+@pytest.mark.parametrize("seed", range(16))
+def test_a_strict_read_gives_what_the_careful_reader_gives(tmp_path, monkeypatch, seed):
+    """Checked block by block, the refused blocks read row by row: the same samples or the
+    same first error, and the same counts, as a careful read of the whole file; with
+    comments, blank and CRLF lines, a byte-order mark, duplicate times, several defects or
+    none, blocks of a few rows."""
     rng = np.random.default_rng(seed)
     monkeypatch.setattr(trace_module, "_BLOCK", int(rng.integers(200, 3000)))
     n = 400
     rows = [[repr(i / 60)] + [repr(float(x)) for x in rng.normal(size=10)] for i in range(n)]
-    for k in rng.choice(n, size=int(rng.integers(1, 4)), replace=False):
+    defects = 0 if seed % 5 == 4 else int(rng.integers(1, 4))   # none: comments only
+    for k in rng.choice(n, size=defects, replace=False):
         DEFECTS[int(rng.integers(len(DEFECTS)))](rows[k])
     if seed % 3 == 0:
         k = int(rng.integers(1, n))
@@ -278,10 +279,12 @@ def test_a_strict_read_names_the_first_error_as_the_careful_reader_does(tmp_path
     def outcome():
         stats = SourceStats()
         try:
-            read_trace_arrays(path, stats=stats)
+            a = read_trace_arrays(path, stats=stats)
         except TraceError as exc:
             return str(exc), stats.received, stats.accepted
-        return "no error", stats.received, stats.accepted
+        return (np.concatenate([a.times, a.position.ravel(), a.orientation.ravel(),
+                                np.where(a.has_gaze[:, None], a.gaze, 7.0).ravel()]).tolist(),
+                stats.received, stats.accepted)
 
     assert _both_ways(path, monkeypatch, outcome)
 
@@ -290,14 +293,14 @@ def _both_ways(path, monkeypatch, outcome):
     """``outcome()`` through the block-by-block search and through a careful read alone."""
     monkeypatch.setattr(trace_module, "_fast_arrays", lambda *a: None)
     calls = []
-    real_first_error = trace_module._first_error
-    monkeypatch.setattr(trace_module, "_first_error",
-                        lambda *a: calls.append(1) or real_first_error(*a))
+    real_strict_blocks = trace_module._strict_blocks
+    monkeypatch.setattr(trace_module, "_strict_blocks",
+                        lambda *a: calls.append(1) or real_strict_blocks(*a))
     found = outcome()
     assert calls
-    monkeypatch.setattr(trace_module, "_first_error", real_first_error)
+    monkeypatch.setattr(trace_module, "_strict_blocks", real_strict_blocks)
     with monkeypatch.context() as m:
-        m.setattr(trace_module, "_first_error", lambda *a: None)
+        m.setattr(trace_module, "_strict_blocks", lambda *a: None)
         careful = outcome()
     assert found == careful, (found, careful)
     return True

@@ -404,9 +404,9 @@ def read_trace_arrays(path: str | os.PathLike[str], *, strict: bool = True,
     arrays = _fast_arrays(p, offset, index, encoding, has_gaze)
     if arrays is None:
         if strict:
-            error = _first_error(p, lineno, offset, (index, encoding, has_gaze), stats)
-            if error is not None:
-                raise error
+            arrays = _strict_blocks(p, lineno, offset, (index, encoding, has_gaze), stats)
+            if arrays is not None:
+                return arrays
         return _read_rows(p, strict=strict, stats=stats)
     stats.received += len(arrays)
     stats.accepted += len(arrays)
@@ -446,8 +446,8 @@ def _read_rows(p: Path, *, strict: bool, stats: SourceStats) -> TraceArrays:
     a big file with something wrong in it costs about as much memory as a good one."""
     try:
         with p.open(encoding="utf-8-sig") as f:
-            kept, has_gaze, header = _careful_rows(p, enumerate(f, start=1), strict=strict,
-                                                   stats=stats)
+            kept, has_gaze, header, _ = _careful_rows(p, enumerate(f, start=1),
+                                                      strict=strict, stats=stats)
     except UnicodeDecodeError as exc:
         raise TraceError(p, None, None, f"not UTF-8 text: {exc}") from None
     if header is None:
@@ -456,6 +456,11 @@ def _read_rows(p: Path, *, strict: bool, stats: SourceStats) -> TraceArrays:
         raise TraceError(p, None, None, "no samples after the header")
     if stats.dropped_total:
         stats.log_summary(logging.WARNING)
+    return _kept_arrays(kept, has_gaze)
+
+
+def _kept_arrays(kept: array, has_gaze: bytearray) -> TraceArrays:
+    """The careful reader's rows as :class:`TraceArrays`."""
     rows = np.frombuffer(kept, dtype=np.float64).reshape(-1, 11)
     return TraceArrays(rows[:, 0].copy(), rows[:, 1:4].copy(), rows[:, 4:8].copy(),
                        rows[:, 8:11].copy(), np.frombuffer(has_gaze, dtype=bool).copy())
@@ -464,10 +469,10 @@ def _read_rows(p: Path, *, strict: bool, stats: SourceStats) -> TraceArrays:
 def _careful_rows(p: Path, lines: Iterable[tuple[int, str]], *, strict: bool,
                   stats: SourceStats, header: Header | None = None,
                   last: tuple[float, int] = (-math.inf, 0)
-                  ) -> tuple[array, bytearray, Header | None]:
+                  ) -> tuple[array, bytearray, Header | None, tuple[float, int]]:
     """The careful reader's loop over numbered lines: the rows kept (``t, x,y,z,
-    qx,qy,qz,qw, gx,gy,gz`` each), which of them have gaze, and the header; from a later
-    line on given the ``header`` and the ``last`` good time and its line."""
+    qx,qy,qz,qw, gx,gy,gz`` each), which of them have gaze, the header and the last good
+    time and its line; from a later line on given the ``header`` and the ``last``."""
     kept = array("d")
     has_gaze = bytearray()
     last_t, last_line = last
@@ -505,10 +510,10 @@ def _careful_rows(p: Path, lines: Iterable[tuple[int, str]], *, strict: bool,
         has_gaze.append(gaze)
         stats.accepted += 1
         last_t, last_line = t, lineno
-    return kept, has_gaze, header
+    return kept, has_gaze, header, (last_t, last_line)
 
 
-#: Bytes of a block in the search for a strict read's first error (:func:`_first_error`).
+#: Bytes of a block of a strict read after the fast path refused (:func:`_strict_blocks`).
 _BLOCK = 1 << 20
 
 
@@ -544,44 +549,61 @@ def _block_rows(block: bytes, index: dict[str, int], encoding: Encoding,
     return out
 
 
-def _first_error(p: Path, header_line: int, offset: int, header: Header,
-                 stats: SourceStats) -> TraceError | None:
-    """The error a strict careful read of ``p`` raises, found quickly in a big file: blocks
-    of lines that pass the fast path's checks hold only rows the careful reader takes, so
-    it reads on from the first block they refuse, given the last good time and its line.
-    ``None`` if it finds none or meets text it cannot decode (the caller then reads the
-    whole file carefully); with an error, ``stats`` counts as the careful read would."""
+def _strict_blocks(p: Path, header_line: int, offset: int, header: Header,
+                   stats: SourceStats) -> TraceArrays | None:
+    """A strict read of ``p`` block by block, for a file the fast path refused: a block of
+    lines that passes the fast path's checks holds only rows the careful reader takes (its
+    samples are kept as they are); a block refused is read row by row, given the last good
+    time and its line. So the samples, the first error (:class:`TraceError`) and the counts
+    in ``stats`` are the careful reader's, and only the refused blocks pay its price.
+    ``None`` for text it cannot decode, or lone carriage returns before the header (the
+    caller then reads the whole file carefully; ``stats`` untouched)."""
+    rest = SourceStats(name=stats.name)      # the careful blocks' counts
     good, line = 0, header_line + 1          # rows passed; the block's first line
     last = (-math.inf, 0)
+    out: TraceArrays | None = None
+    n = 0
     with p.open("rb") as f:
+        size = os.fstat(f.fileno()).st_size
         before = f.read(offset)
         if before.count(b"\r") != before.count(b"\r\n"):   # lines counted otherwise
             return None
-        while True:
-            start = f.tell()
-            block = f.read(_BLOCK)
-            if not block:
-                return None
-            block += f.readline()
-            rows = _block_rows(block, *header)
-            if rows is None or (len(rows) and not rows.times[0] > last[0]):
-                break
-            if len(rows):
-                last = (float(rows.times[-1]), line + block.rstrip().count(b"\n"))
-                good += len(rows)
-            line += block.count(b"\n")
-        f.seek(start)
-        rest = SourceStats(name=stats.name)
         try:
-            _careful_rows(p, enumerate(io.TextIOWrapper(f, encoding="utf-8"), start=line),
-                          strict=True, stats=rest, header=header, last=last)
-        except TraceError as exc:
+            while block := f.read(_BLOCK):
+                block += f.readline()
+                rows = _block_rows(block, *header)
+                if rows is not None and (not len(rows) or rows.times[0] > last[0]):
+                    if len(rows):
+                        last = (float(rows.times[-1]), line + block.rstrip().count(b"\n"))
+                        good += len(rows)
+                    line += block.count(b"\n")
+                else:
+                    try:
+                        lines = list(io.StringIO(block.decode("utf-8"), newline=None))
+                    except UnicodeDecodeError:
+                        return None
+                    kept, has_gaze, _, last = _careful_rows(
+                        p, enumerate(lines, start=line), strict=True, stats=rest,
+                        header=header, last=last)
+                    rows = _kept_arrays(kept, has_gaze)
+                    line += len(lines)
+                if len(rows):
+                    if out is None or n + len(rows) > len(out):
+                        done = f.tell()
+                        out = _grown(out, n + len(rows) + int((size - done) * (n + len(rows))
+                                                              / done * 1.05) + 1024)
+                    for name in ("times", "position", "orientation", "gaze", "has_gaze"):
+                        getattr(out, name)[n:n + len(rows)] = getattr(rows, name)
+                    n += len(rows)
+        except TraceError:
             stats.received += good + rest.received
             stats.accepted += good + rest.accepted
-            return exc
-        except UnicodeDecodeError:
-            return None
-    return None
+            raise
+    stats.received += good + rest.received
+    stats.accepted += good + rest.accepted
+    if out is None or n == 0:
+        raise TraceError(p, None, None, "no samples after the header")
+    return _grown(out, n)
 
 
 def _fmt(v: float) -> str:
