@@ -9,7 +9,8 @@ Each case runs in a fresh process, one after the other:
   reads them (plain decimal text, and the commas counted: the right number of cells on
   every line), 16,384 rows at a time converted into the final arrays;
 - *careful*: the row-by-row reader that names the line and field of a bad row (what a
-  file with anything wrong in it goes through; ``--careful-rows``);
+  lenient read of a file with anything wrong in it goes through, and a strict read for
+  the blocks of lines the fast checks refuse; ``--careful-rows``);
 - *error*: ``TraceSource(path)`` on the same rows and one bad row after them: the time to
   the error (the fast path's attempt, then the search block by block);
 - the parsers alone, reading the whole file into float64 columns: numpy's ``loadtxt`` (in
@@ -54,7 +55,7 @@ package = {"now": "pandas", "error": "pandas", "careful": None, "loadtxt": None,
 if mode in ("now", "careful", "error"):
     import lightamp.tracking.trace as tr
     if mode == "careful":
-        tr._fast_arrays = lambda *a: None
+        tr._fast_arrays = tr._strict_blocks = lambda *a: None
 c0 = cpu()
 if package:
     try:

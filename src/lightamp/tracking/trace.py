@@ -390,7 +390,8 @@ def read_trace_arrays(path: str | os.PathLike[str], *, strict: bool = True,
     """:func:`read_trace` into arrays: pandas' C reader parses a well-formed file in chunks
     (a million rows in under 2 s, under 200 MiB); a file with anything wrong in it is
     read row by row, so the error names the file, line and field (or, lenient, the bad
-    rows are dropped and counted)."""
+    rows are dropped and counted); strict, only its blocks of lines that fail the fast
+    checks are (:func:`_strict_blocks`)."""
     p = Path(path)
     stats = stats if stats is not None else SourceStats(name=str(p))
     try:
