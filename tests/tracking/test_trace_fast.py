@@ -290,8 +290,11 @@ def test_a_strict_read_gives_what_the_careful_reader_gives(tmp_path, monkeypatch
 
 
 def _both_ways(path, monkeypatch, outcome):
-    """``outcome()`` through the block-by-block search and through a careful read alone."""
-    monkeypatch.setattr(trace_module, "_fast_arrays", lambda *a: None)
+    """``outcome()`` through the strict read block by block (the fast path refusing the
+    whole file, taking blocks) and through a careful read alone."""
+    real_fast_arrays = trace_module._fast_arrays
+    monkeypatch.setattr(trace_module, "_fast_arrays",     # a block's call has its length
+                        lambda *a: real_fast_arrays(*a) if len(a) == 6 else None)
     calls = []
     real_strict_blocks = trace_module._strict_blocks
     monkeypatch.setattr(trace_module, "_strict_blocks",

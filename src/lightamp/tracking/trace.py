@@ -230,13 +230,15 @@ class _CheckedBytes:
     """The file's bytes as pandas' reader asks for them, each piece checked before pandas
     sees it: plain decimal text only (else :class:`_NotPlain`); its commas are counted."""
 
-    def __init__(self, f: io.BufferedReader) -> None:
+    def __init__(self, f: io.BufferedReader, length: int) -> None:
         self._f = f
+        self.length = length          # bytes to hand over in all
         self.commas = 0
         self.consumed = 0
 
     def read(self, size: int | None = -1) -> bytes:
-        data = self._f.read(_CHUNK if size is None or size < 0 else min(size, _CHUNK))
+        want = _CHUNK if size is None or size < 0 else min(size, _CHUNK)
+        data = self._f.read(min(want, self.length - self.consumed))
         if data.translate(None, _PLAIN):   # a byte that is not plain decimal text
             raise _NotPlain
         self.commas += int(np.count_nonzero(np.frombuffer(data, np.uint8) == _COMMA))
@@ -267,11 +269,12 @@ def _find_header(path: Path) -> tuple[int, list[str], int] | None:
 
 
 def _fast_arrays(path: Path, offset: int, index: dict[str, int], encoding: Encoding,
-                 has_gaze_cols: bool) -> TraceArrays | None:
-    """All data rows parsed by pandas' C reader, its bytes checked on the way in and each
-    chunk of rows converted into the final arrays at once (memory: the arrays plus a few
-    MB); ``None`` when anything needs the careful reader (text that is not a plain decimal
-    number, a row of the wrong length, a bad value), which then names the line and field.
+                 has_gaze_cols: bool, length: int | None = None) -> TraceArrays | None:
+    """All data rows from byte ``offset`` (to the end, or ``length`` bytes of whole lines)
+    parsed by pandas' C reader, its bytes checked on the way in and each chunk of rows
+    converted into the final arrays at once (memory: the arrays plus a few MB); ``None``
+    when anything needs the careful reader (text that is not a plain decimal number, a row
+    of the wrong length, a bad value), which then names the line and field.
 
     pandas parses floats exactly as Python's ``float`` does (correctly rounded), about
     five times faster than numpy's ``loadtxt`` (``benchmarks/bench_trace.py``)."""
@@ -281,9 +284,9 @@ def _fast_arrays(path: Path, offset: int, index: dict[str, int], encoding: Encod
     out: TraceArrays | None = None
     n = 0
     with path.open("rb") as f:
-        size = os.fstat(f.fileno()).st_size - offset
+        size = os.fstat(f.fileno()).st_size - offset if length is None else length
         f.seek(offset)
-        source = _CheckedBytes(f)
+        source = _CheckedBytes(f, size)
         try:
             with warnings.catch_warnings():     # a first line too long: an error here
                 warnings.simplefilter("error", pd.errors.ParserWarning)
@@ -518,47 +521,16 @@ def _careful_rows(p: Path, lines: Iterable[tuple[int, str]], *, strict: bool,
 _BLOCK = 1 << 20
 
 
-def _block_rows(block: bytes, index: dict[str, int], encoding: Encoding,
-                has_gaze_cols: bool) -> TraceArrays | None:
-    """The samples of ``block`` (whole lines), checked as the fast path checks a file; or
-    ``None`` where those checks refuse it (lone carriage returns too: they would shift the
-    line count)."""
-    import pandas as pd
-
-    if block.translate(None, _PLAIN) or block.count(b"\r") != block.count(b"\r\n"):
-        return None
-    columns = len(index)
-    try:
-        with warnings.catch_warnings():          # a first line too long: an error here
-            warnings.simplefilter("error", pd.errors.ParserWarning)
-            frame = pd.read_csv(io.BytesIO(block), header=None, index_col=False,
-                                names=list(range(columns)), dtype=np.float64, engine="c",
-                                keep_default_na=False, na_values=[""], skip_blank_lines=True,
-                                low_memory=False)
-    except (ValueError, pd.errors.ParserWarning):   # ParserError, EmptyDataError: ValueErrors
-        return None
-    rows = len(frame)
-    if block.count(b",") != rows * (columns - 1):
-        return None
-    out = _grown(None, rows)
-    cells = {name: frame[i].to_numpy() for name, i in index.items()}
-    if rows and not _convert(cells, encoding, has_gaze_cols, out, 0):
-        return None
-    t = out.times
-    if rows > 1 and not (t[1:] > t[:-1]).all():
-        return None
-    return out
-
-
 def _strict_blocks(p: Path, header_line: int, offset: int, header: Header,
                    stats: SourceStats) -> TraceArrays | None:
     """A strict read of ``p`` block by block, for a file the fast path refused: a block of
-    lines that passes the fast path's checks holds only rows the careful reader takes (its
-    samples are kept as they are); a block refused is read row by row, given the last good
-    time and its line. So the samples, the first error (:class:`TraceError`) and the counts
-    in ``stats`` are the careful reader's, and only the refused blocks pay its price.
-    ``None`` for text it cannot decode, or lone carriage returns before the header (the
-    caller then reads the whole file carefully; ``stats`` untouched)."""
+    lines the fast path takes (:func:`_fast_arrays` on its bytes) holds only rows the
+    careful reader takes (its samples are kept as they are); a block refused is read row by
+    row, given the last good time and its line. So the samples, the first error
+    (:class:`TraceError`) and the counts in ``stats`` are the careful reader's, and only
+    the refused blocks pay its price. ``None`` for text it cannot decode, or lone carriage
+    returns before the header (the caller then reads the whole file carefully; ``stats``
+    untouched)."""
     rest = SourceStats(name=stats.name)      # the careful blocks' counts
     good, line = 0, header_line + 1          # rows passed; the block's first line
     last = (-math.inf, 0)
@@ -570,13 +542,18 @@ def _strict_blocks(p: Path, header_line: int, offset: int, header: Header,
         if before.count(b"\r") != before.count(b"\r\n"):   # lines counted otherwise
             return None
         try:
-            while block := f.read(_BLOCK):
+            while True:
+                start = f.tell()
+                block = f.read(_BLOCK)
+                if not block:
+                    break
                 block += f.readline()
-                rows = _block_rows(block, *header)
-                if rows is not None and (not len(rows) or rows.times[0] > last[0]):
-                    if len(rows):
-                        last = (float(rows.times[-1]), line + block.rstrip().count(b"\n"))
-                        good += len(rows)
+                # lone carriage returns would make the lines counted here wrong
+                rows = (_fast_arrays(p, start, *header, len(block))
+                        if block.count(b"\r") == block.count(b"\r\n") else None)
+                if rows is not None and rows.times[0] > last[0]:
+                    last = (float(rows.times[-1]), line + block.rstrip().count(b"\n"))
+                    good += len(rows)
                     line += block.count(b"\n")
                 else:
                     try:
