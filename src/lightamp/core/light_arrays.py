@@ -105,9 +105,11 @@ class AmplifierLights:
         return int(self.kind.shape[0])
 
     def __setattr__(self, name: str, value: Any) -> None:
-        if name in _ARRAYS and self.__dict__.get("_frozen") is not None:
-            raise AttributeError(f"AmplifierLights: {name} of a light table's set is written "
-                                 f"through the table: assign the light's field")
+        if name in _ARRAYS:
+            if self.__dict__.get("_frozen") is not None:
+                raise AttributeError(f"AmplifierLights: {name} of a light table's set is "
+                                     f"written through the table: assign the light's field")
+            self.__dict__.pop("_inputs", None)
         object.__setattr__(self, name, value)
 
     def freeze(self) -> None:
@@ -123,7 +125,25 @@ class AmplifierLights:
 
     def _assign(self, name: str, value: Any) -> None:
         """Replace an array, also when frozen (for the owner)."""
+        self.__dict__.pop("_inputs", None)
         object.__setattr__(self, name, value)
+
+    def _amplifier_inputs(self) -> tuple[Any, ...]:
+        """What the amplifier's kernel reads, as C-contiguous arrays: ``geometry``,
+        ``intensity``, :attr:`lit_intensity`, ``gain_d``, ``gain_a`` (``None``: the
+        amplifier's) and :attr:`beam_lamps`' three arrays. Kept until an array is replaced
+        or :meth:`validate` runs; a writable array that had to be copied (a strided view
+        one may write in place) is copied afresh each time."""
+        inputs = self.__dict__.get("_inputs")
+        if inputs is None:
+            arrays = (self.intensity, self.lit_intensity, self.gain_d, self.gain_a,
+                      *self.beam_lamps)
+            inputs = (self.geometry, *(None if v is None else np.ascontiguousarray(v)
+                                       for v in arrays))
+            if all(v is None or v.flags.c_contiguous or not v.flags.writeable
+                   for v in arrays):
+                self.__dict__["_inputs"] = inputs
+        return inputs
 
     def _pack(self, position: NDArray[np.float64], direction: NDArray[np.float64]) -> None:
         g = self._geometry
@@ -166,11 +186,6 @@ class AmplifierLights:
     def beam_lamps(self) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
         """The beam lamps' indices, ``d_max`` and ``1 / (d_max − d_min)``; cached, and
         recomputed when ``d_min``/``d_max`` are replaced or :meth:`validate` runs."""
-        return self._beam_lamps()[0]
-
-    def _beam_lamps(self) -> tuple[tuple[Any, ...], list[tuple[int, float, float]]]:
-        """:attr:`beam_lamps`, and the same per lamp as plain ``(index, d_max,
-        inv_span)``."""
         cache = self._beam_cache
         if (cache is None or cache[0][0] is not self.beam_indices
                 or cache[0][1] is not self.d_min or cache[0][2] is not self.d_max):
@@ -180,13 +195,12 @@ class AmplifierLights:
                 inv_span = 1.0 / (d_max - np.asarray(self.d_min)[idx])
             else:
                 d_max = inv_span = np.empty(0)
-            lamps = list(zip(idx.tolist(), d_max.tolist(), inv_span.tolist(), strict=True))
-            cache = self._beam_cache = ((idx, self.d_min, self.d_max),
-                                        ((idx, d_max, inv_span), lamps))
+            cache = self._beam_cache = ((idx, self.d_min, self.d_max), (idx, d_max, inv_span))
         return cache[1]
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first bad light (by index) and field."""
+        self.__dict__.pop("_inputs", None)
         kind = self.kind
         last = len(KINDS) - 1
         if kind.size and not (0 <= int(kind.min()) and int(kind.max()) <= last):
