@@ -343,3 +343,15 @@ def test_a_late_error_in_a_big_file_is_found_without_reading_it_all_carefully(tm
     with pytest.raises(TraceError, match=r"late.csv:5002: expected 8 fields, got 7"):
         read_trace_arrays(path)
     assert 0 < len(rows_read) < 4096 / 18 + 2          # at most one block's rows
+
+
+def test_text_that_is_not_utf8_deep_in_a_big_file_names_its_line(tmp_path):
+    text = messy_rows(4000).encode()
+    lines = text.split(b"\n")
+    lines[3001] = lines[3001][:7] + b"\xff" + lines[3001][7:]   # a Latin-1 byte mid-row
+    path = tmp_path / "t.csv"
+    path.write_bytes(b"\n".join(lines))
+    with pytest.raises(TraceError, match="not UTF-8 text") as info:
+        read_trace(path)
+    assert info.value.line == 3002
+    assert "position 7" in str(info.value)

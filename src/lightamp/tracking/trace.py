@@ -444,6 +444,18 @@ def read_trace(path: str | os.PathLike[str], *, strict: bool = True,
 Header = tuple[dict[str, int], Encoding, bool]
 
 
+def _undecodable_line(p: Path) -> tuple[int | None, UnicodeDecodeError | str]:
+    """The first line of ``p`` that is not UTF-8, and why (its position within that line):
+    a text stream's decoder fails a whole buffer ahead, so it cannot say where."""
+    with p.open("rb") as f:
+        for lineno, raw in enumerate(f, start=1):
+            try:
+                (raw[len(_BOM):] if lineno == 1 and raw.startswith(_BOM) else raw).decode()
+            except UnicodeDecodeError as exc:
+                return lineno, exc
+    return None, "undecodable text"
+
+
 def _read_rows(p: Path, *, strict: bool, stats: SourceStats) -> TraceArrays:
     """The careful reader: row by row, naming the line and field of anything wrong. The
     file is read as a stream and the samples kept as 11 floats a row (not as poses), so
@@ -452,8 +464,9 @@ def _read_rows(p: Path, *, strict: bool, stats: SourceStats) -> TraceArrays:
         with p.open(encoding="utf-8-sig") as f:
             kept, has_gaze, header, _ = _careful_rows(p, enumerate(f, start=1),
                                                       strict=strict, stats=stats)
-    except UnicodeDecodeError as exc:
-        raise TraceError(p, None, None, f"not UTF-8 text: {exc}") from None
+    except UnicodeDecodeError:
+        line, exc = _undecodable_line(p)
+        raise TraceError(p, line, None, f"not UTF-8 text: {exc}") from None
     if header is None:
         raise TraceError(p, None, None, "no header line (e.g. t,x,y,z,qx,qy,qz,qw)")
     if not has_gaze:                      # one entry a row kept
