@@ -5,11 +5,14 @@ Run: ``make bench-trace`` (or ``python benchmarks/bench_trace.py [--rows N]``).
 
 Each case runs in a fresh process, one after the other:
 
-- *now*: ``TraceSource(path)``: pandas' C reader parses the file in 2 MiB chunks, each
-  checked (plain decimal text, the right number of cells on every line) and converted into
-  the final arrays;
+- *now*: ``TraceSource(path)``: pandas' C reader parses the file, its bytes checked as it
+  reads them (plain decimal text, and the commas counted: the right number of cells on
+  every line), 16,384 rows at a time converted into the final arrays;
 - *careful*: the row-by-row reader that names the line and field of a bad row (what a
-  file with anything wrong in it goes through; ``--careful-rows``);
+  lenient read of a file with anything wrong in it goes through, and a strict read for
+  the blocks of lines the fast checks refuse; ``--careful-rows``);
+- *error*: ``TraceSource(path)`` on the same rows and one bad row after them: the time to
+  the error (the fast path's attempt, then the search block by block);
 - the parsers alone, reading the whole file into float64 columns: numpy's ``loadtxt`` (in
   chunks, what *now* used before), ``pandas.read_csv`` (C engine; default converter and
   ``float_precision='high'``, which pandas ≥ 3.1 maps to the same one), and, where
@@ -47,12 +50,12 @@ def status(key):
 path, mode = Path(sys.argv[1]), sys.argv[2]
 cpu = lambda: sum(resource.getrusage(resource.RUSAGE_SELF)[:2])
 NAMES = "t,x,y,z,qx,qy,qz,qw,gx,gy,gz".split(",")
-package = {"now": "pandas", "careful": None, "loadtxt": None, "pandas": "pandas",
+package = {"now": "pandas", "error": "pandas", "careful": None, "loadtxt": None, "pandas": "pandas",
            "pandas-high": "pandas", "pyarrow": "pyarrow", "polars": "polars"}[mode]
-if mode in ("now", "careful"):
+if mode in ("now", "careful", "error"):
     import lightamp.tracking.trace as tr
     if mode == "careful":
-        tr._fast_arrays = lambda *a: None
+        tr._fast_arrays = tr._strict_blocks = lambda *a: None
 c0 = cpu()
 if package:
     try:
@@ -80,6 +83,11 @@ t0, c0 = time.perf_counter(), cpu()
 if mode in ("now", "careful"):
     src = tr.TraceSource(path)
     a = src.times
+elif mode == "error":
+    try:
+        tr.TraceSource(path)
+    except tr.TraceError as exc:   # the bad row follows the comment, header and rows
+        a = np.empty(exc.line - 3)
 elif mode == "loadtxt":
     parts = []
     with path.open("rb") as f:
@@ -101,7 +109,7 @@ elif mode == "polars":
                      schema_overrides={c: mod.Float64 for c in NAMES}).to_numpy()
 wall, used = time.perf_counter() - t0, cpu() - c0
 exact = "-"
-if mode not in ("now", "careful"):   # these keep unit quaternions (exactness: tests)
+if mode not in ("now", "careful", "error"):   # these keep unit quaternions (exactness: tests)
     with path.open() as f:
         ref = np.array([[float(x) if x else np.nan for x in line.rstrip("\n").split(",")]
                         for line in itertools.islice(f, 2, 100_002)])
@@ -137,7 +145,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rows", type=int, default=1_000_000)
     ap.add_argument("--careful-rows", type=int, default=100_000,
-                    help="rows for the careful reader (it takes about 10 µs a row)")
+                    help="rows for the careful reader (it takes about 35 µs a row)")
     ap.add_argument("--others", default=sys.executable, metavar="PYTHON",
                     help="the interpreter for pyarrow and polars (an environment that has "
                          "them: they are not lightamp's dependencies)")
@@ -145,7 +153,9 @@ def main() -> None:
     print(f"{'reader':>12} {'rows':>10} {'MB':>5} {'import s':>8} {'wall s':>7} {'cpu s':>7} "
           f"{'cpu µs/row':>10} {'peak MiB':>8} {'exact':>5} {'installed MB':>12}")
     per_row = {}
-    cases = [("now", args.rows), ("careful", args.careful_rows), ("loadtxt", args.rows),
+    totals = {}
+    cases = [("now", args.rows), ("careful", args.careful_rows), ("error", args.rows),
+             ("loadtxt", args.rows),
              ("pandas", args.rows), ("pandas-high", args.rows), ("pyarrow", args.rows),
              ("polars", args.rows)]
     with tempfile.TemporaryDirectory() as tmp:
@@ -153,6 +163,10 @@ def main() -> None:
             path = Path(tmp) / f"{rows}.csv"
             if not path.exists():
                 write_big(path, rows)
+            if mode == "error":
+                bad = path.with_name(f"{rows}-bad.csv")
+                bad.write_bytes(path.read_bytes() + b"1e9,0,1.7,0,0,0,0,1,0,0\n")
+                path = bad
             python = args.others if mode in ("pyarrow", "polars") else sys.executable
             out = measure(path, mode, python)
             if out == ["missing"]:
@@ -161,11 +175,17 @@ def main() -> None:
             n, imported, wall, cpu, peak, size = int(out[0]), *map(float, out[1:6])
             assert n == rows, (mode, n, rows)
             per_row[mode] = cpu / rows
+            totals[mode] = cpu, imported
             print(f"{mode:>12} {rows:10,} {path.stat().st_size / 1e6:5.0f} {imported:8.2f} "
                   f"{wall:7.2f} {cpu:7.2f} {cpu / rows * 1e6:10.2f} {peak:8.0f} {out[6]:>5} "
                   f"{size:12.0f}")
     print(f"careful / now, CPU per row: {per_row['careful'] / per_row['now']:.1f}x; "
-          f"loadtxt / now: {per_row['loadtxt'] / per_row['now']:.1f}x")
+          f"loadtxt / now: {per_row['loadtxt'] / per_row['now']:.1f}x; "
+          f"now / pandas.read_csv alone: {per_row['now'] / per_row['pandas']:.2f}x")
+    load, imported = totals["now"]
+    print(f"now, {args.rows:,} rows: load {load:.2f} s CPU + pandas import {imported:.2f} s "
+          f"= {load + imported:.2f} s (the import is paid once per process, by the first "
+          f"trace read)")
 
 
 if __name__ == "__main__":
