@@ -200,9 +200,10 @@ def adapt_py(previous: Any, target: Any, dt: float, rise_s: float, fall_s: float
 _UNCACHED: list[str] = []
 
 
-def _compile(fn: Callable[..., Any], signature: Any) -> Callable[..., Any]:
-    """``fn`` compiled for ``signature``, its machine code cached on disk where numba finds
-    a writable folder, else compiled in this process (with a warning)."""
+def compile_cached(fn: Callable[..., Any], signature: Any) -> Callable[..., Any]:
+    """``fn`` compiled for ``signature`` (strict IEEE, no GIL), its machine code cached on
+    disk where numba finds a writable folder, else compiled in this process (with one
+    warning for all of lightamp's compiled passes)."""
     options = dict(nogil=True, error_model="numpy", fastmath=False)
     try:
         return numba.njit(signature, cache=True, **options)(fn)
@@ -210,8 +211,9 @@ def _compile(fn: Callable[..., Any], signature: Any) -> Callable[..., Any]:
         if "cannot cache" not in str(exc):
             raise
         if not _UNCACHED:
-            warnings.warn(f"lightamp: no writable folder for numba's cache ({exc}); the "
-                          f"amplifier is compiled in every process (set NUMBA_CACHE_DIR)",
+            warnings.warn(f"lightamp: no writable folder for numba's cache ({exc}); its "
+                          f"compiled passes are compiled in every process (set "
+                          f"NUMBA_CACHE_DIR)",
                           RuntimeWarning, stacklevel=2)
         _UNCACHED.append(fn.__name__)
         return numba.njit(signature, **options)(fn)
@@ -222,5 +224,5 @@ _gaze_basis = numba.njit(gaze_basis)
 _frame_rows = numba.njit(frame_rows)
 _screen_light = numba.njit(screen_light)
 _beam_light = numba.njit(beam_light)
-amplify = _compile(amplify_py, _AMPLIFY)
-adapt = _compile(adapt_py, _ADAPT)
+amplify = compile_cached(amplify_py, _AMPLIFY)
+adapt = compile_cached(adapt_py, _ADAPT)

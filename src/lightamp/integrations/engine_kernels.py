@@ -14,7 +14,7 @@ from typing import Any
 
 from numba import types
 
-from ..core.amplifier_kernel import _compile
+from ..core.amplifier_kernel import compile_cached
 
 _f8, _f4, _ip = types.float64, types.float32, types.intp
 _in1 = types.Array(_f8, 1, "C", readonly=True)
@@ -84,6 +84,6 @@ def intensities_py(base: Any, factor: Any, written: Any, value: Any, changed: An
     return k
 
 
-place = _compile(place_py, types.boolean(_in2, _in2, _in1, _in1, types.Array(_f8, 2, "C")))
-colours = _compile(colours_py, _ip(_in2, _in1, _out1, types.Array(_f4, 2, "C"), _idx))
-intensities = _compile(intensities_py, _ip(_in1, _in1, _out1, _out1, _idx, _out1))
+place = compile_cached(place_py, types.boolean(_in2, _in2, _in1, _in1, types.Array(_f8, 2, "C")))
+colours = compile_cached(colours_py, _ip(_in2, _in1, _out1, types.Array(_f4, 2, "C"), _idx))
+intensities = compile_cached(intensities_py, _ip(_in1, _in1, _out1, _out1, _idx, _out1))
