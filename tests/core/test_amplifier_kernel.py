@@ -26,11 +26,13 @@ def random_set(n, rng, scale=10.0, **kwargs):
                               **kwargs)
 
 
-def test_gaze_basis_is_the_reference_basis_bit_for_bit():
+def test_compiled_gaze_basis_is_the_python_one_bit_for_bit():
+    """One function serves both: compiled, it must give the reference's bits (no FMA)."""
     rng = np.random.default_rng(1)
-    for g in [*rng.normal(size=(200, 3)), (1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.9, 0.1, 0.0)]:
-        u, w, gg = terms._basis(tuple(float(x) for x in g))
-        assert amplifier_kernel.gaze_basis(*map(float, g)) == (*u, *w, *gg)
+    for g in [*rng.normal(size=(200, 3)) * 1e3, (1.0, 0.0, 0.0), (0.0, -1.0, 0.0),
+              (0.9, 0.1, 0.0), (1e-150, 3e-151, -2e-150)]:
+        g = tuple(map(float, g))
+        assert amplifier_kernel._gaze_basis(*g) == terms.gaze_basis(*g)
 
 
 @pytest.mark.parametrize("scale", [1.0, 30.0, 1e6])

@@ -23,7 +23,7 @@ import numba
 from numba import types
 
 #: Distances (metres) below this count as zero, squared (see :mod:`.terms`).
-from .terms import _TINY
+from .terms import _TINY, gaze_basis
 
 _TINY2 = _TINY * _TINY
 _INF = math.inf
@@ -43,21 +43,6 @@ _AMPLIFY = types.boolean(types.Array(_f8, 2, "C", readonly=True), _vec, _vec, _f
                          types.Array(_f8, 2, "C"))
 #: previous, target, dt, rise_s, fall_s (0: instantaneous), out
 _ADAPT = types.void(_in, _in, _f8, _f8, _f8, _out)
-
-
-def gaze_basis(gx: float, gy: float, gz: float) -> tuple[float, ...]:
-    """``u, w, g`` (nine floats): two unit vectors across the gaze and the unit gaze, as
-    :func:`lightamp.core.terms._basis` gives them (``u = g × helper``, the helper the axis
-    least parallel to ``g``; ``w = g × u``)."""
-    n = math.sqrt(gx * gx + gy * gy + gz * gz)
-    gx, gy, gz = gx / n, gy / n, gz / n
-    if abs(gx) < 0.9:
-        ux, uy, uz = 0.0, gz, -gy
-    else:
-        ux, uy, uz = -gz, 0.0, gx
-    m = math.sqrt(ux * ux + uy * uy + uz * uz)
-    ux, uy, uz = ux / m, uy / m, uz / m
-    return (ux, uy, uz, gy * uz - gz * uy, gz * ux - gx * uz, gx * uy - gy * ux, gx, gy, gz)
 
 
 def frame_rows(eye: tuple[float, float, float], gaze: tuple[float, float, float],

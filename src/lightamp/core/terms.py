@@ -44,20 +44,27 @@ def orientation_term(direction: ArrayLike, gaze: ArrayLike) -> Array:
     return np.clip(a, 0.0, 1.0, out=a)
 
 
-def _basis(gaze: ArrayLike) -> tuple[tuple[float, float, float], ...]:
-    """``u, w, g``: two unit vectors across the gaze and the unit gaze (plain floats)."""
-    gx, gy, gz = (gaze if type(gaze) is tuple
-                  else np.asarray(gaze, dtype=np.float64).reshape(3).tolist())
+def gaze_basis(gx: float, gy: float, gz: float) -> tuple[float, ...]:
+    """``u, w, g`` as nine floats: two unit vectors across the gaze and the unit gaze
+    (``u = g × helper``, the helper the axis least parallel to ``g``; ``w = g × u``).
+    Plain float arithmetic, so the compiled amplifier uses this very function."""
     n = math.sqrt(gx * gx + gy * gy + gz * gz)
     gx, gy, gz = gx / n, gy / n, gz / n
-    # u = g × helper, helper the axis least parallel to g; then w = g × u.
     if abs(gx) < 0.9:
         ux, uy, uz = 0.0, gz, -gy
     else:
         ux, uy, uz = -gz, 0.0, gx
     m = math.sqrt(ux * ux + uy * uy + uz * uz)
     ux, uy, uz = ux / m, uy / m, uz / m
-    return (ux, uy, uz), (gy * uz - gz * uy, gz * ux - gx * uz, gx * uy - gy * ux), (gx, gy, gz)
+    return (ux, uy, uz, gy * uz - gz * uy, gz * ux - gx * uz, gx * uy - gy * ux, gx, gy, gz)
+
+
+def _basis(gaze: ArrayLike) -> tuple[tuple[float, float, float], ...]:
+    """:func:`gaze_basis` of any 3-vector, as ``(u, w, g)``."""
+    gx, gy, gz = (gaze if type(gaze) is tuple
+                  else np.asarray(gaze, dtype=np.float64).reshape(3).tolist())
+    b = gaze_basis(gx, gy, gz)
+    return b[0:3], b[3:6], b[6:9]
 
 
 def gaze_frame_matrix(eye: ArrayLike, gaze: ArrayLike, c_scale: float = 1.0,
