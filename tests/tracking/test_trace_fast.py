@@ -41,6 +41,26 @@ def test_fast_path_equals_the_careful_reader(tmp_path, monkeypatch):
                                rtol=0, atol=1e-15)
 
 
+def test_both_readers_normalise_to_the_same_bits(tmp_path, monkeypatch):
+    """Huge, tiny and ordinary quaternions and gazes: the fast path's column operations and
+    the careful reader's per-row ones give identical floats."""
+    rng = np.random.default_rng(7)
+    v = rng.normal(size=(2000, 7)) * np.exp(rng.uniform(-600, 600, size=(2000, 1)))
+    lines = ["t,x,y,z,qx,qy,qz,qw,gx,gy,gz"] + [
+        ",".join([repr(i / 60), "0", "1.7", "0", *map(repr, row.tolist())]) for i, row in
+        enumerate(v)]
+    path = tmp_path / "scaled.csv"
+    path.write_text("\n".join(lines) + "\n")
+    with monkeypatch.context() as m:
+        m.setattr(trace_module, "_read_rows", lambda *a, **k: pytest.fail("careful reader"))
+        fast = read_trace_arrays(path)
+    monkeypatch.setattr(trace_module, "_fast_arrays", lambda *a: None)
+    careful = read_trace_arrays(path)
+    np.testing.assert_array_equal(fast.orientation, careful.orientation)
+    np.testing.assert_array_equal(fast.gaze, careful.gaze)
+    assert np.isfinite(fast.orientation).all() and np.isfinite(fast.gaze).all()
+
+
 def test_fast_path_is_taken_for_a_clean_file(tmp_path, monkeypatch):
     path = tmp_path / "t.csv"
     path.write_text(messy_rows(200))
@@ -202,3 +222,136 @@ def test_a_big_file_grows_its_arrays_without_losing_rows(tmp_path, monkeypatch):
     assert len(arrays) == 3000
     np.testing.assert_array_equal(np.floor(arrays.times), np.arange(3000))
     assert arrays.position[2999].tolist() == [0.123456789, 1.7, 0.987654321]
+
+
+@pytest.mark.parametrize("row, fields", [
+    ("100,0,1.7,0,0,0,0,1,0,0,-1,7", 12),    # one cell too many (pandas warns on a first row)
+    ("100,0,1.7,0,0,0,0,1", 8),              # the gaze cells missing (pandas fills in NaN)
+])
+@pytest.mark.parametrize("at", [99, 100, 101])   # around the start of pandas' second chunk
+def test_a_row_of_the_wrong_length_at_a_chunk_of_rows_is_refused(tmp_path, monkeypatch, row,
+                                                                   fields, at):
+    monkeypatch.setattr(trace_module, "_CHUNK_ROWS", 100)
+    lines = [f"{i},0,1.7,0,0,0,0,1,0,0,-1" for i in range(300)]
+    lines[at] = row.replace("100", str(at), 1)
+    path = tmp_path / "rows.csv"
+    path.write_text("t,x,y,z,qx,qy,qz,qw,gx,gy,gz\n" + "\n".join(lines) + "\n")
+    with pytest.raises(TraceError, match=rf"rows.csv:{at + 2}: expected 11 fields, got {fields}"):
+        read_trace_arrays(path)
+
+
+DEFECTS = [
+    lambda c: c.__setitem__(2, "nan"), lambda c: c.__setitem__(3, "1_7"),
+    lambda c: c.__setitem__(1, "abc"), lambda c: c.__setitem__(0, ""),
+    lambda c: c.__setitem__(0, "0"),                          # time goes back
+    lambda c: c.__setitem__(slice(4, 8), ["0"] * 4),           # zero quaternion
+    lambda c: c.__setitem__(9, ""),                           # some gaze cells empty
+    lambda c: c.__setitem__(slice(8, 11), ["0", "0", "0"]),    # zero gaze
+    lambda c: c.append("5"), lambda c: c.pop(),               # long row, short row
+    lambda c: c.__setitem__(2, '"1'),                         # unreadable
+]
+
+
+@pytest.mark.parametrize("seed", range(16))
+def test_a_strict_read_gives_what_the_careful_reader_gives(tmp_path, monkeypatch, seed):
+    """Checked block by block, the refused blocks read row by row: the same samples or the
+    same first error, and the same counts, as a careful read of the whole file; with
+    comments, blank and CRLF lines, a byte-order mark, duplicate times, several defects or
+    none, blocks of a few rows."""
+    rng = np.random.default_rng(seed)
+    monkeypatch.setattr(trace_module, "_BLOCK", int(rng.integers(200, 3000)))
+    n = 400
+    rows = [[repr(i / 60)] + [repr(float(x)) for x in rng.normal(size=10)] for i in range(n)]
+    defects = 0 if seed % 5 == 4 else int(rng.integers(1, 4))   # none: comments only
+    for k in rng.choice(n, size=defects, replace=False):
+        DEFECTS[int(rng.integers(len(DEFECTS)))](rows[k])
+    if seed % 3 == 0:
+        k = int(rng.integers(1, n))
+        rows[k][0] = rows[k - 1][0]                               # a duplicate time
+    lines = ["# head", "t,x,y,z,qx,qy,qz,qw,gx,gy,gz"] + [",".join(r) for r in rows]
+    for k in sorted(rng.choice(len(lines), size=5, replace=False), reverse=True)[:-1]:
+        lines.insert(int(k) + 2, "" if k % 2 else "# note")
+    ends = ["\r\n" if seed % 2 and i % 7 == 0 else "\n" for i in range(len(lines))]
+    path = tmp_path / "bad.csv"
+    bom = b"\xef\xbb\xbf" if seed % 4 == 1 else b""
+    path.write_bytes(bom + "".join(a + b for a, b in zip(lines, ends, strict=True)).encode())
+
+    def outcome():
+        stats = SourceStats()
+        try:
+            a = read_trace_arrays(path, stats=stats)
+        except TraceError as exc:
+            return str(exc), stats.received, stats.accepted
+        return (np.concatenate([a.times, a.position.ravel(), a.orientation.ravel(),
+                                np.where(a.has_gaze[:, None], a.gaze, 7.0).ravel()]).tolist(),
+                stats.received, stats.accepted)
+
+    assert _both_ways(path, monkeypatch, outcome)
+
+
+def _both_ways(path, monkeypatch, outcome):
+    """``outcome()`` through the strict read block by block (the fast path refusing the
+    whole file, taking blocks) and through a careful read alone."""
+    real_fast_arrays = trace_module._fast_arrays
+    monkeypatch.setattr(trace_module, "_fast_arrays",     # a block's call has its length
+                        lambda *a: real_fast_arrays(*a) if len(a) == 6 else None)
+    calls = []
+    real_strict_blocks = trace_module._strict_blocks
+    monkeypatch.setattr(trace_module, "_strict_blocks",
+                        lambda *a: calls.append(1) or real_strict_blocks(*a))
+    found = outcome()
+    assert calls
+    monkeypatch.setattr(trace_module, "_strict_blocks", real_strict_blocks)
+    with monkeypatch.context() as m:
+        m.setattr(trace_module, "_strict_blocks", lambda *a: None)
+        careful = outcome()
+    assert found == careful, (found, careful)
+    return True
+
+
+@pytest.mark.parametrize("time", ["0.5", "same"])           # earlier; the same as before
+def test_a_time_out_of_order_first_in_a_block_names_the_line_before(tmp_path, monkeypatch,
+                                                                     time):
+    """The line of the last good time comes from the block before (blank lines at its end)."""
+    monkeypatch.setattr(trace_module, "_BLOCK", 100)
+    for k in range(20, 30):
+        lines = [f"{i},0,1.7,0,0,0,0,1" for i in range(60)]
+        lines[k] = lines[k].replace(f"{k},", f"{k - 1}," if time == "same" else "0.5,", 1)
+        lines.insert(k, "")                                   # a blank line before it
+        path = tmp_path / f"order{k}.csv"
+        path.write_text("t,x,y,z,qx,qy,qz,qw\n" + "\n".join(lines) + "\n")
+
+        def outcome(path=path):
+            with pytest.raises(TraceError) as err:
+                read_trace_arrays(path)
+            return str(err.value)
+        assert _both_ways(path, monkeypatch, outcome)
+        assert f"on line {k + 1}" in outcome()
+
+
+def test_a_late_error_in_a_big_file_is_found_without_reading_it_all_carefully(tmp_path,
+                                                                              monkeypatch):
+    """Only the block holding the bad row goes through the row-by-row checks."""
+    monkeypatch.setattr(trace_module, "_BLOCK", 4096)
+    lines = [f"{i},0,1.7,0,0,0,0,1" for i in range(5000)] + ["5000,0,1.7,0,0,0,0"]
+    path = tmp_path / "late.csv"
+    path.write_text("t,x,y,z,qx,qy,qz,qw\n" + "\n".join(lines) + "\n")
+    rows_read = []
+    real_parse_row = trace_module._parse_row
+    monkeypatch.setattr(trace_module, "_parse_row",
+                        lambda *a: rows_read.append(1) or real_parse_row(*a))
+    with pytest.raises(TraceError, match=r"late.csv:5002: expected 8 fields, got 7"):
+        read_trace_arrays(path)
+    assert 0 < len(rows_read) < 4096 / 18 + 2          # at most one block's rows
+
+
+def test_text_that_is_not_utf8_deep_in_a_big_file_names_its_line(tmp_path):
+    text = messy_rows(4000).encode()
+    lines = text.split(b"\n")
+    lines[3001] = lines[3001][:7] + b"\xff" + lines[3001][7:]   # a Latin-1 byte mid-row
+    path = tmp_path / "t.csv"
+    path.write_bytes(b"\n".join(lines))
+    with pytest.raises(TraceError, match="not UTF-8 text") as info:
+        read_trace(path)
+    assert info.value.line == 3002
+    assert "position 7" in str(info.value)

@@ -23,7 +23,7 @@ import numba
 from numba import types
 
 #: Distances (metres) below this count as zero, squared (see :mod:`.terms`).
-from .terms import _TINY
+from .terms import _TINY, gaze_basis
 
 _TINY2 = _TINY * _TINY
 _INF = math.inf
@@ -43,21 +43,6 @@ _AMPLIFY = types.boolean(types.Array(_f8, 2, "C", readonly=True), _vec, _vec, _f
                          types.Array(_f8, 2, "C"))
 #: previous, target, dt, rise_s, fall_s (0: instantaneous), out
 _ADAPT = types.void(_in, _in, _f8, _f8, _f8, _out)
-
-
-def gaze_basis(gx: float, gy: float, gz: float) -> tuple[float, ...]:
-    """``u, w, g`` (nine floats): two unit vectors across the gaze and the unit gaze, as
-    :func:`lightamp.core.terms._basis` gives them (``u = g × helper``, the helper the axis
-    least parallel to ``g``; ``w = g × u``)."""
-    n = math.sqrt(gx * gx + gy * gy + gz * gz)
-    gx, gy, gz = gx / n, gy / n, gz / n
-    if abs(gx) < 0.9:
-        ux, uy, uz = 0.0, gz, -gy
-    else:
-        ux, uy, uz = -gz, 0.0, gx
-    m = math.sqrt(ux * ux + uy * uy + uz * uz)
-    ux, uy, uz = ux / m, uy / m, uz / m
-    return (ux, uy, uz, gy * uz - gz * uy, gz * ux - gx * uz, gx * uy - gy * ux, gx, gy, gz)
 
 
 def frame_rows(eye: tuple[float, float, float], gaze: tuple[float, float, float],
@@ -200,9 +185,10 @@ def adapt_py(previous: Any, target: Any, dt: float, rise_s: float, fall_s: float
 _UNCACHED: list[str] = []
 
 
-def _compile(fn: Callable[..., Any], signature: Any) -> Callable[..., Any]:
-    """``fn`` compiled for ``signature``, its machine code cached on disk where numba finds
-    a writable folder, else compiled in this process (with a warning)."""
+def compile_cached(fn: Callable[..., Any], signature: Any) -> Callable[..., Any]:
+    """``fn`` compiled for ``signature`` (strict IEEE, no GIL), its machine code cached on
+    disk where numba finds a writable folder, else compiled in this process (with one
+    warning for all of lightamp's compiled passes)."""
     options = dict(nogil=True, error_model="numpy", fastmath=False)
     try:
         return numba.njit(signature, cache=True, **options)(fn)
@@ -210,8 +196,9 @@ def _compile(fn: Callable[..., Any], signature: Any) -> Callable[..., Any]:
         if "cannot cache" not in str(exc):
             raise
         if not _UNCACHED:
-            warnings.warn(f"lightamp: no writable folder for numba's cache ({exc}); the "
-                          f"amplifier is compiled in every process (set NUMBA_CACHE_DIR)",
+            warnings.warn(f"lightamp: no writable folder for numba's cache ({exc}); its "
+                          f"compiled passes are compiled in every process (set "
+                          f"NUMBA_CACHE_DIR)",
                           RuntimeWarning, stacklevel=2)
         _UNCACHED.append(fn.__name__)
         return numba.njit(signature, **options)(fn)
@@ -222,5 +209,5 @@ _gaze_basis = numba.njit(gaze_basis)
 _frame_rows = numba.njit(frame_rows)
 _screen_light = numba.njit(screen_light)
 _beam_light = numba.njit(beam_light)
-amplify = _compile(amplify_py, _AMPLIFY)
-adapt = _compile(adapt_py, _ADAPT)
+amplify = compile_cached(amplify_py, _AMPLIFY)
+adapt = compile_cached(adapt_py, _ADAPT)

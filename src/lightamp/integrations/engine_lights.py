@@ -16,7 +16,6 @@ name until it is usable again: one bad light never stops the frame.
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -27,6 +26,7 @@ from ..core.amplifier import Amplifier
 from ..core.head import Head
 from ..core.light_arrays import AmplifierLights
 from ..core.lights import DIRECTIONAL, POINT, SPOT
+from . import engine_kernels
 
 Array = NDArray[np.float64]
 log = logging.getLogger("lightamp.integrations")
@@ -88,6 +88,7 @@ class EngineLights:
         self._oriented = kind != POINT
         self._unoriented = (~self._oriented).astype(np.float64)
         self._oriented_f = self._oriented.astype(np.float64)
+        self._positional_f = self._positional.astype(np.float64)
         self._no_light = np.zeros(n, bool)            # "no light is unusable"
         self._bad = self._no_light
         self.problems: dict[str, str] = {}
@@ -101,23 +102,23 @@ class EngineLights:
         frame; rows a kind lacks are ignored) into the set in place. Unusable rows are
         marked (their light keeps its base this frame) and reported once."""
         g = self.set.geometry
-        norm2 = np.einsum("ij,ij->i", direction, direction)
-        norm2 += self._unoriented                     # rows that are not used: never zero
-        fine = (math.isfinite(float(np.add.reduce(position, axis=None))
-                              + float(np.add.reduce(norm2)))
-                and float(norm2.min(initial=1.0)) > 1e-18)
-        bad = self._no_light if fine else self._unusable(position, norm2)
+        # written straight into the set's rows and checked there, in one compiled pass
+        if engine_kernels.place(position, direction, self._positional_f, self._oriented_f, g):
+            if self._bad is not self._no_light:
+                self._report(self._no_light, position)
+                self._bad = self._no_light
+            return
+        norm2 = np.einsum("ij,ij->i", direction, direction) + self._unoriented
+        bad = self._unusable(position, norm2)
         raw = position
-        if not fine:
-            position = np.where(bad[:, None] | ~self._positional[:, None], 0.0, position)
-            direction = np.where(bad[:, None], (0.0, 0.0, -1.0), direction)
-            norm2 = np.where(bad, 1.0, norm2)
+        position = np.where(bad[:, None] | ~self._positional[:, None], 0.0, position)
+        direction = np.where(bad[:, None], (0.0, 0.0, -1.0), direction)
+        norm2 = np.where(bad, 1.0, norm2)
         np.multiply(position.T, self._positional, out=g[3:6])
         inv = np.sqrt(norm2)
         np.divide(self._oriented_f, inv, out=inv)       # 1/|d|, 0 for rows without one
         np.multiply(direction.T, inv, out=g[0:3])
-        if not fine or self._bad is not self._no_light:
-            self._report(bad, raw)
+        self._report(bad, raw)
         self._bad = bad if bad.any() else self._no_light
 
     def _unusable(self, position: Array, norm2: Array) -> NDArray[np.bool_]:

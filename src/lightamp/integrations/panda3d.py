@@ -80,6 +80,7 @@ from panda3d.core import (
 
 from ..core.amplifier import Amplifier
 from ..core.head import Head
+from . import engine_kernels
 from .engine_lights import EngineAttachment, EngineLights, LightGains
 
 __all__ = ["LightGains", "PandaAmplification", "attach", "to_lightamp", "from_lightamp"]
@@ -172,13 +173,15 @@ class PandaAmplification(EngineAttachment):
         self._found_keys: list[int] | None = None    # every light node found, refused too
         self._value_refused = False                  # one refused for its colour (may change)
         self._base = np.zeros((0, 4))                # base RGBA per light
-        self._written = np.zeros((0, 3))             # RGB last written
+        self._rgba = np.zeros((0, 4))                # RGBA last written (float32 rows)
         #: every light node seen (by its C++ pointer) → (node, base colour)
         self._known: dict[int, tuple[Any, tuple[float, ...]]] = {}
         self._beams: list[tuple[NodePath, NodePath]] = []
         self._since_scan = 0
         self._head: Head | None = None
-        self._head_key: tuple[Any, ...] | None = None  # camera state, lens axes of _head
+        self._head_state: Any = None                 # the camera's net state of _head
+        self._view, self._up = LVector3f(_VIEW), LVector3f(_UP)   # its lens's axes
+        self._default_axes = True
         self.refresh()
         self._task = base.taskMgr.add(self._step_task, "lightamp-amplify", sort=sort)
         self.attached = True
@@ -198,7 +201,7 @@ class PandaAmplification(EngineAttachment):
                 and self._colours_kept()):
             self._since_scan = 0                    # the same lights, as they were
             return
-        paths, kinds, names, bases, local = [], [], [], [], []
+        paths, kinds, names, bases, local, now = [], [], [], [], [], []
         self._value_refused = False
         last = dict(zip(self._keys, self._written_f32().tolist(), strict=True))
         seen = set()
@@ -228,6 +231,7 @@ class PandaAmplification(EngineAttachment):
             names.append(name)
             bases.append(base_colour)
             local.append(_local_axis(node, kind))
+            now.append(colour)
         self._found_keys = keys
         # lights grouped by parent (each parent's net transform read once, its lights a
         # contiguous block: see _read_geometry), in the order found within a group
@@ -240,8 +244,8 @@ class PandaAmplification(EngineAttachment):
                 self._parents.append(pp)
         group = [where[pp.node().this] for pp in parent_paths]
         order = sorted(range(len(paths)), key=group.__getitem__)
-        paths, kinds, names, bases, local = ([seq[i] for i in order]
-                                             for seq in (paths, kinds, names, bases, local))
+        paths, kinds, names, bases, local, now = (
+            [seq[i] for i in order] for seq in (paths, kinds, names, bases, local, now))
         self._group_list = [group[i] for i in order]
         self._group_of = np.array(self._group_list, np.intp).reshape(-1)
         first = np.arange(len(self._parents))
@@ -256,19 +260,26 @@ class PandaAmplification(EngineAttachment):
         self._bound_keys: list[int] = []
         self._origin_local = np.zeros((n, 4))         # origin in the parent's frame (x,y,z,1)
         self._axis_local = np.zeros((n, 3))           # shining axis in the parent's frame
-        self._world = np.zeros((n, 6))                # position, direction (lightamp's)
-        self._colour = np.zeros((n, 3))
-        #: the colours written, as Panda3D's float32 rows (a numpy view of them)
-        self._rgba_rows = PTA_LVecBase4f.emptyArray(n)
-        self._rgba = np.asarray(self._rgba_rows).reshape(n, 4)
+        self._world_position = np.zeros((n, 3))        # lightamp's frame
+        self._world_direction = np.zeros((n, 3))
+        #: each light's colour as written, one float32 row per light (Panda3D keeps colours
+        #: as float32) in one array: numpy fills the rows, and each light's row is passed to
+        #: its set_color through a wrapper made once (a view of its row)
+        rgba_rows = PTA_LVecBase4f.emptyArray(n)
+        self._rgba = np.asarray(rgba_rows).reshape(n, 4)
+        self._rows = list(rgba_rows)
+        self._rgba_rows = rgba_rows                   # held: the wrappers view its memory
         self._keys = [node.this for node in self._lights]
         self._index = {key: i for i, key in enumerate(self._keys)}
         self._base = np.array(bases, np.float64).reshape(-1, 4)
-        self._written = self._base[:, :3].copy()
-        # every light's alpha the same (as usual: 1): written into the rows once
-        self._one_alpha = bool(n) and bool((self._base[:, 3] == self._base[0, 3]).all())
-        if self._one_alpha:
-            self._rgba[:, 3] = self._base[0, 3]
+        self._base_rgb = self._base[:, :3].T.copy()    # (3, N): the factor broadcasts
+        self._rgba[:] = np.array(now, np.float64).reshape(-1, 4)   # what each light has
+        self._rgba[:, 3] = self._base[:, 3]           # written with its base's alpha
+        self._rgb = self._rgba[:, :3].T                # (3, N), a view of the rows
+        #: the factor each light's colour was last written with; NaN (unknown: a light may
+        #: hold an earlier factor's colour) until the next frame writes every light
+        self._written = np.full(n, np.nan)
+        self._changed = np.zeros(n, np.intp)          # work: the lights to write
         self._local_dir = np.array(local, np.float64).reshape(-1, 3)
         self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
         self.factor = np.ones(len(paths))
@@ -276,10 +287,7 @@ class PandaAmplification(EngineAttachment):
 
     def _written_f32(self) -> NDArray[np.float64]:
         """The RGBA last written per light, as Panda3D keeps it (float32)."""
-        out = np.empty((len(self._keys), 4))
-        out[:, :3] = self._written.astype(np.float32)
-        out[:, 3] = np.float32(self._base[:, 3])
-        return out
+        return self._rgba.astype(np.float64)
 
     def _colours_kept(self) -> bool:
         """Whether every light still has the colour last written (no app change)."""
@@ -301,18 +309,22 @@ class PandaAmplification(EngineAttachment):
         view = lens.getViewVector() if lens else _VIEW
         up = lens.getUpVector() if lens else _UP
         gaze = self._app_gaze()
-        key = (state, view, up)
-        if gaze is None and self._head_key is not None and key == self._head_key:
+        if view != self._view or up != self._up:       # the lens's axes: copies kept
+            self._view, self._up = LVector3f(view), LVector3f(up)
+            self._default_axes = view == _VIEW and up == _UP
+            self._head_state = None
+        if gaze is None and state == self._head_state:
             return self._head
         g = None if gaze is None else to_lightamp(gaze)
         try:
-            if (view == _VIEW and up == _UP and state.hasUniformScale()
-                    and not state.hasNonzeroShear() and state.getUniformScale() > 0):
+            if (self._default_axes and not state.hasNonzeroShear()
+                    and (state.hasIdentityScale() or (state.hasUniformScale()
+                                                      and state.getUniformScale() > 0))):
                 # a rotation and a positive scale: Panda3D's own quaternion (r, i, j, k)
                 # of the camera's +Y-forward, +Z-up frame is the head's, axes converted
                 px, py, pz = state.getPos()
-                q = state.getQuat()
-                head = Head((px, pz, -py), (q.getI(), q.getK(), -q.getJ(), q.getR()), g)
+                r, i, j, k = state.getQuat()
+                head = Head((px, pz, -py), (i, k, -j, r), g)
             else:                                   # sheared, mirrored or another lens axis
                 mat = state.getMat()
                 px, py, pz = mat.getRow3(3)
@@ -324,9 +336,7 @@ class PandaAmplification(EngineAttachment):
                 head = Head.looking((px, pz, -py), (fx, fz, -fy), (ux, uz, -uy), g)
         except ValueError as exc:
             raise ValueError(f"lightamp: camera: {exc}") from None
-        # the lens returns views of its own vectors: the key keeps copies
-        self._head = head
-        self._head_key = (state, LVector3f(view), LVector3f(up)) if gaze is None else None
+        self._head, self._head_state = head, (state if gaze is None else None)
         return head
 
     def step(self, dt: float = 1 / 60) -> NDArray[np.float64]:
@@ -342,7 +352,7 @@ class PandaAmplification(EngineAttachment):
             self.refresh()
             moved = self._read_geometry()
         if moved:                                # else the set already holds them
-            self.lights.place(self._world[:, :3], self._world[:, 3:])
+            self.lights.place(self._world_position, self._world_direction)
         factor = self._amplify(dt)
         if factor is None:
             return self.factor
@@ -357,7 +367,8 @@ class PandaAmplification(EngineAttachment):
 
     def _read_geometry(self) -> bool:
         """This frame's world positions and directions (lightamp's frame) into
-        ``self._world``; whether any changed since the last call.
+        ``self._world_position`` and ``_world_direction``; whether any changed since the
+        last call.
 
         Panda3D recomputes a net transform per query once anything in the graph moved
         (about 10 µs a light), so each light's *local* transform (``PandaNode`` keeps it:
@@ -412,42 +423,31 @@ class PandaAmplification(EngineAttachment):
             self._origin_local[moved] = m[:, 3]
             self._axis_local[moved] = np.einsum("ni,nij->nj", self._local_dir[moved],
                                                 m[:, :3, :3])
-        world = self._world
+        position, direction = self._world_position, self._world_direction
         order = sorted(blocks)
         # the parents' rows, columns in lightamp's axis order with their signs
         to_world = _matrices([parents[j].getMat() for j in order]) @ _TO_LIGHTAMP
         for j, m in zip(order, to_world, strict=True):
             lo, hi = self._blocks[j]
-            np.matmul(self._origin_local[lo:hi], m, out=world[lo:hi, :3])
-            np.matmul(self._axis_local[lo:hi], m[:3], out=world[lo:hi, 3:])
+            np.matmul(self._origin_local[lo:hi], m, out=position[lo:hi])
+            np.matmul(self._axis_local[lo:hi], m[:3], out=direction[lo:hi])
         return True
 
     def _write(self, factor: NDArray[np.float64]) -> None:
-        """``set_color(base × factor)`` for the lights whose colour changed, the colours
-        passed through one float32 array (Panda3D keeps colours as float32)."""
-        colour = np.multiply(self._base[:, :3], factor[:, None], out=self._colour)
-        changed = np.flatnonzero((colour != self._written).any(axis=1))
-        k = changed.size
+        """``set_color(base × factor)`` for the lights whose factor changed, each light's
+        colour passed through its float32 row (see :meth:`refresh`)."""
+        k = engine_kernels.colours(self._base_rgb, factor, self._written, self._rgba,
+                                   self._changed)
         if not k:
             return
-        rgba = self._rgba
         if k == len(self._lights):
-            rgba[:, :3] = colour
-            if not self._one_alpha:
-                rgba[:, 3] = self._base[:, 3]
-            nodes = self._lights
-            self._written[:] = colour
+            nodes, rows = self._lights, self._rows
         else:
-            sub = colour[changed]
-            rgba[:k, :3] = sub
-            if not self._one_alpha:
-                rgba[:k, 3] = self._base[changed, 3]
-            nodes = operator.itemgetter(*changed.tolist())(self._lights)
-            nodes = nodes if k > 1 else (nodes,)
-            self._written[changed] = sub
-        # map over the unbound method: no Python frame per light; map stops after the k
-        # nodes, reading the first k rows of the array
-        deque(map(Light.setColor, nodes, self._rgba_rows), maxlen=0)
+            pick = operator.itemgetter(*self._changed[:k].tolist())
+            nodes, rows = (pick(self._lights), pick(self._rows)) if k > 1 else (
+                (pick(self._lights),), (pick(self._rows),))
+        # map over the unbound method: no Python frame per light
+        deque(map(Light.setColor, nodes, rows), maxlen=0)
 
     # --- beams and detaching -----------------------------------------------------------
     def add_beam(self, light: NodePath, *, length: float = 30.0, radius: float | None = None,

@@ -29,6 +29,7 @@ import math
 import os
 import tempfile
 import warnings
+from array import array
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,7 +47,6 @@ from .base import (
     SourceStats,
     SourceWrapper,
     clean_pose,
-    safe_unit,
 )
 from .interp import bracket, slerp_direction, slerp_quat
 
@@ -123,20 +123,35 @@ def _number(path: Path, line: int, name: str, text: str) -> float:
     return v
 
 
+def _unit(v: list[float]) -> list[float] | None:
+    """``v`` (finite) scaled to unit length by the fast reader's operations, one by one
+    (largest magnitude first, the squares added in order): the same bits; ``None`` if zero."""
+    largest = max(abs(x) for x in v)
+    if not largest > 0.0:
+        return None
+    w = [x / largest for x in v]
+    length = w[0] * w[0]
+    for x in w[1:]:
+        length += x * x
+    length = math.sqrt(length)
+    return [x / length for x in w]
+
+
 def _parse_row(path: Path, line: int, row: list[str], index: dict[str, int],
-               encoding: Encoding, has_gaze: bool) -> Pose:
+               encoding: Encoding, has_gaze: bool) -> tuple[list[float], bool]:
+    """One data row as ``t, x,y,z, qx,qy,qz,qw, gx,gy,gz`` (unit quaternion, unit gaze or
+    NaN) and whether it has gaze; :class:`TraceError` names the line and field."""
     if len(row) != len(index):
         raise TraceError(path, line, None, f"expected {len(index)} fields, got {len(row)}")
     cell = {name: row[i].strip() for name, i in index.items()}
     t = _number(path, line, "t", cell["t"])
     p = [_number(path, line, n, cell[n]) for n in POSITION]
     if encoding == "quat":
-        q = np.array([_number(path, line, n, cell[n]) for n in QUAT])
-        qn = safe_unit(q)
+        qn = _unit([_number(path, line, n, cell[n]) for n in QUAT])
         if qn is None:
             raise TraceError(path, line, "qw", "quaternion must be non-zero", "nonfinite")
     else:
-        qn = quat_from_ypr_deg(*(_number(path, line, n, cell[n]) for n in YPR))
+        qn = quat_from_ypr_deg(*(_number(path, line, n, cell[n]) for n in YPR)).tolist()
     g = None
     if has_gaze:
         empty = [cell[n] == "" for n in GAZE]
@@ -146,11 +161,14 @@ def _parse_row(path: Path, line: int, row: list[str], index: dict[str, int],
             raise TraceError(path, line, GAZE[empty.index(True)],
                              "gaze needs all three of gx,gy,gz or none")
         else:
-            g = safe_unit([_number(path, line, n, cell[n]) for n in GAZE])
+            g = _unit([_number(path, line, n, cell[n]) for n in GAZE])
             if g is None:
                 raise TraceError(path, line, "gx", "gaze must be a non-zero direction",
                                  "nonfinite")
-    return Pose(t, np.array(p), qn, g)
+    return [t, *p, *qn, *(_NO_GAZE if g is None else g)], g is not None
+
+
+_NO_GAZE = (math.nan,) * 3
 
 
 @dataclass
@@ -193,13 +211,39 @@ class TraceArrays:
                    gaze, has)
 
 
-#: Bytes the fast reader parses at a time (bounds its temporary memory).
-_CHUNK = 2 << 20
+#: Rows pandas parses and hands over at a time (bounds the temporary memory: a few MB).
+_CHUNK_ROWS = 16_384
+#: Most bytes handed to pandas per read (pandas asks for 256 KiB).
+_CHUNK = 256 << 10
 _BOM = b"\xef\xbb\xbf"
 #: The bytes of plain decimal rows: anything else (letters, quotes, '#', tabs, '_', non-
 #: ASCII) sends the file to the careful reader, which decides and names why.
 _PLAIN = b"0123456789.+-eE, \r\n"
 _COMMA = ord(",")
+
+
+class _NotPlain(Exception):
+    """Raised out of pandas' read: the text needs the careful reader."""
+
+
+class _CheckedBytes:
+    """The file's bytes as pandas' reader asks for them, each piece checked before pandas
+    sees it: plain decimal text only (else :class:`_NotPlain`); its commas are counted."""
+
+    def __init__(self, f: io.BufferedReader, length: int) -> None:
+        self._f = f
+        self.length = length          # bytes to hand over in all
+        self.commas = 0
+        self.consumed = 0
+
+    def read(self, size: int | None = -1) -> bytes:
+        want = _CHUNK if size is None or size < 0 else min(size, _CHUNK)
+        data = self._f.read(min(want, self.length - self.consumed))
+        if data.translate(None, _PLAIN):   # a byte that is not plain decimal text
+            raise _NotPlain
+        self.commas += int(np.count_nonzero(np.frombuffer(data, np.uint8) == _COMMA))
+        self.consumed += len(data)
+        return data
 
 
 def _find_header(path: Path) -> tuple[int, list[str], int] | None:
@@ -225,11 +269,12 @@ def _find_header(path: Path) -> tuple[int, list[str], int] | None:
 
 
 def _fast_arrays(path: Path, offset: int, index: dict[str, int], encoding: Encoding,
-                 has_gaze_cols: bool) -> TraceArrays | None:
-    """All data rows parsed by pandas' C reader chunk by chunk, each chunk checked and
-    converted into the final arrays at once (memory: the arrays plus one chunk); ``None``
-    when anything needs the careful reader (text that is not a plain decimal number, a
-    row of the wrong length, a bad value), which then names the line and field.
+                 has_gaze_cols: bool, length: int | None = None) -> TraceArrays | None:
+    """All data rows from byte ``offset`` (to the end, or ``length`` bytes of whole lines)
+    parsed by pandas' C reader, its bytes checked on the way in and each chunk of rows
+    converted into the final arrays at once (memory: the arrays plus a few MB); ``None``
+    when anything needs the careful reader (text that is not a plain decimal number, a row
+    of the wrong length, a bad value), which then names the line and field.
 
     pandas parses floats exactly as Python's ``float`` does (correctly rounded), about
     five times faster than numpy's ``loadtxt`` (``benchmarks/bench_trace.py``)."""
@@ -239,39 +284,37 @@ def _fast_arrays(path: Path, offset: int, index: dict[str, int], encoding: Encod
     out: TraceArrays | None = None
     n = 0
     with path.open("rb") as f:
-        size = os.fstat(f.fileno()).st_size
+        size = os.fstat(f.fileno()).st_size - offset if length is None else length
         f.seek(offset)
-        while chunk := f.read(_CHUNK):
-            chunk += f.readline()                  # whole lines only
-            if not chunk.endswith(b"\n"):
-                chunk += b"\n"
-            if chunk.translate(None, _PLAIN):      # a byte that is not plain decimal text
-                return None
-            commas = int(np.count_nonzero(np.frombuffer(chunk, np.uint8) == _COMMA))
-            if chunk.isspace():
-                continue
-            try:
-                with warnings.catch_warnings():     # a first line too long: an error here
-                    warnings.simplefilter("error", pd.errors.ParserWarning)
-                    rows = pd.read_csv(io.BytesIO(chunk), header=None, index_col=False,
-                                       names=list(range(columns)), dtype=np.float64,
-                                       engine="c", keep_default_na=False, na_values=[""],
-                                       skip_blank_lines=True).to_numpy()
-            except (ValueError, pd.errors.ParserWarning):   # ParserError is a ValueError
-                return None
-            # pandas refuses longer lines and fills shorter ones with NaN: with as many
-            # commas as the rows need, every line had exactly `columns` cells
-            if commas != len(rows) * (columns - 1):
-                return None
-            if out is None or n + len(rows) > len(out):
-                # room for the rest of the file at this chunk's bytes per row (+5 %)
-                rest = (size - f.tell()) * len(rows) / len(chunk)
-                out = _grown(out, n + len(rows) + int(rest * 1.05) + 1024)
-            del chunk
-            if not _convert(rows, index, encoding, has_gaze_cols, out, n):
-                return None
-            n += len(rows)
-    if out is None or n == 0:
+        source = _CheckedBytes(f, size)
+        try:
+            with warnings.catch_warnings():     # a first line too long: an error here
+                warnings.simplefilter("error", pd.errors.ParserWarning)
+                with pd.read_csv(source, header=None, index_col=False,
+                                 names=list(range(columns)), dtype=np.float64, engine="c",
+                                 keep_default_na=False, na_values=[""],
+                                 skip_blank_lines=True, chunksize=_CHUNK_ROWS,
+                                 low_memory=False) as reader:
+                    for frame in reader:
+                        rows = len(frame)
+                        if not rows:
+                            continue
+                        if out is None or n + rows > len(out):
+                            # room for the rest at the bytes per row so far (+2 %; up to
+                            # a read of the bytes are not parsed yet: rather more rows than
+                            # fewer, since a growth may copy the arrays)
+                            parsed = max(source.consumed - _CHUNK, source.consumed / 2)
+                            rest = (size - source.consumed) * (n + rows) / parsed
+                            out = _grown(out, n + rows + int(rest * 1.02) + 1024)
+                        cells = {name: frame[i].to_numpy() for name, i in index.items()}
+                        if not _convert(cells, encoding, has_gaze_cols, out, n):
+                            return None
+                        n += rows
+        except (_NotPlain, ValueError, pd.errors.ParserWarning):  # ParserError: ValueError
+            return None
+    # pandas refuses longer lines and fills shorter ones with NaN: with as many commas as
+    # the rows need, every line had exactly `columns` cells; and it read the whole file
+    if out is None or n == 0 or source.commas != n * (columns - 1) or source.consumed != size:
         return None
     out = _grown(out, n)
     t = out.times
@@ -292,55 +335,57 @@ def _grown(arrays: TraceArrays | None, rows: int) -> TraceArrays:
     return arrays
 
 
-def _unit_rows(v: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Rows scaled to unit length without overflow (zero rows become NaN)."""
-    m = np.max(np.abs(v), axis=1, keepdims=True)
+def _normalise_into(target: NDArray[np.float64], cols: Sequence[NDArray[np.float64]]
+                    ) -> NDArray[np.float64]:
+    """Write the rows made of the columns ``cols`` into ``target`` scaled to unit length
+    as the careful reader's ``_unit`` scales one row (by the largest magnitude first, so
+    nothing overflows; the same operations, so the same bits); returns that largest
+    magnitude per row, which is 0 or not finite where the row cannot be scaled (NaN for
+    rows of empty cells: they stay NaN)."""
+    largest = np.abs(cols[0])
+    for c in cols[1:]:
+        np.maximum(largest, np.abs(c), out=largest)
     with np.errstate(invalid="ignore", divide="ignore"):
-        w = v / m
-        return w / np.sqrt((w * w).sum(axis=1, keepdims=True))
+        scaled = [c / largest for c in cols]
+        length = scaled[0] * scaled[0]
+        for w in scaled[1:]:
+            length += w * w
+        np.sqrt(length, out=length)
+        for j, w in enumerate(scaled):
+            np.divide(w, length, out=target[:, j])
+    return largest
 
 
-def _columns(rows: NDArray[np.float64], index: dict[str, int],
-             names: Sequence[str]) -> NDArray[np.float64]:
-    """The columns ``names`` of ``rows``: a view where they lie in order side by side."""
-    at = [index[c] for c in names]
-    if at == list(range(at[0], at[0] + len(at))):
-        return rows[:, at[0]:at[0] + len(at)]
-    return rows[:, at]
-
-
-def _convert(rows: NDArray[np.float64], index: dict[str, int], encoding: Encoding,
-             has_gaze_cols: bool, out: TraceArrays, at: int) -> bool:
-    """Check one chunk's rows and write them into ``out`` from row ``at``; ``False`` if
-    any row is bad."""
-    k = slice(at, at + len(rows))
-    main = _columns(rows, index, ["t", *POSITION, *(QUAT if encoding == "quat" else YPR)])
-    if not np.isfinite(main).all():
-        return False
-    out.times[k] = main[:, 0]
-    out.position[k] = main[:, 1:4]
-    if encoding == "quat":
-        q = _unit_rows(main[:, 4:8])
-        if not np.isfinite(q).all():
+def _convert(col: dict[str, NDArray[np.float64]], encoding: Encoding, has_gaze_cols: bool,
+             out: TraceArrays, at: int) -> bool:
+    """Check one chunk's rows, given as columns by name, and write them into ``out`` from
+    row ``at``; ``False`` if any row is bad."""
+    k = slice(at, at + len(col["t"]))
+    angles = QUAT if encoding == "quat" else YPR
+    main = ["t", *POSITION, *angles]
+    for name in main:
+        if not np.isfinite(col[name]).all():
             return False
-        out.orientation[k] = q
+    out.times[k] = col["t"]
+    position = out.position[k]
+    for j, name in enumerate(POSITION):
+        position[:, j] = col[name]
+    if encoding == "quat":
+        if not (_normalise_into(out.orientation[k], [col[c] for c in QUAT]) > 0).all():
+            return False                # a zero quaternion (the cells are finite)
     else:
-        out.orientation[k] = quats_from_ypr_deg(main[:, 4:7])
+        out.orientation[k] = quats_from_ypr_deg(np.stack([col[c] for c in YPR], axis=1))
     if not has_gaze_cols:
         out.gaze[k] = np.nan
         out.has_gaze[k] = False
         return True
-    g = _columns(rows, index, GAZE)
-    missing = np.isnan(g).sum(axis=1)
-    if ((missing != 0) & (missing != 3)).any() or np.isinf(g).any():
-        return False
-    has = missing == 0
-    unit = _unit_rows(g)               # rows without gaze stay NaN; a zero gaze becomes NaN
-    if (np.isnan(unit[:, 0]) == has).any():
-        return False
-    out.gaze[k] = unit
+    gx, gy, gz = (col[c] for c in GAZE)
+    has = ~np.isnan(gx)
+    if (np.isnan(gy) == has).any() or (np.isnan(gz) == has).any():
+        return False                   # some but not all of a row's gaze cells empty
     out.has_gaze[k] = has
-    return True
+    largest = _normalise_into(out.gaze[k], [gx, gy, gz])
+    return bool(((largest > 0) & (largest < np.inf) == has).all())   # no zero, no inf
 
 
 def read_trace_arrays(path: str | os.PathLike[str], *, strict: bool = True,
@@ -348,7 +393,8 @@ def read_trace_arrays(path: str | os.PathLike[str], *, strict: bool = True,
     """:func:`read_trace` into arrays: pandas' C reader parses a well-formed file in chunks
     (a million rows in under 2 s, under 200 MiB); a file with anything wrong in it is
     read row by row, so the error names the file, line and field (or, lenient, the bad
-    rows are dropped and counted)."""
+    rows are dropped and counted); strict, only its blocks of lines that fail the fast
+    checks are (:func:`_strict_blocks`)."""
     p = Path(path)
     stats = stats if stats is not None else SourceStats(name=str(p))
     try:
@@ -361,7 +407,11 @@ def read_trace_arrays(path: str | os.PathLike[str], *, strict: bool = True,
     index, encoding, has_gaze = _parse_header(p, lineno, names)
     arrays = _fast_arrays(p, offset, index, encoding, has_gaze)
     if arrays is None:
-        return TraceArrays.from_poses(_read_rows(p, strict=strict, stats=stats))
+        if strict:
+            arrays = _strict_blocks(p, lineno, offset, (index, encoding, has_gaze), stats)
+            if arrays is not None:
+                return arrays
+        return _read_rows(p, strict=strict, stats=stats)
     stats.received += len(arrays)
     stats.accepted += len(arrays)
     return arrays
@@ -391,16 +441,59 @@ def read_trace(path: str | os.PathLike[str], *, strict: bool = True,
     return read_trace_arrays(path, strict=strict, stats=stats).poses()
 
 
-def _read_rows(p: Path, *, strict: bool, stats: SourceStats) -> list[Pose]:
-    """The careful reader: row by row, naming the line and field of anything wrong."""
+Header = tuple[dict[str, int], Encoding, bool]
+
+
+def _undecodable_line(p: Path) -> tuple[int | None, UnicodeDecodeError | str]:
+    """The first line of ``p`` that is not UTF-8, and why (its position within that line):
+    a text stream's decoder fails a whole buffer ahead, so it cannot say where."""
+    with p.open("rb") as f:
+        for lineno, raw in enumerate(f, start=1):
+            try:
+                (raw[len(_BOM):] if lineno == 1 and raw.startswith(_BOM) else raw).decode()
+            except UnicodeDecodeError as exc:
+                return lineno, exc
+    return None, "undecodable text"
+
+
+def _read_rows(p: Path, *, strict: bool, stats: SourceStats) -> TraceArrays:
+    """The careful reader: row by row, naming the line and field of anything wrong. The
+    file is read as a stream and the samples kept as 11 floats a row (not as poses), so
+    a big file with something wrong in it costs about as much memory as a good one."""
     try:
-        text = p.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise TraceError(p, None, None, f"not UTF-8 text: {exc}") from None
-    header: tuple[dict[str, int], Encoding, bool] | None = None
-    poses: list[Pose] = []
-    last_line = 0
-    for lineno, raw in enumerate(io.StringIO(text), start=1):
+        with p.open(encoding="utf-8-sig") as f:
+            kept, has_gaze, header, _ = _careful_rows(p, enumerate(f, start=1),
+                                                      strict=strict, stats=stats)
+    except UnicodeDecodeError:
+        line, exc = _undecodable_line(p)
+        raise TraceError(p, line, None, f"not UTF-8 text: {exc}") from None
+    if header is None:
+        raise TraceError(p, None, None, "no header line (e.g. t,x,y,z,qx,qy,qz,qw)")
+    if not has_gaze:                      # one entry a row kept
+        raise TraceError(p, None, None, "no samples after the header")
+    if stats.dropped_total:
+        stats.log_summary(logging.WARNING)
+    return _kept_arrays(kept, has_gaze)
+
+
+def _kept_arrays(kept: array, has_gaze: bytearray) -> TraceArrays:
+    """The careful reader's rows as :class:`TraceArrays`."""
+    rows = np.frombuffer(kept, dtype=np.float64).reshape(-1, 11)
+    return TraceArrays(rows[:, 0].copy(), rows[:, 1:4].copy(), rows[:, 4:8].copy(),
+                       rows[:, 8:11].copy(), np.frombuffer(has_gaze, dtype=bool).copy())
+
+
+def _careful_rows(p: Path, lines: Iterable[tuple[int, str]], *, strict: bool,
+                  stats: SourceStats, header: Header | None = None,
+                  last: tuple[float, int] = (-math.inf, 0)
+                  ) -> tuple[array, bytearray, Header | None, tuple[float, int]]:
+    """The careful reader's loop over numbered lines: the rows kept (``t, x,y,z,
+    qx,qy,qz,qw, gx,gy,gz`` each), which of them have gaze, the header and the last good
+    time and its line; from a later line on given the ``header`` and the ``last``."""
+    kept = array("d")
+    has_gaze = bytearray()
+    last_t, last_line = last
+    for lineno, raw in lines:
         stripped = raw.strip()
         if not stripped or stripped.startswith("#"):
             continue
@@ -417,29 +510,91 @@ def _read_rows(p: Path, *, strict: bool, stats: SourceStats) -> list[Pose]:
             continue
         stats.received += 1
         try:
-            pose = _parse_row(p, lineno, row, *header)
-            if poses and pose.t < poses[-1].t:
-                raise TraceError(p, lineno, "t", f"time {pose.t} is earlier than {poses[-1].t} "
-                                 f"on line {last_line} (times must increase)", "order")
-            if poses and pose.t == poses[-1].t:
-                raise TraceError(p, lineno, "t", f"duplicate time {pose.t} (also on line "
+            values, gaze = _parse_row(p, lineno, row, *header)
+            t = values[0]
+            if t < last_t:
+                raise TraceError(p, lineno, "t", f"time {t} is earlier than {last_t} on line "
+                                 f"{last_line} (times must increase)", "order")
+            if t == last_t:
+                raise TraceError(p, lineno, "t", f"duplicate time {t} (also on line "
                                  f"{last_line})", "duplicate")
         except TraceError as exc:
             if strict:
                 raise
             stats.drop(exc.reason, str(exc))
             continue
-        poses.append(pose)
+        kept.extend(values)
+        has_gaze.append(gaze)
         stats.accepted += 1
-        last_line = lineno
-    if header is None:
-        raise TraceError(p, None, None, "no header line (e.g. t,x,y,z,qx,qy,qz,qw)")
-    if not poses:
-        raise TraceError(p, None, None, "no samples after the header")
-    if stats.dropped_total:
-        stats.log_summary(logging.WARNING)
-    return poses
+        last_t, last_line = t, lineno
+    return kept, has_gaze, header, (last_t, last_line)
 
+
+#: Bytes of a block of a strict read after the fast path refused (:func:`_strict_blocks`).
+_BLOCK = 1 << 20
+
+
+def _strict_blocks(p: Path, header_line: int, offset: int, header: Header,
+                   stats: SourceStats) -> TraceArrays | None:
+    """A strict read of ``p`` block by block, for a file the fast path refused: a block of
+    lines the fast path takes (:func:`_fast_arrays` on its bytes) holds only rows the
+    careful reader takes (its samples are kept as they are); a block refused is read row by
+    row, given the last good time and its line. So the samples, the first error
+    (:class:`TraceError`) and the counts in ``stats`` are the careful reader's, and only
+    the refused blocks pay its price. ``None`` for text it cannot decode, or lone carriage
+    returns before the header (the caller then reads the whole file carefully; ``stats``
+    untouched)."""
+    rest = SourceStats(name=stats.name)      # the careful blocks' counts
+    good, line = 0, header_line + 1          # rows passed; the block's first line
+    last = (-math.inf, 0)
+    out: TraceArrays | None = None
+    n = 0
+    with p.open("rb") as f:
+        size = os.fstat(f.fileno()).st_size
+        before = f.read(offset)
+        if before.count(b"\r") != before.count(b"\r\n"):   # lines counted otherwise
+            return None
+        try:
+            while True:
+                start = f.tell()
+                block = f.read(_BLOCK)
+                if not block:
+                    break
+                block += f.readline()
+                # lone carriage returns would make the lines counted here wrong
+                rows = (_fast_arrays(p, start, *header, len(block))
+                        if block.count(b"\r") == block.count(b"\r\n") else None)
+                if rows is not None and rows.times[0] > last[0]:
+                    last = (float(rows.times[-1]), line + block.rstrip().count(b"\n"))
+                    good += len(rows)
+                    line += block.count(b"\n")
+                else:
+                    try:
+                        lines = list(io.StringIO(block.decode("utf-8"), newline=None))
+                    except UnicodeDecodeError:
+                        return None
+                    kept, has_gaze, _, last = _careful_rows(
+                        p, enumerate(lines, start=line), strict=True, stats=rest,
+                        header=header, last=last)
+                    rows = _kept_arrays(kept, has_gaze)
+                    line += len(lines)
+                if len(rows):
+                    if out is None or n + len(rows) > len(out):
+                        done = f.tell()
+                        out = _grown(out, n + len(rows) + int((size - done) * (n + len(rows))
+                                                              / done * 1.05) + 1024)
+                    for name in ("times", "position", "orientation", "gaze", "has_gaze"):
+                        getattr(out, name)[n:n + len(rows)] = getattr(rows, name)
+                    n += len(rows)
+        except TraceError:
+            stats.received += good + rest.received
+            stats.accepted += good + rest.accepted
+            raise
+    stats.received += good + rest.received
+    stats.accepted += good + rest.accepted
+    if out is None or n == 0:
+        raise TraceError(p, None, None, "no samples after the header")
+    return _grown(out, n)
 
 
 def _fmt(v: float) -> str:
