@@ -49,6 +49,11 @@ class _Lamp:
         #: eye's is its rigid view rotation times this.
         self.normal = np.linalg.inv(model[:3, :3]).T
         self.position = np.asarray(light.position)
+        #: ``model``'s first three columns' rotation-scale entries, the normal matrix's
+        #: columns and the position as floats: an eye's products are summed from them.
+        self.model_columns = tuple(map(tuple, model[:3, :3].T.tolist()))
+        self.normal_columns = tuple(map(tuple, self.normal.T.tolist()))
+        self.position_floats = tuple(self.position.tolist())
         self.beam_color = tuple(color * beam_strength)
         self.glow_color = tuple(color * glow_strength)
         #: The colours as the float32 bytes of a ``vec3`` uniform.
@@ -76,7 +81,6 @@ class BeamPass:
         self._glow_vao = keep(ctx.vertex_array(self._glow_prog, [(glow_vbo, "2f",
                                                                   "in_corner")]))
         self._lamps: dict[int, _Lamp] = {}   # by id(light)
-        self._scratch: dict[int, tuple[Any, Any, Any]] = {}   # by number of views
         #: The bytes last written into the programs' uniforms (the programs are ours).
         self._last: dict[tuple[str, str], bytes] = {}
         # The uniforms each draw sets, looked up once.
@@ -103,20 +107,11 @@ class BeamPass:
     def uniforms(self, pack: FrameLights, views: NDArray[np.float64], *,
                  beam_strength: float, glow_strength: float) -> list[list[_LampDraw]]:
         """Per view of ``views`` ``(E, 4, 4)`` (a frame's view matrices) what each lit beam
-        lamp of ``pack.beams`` writes into the beam and glow programs, every view's
-        matrices in one product per lamp (the same values as view by view)."""
+        lamp of ``pack.beams`` writes into the beam and glow programs: each view's products
+        in plain floats (a few numpy calls on 4×4 matrices cost more than a lamp's sums);
+        ``views`` are rigid (last row 0 0 0 1)."""
         out: list[list[_LampDraw]] = [[] for _ in views]
-        e = len(views)
-        rotations = views[:, :3, :3]
-        # Per view a model-view (16 floats, column-major) and a normal matrix (9), as one
-        # float32 array whose bytes are sliced per view (kept: only its bytes leave).
-        scratch = self._scratch.get(e)
-        if scratch is None:            # the products go straight in, transposed, as float32
-            matrices = np.empty((e, 25), np.float32)
-            scratch = self._scratch[e] = (
-                matrices, matrices[:, :16].reshape(e, 4, 4).swapaxes(1, 2),
-                matrices[:, 16:].reshape(e, 3, 3).swapaxes(1, 2))
-        matrices, model_view, normal = scratch
+        rows = views.tolist()
         for node, ratio in pack.beams:
             if ratio <= 0:
                 continue
@@ -124,16 +119,29 @@ class BeamPass:
             assert isinstance(light, SpotLight) and light.beam is not None
             lamp = self._lamp(light, beam_strength, glow_strength)
             ratio_bytes = struct.pack("f", ratio)
-            np.matmul(views, lamp.model, out=model_view)
-            np.matmul(rotations, lamp.normal, out=normal)
-            data = matrices.tobytes()
-            centers = (rotations @ lamp.position + views[:, :3, 3]).tolist()
-            for k, center in enumerate(centers):
-                at = 100 * k
-                out[k].append(_LampDraw(data[at:at + 64], data[at + 64:at + 100],
+            model, normal = lamp.model_columns, lamp.normal_columns
+            px, py, pz = lamp.position_floats
+            for k, ((a0, a1, a2, ax), (b0, b1, b2, bx), (d0, d1, d2, dx), _) in enumerate(rows):
+                # Each entry summed as numpy's product sums it (from 0.0, term by term; a
+                # sum from 0.0 is never −0, so leaving out the terms that are ±0 — the
+                # model's and the view's last rows are 0 0 0 1 — leaves its bits): the
+                # same float32 bytes as the products in numpy, without a call on a 4×4.
+                mv: list[float] = []
+                for c0, c1, c2 in model:
+                    mv += (0.0 + a0 * c0 + a1 * c1 + a2 * c2, 0.0 + b0 * c0 + b1 * c1 + b2 * c2,
+                           0.0 + d0 * c0 + d1 * c1 + d2 * c2, 0.0)
+                cx = 0.0 + a0 * px + a1 * py + a2 * pz + ax     # the glow's centre in the eye
+                cy = 0.0 + b0 * px + b1 * py + b2 * pz + bx
+                cz = 0.0 + d0 * px + d1 * py + d2 * pz + dx
+                mv += (cx, cy, cz, 1.0)
+                nm: list[float] = []
+                for c0, c1, c2 in normal:
+                    nm += (0.0 + a0 * c0 + a1 * c1 + a2 * c2, 0.0 + b0 * c0 + b1 * c1 + b2 * c2,
+                           0.0 + d0 * c0 + d1 * c1 + d2 * c2)
+                out[k].append(_LampDraw(struct.pack("16f", *mv), struct.pack("9f", *nm),
                                         lamp.beam_color_bytes, lamp.glow_color_bytes,
-                                        ratio_bytes, struct.pack("3f", *center)
-                                        if center[2] < -1e-6 else None))
+                                        ratio_bytes, struct.pack("3f", cx, cy, cz)
+                                        if cz < -1e-6 else None))
         return out
 
     def draw(self, fbo: moderngl.Framebuffer, lamps: list[_LampDraw], proj: bytes, *,
