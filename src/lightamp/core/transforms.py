@@ -274,19 +274,37 @@ def boxes_in_frustum(corners: ArrayLike, clip_from_world: ArrayLike) -> NDArray[
     Conservative (a box near a frustum corner may be kept), never drops a visible box.
     """
     c = np.asarray(corners, np.float64)
-    m = np.asarray(clip_from_world, np.float64)
     if c.shape[-2:] != (8, 3):
         raise ValueError(f"boxes_in_frustum: corners must be (M, 8, 3), got {c.shape}")
-    # One product for every corner (of every view): the same values as per box and
-    # view, in fewer numpy calls; then coordinates first, corners last (…, 4, M·8).
-    h = c.reshape(-1, 3) @ np.swapaxes(m[..., :3], -1, -2)
-    h = np.add(np.swapaxes(h, -1, -2), m[..., :, 3:], order="C")
-    xyz, w = h[..., :3, :], h[..., 3:, :]
+    return homogeneous_boxes_in_frustum(homogeneous_corners(c), clip_from_world)
+
+
+def homogeneous_corners(corners: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Box corners ``(M, 8, 3)`` as the ``(4, M·8)`` homogeneous columns that
+    :func:`homogeneous_boxes_in_frustum` takes (a renderer keeps them per scene)."""
+    h = np.ones((4, len(corners) * 8))
+    h[:3] = corners.reshape(-1, 3).T
+    return h
+
+
+def homogeneous_boxes_in_frustum(corners: NDArray[np.float64],
+                                 clip_from_world: ArrayLike) -> NDArray[np.bool_]:
+    """:func:`boxes_in_frustum` of :func:`homogeneous_corners` ``(4, M·8)``: every
+    plane of every view in one product, the planes ``−x``, ``−y``, ``−z`` as negated rows
+    (``x < −w`` ⇔ ``−x > w``, exactly), so one comparison tests all six."""
+    m = np.asarray(clip_from_world, np.float64)
+    planes = _PLANES @ m                                         # (…, 7, 4): ±x ±y ±z, w
+    h = (planes.reshape(-1, 4) @ corners).reshape(*planes.shape[:-1], -1)
     # A box's 8 corners' flags are 8 consecutive bytes: all beyond ⇔ as one uint64, 1 in
     # each byte (short reductions are numpy's slowest steps).
-    out = (xyz > w).view(np.uint64) == _EIGHT_TRUE               # (…, 3, M)
-    out |= (xyz < -w).view(np.uint64) == _EIGHT_TRUE
+    out = (h[..., :6, :] > h[..., 6:, :]).view(np.uint64) == _EIGHT_TRUE   # (…, 6, M)
     return ~out.any(axis=-2)
+
+
+#: The rows of a clip matrix that :func:`homogeneous_boxes_in_frustum` tests: x, y, z,
+#: −x, −y, −z and w.
+_PLANES = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [-1, 0, 0, 0], [0, -1, 0, 0],
+                    [0, 0, -1, 0], [0, 0, 0, 1]], np.float64)
 
 
 #: Eight numpy ``True`` bytes read as one little- or big-endian ``uint64``.

@@ -22,7 +22,12 @@ import moderngl
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.transforms import boxes_in_frustum, gl_bytes, gl_bytes_each
+from ..core.transforms import (
+    gl_bytes,
+    gl_bytes_each,
+    homogeneous_boxes_in_frustum,
+    homogeneous_corners,
+)
 from ..core.view import View
 from ..scene.material import Material
 from ..scene.nodes import MeshNode, Node, Scene
@@ -101,6 +106,7 @@ class _SceneDraw:
         self.kinds = np.fromiter((-1 if m.texture is not None else int(any(m.specular))
                                   for m in self.materials), np.intp, len(self.materials))
         self._boxes: NDArray[np.float64] | None = None
+        self._columns: NDArray[np.float64] | None = None
         self._normals: NDArray[np.float64] | None = None
         self._wide: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
         self._surfaces: list[tuple[Any, Any, Any]] | None = None
@@ -138,6 +144,13 @@ class _SceneDraw:
             self._boxes = (np.stack(corners) @ w[:, :3, :3].transpose(0, 2, 1)
                            + w[:, None, :3, 3]) if corners else np.zeros((0, 8, 3))
         return self._boxes
+
+    @property
+    def box_columns(self) -> NDArray[np.float64]:
+        """``(4, M·8)``: :attr:`boxes` as the frustum test's homogeneous columns."""
+        if self._columns is None:
+            self._columns = homogeneous_corners(self.boxes)
+        return self._columns
 
     @property
     def normals(self) -> NDArray[np.float64]:
@@ -816,7 +829,8 @@ class Renderer:
         if not self.frustum_culling:
             every = np.arange(len(work.meshes))
             return [_Eye(stack, k, p, every) for k, p in enumerate(projections)]
-        inside = boxes_in_frustum(work.boxes, projections @ stack.views)
+        inside = homogeneous_boxes_in_frustum(work.draw.box_columns,
+                                              projections @ stack.views)
         return [_Eye(stack, k, p, np.flatnonzero(row))
                 for k, (p, row) in enumerate(zip(projections, inside, strict=True))]
 
