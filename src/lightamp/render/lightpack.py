@@ -269,6 +269,9 @@ class _Packed:
     def __init__(self, table: LightTable, keep: NDArray[np.bool_], key: tuple[Any, ...]
                  ) -> None:
         self.key = key
+        #: The scene's visibility mask (:meth:`~lightamp.scene.Scene.lights_shown`) last
+        #: found to give ``key``.
+        self.shown: NDArray[np.bool_] | None = None
         self.idx = idx = np.flatnonzero(keep)
         self.beam_rows = np.flatnonzero(keep & table.beam).tolist()
         self.arrays: dict[str, NDArray[Any]] = {}
@@ -328,11 +331,17 @@ def pack_lights(scene: Scene) -> FrameLights:
     """
     table = scene.light_table()
     nodes = scene.light_nodes()
-    keep = scene.lights_shown() & table.enabled
-    key = (table.fields, table.geometry_stamp, keep.tobytes())
+    shown = scene.lights_shown()
     packed = _PACKED.get(table)
-    if packed is None or packed.key[0] is not key[0] or packed.key[1:] != key[1:]:
-        packed = _PACKED[table] = _Packed(table, keep, key)
+    # The same fields (so the same ``enabled``), geometry and visibility mask object: the
+    # same lights drawn, without comparing masks.
+    if (packed is None or packed.key[0] is not table.fields
+            or packed.key[1] != table.geometry_stamp or packed.shown is not shown):
+        keep = shown & table.enabled
+        key = (table.fields, table.geometry_stamp, keep.tobytes())
+        if packed is None or packed.key[0] is not key[0] or packed.key[1:] != key[1:]:
+            packed = _PACKED[table] = _Packed(table, keep, key)
+        packed.shown = shown
     idx = packed.idx
     e = table.effective[idx]
     if not (np.minimum.reduce(e, initial=0.0) >= 0.0          # NaN fails too
