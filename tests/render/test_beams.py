@@ -119,3 +119,31 @@ def test_amplified_searchlight_flares_when_looked_into(make_renderer):
     # The same view with standard lighting (effective = base) is clearly darker.
     FrameLoop(scene, loop.head, None, on_frame=draw).step(3 / 60, 1 / 60)
     assert frames[0] > 1.5 * frames[3]
+
+
+def test_beam_uniforms_are_each_views_products(make_renderer):
+    """The cone's model-view and normal matrix and the glow's centre that each view writes
+    are the view times the lamp's matrices (summed in plain floats, so checked here)."""
+    from lightamp.render.lightpack import pack_lights
+
+    renderer = make_renderer(8, 8)
+    scene, lamp = _scene()
+    pack = pack_lights(scene)
+    rng = np.random.default_rng(5)
+    heads = [Head.looking(tuple(rng.normal(size=3)), tuple(rng.normal(size=3)))
+             for _ in range(4)]
+    views = np.array([v.view_matrix() for h in heads for v in V8.views(h)])
+    out = renderer._beam_pass.uniforms(pack, views, beam_strength=0.5, glow_strength=0.5)
+    (node, _), = pack.beams
+    beam = renderer._beam_pass._lamp(node.light, 0.5, 0.5)
+    for view, (draw,) in zip(views, out, strict=True):
+        model_view = np.frombuffer(draw.model_view, np.float32).reshape(4, 4).T
+        normal = np.frombuffer(draw.normal_matrix, np.float32).reshape(3, 3).T
+        np.testing.assert_allclose(model_view, view @ beam.model, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(normal, view[:3, :3] @ beam.normal, rtol=1e-6, atol=1e-6)
+        center = view[:3, :3] @ beam.position + view[:3, 3]
+        if center[2] < -1e-6:
+            np.testing.assert_allclose(np.frombuffer(draw.center, np.float32), center,
+                                       rtol=1e-6, atol=1e-6)
+        else:
+            assert draw.center is None
