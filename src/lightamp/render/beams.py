@@ -110,8 +110,8 @@ class BeamPass:
         lamp of ``pack.beams`` writes into the beam and glow programs: each view's products
         in plain floats (a few numpy calls on 4×4 matrices cost more than a lamp's sums);
         ``views`` are rigid (last row 0 0 0 1)."""
-        out: list[list[_LampDraw]] = [[] for _ in views]
         rows = views.tolist()
+        out: list[list[_LampDraw]] = [[] for _ in rows]
         for node, ratio in pack.beams:
             if ratio <= 0:
                 continue
