@@ -113,3 +113,14 @@ def test_light_at_eye_and_on_axis_are_finite(lights, v):
                 light.position = tuple(where)
         eff = la.presets.helicopter().update(moved, v)
         assert np.all(np.isfinite(eff))
+
+
+@settings(max_examples=int(500 * SCALE), deadline=None)
+@given(vec, st.tuples(*[st.floats(-1e6, 1e6)] * 4).filter(lambda q: max(map(abs, q)) > 1e-6))
+def test_trusted_head_is_the_checked_one_bit_for_bit(p, q):
+    """The integrations' unchecked constructor gives the public ``Head``'s every bit."""
+    checked, trusted = la.Head(p, q), la.Head._trusted(*p, *q)
+    for name in ("position", "orientation", "rotation"):
+        assert getattr(checked, name).tobytes() == getattr(trusted, name).tobytes(), name
+        assert not getattr(trusted, name).flags.writeable
+    assert trusted.gaze is None and trusted._eye_gaze[0] == checked._eye_gaze[0]

@@ -44,19 +44,28 @@ def _floats(value: ArrayLike, n: int, item: str, name: str) -> tuple[float, ...]
     return v
 
 
+def _normalised4(x: float, y: float, z: float, w: float,
+                 min_norm: float) -> tuple[float, float, float, float] | None:
+    """Finite ``(x, y, z, w)`` scaled to unit length (by the largest component first, so
+    any finite magnitude normalises), or ``None`` if its norm is below ``min_norm``."""
+    m = max(abs(x), abs(y), abs(z), abs(w))
+    if m > 0.0:
+        x, y, z, w = x / m, y / m, z / m, w / m
+        norm_w = math.sqrt(x * x + y * y + z * z + w * w)
+        if m * norm_w >= min_norm:
+            return (x / norm_w, y / norm_w, z / norm_w, w / norm_w)
+    return None
+
+
 def _unit(value: ArrayLike, n: int, item: str, name: str, what: str,
           min_norm: float) -> tuple[float, ...]:
     """:func:`~lightamp.core.checks.unit_vector` in plain floats: scaled by the largest
     component first, so any finite magnitude normalises; its errors."""
     v = _floats(value, n, item, name)
     if n == 4:                                    # written out: a head is built every frame
-        x, y, z, w = v
-        m = max(abs(x), abs(y), abs(z), abs(w))
-        if m > 0.0:
-            x, y, z, w = x / m, y / m, z / m, w / m
-            norm_w = math.sqrt(x * x + y * y + z * z + w * w)
-            if m * norm_w >= min_norm:
-                return (x / norm_w, y / norm_w, z / norm_w, w / norm_w)
+        q = _normalised4(*v, min_norm)
+        if q is not None:
+            return q
     elif n == 3:
         x, y, z = v
         m = max(abs(x), abs(y), abs(z))
@@ -139,9 +148,30 @@ class Head:
     rotation: Array = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        set_ = object.__setattr__
         position = _floats(self.position, 3, "head", "position")
         x, y, z, w = _unit_quaternion(self.orientation, "head", "orientation")
+        self._fill(position, x, y, z, w)
+
+    @classmethod
+    def _trusted(cls, px: float, py: float, pz: float, qx: float, qy: float, qz: float,
+                 qw: float) -> Head:
+        """The head ``Head((px, py, pz), (qx, qy, qz, qw))`` without its input checks, bit
+        for bit, for callers that read the floats from an engine and checked them
+        (integrations): all seven finite Python floats. A quaternion too short to
+        normalise goes through the checks (their error)."""
+        q = _normalised4(qx, qy, qz, qw, 1e-9)
+        if q is None:
+            return cls((px, py, pz), (qx, qy, qz, qw))
+        head = object.__new__(cls)
+        object.__setattr__(head, "gaze", None)
+        head._fill((px, py, pz), *q)
+        return head
+
+    def _fill(self, position: tuple[float, ...], x: float, y: float, z: float,
+              w: float) -> None:
+        """Set the arrays from a checked position and unit quaternion (and ``self.gaze``,
+        ``None`` or still to check)."""
+        set_ = object.__setattr__
         rows = _rotation(x, y, z, w)
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rows
         gaze = (-r02, -r12, -r22)                            # the forward axis

@@ -324,7 +324,10 @@ class PandaAmplification(EngineAttachment):
                 # of the camera's +Y-forward, +Z-up frame is the head's, axes converted
                 px, py, pz = state.getPos()
                 r, i, j, k = state.getQuat()
-                head = Head((px, pz, -py), (i, k, -j, r), g)
+                if g is None and math.isfinite(px + py + pz + r + i + j + k):
+                    head = Head._trusted(px, pz, -py, i, k, -j, r)   # all finite: checked
+                else:
+                    head = Head((px, pz, -py), (i, k, -j, r), g)
             else:                                   # sheared, mirrored or another lens axis
                 mat = state.getMat()
                 px, py, pz = mat.getRow3(3)

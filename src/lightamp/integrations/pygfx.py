@@ -227,7 +227,10 @@ class PygfxAmplification(EngineAttachment):
         if not (abs(x * x + y * y + z * z + w * w - 1.0) <= 1e-12
                 and sx > 0 and sy > 0 and sz > 0):
             return None                              # (NaN too: the matrix path says it)
-        return Head(local.position.tolist(), (x, y, z, w), gaze)
+        px, py, pz = local.position.tolist()
+        if gaze is None and math.isfinite(px + py + pz):   # the quaternion: finite above
+            return Head._trusted(px, py, pz, x, y, z, w)
+        return Head((px, py, pz), (x, y, z, w), gaze)
 
     def _read_geometry(self) -> bool:
         """World positions and directions, computed only where they changed (see
