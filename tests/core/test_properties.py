@@ -120,6 +120,11 @@ def test_light_at_eye_and_on_axis_are_finite(lights, v):
 def test_trusted_head_is_the_checked_one_bit_for_bit(p, q):
     """The integrations' unchecked constructor gives the public ``Head``'s every bit."""
     checked, trusted = la.Head(p, q), la.Head._trusted(*p, *q)
+    assert trusted._eye_gaze[0] == checked._eye_gaze[0]      # before its arrays are made
+    lights = [la.PointLight(position=(0.0, 0.0, -3.0)), la.SpotLight(
+        position=(1.0, 0.0, -5.0), direction=(0.0, 0.0, 1.0), cutoff=30.0)]
+    assert (la.Amplifier().update(lights, trusted).tobytes()
+            == la.Amplifier().update(lights, checked).tobytes())
     for name in ("position", "orientation", "rotation"):
         assert getattr(checked, name).tobytes() == getattr(trusted, name).tobytes(), name
         assert not getattr(trusted, name).flags.writeable

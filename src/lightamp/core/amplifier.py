@@ -144,9 +144,13 @@ class Amplifier:
         (or clears the field its kind ignores, and the pass runs again).
         """
         # _head_floats' fast path, inline (a call costs microseconds with cold caches)
-        cached = head.__dict__.get("_eye_gaze") if type(head) is Head else None
-        if (cached is not None and cached[1] is head.position and cached[2] is head.rotation
-                and cached[3] is head.gaze):
+        d = head.__dict__ if type(head) is Head else None
+        cached = None if d is None else d.get("_eye_gaze")
+        if cached is not None and (
+                (cached[1] is None and "position" not in d and "rotation" not in d
+                 and d["gaze"] is None)             # Head._trusted's, arrays not made yet
+                or (cached[1] is head.position and cached[2] is head.rotation
+                    and cached[3] is head.gaze)):
             eye, gaze = cached[0]
         else:
             eye, gaze = _head_floats(head)
@@ -224,9 +228,13 @@ class Amplifier:
 def _head_floats(head: Head) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """The head's position and gaze direction as plain floats (a :class:`Head` has them
     checked; another object with ``position`` and ``gaze_direction`` is checked here)."""
-    cached = getattr(head, "_eye_gaze", None) if type(head) is Head else None
-    if (cached is not None and cached[1] is head.position and cached[2] is head.rotation
-            and cached[3] is head.gaze):
+    d = head.__dict__ if type(head) is Head else None
+    cached = None if d is None else d.get("_eye_gaze")
+    if cached is not None and (
+            (cached[1] is None and "position" not in d and "rotation" not in d
+             and d["gaze"] is None)                 # Head._trusted's, arrays not made yet
+            or (cached[1] is head.position and cached[2] is head.rotation
+                and cached[3] is head.gaze)):
         return cached[0]
     eye, gaze = _head_arrays(head)
     return tuple(eye.tolist()), tuple(gaze.tolist())

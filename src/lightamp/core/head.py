@@ -162,10 +162,25 @@ class Head:
         q = _normalised4(qx, qy, qz, qw, 1e-9)
         if q is None:
             return cls((px, py, pz), (qx, qy, qz, qw))
+        x, y, z, w = q
         head = object.__new__(cls)
-        object.__setattr__(head, "gaze", None)
-        head._fill((px, py, pz), *q)
+        d = head.__dict__
+        d["gaze"] = None
+        # the arrays are made when first read (__getattr__): the amplifier reads only the
+        # floats; the forward axis is _rotation's third column, negated, the same operations
+        d["_lazy"] = ((px, py, pz), q)
+        d["_eye_gaze"] = (((px, py, pz), (-(2 * (x * z + w * y)), -(2 * (y * z - w * x)),
+                                          -(1 - 2 * (x * x + y * y)))), None, None, None)
         return head
+
+    def __getattr__(self, name: str) -> Array:
+        """A trusted head's arrays, made on first read (see :meth:`_trusted`)."""
+        lazy = self.__dict__.get("_lazy")
+        if lazy is None or name not in ("position", "orientation", "rotation"):
+            raise AttributeError(f"'{type(self).__name__}' object has no attribute '{name}'")
+        del self.__dict__["_lazy"]
+        self._fill(lazy[0], *lazy[1])
+        return self.__dict__[name]
 
     def _fill(self, position: tuple[float, ...], x: float, y: float, z: float,
               w: float) -> None:
