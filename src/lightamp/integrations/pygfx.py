@@ -400,6 +400,8 @@ class _WorldPoints:
     def _place(self, idx: NDArray[np.intp]) -> None:
         at = idx.tolist()
         k = len(at)
+        # the usual case, a parent's children found in a row: a slice, not a gather
+        sel: Any = slice(at[0], at[-1] + 1) if at[-1] - at[0] + 1 == k else idx
         pick = operator.itemgetter(*at) if k > 1 else (lambda seq: (seq[at[0]],))
         parents = list(map(_PARENT, pick(self.worlds)))
         if parents != list(pick(self.parents)):      # new, or given another parent
@@ -413,20 +415,24 @@ class _WorldPoints:
                 self.slot_stamps[j] = parent.last_modified
                 self.matrices[j] = parent.matrix
         local_stamp = np.fromiter(map(_LAST_MODIFIED, pick(self.locals)), np.int64, k)
-        own = local_stamp != self.local_stamp[idx]
+        own = local_stamp != self.local_stamp[sel]
         if own.any():                                # moved themselves: local positions
             sub = idx[own]
             self.local_stamp[sub] = local_stamp[own]
             self.local[sub, :3] = np.array(list(map(
                 _POSITION, operator.itemgetter(*sub.tolist())(self.locals)
                 if sub.size > 1 else (self.locals[int(sub[0])],)))).reshape(-1, 3)
-        slots = self.slot[idx]
+        slots = self.slot[sel]
         first = int(slots[0])
         if (slots == first).all():                   # one parent (as usual): one product
-            self.position[idx] = self.local[idx] @ self.matrices[first, :3].T
+            m = self.matrices[first, :3].T
+            if type(sel) is slice:
+                np.matmul(self.local[sel], m, out=self.position[sel])
+            else:
+                self.position[sel] = self.local[sel] @ m
         else:
-            self.position[idx] = np.einsum("kij,kj->ki", self.matrices[slots, :3],
-                                           self.local[idx])
+            self.position[sel] = np.einsum("kij,kj->ki", self.matrices[slots, :3],
+                                           self.local[sel])
 
     def _slot(self, parent: Any) -> int:
         j = self.slot_of.get(id(parent))
