@@ -129,3 +129,4 @@ def test_trusted_head_is_the_checked_one_bit_for_bit(p, q):
         assert getattr(checked, name).tobytes() == getattr(trusted, name).tobytes(), name
         assert not getattr(trusted, name).flags.writeable
     assert trusted.gaze is None and trusted._eye_gaze[0] == checked._eye_gaze[0]
+    assert trusted.position is trusted.position and trusted.rotation is trusted._eye_gaze[2]

@@ -178,8 +178,7 @@ class Head:
         lazy = self.__dict__.get("_lazy")
         if lazy is None or name not in ("position", "orientation", "rotation"):
             raise AttributeError(f"'{type(self).__name__}' object has no attribute '{name}'")
-        del self.__dict__["_lazy"]
-        self._fill(lazy[0], *lazy[1])
+        self._fill(lazy[0], *lazy[1])                 # (kept: a second thread may fill too)
         return self.__dict__[name]
 
     def _fill(self, position: tuple[float, ...], x: float, y: float, z: float,
