@@ -143,17 +143,7 @@ class Amplifier:
         comes out negative or non-finite, :meth:`AmplifierLights.validate` names the light
         (or clears the field its kind ignores, and the pass runs again).
         """
-        # _head_floats' fast path, inline (a call costs microseconds with cold caches)
-        d = head.__dict__ if type(head) is Head else None
-        cached = None if d is None else d.get("_eye_gaze")
-        if cached is not None and (
-                (cached[1] is None and "position" not in d and "rotation" not in d
-                 and d["gaze"] is None)             # Head._trusted's, arrays not made yet
-                or (cached[1] is head.position and cached[2] is head.rotation
-                    and cached[3] is head.gaze)):
-            eye, gaze = cached[0]
-        else:
-            eye, gaze = _head_floats(head)
+        eye, gaze = _head_floats(head)
         geometry, base, lit_base, own_d, own_a, idx, d_max, inv_span = ls._amplifier_inputs()
         gain = self.rule == "gain"
         if gain:
