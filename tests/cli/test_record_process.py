@@ -15,6 +15,12 @@ import pytest
 from lightamp.tracking import read_trace
 
 
+def ctrl_c_default():
+    """In the child before it runs: SIGINT as a terminal's Ctrl-C has it (a test runner
+    started in the background hands its children SIGINT ignored, and Python keeps that)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def wait_for_trace_start(proc, seconds=60.0):
     """Wait until the recording loop runs (its progress bar is on stderr)."""
     deadline = time.monotonic() + seconds
@@ -32,7 +38,8 @@ def test_an_interrupted_recording_is_saved_at_once(tmp_path, sig):
     out = tmp_path / "head.csv"
     proc = subprocess.Popen([sys.executable, "-m", "lightamp.cli", "record", str(out),
                              "--source", "look-around", "--duration", "3600", "--rate", "60"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=ctrl_c_default)
     wait_for_trace_start(proc)
     started = time.monotonic()
     time.sleep(1.0)

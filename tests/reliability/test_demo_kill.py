@@ -26,9 +26,16 @@ TINY = ["--set", "display.width=32", "--set", "display.height=24", "--set",
 FRAMES = 2
 
 
+def ctrl_c_default():
+    """In the child before it runs: SIGINT as a terminal's Ctrl-C has it (a test runner
+    started in the background hands its children SIGINT ignored, and Python keeps that)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def demo(out):
     return subprocess.Popen([sys.executable, "-m", "lightamp.cli", "demo", "--out", str(out),
-                             *TINY], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                             *TINY], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=ctrl_c_default)
 
 
 def fingerprint(out):
