@@ -33,7 +33,7 @@ def test_place_refuses_a_zero_or_non_finite_light():
                    np.zeros((7, 2)))
 
 
-def test_colours_and_intensities_write_only_what_changed():
+def test_colours_write_only_what_changed():
     base_rgb = np.array([[0.2, 0.4, 0.6], [0.1, 0.1, 0.1], [1.0, 0.5, 0.0]])
     factor = np.array([1.5, 2.0, 1.0])
     written = np.array([1.5, np.nan, 3.0])              # light 0 unchanged, 1 unknown
@@ -44,9 +44,27 @@ def test_colours_and_intensities_write_only_what_changed():
     assert np.array_equal(rgba[1:, :3], (base_rgb[:, 1:] * factor[1:]).T.astype(np.float32))
     assert np.all(rgba[0] == 0) and np.all(rgba[:, 3] == 0)
 
-    base = np.array([0.3, 0.5, 0.7])
-    value, values = np.zeros(3), np.zeros(3)
-    written = np.array([np.nan, 1.0, 1.0])              # light 2 unchanged
-    assert k.intensities(base, factor, written, value, changed, values) == 2
+
+
+def test_record_intensities_write_changed_lights_and_see_the_apps_own_writes():
+    """Through each record's address: only lights whose factor changed are written (the
+    float32 of base × factor, as pygfx's setter stores it); a record the app wrote to is
+    reported, negated, and nothing is written that frame."""
+    records = np.zeros(3, dtype=[("color", "4f4"), ("intensity", "f4")])
+    records["intensity"] = (0.3, 0.5, 0.7)
+    address = records.ctypes.data + records.dtype.fields["intensity"][1] + \
+        np.arange(3, dtype=np.intp) * records.dtype.itemsize
+    base, factor = np.array([0.3, 0.5, 0.7]), np.array([1.5, 2.0, 1.0])
+    written = records["intensity"].copy()
+    written_factor = np.array([np.nan, 1.0, 1.0])       # light 2 unchanged
+    changed = np.zeros(3, np.intp)
+    assert k.record_intensities(address, base, factor, written_factor, written, changed) == 2
     assert changed[:2].tolist() == [0, 1]
-    assert values[:2].tolist() == [0.3 * 1.5, 0.5 * 2.0] and value[2] == 0.0
+    expect = np.array([0.3 * 1.5, 0.5 * 2.0, 0.7], np.float32)
+    assert np.array_equal(records["intensity"], expect) and np.array_equal(written, expect)
+    assert np.array_equal(written_factor, factor) and not records["color"].any()
+    records["intensity"][2] = 9.0                       # the app's own write
+    factor[0] = 3.0
+    assert k.record_intensities(address, base, factor, written_factor, written, changed) == -1
+    assert changed[0] == 2 and records["intensity"][0] == expect[0]   # nothing written
+

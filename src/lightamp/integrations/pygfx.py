@@ -42,9 +42,7 @@ import logging
 import math
 import operator
 import time
-from collections import deque
 from collections.abc import Callable, Mapping
-from itertools import repeat
 from typing import Any
 
 import numpy as np
@@ -60,7 +58,6 @@ from .engine_lights import EngineAttachment, EngineLights, LightGains
 __all__ = ["LightGains", "PygfxAmplification", "attach", "beam", "place_beam"]
 
 _LAST_MODIFIED = operator.attrgetter("last_modified")
-_INTENSITY = operator.attrgetter("intensity")
 log = logging.getLogger("lightamp.integrations.pygfx")
 Array = NDArray[np.float64]
 
@@ -97,8 +94,9 @@ class PygfxAmplification(EngineAttachment):
         self.lights_found: list[gfx.Light] = []
         self._known: dict[int, tuple[gfx.Light, float]] = {}   # id → (light, base)
         self._written = np.zeros(0)
-        self._every: list[gfx.Light] = []          # every light found, refused ones too
-        self._value_refused = False                # one refused for its values (may change)
+        self._value_refused: list[gfx.Light] = []   # refused for values (may change)
+        self._node_worlds: list[Any] = []            # the scene's objects' world transforms
+        self._node_children: list[list[Any]] = []    # and copies of their children lists
         self._beams: list[tuple[gfx.Mesh, gfx.Light, NDArray[np.float32]]] = []
         self._last_time: float | None = None
         self._head: Head | None = None
@@ -115,19 +113,21 @@ class PygfxAmplification(EngineAttachment):
     # --- finding lights --------------------------------------------------------------
     def refresh(self, *, force: bool = True) -> None:
         """Find the scene's lights again (added, removed, changed by the app). The periodic
-        rescan (``force=False``) keeps everything when the same lights are found with the
-        intensities last written and none was refused for its values; ``force`` re-reads
-        all."""
-        every = [obj for obj in self.scene.iter() if isinstance(obj, gfx.Light)]
-        # pygfx keeps intensities as float32: compare with what was written, so rounded
-        written = self._written.astype(np.float32).tolist()
-        if (not force and every == self._every and not self._value_refused
-                and list(map(_INTENSITY, self.lights_found)) == written):
+        rescan (``force=False``) keeps everything when no object in the scene has gained or
+        lost a child since the last full scan (every object's ``world.children``, compared
+        with a copy: no walk of the scene), every light keeps its uniform record, and no
+        light refused for its values has had them fixed; ``force`` re-reads all."""
+        if not force and self._unchanged():
             self._since_scan = 0                    # the same lights, as they were
             return
-        last = {id(light): w for light, w in zip(self.lights_found, written, strict=True)}
+        nodes = list(self.scene.iter())
+        every = [obj for obj in nodes if isinstance(obj, gfx.Light)]
+        self._node_worlds = [obj.world for obj in nodes]
+        self._node_children = [list(w.children) for w in self._node_worlds]
+        last = {id(light): w for light, w in
+                zip(self.lights_found, self._written.tolist(), strict=True)}
         found, kinds, names, bases = [], [], [], []
-        self._every, self._value_refused = every, False
+        self._value_refused = []
         for obj in every:
             name = obj.name or f"{type(obj).__name__}#{obj.id}"
             kind = _KINDS.get(type(obj))
@@ -140,14 +140,12 @@ class PygfxAmplification(EngineAttachment):
             if id(obj) in last and intensity != last[id(obj)]:
                 self._known.pop(id(obj), None)      # the app set it: the new base
             base = self._known.get(id(obj), (obj, intensity))[1]
-            rgb = obj.color.rgb
-            if not (math.isfinite(base) and base >= 0):
-                self._refuse(name, f"intensity must be finite and ≥ 0, got {base}")
-                self._value_refused = True
-                continue
-            if not all(math.isfinite(c) and c >= 0 for c in rgb):
-                self._refuse(name, f"colour must be finite and ≥ 0, got {rgb}")
-                self._value_refused = True
+            why = _values_refused(obj, base)
+            if why is None and _intensity_address(obj) is None:
+                why = "its uniform record's intensity is not a native float32"
+            if why is not None:
+                self._refuse(name, why)
+                self._value_refused.append(obj)
                 continue
             self._known[id(obj)] = (obj, base)
             self.refused.pop(name, None)
@@ -157,14 +155,17 @@ class PygfxAmplification(EngineAttachment):
             bases.append(base)
         self.lights_found = found
         self._base = np.array(bases, np.float64)
-        #: each light's intensity as last written (its base × the factor it was written
-        #: with; NaN: unknown, e.g. after a refresh, so the next update writes every light)
-        self._written = np.array([light.intensity for light in found], np.float64)
+        #: each light's intensity as its record holds it after our last write (float32;
+        #: the app's own write differs), the factor it was written with (NaN: unknown,
+        #: e.g. after a refresh, so the next update writes every light), and where in
+        #: pygfx's uniform record it lives (see :func:`_intensity_address`)
+        self._written = np.array([light.intensity for light in found], np.float32)
         self._written_factor = np.full(len(found), np.nan)
-        self._changed = np.zeros(len(found), np.intp)     # work: the lights to write
-        self._values = np.zeros(len(found))
-        self._views = [_intensity_cell(light) for light in found]
+        self._changed = np.zeros(len(found), np.intp)     # work: the lights written
         self._buffers = [light.uniform_buffer for light in found]
+        self._records = [buffer.data for buffer in self._buffers]   # (kept alive)
+        self._address = np.array([_intensity_address(light) for light in found],
+                                 np.intp).reshape(-1)
         self._oriented = [i for i, k in enumerate(kinds) if k != "point"]
         self._targets = [found[i].target for i in self._oriented]
         self._oriented_at = np.array(self._oriented, np.intp).reshape(-1)
@@ -179,6 +180,17 @@ class PygfxAmplification(EngineAttachment):
         self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
         self.factor = np.ones(n)
         self._since_scan = 0
+
+    def _unchanged(self) -> bool:
+        """Whether the last full scan still holds: no object gained or lost a child, every
+        light keeps its uniform record, and no light refused for its values is usable."""
+        if list(map(_CHILDREN, self._node_worlds)) != self._node_children:
+            return False
+        if (any(map(operator.is_not, map(_BUFFER, self.lights_found), self._buffers))
+                or any(map(operator.is_not, map(_DATA, self._buffers), self._records))):
+            return False
+        return not any(_values_refused(obj, obj.intensity) is None
+                       for obj in self._value_refused)
 
     # --- each frame ------------------------------------------------------------------
     def _before_render(self, event: Any) -> None:
@@ -276,25 +288,24 @@ class PygfxAmplification(EngineAttachment):
         self._since_scan += 1
         if self._since_scan >= self.rescan_frames:
             self.refresh(force=False)
+        return self._frame(dt)
+
+    def _frame(self, dt: float) -> NDArray[np.float64]:
+        """:meth:`update` after the rescan: read, amplify, write."""
         if self._read_geometry():                    # else the set already holds them
             self.lights.place(self._position, self._direction)
         factor = self._amplify(dt)
         if factor is None:
             return self.factor
-        k = engine_kernels.intensities(self._base, factor, self._written_factor,
-                                       self._written, self._changed, self._values)
-        if k:
-            values = self._values[:k].tolist()
-            if k == len(self._views):
-                views, buffers = self._views, self._buffers
-            else:
-                pick = operator.itemgetter(*self._changed[:k].tolist())
-                views, buffers = pick(self._views), pick(self._buffers)
-                if k == 1:
-                    views, buffers = (views,), (buffers,)
-            # as the intensity setter does, mapped: no Python frame per light
-            deque(map(operator.setitem, views, repeat(0), values), maxlen=0)
-            deque(map(gfx.Buffer.update_full, buffers), maxlen=0)
+        k = engine_kernels.record_intensities(self._address, self._base, factor,
+                                              self._written_factor, self._written,
+                                              self._changed)
+        if k < 0:                                   # the app set some: its new bases
+            if not self._take_app_intensities(self._changed[:-k].tolist()):
+                return self._frame(dt)              # (refreshed: this frame for the new set)
+            engine_kernels.record_intensities(self._address, self._base, factor,
+                                              self._written_factor, self._written,
+                                              self._changed)
         self.factor = factor
         self.frames += 1
         if self._beams:
@@ -305,6 +316,22 @@ class PygfxAmplification(EngineAttachment):
                 if i is not None:
                     place_beam(mesh, self._position[i], self._direction[i])
         return factor
+
+    def _take_app_intensities(self, lights: list[int]) -> bool:
+        """The app set these lights' intensities while attached: each value is the
+        light's new base (written again at this update), or refuses it: then a full
+        refresh, and ``False``."""
+        for i in lights:
+            light = self.lights_found[i]
+            value = light.intensity
+            if _values_refused(light, value) is not None:
+                self.refresh()
+                return False
+            self._known[id(light)] = (light, value)
+            self._base[i] = value
+            self._written[i] = value
+            self._written_factor[i] = math.nan
+        return True
 
     # --- beams and detaching -----------------------------------------------------------
     def add_beam(self, light: gfx.SpotLight, *, length: float = 30.0,
@@ -338,17 +365,39 @@ class PygfxAmplification(EngineAttachment):
         self.attached = False
 
 
-def _intensity_cell(light: gfx.Light) -> Any:
-    """The light's uniform ``intensity`` field as a one-item float32 memoryview of pygfx's
-    own record (``cell[0] = value`` is what the ``intensity`` setter writes, without a
-    numpy call); a 1-item numpy view where the field is not a native float32."""
+def _values_refused(light: gfx.Light, intensity: float) -> str | None:
+    """Why a light's ``intensity`` (its base) or colour is refused, or ``None``."""
+    if not (math.isfinite(intensity) and intensity >= 0):
+        return f"intensity must be finite and ≥ 0, got {intensity}"
+    rgb = light.color.rgb
+    if not all(math.isfinite(c) and c >= 0 for c in rgb):
+        return f"colour must be finite and ≥ 0, got {rgb}"
+    return None
+
+
+def _intensity_address(light: gfx.Light) -> int | None:
+    """The memory address of the light's ``intensity`` field in pygfx's uniform record
+    (a native float32), or ``None`` where it is not one.
+
+    pygfx reads a light's intensity from this record's data when it draws (it copies each
+    light's record into the renderer's light buffer; the light's own buffer is never
+    uploaded, so the ``intensity`` setter's ``update_full`` marks nothing that is read).
+    The integration writes ``base × effective`` there in one compiled pass, and reads it
+    back each frame to see the app's own writes; it keeps the record alive and checks at
+    each rescan that the light still has it."""
     data = light.uniform_buffer.data
-    dtype, offset = data.dtype.fields["intensity"][:2]
-    if dtype == np.dtype(np.float32) and dtype.isnative and data.flags.c_contiguous:
-        return memoryview(data.reshape(1).view(np.uint8))[offset:offset + 4].cast("f")
-    return data["intensity"].reshape(1)
+    if not isinstance(data, np.ndarray) or data.dtype.fields is None:
+        return None
+    field = data.dtype.fields.get("intensity")
+    if field is None or field[0] != np.dtype(np.float32) or not field[0].isnative:
+        return None
+    address = data.ctypes.data + field[1]
+    return address if address % 4 == 0 else None
 
 
+_CHILDREN = operator.attrgetter("children")
+_BUFFER = operator.attrgetter("uniform_buffer")
+_DATA = operator.attrgetter("data")
 _PARENT = operator.attrgetter("parent")
 _POSITION = operator.attrgetter("position")
 
