@@ -52,7 +52,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..core.amplifier import Amplifier
 from ..core.head import Head
-from . import engine_kernels
+from . import engine_kernels, pygfx_kernels
 from .engine_lights import EngineAttachment, EngineLights, LightGains
 
 __all__ = ["LightGains", "PygfxAmplification", "attach", "beam", "place_beam"]
@@ -167,16 +167,13 @@ class PygfxAmplification(EngineAttachment):
         self._address = np.array([_intensity_address(light) for light in found],
                                  np.intp).reshape(-1)
         self._oriented = [i for i, k in enumerate(kinds) if k != "point"]
-        self._targets = [found[i].target for i in self._oriented]
-        self._oriented_at = np.array(self._oriented, np.intp).reshape(-1)
-        self._points = _WorldPoints(found)
-        self._aims = _WorldPoints(self._targets)
-        self._on_camera = [j for j, i in enumerate(self._oriented)
-                           if isinstance(found[i].parent, gfx.Camera)]
+        self._on_camera = [i for i in self._oriented if isinstance(found[i].parent, gfx.Camera)]
+        aimed = [i for i in self._oriented if i not in self._on_camera]
         n = len(found)
-        self._position = self._points.position
-        self._direction = np.zeros((n, 3))
-        self._direction_work = np.zeros((len(self._oriented), 3))
+        self._points = _WorldPoints(found + [found[i].target for i in aimed], aimed,
+                                    list(range(n, n + len(aimed))), n)
+        self._position = self._points.position[:n]
+        self._direction = self._points.direction
         self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
         self.factor = np.ones(n)
         self._since_scan = 0
@@ -247,35 +244,11 @@ class PygfxAmplification(EngineAttachment):
     def _read_geometry(self) -> bool:
         """World positions and directions, computed only where they changed (see
         :class:`_WorldPoints`); whether any did."""
-        moved = self._points.update()
-        aims = self._aims.update() if self._oriented else None
-        if moved is None and aims is None:
+        if not self._points.update():
             return False                             # (a light on a camera moves with it)
-        if moved is not None:
-            self._position = self._points.position
-        if not self._oriented:
-            return True
-        again = aims if aims is not None else np.zeros(len(self._oriented), bool)
-        if moved is not None:
-            again = again | moved[self._oriented]
-        again[self._on_camera] = False
-        js = np.flatnonzero(again)
-        if js.size:
-            lights = self._oriented_at[js]
-            np.subtract(self._aims.position[js], self._position[lights],
-                        out=self._direction_work[:js.size])
-            self._direction[lights] = self._direction_work[:js.size]
-        for j in self._on_camera:                    # pygfx: follows the camera's view
-            i = self._oriented[j]
-            self._direction[i] = self._aim_point(j) - self._position[i]
+        for i in self._on_camera:                    # pygfx: follows the camera's view
+            self._direction[i] = -self.lights_found[i].parent.world.matrix[:3, 2]
         return True
-
-    def _aim_point(self, j: int) -> Array:
-        light = self.lights_found[self._oriented[j]]
-        if isinstance(light.parent, gfx.Camera):    # pygfx: follows the camera's view
-            m = light.parent.world.matrix
-            return self._position[self._oriented[j]] - m[:3, 2]
-        return self._targets[j].world.matrix[:3, 3]
 
     def update(self, dt: float | None = None) -> NDArray[np.float64]:
         """Read the lights and camera, amplify once, write the intensities (the
@@ -398,90 +371,120 @@ def _intensity_address(light: gfx.Light) -> int | None:
 _CHILDREN = operator.attrgetter("children")
 _BUFFER = operator.attrgetter("uniform_buffer")
 _DATA = operator.attrgetter("data")
-_PARENT = operator.attrgetter("parent")
 _POSITION = operator.attrgetter("position")
+_NO_POINTS = np.zeros((0, 3))
 
 
 class _WorldPoints:
-    """The world positions of some pygfx objects, kept up to date at the cost of a stamp
+    """The world positions of some pygfx objects (the lights, then their targets) and the
+    lights' directions toward their targets, kept up to date at the cost of one stamp
     read per object while nothing moves.
 
-    An object whose world ``last_modified`` moved (pygfx pushes a change down to every
-    descendant's world stamp) gets its world position as its parent's world matrix times
-    its local position, which is kept and read again only where the object's own local
-    stamp moved: objects carried by a moving parent cost one matrix of the parent and one
-    batched product, not a world matrix each (pygfx makes those in Python). An object given
-    another parent is seen by its world's parent (compared per moved object).
+    An object's world moves when its own local transform does, when its parent's world
+    does (pygfx pushes every change down to the descendants' world stamps, so a parent's
+    stamp covers all its ancestors), or when it is given another parent (pygfx's ``add`` /
+    ``remove``, which change the old parent's ``world.children``). So each update reads
+    each object's *local* stamp, and each parent's world stamp and children list (compared
+    with a copy: pointers only); an object without a parent has its world stamp read
+    instead (being given one moves it). A moved object's world position is its parent's
+    world matrix (made here from the parent's components, cached by its world stamp)
+    times its local position, read again only where the object's own stamp moved: objects
+    carried by a moving parent cost one matrix of the parent and a compiled pass, not a
+    world matrix each (pygfx makes those in Python; its renderer makes them when it draws).
     """
 
-    def __init__(self, objects: list[gfx.WorldObject]) -> None:
+    def __init__(self, objects: list[gfx.WorldObject], light_at: list[int],
+                 target_at: list[int], lights: int) -> None:
         n = len(objects)
         self.worlds = [o.world for o in objects]     # kept: pygfx never swaps them
         self.locals = [o.local for o in objects]
-        self.stamps: list[int] | None = None         # as a list: "nothing moved" in one test
-        self.stamp = np.full(n, -1, np.int64)
-        self.local_stamp = np.full(n, -1, np.int64)
         self.local = np.zeros((n, 4))                # local positions, homogeneous
         self.local[:, 3] = 1.0
         self.position = np.zeros((n, 3))
-        #: each object's parent world transform (``None``: none, the identity) and its
-        #: slot in ``matrices`` (slot 0: the identity)
+        self.direction = np.zeros((lights, 3))       # target − light (unnormalised)
+        self.light_at = np.array(light_at, np.intp).reshape(-1)
+        self.target_at = np.array(target_at, np.intp).reshape(-1)
+        #: per object: its parent's world transform (``None``: none) and its slot in
+        #: ``matrices`` (slot 0: the identity, no parent), the transform whose stamp is
+        #: read (its local one; its world one without a parent), the stamps last read
+        #: (a list: "nothing moved" in one compare) and as the kernel saw them
         self.parents: list[Any] = [None] * n
         self.slot = np.zeros(n, np.intp)
+        self.readers: list[Any] = list(self.worlds)
+        self.stamps: list[int] = [-1] * n
+        self.seen = np.full(n, -1, np.int64)
+        #: per slot: the parent's world transform, its stamp, a copy of its children
+        #: list, whether it moved / must have its children's parents read (work flags)
         self.slot_of: dict[int, int] = {}
         self.slot_parents: list[Any] = [None]
         self.slot_stamps: list[int | None] = [None]
+        self.slot_children: list[list[Any] | None] = [None]
+        self.slot_moved = np.zeros(1, bool)
+        self.slot_check = np.ones(1, bool)           # slot 0: objects whose stamp moved
         self.matrices = np.eye(4)[None].copy()
+        self._cache: dict[int, tuple[Any, int, Array]] = {}   # world matrices by stamp
+        self._moved, self._own, self._check = (np.zeros(n, np.intp) for _ in range(3))
+        self._regroup(np.arange(n))
+        self.stamps = [-1] * n                       # the first update places every one
+        self.seen[:] = -1
 
-    def update(self) -> NDArray[np.bool_] | None:
-        """Recompute the positions that moved; which did (``None``: none)."""
-        stamps = list(map(_LAST_MODIFIED, self.worlds))
-        if stamps == self.stamps:
-            return None
-        stamp = np.array(stamps, np.int64).reshape(-1)
-        moved = stamp != self.stamp
-        self.stamps, self.stamp = stamps, stamp
-        idx = np.flatnonzero(moved)
-        if idx.size:
-            self._place(idx)
-        return moved
+    def update(self) -> bool:
+        """Recompute what moved; whether anything did."""
+        stamps = list(map(_LAST_MODIFIED, self.readers))
+        parents = self.slot_parents
+        moved_slots = [j for j in range(1, len(parents))
+                       if parents[j].last_modified != self.slot_stamps[j]]
+        regrouped = [j for j in range(1, len(parents))
+                     if parents[j].children != self.slot_children[j]]
+        same = stamps == self.stamps
+        if same and not moved_slots and not regrouped:
+            return False
+        if not same:
+            self.stamps = stamps
+        stamp = self.seen if same else np.array(stamps, np.int64).reshape(-1)
+        for j in moved_slots:
+            self.slot_stamps[j] = parents[j].last_modified
+            self.matrices[j] = self._world_matrix(parents[j])
+            self.slot_moved[j] = True
+        for j in regrouped:
+            self.slot_check[j] = True
+        km, ko, kc = pygfx_kernels.moved(stamp, self.seen, self.slot, self.slot_moved,
+                                         self.slot_check, self._moved, self._own,
+                                         self._check)
+        for j in moved_slots:
+            self.slot_moved[j] = False
+        for j in regrouped:
+            self.slot_check[j] = False
+            self.slot_children[j] = list(parents[j].children)
+        if kc and self._regroup(self._check[:kc]):   # given other parents: all again
+            km = ko = len(self.worlds)
+            self._moved[:] = self._own[:] = np.arange(km)
+        fresh = _NO_POINTS
+        if ko:
+            at = self._own[:ko].tolist()
+            pick = operator.itemgetter(*at) if ko > 1 else (lambda seq: (seq[at[0]],))
+            fresh = np.array(list(map(_POSITION, pick(self.locals))), np.float64
+                             ).reshape(ko, 3)
+        pygfx_kernels.carry(self.position, self.local, fresh, self._own, ko, self.matrices,
+                            self.slot, self._moved, km, self.light_at, self.target_at,
+                            self.direction)
+        return True
 
-    def _place(self, idx: NDArray[np.intp]) -> None:
-        at = idx.tolist()
-        k = len(at)
-        # the usual case, a parent's children found in a row: a slice, not a gather
-        sel: Any = slice(at[0], at[-1] + 1) if at[-1] - at[0] + 1 == k else idx
-        pick = operator.itemgetter(*at) if k > 1 else (lambda seq: (seq[at[0]],))
-        parents = list(map(_PARENT, pick(self.worlds)))
-        if parents != list(pick(self.parents)):      # new, or given another parent
-            for i, parent in zip(at, parents, strict=True):
-                self.parents[i] = parent
-                self.slot[i] = 0 if parent is None else self._slot(parent)
-        # the parents' matrices, where their own world moved
-        for j in range(1, len(self.slot_parents)):
-            parent = self.slot_parents[j]
-            if parent.last_modified != self.slot_stamps[j]:
-                self.slot_stamps[j] = parent.last_modified
-                self.matrices[j] = parent.matrix
-        local_stamp = np.fromiter(map(_LAST_MODIFIED, pick(self.locals)), np.int64, k)
-        own = local_stamp != self.local_stamp[sel]
-        if own.any():                                # moved themselves: local positions
-            sub = idx[own]
-            self.local_stamp[sub] = local_stamp[own]
-            self.local[sub, :3] = np.array(list(map(
-                _POSITION, operator.itemgetter(*sub.tolist())(self.locals)
-                if sub.size > 1 else (self.locals[int(sub[0])],)))).reshape(-1, 3)
-        slots = self.slot[sel]
-        first = int(slots[0])
-        if (slots == first).all():                   # one parent (as usual): one product
-            m = self.matrices[first, :3].T
-            if type(sel) is slice:
-                np.matmul(self.local[sel], m, out=self.position[sel])
-            else:
-                self.position[sel] = self.local[sel] @ m
-        else:
-            self.position[sel] = np.einsum("kij,kj->ki", self.matrices[slots, :3],
-                                           self.local[sel])
+    def _regroup(self, idx: NDArray[np.intp]) -> bool:
+        """Read these objects' parents again; whether any has another one (its slot,
+        stamp reader and stamp updated)."""
+        again = False
+        for i in idx.tolist():
+            parent = self.worlds[i].parent
+            if parent is self.parents[i] and self.stamps[i] != -1:
+                continue
+            self.parents[i] = parent
+            self.slot[i] = 0 if parent is None else self._slot(parent)
+            self.readers[i] = self.worlds[i] if parent is None else self.locals[i]
+            self.stamps[i] = self.readers[i].last_modified
+            self.seen[i] = self.stamps[i]
+            again = True
+        return again
 
     def _slot(self, parent: Any) -> int:
         j = self.slot_of.get(id(parent))
@@ -490,8 +493,29 @@ class _WorldPoints:
             self.slot_of[id(parent)] = j
             self.slot_parents.append(parent)
             self.slot_stamps.append(parent.last_modified)
-            self.matrices = np.concatenate([self.matrices, np.asarray(parent.matrix)[None]])
+            self.slot_children.append(list(parent.children))
+            self.slot_moved = np.append(self.slot_moved, False)
+            self.slot_check = np.append(self.slot_check, False)
+            self.matrices = np.concatenate([self.matrices, self._world_matrix(parent)[None]])
         return j
+
+    def _world_matrix(self, world: Any) -> Array:
+        """A world transform's matrix, from its parent's (recursively) and its own
+        components (pylinalg's composition, compiled), cached by its world stamp."""
+        stamp = world.last_modified
+        entry = self._cache.get(id(world))
+        if entry is not None and entry[0] is world and entry[1] == stamp:
+            return entry[2]
+        parent = world.parent
+        above = _IDENTITY if parent is None else self._world_matrix(parent)
+        own = world.own
+        out = np.empty((4, 4))
+        if own.state_basis == "components":
+            pygfx_kernels.compose(above, *own.components, out)
+        else:
+            np.matmul(above, own.matrix, out=out)
+        self._cache[id(world)] = (world, stamp, out)
+        return out
 
 
 def beam(light: gfx.SpotLight, *, length: float = 30.0, radius: float | None = None,
