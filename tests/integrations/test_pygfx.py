@@ -585,3 +585,116 @@ def test_a_refresh_writes_every_light_again():
         assert point.intensity == np.float32(0.4)
     finally:
         amp.detach()
+
+
+def _assert_matches_pygfx(amp):
+    """The set holds pygfx's own world positions and unit directions of every light."""
+    for i, light in enumerate(amp.lights_found):
+        p = light.world.position
+        if not isinstance(light, gfx.DirectionalLight):
+            assert np.allclose(amp.lights.set.position[i], p, atol=1e-9), light.name
+        if not isinstance(light, gfx.PointLight):
+            d = light.target.world.position - p
+            assert np.allclose(amp.lights.set.direction[i], d / np.linalg.norm(d),
+                               atol=1e-9), light.name
+
+
+def _random_rotation(rng):
+    q = rng.normal(size=4)
+    return q / np.linalg.norm(q)
+
+
+def test_every_move_regroup_and_app_change_is_seen_at_the_next_update():
+    """Random edits between updates, each checked at the very next update against
+    pygfx's own world transforms and intensities: lights, targets and nested groups
+    moved, rotated and scaled (positive and negative scales), lights and whole groups
+    given other parents, targets put into groups and taken out, lights removed and
+    added (the set's lights are the scene's after each rescan), intensities set by the
+    app (the new base, written × the factor at once), the camera under a moving group."""
+    rng = np.random.default_rng(11)
+    scene = gfx.Scene()
+    groups = [gfx.Group() for _ in range(5)]
+    scene.add(groups[0], groups[1])
+    groups[0].add(groups[2])
+    groups[2].add(groups[3])
+    groups[1].add(groups[4])
+    rig = gfx.Group()
+    scene.add(rig)
+    camera = gfx.PerspectiveCamera(60, 1)
+    rig.add(camera)
+    lights = []
+    for i in range(24):
+        light = (gfx.PointLight, gfx.SpotLight, gfx.DirectionalLight)[i % 3](
+            intensity=float(rng.random() + 0.5))
+        light.name = f"l{i}"
+        light.local.position = rng.normal(size=3) * 5
+        (scene, *groups)[i % 6].add(light)
+        if i % 3:
+            light.target.local.position = rng.normal(size=3) * 5
+            if i % 4 == 1:
+                groups[(i // 4) % 5].add(light.target)   # a target carried by a group
+        lights.append(light)
+    base = {light.name: float(np.float32(light.intensity)) for light in lights}
+    in_scene = set(base)
+    amp = attach(scene, camera, rescan_frames=3)
+    edits = ["light", "target", "group move", "group turn", "group scale", "regroup light",
+             "regroup group", "adopt target", "remove", "add", "intensity", "camera",
+             "nothing"]
+    seen = set()
+    try:
+        for frame in range(160):
+            for _ in range(rng.integers(1, 4)):
+                edit = edits[rng.integers(len(edits))]
+                light = lights[rng.integers(len(lights))]
+                group = groups[rng.integers(len(groups))]
+                if edit == "light":
+                    light.local.position = rng.normal(size=3) * 5
+                elif edit == "target" and not isinstance(light, gfx.PointLight):
+                    light.target.local.position = rng.normal(size=3) * 5
+                elif edit == "group move":
+                    group.local.position = rng.normal(size=3)
+                elif edit == "group turn":
+                    group.local.rotation = _random_rotation(rng)
+                elif edit == "group scale":
+                    group.local.scale = (rng.random(3) + 0.5) * rng.choice([-1, 1], 3)
+                elif edit == "regroup light" and light.name in in_scene:
+                    group.add(light)
+                elif edit == "regroup group" and group is not groups[0]:
+                    target = groups[0] if group in (groups[2], groups[3]) else groups[2]
+                    target.add(group)
+                elif edit == "adopt target" and not isinstance(light, gfx.PointLight):
+                    if light.target.parent is None:      # into a group, or out of it
+                        group.add(light.target)
+                    else:
+                        light.target.parent.remove(light.target)
+                elif edit == "remove" and light.name in in_scene:
+                    light.parent.remove(light)
+                    in_scene.discard(light.name)
+                elif edit == "add" and light.name not in in_scene:
+                    group.add(light)
+                    in_scene.add(light.name)
+                elif edit == "intensity" and light.name in amp.lights.names:
+                    light.intensity = float(rng.random() + 0.5)
+                    base[light.name] = float(np.float32(light.intensity))
+                elif edit == "camera":
+                    rig.local.rotation = _random_rotation(rng)
+                    camera.local.position = rng.normal(size=3)
+                else:
+                    continue
+                seen.add(edit)
+            amp.update(1 / 60)
+            _assert_matches_pygfx(amp)
+            for i, light in enumerate(amp.lights_found):
+                want = np.float32(base[light.name] * amp.factor[i])
+                assert light.intensity == want, (frame, light.name)
+            m = camera.world.matrix
+            assert np.allclose(amp.head().position, m[:3, 3], atol=1e-9)
+            assert np.allclose(amp.head().forward, -m[:3, 2] / np.linalg.norm(m[:3, 2]),
+                               atol=1e-9)
+            if frame % 3 == 2:                           # just after a rescan
+                assert set(amp.lights.names) == in_scene, frame
+    finally:
+        amp.detach()
+    assert seen == set(edits) - {"nothing"}
+    for light in lights:                                 # detached: each its own base
+        assert light.intensity == np.float32(base[light.name])

@@ -222,21 +222,20 @@ class PygfxAmplification(EngineAttachment):
     def _local_head(self, camera: gfx.WorldObject, gaze: ArrayLike | None) -> Head | None:
         """The head from the camera's local transform where that is its world (see
         :meth:`head`), else ``None``."""
-        parent = camera.parent
-        if parent is not None:
-            pw = parent.world
-            if parent is not self._parent_seen or pw.last_modified != self._parent_stamp:
-                self._parent_seen, self._parent_stamp = parent, pw.last_modified
+        pw = camera.world.parent                     # the parent's world transform
+        if pw is not None:
+            if pw is not self._parent_seen or pw.last_modified != self._parent_stamp:
+                self._parent_seen, self._parent_stamp = pw, pw.last_modified
                 self._parent_identity = bool(np.array_equal(pw.matrix, _IDENTITY))
             if not self._parent_identity:
                 return None
-        local = camera.local
-        x, y, z, w = local.rotation.tolist()
-        sx, sy, sz = local.scale.tolist()
+        position, rotation, scale = camera.local.components
+        x, y, z, w = rotation.tolist()
+        sx, sy, sz = scale.tolist()
         if not (abs(x * x + y * y + z * z + w * w - 1.0) <= 1e-12
                 and sx > 0 and sy > 0 and sz > 0):
             return None                              # (NaN too: the matrix path says it)
-        px, py, pz = local.position.tolist()
+        px, py, pz = position.tolist()
         if gaze is None and math.isfinite(px + py + pz):   # the quaternion: finite above
             return Head._trusted(px, py, pz, x, y, z, w)
         return Head((px, py, pz), (x, y, z, w), gaze)
@@ -432,10 +431,13 @@ class _WorldPoints:
         """Recompute what moved; whether anything did."""
         stamps = list(map(_LAST_MODIFIED, self.readers))
         parents = self.slot_parents
-        moved_slots = [j for j in range(1, len(parents))
-                       if parents[j].last_modified != self.slot_stamps[j]]
-        regrouped = [j for j in range(1, len(parents))
-                     if parents[j].children != self.slot_children[j]]
+        moved_slots, regrouped = [], []
+        for j in range(1, len(parents)):
+            parent = parents[j]
+            if parent.last_modified != self.slot_stamps[j]:
+                moved_slots.append(j)
+            if parent.children != self.slot_children[j]:
+                regrouped.append(j)
         same = stamps == self.stamps
         if same and not moved_slots and not regrouped:
             return False
