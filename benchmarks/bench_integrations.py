@@ -20,6 +20,10 @@ on a parent that moves every frame, the camera turning every frame) it times, pe
   task makes them in its loop (``world.position``), the integration computes the lights'
   positions without them, so they are left to the renderer (the last two columns).
 
+A second table gives the tail (pygfx): the integration's 99th-percentile and worst
+frame, the median of its frames that rescan the scene for added or removed lights (every
+``rescan_frames``-th), and the naive task's worst frame.
+
 "Cold, as a frame sees it": every frame is timed once, after the scene moved (nothing is
 repeated on an unchanged state); the table gives medians over the frames. Integration and
 naive run on two identical copies of the scene, interleaved frame by frame, so both see the
@@ -188,6 +192,11 @@ def bench_panda(sizes, frames, moving: bool) -> list[tuple]:
     return rows
 
 
+#: per engine, size and motion: the integration's p99 and worst frame, its rescan frames'
+#: median and the naive task's worst frame (s), for the second table
+WORST: list[tuple] = []
+
+
 # --- pygfx ----------------------------------------------------------------------------
 def gfx_scene(n: int, seed: int):
     import pygfx as gfx
@@ -274,6 +283,7 @@ def bench_pygfx(sizes, frames, moving: bool) -> list[tuple]:
         scene_a, mover_a, cam_a, _ = gfx_scene(n, 1)
         scene_b, mover_b, cam_b, lights_b = gfx_scene(n, 1)
         amp = attach(scene_a, cam_a, amplifier=Amplifier())
+        rescans = amp.rescan_frames                  # every rescans-th update rescans
         ours, naive, frame, core, left = [], [], [], [], []
         timed_core(amp, core)
         carried = [light for light in mover_a.children if isinstance(light, gfx.Light)]
@@ -311,6 +321,9 @@ def bench_pygfx(sizes, frames, moving: bool) -> list[tuple]:
         by_name = dict(zip((light.name for light, *_ in lights_b), factors, strict=True))
         assert np.allclose(amp.factor, [by_name[m] for m in names], atol=1e-5), "mismatch"
         amp.detach()
+        WORST.append(("pygfx", n, moving, np.percentile(ours, 99), max(ours),
+                      statistics.median(ours[rescans - 1::rescans] or [math.nan]),
+                      max(naive)))
         rows.append(("pygfx", n, moving, statistics.median(ours), statistics.median(core),
                      statistics.median(naive), statistics.median(frame) if frame else math.nan,
                      statistics.median(left) if left else math.nan))
@@ -383,6 +396,14 @@ def main(argv=None) -> None:
         print(f"| {engine} | {n:,} | {'a quarter' if moving else 'no'} | {ours * 1e3:.3f} "
               f"| {core * 1e3:.3f} | {naive * 1e3:.3f} | {naive / ours:.1f}× | {fr} "
               f"| {lf} | {both} |")
+    if WORST:
+        print()
+        print("| engine | lights | lights move | integration p99 ms | integration worst ms "
+              "| rescan frames ms | naive task worst ms |")
+        print("| --- | ---: | --- | ---: | ---: | ---: | ---: |")
+        for engine, n, moving, p99, worst, scan, naive in sorted(WORST, key=lambda r: r[:3]):
+            print(f"| {engine} | {n:,} | {'a quarter' if moving else 'no'} | {p99 * 1e3:.3f} "
+                  f"| {worst * 1e3:.3f} | {scan * 1e3:.3f} | {naive * 1e3:.3f} |")
 
 
 if __name__ == "__main__":

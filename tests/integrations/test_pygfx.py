@@ -610,7 +610,8 @@ def test_every_move_regroup_and_app_change_is_seen_at_the_next_update():
     moved, rotated and scaled (positive and negative scales), lights and whole groups
     given other parents, targets put into groups and taken out, lights removed and
     added (the set's lights are the scene's after each rescan), intensities set by the
-    app (the new base, written × the factor at once), the camera under a moving group."""
+    app (the new base, written × the factor at once), colours set by the app (left as
+    set), the camera under a moving group."""
     rng = np.random.default_rng(11)
     scene = gfx.Scene()
     groups = [gfx.Group() for _ in range(5)]
@@ -636,10 +637,11 @@ def test_every_move_regroup_and_app_change_is_seen_at_the_next_update():
         lights.append(light)
     base = {light.name: float(np.float32(light.intensity)) for light in lights}
     in_scene = set(base)
+    colour = {light.name: light.color for light in lights}
     amp = attach(scene, camera, rescan_frames=3)
     edits = ["light", "target", "group move", "group turn", "group scale", "regroup light",
-             "regroup group", "adopt target", "remove", "add", "intensity", "camera",
-             "nothing"]
+             "regroup group", "adopt target", "remove", "add", "intensity", "colour",
+             "camera", "nothing"]
     seen = set()
     try:
         for frame in range(160):
@@ -676,6 +678,9 @@ def test_every_move_regroup_and_app_change_is_seen_at_the_next_update():
                 elif edit == "intensity" and light.name in amp.lights.names:
                     light.intensity = float(rng.random() + 0.5)
                     base[light.name] = float(np.float32(light.intensity))
+                elif edit == "colour":                   # the app's: left to it
+                    light.color = tuple(rng.random(3))
+                    colour[light.name] = light.color
                 elif edit == "camera":
                     rig.local.rotation = _random_rotation(rng)
                     camera.local.position = rng.normal(size=3)
@@ -687,6 +692,7 @@ def test_every_move_regroup_and_app_change_is_seen_at_the_next_update():
             for i, light in enumerate(amp.lights_found):
                 want = np.float32(base[light.name] * amp.factor[i])
                 assert light.intensity == want, (frame, light.name)
+                assert light.color == colour[light.name]
             m = camera.world.matrix
             assert np.allclose(amp.head().position, m[:3, 3], atol=1e-9)
             assert np.allclose(amp.head().forward, -m[:3, 2] / np.linalg.norm(m[:3, 2]),
@@ -698,3 +704,34 @@ def test_every_move_regroup_and_app_change_is_seen_at_the_next_update():
     assert seen == set(edits) - {"nothing"}
     for light in lights:                                 # detached: each its own base
         assert light.intensity == np.float32(base[light.name])
+
+
+def test_an_apps_bad_intensity_on_an_amplified_light_is_refused_at_the_next_update():
+    """A negative or NaN intensity the app sets on a light being amplified: refused by
+    name at the very next update (the others still amplified, nothing written to it);
+    set right again, amplified from the next rescan on."""
+    scene, camera, lamp = make_scene()
+    other = gfx.PointLight(intensity=0.4)
+    other.name = "other"
+    other.local.position = LAMP
+    scene.add(other)
+    look_at_lamp(camera)
+    amp = attach(scene, camera, rescan_frames=2)
+    try:
+        amp.update(1 / 60)
+        assert lamp.intensity > 0.3 * 1.5
+        for bad in (-1.0, math.nan):
+            lamp.intensity = bad
+            amp.update(1 / 60)
+            assert "intensity must be finite" in amp.problems["lamp"]
+            assert amp.lights.names == ["other"] and other.intensity > 0.4 * 1.5
+            assert lamp.intensity == bad or (math.isnan(bad) and math.isnan(lamp.intensity))
+        lamp.intensity = 0.25
+        amp.update(1 / 60)
+        amp.update(1 / 60)
+        assert "lamp" in amp.lights.names and "lamp" not in amp.problems
+        assert lamp.intensity == pytest.approx(0.25 * amp.factor[amp.lights.names.index("lamp")],
+                                               rel=1e-6)
+    finally:
+        amp.detach()
+    assert lamp.intensity == np.float32(0.25) and other.intensity == np.float32(0.4)

@@ -115,8 +115,8 @@ class PygfxAmplification(EngineAttachment):
         """Find the scene's lights again (added, removed, changed by the app). The periodic
         rescan (``force=False``) keeps everything when no object in the scene has gained or
         lost a child since the last full scan (every object's ``world.children``, compared
-        with a copy: no walk of the scene), every light keeps its uniform record, and no
-        light refused for its values has had them fixed; ``force`` re-reads all."""
+        with a copy: no walk of the scene) and no light refused for its values has had them
+        fixed; ``force`` re-reads all."""
         if not force and self._unchanged():
             self._since_scan = 0                    # the same lights, as they were
             return
@@ -162,8 +162,7 @@ class PygfxAmplification(EngineAttachment):
         self._written = np.array([light.intensity for light in found], np.float32)
         self._written_factor = np.full(len(found), np.nan)
         self._changed = np.zeros(len(found), np.intp)     # work: the lights written
-        self._buffers = [light.uniform_buffer for light in found]
-        self._records = [buffer.data for buffer in self._buffers]   # (kept alive)
+        self._records = [light.uniform_buffer.data for light in found]   # (kept alive)
         self._address = np.array([_intensity_address(light) for light in found],
                                  np.intp).reshape(-1)
         self._oriented = [i for i, k in enumerate(kinds) if k != "point"]
@@ -179,12 +178,9 @@ class PygfxAmplification(EngineAttachment):
         self._since_scan = 0
 
     def _unchanged(self) -> bool:
-        """Whether the last full scan still holds: no object gained or lost a child, every
-        light keeps its uniform record, and no light refused for its values is usable."""
+        """Whether the last full scan still holds: no object gained or lost a child and
+        no light refused for its values is usable now."""
         if list(map(_CHILDREN, self._node_worlds)) != self._node_children:
-            return False
-        if (any(map(operator.is_not, map(_BUFFER, self.lights_found), self._buffers))
-                or any(map(operator.is_not, map(_DATA, self._buffers), self._records))):
             return False
         return not any(_values_refused(obj, obj.intensity) is None
                        for obj in self._value_refused)
@@ -355,8 +351,10 @@ def _intensity_address(light: gfx.Light) -> int | None:
     light's record into the renderer's light buffer; the light's own buffer is never
     uploaded, so the ``intensity`` setter's ``update_full`` marks nothing that is read).
     The integration writes ``base × effective`` there in one compiled pass, and reads it
-    back each frame to see the app's own writes; it keeps the record alive and checks at
-    each rescan that the light still has it."""
+    back each frame to see the app's own writes. It keeps the record alive (so a write
+    never lands in freed memory); pygfx never gives a light another record (its
+    ``uniform_buffer`` is made once, with the light), and :meth:`refresh` takes the
+    light's record again."""
     data = light.uniform_buffer.data
     if not isinstance(data, np.ndarray) or data.dtype.fields is None:
         return None
@@ -368,8 +366,6 @@ def _intensity_address(light: gfx.Light) -> int | None:
 
 
 _CHILDREN = operator.attrgetter("children")
-_BUFFER = operator.attrgetter("uniform_buffer")
-_DATA = operator.attrgetter("data")
 _POSITION = operator.attrgetter("position")
 _NO_POINTS = np.zeros((0, 3))
 
