@@ -21,7 +21,7 @@ on a parent that moves every frame, the camera turning every frame) it times, pe
   positions without them, so they are left to the renderer (the last two columns).
 
 A second table gives the tail (pygfx): the integration's 99th-percentile and worst
-frame, the median of its frames that rescan the scene for added or removed lights (every
+frame after the first (which reads every light once), the median of its frames that rescan the scene for added or removed lights (every
 ``rescan_frames``-th), and the naive task's worst frame.
 
 "Cold, as a frame sees it": every frame is timed once, after the scene moved (nothing is
@@ -321,7 +321,7 @@ def bench_pygfx(sizes, frames, moving: bool) -> list[tuple]:
         by_name = dict(zip((light.name for light, *_ in lights_b), factors, strict=True))
         assert np.allclose(amp.factor, [by_name[m] for m in names], atol=1e-5), "mismatch"
         amp.detach()
-        WORST.append(("pygfx", n, moving, np.percentile(ours, 99), max(ours),
+        WORST.append(("pygfx", n, moving, np.percentile(ours[1:], 99), max(ours[1:]),
                       statistics.median(ours[rescans - 1::rescans] or [math.nan]),
                       max(naive)))
         rows.append(("pygfx", n, moving, statistics.median(ours), statistics.median(core),
