@@ -21,7 +21,8 @@ on a parent that moves every frame, the camera turning every frame) it times, pe
   positions without them, so they are left to the renderer (the last two columns).
 
 A second table gives the tail (pygfx): the integration's 99th-percentile and worst
-frame after the first (which reads every light once), the median of its frames that rescan the scene for added or removed lights (every
+frame after the first (which reads every light once), the median of its frames that
+rescan the scene for added or removed lights (every
 ``rescan_frames``-th), and the naive task's worst frame.
 
 "Cold, as a frame sees it": every frame is timed once, after the scene moved (nothing is
