@@ -609,9 +609,9 @@ def test_every_move_regroup_and_app_change_is_seen_at_the_next_update():
     pygfx's own world transforms and intensities: lights, targets and nested groups
     moved, rotated and scaled (positive and negative scales), lights and whole groups
     given other parents, targets put into groups and taken out, lights removed and
-    added (the set's lights are the scene's after each rescan), intensities set by the
-    app (the new base, written × the factor at once), colours set by the app (left as
-    set), the camera under a moving group."""
+    added (the set's lights are the scene's within 3 updates, ``rescan_frames``),
+    intensities set by the app (the new base, written × the factor at once), colours set
+    by the app (left as set), the camera under a moving group."""
     rng = np.random.default_rng(11)
     scene = gfx.Scene()
     groups = [gfx.Group() for _ in range(5)]
@@ -638,6 +638,7 @@ def test_every_move_regroup_and_app_change_is_seen_at_the_next_update():
     base = {light.name: float(np.float32(light.intensity)) for light in lights}
     in_scene = set(base)
     colour = {light.name: light.color for light in lights}
+    membership = [set(in_scene), 0]                      # the scene's lights, since when
     amp = attach(scene, camera, rescan_frames=3)
     edits = ["light", "target", "group move", "group turn", "group scale", "regroup light",
              "regroup group", "adopt target", "remove", "add", "intensity", "colour",
@@ -697,7 +698,9 @@ def test_every_move_regroup_and_app_change_is_seen_at_the_next_update():
             assert np.allclose(amp.head().position, m[:3, 3], atol=1e-9)
             assert np.allclose(amp.head().forward, -m[:3, 2] / np.linalg.norm(m[:3, 2]),
                                atol=1e-9)
-            if frame % 3 == 2:                           # just after a rescan
+            if set(in_scene) != membership[0]:
+                membership[:] = [set(in_scene), frame]
+            if frame - membership[1] >= 2:               # the 3rd update after a change
                 assert set(amp.lights.names) == in_scene, frame
     finally:
         amp.detach()

@@ -20,15 +20,18 @@ up (a camera, or for stereo the group that carries both eye cameras; note that p
 lightamp's (right-handed, +Y up, metres, −Z forward), so no conversion is needed.
 
 **What it finds.** The ``PointLight``, ``SpotLight`` and ``DirectionalLight`` objects in
-``scene``, found again every ``rescan_frames`` updates and by :meth:`refresh`. A spot or
-directional light shines from its world position toward its ``target``'s world position
-(pygfx's convention; a light whose parent is a camera shines along the camera's −Z, as
-pygfx does). The *base* is each light's ``intensity`` when found (a value the app sets
-itself while attached becomes the new base at the next rescan); each frame the integration
-writes ``base × effective`` (lightamp's base is 1, so ``effective`` is the factor) into the
-light's uniform record, as the ``intensity`` setter does, for the lights whose value
-changed. World matrices are read only for lights whose transform (or target) changed
-(pygfx's ``world.last_modified``). :meth:`detach` sets every base back exactly.
+``scene``, found again within ``rescan_frames`` updates of being added or removed (each
+update compares a share of the scene's children lists with copies: no walk of the scene,
+no frame paying for all of it) and by :meth:`refresh`. A spot or directional light shines
+from its world position toward its ``target``'s world position (pygfx's convention; a
+light whose parent is a camera shines along the camera's −Z, as pygfx does). The *base*
+is each light's ``intensity`` when found; a value the app sets while attached is seen at
+the next update and becomes the new base. Each frame the integration writes ``base ×
+effective`` (lightamp's base is 1, so ``effective`` is the factor) into the light's
+uniform record, where pygfx's renderer reads it (see :func:`_intensity_address`), for the
+lights whose factor changed, in one compiled pass. Positions and directions are
+recomputed only for lights and targets that moved (their own, or a parent's, stamp: see
+:class:`_WorldPoints`). :meth:`detach` sets every base back exactly.
 
 **Refused, by name** (logged once, listed in ``problems``, left as they are):
 ``AmbientLight`` (not amplified), other light types, negative or non-finite intensity or
@@ -95,6 +98,7 @@ class PygfxAmplification(EngineAttachment):
         self._known: dict[int, tuple[gfx.Light, float]] = {}   # id → (light, base)
         self._written = np.zeros(0)
         self._value_refused: list[gfx.Light] = []   # refused for values (may change)
+        self._scan_at = 0                            # where the spread rescan goes on
         self._node_worlds: list[Any] = []            # the scene's objects' world transforms
         self._node_children: list[list[Any]] = []    # and copies of their children lists
         self._beams: list[tuple[gfx.Mesh, gfx.Light, NDArray[np.float32]]] = []
@@ -118,8 +122,7 @@ class PygfxAmplification(EngineAttachment):
         with a copy: no walk of the scene) and no light refused for its values has had them
         fixed; ``force`` re-reads all."""
         if not force and self._unchanged():
-            self._since_scan = 0                    # the same lights, as they were
-            return
+            return                                   # the same lights, as they were
         nodes = list(self.scene.iter())
         every = [obj for obj in nodes if isinstance(obj, gfx.Light)]
         self._node_worlds = [obj.world for obj in nodes]
@@ -175,7 +178,7 @@ class PygfxAmplification(EngineAttachment):
         self._direction = self._points.direction
         self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
         self.factor = np.ones(n)
-        self._since_scan = 0
+        self._since_scan = self._scan_at = 0
 
     def _unchanged(self) -> bool:
         """Whether the last full scan still holds: no object gained or lost a child and
@@ -253,10 +256,27 @@ class PygfxAmplification(EngineAttachment):
         if dt is None:
             dt = 0.0 if self._last_time is None else now - self._last_time
         self._last_time = now
+        self._rescan_step()
+        return self._frame(dt)
+
+    def _rescan_step(self) -> None:
+        """The rescan, spread: each update compares the next ``1 / rescan_frames`` of the
+        scene's objects' children lists with their copies (so every object is looked at
+        once in ``rescan_frames`` updates, and no frame pays for all of them); any that
+        differs, or a light refused for its values that is usable now (looked at once a
+        cycle), makes a full :meth:`refresh`."""
+        nodes, at = self._node_worlds, self._scan_at
+        end = at + -(-len(nodes) // self.rescan_frames)
+        if list(map(_CHILDREN, nodes[at:end])) != self._node_children[at:end]:
+            self.refresh()
+            return
+        self._scan_at = end if end < len(nodes) else 0
         self._since_scan += 1
         if self._since_scan >= self.rescan_frames:
-            self.refresh(force=False)
-        return self._frame(dt)
+            self._since_scan = 0
+            if any(_values_refused(obj, obj.intensity) is None
+                   for obj in self._value_refused):
+                self.refresh()
 
     def _frame(self, dt: float) -> NDArray[np.float64]:
         """:meth:`update` after the rescan: read, amplify, write."""
