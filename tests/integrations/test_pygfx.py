@@ -702,6 +702,9 @@ def test_every_move_regroup_and_app_change_is_seen_at_the_next_update():
                 membership[:] = [set(in_scene), frame]
             if frame - membership[1] >= 2:               # the 3rd update after a change
                 assert set(amp.lights.names) == in_scene, frame
+                for light in lights:                     # taken out: back to its base
+                    if light.name not in in_scene:
+                        assert light.intensity == np.float32(base[light.name]), frame
     finally:
         amp.detach()
     assert seen == set(edits) - {"nothing"}
@@ -738,3 +741,39 @@ def test_an_apps_bad_intensity_on_an_amplified_light_is_refused_at_the_next_upda
     finally:
         amp.detach()
     assert lamp.intensity == np.float32(0.25) and other.intensity == np.float32(0.4)
+
+
+def test_objects_added_and_removed_without_lights_keep_the_light_set():
+    """Meshes and groups without lights added to or taken out of the scene are tracked
+    without rebuilding the light set; a light added later under such a group is found,
+    and one under a group taken out is dropped (its intensity back to its base), each
+    within ``rescan_frames`` updates."""
+    scene, camera, lamp = make_scene()
+    look_at_lamp(camera)
+    amp = attach(scene, camera, rescan_frames=4)
+    try:
+        amp.update(1 / 60)
+        lights = amp.lights
+        group = gfx.Group()
+        scene.add(group)
+        for _ in range(3):
+            group.add(gfx.Mesh(gfx.box_geometry(), gfx.MeshBasicMaterial()))
+        for _ in range(4):
+            amp.update(1 / 60)
+        group.remove(group.children[0])
+        for _ in range(4):
+            amp.update(1 / 60)
+        assert amp.lights is lights                  # not rebuilt
+        bulb = gfx.PointLight(intensity=0.5)
+        bulb.name = "bulb"
+        bulb.local.position = (0, 0, -4)
+        group.children[0].add(bulb)                  # under a mesh tracked since
+        for _ in range(4):
+            amp.update(1 / 60)
+        assert amp.lights.names == ["lamp", "bulb"] and bulb.intensity > 0.5 * 1.5
+        scene.remove(group)
+        for _ in range(4):
+            amp.update(1 / 60)
+        assert amp.lights.names == ["lamp"] and bulb.intensity == np.float32(0.5)
+    finally:
+        amp.detach()

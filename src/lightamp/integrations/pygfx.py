@@ -99,7 +99,9 @@ class PygfxAmplification(EngineAttachment):
         self._written = np.zeros(0)
         self._value_refused: list[gfx.Light] = []   # refused for values (may change)
         self._scan_at = 0                            # where the spread rescan goes on
-        self._node_worlds: list[Any] = []            # the scene's objects' world transforms
+        self._record_of: dict[int, tuple[gfx.Light, Any, int | None]] = {}   # by id
+        self._nodes: list[gfx.WorldObject] = []      # the scene's objects as last seen,
+        self._node_worlds: list[Any] = []            # their world transforms
         self._node_children: list[list[Any]] = []    # and copies of their children lists
         self._beams: list[tuple[gfx.Mesh, gfx.Light, NDArray[np.float32]]] = []
         self._last_time: float | None = None
@@ -125,11 +127,10 @@ class PygfxAmplification(EngineAttachment):
             return                                   # the same lights, as they were
         nodes = list(self.scene.iter())
         every = [obj for obj in nodes if isinstance(obj, gfx.Light)]
-        self._node_worlds = [obj.world for obj in nodes]
-        self._node_children = [list(w.children) for w in self._node_worlds]
+        self._track(nodes)
         last = {id(light): w for light, w in
                 zip(self.lights_found, self._written.tolist(), strict=True)}
-        found, kinds, names, bases = [], [], [], []
+        found, kinds, names, bases, records, addresses = [], [], [], [], [], []
         self._value_refused = []
         for obj in every:
             name = obj.name or f"{type(obj).__name__}#{obj.id}"
@@ -143,31 +144,40 @@ class PygfxAmplification(EngineAttachment):
             if id(obj) in last and intensity != last[id(obj)]:
                 self._known.pop(id(obj), None)      # the app set it: the new base
             base = self._known.get(id(obj), (obj, intensity))[1]
-            why = _values_refused(obj, base)
-            if why is None and _intensity_address(obj) is None:
-                why = "its uniform record's intensity is not a native float32"
+            record = obj.uniform_buffer.data
+            seen = self._record_of.get(id(obj))
+            if seen is None or seen[0] is not obj or seen[1] is not record:
+                seen = self._record_of[id(obj)] = (obj, record, _intensity_address(record))
+            why = ("its uniform record's intensity is not a native float32"
+                   if seen[2] is None else _values_refused(record, base))
             if why is not None:
                 self._refuse(name, why)
                 self._value_refused.append(obj)
                 continue
             self._known[id(obj)] = (obj, base)
             self.refused.pop(name, None)
+            records.append(record)
+            addresses.append(seen[2])
             found.append(obj)
             kinds.append(kind)
             names.append(name)
             bases.append(base)
+        kept = set(map(id, found))
+        for light in self.lights_found:              # gone from the scene: its own base
+            if (id(light) not in kept and id(light) in self._known
+                    and light.intensity == last[id(light)]):
+                light.intensity = self._known[id(light)][1]
         self.lights_found = found
         self._base = np.array(bases, np.float64)
         #: each light's intensity as its record holds it after our last write (float32;
         #: the app's own write differs), the factor it was written with (NaN: unknown,
         #: e.g. after a refresh, so the next update writes every light), and where in
         #: pygfx's uniform record it lives (see :func:`_intensity_address`)
-        self._written = np.array([light.intensity for light in found], np.float32)
+        self._written = np.array([r["intensity"] for r in records], np.float32)
         self._written_factor = np.full(len(found), np.nan)
         self._changed = np.zeros(len(found), np.intp)     # work: the lights written
-        self._records = [light.uniform_buffer.data for light in found]   # (kept alive)
-        self._address = np.array([_intensity_address(light) for light in found],
-                                 np.intp).reshape(-1)
+        self._records = records                      # (kept alive)
+        self._address = np.array(addresses, np.intp).reshape(-1)
         self._oriented = [i for i, k in enumerate(kinds) if k != "point"]
         self._on_camera = [i for i in self._oriented if isinstance(found[i].parent, gfx.Camera)]
         aimed = [i for i in self._oriented if i not in self._on_camera]
@@ -185,8 +195,56 @@ class PygfxAmplification(EngineAttachment):
         no light refused for its values is usable now."""
         if list(map(_CHILDREN, self._node_worlds)) != self._node_children:
             return False
-        return not any(_values_refused(obj, obj.intensity) is None
+        return not any(_values_refused(obj.uniform_buffer.data, obj.intensity) is None
                        for obj in self._value_refused)
+
+    def _track(self, nodes: list[gfx.WorldObject]) -> None:
+        """Keep these objects' children lists (as copies) for the rescan to compare."""
+        self._nodes, self._taken_out = nodes, 0
+        self._node_worlds = [obj.world for obj in nodes]
+        self._node_children = [list(w.children) for w in self._node_worlds]
+
+    def _regrown(self, at: int, end: int) -> bool:
+        """The objects ``at:end`` whose children changed gained or lost no light (in the
+        subtrees added to the scene or taken out of it; a light given another parent in
+        the scene is its own update's business): their copies are brought up to date,
+        objects new to the scene tracked (appended: no object changes place, so each is
+        still looked at once a cycle), and ``True``. ``False``: a full :meth:`refresh` is
+        needed (also once objects taken out outnumber half of those tracked: it drops
+        them)."""
+        by_world = None
+        added: list[gfx.WorldObject] = []
+        for i in range(at, min(end, len(self._nodes))):
+            now = self._node_worlds[i].children
+            if now == self._node_children[i]:
+                continue
+            obj = self._nodes[i]
+            if _in_scene(obj, self.scene):
+                old = set(map(id, self._node_children[i]))
+                for child in obj.children:
+                    if id(child.world) not in old:
+                        added += child.iter()
+                kept = set(map(id, now))
+                if by_world is None:
+                    by_world = {id(w): o for o, w in zip(self._nodes, self._node_worlds,
+                                                         strict=True)}
+                for w in self._node_children[i]:
+                    child = by_world.get(id(w))
+                    if id(w) not in kept and child is not None and not _in_scene(child,
+                                                                                self.scene):
+                        if any(isinstance(o, gfx.Light) for o in child.iter()):
+                            return False
+                        self._taken_out += 1
+            self._node_children[i] = list(now)
+        if any(isinstance(o, gfx.Light) for o in added):
+            return False
+        known = {id(o) for o in self._nodes}
+        for obj in added:
+            if id(obj) not in known:
+                self._nodes.append(obj)
+                self._node_worlds.append(obj.world)
+                self._node_children.append(list(obj.world.children))
+        return 2 * self._taken_out <= len(self._nodes)
 
     # --- each frame ------------------------------------------------------------------
     def _before_render(self, event: Any) -> None:
@@ -267,14 +325,15 @@ class PygfxAmplification(EngineAttachment):
         cycle), makes a full :meth:`refresh`."""
         nodes, at = self._node_worlds, self._scan_at
         end = at + -(-len(nodes) // self.rescan_frames)
-        if list(map(_CHILDREN, nodes[at:end])) != self._node_children[at:end]:
+        if (list(map(_CHILDREN, nodes[at:end])) != self._node_children[at:end]
+                and not self._regrown(at, end)):
             self.refresh()
             return
         self._scan_at = end if end < len(nodes) else 0
         self._since_scan += 1
         if self._since_scan >= self.rescan_frames:
             self._since_scan = 0
-            if any(_values_refused(obj, obj.intensity) is None
+            if any(_values_refused(obj.uniform_buffer.data, obj.intensity) is None
                    for obj in self._value_refused):
                 self.refresh()
 
@@ -312,7 +371,7 @@ class PygfxAmplification(EngineAttachment):
         for i in lights:
             light = self.lights_found[i]
             value = light.intensity
-            if _values_refused(light, value) is not None:
+            if _values_refused(light.uniform_buffer.data, value) is not None:
                 self.refresh()
                 return False
             self._known[id(light)] = (light, value)
@@ -353,19 +412,28 @@ class PygfxAmplification(EngineAttachment):
         self.attached = False
 
 
-def _values_refused(light: gfx.Light, intensity: float) -> str | None:
-    """Why a light's ``intensity`` (its base) or colour is refused, or ``None``."""
+def _in_scene(obj: gfx.WorldObject, scene: gfx.WorldObject) -> bool:
+    """Whether ``obj`` is ``scene`` or hangs under it."""
+    while obj is not None and obj is not scene:
+        obj = obj.parent
+    return obj is scene
+
+
+def _values_refused(record: Any, intensity: float) -> str | None:
+    """Why a light's ``intensity`` (its base) or colour (in its uniform ``record``, as
+    ``light.color.rgb`` reads it) is refused, or ``None``."""
     if not (math.isfinite(intensity) and intensity >= 0):
         return f"intensity must be finite and ≥ 0, got {intensity}"
-    rgb = light.color.rgb
+    rgb = tuple(record["color"].tolist()[:3])
     if not all(math.isfinite(c) and c >= 0 for c in rgb):
         return f"colour must be finite and ≥ 0, got {rgb}"
     return None
 
 
-def _intensity_address(light: gfx.Light) -> int | None:
-    """The memory address of the light's ``intensity`` field in pygfx's uniform record
-    (a native float32), or ``None`` where it is not one.
+def _intensity_address(data: Any) -> int | None:
+    """The memory address of the ``intensity`` field in a light's uniform record
+    (pygfx's ``light.uniform_buffer.data``; a native float32), or ``None`` where it is not
+    one.
 
     pygfx reads a light's intensity from this record's data when it draws (it copies each
     light's record into the renderer's light buffer; the light's own buffer is never
@@ -374,9 +442,9 @@ def _intensity_address(light: gfx.Light) -> int | None:
     back each frame to see the app's own writes. It keeps the record alive (so a write
     never lands in freed memory); pygfx never gives a light another record (its
     ``uniform_buffer`` is made once, with the light), and :meth:`refresh` takes the
-    light's record again."""
-    data = light.uniform_buffer.data
-    if not isinstance(data, np.ndarray) or data.dtype.fields is None:
+    light's record again (its address kept from the last while it is the same)."""
+    if (not isinstance(data, np.ndarray) or data.dtype.fields is None
+            or "color" not in data.dtype.fields):
         return None
     field = data.dtype.fields.get("intensity")
     if field is None or field[0] != np.dtype(np.float32) or not field[0].isnative:
