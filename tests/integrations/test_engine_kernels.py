@@ -1,6 +1,7 @@
 """The integrations' compiled passes against the numpy expressions they stand for."""
 
 import numpy as np
+from numba.typed import List
 
 from lightamp.integrations import engine_kernels as k
 
@@ -47,24 +48,24 @@ def test_colours_write_only_what_changed():
 
 
 def test_record_intensities_write_changed_lights_and_see_the_apps_own_writes():
-    """Through each record's address: only lights whose factor changed are written (the
-    float32 of base × factor, as pygfx's setter stores it); a record the app wrote to is
-    reported, negated, and nothing is written that frame."""
-    records = np.zeros(3, dtype=[("color", "4f4"), ("intensity", "f4")])
-    records["intensity"] = (0.3, 0.5, 0.7)
-    address = records.ctypes.data + records.dtype.fields["intensity"][1] + \
-        np.arange(3, dtype=np.intp) * records.dtype.itemsize
+    """Through each record's one-item view: only lights whose factor changed are written
+    (the float32 of base × factor, as pygfx's setter stores it); a record the app wrote
+    to is reported, negated, and nothing is written that frame."""
+    records = [np.zeros((), dtype=[("color", "4f4"), ("intensity", "f4")]) for _ in range(3)]
+    for r, v in zip(records, (0.3, 0.5, 0.7), strict=True):
+        r["intensity"] = v
+    cells = List([r["intensity"].reshape(1) for r in records])
     base, factor = np.array([0.3, 0.5, 0.7]), np.array([1.5, 2.0, 1.0])
-    written = records["intensity"].copy()
+    written = np.array([r["intensity"] for r in records], np.float32)
     written_factor = np.array([np.nan, 1.0, 1.0])       # light 2 unchanged
     changed = np.zeros(3, np.intp)
-    assert k.record_intensities(address, base, factor, written_factor, written, changed) == 2
+    assert k.record_intensities(cells, base, factor, written_factor, written, changed) == 2
     assert changed[:2].tolist() == [0, 1]
     expect = np.array([0.3 * 1.5, 0.5 * 2.0, 0.7], np.float32)
-    assert np.array_equal(records["intensity"], expect) and np.array_equal(written, expect)
-    assert np.array_equal(written_factor, factor) and not records["color"].any()
-    records["intensity"][2] = 9.0                       # the app's own write
+    held = np.array([r["intensity"] for r in records], np.float32)
+    assert np.array_equal(held, expect) and np.array_equal(written, expect)
+    assert np.array_equal(written_factor, factor) and not any(r["color"].any() for r in records)
+    records[2]["intensity"] = 9.0                       # the app's own write
     factor[0] = 3.0
-    assert k.record_intensities(address, base, factor, written_factor, written, changed) == -1
-    assert changed[0] == 2 and records["intensity"][0] == expect[0]   # nothing written
-
+    assert k.record_intensities(cells, base, factor, written_factor, written, changed) == -1
+    assert changed[0] == 2 and records[0]["intensity"] == expect[0]   # nothing written

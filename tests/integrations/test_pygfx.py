@@ -777,3 +777,29 @@ def test_objects_added_and_removed_without_lights_keep_the_light_set():
         assert amp.lights.names == ["lamp"] and bulb.intensity == np.float32(0.5)
     finally:
         amp.detach()
+
+
+def test_a_light_given_another_record_is_written_there_after_a_rescan():
+    """A light whose uniform record the app replaces (pygfx's ``set_data``): within
+    ``rescan_frames`` updates its new record holds base × factor; the old one is not
+    written any more."""
+    scene, camera, lamp = make_scene()
+    look_at_lamp(camera)
+    amp = attach(scene, camera, rescan_frames=3)
+    try:
+        amp.update(1 / 60)
+        old = lamp.uniform_buffer.data
+        new = old.copy()
+        new["intensity"] = 0.3
+        lamp.uniform_buffer.set_data(new)
+        for _ in range(3):
+            amp.update(1 / 60)
+        f = amp.factor[0]
+        assert f > 1.5 and lamp.uniform_buffer.data is new
+        assert lamp.intensity == np.float32(np.float32(0.3) * f)
+        before = float(old["intensity"])
+        look_away(camera)
+        amp.update(1 / 60)
+        assert float(old["intensity"]) == before and lamp.intensity == np.float32(0.3)
+    finally:
+        amp.detach()

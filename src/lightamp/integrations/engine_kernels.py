@@ -13,8 +13,7 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import carray, types
-from numba.extending import intrinsic
+from numba import types
 
 from ..core.amplifier_kernel import compile_cached
 
@@ -68,29 +67,19 @@ def colours_py(base_rgb: Any, factor: Any, written: Any, rgba: Any, changed: Any
     return k
 
 
-@intrinsic
-def _float32_pointer(typingctx: Any, address: Any) -> Any:
-    """The memory address ``address`` (an intp) as a pointer to a float32."""
-    signature = types.CPointer(_f4)(_ip)
-
-    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-        return builder.inttoptr(args[0], context.get_value_type(sig.return_type))
-
-    return signature, codegen
-
-
-def record_intensities_py(address: Any, base: Any, factor: Any, written_factor: Any,
+def record_intensities_py(cells: Any, base: Any, factor: Any, written_factor: Any,
                           written: Any, changed: Any) -> int:
-    """Each light's float32 intensity lives at ``address[j]`` (the engine's own record).
-    First, any light whose record no longer holds ``written[j]`` (the app set it) goes
-    into ``changed`` and the count is returned negated, nothing written. Otherwise, for
-    each light whose ``factor`` differs from ``written_factor`` (NaN: always):
-    ``written_factor`` set to it, ``float32(base × factor)`` into its record and into
-    ``written``, its index into ``changed``; returns how many."""
+    """Each light's float32 intensity is ``cells[j][0]`` (a one-item view of the engine's
+    own record; the typed list keeps each record alive). First, any light whose record no
+    longer holds ``written[j]`` (the app set it) goes into ``changed`` and the count is
+    returned negated, nothing written. Otherwise, for each light whose ``factor`` differs
+    from ``written_factor`` (NaN: always): ``written_factor`` set to it, ``float32(base ×
+    factor)`` into its record and into ``written``, its index into ``changed``; returns
+    how many."""
     n = factor.shape[0]
     k = 0
     for j in range(n):
-        if carray(_float32_pointer(address[j]), 1)[0] != written[j]:
+        if cells[j][0] != written[j]:
             changed[k] = j
             k += 1
     if k:
@@ -100,7 +89,7 @@ def record_intensities_py(address: Any, base: Any, factor: Any, written_factor: 
         if f != written_factor[j]:
             written_factor[j] = f
             v = np.float32(base[j] * f)
-            carray(_float32_pointer(address[j]), 1)[0] = v
+            cells[j][0] = v
             written[j] = v
             changed[k] = j
             k += 1
@@ -109,5 +98,7 @@ def record_intensities_py(address: Any, base: Any, factor: Any, written_factor: 
 
 place = compile_cached(place_py, types.boolean(_in2, _in2, _in1, _in1, types.Array(_f8, 2, "C")))
 colours = compile_cached(colours_py, _ip(_in2, _in1, _out1, types.Array(_f4, 2, "C"), _idx))
+#: the type of ``record_intensities``' ``cells``: a typed list of one-item float32 views
+CELLS = types.ListType(types.Array(_f4, 1, "C"))
 record_intensities = compile_cached(record_intensities_py, _ip(
-    types.Array(_ip, 1, "C", readonly=True), _in1, _in1, _out1, types.Array(_f4, 1, "C"), _idx))
+    CELLS, _in1, _in1, _out1, types.Array(_f4, 1, "C"), _idx))

@@ -28,7 +28,7 @@ light whose parent is a camera shines along the camera's −Z, as pygfx does). T
 is each light's ``intensity`` when found; a value the app sets while attached is seen at
 the next update and becomes the new base. Each frame the integration writes ``base ×
 effective`` (lightamp's base is 1, so ``effective`` is the factor) into the light's
-uniform record, where pygfx's renderer reads it (see :func:`_intensity_address`), for the
+uniform record, where pygfx's renderer reads it (see :func:`_intensity_cell`), for the
 lights whose factor changed, in one compiled pass. Positions and directions are
 recomputed only for lights and targets that moved (their own, or a parent's, stamp: see
 :class:`_WorldPoints`). :meth:`detach` sets every base back exactly.
@@ -51,6 +51,7 @@ from typing import Any
 import numpy as np
 import pygfx as gfx
 import pylinalg as la
+from numba.typed import List
 from numpy.typing import ArrayLike, NDArray
 
 from ..core.amplifier import Amplifier
@@ -99,7 +100,6 @@ class PygfxAmplification(EngineAttachment):
         self._written = np.zeros(0)
         self._value_refused: list[gfx.Light] = []   # refused for values (may change)
         self._scan_at = 0                            # where the spread rescan goes on
-        self._record_of: dict[int, tuple[gfx.Light, Any, int | None]] = {}   # by id
         self._nodes: list[gfx.WorldObject] = []      # the scene's objects as last seen,
         self._node_worlds: list[Any] = []            # their world transforms
         self._node_children: list[list[Any]] = []    # and copies of their children lists
@@ -130,7 +130,7 @@ class PygfxAmplification(EngineAttachment):
         self._track(nodes)
         last = {id(light): w for light, w in
                 zip(self.lights_found, self._written.tolist(), strict=True)}
-        found, kinds, names, bases, records, addresses = [], [], [], [], [], []
+        found, kinds, names, bases, records, cells = [], [], [], [], [], []
         self._value_refused = []
         for obj in every:
             name = obj.name or f"{type(obj).__name__}#{obj.id}"
@@ -145,11 +145,9 @@ class PygfxAmplification(EngineAttachment):
                 self._known.pop(id(obj), None)      # the app set it: the new base
             base = self._known.get(id(obj), (obj, intensity))[1]
             record = obj.uniform_buffer.data
-            seen = self._record_of.get(id(obj))
-            if seen is None or seen[0] is not obj or seen[1] is not record:
-                seen = self._record_of[id(obj)] = (obj, record, _intensity_address(record))
+            cell = _intensity_cell(record)
             why = ("its uniform record's intensity is not a native float32"
-                   if seen[2] is None else _values_refused(record, base))
+                   if cell is None else _values_refused(record, base))
             if why is not None:
                 self._refuse(name, why)
                 self._value_refused.append(obj)
@@ -157,7 +155,7 @@ class PygfxAmplification(EngineAttachment):
             self._known[id(obj)] = (obj, base)
             self.refused.pop(name, None)
             records.append(record)
-            addresses.append(seen[2])
+            cells.append(cell)
             found.append(obj)
             kinds.append(kind)
             names.append(name)
@@ -172,12 +170,13 @@ class PygfxAmplification(EngineAttachment):
         #: each light's intensity as its record holds it after our last write (float32;
         #: the app's own write differs), the factor it was written with (NaN: unknown,
         #: e.g. after a refresh, so the next update writes every light), and where in
-        #: pygfx's uniform record it lives (see :func:`_intensity_address`)
+        #: pygfx's uniform record it lives (see :func:`_intensity_cell`)
         self._written = np.array([r["intensity"] for r in records], np.float32)
         self._written_factor = np.full(len(found), np.nan)
         self._changed = np.zeros(len(found), np.intp)     # work: the lights written
-        self._records = records                      # (kept alive)
-        self._address = np.array(addresses, np.intp).reshape(-1)
+        self._records = records
+        self._cells = (List(cells) if cells else
+                       List.empty_list(engine_kernels.CELLS.item_type))
         self._oriented = [i for i, k in enumerate(kinds) if k != "point"]
         self._on_camera = [i for i in self._oriented if isinstance(found[i].parent, gfx.Camera)]
         aimed = [i for i in self._oriented if i not in self._on_camera]
@@ -322,7 +321,8 @@ class PygfxAmplification(EngineAttachment):
         scene's objects' children lists with their copies (so every object is looked at
         once in ``rescan_frames`` updates, and no frame pays for all of them); any that
         differs, or a light refused for its values that is usable now (looked at once a
-        cycle), makes a full :meth:`refresh`."""
+        cycle), or a light whose uniform record is not the one written to (the same share
+        of the lights each update), makes a full :meth:`refresh`."""
         nodes, at = self._node_worlds, self._scan_at
         end = at + -(-len(nodes) // self.rescan_frames)
         if (list(map(_CHILDREN, nodes[at:end])) != self._node_children[at:end]
@@ -330,6 +330,12 @@ class PygfxAmplification(EngineAttachment):
             self.refresh()
             return
         self._scan_at = end if end < len(nodes) else 0
+        share = -(-len(self._records) // self.rescan_frames)
+        at = self._since_scan * share
+        if any(map(operator.is_not, map(_RECORD, self.lights_found[at:at + share]),
+                   self._records[at:at + share])):
+            self.refresh()                           # a light given another record
+            return
         self._since_scan += 1
         if self._since_scan >= self.rescan_frames:
             self._since_scan = 0
@@ -344,13 +350,13 @@ class PygfxAmplification(EngineAttachment):
         factor = self._amplify(dt)
         if factor is None:
             return self.factor
-        k = engine_kernels.record_intensities(self._address, self._base, factor,
+        k = engine_kernels.record_intensities(self._cells, self._base, factor,
                                               self._written_factor, self._written,
                                               self._changed)
         if k < 0:                                   # the app set some: its new bases
             if not self._take_app_intensities(self._changed[:-k].tolist()):
                 return self._frame(dt)              # (refreshed: this frame for the new set)
-            engine_kernels.record_intensities(self._address, self._base, factor,
+            engine_kernels.record_intensities(self._cells, self._base, factor,
                                               self._written_factor, self._written,
                                               self._changed)
         self.factor = factor
@@ -430,29 +436,32 @@ def _values_refused(record: Any, intensity: float) -> str | None:
     return None
 
 
-def _intensity_address(data: Any) -> int | None:
-    """The memory address of the ``intensity`` field in a light's uniform record
-    (pygfx's ``light.uniform_buffer.data``; a native float32), or ``None`` where it is not
-    one.
+def _intensity_cell(data: Any) -> NDArray[np.float32] | None:
+    """The ``intensity`` field of a light's uniform record (pygfx's
+    ``light.uniform_buffer.data``) as a one-item float32 view, or ``None`` where it is not
+    a native float32.
 
-    pygfx reads a light's intensity from this record's data when it draws (it copies each
-    light's record into the renderer's light buffer; the light's own buffer is never
-    uploaded, so the ``intensity`` setter's ``update_full`` marks nothing that is read).
-    The integration writes ``base × effective`` there in one compiled pass, and reads it
-    back each frame to see the app's own writes. It keeps the record alive (so a write
-    never lands in freed memory); pygfx never gives a light another record (its
-    ``uniform_buffer`` is made once, with the light), and :meth:`refresh` takes the
-    light's record again (its address kept from the last while it is the same)."""
+    pygfx 0.17 reads a light's intensity from this record when it draws: the renderer's
+    light state (``renderers/wgpu/engine/renderstate.py``, ``prepare_for_draw``) copies
+    each light's record into its own lights buffer every frame ("These buffers are not
+    actually used directly but copied to the renderstate's buffer"); the light's buffer
+    itself never gets a GPU counterpart, so the ``intensity`` setter's ``update_full``
+    marks nothing that is read. The integration writes ``base × effective`` into these
+    views in one compiled pass (a typed list of them: it holds each record, so a write
+    never lands in freed memory) and reads them back each frame to see the app's own
+    writes; the spread rescan checks that each light still has its record (pygfx makes it
+    once, with the light; ``set_data`` would replace it)."""
     if (not isinstance(data, np.ndarray) or data.dtype.fields is None
             or "color" not in data.dtype.fields):
         return None
     field = data.dtype.fields.get("intensity")
     if field is None or field[0] != np.dtype(np.float32) or not field[0].isnative:
         return None
-    address = data.ctypes.data + field[1]
-    return address if address % 4 == 0 else None
+    cell = data["intensity"].reshape(1)
+    return cell if cell.flags.c_contiguous and np.shares_memory(cell, data) else None
 
 
+_RECORD = operator.attrgetter("uniform_buffer.data")
 _CHILDREN = operator.attrgetter("children")
 _POSITION = operator.attrgetter("position")
 _NO_POINTS = np.zeros((0, 3))
