@@ -50,7 +50,7 @@ def test_colours_write_only_what_changed():
 def test_record_intensities_write_changed_lights_and_see_the_apps_own_writes():
     """Through each record's one-item view: only lights whose factor changed are written
     (the float32 of base × factor, as pygfx's setter stores it); a record the app wrote
-    to is reported, negated, and nothing is written that frame."""
+    to is left alone and reported, negated (the others written as usual)."""
     records = [np.zeros((), dtype=[("color", "4f4"), ("intensity", "f4")]) for _ in range(3)]
     for r, v in zip(records, (0.3, 0.5, 0.7), strict=True):
         r["intensity"] = v
@@ -60,7 +60,6 @@ def test_record_intensities_write_changed_lights_and_see_the_apps_own_writes():
     written_factor = np.array([np.nan, 1.0, 1.0])       # light 2 unchanged
     changed = np.zeros(3, np.intp)
     assert k.record_intensities(cells, base, factor, written_factor, written, changed) == 2
-    assert changed[:2].tolist() == [0, 1]
     expect = np.array([0.3 * 1.5, 0.5 * 2.0, 0.7], np.float32)
     held = np.array([r["intensity"] for r in records], np.float32)
     assert np.array_equal(held, expect) and np.array_equal(written, expect)
@@ -68,4 +67,5 @@ def test_record_intensities_write_changed_lights_and_see_the_apps_own_writes():
     records[2]["intensity"] = 9.0                       # the app's own write
     factor[0] = 3.0
     assert k.record_intensities(cells, base, factor, written_factor, written, changed) == -1
-    assert changed[0] == 2 and records[0]["intensity"] == expect[0]   # nothing written
+    assert changed[0] == 2 and records[2]["intensity"] == 9.0 and written[2] == expect[2]
+    assert records[0]["intensity"] == np.float32(0.3 * 3.0) == written[0]

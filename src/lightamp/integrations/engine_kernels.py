@@ -70,30 +70,28 @@ def colours_py(base_rgb: Any, factor: Any, written: Any, rgba: Any, changed: Any
 def record_intensities_py(cells: Any, base: Any, factor: Any, written_factor: Any,
                           written: Any, changed: Any) -> int:
     """Each light's float32 intensity is ``cells[j][0]`` (a one-item view of the engine's
-    own record; the typed list keeps each record alive). First, any light whose record no
-    longer holds ``written[j]`` (the app set it) goes into ``changed`` and the count is
-    returned negated, nothing written. Otherwise, for each light whose ``factor`` differs
-    from ``written_factor`` (NaN: always): ``written_factor`` set to it, ``float32(base ×
-    factor)`` into its record and into ``written``, its index into ``changed``; returns
-    how many."""
-    n = factor.shape[0]
+    own record; the typed list keeps each record alive). One pass: a record that no
+    longer holds ``written[j]`` (the app set it) is left as it is and its index goes into
+    ``changed``; any other light whose ``factor`` differs from ``written_factor`` (NaN:
+    always) gets ``written_factor`` set to it and ``float32(base × factor)`` into its
+    record and ``written``. Returns how many were written, or minus how many the app set
+    (then ``changed`` lists them)."""
     k = 0
-    for j in range(n):
-        if cells[j][0] != written[j]:
-            changed[k] = j
-            k += 1
-    if k:
-        return -k
-    for j in range(n):
+    app = 0
+    for j in range(factor.shape[0]):
+        cell = cells[j]
+        if cell[0] != written[j]:
+            changed[app] = j
+            app += 1
+            continue
         f = factor[j]
         if f != written_factor[j]:
             written_factor[j] = f
             v = np.float32(base[j] * f)
-            cells[j][0] = v
+            cell[0] = v
             written[j] = v
-            changed[k] = j
             k += 1
-    return k
+    return -app if app else k
 
 
 place = compile_cached(place_py, types.boolean(_in2, _in2, _in1, _in1, types.Array(_f8, 2, "C")))
