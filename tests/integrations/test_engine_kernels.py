@@ -1,7 +1,6 @@
 """The integrations' compiled passes against the numpy expressions they stand for."""
 
 import numpy as np
-from numba.typed import List
 
 from lightamp.integrations import engine_kernels as k
 
@@ -48,24 +47,32 @@ def test_colours_write_only_what_changed():
 
 
 def test_record_intensities_write_changed_lights_and_see_the_apps_own_writes():
-    """Through each record's one-item view: only lights whose factor changed are written
-    (the float32 of base × factor, as pygfx's setter stores it); a record the app wrote
-    to is left alone and reported, negated (the others written as usual)."""
-    records = [np.zeros((), dtype=[("color", "4f4"), ("intensity", "f4")]) for _ in range(3)]
-    for r, v in zip(records, (0.3, 0.5, 0.7), strict=True):
-        r["intensity"] = v
-    cells = List([r["intensity"].reshape(1) for r in records])
+    """Through three strided columns (each light's table and row): only lights whose
+    factor changed are written (the float32 of base × factor, as pygfx's setter stores
+    it); a light the app wrote to is left alone and reported, negated (the others
+    written as usual)."""
+    tables = [np.zeros(2, dtype=[("color", "4f4"), ("intensity", "f4")]) for _ in range(3)]
+    group, row = np.array([2, 0, 1], np.intp), np.array([1, 0, 1], np.intp)
+    columns = [t["intensity"] for t in tables]
+    for g, r, v in zip(group, row, (0.3, 0.5, 0.7), strict=True):
+        columns[g][r] = v
     base, factor = np.array([0.3, 0.5, 0.7]), np.array([1.5, 2.0, 1.0])
-    written = np.array([r["intensity"] for r in records], np.float32)
+    written = np.array([columns[g][r] for g, r in zip(group, row, strict=True)], np.float32)
     written_factor = np.array([np.nan, 1.0, 1.0])       # light 2 unchanged
     changed = np.zeros(3, np.intp)
-    assert k.record_intensities(cells, base, factor, written_factor, written, changed) == 2
+
+    def held():
+        return np.array([columns[g][r] for g, r in zip(group, row, strict=True)])
+
+    assert k.record_intensities(*columns, group, row, base, factor, written_factor,
+                                written, changed) == 2
     expect = np.array([0.3 * 1.5, 0.5 * 2.0, 0.7], np.float32)
-    held = np.array([r["intensity"] for r in records], np.float32)
-    assert np.array_equal(held, expect) and np.array_equal(written, expect)
-    assert np.array_equal(written_factor, factor) and not any(r["color"].any() for r in records)
-    records[2]["intensity"] = 9.0                       # the app's own write
+    assert np.array_equal(held(), expect) and np.array_equal(written, expect)
+    assert np.array_equal(written_factor, factor) and not any(t["color"].any() for t in tables)
+    assert tables[2]["intensity"][0] == 0 and tables[1]["intensity"][0] == 0   # rows left
+    columns[1][1] = 9.0                                 # the app's own write (light 2)
     factor[0] = 3.0
-    assert k.record_intensities(cells, base, factor, written_factor, written, changed) == -1
-    assert changed[0] == 2 and records[2]["intensity"] == 9.0 and written[2] == expect[2]
-    assert records[0]["intensity"] == np.float32(0.3 * 3.0) == written[0]
+    assert k.record_intensities(*columns, group, row, base, factor, written_factor,
+                                written, changed) == -1
+    assert changed[0] == 2 and columns[1][1] == 9.0 and written[2] == expect[2]
+    assert columns[2][1] == np.float32(0.3 * 3.0) == written[0]

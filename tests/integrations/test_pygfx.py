@@ -638,6 +638,7 @@ def test_every_move_regroup_and_app_change_is_seen_at_the_next_update():
     base = {light.name: float(np.float32(light.intensity)) for light in lights}
     in_scene = set(base)
     colour = {light.name: light.color for light in lights}
+    records = {light.name: light.uniform_buffer.data for light in lights}
     membership = [set(in_scene), 0]                      # the scene's lights, since when
     amp = attach(scene, camera, rescan_frames=3)
     edits = ["light", "target", "group move", "group turn", "group scale", "regroup light",
@@ -710,6 +711,7 @@ def test_every_move_regroup_and_app_change_is_seen_at_the_next_update():
     assert seen == set(edits) - {"nothing"}
     for light in lights:                                 # detached: each its own base
         assert light.intensity == np.float32(base[light.name])
+        assert light.uniform_buffer.data is records[light.name]      # in its own record
 
 
 def test_an_apps_bad_intensity_on_an_amplified_light_is_refused_at_the_next_update():
@@ -781,25 +783,25 @@ def test_objects_added_and_removed_without_lights_keep_the_light_set():
 
 def test_a_light_given_another_record_is_written_there_after_a_rescan():
     """A light whose uniform record the app replaces (pygfx's ``set_data``): within
-    ``rescan_frames`` updates its new record holds base × factor; the old one is not
-    written any more."""
+    ``rescan_frames`` updates the integration writes base × factor where pygfx reads it
+    again; detached, the light has the app's record back, at its base."""
     scene, camera, lamp = make_scene()
     look_at_lamp(camera)
+    own = lamp.uniform_buffer.data
     amp = attach(scene, camera, rescan_frames=3)
     try:
         amp.update(1 / 60)
-        old = lamp.uniform_buffer.data
-        new = old.copy()
+        new = lamp.uniform_buffer.data.copy()
         new["intensity"] = 0.3
         lamp.uniform_buffer.set_data(new)
         for _ in range(3):
             amp.update(1 / 60)
         f = amp.factor[0]
-        assert f > 1.5 and lamp.uniform_buffer.data is new
-        assert lamp.intensity == np.float32(np.float32(0.3) * f)
-        before = float(old["intensity"])
+        assert f > 1.5 and lamp.intensity == np.float32(np.float32(0.3) * f)
         look_away(camera)
         amp.update(1 / 60)
-        assert float(old["intensity"]) == before and lamp.intensity == np.float32(0.3)
+        assert lamp.intensity == np.float32(0.3)
     finally:
         amp.detach()
+    assert lamp.uniform_buffer.data is new and lamp.intensity == np.float32(0.3)
+    assert own["intensity"] == np.float32(0.3)           # pygfx's first one: left at base

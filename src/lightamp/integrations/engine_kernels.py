@@ -67,20 +67,22 @@ def colours_py(base_rgb: Any, factor: Any, written: Any, rgba: Any, changed: Any
     return k
 
 
-def record_intensities_py(cells: Any, base: Any, factor: Any, written_factor: Any,
-                          written: Any, changed: Any) -> int:
-    """Each light's float32 intensity is ``cells[j][0]`` (a one-item view of the engine's
-    own record; the typed list keeps each record alive). One pass: a record that no
-    longer holds ``written[j]`` (the app set it) is left as it is and its index goes into
-    ``changed``; any other light whose ``factor`` differs from ``written_factor`` (NaN:
-    always) gets ``written_factor`` set to it and ``float32(base × factor)`` into its
-    record and ``written``. Returns how many were written, or minus how many the app set
-    (then ``changed`` lists them)."""
+def record_intensities_py(point: Any, spot: Any, directional: Any, group: Any, row: Any,
+                          base: Any, factor: Any, written_factor: Any, written: Any,
+                          changed: Any) -> int:
+    """Light ``j``'s float32 intensity is row ``row[j]`` of one of three columns (``group[j]``
+    0, 1, 2: ``point``, ``spot``, ``directional``). One pass: a light whose intensity no
+    longer is ``written[j]`` (the app set it) is left as it is and its index goes into
+    ``changed``; any other whose ``factor`` differs from ``written_factor`` (NaN: always)
+    gets ``written_factor`` set to it and ``float32(base × factor)`` into its column and
+    ``written``. Returns how many were written, or minus how many the app set (then
+    ``changed`` lists them)."""
     k = 0
     app = 0
     for j in range(factor.shape[0]):
-        cell = cells[j]
-        if cell[0] != written[j]:
+        g, r = group[j], row[j]
+        held = point[r] if g == 0 else (spot[r] if g == 1 else directional[r])
+        if held != written[j]:
             changed[app] = j
             app += 1
             continue
@@ -88,7 +90,12 @@ def record_intensities_py(cells: Any, base: Any, factor: Any, written_factor: An
         if f != written_factor[j]:
             written_factor[j] = f
             v = np.float32(base[j] * f)
-            cell[0] = v
+            if g == 0:
+                point[r] = v
+            elif g == 1:
+                spot[r] = v
+            else:
+                directional[r] = v
             written[j] = v
             k += 1
     return -app if app else k
@@ -96,7 +103,7 @@ def record_intensities_py(cells: Any, base: Any, factor: Any, written_factor: An
 
 place = compile_cached(place_py, types.boolean(_in2, _in2, _in1, _in1, types.Array(_f8, 2, "C")))
 colours = compile_cached(colours_py, _ip(_in2, _in1, _out1, types.Array(_f4, 2, "C"), _idx))
-#: the type of ``record_intensities``' ``cells``: a typed list of one-item float32 views
-CELLS = types.ListType(types.Array(_f4, 1, "C"))
+_column = types.Array(_f4, 1, "A")
 record_intensities = compile_cached(record_intensities_py, _ip(
-    CELLS, _in1, _in1, _out1, types.Array(_f4, 1, "C"), _idx))
+    _column, _column, _column, types.Array(_ip, 1, "C", readonly=True),
+    types.Array(_ip, 1, "C", readonly=True), _in1, _in1, _out1, types.Array(_f4, 1, "C"), _idx))

@@ -28,7 +28,7 @@ light whose parent is a camera shines along the camera's −Z, as pygfx does). T
 is each light's ``intensity`` when found; a value the app sets while attached is seen at
 the next update and becomes the new base. Each frame the integration writes ``base ×
 effective`` (lightamp's base is 1, so ``effective`` is the factor) into the light's
-uniform record, where pygfx's renderer reads it (see :func:`_intensity_cell`), for the
+uniform record, where pygfx's renderer reads it (see :meth:`_adopt`), for the
 lights whose factor changed, in one compiled pass. Positions and directions are
 recomputed only for lights and targets that moved (their own, or a parent's, stamp: see
 :class:`_WorldPoints`). :meth:`detach` sets every base back exactly.
@@ -51,7 +51,6 @@ from typing import Any
 import numpy as np
 import pygfx as gfx
 import pylinalg as la
-from numba.typed import List
 from numpy.typing import ArrayLike, NDArray
 
 from ..core.amplifier import Amplifier
@@ -100,6 +99,8 @@ class PygfxAmplification(EngineAttachment):
         self._written = np.zeros(0)
         self._value_refused: list[gfx.Light] = []   # refused for values (may change)
         self._scan_at = 0                            # where the spread rescan goes on
+        self._ours: dict[int, Any] = {}              # light id → its record (our view)
+        self._original: dict[int, tuple[gfx.Light, Any]] = {}   # → pygfx's own record
         self._nodes: list[gfx.WorldObject] = []      # the scene's objects as last seen,
         self._node_worlds: list[Any] = []            # their world transforms
         self._node_children: list[list[Any]] = []    # and copies of their children lists
@@ -130,7 +131,8 @@ class PygfxAmplification(EngineAttachment):
         self._track(nodes)
         last = {id(light): w for light, w in
                 zip(self.lights_found, self._written.tolist(), strict=True)}
-        found, kinds, names, bases, records, cells = [], [], [], [], [], []
+        found, kinds, names, bases, records = [], [], [], [], []
+        dtypes: dict[str, np.dtype] = {}
         self._value_refused = []
         for obj in every:
             name = obj.name or f"{type(obj).__name__}#{obj.id}"
@@ -145,9 +147,8 @@ class PygfxAmplification(EngineAttachment):
                 self._known.pop(id(obj), None)      # the app set it: the new base
             base = self._known.get(id(obj), (obj, intensity))[1]
             record = obj.uniform_buffer.data
-            cell = _intensity_cell(record)
-            why = ("its uniform record's intensity is not a native float32"
-                   if cell is None else _values_refused(record, base))
+            why = (_values_refused(record, base) if _usable_record(record, dtypes, kind)
+                   else "its uniform record is not the one pygfx makes for it")
             if why is not None:
                 self._refuse(name, why)
                 self._value_refused.append(obj)
@@ -155,28 +156,28 @@ class PygfxAmplification(EngineAttachment):
             self._known[id(obj)] = (obj, base)
             self.refused.pop(name, None)
             records.append(record)
-            cells.append(cell)
             found.append(obj)
             kinds.append(kind)
             names.append(name)
             bases.append(base)
         kept = set(map(id, found))
-        for light in self.lights_found:              # gone from the scene: its own base
-            if (id(light) not in kept and id(light) in self._known
-                    and light.intensity == last[id(light)]):
-                light.intensity = self._known[id(light)][1]
+        for light in self.lights_found:              # gone from the scene: as it was
+            if id(light) not in kept and id(light) in self._known:
+                ours = light.intensity == last[id(light)]
+                self._release(light)
+                if ours:
+                    light.intensity = self._known[id(light)][1]
         self.lights_found = found
         self._base = np.array(bases, np.float64)
         #: each light's intensity as its record holds it after our last write (float32;
         #: the app's own write differs), the factor it was written with (NaN: unknown,
-        #: e.g. after a refresh, so the next update writes every light), and where in
-        #: pygfx's uniform record it lives (see :func:`_intensity_cell`)
-        self._written = np.array([r["intensity"] for r in records], np.float32)
+        #: e.g. after a refresh, so the next update writes every light), and where
+        #: its record lives (see :meth:`_adopt`)
+        self._records, self._intensities, self._group, self._row = self._adopt(
+            found, kinds, records)
+        self._written = np.array([r["intensity"] for r in self._records], np.float32)
         self._written_factor = np.full(len(found), np.nan)
-        self._changed = np.zeros(len(found), np.intp)     # work: the lights written
-        self._records = records
-        self._cells = (List(cells) if cells else
-                       List.empty_list(engine_kernels.CELLS.item_type))
+        self._changed = np.zeros(len(found), np.intp)     # work: the lights the app set
         self._oriented = [i for i, k in enumerate(kinds) if k != "point"]
         self._on_camera = [i for i in self._oriented if isinstance(found[i].parent, gfx.Camera)]
         aimed = [i for i in self._oriented if i not in self._on_camera]
@@ -196,6 +197,55 @@ class PygfxAmplification(EngineAttachment):
             return False
         return not any(_values_refused(obj.uniform_buffer.data, obj.intensity) is None
                        for obj in self._value_refused)
+
+    def _adopt(self, found: list[gfx.Light], kinds: list[str], records: list[Any]
+               ) -> tuple[list[Any], tuple[NDArray[np.float32], ...], NDArray[np.intp],
+                          NDArray[np.intp]]:
+        """Each light's uniform record moved into one table per kind of light, ours.
+
+        pygfx 0.17 reads a light's values from its record when it draws: the renderer's
+        light state (``renderers/wgpu/engine/renderstate.py``, ``prepare_for_draw``)
+        copies each light's ``uniform_buffer.data`` into its own lights buffer every frame
+        ("These buffers are not actually used directly but copied to the renderstate's
+        buffer"); the light's own buffer never gets a GPU counterpart, so the
+        ``intensity`` setter's ``update_full`` marks nothing that is read. So each light's
+        record is copied into a row of a table we own and the light's buffer is pointed at
+        that row (pygfx's public ``Buffer.set_data``: a 0-d view, same type and size):
+        the light and pygfx read and write it as before, and the integration reads and
+        writes every intensity as one strided float32 array per table, in one compiled
+        pass, in memory it holds. :meth:`detach` (and a light leaving the scene) copies
+        the row back into pygfx's own record and points the buffer at it again; a record
+        the app sets itself is seen by the spread rescan (a refresh adopts it).
+
+        Returns the records (our views), the tables' intensity columns (point, spot,
+        directional), and each light's table and row."""
+        n = len(found)
+        views, group, row = list(records), np.zeros(n, np.intp), np.zeros(n, np.intp)
+        columns = []
+        for g, kind in enumerate(("point", "spot", "directional")):
+            at = [i for i, k in enumerate(kinds) if k == kind]
+            if not at:
+                columns.append(_NO_INTENSITIES)
+                continue
+            table = np.empty(len(at), records[at[0]].dtype)
+            for r, i in enumerate(at):
+                light, record = found[i], records[i]
+                table[r] = record
+                if self._ours.get(id(light)) is not record:   # pygfx's (or the app's)
+                    self._original[id(light)] = (light, record)
+                views[i] = self._ours[id(light)] = table[r:r + 1].reshape(())
+                light.uniform_buffer.set_data(views[i])
+                group[i], row[i] = g, r
+            columns.append(table["intensity"])
+        return views, tuple(columns), group, row
+
+    def _release(self, light: gfx.Light) -> None:
+        """Give a light its own record back (our row's values copied into it)."""
+        view = self._ours.pop(id(light), None)
+        original = self._original.pop(id(light), None)
+        if view is not None and original is not None and light.uniform_buffer.data is view:
+            original[1][...] = view
+            light.uniform_buffer.set_data(original[1])
 
     def _track(self, nodes: list[gfx.WorldObject]) -> None:
         """Keep these objects' children lists (as copies) for the rescan to compare."""
@@ -350,13 +400,15 @@ class PygfxAmplification(EngineAttachment):
         factor = self._amplify(dt)
         if factor is None:
             return self.factor
-        k = engine_kernels.record_intensities(self._cells, self._base, factor,
+        k = engine_kernels.record_intensities(*self._intensities, self._group, self._row,
+                                              self._base, factor,
                                               self._written_factor, self._written,
                                               self._changed)
         if k < 0:                                   # the app set some: its new bases
             if not self._take_app_intensities(self._changed[:-k].tolist()):
                 return self._frame(dt)              # (refreshed: this frame for the new set)
-            engine_kernels.record_intensities(self._cells, self._base, factor,
+            engine_kernels.record_intensities(*self._intensities, self._group, self._row,
+                                              self._base, factor,
                                               self._written_factor, self._written,
                                               self._changed)
         self.factor = factor
@@ -412,6 +464,7 @@ class PygfxAmplification(EngineAttachment):
         if self.renderer is not None:
             self.renderer.remove_event_handler(self._before_render, "before_render")
         for light, base in self._known.values():
+            self._release(light)
             light.intensity = base
         for mesh, _light, rgba in self._beams:
             self._scale_beam(mesh, rgba, 1.0)
@@ -436,35 +489,24 @@ def _values_refused(record: Any, intensity: float) -> str | None:
     return None
 
 
-def _intensity_cell(data: Any) -> NDArray[np.float32] | None:
-    """The ``intensity`` field of a light's uniform record (pygfx's
-    ``light.uniform_buffer.data``) as a one-item float32 view, or ``None`` where it is not
-    a native float32.
-
-    pygfx 0.17 reads a light's intensity from this record when it draws: the renderer's
-    light state (``renderers/wgpu/engine/renderstate.py``, ``prepare_for_draw``) copies
-    each light's record into its own lights buffer every frame ("These buffers are not
-    actually used directly but copied to the renderstate's buffer"); the light's buffer
-    itself never gets a GPU counterpart, so the ``intensity`` setter's ``update_full``
-    marks nothing that is read. The integration writes ``base × effective`` into these
-    views in one compiled pass (a typed list of them: it holds each record, so a write
-    never lands in freed memory) and reads them back each frame to see the app's own
-    writes; the spread rescan checks that each light still has its record (pygfx makes it
-    once, with the light; ``set_data`` would replace it)."""
-    if (not isinstance(data, np.ndarray) or data.dtype.fields is None
-            or "color" not in data.dtype.fields):
-        return None
+def _usable_record(data: Any, dtypes: dict[str, np.dtype], kind: str) -> bool:
+    """Whether a light's uniform record is one pygfx makes: a 0-d structured array with a
+    native float32 ``intensity`` and a ``color``, of the same type as the other lights of
+    its ``kind`` (noted in ``dtypes``)."""
+    if not (isinstance(data, np.ndarray) and data.shape == () and data.dtype.fields
+            and "color" in data.dtype.fields):
+        return False
     field = data.dtype.fields.get("intensity")
     if field is None or field[0] != np.dtype(np.float32) or not field[0].isnative:
-        return None
-    cell = data["intensity"].reshape(1)
-    return cell if cell.flags.c_contiguous and np.shares_memory(cell, data) else None
+        return False
+    return dtypes.setdefault(kind, data.dtype) == data.dtype
 
 
 _RECORD = operator.attrgetter("uniform_buffer.data")
 _CHILDREN = operator.attrgetter("children")
 _POSITION = operator.attrgetter("position")
 _NO_POINTS = np.zeros((0, 3))
+_NO_INTENSITIES = np.zeros(0, np.float32)
 
 
 class _WorldPoints:
