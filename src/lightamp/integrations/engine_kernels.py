@@ -3,8 +3,9 @@
 At 64 lights each numpy call on the lights' arrays costs more than its arithmetic (5–10 µs
 in a frame, cold), and a frame made ~10 of them: writing this frame's world geometry into
 the light set and checking it, and finding the lights whose factor changed and filling
-their colours or intensities. Each is one pass here (about 1–2 µs a call). Strict IEEE
-arithmetic (no fastmath): the same values as the numpy expressions they replace.
+their colours or intensities (pygfx: straight into the columns of the lights' records, and
+seeing the app's own writes there). Each is one pass here (about 1–2 µs a call). Strict
+IEEE arithmetic (no fastmath): the same values as the numpy expressions they replace.
 """
 
 from __future__ import annotations
