@@ -28,10 +28,12 @@ light whose parent is a camera shines along the camera's −Z, as pygfx does). T
 is each light's ``intensity`` when found; a value the app sets while attached is seen at
 the next update and becomes the new base. Each frame the integration writes ``base ×
 effective`` (lightamp's base is 1, so ``effective`` is the factor) into the light's
-uniform record, where pygfx's renderer reads it (see :meth:`_adopt`), for the
-lights whose factor changed, in one compiled pass. Positions and directions are
-recomputed only for lights and targets that moved (their own, or a parent's, stamp: see
-:class:`_WorldPoints`). :meth:`detach` sets every base back exactly.
+uniform record, where pygfx's renderer reads it, for the lights whose factor changed, in
+one compiled pass: while attached, each light's record is a row of a table the
+integration holds (pygfx's ``Buffer.set_data``; see :meth:`PygfxAmplification._adopt`).
+Positions and directions are recomputed only for lights and targets that moved (their
+own, or a parent's, stamp: see :class:`_WorldPoints`). :meth:`detach` gives every light
+its own record back, at its base, exactly.
 
 **Refused, by name** (logged once, listed in ``problems``, left as they are):
 ``AmbientLight`` (not amplified), other light types, negative or non-finite intensity or
