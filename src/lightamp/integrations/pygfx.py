@@ -37,8 +37,8 @@ its own record back, at its base, exactly.
 
 **Refused, by name** (logged once, listed in ``problems``, left as they are):
 ``AmbientLight`` (not amplified), other light types, negative or non-finite intensity or
-colour, a uniform record not as pygfx makes it. A light whose direction is zero this frame (its target at its own position) keeps
-its base until it is usable again.
+colour, a uniform record not as pygfx makes it. A light whose direction is zero this
+frame (its target at its own position) keeps its base until it is usable again.
 """
 
 from __future__ import annotations
