@@ -724,6 +724,7 @@ def test_an_apps_bad_intensity_on_an_amplified_light_is_refused_at_the_next_upda
     other.local.position = LAMP
     scene.add(other)
     look_at_lamp(camera)
+    records = (lamp.uniform_buffer.data, other.uniform_buffer.data)
     amp = attach(scene, camera, rescan_frames=2)
     try:
         amp.update(1 / 60)
@@ -743,6 +744,8 @@ def test_an_apps_bad_intensity_on_an_amplified_light_is_refused_at_the_next_upda
     finally:
         amp.detach()
     assert lamp.intensity == np.float32(0.25) and other.intensity == np.float32(0.4)
+    assert lamp.uniform_buffer.data is records[0]            # their own records back
+    assert other.uniform_buffer.data is records[1]
 
 
 def test_objects_added_and_removed_without_lights_keep_the_light_set():

@@ -163,9 +163,9 @@ class PygfxAmplification(EngineAttachment):
             names.append(name)
             bases.append(base)
         kept = set(map(id, found))
-        for light in self.lights_found:              # gone from the scene: as it was
-            if id(light) not in kept and id(light) in self._known:
-                ours = light.intensity == last[id(light)]
+        for light in self.lights_found:              # gone or refused: as it was
+            if id(light) not in kept:
+                ours = id(light) in self._known and light.intensity == last[id(light)]
                 self._release(light)
                 if ours:
                     light.intensity = self._known[id(light)][1]
@@ -465,8 +465,9 @@ class PygfxAmplification(EngineAttachment):
             return
         if self.renderer is not None:
             self.renderer.remove_event_handler(self._before_render, "before_render")
-        for light, base in self._known.values():
+        for light, _record in list(self._original.values()):
             self._release(light)
+        for light, base in self._known.values():
             light.intensity = base
         for mesh, _light, rgba in self._beams:
             self._scale_beam(mesh, rgba, 1.0)
