@@ -618,3 +618,115 @@ def test_a_refresh_writes_every_light_again(showbase, panda_root):
         assert tuple(bulb.getColor()) == tuple(LColor(0.3, 0.3, 0.3, 1))
     finally:
         amp.detach()
+
+
+def _assert_world_geometry(base, amp, paths, where):
+    """Every light's position and direction in the light set equal Panda3D's own world
+    queries (``where`` names the step that broke it)."""
+    ls = amp.lights.set
+    for path in paths:
+        i = amp.paths.index(path)
+        p = to_lightamp(path.getPos(base.render))
+        axis = path.node().getDirection() if isinstance(path.node(), DirectionalLight) else (
+            0, 1, 0)
+        d = np.array(base.render.getRelativeVector(path, axis))
+        d = to_lightamp(d / np.linalg.norm(d))
+        if not isinstance(path.node(), DirectionalLight):
+            assert np.allclose(ls.position[i], p, atol=2e-4), (where, path.getName())
+        if not isinstance(path.node(), PointLight):
+            assert np.allclose(ls.direction[i], d, atol=2e-5), (where, path.getName())
+
+
+def test_every_move_is_seen_the_same_frame(showbase, panda_root):
+    """Seeded random moves of lights and of their (nested) parents — setPos, setHpr,
+    setMat, setScale, setPosHprScale, reparentTo and wrtReparentTo, the scene's bounds
+    computed by others (a render, a collision pass) before or after the step, or not at
+    all — are each in the light set at the next step, for every light."""
+    from panda3d.core import LMatrix4f, TransformState
+
+    base = showbase
+    rng = np.random.default_rng(7)
+    level = panda_root.attachNewNode("level")
+    vehicle = level.attachNewNode("vehicle")          # a moving parent under the others'
+    turret = vehicle.attachNewNode("turret")          # nested in it
+    sibling = panda_root.attachNewNode("sibling")     # a moving parent beside them
+    parents = [panda_root, level, vehicle, turret, sibling]
+    lights = []
+    for i in range(24):
+        node = (PointLight, Spotlight, DirectionalLight)[i % 3](f"light{i}")
+        node.setColor((0.2, 0.2, 0.2, 1))
+        if isinstance(node, DirectionalLight):
+            node.setDirection((0.3, 1, -0.2))
+        path = parents[i % len(parents)].attachNewNode(node)
+        path.setPosHpr(*(rng.normal(size=3) * 5), *(rng.random(3) * 360))
+        lights.append(path)
+    look_at_lamp(base)
+    amp = attach(base, root=panda_root, rescan_frames=10_000)    # no rescan to rely on
+    try:
+        amp.step()
+        _assert_world_geometry(base, amp, lights, "first frame")
+        for frame in range(120):
+            target = lights[rng.integers(len(lights))] if rng.random() < 0.6 else (
+                parents[1 + rng.integers(len(parents) - 1)])
+            op = rng.integers(7)
+            v = rng.normal(size=3) * 4
+            if op == 0:
+                target.setPos(*v)
+            elif op == 1:
+                target.setHpr(*(rng.random(3) * 360))
+            elif op == 2:
+                mat = LMatrix4f(TransformState.makePosHprScale(
+                    tuple(v), tuple(rng.random(3) * 360), tuple(0.5 + rng.random(3))).getMat())
+                target.setMat(mat)
+            elif op == 3:
+                target.setScale(*(0.5 + rng.random(3)))
+            elif op == 4:
+                target.setPosHprScale(*v, *(rng.random(3) * 360), *(0.5 + rng.random(3)))
+            elif op in (5, 6) and target in lights:
+                new_parent = parents[rng.integers(len(parents))]
+                (target.reparentTo if op == 5 else target.wrtReparentTo)(new_parent)
+            else:                                        # a parent moves to another
+                new_parent = panda_root if target is not sibling else level
+                if not new_parent.isAncestorOf(target) or new_parent == target.getParent():
+                    target.wrtReparentTo(new_parent)
+            others = rng.integers(3)
+            if others == 1:
+                base.graphicsEngine.renderFrame()       # its cull computes the bounds
+            elif others == 2:
+                base.render.node().getBounds()           # as a collision pass would
+            amp.step()
+            _assert_world_geometry(base, amp, lights, f"frame {frame}: op {op} on "
+                                   f"{target.getName()}")
+            if rng.random() < 0.3:
+                base.graphicsEngine.renderFrame()       # drawn after the step
+    finally:
+        amp.detach()
+
+
+def test_lights_added_removed_or_moved_between_parents_are_seen_at_once(showbase,
+                                                                        panda_root):
+    """A light added under, removed from, or reparented between the parents of lights
+    already found is in (or out of) the light set at the next step, without a rescan."""
+    base = showbase
+    left, right = panda_root.attachNewNode("left"), panda_root.attachNewNode("right")
+    right.setPos(10, 0, 0)
+    a = left.attachNewNode(PointLight("a"))
+    b = right.attachNewNode(PointLight("b"))
+    look_at_lamp(base)
+    amp = attach(base, root=panda_root, rescan_frames=10_000)
+    try:
+        amp.step()
+        c = left.attachNewNode(PointLight("c"))
+        c.setPos(1, 2, 3)
+        amp.step()
+        assert "c" in [p.getName() for p in amp.paths]
+        _assert_world_geometry(base, amp, [a, b, c], "added")
+        a.reparentTo(right)                              # its local position kept
+        amp.step()
+        _assert_world_geometry(base, amp, [a, b, c], "reparented")
+        b.removeNode()
+        amp.step()
+        assert [p.getName() for p in amp.paths if p.getName() == "b"] == []
+        _assert_world_geometry(base, amp, [a, c], "removed")
+    finally:
+        amp.detach()

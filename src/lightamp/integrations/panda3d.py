@@ -69,6 +69,8 @@ from panda3d.core import (
     GeomVertexWriter,
     InternalName,
     Light,
+    LightLensNode,
+    LightNode,
     LVector3f,
     NodePath,
     PandaNode,
@@ -90,6 +92,7 @@ Array = NDArray[np.float64]
 
 
 _KINDS = {PointLight: "point", Spotlight: "spot", DirectionalLight: "directional"}
+_LIGHT_NODES = (LightLensNode, LightNode)      # what ``**/+LightLensNode`` and ``+LightNode`` find
 _UNSUPPORTED = {"AmbientLight": "ambient light is not amplified",
                 "RectangleLight": "area lights are not supported",
                 "SphereLight": "area lights are not supported"}
@@ -172,12 +175,19 @@ class PandaAmplification(EngineAttachment):
         self._keys: list[int] = []                   # their C++ pointers
         self._found_keys: list[int] | None = None    # every light node found, refused too
         self._value_refused = False                  # one refused for its colour (may change)
+        #: the lights refused for their colour, with it: looked at each frame
+        self._colour_refused: list[tuple[Any, tuple[float, ...]]] = []
+        #: the spread rescan (see _walk_step): nodes left to visit, light keys found
+        self._walk_stack: list[Any] = []
+        self._walk_found: list[int] = []
+        self._walk_seen = 0
+        self._walk_size = 1                          # nodes the last walk visited
+        self._walk_budget = 1
         self._base = np.zeros((0, 4))                # base RGBA per light
         self._rgba = np.zeros((0, 4))                # RGBA last written (float32 rows)
         #: every light node seen (by its C++ pointer) → (node, base colour)
         self._known: dict[int, tuple[Any, tuple[float, ...]]] = {}
         self._beams: list[tuple[NodePath, NodePath]] = []
-        self._since_scan = 0
         self._head: Head | None = None
         self._head_state: Any = None                 # the camera's net state of _head
         self._view, self._up = LVector3f(_VIEW), LVector3f(_UP)   # its lens's axes
@@ -199,10 +209,10 @@ class PandaAmplification(EngineAttachment):
         keys = [p.node().this for p in found]      # the C++ nodes (wrappers are new)
         if (not force and keys == self._found_keys and not self._value_refused
                 and self._colours_kept()):
-            self._since_scan = 0                    # the same lights, as they were
-            return
+            return                                  # the same lights, as they were
         paths, kinds, names, bases, local, now = [], [], [], [], [], []
         self._value_refused = False
+        self._colour_refused = []
         last = dict(zip(self._keys, self._written_f32().tolist(), strict=True))
         seen = set()
         for path, key in zip(found, keys, strict=True):
@@ -223,6 +233,7 @@ class PandaAmplification(EngineAttachment):
             if not all(math.isfinite(c) and c >= 0 for c in base_colour[:3]):
                 self._refuse(name, f"colour must be finite and ≥ 0, got {base_colour[:3]}")
                 self._value_refused = True
+                self._colour_refused.append((node, colour))
                 continue
             self._known[key] = (node, base_colour)
             self.refused.pop(name, None)
@@ -233,6 +244,9 @@ class PandaAmplification(EngineAttachment):
             local.append(_local_axis(node, kind))
             now.append(colour)
         self._found_keys = keys
+        self._found_sorted = sorted(keys)
+        self._walk_stack = []                        # the next walk starts afresh
+        self._walk_size = max(self._walk_size, len(keys) + 1)
         # lights grouped by parent (each parent's net transform read once, its lights a
         # contiguous block: see _read_geometry), in the order found within a group
         parent_paths = [p.getParent() for p in paths]
@@ -255,6 +269,15 @@ class PandaAmplification(EngineAttachment):
         self.paths, self._lights = paths, [p.node() for p in paths]
         n = len(paths)
         self._parent_nodes = [p.node() for p in self._parents]
+        #: per parent: its number of children and the light nodes among them (refused
+        #: too), which a changed number of children is checked against (see _restructured)
+        self._child_counts = list(map(PandaNode.getNumChildren, self._parent_nodes))
+        under: dict[int, list[int]] = {k: [] for k in where}
+        for path, key in zip(found, keys, strict=True):
+            parent = path.getParent()
+            if not parent.isEmpty() and parent.node().this in under:
+                under[parent.node().this].append(key)
+        self._light_children = [sorted(under[p.this]) for p in self._parent_nodes]
         self._local_states: list[Any] = []            # held: see _read_geometry
         self._parent_states: list[Any] = []
         self._bound_keys: list[int] = []
@@ -283,7 +306,6 @@ class PandaAmplification(EngineAttachment):
         self._local_dir = np.array(local, np.float64).reshape(-1, 3)
         self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
         self.factor = np.ones(len(paths))
-        self._since_scan = 0
 
     def _written_f32(self) -> NDArray[np.float64]:
         """The RGBA last written per light, as Panda3D keeps it (float32)."""
@@ -345,13 +367,12 @@ class PandaAmplification(EngineAttachment):
     def step(self, dt: float = 1 / 60) -> NDArray[np.float64]:
         """Read the lights and camera, amplify once, write the colours; the task calls it
         each frame (call it yourself only for a frame you render without ``taskMgr``)."""
-        self._since_scan += 1
-        if self._since_scan >= self.rescan_frames:
-            self.refresh(force=False)
+        if self._walk_step() or self._colour_refused and any(
+                tuple(node.getColor()) != colour for node, colour in self._colour_refused):
+            self.refresh()                       # lights added, removed or recoloured
         try:
             moved = self._read_geometry()
-        except AssertionError:                   # a light's node was removed: find again
-            self._found_keys = None
+        except (AssertionError, _Restructured):  # a parent removed, or lights under it
             self.refresh()
             moved = self._read_geometry()
         if moved:                                # else the set already holds them
@@ -385,7 +406,9 @@ class PandaAmplification(EngineAttachment):
         bounds are not stale and are the object held from the last frame has no light
         whose transform changed. Under the others each light's ``TransformState`` is
         compared with the one held (equal for the same shared state or the same
-        transform). A light moved to another parent is seen at the next rescan."""
+        transform), and its number of children with the one held: a light added, removed
+        or moved to another parent changes it (:class:`_Restructured`: found again). Two
+        lights swapping parents in one frame keep both numbers: seen by the rescan."""
         # a parent's bounds: None while stale (something under it changed and nobody has
         # computed them yet: not forced here, the frame's cull pass does it), else the
         # volume object, which is new once they were computed again
@@ -404,6 +427,10 @@ class PandaAmplification(EngineAttachment):
                                                       strict=True)) if a is None or a != b]
             if not stale and parents_same:
                 return False
+            for j in stale:                          # children added or removed under it
+                if (PandaNode.getNumChildren(self._parent_nodes[j]) != self._child_counts[j]
+                        and self._restructured(j)):
+                    raise _Restructured
             moved: list[int] = []
             for j in stale:                          # re-read those parents' lights
                 lo, hi = self._blocks[j]
@@ -435,6 +462,49 @@ class PandaAmplification(EngineAttachment):
             np.matmul(self._origin_local[lo:hi], m, out=position[lo:hi])
             np.matmul(self._axis_local[lo:hi], m[:3], out=direction[lo:hi])
         return True
+
+    def _restructured(self, j: int) -> bool:
+        """Whether the light nodes among parent ``j``'s children changed (its number of
+        children did); else the new number is kept (other nodes came or went)."""
+        node = self._parent_nodes[j]
+        now = sorted(c.this for c in node.getChildren() if isinstance(c, _LIGHT_NODES))
+        if now != self._light_children[j]:
+            return True
+        self._child_counts[j] = node.getNumChildren()
+        return False
+
+    def _walk_step(self) -> bool:
+        """This frame's share of the rescan: the next nodes of a depth-first walk of the
+        root's subtree (its nodes ÷ ``rescan_frames`` a frame, so a walk takes about
+        ``rescan_frames`` frames and no frame pays for all of it). Whether it found a
+        change: a light whose colour is not the one written (the app set it), or, at the
+        walk's end, light nodes other than those found (added or removed anywhere under
+        the root). Stashed nodes are not walked, as ``findAllMatches`` does not find them."""
+        stack = self._walk_stack
+        if not stack:                                # a new walk
+            if self.root.isEmpty():
+                return False
+            stack.append(self.root.node())
+            self._walk_found, self._walk_seen = [], 0
+            self._walk_budget = -(-self._walk_size // self.rescan_frames)
+        found, index, rows = self._walk_found, self._index, self._rows
+        for _ in range(self._walk_budget):
+            node = stack.pop()
+            self._walk_seen += 1
+            if isinstance(node, _LIGHT_NODES):
+                key = node.this
+                found.append(key)
+                i = index.get(key)
+                if i is not None and Light.getColor(node) != rows[i]:
+                    stack.clear()
+                    return True
+            stack.extend(node.getChildren())
+            if not stack:
+                break
+        if stack:
+            return False
+        self._walk_size = max(self._walk_seen, 1)
+        return sorted(found) != self._found_sorted
 
     def _write(self, factor: NDArray[np.float64]) -> None:
         """``set_color(base × factor)`` for the lights whose factor changed, each light's
@@ -495,6 +565,10 @@ class PandaAmplification(EngineAttachment):
             if not beam.isEmpty():
                 beam.setColorScale(1, 1, 1, 1)
         self.attached = False
+
+
+class _Restructured(Exception):
+    """Light nodes came or went under a parent of the lights found: find them again."""
 
 
 def _is_light(node: Any) -> bool:
