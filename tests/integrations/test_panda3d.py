@@ -730,3 +730,37 @@ def test_lights_added_removed_or_moved_between_parents_are_seen_at_once(showbase
         _assert_world_geometry(base, amp, [a, c], "removed")
     finally:
         amp.detach()
+
+
+def test_the_spread_rescan_finds_new_lights_and_app_colours(showbase, panda_root):
+    """Lights added under nodes that hold no light yet, and colours the app sets, are
+    found by the rescan walk within two walks (``2 × rescan_frames`` frames), each frame
+    visiting only its share of the nodes; lights removed there are dropped the same way."""
+    base = showbase
+    lamp = scene(base, panda_root)
+    for i in range(20):                                   # nodes for the walk to visit
+        panda_root.attachNewNode(f"empty{i}")
+    look_at_lamp(base)
+    amp = attach(base, root=panda_root, rescan_frames=4)
+    try:
+        amp.step()
+        group = panda_root.attachNewNode("group").attachNewNode("deeper")
+        late = group.attachNewNode(PointLight("late"))
+        late.node().setColor((0.2, 0.1, 0.1, 1))
+        frames = 0
+        while "late" not in [p.getName() for p in amp.paths]:
+            amp.step()
+            frames += 1
+            assert frames <= 8, "the walk did not find the new light"
+        assert amp._walk_budget < 24 / 2                 # a share of the nodes a frame
+        lamp.node().setColor((0.1, 0.2, 0.3, 1))          # the app's new base colour
+        for _ in range(8):
+            amp.step()
+        assert np.allclose(amp._base[amp.paths.index(lamp)], (0.1, 0.2, 0.3, 1), atol=1e-6)
+        late.removeNode()
+        for _ in range(8):
+            amp.step()
+        assert "late" not in [p.getName() for p in amp.paths]
+    finally:
+        amp.detach()
+    assert np.allclose(np.array(lamp.node().getColor()), (0.1, 0.2, 0.3, 1), atol=1e-6)

@@ -246,7 +246,7 @@ class PandaAmplification(EngineAttachment):
         self._found_keys = keys
         self._found_sorted = sorted(keys)
         self._walk_stack = []                        # the next walk starts afresh
-        self._walk_size = max(self._walk_size, len(keys) + 1)
+        self._walk_size = 1 if self.root.isEmpty() else self.root.countNumDescendants() + 1
         # lights grouped by parent (each parent's net transform read once, its lights a
         # contiguous block: see _read_geometry), in the order found within a group
         parent_paths = [p.getParent() for p in paths]
