@@ -20,6 +20,11 @@ on a parent that moves every frame, the camera turning every frame) it times, pe
   task makes them in its loop (``world.position``), the integration computes the lights'
   positions without them, so they are left to the renderer (the last two columns).
 
+A second table gives Panda3D's frames beyond the median (p99, worst, the first frame,
+which writes every light): what a user feels as a hitch, e.g. the rescan for lights added
+or removed; and a second layout, the moving quarter on a parent *beside* the others'
+(a vehicle's lamps and the level's) rather than under it.
+
 "Cold, as a frame sees it": every frame is timed once, after the scene moved (nothing is
 repeated on an unchanged state); the table gives medians over the frames. Integration and
 naive run on two identical copies of the scene, interleaved frame by frame, so both see the
@@ -102,12 +107,16 @@ def timed_core(amp, log: list[float]) -> None:
     amp.lights.update = update
 
 
-def panda_scene(base, n: int, seed: int):
+def panda_scene(base, n: int, seed: int, beside: bool = False):
+    """``n`` lights, every fourth on ``mover``; the others on ``root`` with the mover
+    (its parent's bounds stale whenever it moves), or, ``beside``, on a ``level`` node
+    beside the mover (a vehicle's lamps and the level's)."""
     from panda3d.core import DirectionalLight, PointLight, Spotlight
 
     rng = np.random.default_rng(seed)
-    root = base.render.attachNewNode(f"bench-{seed}")
-    mover = root.attachNewNode("mover")
+    top = base.render.attachNewNode(f"bench-{seed}")
+    mover = top.attachNewNode("mover")
+    root = top.attachNewNode("level") if beside else top
     lights = []
     for i in range(n):
         kind = KINDS[i % 3]
@@ -119,7 +128,7 @@ def panda_scene(base, n: int, seed: int):
         path.setHpr(*(rng.random(3) * 360))
         base.render.setLight(path)
         lights.append((path, node, kind, tuple(node.getColor())))
-    return root, mover, lights
+    return top, mover, lights
 
 
 def panda_naive(base, lights, camera):
@@ -147,14 +156,25 @@ def panda_naive(base, lights, camera):
     return factors
 
 
-def bench_panda(sizes, frames, moving: bool) -> list[tuple]:
+#: Panda3D frames' spread: (lights, what moves) → (integration p50, p99, worst after the
+#: first frame, the first frame (every light written), naive p50, p99, worst) in seconds
+PANDA_SPREAD: dict[tuple[int, str], tuple[float, ...]] = {}
+
+
+def spread(times: list[float]) -> tuple[float, float, float]:
+    """Median, 99th percentile and worst of one series of frame times."""
+    q = statistics.quantiles(times, n=100, method="inclusive") if len(times) > 1 else times
+    return statistics.median(times), q[-1], max(times)
+
+
+def bench_panda(sizes, frames, moving: bool, beside: bool = False) -> list[tuple]:
     from lightamp.integrations.panda3d import attach
 
     base = panda_setup()
     rows = []
     for n in tqdm(sizes, desc="panda3d", file=sys.stderr):
-        root_a, mover_a, _ = panda_scene(base, n, 1)
-        root_b, mover_b, lights_b = panda_scene(base, n, 1)
+        root_a, mover_a, _ = panda_scene(base, n, 1, beside)
+        root_b, mover_b, lights_b = panda_scene(base, n, 1, beside)
         amp = attach(base, root=root_a, amplifier=Amplifier())
         ours, naive, frame, core = [], [], [], []
         amp.refresh()
@@ -183,6 +203,8 @@ def bench_panda(sizes, frames, moving: bool) -> list[tuple]:
         root_a.removeNode()
         root_b.removeNode()
         base.render.clearLight()
+        what = "beside" if beside else "a quarter" if moving else "no"
+        PANDA_SPREAD[n, what] = (*spread(ours[1:]), ours[0], *spread(naive))
         rows.append(("panda3d", n, moving, statistics.median(ours), statistics.median(core),
                      statistics.median(naive), statistics.median(frame), math.nan))
     return rows
@@ -365,7 +387,7 @@ def main(argv=None) -> None:
         head_costs(100 if args.quick else 500)
         return
     sizes = (8, 64, 1000)
-    frames = {8: 300, 64: 300, 1000: 40} if not args.quick else {8: 40, 64: 40, 1000: 8}
+    frames = {8: 300, 64: 300, 1000: 90} if not args.quick else {8: 40, 64: 40, 1000: 8}
     rows = []
     for moving in (False, True):
         if args.engine in ("panda3d", "both"):
@@ -383,6 +405,25 @@ def main(argv=None) -> None:
         print(f"| {engine} | {n:,} | {'a quarter' if moving else 'no'} | {ours * 1e3:.3f} "
               f"| {core * 1e3:.3f} | {naive * 1e3:.3f} | {naive / ours:.1f}× | {fr} "
               f"| {lf} | {both} |")
+    if args.engine in ("panda3d", "both"):
+        bench_panda(sizes, frames, True, beside=True)
+        panda_spread_table()
+
+
+def panda_spread_table() -> None:
+    """Panda3D's frames beyond the median (the rescan walk, a refresh, noise: what a user
+    feels as a hitch), and the second layout: the moving quarter beside the others."""
+    print("\nPanda3D frames: median, 99th percentile and worst after the first frame, and "
+          "the first (ms); *beside*: the moving quarter on a parent beside the others'")
+    print("| lights | lights move | integration p50 | p99 | worst | first frame | naive p50 "
+          "| p99 | worst | naive / integration (p50) |")
+    print("| ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    order = {"no": 0, "a quarter": 1, "beside": 2}
+    for (n, what), (a, a99, amax, first, b, b99, bmax) in sorted(
+            PANDA_SPREAD.items(), key=lambda item: (item[0][0], order[item[0][1]])):
+        print(f"| {n:,} | {what} | {a * 1e3:.3f} | {a99 * 1e3:.3f} | {amax * 1e3:.3f} "
+              f"| {first * 1e3:.3f} | {b * 1e3:.3f} | {b99 * 1e3:.3f} | {bmax * 1e3:.3f} "
+              f"| {b / a:.1f}× |")
 
 
 if __name__ == "__main__":

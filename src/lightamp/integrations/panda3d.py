@@ -498,7 +498,8 @@ class PandaAmplification(EngineAttachment):
                 if i is not None and Light.getColor(node) != rows[i]:
                     stack.clear()
                     return True
-            stack.extend(node.getChildren())
+            if node.getNumChildren():                # (a light's are rarely any)
+                stack.extend(node.getChildren())
             if not stack:
                 break
         if stack:
