@@ -183,6 +183,7 @@ class PandaAmplification(EngineAttachment):
         self._walk_seen = 0
         self._walk_size = 1                          # nodes the last walk visited
         self._walk_budget = 1
+        self._colour_at = 0                          # the next light whose colour to check
         self._base = np.zeros((0, 4))                # base RGBA per light
         self._rgba = np.zeros((0, 4))                # RGBA last written (float32 rows)
         #: every light node seen (by its C++ pointer) → (node, base colour)
@@ -476,10 +477,18 @@ class PandaAmplification(EngineAttachment):
     def _walk_step(self) -> bool:
         """This frame's share of the rescan: the next nodes of a depth-first walk of the
         root's subtree (its nodes ÷ ``rescan_frames`` a frame, so a walk takes about
-        ``rescan_frames`` frames and no frame pays for all of it). Whether it found a
-        change: a light whose colour is not the one written (the app set it), or, at the
-        walk's end, light nodes other than those found (added or removed anywhere under
-        the root). Stashed nodes are not walked, as ``findAllMatches`` does not find them."""
+        ``rescan_frames`` frames and no frame pays for all of it), and as large a share of
+        the lights' colours. Whether it found a change: a light whose colour is not the one
+        written (the app set it), or, at the walk's end, light nodes other than those found
+        (added or removed anywhere under the root). Stashed nodes are not walked, as
+        ``findAllMatches`` does not find them."""
+        n = len(self._lights)
+        if n:                                        # the colours, a slice a frame
+            lo = self._colour_at if self._colour_at < n else 0
+            hi = lo + -(-n // self.rescan_frames)
+            self._colour_at = hi
+            if list(map(Light.getColor, self._lights[lo:hi])) != self._rows[lo:hi]:
+                return True
         stack = self._walk_stack
         if not stack:                                # a new walk
             if self.root.isEmpty():
@@ -487,19 +496,15 @@ class PandaAmplification(EngineAttachment):
             stack.append(self.root.node())
             self._walk_found, self._walk_seen = [], 0
             self._walk_budget = -(-self._walk_size // self.rescan_frames)
-        found, index, rows = self._walk_found, self._index, self._rows
-        for _ in range(self._walk_budget):
-            node = stack.pop()
+        found, pop = self._walk_found, stack.pop
+        count, children = PandaNode.getNumChildren, PandaNode.getChildren   # unbound: no
+        for _ in range(self._walk_budget):                                # lookup per node
+            node = pop()
             self._walk_seen += 1
             if isinstance(node, _LIGHT_NODES):
-                key = node.this
-                found.append(key)
-                i = index.get(key)
-                if i is not None and Light.getColor(node) != rows[i]:
-                    stack.clear()
-                    return True
-            if node.getNumChildren():                # (a light's are rarely any)
-                stack.extend(node.getChildren())
+                found.append(_THIS(node))
+            if count(node):                          # (a light's are rarely any)
+                stack.extend(children(node))
             if not stack:
                 break
         if stack:
