@@ -735,7 +735,9 @@ def test_lights_added_removed_or_moved_between_parents_are_seen_at_once(showbase
 def test_the_spread_rescan_finds_new_lights_and_app_colours(showbase, panda_root):
     """Lights added under nodes that hold no light yet, and colours the app sets, are
     found by the rescan walk within two walks (``2 × rescan_frames`` frames), each frame
-    visiting only its share of the nodes; lights removed there are dropped the same way."""
+    visiting only its share of the nodes; lights removed there are dropped the same way;
+    once a walk found the same lights with the root's bounds unchanged, walks wait for
+    them to change, and a light added then is found."""
     base = showbase
     lamp = scene(base, panda_root)
     for i in range(20):                                   # nodes for the walk to visit
@@ -761,6 +763,16 @@ def test_the_spread_rescan_finds_new_lights_and_app_colours(showbase, panda_root
         for _ in range(8):
             amp.step()
         assert "late" not in [p.getName() for p in amp.paths]
+        for _ in range(12):                              # drawn: the root's bounds fresh,
+            amp.step()                                   # a walk that found them all
+            base.graphicsEngine.renderFrame()            # lets the next ones wait
+        assert amp._walk_clean is not None and not amp._walk_stack
+        again = panda_root.attachNewNode("another").attachNewNode(Spotlight("again"))
+        for _ in range(8):                               # ... until something comes
+            amp.step()
+            base.graphicsEngine.renderFrame()
+        assert "again" in [p.getName() for p in amp.paths]
+        _assert_world_geometry(base, amp, [again, lamp], "found by the walk")
     finally:
         amp.detach()
     assert np.allclose(np.array(lamp.node().getColor()), (0.1, 0.2, 0.3, 1), atol=1e-6)

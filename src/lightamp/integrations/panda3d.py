@@ -184,6 +184,8 @@ class PandaAmplification(EngineAttachment):
         self._walk_size = 1                          # nodes the last walk visited
         self._walk_budget = 1
         self._colour_at = 0                          # the next light whose colour to check
+        self._walk_start: Any = None                 # the root's bounds as a walk began,
+        self._walk_clean: Any = None                 # and after a walk that found them all
         self._base = np.zeros((0, 4))                # base RGBA per light
         self._rgba = np.zeros((0, 4))                # RGBA last written (float32 rows)
         #: every light node seen (by its C++ pointer) → (node, base colour)
@@ -247,6 +249,7 @@ class PandaAmplification(EngineAttachment):
         self._found_keys = keys
         self._found_sorted = sorted(keys)
         self._walk_stack = []                        # the next walk starts afresh
+        self._walk_clean = None
         self._walk_size = 1 if self.root.isEmpty() else self.root.countNumDescendants() + 1
         # lights grouped by parent (each parent's net transform read once, its lights a
         # contiguous block: see _read_geometry), in the order found within a group
@@ -490,27 +493,54 @@ class PandaAmplification(EngineAttachment):
             if list(map(Light.getColor, self._lights[lo:hi])) != self._rows[lo:hi]:
                 return True
         stack = self._walk_stack
-        if not stack:                                # a new walk
+        if not stack:                                # a new walk, from the root itself
             if self.root.isEmpty():
                 return False
-            stack.append(self.root.node())
+            node = self.root.node()
+            bounds = None if node.isBoundsStale() else node.getBounds()
+            if (bounds is not None and self._walk_clean is not None
+                    and bounds.this == self._walk_clean.this):   # (both held: no reuse)
+                return False                         # nothing came or went since (below)
+            stack.append([(node,), 0])
             self._walk_found, self._walk_seen = [], 0
             self._walk_budget = -(-self._walk_size // self.rescan_frames)
-        found, pop = self._walk_found, stack.pop
-        count, children = PandaNode.getNumChildren, PandaNode.getChildren   # unbound: no
-        for _ in range(self._walk_budget):                                # lookup per node
-            node = pop()
-            self._walk_seen += 1
+            self._walk_start = bounds
+        found = self._walk_found
+        count, child = PandaNode.getNumChildren, PandaNode.getChild   # unbound: no lookup
+        visits = 0
+        while stack and visits < self._walk_budget:
+            top = stack[-1]                          # [node, its next child]
+            parent, i = top
+            if type(parent) is tuple:                # the root
+                if i:
+                    stack.pop()
+                    continue
+                node = parent[0]
+            elif i < count(parent):                  # counted again: the app may have
+                node = child(parent, i)              # removed some since
+            else:
+                stack.pop()
+                continue
+            top[1] = i + 1
+            visits += 1
             if isinstance(node, _LIGHT_NODES):
                 found.append(_THIS(node))
-            if count(node):                          # (a light's are rarely any)
-                stack.extend(children(node))
-            if not stack:
-                break
+            if count(node):                          # its children one at a time: no
+                stack.append([node, 0])              # frame makes all their wrappers
+        self._walk_seen += visits
         if stack:
             return False
         self._walk_size = max(self._walk_seen, 1)
-        return sorted(found) != self._found_sorted
+        if sorted(found) != self._found_sorted:
+            return True
+        # the root's bounds the same object from the walk's start to its end: nothing was
+        # added or removed under it meanwhile (that marks them stale, and computing them
+        # again makes a new object), so later walks wait until they are not this object
+        node = self.root.node()
+        start, self._walk_start = self._walk_start, None
+        self._walk_clean = start if start is not None and not node.isBoundsStale() and (
+            node.getBounds().this == start.this) else None
+        return False
 
     def _write(self, factor: NDArray[np.float64]) -> None:
         """``set_color(base × factor)`` for the lights whose factor changed, each light's
