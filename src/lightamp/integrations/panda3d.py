@@ -16,13 +16,19 @@ One amplification per frame, for the camera node (the cyclopean eye: a stereo le
 stereo display regions on it share it).
 
 **What it finds.** The ``PointLight``, ``Spotlight`` and ``DirectionalLight`` nodes under
-``root`` (default ``base.render``), found again every ``rescan_frames`` frames (and at
-once by :meth:`PandaAmplification.refresh`, or when a light node was removed), so lights
-added or removed later are picked up. Each light's *base* colour is its ``get_color()`` when
-found; each frame the integration writes ``base × effective`` with ``set_color`` (lightamp's
-base intensity is 1, so ``effective`` is the gain rule's factor). A colour the app sets
-itself while attached becomes the new base at the next rescan. :meth:`detach` writes every
-base colour back (the same float32 values).
+``root`` (default ``base.render``). Lights added to, removed from or moved between the
+parents of lights already found are seen at the next frame (the parent's number of
+children changed); elsewhere under ``root`` a rescan finds them: a walk of ``root``'s
+subtree spread over ``rescan_frames`` frames (each frame visits its share of the nodes and
+checks as large a share of the lights' colours, so no frame pays for a whole rescan; while
+``root``'s bounds stay the object a complete walk began and ended with, nothing came or
+went and walks wait), and at once :meth:`PandaAmplification.refresh`. So a light added
+under a new node is found within two walks (``2 × rescan_frames`` frames). Each light's
+*base* colour is its ``get_color()`` when found; each frame the integration writes ``base ×
+effective`` with ``set_color`` (lightamp's base intensity is 1, so ``effective`` is the gain
+rule's factor). A colour the app sets itself while attached becomes the new base when the
+rescan sees it (within two walks). :meth:`detach` writes every base colour back (the same
+float32 values).
 
 **Refused, by name** (logged once, listed in :attr:`PandaAmplification.problems`, left as
 they are): ``AmbientLight`` (ambient light is not amplified), area lights
@@ -201,10 +207,10 @@ class PandaAmplification(EngineAttachment):
 
     # --- finding lights --------------------------------------------------------------
     def refresh(self, *, force: bool = True) -> None:
-        """Find the root's lights again (added, removed, recoloured by the app). The
-        periodic rescan (``force=False``) keeps everything when the same light nodes are
-        found with the colours last written and none was refused for its colour; ``force``
-        re-reads all."""
+        """Find the root's lights again (added, removed, recoloured by the app): what the
+        rescan calls when it saw a change. ``force=False`` keeps everything when the same
+        light nodes are found with the colours last written and none was refused for its
+        colour; ``force`` re-reads all."""
         found = (list(self.root.findAllMatches("**/+LightLensNode"))
                  + list(self.root.findAllMatches("**/+LightNode")))
         if not self.root.isEmpty() and _is_light(self.root.node()):
