@@ -740,7 +740,7 @@ def test_the_spread_rescan_finds_new_lights_and_app_colours(showbase, panda_root
     them to change, and a light added then is found."""
     base = showbase
     lamp = scene(base, panda_root)
-    for i in range(20):                                   # nodes for the walk to visit
+    for i in range(60):                                   # nodes for the walk to visit
         panda_root.attachNewNode(f"empty{i}")
     look_at_lamp(base)
     amp = attach(base, root=panda_root, rescan_frames=4)
@@ -754,7 +754,7 @@ def test_the_spread_rescan_finds_new_lights_and_app_colours(showbase, panda_root
             amp.step()
             frames += 1
             assert frames <= 8, "the walk did not find the new light"
-        assert amp._walk_budget < 24 / 2                 # a share of the nodes a frame
+        assert amp._walk_budget < amp._walk_size / 2     # a share of the nodes a step
         lamp.node().setColor((0.1, 0.2, 0.3, 1))          # the app's new base colour
         for _ in range(8):
             amp.step()

@@ -98,6 +98,7 @@ Array = NDArray[np.float64]
 
 
 _KINDS = {PointLight: "point", Spotlight: "spot", DirectionalLight: "directional"}
+_WALK_SHARE = 16                               # nodes a rescan step visits at least
 _LIGHT_NODES = (LightLensNode, LightNode)      # what ``**/+LightLensNode`` and ``+LightNode`` find
 _UNSUPPORTED = {"AmbientLight": "ambient light is not amplified",
                 "RectangleLight": "area lights are not supported",
@@ -190,6 +191,7 @@ class PandaAmplification(EngineAttachment):
         self._walk_size = 1                          # nodes the last walk visited
         self._walk_budget = 1
         self._colour_at = 0                          # the next light whose colour to check
+        self._walk_wait = 0                          # frames until the next step
         self._walk_start: Any = None                 # the root's bounds as a walk began,
         self._walk_clean: Any = None                 # and after a walk that found them all
         self._base = np.zeros((0, 4))                # base RGBA per light
@@ -484,17 +486,24 @@ class PandaAmplification(EngineAttachment):
         return False
 
     def _walk_step(self) -> bool:
-        """This frame's share of the rescan: the next nodes of a depth-first walk of the
-        root's subtree (its nodes ÷ ``rescan_frames`` a frame, so a walk takes about
-        ``rescan_frames`` frames and no frame pays for all of it), and as large a share of
-        the lights' colours. Whether it found a change: a light whose colour is not the one
-        written (the app set it), or, at the walk's end, light nodes other than those found
-        (added or removed anywhere under the root). Stashed nodes are not walked, as
-        ``findAllMatches`` does not find them."""
+        """A share of the rescan: the next nodes of a depth-first walk of the root's
+        subtree, and as large a share of the lights' colours. A walk takes ``steps`` steps
+        of at least ``_WALK_SHARE`` nodes each (fewer steps for small scenes: a step's cost
+        is mostly its fixed part), one every ``rescan_frames // steps`` frames, so it ends
+        within about ``rescan_frames`` frames and no frame pays for all of it. Whether it
+        found a change: a light whose colour is not the one written (the app set it), or,
+        at the walk's end, light nodes other than those found (added or removed anywhere
+        under the root). Stashed nodes are not walked, as ``findAllMatches`` does not find
+        them."""
+        if self._walk_wait:
+            self._walk_wait -= 1
+            return False
+        steps = max(1, min(self.rescan_frames, -(-self._walk_size // _WALK_SHARE)))
+        self._walk_wait = self.rescan_frames // steps - 1
         n = len(self._lights)
-        if n:                                        # the colours, a slice a frame
+        if n:                                        # the colours, a slice a step
             lo = self._colour_at if self._colour_at < n else 0
-            hi = lo + -(-n // self.rescan_frames)
+            hi = lo + -(-n // steps)
             self._colour_at = hi
             if list(map(Light.getColor, self._lights[lo:hi])) != self._rows[lo:hi]:
                 return True
@@ -509,7 +518,7 @@ class PandaAmplification(EngineAttachment):
                 return False                         # nothing came or went since (below)
             stack.append([(node,), 0])
             self._walk_found, self._walk_seen = [], 0
-            self._walk_budget = -(-self._walk_size // self.rescan_frames)
+            self._walk_budget = -(-self._walk_size // steps)
             self._walk_start = bounds
         found = self._walk_found
         count, child = PandaNode.getNumChildren, PandaNode.getChild   # unbound: no lookup
