@@ -157,7 +157,8 @@ def panda_naive(base, lights, camera):
 
 
 #: Panda3D frames' spread: (lights, what moves) → (integration p50, p99, worst after the
-#: first frame, the first frame (every light written), naive p50, p99, worst) in seconds
+#: first frame, the first frame (every light written), worst thread time after it, naive
+#: p50, p99, worst, worst thread time) in seconds
 PANDA_SPREAD: dict[tuple[int, str], tuple[float, ...]] = {}
 
 
@@ -177,6 +178,7 @@ def bench_panda(sizes, frames, moving: bool, beside: bool = False) -> list[tuple
         root_b, mover_b, lights_b = panda_scene(base, n, 1, beside)
         amp = attach(base, root=root_a, amplifier=Amplifier())
         ours, naive, frame, core = [], [], [], []
+        cpu = {0: [], 1: []}                       # thread time: without other processes
         amp.refresh()
         timed_core(amp, core)
         for k in range(frames[n]):
@@ -186,11 +188,12 @@ def bench_panda(sizes, frames, moving: bool, beside: bool = False) -> list[tuple
                 mover.setPos(math.sin(t) * 5, t, 0)
             order = (0, 1) if k % 2 == 0 else (1, 0)
             for which in order:
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.thread_time()
                 if which == 0:
                     amp.step(1 / 60)
                 else:
                     factors = panda_naive(base, lights_b, base.cam)
+                cpu[which].append(time.thread_time() - c0)
                 (ours if which == 0 else naive).append(time.perf_counter() - t0)
             if k % 4 == 0:
                 t0 = time.perf_counter()
@@ -204,7 +207,8 @@ def bench_panda(sizes, frames, moving: bool, beside: bool = False) -> list[tuple
         root_b.removeNode()
         base.render.clearLight()
         what = "beside" if beside else "a quarter" if moving else "no"
-        PANDA_SPREAD[n, what] = (*spread(ours[1:]), ours[0], *spread(naive))
+        PANDA_SPREAD[n, what] = (*spread(ours[1:]), ours[0], max(cpu[0][1:]),
+                                 *spread(naive), max(cpu[1]))
         rows.append(("panda3d", n, moving, statistics.median(ours), statistics.median(core),
                      statistics.median(naive), statistics.median(frame), math.nan))
     return rows
@@ -413,18 +417,18 @@ def main(argv=None) -> None:
 def panda_spread_table() -> None:
     """Panda3D's frames beyond the median (the rescan walk, a refresh, noise: what a user
     feels as a hitch), and the second layout: the moving quarter beside the others."""
-    print("\nPanda3D frames: median, 99th percentile and worst after the first frame, and "
-          "the first (ms); *beside*: the moving quarter on a parent beside the others'")
-    print("| lights | lights move | integration p50 | p99 | worst | first frame | naive p50 "
-          "| p99 | worst | naive / integration (p50) |")
-    print("| ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    print("\nPanda3D frames: median, 99th percentile and worst after the first frame, the "
+          "first, and the worst in thread time (other processes' time left out) (ms); "
+          "*beside*: the moving quarter on a parent beside the others'")
+    print("| lights | lights move | integration p50 | p99 | worst | first frame "
+          "| worst, thread time | naive p50 | p99 | worst | worst, thread time "
+          "| naive / integration (p50) |")
+    print("| ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     order = {"no": 0, "a quarter": 1, "beside": 2}
-    for (n, what), (a, a99, amax, first, b, b99, bmax) in sorted(
+    for (n, what), (a, a99, amax, first, acpu, b, b99, bmax, bcpu) in sorted(
             PANDA_SPREAD.items(), key=lambda item: (item[0][0], order[item[0][1]])):
-        print(f"| {n:,} | {what} | {a * 1e3:.3f} | {a99 * 1e3:.3f} | {amax * 1e3:.3f} "
-              f"| {first * 1e3:.3f} | {b * 1e3:.3f} | {b99 * 1e3:.3f} | {bmax * 1e3:.3f} "
-              f"| {b / a:.1f}× |")
-
+        ms = [f"{v * 1e3:.3f}" for v in (a, a99, amax, first, acpu, b, b99, bmax, bcpu)]
+        print(f"| {n:,} | {what} | {' | '.join(ms)} | {b / a:.1f}× |")
 
 if __name__ == "__main__":
     main()
