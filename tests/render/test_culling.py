@@ -56,6 +56,33 @@ def _tile_of_pixels(tiles, height, width):
     return rows[:, None], cols[None, :]
 
 
+def _lights_left_out_within_bounds(ref, scene, view, tiles, positional):
+    """Render each light of ``positional`` alone with ``ref`` (every light at every pixel)
+    and assert it adds no more than its bound wherever ``tiles`` leaves it out; the count
+    of lights left out somewhere, and of those that add something there."""
+    ty, tx = _tile_of_pixels(tiles, H, W)
+    for node in positional:
+        node.light.enabled = False
+    dark = ref.render_linear(scene, view).astype(np.float64)
+    left_out = adding = 0
+    try:
+        for k, node in enumerate(positional):   # block order = scene order within the kind
+            out = ~tiles.keep[ty, tx, k]
+            if not out.any():
+                continue
+            node.light.enabled = True
+            alone = ref.render_linear(scene, view).astype(np.float64) - dark
+            node.light.enabled = False
+            extra = np.abs(alone).max(axis=2)[out]
+            assert np.all(extra <= tiles.bounds[ty, tx, k][out] + FLOAT_TOL), (k, extra.max())
+            left_out += 1
+            adding += bool((extra > 0).any())
+    finally:
+        for node in positional:
+            node.light.enabled = True
+    return left_out, adding
+
+
 @pytest.fixture
 def always_prepass(monkeypatch):
     monkeypatch.setattr(renderer_module, "PREPASS_FROM_LIGHTS", 0.0)
@@ -136,27 +163,10 @@ def test_a_light_left_out_of_a_tile_adds_nothing_above_its_bound_there(
     scene, view = _park(seed=11), V8.view(Head.looking(**VIEW))
     r = make_renderer(W, H, light_culling=True, mode="hdr", cull_error=2e-3, depth_prepass=prepass)
     r.render_linear(scene, view)
-    tiles = r.last_tiles
-    ty, tx = _tile_of_pixels(tiles, H, W)
     positional = [n for n in scene.light_nodes() if not isinstance(n.light, DirectionalLight)]
     ref = make_renderer(W, H, mode="hdr", light_culling=False)
-    for node in positional:
-        node.light.enabled = False
-    dark = ref.render_linear(scene, view).astype(np.float64)
-    checked = 0
-    for k, node in enumerate(positional):   # block order = scene order within the kind
-        out = ~tiles.keep[ty, tx, k]
-        if not out.any():
-            continue
-        node.light.enabled = True
-        alone = ref.render_linear(scene, view).astype(np.float64) - dark
-        node.light.enabled = False
-        extra = np.abs(alone).max(axis=2)[out]
-        assert np.all(extra <= tiles.bounds[ty, tx, k][out] + FLOAT_TOL), (k, extra.max())
-        checked += 1
-    for node in positional:
-        node.light.enabled = True
-    assert checked >= 10
+    left_out, _ = _lights_left_out_within_bounds(ref, scene, view, r.last_tiles, positional)
+    assert left_out >= 10
 
 
 def test_spot_off_its_cone_is_left_out_exactly(make_renderer, always_prepass):
@@ -388,17 +398,7 @@ def _reference_lists(pack, view, projection, width, height, *, tile, error, brac
     b = np.asarray(bracket, np.float64)[rows]
     r0, r1, c0, c1 = 0, tiles_y, 0, tiles_x
     if depth is not None and cull:
-        drawn = depth[..., 0] <= depth[..., 1]
-        if drawn.any():
-            rs, cs = np.flatnonzero(drawn.any(axis=1)), np.flatnonzero(drawn.any(axis=0))
-            r0, r1, c0, c1 = int(rs[0]), int(rs[-1]) + 1, int(cs[0]), int(cs[-1]) + 1
-        else:
-            r1 = c1 = 0
-        depth = depth[r0:r1, c0:c1]
-        if surfaces is not None:
-            surfaces = t.TileSurfaces(*(a[r0:r1, c0:c1] for a in (
-                surfaces.ambient, surfaces.diffuse, surfaces.specular, surfaces.normal,
-                surfaces.flat, surfaces.covered)))
+        (r0, r1, c0, c1), depth, surfaces = t._drawn_window(depth, surfaces)
     left, right, bottom, top = t._side_planes(projection, width, height, tile)
     left, right, bottom, top = left[c0:c1], right[c0:c1], bottom[r0:r1], top[r0:r1]
 

@@ -27,7 +27,15 @@ from lightamp.render.gpu_lists import SURFACES_FROM_LIGHTS, GpuLightLists
 from lightamp.scenarios.config import load_config
 from lightamp.scenarios.scenario import build_scenario
 
-from .test_culling import FLOAT_TOL, VIEW, H, W, _park, _tile_of_pixels
+from .test_culling import (
+    FLOAT_TOL,
+    VIEW,
+    H,
+    W,
+    _lights_left_out_within_bounds,
+    _park,
+    _tile_of_pixels,
+)
 
 V8 = PROFILES["v8"]
 #: Views of the scenes below: (position, forward).
@@ -116,30 +124,12 @@ def test_gpu_lists_from_the_g_buffer_bound_what_they_leave_out(make_renderer, sc
     n = c.keep.shape[2]
     assert n >= SURFACES_FROM_LIGHTS                      # the lists read the pixels
     assert g.counts.mean() <= 1.1 * c.counts.mean() and g.counts.mean() < 0.5 * n
-    ty, tx = _tile_of_pixels(g, H, W)
     positional = [nd for nd in scene.light_nodes()
                   if nd.light.enabled and not isinstance(nd.light, DirectionalLight)]
     assert len(positional) == n
     ref = make_renderer(W, H, light_culling=False, **plain)
-    for node in positional:
-        node.light.enabled = False
-    dark = ref.render_linear(scene, view).astype(np.float64)
-    checked = 0
-    try:
-        for k, node in enumerate(positional):   # block order = scene order within the kind
-            out = ~g.keep[ty, tx, k]
-            if not out.any():
-                continue
-            node.light.enabled = True
-            alone = ref.render_linear(scene, view).astype(np.float64) - dark
-            node.light.enabled = False
-            extra = np.abs(alone).max(axis=2)[out]
-            assert np.all(extra <= g.bounds[ty, tx, k][out] + FLOAT_TOL), (k, extra.max())
-            checked += 1 if (extra > 0).any() else 0
-    finally:
-        for node in positional:
-            node.light.enabled = True
-    assert checked >= 5                 # lights that do add something where left out
+    _, adding = _lights_left_out_within_bounds(ref, scene, view, g, positional)
+    assert adding >= 5                  # lights that do add something where left out
 
 
 @pytest.mark.parametrize("path", ["deferred", "forward", "forward, no pre-pass", "msaa"])

@@ -565,6 +565,23 @@ class _Cones:
         return off[:, :wx], off[:, wx:]
 
 
+def _drawn_window(depth: Array, surfaces: TileSurfaces | None
+                  ) -> tuple[tuple[int, int, int, int], Array, TileSurfaces | None]:
+    """The window ``(r0, r1, c0, c1)`` of tile rows and columns holding drawn fragments,
+    and ``depth`` and ``surfaces`` cut to it: nothing is lit outside it, so the sky above
+    a horizon costs nothing."""
+    drawn = depth[..., 0] <= depth[..., 1]
+    r0 = r1 = c0 = c1 = 0
+    if drawn.any():
+        rs, cs = np.flatnonzero(drawn.any(axis=1)), np.flatnonzero(drawn.any(axis=0))
+        r0, r1, c0, c1 = int(rs[0]), int(rs[-1]) + 1, int(cs[0]), int(cs[-1]) + 1
+    if surfaces is not None:
+        surfaces = TileSurfaces(*(a[r0:r1, c0:c1] for a in (
+            surfaces.ambient, surfaces.diffuse, surfaces.specular, surfaces.normal,
+            surfaces.flat, surfaces.covered)))
+    return (r0, r1, c0, c1), depth[r0:r1, c0:c1], surfaces
+
+
 def tile_light_lists(pack: FrameLights, view: Array, projection: Array, width: int,
                      height: int, *, tile: int, error: float, bracket: Array,
                      cull: bool = True, depth: Array | None = None,
@@ -614,21 +631,9 @@ def tile_light_lists(pack: FrameLights, view: Array, projection: Array, width: i
     axis = pack.direction[rows] @ rot.T
     k = pack.attenuation[rows]
     b = np.asarray(bracket, np.float64)[rows]
-    # With a depth range, only the window of rows and columns holding drawn tiles is
-    # computed (nothing is lit elsewhere): the sky above a horizon costs nothing.
     r0, r1, c0, c1 = 0, tiles_y, 0, tiles_x
     if depth is not None and cull:
-        drawn = depth[..., 0] <= depth[..., 1]
-        if drawn.any():
-            rs, cs = np.flatnonzero(drawn.any(axis=1)), np.flatnonzero(drawn.any(axis=0))
-            r0, r1, c0, c1 = int(rs[0]), int(rs[-1]) + 1, int(cs[0]), int(cs[-1]) + 1
-        else:
-            r1 = c1 = 0
-        depth = depth[r0:r1, c0:c1]
-        if surfaces is not None:
-            surfaces = TileSurfaces(*(a[r0:r1, c0:c1] for a in (
-                surfaces.ambient, surfaces.diffuse, surfaces.specular, surfaces.normal,
-                surfaces.flat, surfaces.covered)))
+        (r0, r1, c0, c1), depth, surfaces = _drawn_window(depth, surfaces)
     wy, wx = r1 - r0, c1 - c0
     frustum = _frustum(projection, width, height, tile)
     left, right, bottom, top = frustum.sides
