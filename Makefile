@@ -33,7 +33,7 @@ test: sysdeps $(STAMP)
 	$(PY) -m pytest -q
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check src tests benchmarks scripts
+	$(VENV)/bin/ruff check src tests benchmarks scripts examples
 
 # The API reference from the docstrings (pdoc), HTML in site/api/; fails on any warning.
 docs: $(DOCS_STAMP)

@@ -4,7 +4,9 @@ searchlight sweeping the street and, at ``T_EYES`` seconds, into the viewer's ey
 
 from __future__ import annotations
 
+import argparse
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -14,6 +16,33 @@ EYE = np.array([0.0, 1.7, 0.0])
 T_EYES = 4.0            # seconds: the beam is in the viewer's eyes
 DURATION = 8.0
 LAMP_BASE = 5.0         # the paper's c0: the lamp's base intensity (colour × 5)
+
+
+def arguments(argv: list[str] | None, description: str) -> argparse.Namespace:
+    """The engine examples' command line (both take the same); ``size`` is ``(w, h)``."""
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--screenshot", type=Path, help="render headless and write this PNG")
+    ap.add_argument("--time", type=float, default=T_EYES,
+                    help="scene time of the screenshot, seconds (default: beam in the eyes)")
+    ap.add_argument("--size", type=_size, default=(640, 480), metavar="WxH", help="pixels")
+    ap.add_argument("--no-amplify", action="store_true", help="standard lighting only")
+    return ap.parse_args(argv)
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        w = h = 0
+    if w <= 0 or h <= 0:
+        raise argparse.ArgumentTypeError(f"expected WxH in pixels, e.g. 640x480, got {text!r}")
+    return w, h
+
+
+def searchlight_line(t: float, factor: float) -> str:
+    """What the screenshot run prints: the searchlight's effective/base at ``t`` seconds."""
+    return (f"t = {t:.2f} s: searchlight effective/base {factor:.3f} "
+            f"(paper: {LAMP_BASE * factor:.2f} of 16 at most)")
 
 
 def helicopter_position(t: float) -> np.ndarray:

@@ -11,7 +11,6 @@ headless llvmpipe lacks), so the street is finely tessellated.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -118,14 +117,8 @@ FIXED_T: float | None = None
 
 def main(argv: list[str] | None = None) -> None:
     global FIXED_T
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--screenshot", type=Path, help="render headless and write this PNG")
-    ap.add_argument("--time", type=float, default=layout.T_EYES,
-                    help="scene time of the screenshot, seconds (default: beam in the eyes)")
-    ap.add_argument("--size", default="640x480", help="WxH pixels")
-    ap.add_argument("--no-amplify", action="store_true", help="standard lighting only")
-    args = ap.parse_args(argv)
-    w, h = (int(v) for v in args.size.lower().split("x"))
+    args = layout.arguments(argv, __doc__.splitlines()[0])
+    w, h = args.size
     config = [f"win-size {w} {h}", "audio-library-name null", "sync-video false",
               "notify-level warning", "default-directnotify-level warning",
               "window-title lightamp in Panda3D"]
@@ -148,8 +141,7 @@ def main(argv: list[str] | None = None) -> None:
             sys.exit(f"could not write {args.screenshot}")
         if amp is not None:
             i = [p.getName() for p in amp.paths].index("searchlight")
-            print(f"t = {args.time:.2f} s: searchlight effective/base {amp.factor[i]:.3f} "
-                  f"(paper: {5 * amp.factor[i]:.2f} of 16 at most)")
+            print(layout.searchlight_line(args.time, amp.factor[i]))
         base.destroy()
         return
     base.accept("escape", sys.exit)

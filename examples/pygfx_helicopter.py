@@ -10,7 +10,6 @@ renders with wgpu on whatever adapter there is (Mesa's lavapipe on a machine wit
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 import time
@@ -77,14 +76,8 @@ def build(amplify: bool, renderer) -> tuple:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--screenshot", type=Path, help="render headless and write this PNG")
-    ap.add_argument("--time", type=float, default=layout.T_EYES,
-                    help="scene time of the screenshot, seconds (default: beam in the eyes)")
-    ap.add_argument("--size", default="640x480", help="WxH pixels")
-    ap.add_argument("--no-amplify", action="store_true", help="standard lighting only")
-    args = ap.parse_args(argv)
-    w, h = (int(v) for v in args.size.lower().split("x"))
+    args = layout.arguments(argv, __doc__.splitlines()[0])
+    w, h = args.size
     if args.screenshot:
         from rendercanvas.offscreen import RenderCanvas
     else:
@@ -105,8 +98,7 @@ def main(argv: list[str] | None = None) -> None:
         Image.fromarray(image[:, :, :3]).save(args.screenshot)
         if amp is not None:
             i = amp.lights.names.index("searchlight")
-            print(f"t = {args.time:.2f} s: searchlight effective/base {amp.factor[i]:.3f} "
-                  f"(paper: {5 * amp.factor[i]:.2f} of 16 at most)")
+            print(layout.searchlight_line(args.time, amp.factor[i]))
         return
     start = time.perf_counter()
 

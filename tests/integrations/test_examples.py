@@ -36,3 +36,14 @@ def test_example_renders_the_beam_in_the_eyes(script, tmp_path):
         run(script, base, "--no-amplify")
         plain = np.asarray(Image.open(base).convert("L"), float)
         assert np.asarray(Image.open(out).convert("L"), float).mean() > 1.3 * plain.mean()
+
+
+@pytest.mark.parametrize("size", ["640", "0x480", "widexhigh", "3x-1"])
+def test_a_bad_size_is_one_line_naming_the_option(size, tmp_path):
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLES / "pygfx_helicopter.py"), "--screenshot",
+         str(tmp_path / "x.png"), "--size", size], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "--size" in proc.stderr and repr(size) in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "x.png").exists()
