@@ -203,6 +203,8 @@ class PandaAmplification(EngineAttachment):
         self._head_state: Any = None                 # the camera's net state of _head
         self._view, self._up = LVector3f(_VIEW), LVector3f(_UP)   # its lens's axes
         self._default_axes = True
+        self._lens_of: NodePath | None = None       # the camera whose _get_lens this is
+        self._get_lens: Callable[[], Any] | None = None
         self.refresh()
         self._task = base.taskMgr.add(self._step_task, "lightamp-amplify", sort=sort)
         self.attached = True
@@ -337,9 +339,13 @@ class PandaAmplification(EngineAttachment):
         """This frame's head: the camera's net position and lens axes (view along, up), in
         lightamp's frame, and the gaze (if any). The same camera state, lens axes and no
         app gaze: last frame's head (a ``Head`` is a value)."""
-        state = self.camera.getNetTransform()
-        node = self.camera.node()
-        lens = node.getLens() if hasattr(node, "getLens") else None
+        camera = self.camera
+        state = camera.getNetTransform()
+        if camera is not self._lens_of:             # its node's lens getter, looked up once
+            node = camera.node()
+            self._get_lens = getattr(node, "getLens", None)
+            self._lens_of = camera
+        lens = self._get_lens() if self._get_lens is not None else None
         view = lens.getViewVector() if lens else _VIEW
         up = lens.getUpVector() if lens else _UP
         gaze = self._app_gaze()
