@@ -736,8 +736,8 @@ def test_the_spread_rescan_finds_new_lights_and_app_colours(showbase, panda_root
     """Lights added under nodes that hold no light yet, and colours the app sets, are
     found by the rescan walk within two walks (``2 × rescan_frames`` frames), each frame
     visiting only its share of the nodes; lights removed there are dropped the same way;
-    once a walk found the same lights with the root's bounds unchanged, walks wait for
-    them to change, and a light added then is found."""
+    a subtree whose bounds stayed the same object is not walked again (its lights are
+    taken from the last walk), and a light added under it then is found."""
     base = showbase
     lamp = scene(base, panda_root)
     for i in range(60):                                   # nodes for the walk to visit
@@ -765,8 +765,8 @@ def test_the_spread_rescan_finds_new_lights_and_app_colours(showbase, panda_root
         assert "late" not in [p.getName() for p in amp.paths]
         for _ in range(12):                              # drawn: the root's bounds fresh,
             amp.step()                                   # a walk that found them all
-            base.graphicsEngine.renderFrame()            # lets the next ones wait
-        assert amp._walk_clean is not None and not amp._walk_stack
+            base.graphicsEngine.renderFrame()            # lets the next take its lights
+        assert amp._walk_size == 1                       # from the root's record at once
         again = panda_root.attachNewNode("another").attachNewNode(Spotlight("again"))
         for _ in range(8):                               # ... until something comes
             amp.step()
@@ -776,3 +776,48 @@ def test_the_spread_rescan_finds_new_lights_and_app_colours(showbase, panda_root
     finally:
         amp.detach()
     assert np.allclose(np.array(lamp.node().getColor()), (0.1, 0.2, 0.3, 1), atol=1e-6)
+
+
+def test_the_rescan_skips_unchanged_subtrees_and_sees_changes_deep_in_them(showbase,
+                                                                          panda_root):
+    """A scene of many small models, one with a light deep inside: once walked with their
+    bounds computed (a render), later walks take each unchanged model's lights from the
+    last walk (far fewer nodes visited, and no refresh: the lights found stay the same); a
+    light added or removed deep inside a model is seen within a few walks."""
+    base = showbase
+    models = []
+    for m in range(30):
+        model = panda_root.attachNewNode(f"model{m}")
+        for k in range(3):
+            part = model.attachNewNode(f"part{k}")
+            for j in range(3):
+                part.attachNewNode(f"leaf{j}")
+        models.append(model)
+    deep = models[5].find("part1/leaf2").attachNewNode(PointLight("deep"))
+    look_at_lamp(base)
+    amp = attach(base, root=panda_root, rescan_frames=4)
+    refreshes = []
+    inner = amp.refresh
+    amp.refresh = lambda **kw: (refreshes.append(1), inner(**kw))[1]
+    try:
+        assert [p.getName() for p in amp.paths] == ["deep"]
+        for _ in range(16):
+            base.graphicsEngine.renderFrame()
+            amp.step()
+        nodes = panda_root.countNumDescendants() + 1
+        assert refreshes == [] and amp._walk_size < nodes / 4, (amp._walk_size, nodes)
+        late = models[17].find("part2").attachNewNode("new").attachNewNode(Spotlight("late"))
+        frames = 0
+        while "late" not in [p.getName() for p in amp.paths]:
+            base.graphicsEngine.renderFrame()
+            amp.step()
+            frames += 1
+            assert frames <= 12, "a light deep in a walked model was not found"
+        _assert_world_geometry(base, amp, [late, deep], "deep in a model")
+        deep.removeNode()
+        for _ in range(12):
+            base.graphicsEngine.renderFrame()
+            amp.step()
+        assert [p.getName() for p in amp.paths] == ["late"]
+    finally:
+        amp.detach()

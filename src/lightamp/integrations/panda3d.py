@@ -192,8 +192,11 @@ class PandaAmplification(EngineAttachment):
         self._walk_budget = 1
         self._colour_at = 0                          # the next light whose colour to check
         self._walk_wait = 0                          # frames until the next step
-        self._walk_start: Any = None                 # the root's bounds as a walk began,
-        self._walk_clean: Any = None                 # and after a walk that found them all
+        self._walk_steps_left = 0                    # steps this walk planned, left
+        #: node key → (its bounds, the light keys under it) from the last walk, and the
+        #: same being kept by this one (see _keep)
+        self._walk_held: dict[int, tuple[Any, list[int]]] = {}
+        self._walk_kept: dict[int, tuple[Any, list[int]]] = {}
         self._base = np.zeros((0, 4))                # base RGBA per light
         self._rgba = np.zeros((0, 4))                # RGBA last written (float32 rows)
         #: every light node seen (by its C++ pointer) → (node, base colour)
@@ -259,7 +262,6 @@ class PandaAmplification(EngineAttachment):
         self._found_keys = keys
         self._found_sorted = sorted(keys)
         self._walk_stack = []                        # the next walk starts afresh
-        self._walk_clean = None
         self._walk_size = 1 if self.root.isEmpty() else self.root.countNumDescendants() + 1
         # lights grouped by parent (each parent's net transform read once, its lights a
         # contiguous block: see _read_geometry), in the order found within a group
@@ -496,11 +498,13 @@ class PandaAmplification(EngineAttachment):
         subtree, and as large a share of the lights' colours. A walk takes ``steps`` steps
         of at least ``_WALK_SHARE`` nodes each (fewer steps for small scenes: a step's cost
         is mostly its fixed part), one every ``rescan_frames // steps`` frames, so it ends
-        within about ``rescan_frames`` frames and no frame pays for all of it. Whether it
-        found a change: a light whose colour is not the one written (the app set it), or,
-        at the walk's end, light nodes other than those found (added or removed anywhere
-        under the root). Stashed nodes are not walked, as ``findAllMatches`` does not find
-        them."""
+        within about ``rescan_frames`` frames and no frame pays for all of it; a walk
+        larger than the last one does the rest in doubling steps, one a frame. A subtree
+        whose bounds are the object they were when the last walk left it is not walked:
+        its lights are taken from that walk (see :meth:`_keep`). Whether it found a
+        change: a light whose colour is not the one written (the app set it), or, at the
+        walk's end, light nodes other than those found (added or removed anywhere under the
+        root). Stashed nodes are not walked, as ``findAllMatches`` does not find them."""
         if self._walk_wait:
             self._walk_wait -= 1
             return False
@@ -517,51 +521,57 @@ class PandaAmplification(EngineAttachment):
         if not stack:                                # a new walk, from the root itself
             if self.root.isEmpty():
                 return False
-            node = self.root.node()
-            bounds = None if node.isBoundsStale() else node.getBounds()
-            if (bounds is not None and self._walk_clean is not None
-                    and bounds.this == self._walk_clean.this):   # (both held: no reuse)
-                return False                         # nothing came or went since (below)
-            stack.append([(node,), 0])
-            self._walk_found, self._walk_seen = [], 0
-            self._walk_budget = -(-self._walk_size // steps)
-            self._walk_start = bounds
-        found = self._walk_found
+            stack.append([(self.root.node(),), 0, None, 0])
+            self._walk_found, self._walk_seen, self._walk_kept = [], 0, {}
+            self._walk_budget = max(_WALK_SHARE, -(-self._walk_size // steps))
+            self._walk_steps_left = steps
+        found, held, kept = self._walk_found, self._walk_held, self._walk_kept
         count, child = PandaNode.getNumChildren, PandaNode.getChild   # unbound: no lookup
         visits = 0
         while stack and visits < self._walk_budget:
-            top = stack[-1]                          # [node, its next child]
-            parent, i = top
+            top = stack[-1]               # [node, its next child, its bounds, found from]
+            parent, i = top[0], top[1]
             if type(parent) is tuple:                # the root
-                if i:
-                    stack.pop()
-                    continue
-                node = parent[0]
-            elif i < count(parent):                  # counted again: the app may have
-                node = child(parent, i)              # removed some since
-            else:
-                stack.pop()
+                node = parent[0] if not i else None
+            else:                                    # counted again: the app may have
+                node = child(parent, i) if i < count(parent) else None   # removed some
+            if node is None:                         # a subtree done: its lights kept
+                stack.pop()                          # with its bounds if they held
+                if type(parent) is not tuple:
+                    self._keep(parent, top[2], top[3])
                 continue
             top[1] = i + 1
             visits += 1
+            key = _THIS(node)
             if isinstance(node, _LIGHT_NODES):
-                found.append(_THIS(node))
-            if count(node):                          # its children one at a time: no
-                stack.append([node, 0])              # frame makes all their wrappers
+                found.append(key)
+            if count(node):
+                bounds = None if node.isBoundsStale() else node.getBounds()
+                last = held.get(key)
+                if bounds is not None and last is not None and last[0].this == bounds.this:
+                    found.extend(last[1])            # nothing came or went under it
+                    kept[key] = last
+                else:
+                    stack.append([node, 0, bounds, len(found)])
         self._walk_seen += visits
+        self._walk_steps_left -= 1
         if stack:
+            if self._walk_steps_left <= 0:           # larger than the last walk: the
+                self._walk_budget *= 2               # rest in doubling steps, each frame
+                self._walk_wait = 0
             return False
         self._walk_size = max(self._walk_seen, 1)
-        if sorted(found) != self._found_sorted:
-            return True
-        # the root's bounds the same object from the walk's start to its end: nothing was
-        # added or removed under it meanwhile (that marks them stale, and computing them
-        # again makes a new object), so later walks wait until they are not this object
-        node = self.root.node()
-        start, self._walk_start = self._walk_start, None
-        self._walk_clean = start if start is not None and not node.isBoundsStale() and (
-            node.getBounds().this == start.this) else None
-        return False
+        self._walk_held = kept
+        return sorted(found) != self._found_sorted
+
+    def _keep(self, node: Any, bounds: Any, start: int) -> None:
+        """A walked subtree's light nodes, kept with its bounds for the next walk: while a
+        node's bounds stay that object (held: its address is not reused), nothing was
+        added, removed or moved under it (any change marks them stale; computing them
+        again makes a new object), so the next walk takes its lights from here."""
+        if bounds is not None and not node.isBoundsStale() and (
+                node.getBounds().this == bounds.this):
+            self._walk_kept[_THIS(node)] = (bounds, self._walk_found[start:])
 
     def _write(self, factor: NDArray[np.float64]) -> None:
         """``set_color(base × factor)`` for the lights whose factor changed, each light's
