@@ -20,9 +20,9 @@ stereo display regions on it share it).
 parents of lights already found are seen at the next frame (the parent's number of
 children changed); elsewhere under ``root`` a rescan finds them: a walk of ``root``'s
 subtree spread over ``rescan_frames`` frames (each frame visits its share of the nodes and
-checks as large a share of the lights' colours, so no frame pays for a whole rescan; while
-``root``'s bounds stay the object a complete walk began and ended with, nothing came or
-went and walks wait), and at once :meth:`PandaAmplification.refresh`. So a light added
+checks as large a share of the lights' colours, so no frame pays for a whole rescan; a
+subtree whose bounds stayed the object the last walk saw, so that nothing came or went
+under it, is not walked again), and at once :meth:`PandaAmplification.refresh`. So a light added
 under a new node is found within two walks (``2 × rescan_frames`` frames). Each light's
 *base* colour is its ``get_color()`` when found; each frame the integration writes ``base ×
 effective`` with ``set_color`` (lightamp's base intensity is 1, so ``effective`` is the gain
