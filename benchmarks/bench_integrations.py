@@ -20,9 +20,12 @@ on a parent that moves every frame, the camera turning every frame) it times, pe
   task makes them in its loop (``world.position``), the integration computes the lights'
   positions without them, so they are left to the renderer (the last two columns).
 
-A second table gives the tail (pygfx): the integration's 99th-percentile and worst
-frame after the first (which reads every light once), the median of its frames that
-rescan the scene for added or removed lights (every
+A second table gives Panda3D's frames beyond the median (p99, worst, the first frame,
+which writes every light): what a user feels as a hitch, e.g. the rescan for lights added
+or removed; and a second layout, the moving quarter on a parent *beside* the others'
+(a vehicle's lamps and the level's) rather than under it. A third gives pygfx's tail: the
+integration's 99th-percentile and worst frame after the first (which reads every light
+once), the median of its frames that used to rescan the scene (every
 ``rescan_frames``-th), and the naive task's worst frame.
 
 "Cold, as a frame sees it": every frame is timed once, after the scene moved (nothing is
@@ -107,12 +110,16 @@ def timed_core(amp, log: list[float]) -> None:
     amp.lights.update = update
 
 
-def panda_scene(base, n: int, seed: int):
+def panda_scene(base, n: int, seed: int, beside: bool = False):
+    """``n`` lights, every fourth on ``mover``; the others on ``root`` with the mover
+    (its parent's bounds stale whenever it moves), or, ``beside``, on a ``level`` node
+    beside the mover (a vehicle's lamps and the level's)."""
     from panda3d.core import DirectionalLight, PointLight, Spotlight
 
     rng = np.random.default_rng(seed)
-    root = base.render.attachNewNode(f"bench-{seed}")
-    mover = root.attachNewNode("mover")
+    top = base.render.attachNewNode(f"bench-{seed}")
+    mover = top.attachNewNode("mover")
+    root = top.attachNewNode("level") if beside else top
     lights = []
     for i in range(n):
         kind = KINDS[i % 3]
@@ -124,7 +131,7 @@ def panda_scene(base, n: int, seed: int):
         path.setHpr(*(rng.random(3) * 360))
         base.render.setLight(path)
         lights.append((path, node, kind, tuple(node.getColor())))
-    return root, mover, lights
+    return top, mover, lights
 
 
 def panda_naive(base, lights, camera):
@@ -152,16 +159,29 @@ def panda_naive(base, lights, camera):
     return factors
 
 
-def bench_panda(sizes, frames, moving: bool) -> list[tuple]:
+#: Panda3D frames' spread: (lights, what moves) → (integration p50, p99, worst after the
+#: first frame, the first frame (every light written), worst thread time after it, naive
+#: p50, p99, worst, worst thread time) in seconds
+PANDA_SPREAD: dict[tuple[int, str], tuple[float, ...]] = {}
+
+
+def spread(times: list[float]) -> tuple[float, float, float]:
+    """Median, 99th percentile and worst of one series of frame times."""
+    q = statistics.quantiles(times, n=100, method="inclusive") if len(times) > 1 else times
+    return statistics.median(times), q[-1], max(times)
+
+
+def bench_panda(sizes, frames, moving: bool, beside: bool = False) -> list[tuple]:
     from lightamp.integrations.panda3d import attach
 
     base = panda_setup()
     rows = []
     for n in tqdm(sizes, desc="panda3d", file=sys.stderr):
-        root_a, mover_a, _ = panda_scene(base, n, 1)
-        root_b, mover_b, lights_b = panda_scene(base, n, 1)
+        root_a, mover_a, _ = panda_scene(base, n, 1, beside)
+        root_b, mover_b, lights_b = panda_scene(base, n, 1, beside)
         amp = attach(base, root=root_a, amplifier=Amplifier())
         ours, naive, frame, core = [], [], [], []
+        cpu = {0: [], 1: []}                       # thread time: without other processes
         amp.refresh()
         timed_core(amp, core)
         for k in range(frames[n]):
@@ -171,11 +191,12 @@ def bench_panda(sizes, frames, moving: bool) -> list[tuple]:
                 mover.setPos(math.sin(t) * 5, t, 0)
             order = (0, 1) if k % 2 == 0 else (1, 0)
             for which in order:
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.thread_time()
                 if which == 0:
                     amp.step(1 / 60)
                 else:
                     factors = panda_naive(base, lights_b, base.cam)
+                cpu[which].append(time.thread_time() - c0)
                 (ours if which == 0 else naive).append(time.perf_counter() - t0)
             if k % 4 == 0:
                 t0 = time.perf_counter()
@@ -188,6 +209,9 @@ def bench_panda(sizes, frames, moving: bool) -> list[tuple]:
         root_a.removeNode()
         root_b.removeNode()
         base.render.clearLight()
+        what = "beside" if beside else "a quarter" if moving else "no"
+        PANDA_SPREAD[n, what] = (*spread(ours[1:]), ours[0], max(cpu[0][1:]),
+                                 *spread(naive), max(cpu[1]))
         rows.append(("panda3d", n, moving, statistics.median(ours), statistics.median(core),
                      statistics.median(naive), statistics.median(frame), math.nan))
     return rows
@@ -379,7 +403,7 @@ def main(argv=None) -> None:
         head_costs(100 if args.quick else 500)
         return
     sizes = (8, 64, 1000)
-    frames = {8: 300, 64: 300, 1000: 40} if not args.quick else {8: 40, 64: 40, 1000: 8}
+    frames = {8: 300, 64: 300, 1000: 90} if not args.quick else {8: 40, 64: 40, 1000: 8}
     rows = []
     for moving in (False, True):
         if args.engine in ("panda3d", "both"):
@@ -397,6 +421,9 @@ def main(argv=None) -> None:
         print(f"| {engine} | {n:,} | {'a quarter' if moving else 'no'} | {ours * 1e3:.3f} "
               f"| {core * 1e3:.3f} | {naive * 1e3:.3f} | {naive / ours:.1f}× | {fr} "
               f"| {lf} | {both} |")
+    if args.engine in ("panda3d", "both"):
+        bench_panda(sizes, frames, True, beside=True)
+        panda_spread_table()
     if WORST:
         print()
         print("| engine | lights | lights move | integration p99 ms | integration worst ms "
@@ -406,6 +433,22 @@ def main(argv=None) -> None:
             print(f"| {engine} | {n:,} | {'a quarter' if moving else 'no'} | {p99 * 1e3:.3f} "
                   f"| {worst * 1e3:.3f} | {scan * 1e3:.3f} | {naive * 1e3:.3f} |")
 
+
+def panda_spread_table() -> None:
+    """Panda3D's frames beyond the median (the rescan walk, a refresh, noise: what a user
+    feels as a hitch), and the second layout: the moving quarter beside the others."""
+    print("\nPanda3D frames: median, 99th percentile and worst after the first frame, the "
+          "first, and the worst in thread time (other processes' time left out) (ms); "
+          "*beside*: the moving quarter on a parent beside the others'")
+    print("| lights | lights move | integration p50 | p99 | worst | first frame "
+          "| worst, thread time | naive p50 | p99 | worst | worst, thread time "
+          "| naive / integration (p50) |")
+    print("| ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    order = {"no": 0, "a quarter": 1, "beside": 2}
+    for (n, what), (a, a99, amax, first, acpu, b, b99, bmax, bcpu) in sorted(
+            PANDA_SPREAD.items(), key=lambda item: (item[0][0], order[item[0][1]])):
+        ms = [f"{v * 1e3:.3f}" for v in (a, a99, amax, first, acpu, b, b99, bmax, bcpu)]
+        print(f"| {n:,} | {what} | {' | '.join(ms)} | {b / a:.1f}× |")
 
 if __name__ == "__main__":
     main()

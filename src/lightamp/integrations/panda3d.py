@@ -16,13 +16,19 @@ One amplification per frame, for the camera node (the cyclopean eye: a stereo le
 stereo display regions on it share it).
 
 **What it finds.** The ``PointLight``, ``Spotlight`` and ``DirectionalLight`` nodes under
-``root`` (default ``base.render``), found again every ``rescan_frames`` frames (and at
-once by :meth:`PandaAmplification.refresh`, or when a light node was removed), so lights
-added or removed later are picked up. Each light's *base* colour is its ``get_color()`` when
-found; each frame the integration writes ``base × effective`` with ``set_color`` (lightamp's
-base intensity is 1, so ``effective`` is the gain rule's factor). A colour the app sets
-itself while attached becomes the new base at the next rescan. :meth:`detach` writes every
-base colour back (the same float32 values).
+``root`` (default ``base.render``). Lights added to, removed from or moved between the
+parents of lights already found are seen at the next frame (the parent's number of
+children changed); elsewhere under ``root`` a rescan finds them: a walk of ``root``'s
+subtree spread over ``rescan_frames`` frames (each frame visits its share of the nodes and
+checks as large a share of the lights' colours, so no frame pays for a whole rescan; a
+subtree whose bounds stayed the object the last walk saw, so that nothing came or went
+under it, is not walked again), and at once :meth:`PandaAmplification.refresh`. So a light added
+under a new node is found within two walks (``2 × rescan_frames`` frames). Each light's
+*base* colour is its ``get_color()`` when found; each frame the integration writes ``base ×
+effective`` with ``set_color`` (lightamp's base intensity is 1, so ``effective`` is the gain
+rule's factor). A colour the app sets itself while attached becomes the new base when the
+rescan sees it (within two walks). :meth:`detach` writes every base colour back (the same
+float32 values).
 
 **Refused, by name** (logged once, listed in :attr:`PandaAmplification.problems`, left as
 they are): ``AmbientLight`` (ambient light is not amplified), area lights
@@ -69,6 +75,8 @@ from panda3d.core import (
     GeomVertexWriter,
     InternalName,
     Light,
+    LightLensNode,
+    LightNode,
     LVector3f,
     NodePath,
     PandaNode,
@@ -90,6 +98,8 @@ Array = NDArray[np.float64]
 
 
 _KINDS = {PointLight: "point", Spotlight: "spot", DirectionalLight: "directional"}
+_WALK_SHARE = 16                               # nodes a rescan step visits at least
+_LIGHT_NODES = (LightLensNode, LightNode)      # what ``**/+LightLensNode`` and ``+LightNode`` find
 _UNSUPPORTED = {"AmbientLight": "ambient light is not amplified",
                 "RectangleLight": "area lights are not supported",
                 "SphereLight": "area lights are not supported"}
@@ -172,26 +182,42 @@ class PandaAmplification(EngineAttachment):
         self._keys: list[int] = []                   # their C++ pointers
         self._found_keys: list[int] | None = None    # every light node found, refused too
         self._value_refused = False                  # one refused for its colour (may change)
+        #: the lights refused for their colour, with it: looked at each frame
+        self._colour_refused: list[tuple[Any, tuple[float, ...]]] = []
+        #: the spread rescan (see _walk_step): nodes left to visit, light keys found
+        self._walk_stack: list[Any] = []
+        self._walk_found: list[int] = []
+        self._walk_seen = 0
+        self._walk_size = 1                          # nodes the last walk visited
+        self._walk_budget = 1
+        self._colour_at = 0                          # the next light whose colour to check
+        self._walk_wait = 0                          # frames until the next step
+        self._walk_steps_left = 0                    # steps this walk planned, left
+        #: node key → (its bounds, the light keys under it) from the last walk, and the
+        #: same being kept by this one (see _keep)
+        self._walk_held: dict[int, tuple[Any, list[int]]] = {}
+        self._walk_kept: dict[int, tuple[Any, list[int]]] = {}
         self._base = np.zeros((0, 4))                # base RGBA per light
         self._rgba = np.zeros((0, 4))                # RGBA last written (float32 rows)
         #: every light node seen (by its C++ pointer) → (node, base colour)
         self._known: dict[int, tuple[Any, tuple[float, ...]]] = {}
         self._beams: list[tuple[NodePath, NodePath]] = []
-        self._since_scan = 0
         self._head: Head | None = None
         self._head_state: Any = None                 # the camera's net state of _head
         self._view, self._up = LVector3f(_VIEW), LVector3f(_UP)   # its lens's axes
         self._default_axes = True
+        self._lens_of: NodePath | None = None       # the camera whose _get_lens this is
+        self._get_lens: Callable[[], Any] | None = None
         self.refresh()
         self._task = base.taskMgr.add(self._step_task, "lightamp-amplify", sort=sort)
         self.attached = True
 
     # --- finding lights --------------------------------------------------------------
     def refresh(self, *, force: bool = True) -> None:
-        """Find the root's lights again (added, removed, recoloured by the app). The
-        periodic rescan (``force=False``) keeps everything when the same light nodes are
-        found with the colours last written and none was refused for its colour; ``force``
-        re-reads all."""
+        """Find the root's lights again (added, removed, recoloured by the app): what the
+        rescan calls when it saw a change. ``force=False`` keeps everything when the same
+        light nodes are found with the colours last written and none was refused for its
+        colour; ``force`` re-reads all."""
         found = (list(self.root.findAllMatches("**/+LightLensNode"))
                  + list(self.root.findAllMatches("**/+LightNode")))
         if not self.root.isEmpty() and _is_light(self.root.node()):
@@ -199,10 +225,10 @@ class PandaAmplification(EngineAttachment):
         keys = [p.node().this for p in found]      # the C++ nodes (wrappers are new)
         if (not force and keys == self._found_keys and not self._value_refused
                 and self._colours_kept()):
-            self._since_scan = 0                    # the same lights, as they were
-            return
+            return                                  # the same lights, as they were
         paths, kinds, names, bases, local, now = [], [], [], [], [], []
         self._value_refused = False
+        self._colour_refused = []
         last = dict(zip(self._keys, self._written_f32().tolist(), strict=True))
         seen = set()
         for path, key in zip(found, keys, strict=True):
@@ -223,6 +249,7 @@ class PandaAmplification(EngineAttachment):
             if not all(math.isfinite(c) and c >= 0 for c in base_colour[:3]):
                 self._refuse(name, f"colour must be finite and ≥ 0, got {base_colour[:3]}")
                 self._value_refused = True
+                self._colour_refused.append((node, colour))
                 continue
             self._known[key] = (node, base_colour)
             self.refused.pop(name, None)
@@ -233,6 +260,9 @@ class PandaAmplification(EngineAttachment):
             local.append(_local_axis(node, kind))
             now.append(colour)
         self._found_keys = keys
+        self._found_sorted = sorted(keys)
+        self._walk_stack = []                        # the next walk starts afresh
+        self._walk_size = 1 if self.root.isEmpty() else self.root.countNumDescendants() + 1
         # lights grouped by parent (each parent's net transform read once, its lights a
         # contiguous block: see _read_geometry), in the order found within a group
         parent_paths = [p.getParent() for p in paths]
@@ -255,6 +285,15 @@ class PandaAmplification(EngineAttachment):
         self.paths, self._lights = paths, [p.node() for p in paths]
         n = len(paths)
         self._parent_nodes = [p.node() for p in self._parents]
+        #: per parent: its number of children and the light nodes among them (refused
+        #: too), which a changed number of children is checked against (see _restructured)
+        self._child_counts = list(map(PandaNode.getNumChildren, self._parent_nodes))
+        under: dict[int, list[int]] = {k: [] for k in where}
+        for path, key in zip(found, keys, strict=True):
+            parent = path.getParent()
+            if not parent.isEmpty() and parent.node().this in under:
+                under[parent.node().this].append(key)
+        self._light_children = [sorted(under[p.this]) for p in self._parent_nodes]
         self._local_states: list[Any] = []            # held: see _read_geometry
         self._parent_states: list[Any] = []
         self._bound_keys: list[int] = []
@@ -283,7 +322,6 @@ class PandaAmplification(EngineAttachment):
         self._local_dir = np.array(local, np.float64).reshape(-1, 3)
         self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
         self.factor = np.ones(len(paths))
-        self._since_scan = 0
 
     def _written_f32(self) -> NDArray[np.float64]:
         """The RGBA last written per light, as Panda3D keeps it (float32)."""
@@ -303,9 +341,13 @@ class PandaAmplification(EngineAttachment):
         """This frame's head: the camera's net position and lens axes (view along, up), in
         lightamp's frame, and the gaze (if any). The same camera state, lens axes and no
         app gaze: last frame's head (a ``Head`` is a value)."""
-        state = self.camera.getNetTransform()
-        node = self.camera.node()
-        lens = node.getLens() if hasattr(node, "getLens") else None
+        camera = self.camera
+        state = camera.getNetTransform()
+        if camera is not self._lens_of:             # its node's lens getter, looked up once
+            node = camera.node()
+            self._get_lens = getattr(node, "getLens", None)
+            self._lens_of = camera
+        lens = self._get_lens() if self._get_lens is not None else None
         view = lens.getViewVector() if lens else _VIEW
         up = lens.getUpVector() if lens else _UP
         gaze = self._app_gaze()
@@ -345,13 +387,12 @@ class PandaAmplification(EngineAttachment):
     def step(self, dt: float = 1 / 60) -> NDArray[np.float64]:
         """Read the lights and camera, amplify once, write the colours; the task calls it
         each frame (call it yourself only for a frame you render without ``taskMgr``)."""
-        self._since_scan += 1
-        if self._since_scan >= self.rescan_frames:
-            self.refresh(force=False)
+        if self._walk_step() or self._colour_refused and any(
+                tuple(node.getColor()) != colour for node, colour in self._colour_refused):
+            self.refresh()                       # lights added, removed or recoloured
         try:
             moved = self._read_geometry()
-        except AssertionError:                   # a light's node was removed: find again
-            self._found_keys = None
+        except (AssertionError, _Restructured):  # a parent removed, or lights under it
             self.refresh()
             moved = self._read_geometry()
         if moved:                                # else the set already holds them
@@ -385,7 +426,9 @@ class PandaAmplification(EngineAttachment):
         bounds are not stale and are the object held from the last frame has no light
         whose transform changed. Under the others each light's ``TransformState`` is
         compared with the one held (equal for the same shared state or the same
-        transform). A light moved to another parent is seen at the next rescan."""
+        transform), and its number of children with the one held: a light added, removed
+        or moved to another parent changes it (:class:`_Restructured`: found again). Two
+        lights swapping parents in one frame keep both numbers: seen by the rescan."""
         # a parent's bounds: None while stale (something under it changed and nobody has
         # computed them yet: not forced here, the frame's cull pass does it), else the
         # volume object, which is new once they were computed again
@@ -404,6 +447,10 @@ class PandaAmplification(EngineAttachment):
                                                       strict=True)) if a is None or a != b]
             if not stale and parents_same:
                 return False
+            for j in stale:                          # children added or removed under it
+                if (PandaNode.getNumChildren(self._parent_nodes[j]) != self._child_counts[j]
+                        and self._restructured(j)):
+                    raise _Restructured
             moved: list[int] = []
             for j in stale:                          # re-read those parents' lights
                 lo, hi = self._blocks[j]
@@ -435,6 +482,96 @@ class PandaAmplification(EngineAttachment):
             np.matmul(self._origin_local[lo:hi], m, out=position[lo:hi])
             np.matmul(self._axis_local[lo:hi], m[:3], out=direction[lo:hi])
         return True
+
+    def _restructured(self, j: int) -> bool:
+        """Whether the light nodes among parent ``j``'s children changed (its number of
+        children did); else the new number is kept (other nodes came or went)."""
+        node = self._parent_nodes[j]
+        now = sorted(c.this for c in node.getChildren() if isinstance(c, _LIGHT_NODES))
+        if now != self._light_children[j]:
+            return True
+        self._child_counts[j] = node.getNumChildren()
+        return False
+
+    def _walk_step(self) -> bool:
+        """A share of the rescan: the next nodes of a depth-first walk of the root's
+        subtree, and as large a share of the lights' colours. A walk takes ``steps`` steps
+        of at least ``_WALK_SHARE`` nodes each (fewer steps for small scenes: a step's cost
+        is mostly its fixed part), one every ``rescan_frames // steps`` frames, so it ends
+        within about ``rescan_frames`` frames and no frame pays for all of it; a walk
+        larger than the last one does the rest in doubling steps, one a frame. A subtree
+        whose bounds are the object they were when the last walk left it is not walked:
+        its lights are taken from that walk (see :meth:`_keep`). Whether it found a
+        change: a light whose colour is not the one written (the app set it), or, at the
+        walk's end, light nodes other than those found (added or removed anywhere under the
+        root). Stashed nodes are not walked, as ``findAllMatches`` does not find them."""
+        if self._walk_wait:
+            self._walk_wait -= 1
+            return False
+        steps = max(1, min(self.rescan_frames, -(-self._walk_size // _WALK_SHARE)))
+        self._walk_wait = self.rescan_frames // steps - 1
+        n = len(self._lights)
+        if n:                                        # the colours, a slice a step
+            lo = self._colour_at if self._colour_at < n else 0
+            hi = lo + -(-n // steps)
+            self._colour_at = hi
+            if list(map(Light.getColor, self._lights[lo:hi])) != self._rows[lo:hi]:
+                return True
+        stack = self._walk_stack
+        if not stack:                                # a new walk, from the root itself
+            if self.root.isEmpty():
+                return False
+            stack.append([(self.root.node(),), 0, None, 0])
+            self._walk_found, self._walk_seen, self._walk_kept = [], 0, {}
+            self._walk_budget = max(_WALK_SHARE, -(-self._walk_size // steps))
+            self._walk_steps_left = steps
+        found, held, kept = self._walk_found, self._walk_held, self._walk_kept
+        count, child = PandaNode.getNumChildren, PandaNode.getChild   # unbound: no lookup
+        visits = 0
+        while stack and visits < self._walk_budget:
+            top = stack[-1]               # [node, its next child, its bounds, found from]
+            parent, i = top[0], top[1]
+            if type(parent) is tuple:                # the root
+                node = parent[0] if not i else None
+            else:                                    # counted again: the app may have
+                node = child(parent, i) if i < count(parent) else None   # removed some
+            if node is None:                         # a subtree done: its lights kept
+                stack.pop()                          # with its bounds if they held
+                if type(parent) is not tuple:
+                    self._keep(parent, top[2], top[3])
+                continue
+            top[1] = i + 1
+            visits += 1
+            key = _THIS(node)
+            if isinstance(node, _LIGHT_NODES):
+                found.append(key)
+            if count(node):
+                bounds = None if node.isBoundsStale() else node.getBounds()
+                last = held.get(key)
+                if bounds is not None and last is not None and last[0].this == bounds.this:
+                    found.extend(last[1])            # nothing came or went under it
+                    kept[key] = last
+                else:
+                    stack.append([node, 0, bounds, len(found)])
+        self._walk_seen += visits
+        self._walk_steps_left -= 1
+        if stack:
+            if self._walk_steps_left <= 0:           # larger than the last walk: the
+                self._walk_budget *= 2               # rest in doubling steps, each frame
+                self._walk_wait = 0
+            return False
+        self._walk_size = max(self._walk_seen, 1)
+        self._walk_held = kept
+        return sorted(found) != self._found_sorted
+
+    def _keep(self, node: Any, bounds: Any, start: int) -> None:
+        """A walked subtree's light nodes, kept with its bounds for the next walk: while a
+        node's bounds stay that object (held: its address is not reused), nothing was
+        added, removed or moved under it (any change marks them stale; computing them
+        again makes a new object), so the next walk takes its lights from here."""
+        if bounds is not None and not node.isBoundsStale() and (
+                node.getBounds().this == bounds.this):
+            self._walk_kept[_THIS(node)] = (bounds, self._walk_found[start:])
 
     def _write(self, factor: NDArray[np.float64]) -> None:
         """``set_color(base × factor)`` for the lights whose factor changed, each light's
@@ -495,6 +632,10 @@ class PandaAmplification(EngineAttachment):
             if not beam.isEmpty():
                 beam.setColorScale(1, 1, 1, 1)
         self.attached = False
+
+
+class _Restructured(Exception):
+    """Light nodes came or went under a parent of the lights found: find them again."""
 
 
 def _is_light(node: Any) -> bool:
