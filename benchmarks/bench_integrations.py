@@ -425,7 +425,8 @@ def main(argv=None) -> None:
         bench_panda(sizes, frames, True, beside=True)
         panda_spread_table()
     if WORST:
-        print()
+        print("\npygfx frames: 99th percentile and worst after the first frame, the median of "
+              "the frames that used to rescan (every rescan_frames-th), the naive task's worst")
         print("| engine | lights | lights move | integration p99 ms | integration worst ms "
               "| rescan frames ms | naive task worst ms |")
         print("| --- | ---: | --- | ---: | ---: | ---: | ---: |")
