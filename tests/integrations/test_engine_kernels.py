@@ -47,32 +47,26 @@ def test_colours_write_only_what_changed():
 
 
 def test_record_intensities_write_changed_lights_and_see_the_apps_own_writes():
-    """Through three strided columns (each light's table and row): only lights whose
-    factor changed are written (the float32 of base × factor, as pygfx's setter stores
-    it); a light the app wrote to is left alone and reported, negated (the others
-    written as usual)."""
-    tables = [np.zeros(2, dtype=[("color", "4f4"), ("intensity", "f4")]) for _ in range(3)]
-    group, row = np.array([2, 0, 1], np.intp), np.array([1, 0, 1], np.intp)
-    columns = [t["intensity"] for t in tables]
-    for g, r, v in zip(group, row, (0.3, 0.5, 0.7), strict=True):
-        columns[g][r] = v
+    """Through a table's strided column (each light's row): only lights whose factor
+    changed are written (the float32 of base × factor, as pygfx's setter stores it); a
+    light the app wrote to is left alone and listed after the ones listed before (the
+    others written as usual)."""
+    table = np.zeros(4, dtype=[("color", "4f4"), ("intensity", "f4")])
+    column = table["intensity"]
+    rows, lights = np.array([3, 0, 2], np.intp), np.array([0, 1, 2], np.intp)
+    column[rows] = (0.3, 0.5, 0.7)
     base, factor = np.array([0.3, 0.5, 0.7]), np.array([1.5, 2.0, 1.0])
-    written = np.array([columns[g][r] for g, r in zip(group, row, strict=True)], np.float32)
+    written = column[rows].copy()
     written_factor = np.array([np.nan, 1.0, 1.0])       # light 2 unchanged
-    changed = np.zeros(3, np.intp)
-
-    def held():
-        return np.array([columns[g][r] for g, r in zip(group, row, strict=True)])
-
-    assert k.record_intensities(*columns, group, row, base, factor, written_factor,
-                                written, changed) == 2
+    changed = np.full(3, -1, np.intp)
+    args = (base, factor, written_factor, written, changed)
+    assert k.record_intensities(column, rows, lights, *args, 0) == (2, 0)
     expect = np.array([0.3 * 1.5, 0.5 * 2.0, 0.7], np.float32)
-    assert np.array_equal(held(), expect) and np.array_equal(written, expect)
-    assert np.array_equal(written_factor, factor) and not any(t["color"].any() for t in tables)
-    assert tables[2]["intensity"][0] == 0 and tables[1]["intensity"][0] == 0   # rows left
-    columns[1][1] = 9.0                                 # the app's own write (light 2)
+    assert np.array_equal(column[rows], expect) and np.array_equal(written, expect)
+    assert np.array_equal(written_factor, factor) and not table["color"].any()
+    assert column[1] == 0                               # a row of no light: left
+    column[2] = 9.0                                     # the app's own write (light 2)
     factor[0] = 3.0
-    assert k.record_intensities(*columns, group, row, base, factor, written_factor,
-                                written, changed) == -1
-    assert changed[0] == 2 and columns[1][1] == 9.0 and written[2] == expect[2]
-    assert columns[2][1] == np.float32(0.3 * 3.0) == written[0]
+    assert k.record_intensities(column, rows, lights, *args, 1) == (1, 2)
+    assert changed[1] == 2 and column[2] == 9.0 and written[2] == expect[2]
+    assert column[3] == np.float32(0.3 * 3.0) == written[0]

@@ -578,7 +578,9 @@ def test_a_refresh_writes_every_light_again():
         look_at_lamp(camera)
         amp.update(1 / 60)
         assert point.intensity > 0.4 * 1.5             # amplified
+        record = point.uniform_buffer.data
         amp.refresh()
+        assert point.uniform_buffer.data is record     # kept in its table
         look_away(camera)                              # behind the head: factor 1
         amp.update(1 / 60)
         assert amp.factor[amp.lights_found.index(point)] == 1.0

@@ -68,22 +68,19 @@ def colours_py(base_rgb: Any, factor: Any, written: Any, rgba: Any, changed: Any
     return k
 
 
-def record_intensities_py(point: Any, spot: Any, directional: Any, group: Any, row: Any,
-                          base: Any, factor: Any, written_factor: Any, written: Any,
-                          changed: Any) -> int:
-    """Light ``j``'s float32 intensity is row ``row[j]`` of one of three columns (``group[j]``
-    0, 1, 2: ``point``, ``spot``, ``directional``). One pass: a light whose intensity no
-    longer is ``written[j]`` (the app set it) is left as it is and its index goes into
-    ``changed``; any other whose ``factor`` differs from ``written_factor`` (NaN: always)
-    gets ``written_factor`` set to it and ``float32(base × factor)`` into its column and
-    ``written``. Returns how many were written, or minus how many the app set (then
-    ``changed`` lists them)."""
+def record_intensities_py(column: Any, rows: Any, lights: Any, base: Any, factor: Any,
+                          written_factor: Any, written: Any, changed: Any,
+                          app: int) -> tuple[int, int]:
+    """For the lights ``lights[q]`` whose float32 intensities are ``column[rows[q]]``, one
+    pass: a light whose intensity no longer is ``written[j]`` (the app set it) is left as
+    it is and its index goes into ``changed[app]`` (``app`` counting on); any other whose
+    ``factor`` differs from ``written_factor`` (NaN: always) gets ``written_factor`` set to
+    it and ``float32(base × factor)`` into its row and ``written``. Returns how many were
+    written and the new ``app``."""
     k = 0
-    app = 0
-    for j in range(factor.shape[0]):
-        g, r = group[j], row[j]
-        held = point[r] if g == 0 else (spot[r] if g == 1 else directional[r])
-        if held != written[j]:
+    for q in range(lights.shape[0]):
+        j, r = lights[q], rows[q]
+        if column[r] != written[j]:
             changed[app] = j
             app += 1
             continue
@@ -91,20 +88,15 @@ def record_intensities_py(point: Any, spot: Any, directional: Any, group: Any, r
         if f != written_factor[j]:
             written_factor[j] = f
             v = np.float32(base[j] * f)
-            if g == 0:
-                point[r] = v
-            elif g == 1:
-                spot[r] = v
-            else:
-                directional[r] = v
+            column[r] = v
             written[j] = v
             k += 1
-    return -app if app else k
+    return k, app
 
 
 place = compile_cached(place_py, types.boolean(_in2, _in2, _in1, _in1, types.Array(_f8, 2, "C")))
 colours = compile_cached(colours_py, _ip(_in2, _in1, _out1, types.Array(_f4, 2, "C"), _idx))
-_column = types.Array(_f4, 1, "A")
-record_intensities = compile_cached(record_intensities_py, _ip(
-    _column, _column, _column, types.Array(_ip, 1, "C", readonly=True),
-    types.Array(_ip, 1, "C", readonly=True), _in1, _in1, _out1, types.Array(_f4, 1, "C"), _idx))
+_cidx = types.Array(_ip, 1, "C", readonly=True)
+record_intensities = compile_cached(record_intensities_py, types.UniTuple(_ip, 2)(
+    types.Array(_f4, 1, "A"), _cidx, _cidx, _in1, _in1, _out1, types.Array(_f4, 1, "C"), _idx,
+    _ip))

@@ -100,8 +100,9 @@ class PygfxAmplification(EngineAttachment):
         self._known: dict[int, tuple[gfx.Light, float]] = {}   # id → (light, base)
         self._written = np.zeros(0)
         self._value_refused: list[gfx.Light] = []   # refused for values (may change)
+        self._app = 0                                # lights the app set (last write)
         self._scan_at = 0                            # where the spread rescan goes on
-        self._ours: dict[int, Any] = {}              # light id → its record (our view)
+        self._ours: dict[int, tuple[Any, Any, int]] = {}   # light id → (our view, table, row)
         self._original: dict[int, tuple[gfx.Light, Any]] = {}   # → pygfx's own record
         self._nodes: list[gfx.WorldObject] = []      # the scene's objects as last seen,
         self._node_worlds: list[Any] = []            # their world transforms
@@ -175,8 +176,7 @@ class PygfxAmplification(EngineAttachment):
         #: the app's own write differs), the factor it was written with (NaN: unknown,
         #: e.g. after a refresh, so the next update writes every light), and where
         #: its record lives (see :meth:`_adopt`)
-        self._records, self._intensities, self._group, self._row = self._adopt(
-            found, kinds, records)
+        self._records, self._groups = self._adopt(found, kinds, records)
         self._written = np.array([r["intensity"] for r in self._records], np.float32)
         self._written_factor = np.full(len(found), np.nan)
         self._changed = np.zeros(len(found), np.intp)     # work: the lights the app set
@@ -201,52 +201,62 @@ class PygfxAmplification(EngineAttachment):
                        for obj in self._value_refused)
 
     def _adopt(self, found: list[gfx.Light], kinds: list[str], records: list[Any]
-               ) -> tuple[list[Any], tuple[NDArray[np.float32], ...], NDArray[np.intp],
-                          NDArray[np.intp]]:
-        """Each light's uniform record moved into one table per kind of light, ours.
+               ) -> tuple[list[Any], list[tuple[NDArray[np.float32], NDArray[np.intp],
+                                                NDArray[np.intp]]]]:
+        """Each light's uniform record moved, once, into a table of records we own.
 
         pygfx 0.17 reads a light's values from its record when it draws: the renderer's
         light state (``renderers/wgpu/engine/renderstate.py``, ``prepare_for_draw``)
         copies each light's ``uniform_buffer.data`` into its own lights buffer every frame
         ("These buffers are not actually used directly but copied to the renderstate's
         buffer"); the light's own buffer never gets a GPU counterpart, so the
-        ``intensity`` setter's ``update_full`` marks nothing that is read. So each light's
-        record is copied into a row of a table we own and the light's buffer is pointed at
-        that row (pygfx's public ``Buffer.set_data``: a 0-d view, same type and size):
-        the light and pygfx read and write it as before, and the integration reads and
-        writes every intensity as one strided float32 array per table, in one compiled
-        pass, in memory it holds. :meth:`detach` (and a light leaving the scene) copies
+        ``intensity`` setter's ``update_full`` marks nothing that is read. So a light's
+        record is copied into a row of a table (one per kind of light and per refresh
+        that found new lights) and the light's buffer is pointed at that row (pygfx's
+        public ``Buffer.set_data``: a 0-d view, same type and size; ~0.2 ms a light, as
+        numpy parses the record's buffer format, so a light already in a table stays in
+        it): the light and pygfx read and write it as before, and the integration reads
+        and writes intensities as one strided float32 column per table, in compiled
+        passes, in memory it holds. :meth:`detach` (and a light leaving the scene) copies
         the row back into pygfx's own record and points the buffer at it again; a record
-        the app sets itself is seen by the spread rescan (a refresh adopts it).
+        the app sets itself is seen by the spread rescan (a refresh adopts it). More than
+        ``_MAX_TABLES`` tables in use: all lights are moved into fresh ones.
 
-        Returns the records (our views), the tables' intensity columns (point, spot,
-        directional), and each light's table and row."""
-        n = len(found)
-        views, group, row = list(records), np.zeros(n, np.intp), np.zeros(n, np.intp)
-        columns = []
-        for g, kind in enumerate(("point", "spot", "directional")):
-            at = [i for i, k in enumerate(kinds) if k == kind]
+        Returns the records (our views) and per table its intensity column and its
+        lights' rows and indices."""
+        views = list(records)
+        mine = [self._ours.get(id(light)) for light in found]
+        fresh = [i for i, m in enumerate(mine) if m is None or m[0] is not records[i]]
+        if len({id(m[1]) for m in mine if m is not None}) > _MAX_TABLES:
+            fresh = list(range(len(found)))          # too many tables: all into new ones
+        for kind in ("point", "spot", "directional"):
+            at = [i for i in fresh if kinds[i] == kind]
             if not at:
-                columns.append(_NO_INTENSITIES)
                 continue
             table = np.empty(len(at), records[at[0]].dtype)
             for r, i in enumerate(at):
                 light, record = found[i], records[i]
                 table[r] = record
-                if self._ours.get(id(light)) is not record:   # pygfx's (or the app's)
+                if mine[i] is None or mine[i][0] is not record:   # pygfx's or the app's
                     self._original[id(light)] = (light, record)
-                views[i] = self._ours[id(light)] = table[r:r + 1].reshape(())
+                views[i] = table[r:r + 1].reshape(())
+                self._ours[id(light)] = (views[i], table, r)
                 light.uniform_buffer.set_data(views[i])
-                group[i], row[i] = g, r
-            columns.append(table["intensity"])
-        return views, tuple(columns), group, row
+        groups: dict[int, tuple[Any, list[int], list[int]]] = {}
+        for i, light in enumerate(found):
+            _view, table, r = self._ours[id(light)]
+            group = groups.setdefault(id(table), (table, [], []))
+            group[1].append(r)
+            group[2].append(i)
+        return views, [(table["intensity"], np.array(rows, np.intp), np.array(at, np.intp))
+                       for table, rows, at in groups.values()]
 
     def _release(self, light: gfx.Light) -> None:
         """Give a light its own record back (our row's values copied into it)."""
-        view = self._ours.pop(id(light), None)
+        mine = self._ours.pop(id(light), None)
         original = self._original.pop(id(light), None)
-        if view is not None and original is not None and light.uniform_buffer.data is view:
-            original[1][...] = view
+        if mine is not None and original is not None and light.uniform_buffer.data is mine[0]:
+            original[1][...] = mine[0]
             light.uniform_buffer.set_data(original[1])
 
     def _track(self, nodes: list[gfx.WorldObject]) -> None:
@@ -402,17 +412,10 @@ class PygfxAmplification(EngineAttachment):
         factor = self._amplify(dt)
         if factor is None:
             return self.factor
-        k = engine_kernels.record_intensities(*self._intensities, self._group, self._row,
-                                              self._base, factor,
-                                              self._written_factor, self._written,
-                                              self._changed)
-        if k < 0:                                   # the app set some: its new bases
-            if not self._take_app_intensities(self._changed[:-k].tolist()):
+        if self._write(factor):                      # the app set some: its new bases
+            if not self._take_app_intensities(self._changed[:self._app].tolist()):
                 return self._frame(dt)              # (refreshed: this frame for the new set)
-            engine_kernels.record_intensities(*self._intensities, self._group, self._row,
-                                              self._base, factor,
-                                              self._written_factor, self._written,
-                                              self._changed)
+            self._write(factor)
         self.factor = factor
         self.frames += 1
         if self._beams:
@@ -423,6 +426,18 @@ class PygfxAmplification(EngineAttachment):
                 if i is not None:
                     place_beam(mesh, self._position[i], self._direction[i])
         return factor
+
+    def _write(self, factor: Array) -> int:
+        """``base × factor`` into the records of the lights whose factor changed, one
+        compiled pass per table of records; how many lights the app set meanwhile (listed
+        in ``_changed``, left as the app set them)."""
+        app = 0
+        for column, rows, lights in self._groups:
+            app = engine_kernels.record_intensities(column, rows, lights, self._base, factor,
+                                                    self._written_factor, self._written,
+                                                    self._changed, app)[1]
+        self._app = app
+        return app
 
     def _take_app_intensities(self, lights: list[int]) -> bool:
         """The app set these lights' intensities while attached: each value is the
@@ -509,7 +524,7 @@ _RECORD = operator.attrgetter("uniform_buffer.data")
 _CHILDREN = operator.attrgetter("children")
 _POSITION = operator.attrgetter("position")
 _NO_POINTS = np.zeros((0, 3))
-_NO_INTENSITIES = np.zeros(0, np.float32)
+_MAX_TABLES = 9                                  # tables of records before a fresh start
 
 
 class _WorldPoints:
