@@ -1,10 +1,11 @@
 """Batched draws: every mesh of a frame drawn by one GL call per pass.
 
 The meshes share one vertex format (position, normal, uv: :mod:`.gpu_cache`), so they go
-into one vertex and one index buffer; a pass then writes, per eye, one buffer of per-draw
-data (model-view matrix, normal matrix, material slot, read by the vertex shader as
-instanced attributes: each draw command's ``baseInstance`` is its row) and one buffer of
-draw commands, and draws them all with ``glMultiDrawElementsIndirect`` (GL 4.3;
+into one vertex and one index buffer; a frame writes one buffer of per-draw data (every
+view's model-view matrix, normal matrix and material slot of every mesh node, read by the
+vertex shader as instanced attributes: each draw command's ``baseInstance`` is its row),
+a pass draws from it with a buffer of draw commands (kept per set of meshes drawn) and
+``glMultiDrawElementsIndirect`` (GL 4.3;
 llvmpipe has 4.5). The per-mesh Python of a pass (uniform writes, vertex-array lookups,
 one call each) becomes a few numpy steps. The shaders compute the same values from the
 same float32 inputs, so the image is the same as drawing mesh by mesh; the draw order
@@ -27,6 +28,8 @@ _DRAW_FORMAT = "16f 9f 1f/i"
 _DRAW_NAMES = ("in_model_view", "in_normal_matrix", "in_material")
 #: GL version with glMultiDrawElementsIndirect (and ``baseInstance`` honoured in it).
 GL_NEEDED = 430
+#: Draw-command buffers kept (a stereo frame's passes need one or two per eye).
+_COMMANDS_KEPT = 8
 
 
 class DrawMatrices(Protocol):
@@ -45,9 +48,11 @@ class DrawMatrices(Protocol):
         """``(K, 3, 3)`` normal matrices."""
         ...
 
-    def per_draw(self, slots: NDArray[np.float64] | None) -> NDArray[np.float32]:
-        """``(K, DRAW_FLOATS)`` per-draw rows, with every node's material ``slots``
-        (``(M,)``, or ``None``: 0)."""
+    def per_draw(self, slots: NDArray[np.float64] | None
+                 ) -> tuple[NDArray[np.float32], NDArray[np.intp]]:
+        """The frame's per-draw table ``(R, DRAW_FLOATS)`` (every view's rows of every
+        node, with every node's material ``slots`` ``(M,)``, or ``None``: 0) and the rows
+        of this view's drawn nodes in it ``(K,)``."""
         ...
 
 
@@ -66,9 +71,10 @@ class MeshBatch:
         self._vbo: moderngl.Buffer | None = None
         self._ibo: moderngl.Buffer | None = None
         self._draws: moderngl.Buffer | None = None
-        self._commands: moderngl.Buffer | None = None
+        self._table: NDArray[np.float32] | None = None   # what the per-draw buffer holds
+        #: Draw-command buffers by their rows' and instances' bytes.
+        self._commands: dict[bytes, moderngl.Buffer] = {}
         self._vaos: dict[int, moderngl.VertexArray] = {}   # by id(program)
-        self._commands_for: bytes | None = None   # the rows whose commands are written
         #: Batches built (a new mesh set), for tests.
         self.builds = 0
 
@@ -114,42 +120,37 @@ class MeshBatch:
         return obj
 
     def draw(self, prog: moderngl.Program, rows: NDArray[np.intp],
-             model_views: NDArray[np.float64] | None = None,
-             normal_matrices: NDArray[np.float64] | None = None,
-             slots: NDArray[np.float64] | None = None, *,
-             per_draw: NDArray[np.float32] | None = None) -> int:
+             table: NDArray[np.float32], instances: NDArray[np.intp]) -> int:
         """Draw the batch's ``rows`` (in this order) with ``prog`` (compiled with
-        ``BATCHED``), one command per row: ``model_views`` ``(N, 4, 4)``, and where the
-        program reads them ``normal_matrices`` ``(N, 3, 3)`` and material ``slots``
-        ``(N,)``; or their ``per_draw`` rows ``(N, DRAW_FLOATS)`` float32, made already.
-        Returns the number of GL draw calls (1, or 0 for no rows)."""
+        ``BATCHED``), one command per row, command ``i`` reading its per-draw values
+        (model-view and normal matrix column-major, material slot) from row
+        ``instances[i]`` of ``table`` ``(R, DRAW_FLOATS)`` float32: a frame's rows of every
+        view, written once for all its passes and eyes. The table is written when it is
+        not the one written last, so a table drawn from must not change (the renderer
+        makes each frame's anew); the commands are kept for the ``(rows, instances)``
+        drawn last. Returns the number of GL draw calls (1, or 0 for no rows)."""
         n = len(rows)
         if n == 0:
             return 0
-        if per_draw is None:
-            assert model_views is not None
-            per_draw = np.zeros((n, DRAW_FLOATS), np.float32)
-            per_draw[:, :16] = np.asarray(model_views, np.float32).transpose(
-                0, 2, 1).reshape(n, 16)
-            if normal_matrices is not None:
-                per_draw[:, 16:25] = np.asarray(normal_matrices, np.float32).transpose(
-                    0, 2, 1).reshape(n, 9)
-            if slots is not None:
-                per_draw[:, 25] = slots
-        data = per_draw.tobytes()
-        self._draws = self._fit(self._draws, len(data))
-        self._draws.write(data)
-        key = rows.tobytes()
-        if key != self._commands_for:     # (the same rows: the buffer holds their commands)
-            commands = np.empty((n, 5), np.uint32)
-            commands[:, 0] = self._count[rows]
-            commands[:, 1] = 1
-            commands[:, 2] = self._first[rows]
-            commands[:, 3] = self._base[rows]
-            commands[:, 4] = np.arange(n, dtype=np.uint32)
-            self._commands = self._fit(self._commands, commands.nbytes)
-            self._commands.write(commands.tobytes())
-            self._commands_for = key
+        if table is not self._table:
+            data = table.tobytes()
+            self._draws = self._fit(self._draws, len(data))
+            self._draws.write(data)
+            self._table = table
+        key = rows.tobytes() + instances.tobytes()
+        commands = self._commands.get(key)
+        if commands is None:       # (else the buffer holds these rows' commands)
+            words = np.empty((n, 5), np.uint32)
+            words[:, 0] = self._count[rows]
+            words[:, 1] = 1
+            words[:, 2] = self._first[rows]
+            words[:, 3] = self._base[rows]
+            words[:, 4] = instances
+            if len(self._commands) >= _COMMANDS_KEPT:
+                for buffer in self._commands.values():
+                    self._drop(buffer)
+                self._commands.clear()
+            commands = self._commands[key] = self._own(self.ctx.buffer(words.tobytes()))
         vao = self._vaos.get(id(prog))
         if vao is None:
             vao = self._own(self.ctx.vertex_array(
@@ -157,7 +158,7 @@ class MeshBatch:
                        (self._draws, _DRAW_FORMAT, *_DRAW_NAMES)],
                 self._ibo, skip_errors=True))
             self._vaos[id(prog)] = vao
-        vao.render_indirect(self._commands, moderngl.TRIANGLES, count=n)
+        vao.render_indirect(commands, moderngl.TRIANGLES, count=n)
         return 1
 
     def _fit(self, buffer: moderngl.Buffer | None, size: int) -> moderngl.Buffer:
@@ -186,7 +187,7 @@ class MeshBatch:
         for obj in self._owned:
             obj.release()
         self._owned = []
-        self._vbo = self._ibo = self._draws = self._commands = None
-        self._commands_for = None
+        self._vbo = self._ibo = self._draws = self._table = None
+        self._commands.clear()
         self._vaos.clear()
         self._meshes, self._index = [], {}

@@ -141,7 +141,7 @@ class DeferredPass:
             if self._g_projection != proj:     # (both eyes: usually the same)
                 prog["u_projection"].write(proj)
                 self._g_projection = proj
-            return batch.draw(prog, rows, per_draw=eye.per_draw(slots))
+            return batch.draw(prog, rows, *eye.per_draw(slots))
         model_views, normal_matrices = eye.model_views, eye.normal_matrices
         drawn_slots = slots[eye.index].tolist()
         uniforms: dict[int, tuple[Any, Any, Any]] = {}

@@ -204,11 +204,21 @@ class FrameLights:
                 self._records = records, geometry
         return self._records
 
+    def geometry(self) -> list[_Geometry]:
+        """:meth:`world_records`' geometry members (for a kept packing, the pack's: a
+        frame's geometry is its packing's, so no records are made for it)."""
+        packed = self._packed
+        if packed is None:
+            return self.world_records()[1]
+        if packed.records is None:
+            packed.records = self._world_records(LIGHT_RECORD)
+        return packed.records[1]
+
     def world_geometry(self) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
         """:meth:`world_records`' geometry in one stack: ``(k, 4)`` homogeneous world
         values (``w`` 1 for a point, 0 for a vector) and ``(k, 3)`` their flat indices in
         a block of records, so that an eye moves them all with one product."""
-        records, geometry = self.world_records()
+        geometry = self.geometry()
         stack = self.__dict__.get("_stack")
         if stack is None:
             packed = self._packed
@@ -216,7 +226,7 @@ class FrameLights:
             if kept is not None and kept[0] is geometry:
                 stack = kept[1]
             else:
-                stack = _stack_geometry(geometry, len(records))
+                stack = _stack_geometry(geometry, len(self))
                 if packed is not None:
                     packed.stack = (geometry, stack)
             self.__dict__["_stack"] = stack
@@ -399,7 +409,7 @@ def eye_space_blocks(lights: FrameLights, views: NDArray[np.float64], capacity: 
     if len(world):
         rotate = views[:, :3].transpose(0, 2, 1)
         at = 0
-        for cols, rows, values in lights.world_records()[1]:
+        for cols, rows, values in lights.geometry():
             part = world[at:at + len(values)]
             if isinstance(rows, slice):       # straight into the block (the same values)
                 np.matmul(part, rotate, out=live[:, rows, cols])

@@ -115,15 +115,15 @@ class _SceneDraw:
         self._shown: dict[bytes, _Shown] = {}
         self._touched = -_TOUCH_EVERY          # the GPU cache's frame when last touched
 
-    def shown(self, shown: NDArray[np.intp]) -> _Shown:
-        """What the frame needs of the mesh nodes ``shown`` (indices into :attr:`meshes`,
-        those in an eye's view volume), kept for the sets seen last."""
-        key = shown.tobytes()
+    def shown(self, inside: NDArray[np.bool_]) -> _Shown:
+        """What the frame needs of the mesh nodes where ``inside`` ``(M,)`` (those in an
+        eye's view volume), kept for the sets seen last."""
+        key = inside.tobytes()
         hit = self._shown.get(key)
         if hit is None:
             if len(self._shown) >= 8:
                 self._shown.clear()
-            hit = self._shown[key] = _Shown(self, shown)
+            hit = self._shown[key] = _Shown(self, np.flatnonzero(inside))
         return hit
 
     def touch(self) -> None:
@@ -211,8 +211,9 @@ class _SceneDraw:
 
 class _Shown:
     """The mesh nodes of a :class:`_SceneDraw` that an eye draws (``index``, ascending):
-    the nodes, whether one is textured, and their material colours' channel maxima
-    (ambient, diffuse, specular: ``(9,)``, what the every-light lists bound)."""
+    the nodes, whether one is textured, their material colours' channel maxima
+    (ambient, diffuse, specular: ``(9,)``, what the every-light lists bound), and what
+    the batched passes need of them."""
 
     def __init__(self, draw: _SceneDraw, index: NDArray[np.intp]) -> None:
         self.index = index.copy()
@@ -225,12 +226,21 @@ class _Shown:
         self._runs: list[tuple[int, int, bool | None]] | None = None
         self._rows_of: NDArray[np.intp] | None = None
         self._rows: NDArray[np.intp] | None = None
+        self._instances: dict[int, NDArray[np.intp]] = {}
 
     def rows_in(self, rows: NDArray[np.intp]) -> NDArray[np.intp]:
         """The nodes' rows of ``rows`` (every node's batch rows), kept while those are."""
         if self._rows_of is not rows:
             self._rows, self._rows_of = rows[self.index], rows
         return self._rows
+
+    def instances(self, k: int) -> NDArray[np.intp]:
+        """The nodes' rows in a frame's per-draw table (:meth:`_Eyes.per_draw`) for its
+        view ``k``."""
+        hit = self._instances.get(k)
+        if hit is None:
+            hit = self._instances[k] = k * len(self._draw.meshes) + self.index
+        return hit
 
     @property
     def runs(self) -> list[tuple[int, int, bool | None]]:
@@ -280,8 +290,9 @@ class _Eyes:
         return self._nm
 
     def per_draw(self, slots: NDArray[np.float64] | None) -> NDArray[np.float32]:
-        """``(E, M, DRAW_FLOATS)``: every view's per-draw rows of every mesh node, with the
-        material ``slots`` ``(M,)`` (0 for ``None``)."""
+        """``(E·M, DRAW_FLOATS)``: every view's per-draw rows of every mesh node (view
+        ``e``'s of node ``m`` at row ``e·M + m``), with the material ``slots`` ``(M,)``
+        (0 for ``None``); the batch writes it once for every pass of the frame."""
         if self._table is None or self._table[0] is not slots:
             e, m = len(self.views), len(self.draw.meshes)
             table = np.empty((e, m, DRAW_FLOATS), np.float32)
@@ -290,18 +301,19 @@ class _Eyes:
             table[:, :, 16:25].reshape(e, m, 3, 3)[...] = self.normal_matrices.transpose(
                 0, 2, 3, 1)
             table[:, :, 25] = 0.0 if slots is None else slots
-            self._table = slots, table
+            self._table = slots, table.reshape(e * m, DRAW_FLOATS)
         return self._table[1]
 
 
 class _Eye:
     """One view of a frame: its projection and view matrix, the mesh nodes in its view
-    volume (``index``, into the frame's meshes) and its place ``k`` in the frame's
-    :class:`_Eyes`; the drawn nodes' matrices as the passes take them."""
+    volume (``shown``; ``index`` into the frame's meshes) and its place ``k`` in the
+    frame's :class:`_Eyes`; the drawn nodes' matrices as the passes take them."""
 
     def __init__(self, eyes: _Eyes, k: int, projection: NDArray[np.float64],
-                 index: NDArray[np.intp]) -> None:
-        self.eyes, self.k, self.projection, self.index = eyes, k, projection, index
+                 shown: _Shown) -> None:
+        self.eyes, self.k, self.projection, self.shown = eyes, k, projection, shown
+        self.index = shown.index
         self.view = eyes.views[k]
         self._projected: tuple[bytes, Any, bool] | None = None
 
@@ -322,10 +334,11 @@ class _Eye:
         """``(K, 3, 3)``: the drawn nodes' normal matrices."""
         return self.eyes.normal_matrices[self.k][:, self.index].transpose(1, 0, 2)
 
-    def per_draw(self, slots: NDArray[np.float64] | None) -> NDArray[np.float32]:
-        """``(K, DRAW_FLOATS)``: the drawn nodes' per-draw rows (``slots``: every node's
-        material slot, or ``None``)."""
-        return self.eyes.per_draw(slots)[self.k][self.index]
+    def per_draw(self, slots: NDArray[np.float64] | None
+                 ) -> tuple[NDArray[np.float32], NDArray[np.intp]]:
+        """The frame's per-draw table (``slots``: every node's material slot, or
+        ``None``) and the drawn nodes' rows in it."""
+        return self.eyes.per_draw(slots), self.shown.instances(self.k)
 
 
 class _Frame:
@@ -827,11 +840,12 @@ class Renderer:
         projections = matrices[0::2]
         stack = _Eyes(work.draw, matrices[1::2])
         if not self.frustum_culling:
-            every = np.arange(len(work.meshes))
+            every = work.draw.shown(np.ones(len(work.meshes), bool))
             return [_Eye(stack, k, p, every) for k, p in enumerate(projections)]
         inside = homogeneous_boxes_in_frustum(work.draw.box_columns,
                                               projections @ stack.views)
-        return [_Eye(stack, k, p, np.flatnonzero(row))
+        draw = work.draw
+        return [_Eye(stack, k, p, draw.shown(row))
                 for k, (p, row) in enumerate(zip(projections, inside, strict=True))]
 
     def _draw(self, work: _Frame, view: View,
@@ -855,9 +869,8 @@ class Renderer:
         ctx.enable(moderngl.DEPTH_TEST)
         if eye is None:
             eye = self._eyes(work, (view,))[0]
-        index = eye.index
         proj = eye.projected(self)[0]
-        shown = work.draw.shown(index)
+        shown = eye.shown
         meshes = shown.meshes
         if flat is not None:
             rows = work.rows
@@ -865,7 +878,7 @@ class Renderer:
             prog["u_color"].value = flat
             prog["u_projection"].write(proj)
             if rows is not None:
-                draws = self._batch.draw(prog, shown.rows_in(rows), per_draw=eye.per_draw(None))
+                draws = self._batch.draw(prog, shown.rows_in(rows), *eye.per_draw(None))
             else:
                 u_model_view = prog["u_model_view"]
                 for node, mv in zip(meshes, gl_bytes_each(eye.model_views), strict=True):
@@ -1042,13 +1055,13 @@ class Renderer:
             fbo.depth_mask = False
         rows = work.rows
         every_slot = work.slots() if rows is not None else None
-        shown = eye.index
-        visible = work.draw.shown(shown)
+        visible = eye.shown
         if every_slot is None or not meshes:
             runs: list[tuple[int, int, bool | None]] = [(0, len(meshes), None)]
         else:
             runs = visible.runs
-            per_draw = eye.per_draw(work.draw.slot_values())
+            drawn_rows = visible.rows_in(rows)
+            table, instances = eye.per_draw(work.draw.slot_values())
             self._deferred_pass.bind_materials()
         draws = 0
         ready: set[int] = set()
@@ -1057,7 +1070,7 @@ class Renderer:
                 prog = self._lit_program(*light, specular, False, batched=True)
                 prog["u_projection"].write(proj)
                 prog["u_clamp"].value = self.mode == "ldr"
-                draws += self._batch.draw(prog, rows[shown[lo:hi]], per_draw=per_draw[lo:hi])
+                draws += self._batch.draw(prog, drawn_rows[lo:hi], table, instances[lo:hi])
                 continue
             model_views, normal_matrices = eye.model_views, eye.normal_matrices
             for node, mv, nm in zip(meshes[lo:hi], gl_bytes_each(model_views[lo:hi]),
