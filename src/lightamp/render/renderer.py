@@ -887,15 +887,10 @@ class Renderer:
                 draws = len(meshes)
         else:
             draws = self._draw_lit(work, shown, eye)
-            if (self.beams or self.glow) and pack.beams:
-                eyes = eye.eyes
-                if eyes.beams is None:
-                    eyes.beams = self._beam_pass.uniforms(
-                        pack, eyes.views, beam_strength=self.beam_strength,
-                        glow_strength=self.glow_strength)
-                draws += self._beam_pass.draw(
-                    fbo, eyes.beams[eye.k], proj, beams=self.beams, glow=self.glow,
-                    glow_size=self.glow_size)
+            beams = self._beam_uniforms(pack, eye.eyes)
+            if beams is not None:
+                draws += self._beam_pass.draw(fbo, beams[eye.k], proj, beams=self.beams,
+                                              glow=self.glow, glow_size=self.glow_size)
         self.stats["draws"] = draws
         self.stats["meshes"] = len(meshes)
         if frame % _EVICT_EVERY == 0:
@@ -906,11 +901,7 @@ class Renderer:
         pack, ambient = work.pack, work.ambient
         meshes = visible.meshes
         view, projection = eye.view, eye.projection
-        if work.capacity is None:          # the frame's, on its first eye
-            work.capacity = self._capacity(len(pack))
-            work.tile = self._first_tile(work)
-        capacity, tile = work.capacity, work.tile
-        self._light_buffers(capacity, len(eye.eyes.views))
+        capacity, tile = self._light_layout(work, eye.eyes)
         proj, rays, perspective = eye.projected(self)
         n_positional = work.n_positional
 
@@ -983,6 +974,42 @@ class Renderer:
                 self._draw_fbo, meshes, lit_program, self.mode == "ldr", tiles, covers, drawn,
                 projection, texels=visible.texels, rays=rays)
         return self._draw_forward(work, meshes, eye, light, proj, ambient, prepass)
+
+    def _light_layout(self, work: _Frame, eyes: _Eyes) -> tuple[int, int]:
+        """The frame's Lights-block slots and first tile size (chosen once), with the
+        Lights buffer allocated for them and ``eyes``' blocks."""
+        if work.capacity is None:
+            work.capacity = self._capacity(len(work.pack))
+            work.tile = self._first_tile(work)
+        self._light_buffers(work.capacity, len(eyes.views))
+        return work.capacity, work.tile
+
+    def _before_draws(self, work: _Frame, eyes: list[_Eye], lit: bool) -> None:
+        """What every view of a frame needs, made in one stretch before the first draw
+        (the passes would find it made): the batch's per-draw table; for a lit frame the
+        Lights blocks of every view, written, and the beams' uniforms. Between the GPU's
+        passes the same numpy steps run slower (their caches cold)."""
+        if not eyes:
+            return
+        stack = eyes[0].eyes
+        if work.rows is not None:
+            stack.per_draw(work.draw.slot_values() if lit else None)
+        if not lit:
+            return
+        capacity, _ = self._light_layout(work, stack)
+        self._write_light_blocks(work.pack, eyes[0], capacity)
+        self._beam_uniforms(work.pack, stack)
+
+    def _beam_uniforms(self, pack: FrameLights, eyes: _Eyes) -> list[Any] | None:
+        """Every view's beam and glow uniforms (made once per frame; ``None``: no beam
+        or glow drawn)."""
+        if not ((self.beams or self.glow) and pack.beams):
+            return None
+        if eyes.beams is None:
+            eyes.beams = self._beam_pass.uniforms(pack, eyes.views,
+                                                  beam_strength=self.beam_strength,
+                                                  glow_strength=self.glow_strength)
+        return eyes.beams
 
     def _first_tile(self, work: _Frame) -> int:
         """The tile size a frame's lists start with. Tile heads and offsets (two words a
@@ -1171,6 +1198,7 @@ class Renderer:
                                      f"({places[j]}, {places[k]}); lay them out with "
                                      f"core.side_by_side or give one target per view")
         eyes = self._eyes(work, views)
+        self._before_draws(work, eyes, lit=flat is None)
         if self._directs:        # (a target's texture released since: not kept for it)
             self._drop_directs(released=True)
         for view, eye, tgt, viewport in zip(views, eyes, targets, places, strict=True):
