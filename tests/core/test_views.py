@@ -207,3 +207,20 @@ def test_bad_view_fields_raise_naming_the_field(kwargs, field):
 def test_bad_stereo_rig_raises_naming_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         la.PROFILES["v8"].views(Head(), **kwargs)
+
+
+def test_a_views_matrix_rows_follow_its_own_pose():
+    """view_rows (the renderer's, from the floats a view keeps) is the inverse of the
+    view's own matrix for each eye of a rig and for a copy in another viewport: the kept
+    floats are the view's, not another eye's."""
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q = rng.normal(size=4)
+        head = Head(rng.uniform(-5, 5, 3), q / np.linalg.norm(q))
+        left, right = stereo_views(head, Fov.symmetric(1.5, 1.2), ipd_m=0.063)
+        for view in (left, right, right.with_viewport((64, 0, 64, 64))):
+            assert_allclose(view.view_matrix(), tf.invert_rigid(view.matrix()), atol=1e-12)
+            assert not (view.position.flags.writeable or view.rotation.flags.writeable
+                        or view.orientation.flags.writeable)
+        assert_allclose(right.position - left.position, 0.063 * head.rotation[:, 0],
+                        atol=1e-12)

@@ -114,3 +114,34 @@ def test_nothing_in_view(make_renderer, monkeypatch, deferred_from):
     got = make_renderer(W, H, mode="hdr").render_linear(scene, view)
     want = make_renderer(W, H, mode="hdr", batched_draws=False).render_linear(scene, view)
     np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("deferred_from", [0.0, 1e9])     # deferred / forward lighting
+def test_moving_stereo_frames_draw_each_frames_matrices(make_renderer, monkeypatch,
+                                                        deferred_from):
+    """Frame after frame with the head moving, one target per eye: the per-draw table
+    (written once a frame for both eyes) and the draw commands kept per set of meshes
+    drawn give, every frame, what drawing mesh by mesh gives."""
+    monkeypatch.setattr(renderer_module, "DEFERRED_FROM_LIGHTS", deferred_from)
+    scene = _park(seed=5)
+    scene.update(0, 0)
+    batched, single = (make_renderer(W, H, light_culling=True, batched_draws=b)
+                       for b in (True, False))
+    targets = {id(r): [OffscreenTarget.for_renderer(r) for _ in range(2)]
+               for r in (batched, single)}
+    seen = set()
+    for k in range(5):
+        views = V8.views(Head.looking((0.2 * k - 0.4, 1.7, 4.0 - 0.2 * k),
+                                      (0.15 * k - 0.3, -0.25, -1.0)))
+        images = []
+        for r in (batched, single):
+            r.render(scene, views, targets[id(r)])
+            images.append([t.read() for t in targets[id(r)]])
+        seen.add(images[0][0].tobytes())
+        for got, want in zip(*images, strict=True):
+            np.testing.assert_array_equal(got, want)
+        assert batched.stats["draws"] < single.stats["draws"]     # batched
+        assert (images[0][0] != images[0][0][0, 0]).any()
+        r_flat = [flat_image(r, scene, views[1], color=(0.3, 0.6, 0.2)) for r in (batched, single)]
+        np.testing.assert_array_equal(*r_flat)
+    assert len(seen) == 5                                # every frame's image new

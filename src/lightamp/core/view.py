@@ -15,7 +15,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
-from .head import Head, _floats, _rotation, _unit_quaternion
+from .head import _PACK16, Head, _floats, _rotation, _unit_quaternion
 from .transforms import rigid_matrix
 
 Array = NDArray[np.float64]
@@ -133,9 +133,8 @@ class View:
         # cost on a 4-vector is many times the arithmetic. The rotation is that of the
         # quaternion normalised once more (as quat_to_matrix does), bit for bit.
         set_ = object.__setattr__
-        set_(self, "position", np.array(_floats(self.position, 3, "view", "position")))
+        position = _floats(self.position, 3, "view", "position")
         q = _unit_quaternion(self.orientation, "view", "orientation")
-        set_(self, "orientation", np.array(q))
         if not isinstance(self.fov, Fov):
             raise ValueError(f"view: fov must be a lightamp Fov, got {type(self.fov).__name__}")
         for name in ("near", "far"):
@@ -150,9 +149,15 @@ class View:
             raise ValueError(f"view: far must be finite and greater than near "
                              f"({self.near}), got {self.far}")
         set_(self, "viewport", _viewport(self.viewport))
-        set_(self, "rotation", np.array(_rotation(*_unit_quaternion(q, "view", "orientation"))))
-        for a in (self.position, self.orientation, self.rotation):
-            a.flags.writeable = False
+        rotation = _rotation(*_unit_quaternion(q, "view", "orientation"))
+        # the three arrays as views of one read-only array (one numpy call, not three)
+        values = np.frombuffer(_PACK16(*position, *q, *rotation[0], *rotation[1],
+                                       *rotation[2]))
+        set_(self, "position", values[0:3])
+        set_(self, "orientation", values[3:7])
+        set_(self, "rotation", values[7:16].reshape(3, 3))
+        #: The position and the rotation's rows as plain floats (what view_rows reads).
+        set_(self, "_pose_floats", (position, rotation))
 
     def _moved(self, position: tuple[float, float, float], fov: Fov) -> View:
         """This view with its eye at ``position`` (finite floats) and the field of view
@@ -164,6 +169,7 @@ class View:
         at = np.array(position, np.float64)
         at.flags.writeable = False
         view.__dict__["position"], view.__dict__["fov"] = at, fov
+        view.__dict__["_pose_floats"] = (tuple(position), mine["_pose_floats"][1])
         return view
 
     def with_viewport(self, viewport: Viewport | None) -> View:
@@ -182,8 +188,7 @@ class View:
     def view_rows(self) -> tuple[tuple[float, ...], ...]:
         """:meth:`view_matrix` as four rows of floats (a renderer stacks every view's in
         one array): ``Rᵀ`` and ``−Rᵀ·p``, summed in the order of numpy's product."""
-        (a, b, c), (d, e, f), (g, h, i) = self.rotation.tolist()
-        x, y, z = self.position.tolist()
+        (x, y, z), ((a, b, c), (d, e, f), (g, h, i)) = self._pose_floats
         return ((a, d, g, -(a * x + d * y + g * z)), (b, e, h, -(b * x + e * y + h * z)),
                 (c, f, i, -(c * x + f * y + i * z)), (0.0, 0.0, 0.0, 1.0))
 

@@ -836,7 +836,8 @@ class Renderer:
         (indices into the frame's meshes), the frustum test of every view in one pass."""
         if not views:
             return []
-        matrices = np.array([m for v in views for m in (v.projection_rows(), v.view_rows())])
+        matrices = np.array([x for v in views for m in (v.projection_rows(), v.view_rows())
+                             for row in m for x in row]).reshape(-1, 4, 4)
         projections = matrices[0::2]
         stack = _Eyes(work.draw, matrices[1::2])
         if not self.frustum_culling:
@@ -863,7 +864,7 @@ class Renderer:
         fbo.use()
         ctx.viewport = (0, 0, self.width, self.height)
         fbo.depth_mask = True
-        bg = tuple(map(float, scene.background))
+        bg = tuple(scene.background.tolist())
         fbo.clear(*bg, 1.0, depth=1.0)
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         ctx.enable(moderngl.DEPTH_TEST)
