@@ -17,6 +17,7 @@ from lightamp.render.lightpack import (
     LIGHT_GLSL,
     LIGHT_RECORD,
     SHADER_INCLUDES,
+    FrameLights,
     eye_space_block,
     pack_lights,
 )
@@ -228,7 +229,8 @@ def test_the_amplifiers_array_is_what_reaches_the_block():
 def test_every_eyes_blocks_in_one_buffer_are_each_eyes_block():
     """``eye_space_blocks`` (a stereo frame's one write, kept between frames) holds, at
     each eye's stride, exactly that eye's ``eye_space_block``, the gap zero; frame after
-    frame as the intensities and the views change."""
+    frame as the intensities and the views change; byte for byte what the same lights
+    give without what ``pack_lights`` keeps."""
     from lightamp.render.lightpack import eye_space_blocks
 
     scene = _scene()
@@ -241,6 +243,8 @@ def test_every_eyes_blocks_in_one_buffer_are_each_eyes_block():
         views = np.stack([v.view_matrix() for v in get_profile("quest3").views(loop.head)])
         both = eye_space_blocks(pack, views, capacity, stride)
         assert len(both) == 2 * stride
+        unkept = FrameLights(pack.arrays, pack.beams)    # the same lights, nothing kept
+        assert eye_space_blocks(unkept, views, capacity, stride) == both
         for e in range(2):
             one = eye_space_block(pack, views[e], capacity)
             assert both[e * stride:e * stride + len(one)] == one

@@ -407,13 +407,9 @@ def eye_space_blocks(lights: FrameLights, views: NDArray[np.float64], capacity: 
         live[:, :, _COLUMNS[name]] = lights.arrays[name][o]
     world, _ = lights.world_geometry()
     if len(world):
-        rotate = views[:, :3].transpose(0, 2, 1)
+        moved = world @ views[:, :3].transpose(0, 2, 1)   # one product, as above
         at = 0
         for cols, rows, values in lights.geometry():
-            part = world[at:at + len(values)]
-            if isinstance(rows, slice):       # straight into the block (the same values)
-                np.matmul(part, rotate, out=live[:, rows, cols])
-            else:
-                live[:, rows, cols] = part @ rotate
+            live[:, rows, cols] = moved[:, at:at + len(values)]
             at += len(values)
     return out.tobytes()
