@@ -1092,23 +1092,26 @@ class Renderer:
             table, instances = eye.per_draw(work.draw.slot_values())
             self._deferred_pass.bind_materials()
         draws = 0
-        ready: set[int] = set()
-        for lo, hi, specular in runs:
-            if specular is not None:    # batched (rows and slots are set)
-                prog = self._lit_program(*light, specular, False, batched=True)
+        ready: set[int] = set()     # the programs this eye's projection is written to
+
+        def prepared(prog: moderngl.Program) -> moderngl.Program:
+            if id(prog) not in ready:
                 prog["u_projection"].write(proj)
                 prog["u_clamp"].value = self.mode == "ldr"
+                ready.add(id(prog))
+            return prog
+
+        for lo, hi, specular in runs:
+            if specular is not None:    # batched (rows and slots are set)
+                prog = prepared(self._lit_program(*light, specular, False, batched=True))
                 draws += self._batch.draw(prog, drawn_rows[lo:hi], table, instances[lo:hi])
                 continue
             model_views, normal_matrices = eye.model_views, eye.normal_matrices
             for node, mv, nm in zip(meshes[lo:hi], gl_bytes_each(model_views[lo:hi]),
                                     gl_bytes_each(normal_matrices[lo:hi]), strict=True):
                 m = node.material
-                prog = self._lit_program(*light, any(m.specular), m.texture is not None)
-                if id(prog) not in ready:
-                    prog["u_projection"].write(proj)
-                    prog["u_clamp"].value = self.mode == "ldr"
-                    ready.add(id(prog))
+                prog = prepared(self._lit_program(*light, any(m.specular),
+                                                  m.texture is not None))
                 if "u_normal_matrix" in prog.extra["names"]:
                     prog["u_normal_matrix"].write(nm)
                 self._set_material(prog, node, ambient)
