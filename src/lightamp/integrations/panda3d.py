@@ -180,8 +180,7 @@ class PandaAmplification(EngineAttachment):
         self.paths: list[NodePath] = []
         self._lights: list[Any] = []                 # the light nodes (set_color)
         self._keys: list[int] = []                   # their C++ pointers
-        self._found_keys: list[int] | None = None    # every light node found, refused too
-        self._value_refused = False                  # one refused for its colour (may change)
+        self._found_sorted: list[int] = []           # every light node found, refused too
         #: the lights refused for their colour, with it: looked at each frame
         self._colour_refused: list[tuple[Any, tuple[float, ...]]] = []
         #: the spread rescan (see _walk_step): nodes left to visit, light keys found
@@ -213,21 +212,15 @@ class PandaAmplification(EngineAttachment):
         self.attached = True
 
     # --- finding lights --------------------------------------------------------------
-    def refresh(self, *, force: bool = True) -> None:
+    def refresh(self) -> None:
         """Find the root's lights again (added, removed, recoloured by the app): what the
-        rescan calls when it saw a change. ``force=False`` keeps everything when the same
-        light nodes are found with the colours last written and none was refused for its
-        colour; ``force`` re-reads all."""
+        rescan calls when it saw a change."""
         found = (list(self.root.findAllMatches("**/+LightLensNode"))
                  + list(self.root.findAllMatches("**/+LightNode")))
         if not self.root.isEmpty() and _is_light(self.root.node()):
             found.insert(0, self.root)
         keys = [p.node().this for p in found]      # the C++ nodes (wrappers are new)
-        if (not force and keys == self._found_keys and not self._value_refused
-                and self._colours_kept()):
-            return                                  # the same lights, as they were
         paths, kinds, names, bases, local, now = [], [], [], [], [], []
-        self._value_refused = False
         self._colour_refused = []
         last = dict(zip(self._keys, self._written_f32().tolist(), strict=True))
         seen = set()
@@ -248,7 +241,6 @@ class PandaAmplification(EngineAttachment):
             base_colour = self._known.get(key, (node, colour))[1]
             if not all(math.isfinite(c) and c >= 0 for c in base_colour[:3]):
                 self._refuse(name, f"colour must be finite and ≥ 0, got {base_colour[:3]}")
-                self._value_refused = True
                 self._colour_refused.append((node, colour))
                 continue
             self._known[key] = (node, base_colour)
@@ -259,7 +251,6 @@ class PandaAmplification(EngineAttachment):
             bases.append(base_colour)
             local.append(_local_axis(node, kind))
             now.append(colour)
-        self._found_keys = keys
         self._found_sorted = sorted(keys)
         self._walk_stack = []                        # the next walk starts afresh
         self._walk_size = 1 if self.root.isEmpty() else self.root.countNumDescendants() + 1
@@ -326,11 +317,6 @@ class PandaAmplification(EngineAttachment):
     def _written_f32(self) -> NDArray[np.float64]:
         """The RGBA last written per light, as Panda3D keeps it (float32)."""
         return self._rgba.astype(np.float64)
-
-    def _colours_kept(self) -> bool:
-        """Whether every light still has the colour last written (no app change)."""
-        now = [tuple(node.getColor()) for node in self._lights]
-        return now == [tuple(r) for r in self._written_f32().tolist()]
 
     # --- each frame ------------------------------------------------------------------
     def _step_task(self, task: Any) -> int:

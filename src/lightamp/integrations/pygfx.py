@@ -121,14 +121,9 @@ class PygfxAmplification(EngineAttachment):
         self.attached = True
 
     # --- finding lights --------------------------------------------------------------
-    def refresh(self, *, force: bool = True) -> None:
-        """Find the scene's lights again (added, removed, changed by the app). The periodic
-        rescan (``force=False``) keeps everything when no object in the scene has gained or
-        lost a child since the last full scan (every object's ``world.children``, compared
-        with a copy: no walk of the scene) and no light refused for its values has had them
-        fixed; ``force`` re-reads all."""
-        if not force and self._unchanged():
-            return                                   # the same lights, as they were
+    def refresh(self) -> None:
+        """Find the scene's lights again (added, removed, changed by the app): what the
+        spread rescan (see :meth:`_rescan_step`) calls when it saw a change."""
         nodes = list(self.scene.iter())
         every = [obj for obj in nodes if isinstance(obj, gfx.Light)]
         self._track(nodes)
@@ -191,14 +186,6 @@ class PygfxAmplification(EngineAttachment):
         self.lights = EngineLights(names, kinds, self.gains, self.amplifier)
         self.factor = np.ones(n)
         self._since_scan = self._scan_at = 0
-
-    def _unchanged(self) -> bool:
-        """Whether the last full scan still holds: no object gained or lost a child and
-        no light refused for its values is usable now."""
-        if list(map(_CHILDREN, self._node_worlds)) != self._node_children:
-            return False
-        return not any(_values_refused(obj.uniform_buffer.data, obj.intensity) is None
-                       for obj in self._value_refused)
 
     def _adopt(self, found: list[gfx.Light], kinds: list[str], records: list[Any]
                ) -> tuple[list[Any], list[tuple[NDArray[np.float32], NDArray[np.intp],
